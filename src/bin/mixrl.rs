@@ -1,0 +1,5 @@
+//! The `mixrl` command line; everything lives in [`mixrl::cli`].
+
+fn main() -> std::process::ExitCode {
+    mixrl::cli::run(std::env::args_os())
+}

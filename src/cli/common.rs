@@ -1,0 +1,168 @@
+//! Options and output helpers shared by the subcommands.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::{Args, ValueEnum};
+
+use crate::db::{DataDir, Database, Scenario};
+use crate::error::Error;
+
+/// `--data-dir` and `--config`.
+#[derive(Debug, Clone, Args)]
+pub(crate) struct CommonArgs {
+    /// Data directory with capabilities/, maps/, fleets/ [default: ./data, else the source tree's data/]
+    #[arg(long, value_name = "DIR")]
+    pub data_dir: Option<PathBuf>,
+    /// Scenario config (TOML; see `mixrl config`) [default: built-in defaults]
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+}
+
+impl CommonArgs {
+    /// The data dir, the database and the scenario.
+    pub fn load(&self) -> anyhow::Result<(DataDir, Database, Scenario)> {
+        let data = DataDir::resolve(self.data_dir.as_deref())?;
+        let db = data.database()?;
+        let scenario = match &self.config {
+            Some(p) => Scenario::load(p)?,
+            None => Scenario::default(),
+        };
+        Ok((data, db, scenario))
+    }
+}
+
+/// Output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum Format {
+    /// Aligned text for people.
+    Table,
+    /// Comma-separated values with a header row.
+    Csv,
+}
+
+/// `x` with at least `sig` significant digits, in fixed notation when that stays
+/// readable (1e-4 ≤ |x| < 1e15), else in scientific notation. Zero prints as `0`.
+pub fn fmt_sig(x: f64, sig: usize) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let mag = x.abs().log10().floor() as i32;
+    if (-4..15).contains(&mag) {
+        let decimals = (sig as i32 - 1 - mag).max(0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.*e}", sig - 1)
+    }
+}
+
+/// Write `text` to stdout (`out` is `None` or `-`) or to the file `out`, atomically:
+/// a temporary file in the same directory, then a rename, so an existing file is
+/// never left half-written.
+pub fn write_output(out: Option<&Path>, text: &str) -> anyhow::Result<()> {
+    match out {
+        None => write_stdout(text),
+        Some(p) if p == Path::new("-") => write_stdout(text),
+        Some(p) => {
+            let dir = match p.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+                _ => PathBuf::from("."),
+            };
+            let write_err = |source| Error::Write {
+                path: p.to_path_buf(),
+                source,
+            };
+            let mut tmp = tempfile::Builder::new()
+                .prefix(".mixrl-")
+                .tempfile_in(&dir)
+                .map_err(write_err)?;
+            tmp.write_all(text.as_bytes()).map_err(write_err)?;
+            tmp.as_file().sync_all().map_err(write_err)?;
+            tmp.persist(p).map_err(|e| write_err(e.error))?;
+            Ok(())
+        }
+    }
+}
+
+fn write_stdout(text: &str) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .context("stdout")?;
+    Ok(())
+}
+
+/// Render rows as aligned columns; `right[i]` right-aligns column i.
+pub(crate) fn table(header: &[&str], rows: &[Vec<String>], right: &[bool], indent: &str) -> String {
+    let n = header.len();
+    let mut w: Vec<usize> = header.iter().map(|h| h.chars().count()).collect();
+    for r in rows {
+        for (i, c) in r.iter().enumerate().take(n) {
+            w[i] = w[i].max(c.chars().count());
+        }
+    }
+    let line = |cells: Vec<&str>| {
+        let mut s = String::from(indent);
+        for (i, c) in cells.iter().enumerate() {
+            let pad = w[i] - c.chars().count();
+            if i > 0 {
+                s.push_str("  ");
+            }
+            if right.get(i).copied().unwrap_or(false) {
+                s.push_str(&" ".repeat(pad));
+                s.push_str(c);
+            } else {
+                s.push_str(c);
+                if i + 1 < n {
+                    s.push_str(&" ".repeat(pad));
+                }
+            }
+        }
+        let mut s = s.trim_end().to_string();
+        s.push('\n');
+        s
+    };
+    let mut s = line(header.to_vec());
+    for r in rows {
+        s.push_str(&line(r.iter().map(String::as_str).collect()));
+    }
+    s
+}
+
+/// A CSV document from a header and rows (fields quoted where needed).
+pub(crate) fn csv_text(header: &[&str], rows: &[Vec<String>]) -> anyhow::Result<String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header)?;
+    for r in rows {
+        w.write_record(r)?;
+    }
+    Ok(String::from_utf8(w.into_inner()?)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fmt_sig_keeps_at_least_the_requested_digits() {
+        assert_eq!(fmt_sig(0.5512345678901234, 15), "0.551234567890123");
+        assert_eq!(fmt_sig(1.0, 15), "1.00000000000000");
+        assert_eq!(fmt_sig(0.000123456789012345, 12), "0.000123456789012");
+        assert_eq!(fmt_sig(1.5e-7, 12), "1.50000000000e-7");
+        assert_eq!(fmt_sig(0.0, 12), "0");
+        let x = 0.123_456_789_012_345_68;
+        let back: f64 = fmt_sig(x, 15).parse().unwrap();
+        assert!((back - x).abs() < 1e-15);
+    }
+
+    #[test]
+    fn atomic_write_replaces_whole_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.csv");
+        std::fs::write(&p, "old").unwrap();
+        write_output(Some(&p), "new\n").unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "new\n");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+}

@@ -1,0 +1,84 @@
+//! The `mixrl` command line: clap definitions, one file per subcommand, no logic
+//! beyond parsing arguments into validated requests and printing results.
+//!
+//! Exit status: 0 = a result (every requested area has a proficient team),
+//! 1 = no result (some area has none), 2 = an error (bad input, bad arguments).
+
+mod common;
+mod config;
+mod show;
+mod teams;
+
+use std::ffi::OsString;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+pub use common::{fmt_sig, write_output};
+
+/// Plan heterogeneous UAV/UGV robot teams with the Mix-RL proficiency model.
+#[derive(Debug, Parser)]
+#[command(name = "mixrl", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Rank the fleet's subsets for each task area of a map by proficiency f_p.
+    Teams(teams::TeamsArgs),
+    /// Show the database: robots x terrains, maps with their terrain shares, fleets.
+    Show(show::ShowArgs),
+    /// Print the scenario config (defaults, or the effective one with --config) as TOML.
+    Config(config::ConfigArgs),
+}
+
+/// What a subcommand found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// A result: exit 0.
+    Found,
+    /// No result (for example no proficient team): exit 1.
+    NotFound,
+}
+
+/// Run the command line `args` (including the program name) and return the exit code.
+pub fn run<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            // --help and --version are not errors.
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let result = match cli.command {
+        Command::Teams(a) => teams::run(a),
+        Command::Show(a) => show::run(a),
+        Command::Config(a) => config::run(a),
+    };
+    match result {
+        Ok(Outcome::Found) => ExitCode::SUCCESS,
+        Ok(Outcome::NotFound) => ExitCode::from(1),
+        Err(e) => {
+            if is_broken_pipe(&e) {
+                return ExitCode::SUCCESS;
+            }
+            eprintln!("mixrl: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}

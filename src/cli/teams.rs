@@ -1,0 +1,368 @@
+//! `mixrl teams`: rank the fleet's subsets for each task area by f_p.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
+use super::Outcome;
+use crate::db::{Area, Database, Fleet, Map};
+use crate::error::Error;
+use crate::optimize::{rank, RankRequest, Ranking};
+use crate::proficiency::{AreaProfile, Scorer};
+
+/// Arguments of `mixrl teams`.
+#[derive(Debug, Args)]
+pub(crate) struct TeamsArgs {
+    /// Map: a bundled name or a path to a .toml file
+    #[arg(long, default_value = "risman_plaza")]
+    map: String,
+    /// Task area of the map [default: every area]
+    #[arg(long)]
+    area: Option<String>,
+    /// Fleet: a bundled name or a path to a .csv file
+    #[arg(long, default_value = "paper")]
+    fleet: String,
+    /// Subset size N or range MIN..MAX [default: the quorum q]
+    #[arg(long, value_name = "N|MIN..MAX")]
+    size: Option<String>,
+    /// Proficiency threshold ξ (overrides the config's model.xi)
+    #[arg(long, value_name = "X")]
+    xi: Option<f64>,
+    /// How many subsets to list per area
+    #[arg(long, default_value_t = 5, value_name = "K")]
+    top: usize,
+    /// Output format
+    #[arg(long, value_enum, default_value = "table")]
+    format: Format,
+    /// Write the output to this file (atomically) instead of stdout; `-` is stdout
+    #[arg(long, value_name = "PATH")]
+    out: Option<PathBuf>,
+    /// Show every terrain's w_e, s_e, o_e and f_eta for each listed team
+    /// (with --format csv: one row per team and terrain)
+    #[arg(long)]
+    explain: bool,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+/// Parse `N` or `MIN..MAX` (also `MIN..=MAX`).
+pub(crate) fn parse_size(s: &str) -> Result<(usize, usize), Error> {
+    let bad = || Error::request(format!("--size: '{s}' is not N or MIN..MAX"));
+    let num = |t: &str| t.trim().parse::<usize>().map_err(|_| bad());
+    match s.split_once("..") {
+        Some((a, b)) => {
+            let (lo, hi) = (num(a)?, num(b.strip_prefix('=').unwrap_or(b))?);
+            if lo > hi {
+                return Err(Error::request(format!(
+                    "--size: {lo}..{hi} is an empty range"
+                )));
+            }
+            Ok((lo, hi))
+        }
+        None => {
+            let n = num(s)?;
+            Ok((n, n))
+        }
+    }
+}
+
+struct AreaResult<'a> {
+    area: &'a Area,
+    scorer: Scorer,
+    ranking: Ranking,
+}
+
+pub(crate) fn run(a: TeamsArgs) -> anyhow::Result<Outcome> {
+    let (data, db, scenario) = a.common.load()?;
+    let map = data.map(&a.map, &db)?;
+    let fleet = data.fleet(&a.fleet, &db)?;
+    let q = scenario.model.quorum;
+    let xi = match a.xi {
+        Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
+            return Err(Error::request(format!("--xi: {x} is outside [0, 1)")).into())
+        }
+        Some(x) => x,
+        None => scenario.model.xi,
+    };
+    let (min_size, max_size) = match &a.size {
+        Some(s) => parse_size(s)?,
+        None => (q as usize, q as usize),
+    };
+    if min_size < 1 || max_size > fleet.len() {
+        return Err(Error::request(format!(
+            "--size: {} is outside 1..={} (fleet '{}' has {} robots)",
+            a.size.as_deref().unwrap_or(&q.to_string()),
+            fleet.len(),
+            fleet.name,
+            fleet.len()
+        ))
+        .into());
+    }
+    if a.top == 0 {
+        return Err(Error::request("--top: must be at least 1").into());
+    }
+    let areas: Vec<&Area> = match &a.area {
+        Some(name) => vec![map.area(name).ok_or_else(|| {
+            Error::request(format!(
+                "--area: map '{}' has no area '{name}' (areas: {})",
+                map.name,
+                map.areas
+                    .iter()
+                    .map(|a| a.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?],
+        None => map.areas.iter().collect(),
+    };
+    let req = RankRequest {
+        min_size,
+        max_size,
+        xi,
+        top: a.top,
+    };
+    let results: Vec<AreaResult> = areas
+        .into_iter()
+        .map(|area| {
+            let scorer = Scorer::new(&db, AreaProfile::new(&map, area, &db), q);
+            let ranking = rank(&scorer, &fleet, &req);
+            AreaResult {
+                area,
+                scorer,
+                ranking,
+            }
+        })
+        .collect();
+
+    let text = match (a.format, a.explain) {
+        (Format::Csv, false) => ranking_csv(&db, &map, &fleet, &results)?,
+        (Format::Csv, true) => explain_csv(&db, &map, &fleet, &results)?,
+        (Format::Table, explain) => render_table(&db, &map, &fleet, &results, &req, q, explain),
+    };
+    write_output(a.out.as_deref(), &text)?;
+
+    let mut outcome = Outcome::Found;
+    for r in &results {
+        if !r.ranking.any_proficient() {
+            outcome = Outcome::NotFound;
+            eprintln!(
+                "mixrl: {}/{}: no proficient team of size {} (best f_p {} <= xi {})",
+                map.name,
+                r.area.name,
+                size_label(min_size, max_size),
+                fmt_sig(r.ranking.best_f_p, 6),
+                xi
+            );
+        }
+    }
+    Ok(outcome)
+}
+
+fn size_label(min: usize, max: usize) -> String {
+    if min == max {
+        min.to_string()
+    } else {
+        format!("{min}..{max}")
+    }
+}
+
+const RANK_HEADER: [&str; 8] = [
+    "map",
+    "area",
+    "rank",
+    "size",
+    "robots",
+    "types",
+    "f_p",
+    "proficient",
+];
+
+fn team_cells(
+    db: &Database,
+    map: &Map,
+    fleet: &Fleet,
+    r: &AreaResult,
+    t: &crate::optimize::RankedTeam,
+) -> Vec<String> {
+    vec![
+        map.name.clone(),
+        r.area.name.clone(),
+        t.rank.to_string(),
+        t.members.len().to_string(),
+        t.ids(fleet).join("+"),
+        t.types(fleet, db).join("+"),
+        fmt_sig(t.f_p, 15),
+        t.proficient.to_string(),
+    ]
+}
+
+fn ranking_csv(
+    db: &Database,
+    map: &Map,
+    fleet: &Fleet,
+    results: &[AreaResult],
+) -> anyhow::Result<String> {
+    let rows: Vec<Vec<String>> = results
+        .iter()
+        .flat_map(|r| {
+            r.ranking
+                .teams
+                .iter()
+                .map(move |t| team_cells(db, map, fleet, r, t))
+        })
+        .collect();
+    csv_text(&RANK_HEADER, &rows)
+}
+
+fn explain_csv(
+    db: &Database,
+    map: &Map,
+    fleet: &Fleet,
+    results: &[AreaResult],
+) -> anyhow::Result<String> {
+    let mut header: Vec<&str> = RANK_HEADER.to_vec();
+    header.extend(["terrain", "cells", "a_e_m2", "w_e", "s_e", "o_e", "f_eta"]);
+    let mut rows = Vec::new();
+    for r in results {
+        for t in &r.ranking.teams {
+            for f in r.scorer.explain(&t.composition) {
+                let mut row = team_cells(db, map, fleet, r, t);
+                let opt = |x: f64| {
+                    if f.target_present {
+                        fmt_sig(x, 15)
+                    } else {
+                        String::new()
+                    }
+                };
+                row.extend([
+                    db.terrain(f.share.terrain).name.clone(),
+                    f.share.cells.to_string(),
+                    fmt_sig(f.share.area_m2, 15),
+                    fmt_sig(f.share.weight, 15),
+                    opt(f.s),
+                    opt(f.o),
+                    fmt_sig(f.f_eta, 15),
+                ]);
+                rows.push(row);
+            }
+        }
+    }
+    csv_text(&header, &rows)
+}
+
+fn render_table(
+    db: &Database,
+    map: &Map,
+    fleet: &Fleet,
+    results: &[AreaResult],
+    req: &RankRequest,
+    q: u32,
+    explain: bool,
+) -> String {
+    let mut s = String::new();
+    for (i, r) in results.iter().enumerate() {
+        if i > 0 {
+            s.push('\n');
+        }
+        let p = r.scorer.profile();
+        s.push_str(&format!(
+            "{} / {}: {} cells of {} m ({} m²); fleet {} ({} robots); size {}; q = {q}; xi = {}\n",
+            map.name,
+            r.area.name,
+            r.area.n_cells(),
+            map.cell_size_m,
+            p.total_m2(),
+            fleet.name,
+            fleet.len(),
+            size_label(req.min_size, req.max_size),
+            req.xi
+        ));
+        let rows: Vec<Vec<String>> = r
+            .ranking
+            .teams
+            .iter()
+            .map(|t| {
+                vec![
+                    t.rank.to_string(),
+                    t.ids(fleet).join("+"),
+                    t.types(fleet, db).join("+"),
+                    format!("{:.6}", t.f_p),
+                    if t.proficient { "yes" } else { "no" }.to_string(),
+                ]
+            })
+            .collect();
+        s.push_str(&table(
+            &["rank", "robots", "types", "f_p", "proficient"],
+            &rows,
+            &[true, false, false, true, false],
+            "  ",
+        ));
+        s.push_str(&format!(
+            "  {} subsets in {} compositions scored; {} proficient (f_p > {})\n",
+            r.ranking.subsets, r.ranking.compositions, r.ranking.proficient_subsets, req.xi
+        ));
+        if explain {
+            for t in &r.ranking.teams {
+                s.push_str(&format!(
+                    "\n  #{} {} ({}): f_p = {:.6} = product of f_eta = (s_e * o_e)^w_e\n",
+                    t.rank,
+                    t.ids(fleet).join("+"),
+                    t.types(fleet, db).join("+"),
+                    t.f_p
+                ));
+                let rows: Vec<Vec<String>> = r
+                    .scorer
+                    .explain(&t.composition)
+                    .iter()
+                    .map(|f| {
+                        let (se, oe) = if f.target_present {
+                            (format!("{:.4}", f.s), format!("{:.4}", f.o))
+                        } else {
+                            ("-".into(), "-".into())
+                        };
+                        let note = if f.target_present {
+                            ""
+                        } else {
+                            "target cannot enter"
+                        };
+                        vec![
+                            db.terrain(f.share.terrain).name.clone(),
+                            f.share.cells.to_string(),
+                            format!("{:.1}", f.share.area_m2),
+                            format!("{:.4}", f.share.weight),
+                            se,
+                            oe,
+                            format!("{:.4}", f.f_eta),
+                            note.to_string(),
+                        ]
+                    })
+                    .collect();
+                s.push_str(&table(
+                    &[
+                        "terrain", "cells", "A_e m²", "w_e", "s_e", "o_e", "f_eta", "",
+                    ],
+                    &rows,
+                    &[false, true, true, true, true, true, true, false],
+                    "     ",
+                ));
+            }
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn size_parses_single_and_ranges() {
+        assert_eq!(parse_size("3").unwrap(), (3, 3));
+        assert_eq!(parse_size("2..4").unwrap(), (2, 4));
+        assert_eq!(parse_size("2..=4").unwrap(), (2, 4));
+        assert!(parse_size("4..2").is_err());
+        assert!(parse_size("x").is_err());
+        assert!(parse_size("-1").is_err());
+    }
+}

@@ -1,0 +1,130 @@
+//! The capability-and-terrain database: terrains, robot types and their
+//! per-terrain capabilities, maps, fleets and the scenario config; loading and validation.
+//!
+//! This is the lowest layer: it uses only [`crate::error`]. Raw file rows are
+//! deserialized with `deny_unknown_fields` and turned into validated types; the rest
+//! of the crate only sees validated data. Every problem is reported as
+//! `file:line: field: what is wrong`.
+//!
+//! ```
+//! use mixrl::db::DataDir;
+//! let data = DataDir::resolve(None).unwrap();
+//! let db = data.database().unwrap();
+//! let map = data.map("risman_plaza", &db).unwrap();
+//! assert_eq!(db.robot(db.target()).name, "criminal");
+//! assert_eq!(map.areas[0].name, "plaza");
+//! ```
+
+mod capabilities;
+mod csvio;
+mod fleet;
+mod map;
+mod scenario;
+
+use std::path::{Path, PathBuf};
+
+pub use capabilities::{
+    Capability, Database, RobotKind, RobotType, RobotTypeId, Solid, Terrain, TerrainId, TARGET,
+};
+pub use fleet::{valid_id, Fleet, FleetRobot};
+pub use map::{Area, Cell, Map, Site, MAX_SIDE};
+pub use scenario::{CaptureConfig, ModelConfig, Scenario, TeamConfig};
+
+use crate::error::{Error, Result};
+
+/// The data directory: `capabilities/`, `maps/`, `fleets/`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DataDir {
+    root: PathBuf,
+}
+
+impl DataDir {
+    /// Where data is read from: `explicit` if given, else `$MIXRL_DATA_DIR`, else
+    /// `./data` when it holds `capabilities/terrains.csv`, else the `data/` directory
+    /// of the source tree this binary was built from.
+    pub fn resolve(explicit: Option<&Path>) -> Result<Self> {
+        let root = match explicit {
+            Some(p) => p.to_path_buf(),
+            None => match std::env::var_os("MIXRL_DATA_DIR") {
+                Some(p) => PathBuf::from(p),
+                None => {
+                    let local = PathBuf::from("data");
+                    if local.join("capabilities").join("terrains.csv").is_file() {
+                        local
+                    } else {
+                        Path::new(env!("CARGO_MANIFEST_DIR")).join("data")
+                    }
+                }
+            },
+        };
+        if !root.is_dir() {
+            return Err(Error::request(format!(
+                "--data-dir: {} is not a directory",
+                root.display()
+            )));
+        }
+        Ok(Self { root })
+    }
+
+    /// The root directory.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// Load the database from `capabilities/`.
+    pub fn database(&self) -> Result<Database> {
+        Database::load(&self.root.join("capabilities"))
+    }
+
+    /// Names of the bundled files in `sub` with extension `ext`, sorted.
+    pub fn bundled(&self, sub: &str, ext: &str) -> Vec<String> {
+        let mut names: Vec<String> = std::fs::read_dir(self.root.join(sub))
+            .map(|rd| {
+                rd.filter_map(|e| e.ok())
+                    .map(|e| e.path())
+                    .filter(|p| p.extension().is_some_and(|x| x == ext))
+                    .filter_map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+                    .collect()
+            })
+            .unwrap_or_default();
+        names.sort();
+        names
+    }
+
+    fn resolve_file(&self, what: &str, sub: &str, ext: &str, arg: &str) -> Result<PathBuf> {
+        let looks_like_path =
+            arg.contains('/') || arg.contains('\\') || arg.ends_with(&format!(".{ext}"));
+        if looks_like_path {
+            return Ok(PathBuf::from(arg));
+        }
+        let p = self.root.join(sub).join(format!("{arg}.{ext}"));
+        if p.is_file() {
+            Ok(p)
+        } else {
+            Err(Error::request(format!(
+                "--{what}: unknown {what} '{arg}' (bundled: {}; or give a path to a .{ext} file)",
+                self.bundled(sub, ext).join(", ")
+            )))
+        }
+    }
+
+    /// The path of map `arg`: a bundled name (`risman_plaza`) or a path.
+    pub fn map_path(&self, arg: &str) -> Result<PathBuf> {
+        self.resolve_file("map", "maps", "toml", arg)
+    }
+
+    /// The path of fleet `arg`: a bundled name (`paper`) or a path.
+    pub fn fleet_path(&self, arg: &str) -> Result<PathBuf> {
+        self.resolve_file("fleet", "fleets", "csv", arg)
+    }
+
+    /// Load map `arg` (bundled name or path).
+    pub fn map(&self, arg: &str, db: &Database) -> Result<Map> {
+        Map::load(&self.map_path(arg)?, db)
+    }
+
+    /// Load fleet `arg` (bundled name or path).
+    pub fn fleet(&self, arg: &str, db: &Database) -> Result<Fleet> {
+        Fleet::load(&self.fleet_path(arg)?, db)
+    }
+}

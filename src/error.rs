@@ -1,0 +1,141 @@
+//! The crate's error type. Every error that comes from input names where it came
+//! from: `file:line: field: what is wrong` (or `file:line:col` inside a map grid).
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Result with the crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// A problem in an input file, located as precisely as the format allows.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DataError {
+    /// The file, as the user named it (or a label such as `<string>`).
+    pub path: PathBuf,
+    /// 1-based line in the file, when known.
+    pub line: Option<usize>,
+    /// 1-based column in the line, when known (map grids).
+    pub col: Option<usize>,
+    /// The field (CSV column, TOML key) at fault; empty when the problem is the whole file.
+    pub field: String,
+    /// What is wrong, lower case, no trailing period.
+    pub message: String,
+}
+
+impl DataError {
+    /// A problem at `path:line` in `field`.
+    pub fn new(
+        path: impl AsRef<Path>,
+        line: Option<usize>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
+        Self {
+            path: path.as_ref().to_path_buf(),
+            line,
+            col: None,
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// The same error at column `col`.
+    pub fn at_col(mut self, col: usize) -> Self {
+        self.col = Some(col);
+        self
+    }
+}
+
+impl fmt::Display for DataError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.path.display())?;
+        if let Some(line) = self.line {
+            write!(f, ":{line}")?;
+            if let Some(col) = self.col {
+                write!(f, ":{col}")?;
+            }
+        }
+        if !self.field.is_empty() {
+            write!(f, ": {}", self.field)?;
+        }
+        write!(f, ": {}", self.message)
+    }
+}
+
+impl std::error::Error for DataError {}
+
+/// Every error of the crate.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be read.
+    #[error("{}: cannot read: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A file could not be written.
+    #[error("{}: cannot write: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// An input file is malformed or inconsistent.
+    #[error(transparent)]
+    Data(#[from] DataError),
+    /// A request that cannot be served as asked (unknown area, size out of range, ...).
+    /// The string names the option at fault, e.g. `--size: 7 is outside 1..=4`.
+    #[error("{0}")]
+    Request(String),
+}
+
+impl Error {
+    /// Shorthand for [`Error::Request`].
+    pub fn request(msg: impl Into<String>) -> Self {
+        Error::Request(msg.into())
+    }
+}
+
+/// Read a whole file to a string, naming it on failure.
+pub fn read_to_string(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|source| Error::Read {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// 1-based line and column of byte offset `pos` in `text`.
+pub fn line_col(text: &str, pos: usize) -> (usize, usize) {
+    let pos = pos.min(text.len());
+    let before = &text[..pos];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rfind('\n').map_or(pos, |nl| pos - nl - 1) + 1;
+    (line, col)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn display_names_file_line_col_and_field() {
+        let e = DataError::new("data/maps/a.toml", Some(14), "grid", "unknown glyph 'x'").at_col(7);
+        assert_eq!(
+            e.to_string(),
+            "data/maps/a.toml:14:7: grid: unknown glyph 'x'"
+        );
+        let e = DataError::new("f.csv", None, "", "empty file");
+        assert_eq!(e.to_string(), "f.csv: empty file");
+    }
+
+    #[test]
+    fn line_col_counts_from_one() {
+        let t = "ab\ncde\nf";
+        assert_eq!(line_col(t, 0), (1, 1));
+        assert_eq!(line_col(t, 4), (2, 2));
+        assert_eq!(line_col(t, 7), (3, 1));
+    }
+}

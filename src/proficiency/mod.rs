@@ -1,0 +1,280 @@
+//! The proficiency model v1: f_eta per terrain, f_p per team and area, the threshold ξ.
+//!
+//! Uses [`crate::db`] only. For a task area T, a team S (a multiset of robot types)
+//! and the target type c, with quorum q:
+//!
+//! - A_e = (cells of terrain e in T) × cell_size², w_e = A_e / Σ A_e, E_T = { e : A_e > 0 };
+//! - if v_max(c, e) = 0 the target cannot be in e and f_eta(e, S) = 1; otherwise
+//!   - s_e = v_(q) / (v_(q) + v_c^e), v_(q) the q-th largest v_max(i, e) over S (0 if |S| < q),
+//!   - o_e = 1 − Π_{i∈S} (1 − min(1, π r_i² / A_e)), r_i = obs_radius(i, e),
+//!   - f_eta(e, S) = (s_e · o_e)^{w_e};
+//! - f_p(T, S) = Π_{e∈E_T} f_eta(e, S); S is proficient for T when f_p > ξ.
+//!
+//! Products run over terrains in `terrains.csv` order and over robots in
+//! `robots.csv` type order, so equal compositions give bit-equal values.
+//!
+//! ```
+//! use mixrl::db::DataDir;
+//! use mixrl::proficiency::{AreaProfile, Composition, Scorer};
+//! let data = DataDir::resolve(None).unwrap();
+//! let db = data.database().unwrap();
+//! let map = data.map("risman_plaza", &db).unwrap();
+//! let scorer = Scorer::new(&db, AreaProfile::new(&map, &map.areas[0], &db), 2);
+//! let uavs = Composition::from_names(&db, &["firefly", "iris"]).unwrap();
+//! let ugvs = Composition::from_names(&db, &["husky", "husky"]).unwrap();
+//! assert!(scorer.f_p(&uavs) > 0.25 && scorer.f_p(&ugvs) < 0.25);
+//! ```
+
+use std::f64::consts::PI;
+
+use crate::db::{Area, Database, Map, RobotTypeId, TerrainId};
+
+/// The terrain make-up of a task area.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AreaProfile {
+    /// Side of a cell in metres.
+    pub cell_size_m: f64,
+    /// The terrains present (A_e > 0), in database order.
+    pub shares: Vec<TerrainShare>,
+}
+
+/// One terrain's share of an area.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TerrainShare {
+    /// The terrain.
+    pub terrain: TerrainId,
+    /// Number of cells.
+    pub cells: u64,
+    /// A_e in m².
+    pub area_m2: f64,
+    /// w_e = A_e / Σ A_e.
+    pub weight: f64,
+}
+
+impl AreaProfile {
+    /// The profile of `area` of `map`.
+    pub fn new(map: &Map, area: &Area, db: &Database) -> Self {
+        Self::from_counts(
+            &map.terrain_counts(area, db.terrains().len()),
+            map.cell_size_m,
+        )
+    }
+
+    /// The profile from cell counts per terrain (indexed by terrain id).
+    pub fn from_counts(counts: &[u64], cell_size_m: f64) -> Self {
+        let cell_m2 = cell_size_m * cell_size_m;
+        let areas: Vec<f64> = counts.iter().map(|&n| n as f64 * cell_m2).collect();
+        let total: f64 = areas.iter().sum();
+        let shares = counts
+            .iter()
+            .zip(&areas)
+            .enumerate()
+            .filter(|(_, (&n, _))| n > 0)
+            .map(|(i, (&n, &a))| TerrainShare {
+                terrain: TerrainId(i as u8),
+                cells: n,
+                area_m2: a,
+                weight: a / total,
+            })
+            .collect();
+        Self {
+            cell_size_m,
+            shares,
+        }
+    }
+
+    /// Σ A_e in m².
+    pub fn total_m2(&self) -> f64 {
+        self.shares.iter().map(|s| s.area_m2).sum()
+    }
+}
+
+/// A team's composition: how many robots of each type (indexed by [`RobotTypeId::index`]).
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Composition {
+    counts: Vec<u32>,
+}
+
+impl Composition {
+    /// From counts per robot type; `counts.len()` must equal the number of robot types.
+    pub fn new(counts: Vec<u32>) -> Self {
+        Self { counts }
+    }
+
+    /// From a list of robot type names (repeats count).
+    pub fn from_names(db: &Database, names: &[&str]) -> Option<Self> {
+        let mut counts = vec![0; db.robots().len()];
+        for n in names {
+            counts[db.robot_by_name(n)?.index()] += 1;
+        }
+        Some(Self { counts })
+    }
+
+    /// From robot types (repeats count).
+    pub fn from_types(n_types: usize, types: impl IntoIterator<Item = RobotTypeId>) -> Self {
+        let mut counts = vec![0; n_types];
+        for t in types {
+            counts[t.index()] += 1;
+        }
+        Self { counts }
+    }
+
+    /// Count of each type.
+    pub fn counts(&self) -> &[u32] {
+        &self.counts
+    }
+
+    /// Team size |S|.
+    pub fn size(&self) -> u32 {
+        self.counts.iter().sum()
+    }
+}
+
+/// One terrain's factors for a team: what `--explain` prints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TerrainFactor {
+    /// The terrain and its share.
+    pub share: TerrainShare,
+    /// False when v_max(target, e) = 0 (the target cannot be there, f_eta = 1).
+    pub target_present: bool,
+    /// Speed factor s_e (NaN when the target is absent).
+    pub s: f64,
+    /// Sensing factor o_e (NaN when the target is absent).
+    pub o: f64,
+    /// f_eta(e, S).
+    pub f_eta: f64,
+}
+
+#[derive(Debug, Clone)]
+struct TerrainTerms {
+    share: TerrainShare,
+    /// v_max of the target on this terrain.
+    v_target: f64,
+    /// Per robot type: v_max on this terrain.
+    v: Vec<f64>,
+    /// Per robot type: 1 − min(1, π r² / A_e).
+    miss: Vec<f64>,
+}
+
+/// Scores teams for one area: the per-terrain terms are computed once.
+#[derive(Debug, Clone)]
+pub struct Scorer {
+    profile: AreaProfile,
+    terms: Vec<TerrainTerms>,
+    quorum: u32,
+    n_types: usize,
+}
+
+impl Scorer {
+    /// A scorer for `profile` with capture quorum `quorum` (q ≥ 1).
+    pub fn new(db: &Database, profile: AreaProfile, quorum: u32) -> Self {
+        assert!(quorum >= 1, "quorum must be at least 1");
+        let terms = profile
+            .shares
+            .iter()
+            .map(|sh| {
+                let v = db
+                    .robot_ids()
+                    .map(|r| db.capability(r, sh.terrain).v_max)
+                    .collect();
+                let miss = db
+                    .robot_ids()
+                    .map(|r| {
+                        let rad = db.capability(r, sh.terrain).obs_radius;
+                        1.0 - (PI * rad * rad / sh.area_m2).min(1.0)
+                    })
+                    .collect();
+                TerrainTerms {
+                    share: *sh,
+                    v_target: db.capability(db.target(), sh.terrain).v_max,
+                    v,
+                    miss,
+                }
+            })
+            .collect();
+        Self {
+            profile,
+            terms,
+            quorum,
+            n_types: db.robots().len(),
+        }
+    }
+
+    /// The area profile.
+    pub fn profile(&self) -> &AreaProfile {
+        &self.profile
+    }
+
+    /// Number of robot types in the database (the length of a [`Composition`]).
+    pub fn n_types(&self) -> usize {
+        self.n_types
+    }
+
+    /// The quorum q.
+    pub fn quorum(&self) -> u32 {
+        self.quorum
+    }
+
+    fn factor(&self, t: &TerrainTerms, comp: &Composition, speeds: &mut Vec<f64>) -> TerrainFactor {
+        if t.v_target == 0.0 {
+            return TerrainFactor {
+                share: t.share,
+                target_present: false,
+                s: f64::NAN,
+                o: f64::NAN,
+                f_eta: 1.0,
+            };
+        }
+        speeds.clear();
+        let mut miss = 1.0;
+        for (ty, &n) in comp.counts.iter().enumerate() {
+            for _ in 0..n {
+                speeds.push(t.v[ty]);
+                miss *= t.miss[ty];
+            }
+        }
+        speeds.sort_by(|a, b| b.total_cmp(a));
+        let vq = speeds.get(self.quorum as usize - 1).copied().unwrap_or(0.0);
+        let s = vq / (vq + t.v_target);
+        let o = 1.0 - miss;
+        TerrainFactor {
+            share: t.share,
+            target_present: true,
+            s,
+            o,
+            f_eta: (s * o).powf(t.share.weight),
+        }
+    }
+
+    /// f_p(T, S) for composition `comp`.
+    pub fn f_p(&self, comp: &Composition) -> f64 {
+        let mut speeds = Vec::with_capacity(comp.size() as usize);
+        self.terms
+            .iter()
+            .map(|t| self.factor(t, comp, &mut speeds).f_eta)
+            .product()
+    }
+
+    /// Every terrain's factors for `comp`; their f_eta multiply, in order, to [`Scorer::f_p`].
+    pub fn explain(&self, comp: &Composition) -> Vec<TerrainFactor> {
+        let mut speeds = Vec::new();
+        self.terms
+            .iter()
+            .map(|t| self.factor(t, comp, &mut speeds))
+            .collect()
+    }
+}
+
+/// exp(−t_(q) / τ): the response factor of multi-area planning, with `times_s` the
+/// travel times of the team's robots (∞ where unreachable). 0 when fewer than q can arrive.
+pub fn response_factor(times_s: &[f64], quorum: u32, tau_s: f64) -> f64 {
+    let mut t: Vec<f64> = times_s.to_vec();
+    t.sort_by(|a, b| a.total_cmp(b));
+    match t.get(quorum as usize - 1) {
+        Some(&tq) if tq.is_finite() => (-tq / tau_s).exp(),
+        _ => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests;
