@@ -1,1 +1,75 @@
-fn main() {}
+//! Benchmarks: scoring one team, ranking fleets, and the whole `mixrl teams` process.
+//!
+//! `cargo bench` measures; `cargo test` runs each benchmark once (criterion test mode).
+
+use std::hint::black_box;
+use std::process::Command;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use mixrl::db::{DataDir, Fleet};
+use mixrl::optimize::{rank, RankRequest};
+use mixrl::proficiency::{AreaProfile, Composition, Scorer};
+
+fn scoring(c: &mut Criterion) {
+    let data = DataDir::resolve(None).unwrap();
+    let db = data.database().unwrap();
+    let mut g = c.benchmark_group("f_p");
+    g.throughput(Throughput::Elements(1));
+    for m in ["risman_plaza", "student_center"] {
+        let map = data.map(m, &db).unwrap();
+        let scorer = Scorer::new(&db, AreaProfile::new(&map, &map.areas[0], &db), 2);
+        let comp = Composition::from_names(&db, &["firefly", "iris", "husky"]).unwrap();
+        g.bench_function(m, |b| b.iter(|| black_box(&scorer).f_p(black_box(&comp))));
+    }
+    g.finish();
+}
+
+fn ranking(c: &mut Criterion) {
+    let data = DataDir::resolve(None).unwrap();
+    let db = data.database().unwrap();
+    let map = data.map("student_center", &db).unwrap();
+    let scorer = Scorer::new(&db, AreaProfile::new(&map, &map.areas[0], &db), 2);
+    let big = |n_each: usize| {
+        let robots = ["firefly", "iris", "husky"].iter().flat_map(|t| {
+            let ty = db.robot_by_name(t).unwrap();
+            (0..n_each).map(move |i| (format!("{t}{i:03}"), ty))
+        });
+        Fleet::new("synthetic", &db, robots.collect::<Vec<_>>()).unwrap()
+    };
+    let cases = [
+        ("paper_size2", data.fleet("paper", &db).unwrap(), 2, 2),
+        ("campus_size1-12", data.fleet("campus", &db).unwrap(), 1, 12),
+        ("synthetic90_size2-6", big(30), 2, 6),
+    ];
+    let mut g = c.benchmark_group("rank");
+    for (name, fleet, lo, hi) in &cases {
+        let req = RankRequest { min_size: *lo, max_size: *hi, xi: 0.25, top: 5 };
+        let subsets = rank(&scorer, fleet, &req).subsets;
+        g.throughput(Throughput::Elements(subsets.min(u64::MAX as u128) as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(name), &req, |b, req| {
+            b.iter(|| rank(black_box(&scorer), black_box(fleet), black_box(req)))
+        });
+    }
+    g.finish();
+}
+
+fn process(c: &mut Criterion) {
+    let exe = env!("CARGO_BIN_EXE_mixrl");
+    let mut g = c.benchmark_group("process");
+    g.sample_size(20);
+    for (name, args) in [
+        ("teams_default", vec!["teams"]),
+        ("teams_campus_all_areas", vec!["teams", "--map", "campus", "--fleet", "campus", "--size", "2..4"]),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let out = Command::new(exe).args(&args).output().unwrap();
+                assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, scoring, ranking, process);
+criterion_main!(benches);

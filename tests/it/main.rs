@@ -1,1 +1,9 @@
+//! One integration-test binary (so the crate is linked once): CLI tests on the built
+//! binary, bad-input tests, property tests and the README example.
 
+mod bad_input;
+mod cli;
+mod props;
+mod readme;
+mod story;
+mod util;

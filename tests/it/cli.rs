@@ -1,0 +1,160 @@
+//! The built binary: exit codes, CSV output, files.
+
+use crate::util::{assert_error, mixrl, scratch_data, stderr, stdout};
+
+#[test]
+fn teams_default_is_plaza_paper_fleet_size_two() {
+    let o = mixrl(&["teams", "--format", "csv"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    let mut lines = out.lines();
+    assert_eq!(lines.next(), Some("map,area,rank,size,robots,types,f_p,proficient"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // 4 robots, pairs: C(4,2) = 6 subsets, top 5 listed.
+    assert_eq!(rows.len(), 5);
+    assert_eq!(rows[0][..6], ["risman_plaza", "plaza", "1", "2", "police1+police2", "firefly+iris"]);
+    assert_eq!(rows[0][7], "true");
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r[2], (i + 1).to_string());
+        // At least 12 significant digits.
+        let digits = r[6].chars().filter(|c| c.is_ascii_digit()).skip_while(|&c| c == '0').count();
+        assert!(digits >= 12, "{}", r[6]);
+    }
+    let fps: Vec<f64> = rows.iter().map(|r| r[6].parse().unwrap()).collect();
+    assert!(fps.windows(2).all(|w| w[0] >= w[1]), "{fps:?}");
+}
+
+#[test]
+fn no_proficient_team_exits_one_and_names_area_best_and_xi() {
+    let o = mixrl(&["teams", "--xi", "0.9"]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("risman_plaza/plaza"), "{err}");
+    assert!(err.contains("best f_p 0.55"), "{err}");
+    assert!(err.contains("xi 0.9"), "{err}");
+    // The ranking is still printed.
+    assert!(stdout(&o).contains("police1+police2"));
+}
+
+#[test]
+fn campus_every_area_and_size_range() {
+    let o = mixrl(&["teams", "--map", "campus", "--fleet", "campus", "--size", "2..3", "--top", "2", "--format", "csv"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    let areas: Vec<&str> = out.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).collect();
+    assert_eq!(areas, ["risman_plaza", "risman_plaza", "library", "library", "student_center", "student_center"]);
+}
+
+#[test]
+fn single_area_selection_and_unknown_area() {
+    let o = mixrl(&["teams", "--map", "campus", "--area", "library", "--format", "csv"]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(stdout(&o).lines().skip(1).all(|l| l.starts_with("campus,library,")));
+    let o = mixrl(&["teams", "--map", "campus", "--area", "gym"]);
+    assert_error(&o, &["--area", "gym", "risman_plaza, library, student_center"]);
+}
+
+#[test]
+fn explain_csv_factors_multiply_to_f_p() {
+    let o = mixrl(&["teams", "--map", "library", "--explain", "--format", "csv", "--top", "3"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    let mut rdr = csv::Reader::from_reader(out.as_bytes());
+    let h = rdr.headers().unwrap().clone();
+    assert_eq!(&h[8], "terrain");
+    let mut prod = std::collections::BTreeMap::<String, (f64, f64)>::new();
+    for r in rdr.records() {
+        let r = r.unwrap();
+        let e = prod.entry(r[2].to_string()).or_insert((1.0, r[6].parse().unwrap()));
+        e.0 *= r[14].parse::<f64>().unwrap();
+    }
+    assert_eq!(prod.len(), 3);
+    for (rank, (p, f)) in prod {
+        assert!((p - f).abs() < 1e-12, "rank {rank}: {p} vs {f}");
+    }
+}
+
+#[test]
+fn out_writes_file_atomically() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("teams.csv");
+    std::fs::write(&path, "previous").unwrap();
+    let o = mixrl(&["teams", "--format", "csv", "--out", path.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(stdout(&o).is_empty());
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.starts_with("map,area,rank"));
+    // A failing run leaves the old file untouched.
+    let o = mixrl(&["teams", "--map", "nowhere", "--out", path.to_str().unwrap()]);
+    assert_error(&o, &["--map", "nowhere"]);
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn size_outside_fleet_is_an_error() {
+    assert_error(&mixrl(&["teams", "--size", "5"]), &["--size", "1..=4"]);
+    assert_error(&mixrl(&["teams", "--size", "0"]), &["--size"]);
+    assert_error(&mixrl(&["teams", "--size", "3..2"]), &["--size", "empty"]);
+    assert_error(&mixrl(&["teams", "--size", "two"]), &["--size"]);
+}
+
+#[test]
+fn bad_xi_and_top() {
+    assert_error(&mixrl(&["teams", "--xi", "NaN"]), &["--xi"]);
+    assert_error(&mixrl(&["teams", "--xi", "1.5"]), &["--xi"]);
+    assert_error(&mixrl(&["teams", "--top", "0"]), &["--top"]);
+}
+
+#[test]
+fn map_and_fleet_by_path() {
+    let o = mixrl(&["teams", "--map", "data/maps/student_center.toml", "--fleet", "data/fleets/campus.csv", "--format", "csv", "--top", "1"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("student_center,student_center,1,2,"));
+}
+
+#[test]
+fn unreadable_file_names_the_path() {
+    let d = scratch_data();
+    let data = d.path().join("data");
+    std::fs::remove_file(data.join("capabilities/robots.csv")).unwrap();
+    let o = mixrl(&["teams", "--data-dir", data.to_str().unwrap()]);
+    assert_error(&o, &["robots.csv", "cannot read"]);
+    let o = mixrl(&["teams", "--fleet", "does/not/exist.csv"]);
+    assert_error(&o, &["does/not/exist.csv", "cannot read"]);
+}
+
+#[test]
+fn config_prints_defaults_and_is_used() {
+    let o = mixrl(&["config"]);
+    assert_eq!(o.status.code(), Some(0));
+    let text = stdout(&o);
+    assert!(text.contains("[model]") && text.contains("xi = 0.25") && text.contains("quorum = 2"));
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("c.toml");
+    std::fs::write(&p, "[model]\nxi = 0.6\n").unwrap();
+    // Plaza's best pair is 0.55 < 0.6: exit 1.
+    let o = mixrl(&["teams", "--config", p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    std::fs::write(&p, "[model]\nxi = 0.6\nquorum = 0\n").unwrap();
+    assert_error(&mixrl(&["teams", "--config", p.to_str().unwrap()]), &["c.toml:3", "model.quorum"]);
+}
+
+#[test]
+fn show_lists_capabilities_areas_and_fleets() {
+    let o = mixrl(&["show", "--map", "student_center", "--fleet", "paper"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s = stdout(&o);
+    assert!(s.contains("7/2/30"), "iris open row: {s}");
+    assert!(s.contains("area student_center"));
+    assert!(s.contains("covered"));
+    assert!(s.contains("police4  husky"));
+}
+
+#[test]
+fn usage_errors_exit_two() {
+    let o = mixrl(&["teams", "--bogus"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = mixrl(&["--help"]);
+    assert_eq!(o.status.code(), Some(0));
+}
