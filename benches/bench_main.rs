@@ -43,13 +43,55 @@ fn ranking(c: &mut Criterion) {
     ];
     let mut g = c.benchmark_group("rank");
     for (name, fleet, lo, hi) in &cases {
-        let req = RankRequest { min_size: *lo, max_size: *hi, xi: 0.25, top: 5 };
+        let req = RankRequest {
+            min_size: *lo,
+            max_size: *hi,
+            xi: 0.25,
+            top: 5,
+        };
         let subsets = rank(&scorer, fleet, &req).subsets;
         g.throughput(Throughput::Elements(subsets.min(u64::MAX as u128) as u64));
         g.bench_with_input(BenchmarkId::from_parameter(name), &req, |b, req| {
             b.iter(|| rank(black_box(&scorer), black_box(fleet), black_box(req)))
         });
     }
+    g.finish();
+
+    // Baseline in the same run: score every subset one by one, then sort (what a
+    // hand-written enumeration does), against the composition ranking above.
+    let campus = data.fleet("campus", &db).unwrap();
+    let mut g = c.benchmark_group("rank_vs_brute_force_campus_size1-12");
+    let req = RankRequest {
+        min_size: 1,
+        max_size: 12,
+        xi: 0.25,
+        top: 5,
+    };
+    g.bench_function("compositions", |b| {
+        b.iter(|| rank(black_box(&scorer), black_box(&campus), &req))
+    });
+    g.bench_function("brute_force", |b| {
+        b.iter(|| {
+            let n = campus.len();
+            let mut all: Vec<(f64, usize, String)> = (1u32..(1 << n))
+                .map(|mask| {
+                    let members: Vec<usize> = (0..n).filter(|i| mask & (1 << i) != 0).collect();
+                    let comp = Composition::from_types(
+                        db.robots().len(),
+                        members.iter().map(|&i| campus.robots()[i].robot),
+                    );
+                    let ids: Vec<&str> = members
+                        .iter()
+                        .map(|&i| campus.robots()[i].id.as_str())
+                        .collect();
+                    (scorer.f_p(&comp), members.len(), ids.join("+"))
+                })
+                .collect();
+            all.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+            all.truncate(5);
+            black_box(all)
+        })
+    });
     g.finish();
 }
 
@@ -58,13 +100,23 @@ fn process(c: &mut Criterion) {
     let mut g = c.benchmark_group("process");
     g.sample_size(20);
     for (name, args) in [
+        ("baseline_version", vec!["--version"]),
         ("teams_default", vec!["teams"]),
-        ("teams_campus_all_areas", vec!["teams", "--map", "campus", "--fleet", "campus", "--size", "2..4"]),
+        (
+            "teams_campus_all_areas",
+            vec![
+                "teams", "--map", "campus", "--fleet", "campus", "--size", "2..4",
+            ],
+        ),
     ] {
         g.bench_function(name, |b| {
             b.iter(|| {
                 let out = Command::new(exe).args(&args).output().unwrap();
-                assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+                assert!(
+                    out.status.success(),
+                    "{name}: {}",
+                    String::from_utf8_lossy(&out.stderr)
+                );
             })
         });
     }

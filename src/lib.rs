@@ -41,3 +41,8 @@ pub mod db;
 pub mod error;
 pub mod optimize;
 pub mod proficiency;
+
+/// The README's Rust example, compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -7,18 +7,28 @@ use mixrl::db::{Database, Fleet, Map};
 use crate::util::{assert_error, data_dir, mixrl, scratch_data};
 
 const T: &str = "terrain,glyph,solid_for,description\nopen,.,none,x\nwall,#,ground,y\n";
-const R: &str = "robot,kind,body_radius,description\nuav,uav,0.3,\nugv,ugv,0.5,\ncriminal,ugv,0.4,\n";
+const R: &str =
+    "robot,kind,body_radius,description\nuav,uav,0.3,\nugv,ugv,0.5,\ncriminal,ugv,0.4,\n";
 const C: &str = "robot,terrain,v_max,accel,obs_radius\n\
 uav,open,4,1,2\nuav,wall,4,1,2\nugv,open,1,0.1,1\nugv,wall,0,0,0\ncriminal,open,1,0.1,1\ncriminal,wall,0,0,0\n";
 
 fn db_err(t: &str, r: &str, c: &str) -> String {
-    Database::parse((Path::new("t.csv"), t), (Path::new("r.csv"), r), (Path::new("c.csv"), c))
-        .unwrap_err()
-        .to_string()
+    Database::parse(
+        (Path::new("t.csv"), t),
+        (Path::new("r.csv"), r),
+        (Path::new("c.csv"), c),
+    )
+    .unwrap_err()
+    .to_string()
 }
 
 fn db() -> Database {
-    Database::parse((Path::new("t.csv"), T), (Path::new("r.csv"), R), (Path::new("c.csv"), C)).unwrap()
+    Database::parse(
+        (Path::new("t.csv"), T),
+        (Path::new("r.csv"), R),
+        (Path::new("c.csv"), C),
+    )
+    .unwrap()
 }
 
 const MAP: &str = r#"name = "m"
@@ -47,7 +57,9 @@ y = 1
 "#;
 
 fn map_err(text: &str) -> String {
-    Map::parse(Path::new("m.toml"), text, &db()).unwrap_err().to_string()
+    Map::parse(Path::new("m.toml"), text, &db())
+        .unwrap_err()
+        .to_string()
 }
 
 #[test]
@@ -59,29 +71,47 @@ fn the_fixture_itself_is_valid() {
 #[test]
 fn unknown_glyph_names_line_and_column() {
     let e = map_err(&MAP.replace("....\n\"\"\"", "..x.\n\"\"\""));
-    assert_eq!(e, "m.toml:5:3: grid: unknown glyph 'x' at cell x=2, y=1 (not in terrains.csv)");
+    assert_eq!(
+        e,
+        "m.toml:5:3: grid: unknown glyph 'x' at cell x=2, y=1 (not in terrains.csv)"
+    );
 }
 
 #[test]
 fn ragged_grid_rows() {
     let e = map_err(&MAP.replace("....\n\"\"\"", "...\n\"\"\""));
-    assert!(e.starts_with("m.toml:5:4: grid: ragged grid: row 1 has 3 cells, row 0 has 4"), "{e}");
+    assert!(
+        e.starts_with("m.toml:5:4: grid: ragged grid: row 1 has 3 cells, row 0 has 4"),
+        "{e}"
+    );
 }
 
 #[test]
 fn missing_and_duplicate_capability_rows() {
     let e = db_err(T, R, &C.replace("ugv,wall,0,0,0\n", ""));
-    assert!(e.starts_with("c.csv: robot: missing row for robot 'ugv' on terrain 'wall'"), "{e}");
+    assert!(
+        e.starts_with("c.csv: robot: missing row for robot 'ugv' on terrain 'wall'"),
+        "{e}"
+    );
     let e = db_err(T, R, &format!("{C}uav,open,4,1,2\n"));
-    assert!(e.starts_with("c.csv:8: terrain: duplicate row for uav on open (first on line 2)"), "{e}");
+    assert!(
+        e.starts_with("c.csv:8: terrain: duplicate row for uav on open (first on line 2)"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unknown_robot_or_terrain_in_capabilities() {
     let e = db_err(T, R, &C.replace("uav,open", "ufo,open"));
-    assert!(e.starts_with("c.csv:2: robot: unknown robot type 'ufo'"), "{e}");
+    assert!(
+        e.starts_with("c.csv:2: robot: unknown robot type 'ufo'"),
+        "{e}"
+    );
     let e = db_err(T, R, &C.replace("uav,open", "uav,lava"));
-    assert!(e.starts_with("c.csv:2: terrain: unknown terrain 'lava'"), "{e}");
+    assert!(
+        e.starts_with("c.csv:2: terrain: unknown terrain 'lava'"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -101,7 +131,10 @@ fn negative_nan_infinite_and_malformed_numbers() {
 #[test]
 fn malformed_csv_structure() {
     let e = db_err(T, R, &C.replace("uav,open,4,1,2", "uav,open,4,1"));
-    assert!(e.starts_with("c.csv:2: row has 4 fields, the header has 5"), "{e}");
+    assert!(
+        e.starts_with("c.csv:2: row has 4 fields, the header has 5"),
+        "{e}"
+    );
     let e = db_err(T, R, &C.replace("v_max", "vmax"));
     assert!(e.starts_with("c.csv:1: vmax: header is"), "{e}");
     let e = db_err(&T.replace("open,.,none", "open,..,none"), R, C);
@@ -111,15 +144,24 @@ fn malformed_csv_structure() {
     let e = db_err(T, &R.replace("criminal,ugv,0.4,\n", ""), C);
     assert!(e.starts_with("r.csv: robot: no 'criminal' row"), "{e}");
     let e = db_err(T, R, &C.replace("ugv,wall,0,0,0", "ugv,wall,1,0.1,0"));
-    assert!(e.starts_with("c.csv:5: v_max: v_max of ugv on wall must be 0"), "{e}");
+    assert!(
+        e.starts_with("c.csv:5: v_max: v_max of ugv on wall must be 0"),
+        "{e}"
+    );
 }
 
 #[test]
 fn area_out_of_bounds_or_empty() {
     let e = map_err(&MAP.replace("x1 = 3", "x1 = 4"));
-    assert!(e.starts_with("m.toml:7: areas[0].x1: 4 is outside the grid"), "{e}");
+    assert!(
+        e.starts_with("m.toml:7: areas[0].x1: 4 is outside the grid"),
+        "{e}"
+    );
     let e = map_err(&MAP.replace("x0 = 0", "x0 = 2").replace("x1 = 3", "x1 = 1"));
-    assert!(e.starts_with("m.toml:7: areas[0].x1: area 'a' is empty"), "{e}");
+    assert!(
+        e.starts_with("m.toml:7: areas[0].x1: area 'a' is empty"),
+        "{e}"
+    );
     let e = map_err(&MAP.replace("y0 = 0\nx1", "y0 = -1\nx1"));
     assert!(e.contains("areas[0].y0: -1 is outside the grid"), "{e}");
 }
@@ -127,15 +169,27 @@ fn area_out_of_bounds_or_empty() {
 #[test]
 fn soi_or_spawn_on_solid_terrain() {
     let e = map_err(&MAP.replace("x = 3\ny = 0", "x = 2\ny = 0"));
-    assert!(e.starts_with("m.toml:14: sois[0]: cell [2, 0] is on solid terrain 'wall'"), "{e}");
-    let e = map_err(&MAP.replace("[[police_spawns]]\nx = 0\ny = 1", "[[police_spawns]]\nx = 2\ny = 0"));
-    assert!(e.starts_with("m.toml:18: police_spawns[0]: cell [2, 0] is on solid terrain"), "{e}");
+    assert!(
+        e.starts_with("m.toml:14: sois[0]: cell [2, 0] is on solid terrain 'wall'"),
+        "{e}"
+    );
+    let e = map_err(&MAP.replace(
+        "[[police_spawns]]\nx = 0\ny = 1",
+        "[[police_spawns]]\nx = 2\ny = 0",
+    ));
+    assert!(
+        e.starts_with("m.toml:18: police_spawns[0]: cell [2, 0] is on solid terrain"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unknown_and_missing_map_keys() {
     let e = map_err(&MAP.replace("cell_size = 1.0", "cell_size = 1.0\nsize = 3"));
-    assert!(e.starts_with("m.toml:3:") && e.contains("unknown field `size`"), "{e}");
+    assert!(
+        e.starts_with("m.toml:3:") && e.contains("unknown field `size`"),
+        "{e}"
+    );
     let e = map_err(&MAP.replace("cell_size = 1.0\n", ""));
     assert!(e.contains("missing field `cell_size`"), "{e}");
     let e = map_err(&MAP.replace("cell_size = 1.0", "cell_size = nan"));
@@ -146,13 +200,27 @@ fn unknown_and_missing_map_keys() {
 fn fleet_unknown_robot_and_duplicate_id() {
     let db = db();
     let e = Fleet::parse(Path::new("f.csv"), "id,robot\np1,uav\np2,tank\n", &db).unwrap_err();
-    assert_eq!(e.to_string(), "f.csv:3: robot: unknown robot type 'tank' (not in robots.csv)");
+    assert_eq!(
+        e.to_string(),
+        "f.csv:3: robot: unknown robot type 'tank' (not in robots.csv)"
+    );
     let e = Fleet::parse(Path::new("f.csv"), "id,robot\np1,uav\np1,ugv\n", &db).unwrap_err();
-    assert_eq!(e.to_string(), "f.csv:3: id: duplicate id 'p1' (first on line 2)");
+    assert_eq!(
+        e.to_string(),
+        "f.csv:3: id: duplicate id 'p1' (first on line 2)"
+    );
     let e = Fleet::parse(Path::new("f.csv"), "id,robot\np 1,uav\n", &db).unwrap_err();
-    assert!(e.to_string().starts_with("f.csv:2: id: 'p 1' is not a valid id"), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("f.csv:2: id: 'p 1' is not a valid id"),
+        "{e}"
+    );
     let e = Fleet::parse(Path::new("f.csv"), "id,robot\np1,criminal\n", &db).unwrap_err();
-    assert!(e.to_string().starts_with("f.csv:2: robot: 'criminal' is the target type"), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("f.csv:2: robot: 'criminal' is the target type"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -162,25 +230,47 @@ fn bad_bundled_files_through_the_cli() {
     let ds = data.to_str().unwrap();
     let caps = data.join("capabilities/capabilities.csv");
     let orig = std::fs::read_to_string(&caps).unwrap();
-    std::fs::write(&caps, orig.replace("iris,open,7.0,2.0,30", "iris,open,7.0,2.0,NaN")).unwrap();
-    assert_error(&mixrl(&["teams", "--data-dir", ds]), &["capabilities.csv:8: obs_radius: NaN"]);
+    std::fs::write(
+        &caps,
+        orig.replace("iris,open,7.0,2.0,30", "iris,open,7.0,2.0,NaN"),
+    )
+    .unwrap();
+    assert_error(
+        &mixrl(&["teams", "--data-dir", ds]),
+        &["capabilities.csv:8: obs_radius: NaN"],
+    );
     std::fs::write(&caps, &orig).unwrap();
 
     let plaza = data.join("maps/risman_plaza.toml");
     let text = std::fs::read_to_string(&plaza).unwrap();
     std::fs::write(&plaza, text.replacen("====", "==x=", 1)).unwrap();
-    assert_error(&mixrl(&["teams", "--data-dir", ds]), &["risman_plaza.toml:7:3: grid: unknown glyph 'x'"]);
+    assert_error(
+        &mixrl(&["teams", "--data-dir", ds]),
+        &["risman_plaza.toml:7:3: grid: unknown glyph 'x'"],
+    );
 
     let fleet = data.join("fleets/paper.csv");
     std::fs::write(&fleet, "id,robot\npolice1,firefly\npolice1,iris\n").unwrap();
-    assert_error(&mixrl(&["teams", "--data-dir", ds, "--map", "library"]), &["paper.csv:3: id: duplicate id"]);
+    assert_error(
+        &mixrl(&["teams", "--data-dir", ds, "--map", "library"]),
+        &["paper.csv:3: id: duplicate id"],
+    );
     // The user's file was not touched by the failed run.
-    assert_eq!(std::fs::read_to_string(&fleet).unwrap(), "id,robot\npolice1,firefly\npolice1,iris\n");
+    assert_eq!(
+        std::fs::read_to_string(&fleet).unwrap(),
+        "id,robot\npolice1,firefly\npolice1,iris\n"
+    );
 }
 
 #[test]
 fn unknown_map_name_lists_bundled_maps() {
-    assert_error(&mixrl(&["teams", "--map", "mars"]), &["--map: unknown map 'mars'", "risman_plaza"]);
-    assert_error(&mixrl(&["teams", "--fleet", "navy"]), &["--fleet: unknown fleet 'navy'", "paper"]);
+    assert_error(
+        &mixrl(&["teams", "--map", "mars"]),
+        &["--map: unknown map 'mars'", "risman_plaza"],
+    );
+    assert_error(
+        &mixrl(&["teams", "--fleet", "navy"]),
+        &["--fleet: unknown fleet 'navy'", "paper"],
+    );
     let _ = data_dir();
 }

@@ -8,16 +8,33 @@ fn teams_default_is_plaza_paper_fleet_size_two() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
     let mut lines = out.lines();
-    assert_eq!(lines.next(), Some("map,area,rank,size,robots,types,f_p,proficient"));
+    assert_eq!(
+        lines.next(),
+        Some("map,area,rank,size,robots,types,f_p,proficient")
+    );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     // 4 robots, pairs: C(4,2) = 6 subsets, top 5 listed.
     assert_eq!(rows.len(), 5);
-    assert_eq!(rows[0][..6], ["risman_plaza", "plaza", "1", "2", "police1+police2", "firefly+iris"]);
+    assert_eq!(
+        rows[0][..6],
+        [
+            "risman_plaza",
+            "plaza",
+            "1",
+            "2",
+            "police1+police2",
+            "firefly+iris"
+        ]
+    );
     assert_eq!(rows[0][7], "true");
     for (i, r) in rows.iter().enumerate() {
         assert_eq!(r[2], (i + 1).to_string());
         // At least 12 significant digits.
-        let digits = r[6].chars().filter(|c| c.is_ascii_digit()).skip_while(|&c| c == '0').count();
+        let digits = r[6]
+            .chars()
+            .filter(|c| c.is_ascii_digit())
+            .skip_while(|&c| c == '0')
+            .count();
         assert!(digits >= 12, "{}", r[6]);
     }
     let fps: Vec<f64> = rows.iter().map(|r| r[6].parse().unwrap()).collect();
@@ -38,25 +55,59 @@ fn no_proficient_team_exits_one_and_names_area_best_and_xi() {
 
 #[test]
 fn campus_every_area_and_size_range() {
-    let o = mixrl(&["teams", "--map", "campus", "--fleet", "campus", "--size", "2..3", "--top", "2", "--format", "csv"]);
+    let o = mixrl(&[
+        "teams", "--map", "campus", "--fleet", "campus", "--size", "2..3", "--top", "2",
+        "--format", "csv",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    let areas: Vec<&str> = out.lines().skip(1).map(|l| l.split(',').nth(1).unwrap()).collect();
-    assert_eq!(areas, ["risman_plaza", "risman_plaza", "library", "library", "student_center", "student_center"]);
+    let areas: Vec<&str> = out
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(1).unwrap())
+        .collect();
+    assert_eq!(
+        areas,
+        [
+            "risman_plaza",
+            "risman_plaza",
+            "library",
+            "library",
+            "student_center",
+            "student_center"
+        ]
+    );
 }
 
 #[test]
 fn single_area_selection_and_unknown_area() {
-    let o = mixrl(&["teams", "--map", "campus", "--area", "library", "--format", "csv"]);
+    let o = mixrl(&[
+        "teams", "--map", "campus", "--area", "library", "--format", "csv",
+    ]);
     assert_eq!(o.status.code(), Some(0));
-    assert!(stdout(&o).lines().skip(1).all(|l| l.starts_with("campus,library,")));
+    assert!(stdout(&o)
+        .lines()
+        .skip(1)
+        .all(|l| l.starts_with("campus,library,")));
     let o = mixrl(&["teams", "--map", "campus", "--area", "gym"]);
-    assert_error(&o, &["--area", "gym", "risman_plaza, library, student_center"]);
+    assert_error(
+        &o,
+        &["--area", "gym", "risman_plaza, library, student_center"],
+    );
 }
 
 #[test]
 fn explain_csv_factors_multiply_to_f_p() {
-    let o = mixrl(&["teams", "--map", "library", "--explain", "--format", "csv", "--top", "3"]);
+    let o = mixrl(&[
+        "teams",
+        "--map",
+        "library",
+        "--explain",
+        "--format",
+        "csv",
+        "--top",
+        "3",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
     let mut rdr = csv::Reader::from_reader(out.as_bytes());
@@ -65,7 +116,9 @@ fn explain_csv_factors_multiply_to_f_p() {
     let mut prod = std::collections::BTreeMap::<String, (f64, f64)>::new();
     for r in rdr.records() {
         let r = r.unwrap();
-        let e = prod.entry(r[2].to_string()).or_insert((1.0, r[6].parse().unwrap()));
+        let e = prod
+            .entry(r[2].to_string())
+            .or_insert((1.0, r[6].parse().unwrap()));
         e.0 *= r[14].parse::<f64>().unwrap();
     }
     assert_eq!(prod.len(), 3);
@@ -108,7 +161,17 @@ fn bad_xi_and_top() {
 
 #[test]
 fn map_and_fleet_by_path() {
-    let o = mixrl(&["teams", "--map", "data/maps/student_center.toml", "--fleet", "data/fleets/campus.csv", "--format", "csv", "--top", "1"]);
+    let o = mixrl(&[
+        "teams",
+        "--map",
+        "data/maps/student_center.toml",
+        "--fleet",
+        "data/fleets/campus.csv",
+        "--format",
+        "csv",
+        "--top",
+        "1",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stdout(&o).contains("student_center,student_center,1,2,"));
 }
@@ -137,7 +200,10 @@ fn config_prints_defaults_and_is_used() {
     let o = mixrl(&["teams", "--config", p.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     std::fs::write(&p, "[model]\nxi = 0.6\nquorum = 0\n").unwrap();
-    assert_error(&mixrl(&["teams", "--config", p.to_str().unwrap()]), &["c.toml:3", "model.quorum"]);
+    assert_error(
+        &mixrl(&["teams", "--config", p.to_str().unwrap()]),
+        &["c.toml:3", "model.quorum"],
+    );
 }
 
 #[test]

@@ -10,8 +10,12 @@ use mixrl::proficiency::{AreaProfile, Composition, Scorer};
 fn database() -> impl Strategy<Value = Database> {
     (1usize..=4, 1usize..=3)
         .prop_flat_map(|(nt, np)| {
-            let solids = prop::collection::vec(prop_oneof![Just(Solid::None), Just(Solid::None), Just(Solid::Ground)], nt);
-            let kinds = prop::collection::vec(prop_oneof![Just(RobotKind::Uav), Just(RobotKind::Ugv)], np);
+            let solids = prop::collection::vec(
+                prop_oneof![Just(Solid::None), Just(Solid::None), Just(Solid::Ground)],
+                nt,
+            );
+            let kinds =
+                prop::collection::vec(prop_oneof![Just(RobotKind::Uav), Just(RobotKind::Ugv)], np);
             let caps = prop::collection::vec(
                 prop::collection::vec((prop_oneof![Just(0.0), 0.1f64..8.0], 0.0f64..40.0), nt),
                 np + 1,
@@ -22,14 +26,29 @@ fn database() -> impl Strategy<Value = Database> {
             let terrains: Vec<Terrain> = solids
                 .iter()
                 .enumerate()
-                .map(|(i, &s)| Terrain { name: format!("t{i}"), glyph: (b'a' + i as u8) as char, solid_for: s, description: String::new() })
+                .map(|(i, &s)| Terrain {
+                    name: format!("t{i}"),
+                    glyph: (b'a' + i as u8) as char,
+                    solid_for: s,
+                    description: String::new(),
+                })
                 .collect();
             let mut robots: Vec<RobotType> = kinds
                 .iter()
                 .enumerate()
-                .map(|(i, &k)| RobotType { name: format!("r{i}"), kind: k, body_radius_m: 0.3, description: String::new() })
+                .map(|(i, &k)| RobotType {
+                    name: format!("r{i}"),
+                    kind: k,
+                    body_radius_m: 0.3,
+                    description: String::new(),
+                })
                 .collect();
-            robots.push(RobotType { name: "criminal".into(), kind: RobotKind::Ugv, body_radius_m: 0.4, description: String::new() });
+            robots.push(RobotType {
+                name: "criminal".into(),
+                kind: RobotKind::Ugv,
+                body_radius_m: 0.4,
+                description: String::new(),
+            });
             let caps = caps
                 .iter()
                 .enumerate()
@@ -37,8 +56,16 @@ fn database() -> impl Strategy<Value = Database> {
                     row.iter()
                         .enumerate()
                         .map(|(t, &(v, obs))| {
-                            let v = if terrains[t].solid_for.blocks(robots[r].kind) { 0.0 } else { v };
-                            Capability { v_max: v, accel: 1.0, obs_radius: obs }
+                            let v = if terrains[t].solid_for.blocks(robots[r].kind) {
+                                0.0
+                            } else {
+                                v
+                            };
+                            Capability {
+                                v_max: v,
+                                accel: 1.0,
+                                obs_radius: obs,
+                            }
                         })
                         .collect()
                 })
@@ -49,19 +76,28 @@ fn database() -> impl Strategy<Value = Database> {
 
 /// A random area profile for `nt` terrains (at least one cell).
 fn profile(nt: usize) -> impl Strategy<Value = AreaProfile> {
-    (prop::collection::vec(0u64..400, nt), 0.5f64..3.0).prop_filter_map("empty area", |(mut counts, cs)| {
-        if counts.iter().all(|&c| c == 0) {
-            counts[0] = 1;
-        }
-        Some(AreaProfile::from_counts(&counts, cs))
-    })
+    (prop::collection::vec(0u64..400, nt), 0.5f64..3.0).prop_filter_map(
+        "empty area",
+        |(mut counts, cs)| {
+            if counts.iter().all(|&c| c == 0) {
+                counts[0] = 1;
+            }
+            Some(AreaProfile::from_counts(&counts, cs))
+        },
+    )
 }
 
 /// A random fleet of 1–8 robots over the police types, ids in shuffled order.
 fn fleet(db: &Database) -> impl Strategy<Value = Vec<(String, RobotTypeId)>> {
     let police: Vec<RobotTypeId> = db.robot_ids().filter(|&r| r != db.target()).collect();
     prop::collection::vec(prop::sample::select(police), 1..=8)
-        .prop_map(|types| types.into_iter().enumerate().map(|(i, t)| (format!("p{i}"), t)).collect::<Vec<_>>())
+        .prop_map(|types| {
+            types
+                .into_iter()
+                .enumerate()
+                .map(|(i, t)| (format!("p{i}"), t))
+                .collect::<Vec<_>>()
+        })
         .prop_shuffle()
 }
 
@@ -73,7 +109,10 @@ fn naive_f_p(db: &Database, p: &AreaProfile, team: &[RobotTypeId], q: usize) -> 
         if vc == 0.0 {
             continue;
         }
-        let mut v: Vec<f64> = team.iter().map(|&r| db.capability(r, sh.terrain).v_max).collect();
+        let mut v: Vec<f64> = team
+            .iter()
+            .map(|&r| db.capability(r, sh.terrain).v_max)
+            .collect();
         v.sort_by(|a, b| b.partial_cmp(a).unwrap());
         let vq = if v.len() >= q { v[q - 1] } else { 0.0 };
         let s = vq / (vq + vc);

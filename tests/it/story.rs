@@ -4,13 +4,26 @@ use mixrl::db::DataDir;
 use mixrl::optimize::{rank, RankRequest, Ranking};
 use mixrl::proficiency::{AreaProfile, Composition, Scorer};
 
-fn ranking(map: &str, fleet: &str, size: usize) -> (mixrl::db::Database, mixrl::db::Fleet, Ranking) {
+fn ranking(
+    map: &str,
+    fleet: &str,
+    size: usize,
+) -> (mixrl::db::Database, mixrl::db::Fleet, Ranking) {
     let data = DataDir::resolve(Some(&crate::util::data_dir())).unwrap();
     let db = data.database().unwrap();
     let map = data.map(map, &db).unwrap();
     let fleet = data.fleet(fleet, &db).unwrap();
     let scorer = Scorer::new(&db, AreaProfile::new(&map, &map.areas[0], &db), 2);
-    let r = rank(&scorer, &fleet, &RankRequest { min_size: size, max_size: size, xi: 0.25, top: 10_000 });
+    let r = rank(
+        &scorer,
+        &fleet,
+        &RankRequest {
+            min_size: size,
+            max_size: size,
+            xi: 0.25,
+            top: 10_000,
+        },
+    );
     (db, fleet, r)
 }
 
@@ -22,7 +35,11 @@ fn plaza_best_pair_is_the_two_uavs_and_the_huskies_are_not_proficient() {
     types.sort();
     assert_eq!(types, ["firefly", "iris"]);
     assert!(best.proficient);
-    let huskies = r.teams.iter().find(|t| t.types(&fleet, &db) == ["husky", "husky"]).unwrap();
+    let huskies = r
+        .teams
+        .iter()
+        .find(|t| t.types(&fleet, &db) == ["husky", "husky"])
+        .unwrap();
     assert!(!huskies.proficient, "husky pair f_p {}", huskies.f_p);
     // Default ξ from the config is the one used here.
     assert_eq!(mixrl::db::Scenario::default().model.xi, 0.25);
