@@ -6,8 +6,10 @@
 
 mod common;
 mod config;
+mod plan;
 mod show;
 mod teams;
+mod travel;
 
 use std::ffi::OsString;
 use std::process::ExitCode;
@@ -28,6 +30,10 @@ pub struct Cli {
 enum Command {
     /// Rank the fleet's subsets for each task area of a map by proficiency f_p.
     Teams(teams::TeamsArgs),
+    /// Split a fleet over several areas: one proficient team per area, maximising sum ln f_p (MILP).
+    Plan(plan::PlanCmd),
+    /// Travel times from the map's depot to every area's entry, per robot type.
+    Travel(travel::TravelArgs),
     /// Show the database: robots x terrains, maps with their terrain shares, fleets.
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
@@ -60,6 +66,8 @@ where
     };
     let result = match cli.command {
         Command::Teams(a) => teams::run(a),
+        Command::Plan(a) => plan::run(a),
+        Command::Travel(a) => travel::run(a),
         Command::Show(a) => show::run(a),
         Command::Config(a) => config::run(a),
     };

@@ -1,5 +1,6 @@
 //! The capability-and-terrain database: terrains, robot types and their
-//! per-terrain capabilities, maps, fleets and the scenario config; loading and validation.
+//! per-terrain capabilities, maps and their terrain graph (petgraph), fleets and the
+//! scenario config; loading and validation.
 //!
 //! This is the lowest layer: it uses only [`crate::error`]. Raw file rows are
 //! deserialized with `deny_unknown_fields` and turned into validated types; the rest
@@ -18,6 +19,7 @@
 mod capabilities;
 mod csvio;
 mod fleet;
+mod graph;
 mod map;
 mod scenario;
 
@@ -27,6 +29,7 @@ pub use capabilities::{
     Capability, Database, RobotKind, RobotType, RobotTypeId, Solid, Terrain, TerrainId, TARGET,
 };
 pub use fleet::{valid_id, Fleet, FleetRobot};
+pub use graph::TerrainGraph;
 pub use map::{Area, Cell, Map, Site, MAX_SIDE};
 pub use scenario::{CaptureConfig, ModelConfig, Scenario, TeamConfig};
 

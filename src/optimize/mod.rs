@@ -1,9 +1,12 @@
-//! The optimizer: ranking robot subsets for one area by f_p ([`rank`]).
+//! The optimizer: ranking robot subsets for one area ([`rank`]), travel times from
+//! the depot ([`TravelTable`]), and splitting a fleet over several areas with a MILP
+//! ([`plan`]), its LP relaxation and marginal values.
 //!
 //! Uses [`crate::db`] and [`crate::proficiency`]. Ranking is exhaustive over type
 //! compositions (robots of one type are interchangeable for the model), then each
 //! composition is expanded to concrete robot ids only as far as the requested
 //! top-K needs, so the cost is the number of compositions, not of subsets.
+//! good_lp stays in `milp.rs`.
 //!
 //! ```
 //! use mixrl::db::DataDir;
@@ -18,6 +21,15 @@
 //! assert_eq!(r.teams[0].ids(&fleet), vec!["police1", "police2"]); // firefly + iris
 //! ```
 
+mod milp;
+mod plan;
 mod rank;
+mod travel;
 
+pub use milp::{relax, solve, Goal, LpRelaxation, MilpSolution, SolverKind, Status};
+pub use plan::{
+    assign_ids, marginals, plan, Column, Marginal, Plan, PlanArea, PlanOutcome, PlanProblem,
+    PlanRequest, Uncovered,
+};
 pub use rank::{rank, RankRequest, RankedTeam, Ranking};
+pub use travel::TravelTable;

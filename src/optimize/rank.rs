@@ -87,7 +87,7 @@ fn binomial(n: u32, k: u32) -> u128 {
 }
 
 /// Every composition drawable from `avail` with size in `min..=max`.
-fn compositions(avail: &[u32], min: usize, max: usize) -> Vec<Composition> {
+pub(crate) fn compositions(avail: &[u32], min: usize, max: usize) -> Vec<Composition> {
     fn go(
         avail: &[u32],
         i: usize,

@@ -1,0 +1,510 @@
+//! `mixrl plan`: split a fleet over several areas (MILP), with marginal values.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::{Args, ValueEnum};
+
+use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
+use super::travel::fmt_time;
+use super::Outcome;
+use crate::db::{Database, Fleet, Map, Scenario};
+use crate::error::Error;
+use crate::optimize::{
+    assign_ids, marginals, plan, Marginal, Plan, PlanOutcome, PlanProblem, PlanRequest, SolverKind,
+    TravelTable,
+};
+
+/// MILP solver on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum SolverArg {
+    /// microlp (pure Rust, default)
+    Microlp,
+    /// HiGHS (needs the `highs` cargo feature)
+    Highs,
+}
+
+/// Arguments shared by `plan` and `whatif plan`.
+#[derive(Debug, Clone, Args)]
+pub(crate) struct PlanArgs {
+    /// Map with a [depot]: a bundled name or a path
+    #[arg(long, default_value = "campus")]
+    pub map: String,
+    /// Fleet: a bundled name or a path
+    #[arg(long, default_value = "campus")]
+    pub fleet: String,
+    /// Areas to cover, comma-separated [default: every area of the map]
+    #[arg(long, value_delimiter = ',', value_name = "A,B,..")]
+    pub areas: Vec<String>,
+    /// Largest team per area, k_max [default: the config's team.max_size, 4]
+    #[arg(long, value_name = "K")]
+    pub kmax: Option<u32>,
+    /// Proficiency threshold ξ (overrides model.xi)
+    #[arg(long, value_name = "X")]
+    pub xi: Option<f64>,
+    /// Response time constant τ in seconds (overrides model.tau_s)
+    #[arg(long, value_name = "S")]
+    pub tau: Option<f64>,
+    /// MILP solver
+    #[arg(long, value_enum, default_value = "microlp")]
+    pub solver: SolverArg,
+    /// Stop the MILP after this many seconds (the status then says so)
+    #[arg(long, value_name = "S")]
+    pub time_limit: Option<f64>,
+    /// Leave areas that cannot be covered out (as many covered as possible) instead of failing
+    #[arg(long)]
+    pub allow_uncovered: bool,
+    /// Output format
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: Format,
+    /// Write the output to this file (atomically); `-` is stdout
+    #[arg(long, value_name = "PATH")]
+    pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+/// Arguments of `mixrl plan`.
+#[derive(Debug, Args)]
+pub(crate) struct PlanCmd {
+    #[command(flatten)]
+    plan: PlanArgs,
+    /// Also report, per robot type, the optimal objective's change with one more and one
+    /// fewer robot (re-solved) and the LP relaxation's dual price (with --format csv:
+    /// the marginal table instead of the plan)
+    #[arg(long)]
+    marginal: bool,
+}
+
+/// A validated planning request with everything loaded.
+pub(crate) struct Loaded {
+    pub map: Map,
+    pub fleet: Fleet,
+    pub travel: TravelTable,
+    pub request: PlanRequest,
+    pub solver: SolverKind,
+    pub time_limit_s: Option<f64>,
+}
+
+impl PlanArgs {
+    /// Check the arguments against the data and build the request.
+    pub fn load(
+        &self,
+        db: &Database,
+        data: &crate::db::DataDir,
+        scenario: &Scenario,
+    ) -> anyhow::Result<Loaded> {
+        let map = data.map(&self.map, db)?;
+        let fleet = data.fleet(&self.fleet, db)?;
+        let q = scenario.model.quorum;
+        let xi = match self.xi {
+            Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
+                return Err(Error::request(format!("--xi: {x} is outside [0, 1)")).into())
+            }
+            Some(x) => x,
+            None => scenario.model.xi,
+        };
+        let tau_s = match self.tau {
+            Some(t) if t.is_nan() || t <= 0.0 => {
+                return Err(Error::request(format!("--tau: {t} must be greater than 0")).into())
+            }
+            Some(t) => t,
+            None => scenario.model.tau_s,
+        };
+        let kmax = self.kmax.unwrap_or(scenario.team.max_size);
+        if kmax < q {
+            return Err(Error::request(format!(
+                "--kmax: {kmax} is smaller than the quorum q = {q}"
+            ))
+            .into());
+        }
+        let min_size = scenario.team.min_size.max(q);
+        if kmax < min_size {
+            return Err(Error::request(format!(
+                "--kmax: {kmax} is smaller than team.min_size {min_size}"
+            ))
+            .into());
+        }
+        if let Some(t) = self.time_limit {
+            if !t.is_finite() || t <= 0.0 {
+                return Err(Error::request(format!(
+                    "--time-limit: {t} must be a positive number of seconds"
+                ))
+                .into());
+            }
+        }
+        let areas = if self.areas.is_empty() {
+            (0..map.areas.len()).collect()
+        } else {
+            let mut v = Vec::new();
+            for name in &self.areas {
+                let i = map
+                    .areas
+                    .iter()
+                    .position(|a| &a.name == name)
+                    .ok_or_else(|| {
+                        Error::request(format!(
+                            "--areas: map '{}' has no area '{name}' (areas: {})",
+                            map.name,
+                            map.areas
+                                .iter()
+                                .map(|a| a.name.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ))
+                    })?;
+                if v.contains(&i) {
+                    return Err(Error::request(format!("--areas: '{name}' is listed twice")).into());
+                }
+                v.push(i);
+            }
+            v
+        };
+        let travel = TravelTable::new(&map, db)?;
+        let solver = match self.solver {
+            SolverArg::Microlp => SolverKind::Microlp,
+            SolverArg::Highs => SolverKind::Highs,
+        };
+        Ok(Loaded {
+            request: PlanRequest {
+                areas,
+                min_size,
+                max_size: kmax,
+                xi,
+                quorum: q,
+                tau_s,
+                allow_uncovered: self.allow_uncovered,
+            },
+            map,
+            fleet,
+            travel,
+            solver,
+            time_limit_s: self.time_limit,
+        })
+    }
+}
+
+pub(crate) fn run(a: PlanCmd) -> anyhow::Result<Outcome> {
+    let (data, db, scenario) = a.plan.common.load()?;
+    let l = a.plan.load(&db, &data, &scenario)?;
+    let problem = PlanProblem::new(&db, &l.map, &l.travel, &l.fleet, l.request.clone());
+    let t0 = Instant::now();
+    let outcome = plan(&problem, l.solver, l.time_limit_s)?;
+    let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
+    match outcome {
+        PlanOutcome::Infeasible(why) => {
+            report_infeasible(&l.map, &problem, &why);
+            Ok(Outcome::NotFound)
+        }
+        PlanOutcome::Planned(p) => {
+            let text = if a.marginal {
+                let police: Vec<usize> = db
+                    .robot_ids()
+                    .filter(|&r| r != db.target())
+                    .map(|r| r.index())
+                    .collect();
+                let m = marginals(&problem, &p, &police, l.solver, l.time_limit_s)?;
+                match a.plan.format {
+                    Format::Csv => marginal_csv(&problem, &m)?,
+                    Format::Table => format!(
+                        "{}\n{}",
+                        plan_table(&db, &l, &problem, &p, solve_ms),
+                        marginal_table(&problem, &p, &m)
+                    ),
+                }
+            } else {
+                match a.plan.format {
+                    Format::Csv => plan_csv(&db, &l, &problem, &p)?,
+                    Format::Table => plan_table(&db, &l, &problem, &p, solve_ms),
+                }
+            };
+            write_output(a.plan.out.as_deref(), &text)?;
+            for u in &p.uncovered {
+                eprintln!(
+                    "mixrl: {}/{}: left uncovered: {}",
+                    l.map.name,
+                    problem.areas[u.area].name,
+                    why_text(&problem, u)
+                );
+            }
+            Ok(Outcome::Found)
+        }
+    }
+}
+
+pub(crate) fn why_text(problem: &PlanProblem, u: &crate::optimize::Uncovered) -> String {
+    let xi = problem.request.xi;
+    if !u.proficient_alone {
+        return format!(
+            "best f_p {} <= xi {xi} even with the whole fleet",
+            fmt_sig(u.best_alone, 6)
+        );
+    }
+    let left: Vec<String> = u
+        .left
+        .iter()
+        .enumerate()
+        .filter(|&(t, &n)| n > 0 || problem.avail[t] > 0)
+        .map(|(t, &n)| format!("{n} {}", problem.type_name(t)))
+        .collect();
+    let then = match u.best_left {
+        Some(f) => format!("best f_p {} <= xi {xi} with the robots left", fmt_sig(f, 6)),
+        None => format!(
+            "no team of {}..{} can be formed from the robots left",
+            problem.request.min_size, problem.request.max_size
+        ),
+    };
+    format!(
+        "proficient alone (best f_p {}), but the covered areas' teams leave {}: {then}",
+        fmt_sig(u.best_alone, 6),
+        left.join(", ")
+    )
+}
+
+pub(crate) fn report_infeasible(
+    map: &Map,
+    problem: &PlanProblem,
+    why: &[crate::optimize::Uncovered],
+) {
+    let names: Vec<&str> = why
+        .iter()
+        .map(|u| problem.areas[u.area].name.as_str())
+        .collect();
+    eprintln!(
+        "mixrl: {}: cannot cover every area ({} cannot be covered; --allow-uncovered leaves them out)",
+        map.name,
+        names.join(", ")
+    );
+    for u in why {
+        eprintln!(
+            "mixrl: {}/{}: {}",
+            map.name,
+            problem.areas[u.area].name,
+            why_text(problem, u)
+        );
+    }
+}
+
+/// One row per area: map, area, size, robots, types, f_p, log_f_p, t_q_s.
+pub(crate) fn plan_rows(
+    db: &Database,
+    l: &Loaded,
+    problem: &PlanProblem,
+    p: &Plan,
+    sig: usize,
+) -> Vec<Vec<String>> {
+    let members = assign_ids(problem, &l.fleet, &p.chosen);
+    problem
+        .areas
+        .iter()
+        .enumerate()
+        .map(|(ai, area)| match p.chosen[ai] {
+            Some(ci) => {
+                let c = &problem.columns[ci];
+                let ids: Vec<&str> = members[ai]
+                    .iter()
+                    .map(|&i| l.fleet.robots()[i].id.as_str())
+                    .collect();
+                let types: Vec<&str> = members[ai]
+                    .iter()
+                    .map(|&i| db.robot(l.fleet.robots()[i].robot).name.as_str())
+                    .collect();
+                vec![
+                    l.map.name.clone(),
+                    area.name.clone(),
+                    c.composition.size().to_string(),
+                    ids.join("+"),
+                    types.join("+"),
+                    fmt_sig(c.f_p, sig),
+                    fmt_sig(c.log_f_p, sig),
+                    fmt_time(c.t_q_s, sig),
+                ]
+            }
+            None => vec![
+                l.map.name.clone(),
+                area.name.clone(),
+                "0".into(),
+                String::new(),
+                String::new(),
+                "0".into(),
+                "-inf".into(),
+                "inf".into(),
+            ],
+        })
+        .collect()
+}
+
+fn plan_csv(db: &Database, l: &Loaded, problem: &PlanProblem, p: &Plan) -> anyhow::Result<String> {
+    csv_text(
+        &[
+            "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
+        ],
+        &plan_rows(db, l, problem, p, 15),
+    )
+}
+
+pub(crate) fn plan_table(
+    db: &Database,
+    l: &Loaded,
+    problem: &PlanProblem,
+    p: &Plan,
+    solve_ms: f64,
+) -> String {
+    let r = &problem.request;
+    let counts = l.fleet.type_counts(db);
+    let fleet_summary: Vec<String> = db
+        .robot_ids()
+        .filter(|t| counts[t.index()] > 0)
+        .map(|t| format!("{} {}", counts[t.index()], db.robot(t).name))
+        .collect();
+    let mut s = format!(
+        "{}: {} areas; fleet {} ({}); q = {}, team size {}..{}, xi = {}, tau = {} s; depot [{}, {}]\n",
+        l.map.name,
+        problem.areas.len(),
+        l.fleet.name,
+        fleet_summary.join(", "),
+        r.quorum,
+        r.min_size,
+        r.max_size,
+        r.xi,
+        r.tau_s,
+        l.travel.depot.x,
+        l.travel.depot.y
+    );
+    let rows: Vec<Vec<String>> = plan_rows(db, l, problem, p, 4)
+        .into_iter()
+        .zip(&p.chosen)
+        .map(|(row, c)| {
+            let f_area = c.map_or("-".to_string(), |ci| {
+                format!("{:.4}", problem.columns[ci].f_p_area)
+            });
+            let resp = c.map_or("-".to_string(), |ci| {
+                format!(
+                    "{:.4}",
+                    problem.columns[ci].f_p / problem.columns[ci].f_p_area
+                )
+            });
+            let f = c.map_or("uncovered".to_string(), |ci| {
+                format!("{:.4}", problem.columns[ci].f_p)
+            });
+            vec![
+                row[1].clone(),
+                row[2].clone(),
+                row[3].clone(),
+                row[4].clone(),
+                f_area,
+                row[7].clone(),
+                resp,
+                f,
+            ]
+        })
+        .collect();
+    s.push_str(&table(
+        &[
+            "area",
+            "size",
+            "robots",
+            "types",
+            "f_p area",
+            "t_q s",
+            "exp(-t_q/tau)",
+            "f_p",
+        ],
+        &rows,
+        &[false, true, false, false, true, true, true, true],
+        "  ",
+    ));
+    let lp =
+        p.lp.as_ref()
+            .map_or("not available".to_string(), |lp| format!("{:.6}", lp.bound));
+    s.push_str(&format!(
+        "  objective sum ln f_p = {:.6} (product of f_p {:.6}); status {} ({}); LP relaxation bound {lp} (clarabel)\n",
+        p.objective,
+        p.objective.exp(),
+        p.status.name(),
+        l.solver.name(),
+    ));
+    s.push_str(&format!(
+        "  {} proficient (area, composition) columns; solve {:.1} ms; solution re-verified against the model\n",
+        problem.columns.len(),
+        solve_ms
+    ));
+    s
+}
+
+fn fmt_delta(d: Option<(i64, f64)>, allow_uncovered: bool) -> String {
+    match d {
+        None => "infeasible".into(),
+        Some((dc, dv)) if allow_uncovered && dc != 0 => format!("{dc:+} areas, {dv:+.6}"),
+        Some((_, dv)) => format!("{dv:+.6} (x{:.4})", dv.exp()),
+    }
+}
+
+fn marginal_table(problem: &PlanProblem, p: &Plan, m: &[Marginal]) -> String {
+    let au = problem.request.allow_uncovered;
+    let rows: Vec<Vec<String>> = m
+        .iter()
+        .map(|x| {
+            vec![
+                problem.type_name(x.robot_type).to_string(),
+                x.count.to_string(),
+                fmt_delta(x.plus, au),
+                if x.count == 0 {
+                    "-".into()
+                } else {
+                    fmt_delta(x.minus, au)
+                },
+                x.dual.map_or("-".into(), |d| format!("{d:.6}")),
+            ]
+        })
+        .collect();
+    let _ = p;
+    format!(
+        "Marginal values: change of the optimal sum ln f_p (and the factor on the product of f_p)\n{}",
+        table(
+            &["robot type", "in fleet", "one more", "one fewer", "LP dual"],
+            &rows,
+            &[false, true, true, true, true],
+            "  ",
+        )
+    )
+}
+
+fn marginal_csv(problem: &PlanProblem, m: &[Marginal]) -> anyhow::Result<String> {
+    let opt = |d: Option<(i64, f64)>, i: usize| match d {
+        None => String::new(),
+        Some((c, v)) => {
+            if i == 0 {
+                fmt_sig(v, 15)
+            } else {
+                c.to_string()
+            }
+        }
+    };
+    let rows: Vec<Vec<String>> = m
+        .iter()
+        .map(|x| {
+            vec![
+                problem.type_name(x.robot_type).to_string(),
+                x.count.to_string(),
+                opt(x.plus, 0),
+                opt(x.plus, 1),
+                opt(x.minus, 0),
+                opt(x.minus, 1),
+                x.dual.map_or(String::new(), |d| fmt_sig(d, 15)),
+            ]
+        })
+        .collect();
+    csv_text(
+        &[
+            "robot_type",
+            "count",
+            "delta_objective_plus_one",
+            "delta_covered_plus_one",
+            "delta_objective_minus_one",
+            "delta_covered_minus_one",
+            "lp_dual",
+        ],
+        &rows,
+    )
+}

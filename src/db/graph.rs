@@ -1,0 +1,108 @@
+//! The terrain graph of a map for one robot type: the 8-connected grid over the cells
+//! the robot can move in, with travel-time edge costs. Shared by travel times
+//! (planning) and, later, scripted paths (simulator).
+
+use petgraph::algo::dijkstra;
+use petgraph::graph::{NodeIndex, UnGraph};
+
+use super::capabilities::{Database, RobotTypeId};
+use super::map::{Cell, Map};
+
+/// The grid graph of `map` for one robot type.
+///
+/// A step from cell a to a neighbour b (8-connected) has length d = cell_size
+/// (straight) or √2·cell_size (diagonal) and costs d/2 / v(a) + d/2 / v(b) seconds,
+/// v the robot type's v_max on that cell's terrain. Cells where v = 0 have no node.
+#[derive(Debug, Clone)]
+pub struct TerrainGraph {
+    width: u32,
+    graph: UnGraph<Cell, f64>,
+    /// Node of each cell, row-major; `None` where the robot cannot move.
+    node: Vec<Option<NodeIndex>>,
+}
+
+impl TerrainGraph {
+    /// Build the graph of `map` for robot type `robot`.
+    ///
+    /// # Complexity
+    /// O(width · height) nodes and at most 4 edges per cell.
+    pub fn new(map: &Map, db: &Database, robot: RobotTypeId) -> Self {
+        let (w, h) = (map.width, map.height);
+        let speed: Vec<f64> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| Cell { x, y }))
+            .map(|c| db.capability(robot, map.terrain(c)).v_max)
+            .collect();
+        let mut graph = UnGraph::with_capacity(speed.len(), speed.len() * 4);
+        let node: Vec<Option<NodeIndex>> = speed
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                (v > 0.0).then(|| {
+                    graph.add_node(Cell {
+                        x: i as u32 % w,
+                        y: i as u32 / w,
+                    })
+                })
+            })
+            .collect();
+        let straight = map.cell_size_m;
+        let diagonal = std::f64::consts::SQRT_2 * map.cell_size_m;
+        // Each undirected edge once: towards east, south-west, south, south-east.
+        let dirs: [(i64, i64, f64); 4] = [
+            (1, 0, straight),
+            (-1, 1, diagonal),
+            (0, 1, straight),
+            (1, 1, diagonal),
+        ];
+        for y in 0..h {
+            for x in 0..w {
+                let a = (y * w + x) as usize;
+                let Some(na) = node[a] else { continue };
+                for (dx, dy, d) in dirs {
+                    let (bx, by) = (i64::from(x) + dx, i64::from(y) + dy);
+                    if bx < 0 || by < 0 || bx >= i64::from(w) || by >= i64::from(h) {
+                        continue;
+                    }
+                    let b = (by as u32 * w + bx as u32) as usize;
+                    if let Some(nb) = node[b] {
+                        let cost = d / 2.0 / speed[a] + d / 2.0 / speed[b];
+                        graph.add_edge(na, nb, cost);
+                    }
+                }
+            }
+        }
+        Self {
+            width: w,
+            graph,
+            node,
+        }
+    }
+
+    /// Whether the robot can be in cell `c`.
+    pub fn passable(&self, c: Cell) -> bool {
+        self.node[(c.y * self.width + c.x) as usize].is_some()
+    }
+
+    /// Shortest travel time in seconds from `from` to every cell, row-major;
+    /// `f64::INFINITY` where unreachable (or when `from` itself is impassable).
+    ///
+    /// # Complexity
+    /// Dijkstra: O(E + V log V).
+    pub fn times_from(&self, from: Cell) -> Vec<f64> {
+        let mut out = vec![f64::INFINITY; self.node.len()];
+        let Some(start) = self.node[(from.y * self.width + from.x) as usize] else {
+            return out;
+        };
+        let scores = dijkstra(&self.graph, start, None, |e| *e.weight());
+        for (n, t) in scores {
+            let c = self.graph[n];
+            out[(c.y * self.width + c.x) as usize] = t;
+        }
+        out
+    }
+
+    /// Shortest travel time in seconds from `from` to `to` (∞ when unreachable).
+    pub fn time(&self, from: Cell, to: Cell) -> f64 {
+        self.times_from(from)[(to.y * self.width + to.x) as usize]
+    }
+}
