@@ -6,8 +6,10 @@ use std::hint::black_box;
 use std::process::Command;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use mixrl::db::{DataDir, Fleet};
-use mixrl::optimize::{rank, RankRequest};
+use mixrl::db::{DataDir, Database, Fleet};
+use mixrl::optimize::{
+    plan, rank, solve, Goal, PlanArea, PlanProblem, PlanRequest, RankRequest, SolverKind,
+};
 use mixrl::proficiency::{AreaProfile, Composition, Scorer};
 
 fn scoring(c: &mut Criterion) {
@@ -123,5 +125,78 @@ fn process(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, scoring, ranking, process);
+/// A synthetic planning instance: `n` areas with pseudo-random terrain shares and
+/// travel times, the bundled robot types, sizes 2..4. `per_area` robots of each
+/// police type per area: 1.0 is tight (some areas must give up their best team), 4 is loose.
+fn synthetic_plan(db: &Database, n: usize, per_area: f64) -> PlanProblem {
+    let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut next = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        s
+    };
+    let nt = db.terrains().len();
+    let areas = (0..n)
+        .map(|i| {
+            let counts: Vec<u64> = (0..nt).map(|_| next() % 1000).collect();
+            let scorer = Scorer::new(db, AreaProfile::from_counts(&counts, 2.0), 2);
+            let times: Vec<f64> = db
+                .robot_ids()
+                .map(|_| 5.0 + (next() % 1000) as f64 / 10.0)
+                .collect();
+            PlanArea::new(i, format!("a{i}"), scorer, times)
+        })
+        .collect();
+    let mut avail = vec![0u32; db.robots().len()];
+    for t in db.robot_ids().filter(|&t| t != db.target()) {
+        avail[t.index()] = (per_area * n as f64).ceil() as u32;
+    }
+    let req = PlanRequest {
+        areas: (0..n).collect(),
+        min_size: 2,
+        max_size: 4,
+        xi: 0.05,
+        quorum: 2,
+        tau_s: 60.0,
+        allow_uncovered: false,
+    };
+    PlanProblem::from_areas(db, areas, avail, req)
+}
+
+fn planning(c: &mut Criterion) {
+    let data = DataDir::resolve(None).unwrap();
+    let db = data.database().unwrap();
+    let mut solvers = vec![SolverKind::Microlp];
+    if cfg!(feature = "highs") {
+        solvers.push(SolverKind::Highs);
+    }
+    let mut g = c.benchmark_group("plan");
+    g.sample_size(10);
+    for n in [10usize, 100, 1000] {
+        for (fleet, per_area) in [("loose", 4.0), ("tight", 1.0)] {
+            let p = synthetic_plan(&db, n, per_area);
+            for &solver in &solvers {
+                let id = BenchmarkId::new(format!("{}_{fleet}", solver.name()), n);
+                g.bench_with_input(id, &p, |b, p| {
+                    b.iter(|| {
+                        solve(black_box(p), Goal::CoverAll, solver, None)
+                            .unwrap()
+                            .expect("feasible")
+                    })
+                });
+            }
+            if n <= 100 {
+                // The whole `plan`: MILP, verification and the clarabel LP relaxation.
+                let id = BenchmarkId::new(format!("plan_with_lp_{fleet}"), n);
+                g.bench_with_input(id, &p, |b, p| {
+                    b.iter(|| plan(black_box(p), SolverKind::Microlp, None).unwrap())
+                });
+            }
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, scoring, ranking, planning, process);
 criterion_main!(benches);

@@ -73,7 +73,31 @@ pub struct PlanProblem {
     type_names: Vec<String>,
 }
 
+impl PlanArea {
+    /// An area scored by `scorer`, with `times[t]` the travel time of robot type index
+    /// `t` from the depot (∞ when unreachable). `map_area` is only carried along.
+    pub fn new(map_area: usize, name: impl Into<String>, scorer: Scorer, times: Vec<f64>) -> Self {
+        Self {
+            map_area,
+            name: name.into(),
+            scorer,
+            times,
+        }
+    }
+}
+
 impl PlanProblem {
+    /// A problem from prepared areas and robots available per type index.
+    pub fn from_areas(
+        db: &Database,
+        areas: Vec<PlanArea>,
+        avail: Vec<u32>,
+        request: PlanRequest,
+    ) -> Self {
+        let type_names = db.robots().iter().map(|r| r.name.clone()).collect();
+        Self::from_parts(areas, avail, request, type_names)
+    }
+
     /// Build the problem for `fleet` on `map`.
     pub fn new(
         db: &Database,

@@ -3,6 +3,7 @@
 
 mod bad_input;
 mod cli;
+mod plan;
 mod props;
 mod readme;
 mod story;

@@ -1,0 +1,317 @@
+//! `plan` against brute force, the LP bound and duals, and the `plan`/`travel` commands.
+
+use std::path::Path;
+
+use proptest::prelude::*;
+
+use mixrl::db::{
+    Capability, DataDir, Database, Fleet, Map, RobotKind, RobotType, RobotTypeId, Solid, Terrain,
+};
+use mixrl::optimize::{
+    plan, relax, Goal, PlanOutcome, PlanProblem, PlanRequest, SolverKind, TravelTable,
+};
+
+use crate::util::{assert_error, mixrl, stderr, stdout};
+
+/// A random database (terrain 0 never solid) and a random map with a depot.
+fn instance() -> impl Strategy<
+    Value = (
+        Database,
+        Map,
+        Vec<(String, RobotTypeId)>,
+        u32,
+        u32,
+        f64,
+        f64,
+        bool,
+    ),
+> {
+    let db = (1usize..=3, 1usize..=3).prop_flat_map(|(nt, np)| {
+        (
+            prop::collection::vec(prop_oneof![Just(Solid::None), Just(Solid::Ground)], nt),
+            prop::collection::vec(prop_oneof![Just(RobotKind::Uav), Just(RobotKind::Ugv)], np),
+            prop::collection::vec(
+                prop::collection::vec((prop_oneof![Just(0.0), 0.5f64..8.0], 0.0f64..12.0), nt),
+                np + 1,
+            ),
+        )
+    });
+    (db, 2u32..6, 2u32..6, 1usize..=3, any::<u64>())
+        .prop_map(|((solids, kinds, caps), w, h, n_areas, seed)| {
+            let terrains: Vec<Terrain> = solids
+                .iter()
+                .enumerate()
+                .map(|(i, &s)| Terrain {
+                    name: format!("t{i}"),
+                    glyph: (b'a' + i as u8) as char,
+                    solid_for: if i == 0 { Solid::None } else { s },
+                    description: String::new(),
+                })
+                .collect();
+            let mut robots: Vec<RobotType> = kinds
+                .iter()
+                .enumerate()
+                .map(|(i, &k)| RobotType { name: format!("r{i}"), kind: k, body_radius_m: 0.3, description: String::new() })
+                .collect();
+            robots.push(RobotType { name: "criminal".into(), kind: RobotKind::Ugv, body_radius_m: 0.4, description: String::new() });
+            let caps = caps
+                .iter()
+                .enumerate()
+                .map(|(r, row)| {
+                    row.iter()
+                        .enumerate()
+                        .map(|(t, &(v, obs))| {
+                            let v = if terrains[t].solid_for.blocks(robots[r].kind) { 0.0 } else { v };
+                            Capability { v_max: v, accel: 1.0, obs_radius: obs }
+                        })
+                        .collect()
+                })
+                .collect();
+            let db = Database::new(terrains.clone(), robots, caps).unwrap();
+            // A deterministic pseudo-random grid from the seed.
+            let mut s = seed | 1;
+            let mut next = move |m: u32| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s % u64::from(m)) as u32
+            };
+            let mut grid: Vec<Vec<char>> = (0..h)
+                .map(|_| (0..w).map(|_| terrains[next(terrains.len() as u32) as usize].glyph).collect())
+                .collect();
+            let mut areas = String::new();
+            let mut special = vec![(0u32, 0u32)];
+            for a in 0..n_areas {
+                let (x0, y0) = (next(w), next(h));
+                let (x1, y1) = (x0 + next(w - x0), y0 + next(h - y0));
+                let (ex, ey) = (x0 + next(x1 - x0 + 1), y0 + next(y1 - y0 + 1));
+                special.push((ex, ey));
+                areas += &format!("[[areas]]\nname = \"a{a}\"\nx0 = {x0}\ny0 = {y0}\nx1 = {x1}\ny1 = {y1}\nentry = [{ex}, {ey}]\n");
+            }
+            let depot = (next(w), next(h));
+            special.push(depot);
+            for (x, y) in special {
+                grid[y as usize][x as usize] = terrains[0].glyph;
+            }
+            let rows: Vec<String> = grid.iter().map(|r| r.iter().collect()).collect();
+            let text = format!(
+                "name = \"r\"\ncell_size = 1.5\ngrid = \"\"\"\n{}\n\"\"\"\n{areas}[[sois]]\nname = \"s\"\nx = 0\ny = 0\n\
+                 [[police_spawns]]\nx = 0\ny = 0\n[[criminal_spawns]]\nx = 0\ny = 0\n[depot]\nx = {}\ny = {}\n",
+                rows.join("\n"),
+                depot.0,
+                depot.1
+            );
+            let map = Map::parse(Path::new("r.toml"), &text, &db).unwrap();
+            (db, map)
+        })
+        .prop_flat_map(|(db, map)| {
+            let police: Vec<RobotTypeId> = db.robot_ids().filter(|&r| r != db.target()).collect();
+            let fleet = prop::collection::vec(prop::sample::select(police), 1..=7)
+                .prop_map(|t| t.into_iter().enumerate().map(|(i, t)| (format!("p{i}"), t)).collect::<Vec<_>>());
+            (Just(db), Just(map), fleet, 1u32..=2, 2u32..=4, 0.0f64..0.4, 5.0f64..120.0, any::<bool>())
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(250))]
+
+    #[test]
+    fn plan_equals_brute_force((db, map, robots, q, kmax, xi, tau, allow) in instance()) {
+        let fleet = Fleet::new("f", &db, robots).unwrap();
+        let travel = TravelTable::new(&map, &db).unwrap();
+        let req = PlanRequest {
+            areas: (0..map.areas.len()).collect(),
+            min_size: q,
+            max_size: kmax.max(q),
+            xi,
+            quorum: q,
+            tau_s: tau,
+            allow_uncovered: allow,
+        };
+        let problem = PlanProblem::new(&db, &map, &travel, &fleet, req);
+        let brute = problem.brute_force();
+        let got = plan(&problem, SolverKind::Microlp, None).unwrap();
+        let n = problem.areas.len();
+        match (got, brute) {
+            (PlanOutcome::Infeasible(why), b) => {
+                prop_assert!(!allow);
+                prop_assert!(b.as_ref().is_none_or(|(c, _, _)| *c < n), "brute force covers all: {:?}", b);
+                prop_assert!(!why.is_empty());
+            }
+            (PlanOutcome::Planned(p), Some((covered, obj, _))) => {
+                prop_assert_eq!(p.chosen.iter().flatten().count(), covered);
+                if !allow { prop_assert_eq!(covered, n); }
+                let tol = 1e-9 * obj.abs().max(1.0);
+                prop_assert!((p.objective - obj).abs() <= tol, "milp {} brute {}", p.objective, obj);
+                if let Some(lp) = &p.lp {
+                    prop_assert!(lp.bound >= p.objective - 1e-6 * obj.abs().max(1.0), "lp {} < milp {}", lp.bound, p.objective);
+                }
+            }
+            (PlanOutcome::Planned(p), None) => prop_assert!(false, "planned {:?} but brute force infeasible", p.chosen),
+        }
+    }
+}
+
+fn campus() -> (Database, Map, Fleet) {
+    let data = DataDir::resolve(Some(&crate::util::data_dir())).unwrap();
+    let db = data.database().unwrap();
+    let map = data.map("campus", &db).unwrap();
+    let fleet = data.fleet("campus", &db).unwrap();
+    (db, map, fleet)
+}
+
+fn campus_problem(kmax: u32, xi: f64) -> (Database, PlanProblem) {
+    let (db, map, fleet) = campus();
+    let travel = TravelTable::new(&map, &db).unwrap();
+    let req = PlanRequest {
+        areas: vec![0, 1, 2],
+        min_size: 2,
+        max_size: kmax,
+        xi,
+        quorum: 2,
+        tau_s: 60.0,
+        allow_uncovered: false,
+    };
+    let p = PlanProblem::new(&db, &map, &travel, &fleet, req);
+    (db, p)
+}
+
+#[test]
+fn campus_plan_equals_brute_force() {
+    for (kmax, xi) in [(4, 0.25), (3, 0.25), (2, 0.1), (4, 0.4)] {
+        let (_, p) = campus_problem(kmax, xi);
+        let brute = p.brute_force();
+        match plan(&p, SolverKind::Microlp, None).unwrap() {
+            PlanOutcome::Planned(pl) => {
+                let (c, obj, _) = brute.unwrap();
+                assert_eq!(c, 3);
+                assert!(
+                    (pl.objective - obj).abs() <= 1e-9 * obj.abs().max(1.0),
+                    "kmax {kmax}: {} vs {obj}",
+                    pl.objective
+                );
+            }
+            PlanOutcome::Infeasible(_) => {
+                assert!(brute.is_none_or(|b| b.0 < 3), "kmax {kmax} xi {xi}")
+            }
+        }
+    }
+}
+
+#[test]
+fn lp_duals_match_the_lp_objective_slope() {
+    // The dual price of a type's fleet row is the LP objective's slope in that row's
+    // right-hand side: compare it with a one-robot finite difference of the LP, which
+    // bounds it from above for a concave piecewise-linear value function.
+    let (db, p) = campus_problem(4, 0.25);
+    let lp = relax(&p, Goal::CoverAll).unwrap();
+    for t in db.robot_ids().filter(|&t| t != db.target()) {
+        let mut more = p.avail.clone();
+        more[t.index()] += 1;
+        let lp_more = relax(&p.with_avail(more), Goal::CoverAll).unwrap();
+        let gain = lp_more.bound - lp.bound;
+        let dual = lp.duals[t.index()];
+        assert!(dual >= -1e-6, "{}: dual {dual}", db.robot(t).name);
+        assert!(
+            gain <= dual + 1e-5,
+            "{}: finite gain {gain} above the dual {dual}",
+            db.robot(t).name
+        );
+    }
+}
+
+#[test]
+fn plan_cli_csv_rows_and_verification() {
+    let o = mixrl(&["plan", "--format", "csv"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    let mut lines = out.lines();
+    assert_eq!(
+        lines.next(),
+        Some("map,area,size,robots,types,f_p,log_f_p,t_q_s")
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 3);
+    let mut seen = std::collections::BTreeSet::new();
+    for r in &rows {
+        let f: f64 = r[5].parse().unwrap();
+        let lf: f64 = r[6].parse().unwrap();
+        assert!(f > 0.25 && (f.ln() - lf).abs() < 1e-12, "{r:?}");
+        for id in r[3].split('+') {
+            assert!(seen.insert(id.to_string()), "{id} in two teams");
+        }
+        assert_eq!(r[3].split('+').count().to_string(), r[2]);
+    }
+}
+
+#[test]
+fn plan_infeasible_exits_one_naming_areas() {
+    let o = mixrl(&["plan", "--xi", "0.5"]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("campus/library"), "{err}");
+    assert!(err.contains("<= xi 0.5"), "{err}");
+    let o = mixrl(&[
+        "plan",
+        "--xi",
+        "0.5",
+        "--allow-uncovered",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("campus,library,0,,,0,-inf,inf"),
+        "{}",
+        stdout(&o)
+    );
+}
+
+#[test]
+fn plan_bad_arguments() {
+    assert_error(
+        &mixrl(&["plan", "--areas", "library,gym"]),
+        &["--areas", "gym"],
+    );
+    assert_error(&mixrl(&["plan", "--kmax", "1"]), &["--kmax", "quorum"]);
+    assert_error(
+        &mixrl(&["plan", "--map", "library"]),
+        &["library.toml", "no [depot]"],
+    );
+    assert_error(&mixrl(&["plan", "--tau", "nan"]), &["--tau"]);
+    assert_error(&mixrl(&["plan", "--xi=-0.1"]), &["--xi"]);
+    assert_error(&mixrl(&["plan", "--areas", "library,library"]), &["twice"]);
+}
+
+#[test]
+fn plan_marginal_reports_every_police_type() {
+    let o = mixrl(&["plan", "--marginal", "--format", "csv"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    let types: Vec<&str> = out
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(types, ["firefly", "iris", "husky"]);
+    // One more robot never lowers the optimum.
+    for l in out.lines().skip(1) {
+        let plus: f64 = l.split(',').nth(2).unwrap().parse().unwrap();
+        assert!(plus >= -1e-9, "{l}");
+    }
+}
+
+#[test]
+fn travel_cli_lists_every_type_and_area() {
+    let o = mixrl(&["travel", "--map", "campus", "--format", "csv"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert_eq!(out.lines().next(), Some("map,area,robot_type,travel_s"));
+    assert_eq!(out.lines().count(), 1 + 3 * 3);
+    for l in out.lines().skip(1) {
+        let t: f64 = l.rsplit(',').next().unwrap().parse().unwrap();
+        assert!(t > 0.0 && t.is_finite(), "{l}");
+    }
+}
