@@ -10,6 +10,7 @@ mod plan;
 mod show;
 mod teams;
 mod travel;
+mod whatif;
 
 use std::ffi::OsString;
 use std::process::ExitCode;
@@ -34,6 +35,8 @@ enum Command {
     Plan(plan::PlanCmd),
     /// Travel times from the map's depot to every area's entry, per robot type.
     Travel(travel::TravelArgs),
+    /// What if capabilities degrade or sensors fail: `teams` or `plan` beside the baseline, or a sweep.
+    Whatif(whatif::WhatifCmd),
     /// Show the database: robots x terrains, maps with their terrain shares, fleets.
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
@@ -68,6 +71,7 @@ where
         Command::Teams(a) => teams::run(a),
         Command::Plan(a) => plan::run(a),
         Command::Travel(a) => travel::run(a),
+        Command::Whatif(a) => whatif::run(a),
         Command::Show(a) => show::run(a),
         Command::Config(a) => config::run(a),
     };

@@ -16,34 +16,34 @@ use crate::proficiency::{AreaProfile, Scorer};
 pub(crate) struct TeamsArgs {
     /// Map: a bundled name or a path to a .toml file
     #[arg(long, default_value = "risman_plaza")]
-    map: String,
+    pub(crate) map: String,
     /// Task area of the map [default: every area]
     #[arg(long)]
-    area: Option<String>,
+    pub(crate) area: Option<String>,
     /// Fleet: a bundled name or a path to a .csv file
     #[arg(long, default_value = "paper")]
-    fleet: String,
+    pub(crate) fleet: String,
     /// Subset size N or range MIN..MAX [default: the quorum q]
     #[arg(long, value_name = "N|MIN..MAX")]
-    size: Option<String>,
+    pub(crate) size: Option<String>,
     /// Proficiency threshold ξ (overrides the config's model.xi)
     #[arg(long, value_name = "X")]
-    xi: Option<f64>,
+    pub(crate) xi: Option<f64>,
     /// How many subsets to list per area
     #[arg(long, default_value_t = 5, value_name = "K")]
-    top: usize,
+    pub(crate) top: usize,
     /// Output format
     #[arg(long, value_enum, default_value = "table")]
-    format: Format,
+    pub(crate) format: Format,
     /// Write the output to this file (atomically) instead of stdout; `-` is stdout
     #[arg(long, value_name = "PATH")]
-    out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
     /// Show every terrain's w_e, s_e, o_e and f_eta for each listed team
     /// (with --format csv: one row per team and terrain)
     #[arg(long)]
-    explain: bool,
+    pub(crate) explain: bool,
     #[command(flatten)]
-    common: CommonArgs,
+    pub(crate) common: CommonArgs,
 }
 
 /// Parse `N` or `MIN..MAX` (also `MIN..=MAX`).
@@ -67,78 +67,123 @@ pub(crate) fn parse_size(s: &str) -> Result<(usize, usize), Error> {
     }
 }
 
-struct AreaResult<'a> {
-    area: &'a Area,
-    scorer: Scorer,
-    ranking: Ranking,
+pub(crate) struct AreaResult<'a> {
+    pub area: &'a Area,
+    pub scorer: Scorer,
+    pub ranking: Ranking,
+}
+
+/// A validated `teams` request with its map and fleet loaded.
+pub(crate) struct TeamsJob {
+    pub map: Map,
+    pub fleet: Fleet,
+    pub areas: Vec<usize>,
+    pub req: RankRequest,
+    pub q: u32,
+}
+
+impl TeamsArgs {
+    /// Check the arguments against the data.
+    pub(crate) fn load(
+        &self,
+        data: &crate::db::DataDir,
+        db: &Database,
+        scenario: &crate::db::Scenario,
+    ) -> anyhow::Result<TeamsJob> {
+        let a = self;
+        let map = data.map(&a.map, db)?;
+        let fleet = data.fleet(&a.fleet, db)?;
+        let q = scenario.model.quorum;
+        let xi = match a.xi {
+            Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
+                return Err(Error::request(format!("--xi: {x} is outside [0, 1)")).into())
+            }
+            Some(x) => x,
+            None => scenario.model.xi,
+        };
+        let (min_size, max_size) = match &a.size {
+            Some(s) => parse_size(s)?,
+            None => (q as usize, q as usize),
+        };
+        if min_size < 1 || max_size > fleet.len() {
+            return Err(Error::request(format!(
+                "--size: {} is outside 1..={} (fleet '{}' has {} robots)",
+                a.size.as_deref().unwrap_or(&q.to_string()),
+                fleet.len(),
+                fleet.name,
+                fleet.len()
+            ))
+            .into());
+        }
+        if a.top == 0 {
+            return Err(Error::request("--top: must be at least 1").into());
+        }
+        let areas: Vec<usize> = match &a.area {
+            Some(name) => {
+                vec![map
+                    .areas
+                    .iter()
+                    .position(|x| &x.name == name)
+                    .ok_or_else(|| {
+                        Error::request(format!(
+                            "--area: map '{}' has no area '{name}' (areas: {})",
+                            map.name,
+                            map.areas
+                                .iter()
+                                .map(|a| a.name.as_str())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ))
+                    })?]
+            }
+            None => (0..map.areas.len()).collect(),
+        };
+        let req = RankRequest {
+            min_size,
+            max_size,
+            xi,
+            top: a.top,
+        };
+        Ok(TeamsJob {
+            map,
+            fleet,
+            areas,
+            req,
+            q,
+        })
+    }
+}
+
+impl TeamsJob {
+    /// Rank every requested area with database `db`.
+    pub(crate) fn rank_all(&self, db: &Database) -> Vec<AreaResult<'_>> {
+        self.areas
+            .iter()
+            .map(|&ai| {
+                let area = &self.map.areas[ai];
+                let scorer = Scorer::new(db, AreaProfile::new(&self.map, area, db), self.q);
+                let ranking = rank(&scorer, &self.fleet, &self.req);
+                AreaResult {
+                    area,
+                    scorer,
+                    ranking,
+                }
+            })
+            .collect()
+    }
 }
 
 pub(crate) fn run(a: TeamsArgs) -> anyhow::Result<Outcome> {
     let (data, db, scenario) = a.common.load()?;
-    let map = data.map(&a.map, &db)?;
-    let fleet = data.fleet(&a.fleet, &db)?;
-    let q = scenario.model.quorum;
-    let xi = match a.xi {
-        Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
-            return Err(Error::request(format!("--xi: {x} is outside [0, 1)")).into())
-        }
-        Some(x) => x,
-        None => scenario.model.xi,
-    };
-    let (min_size, max_size) = match &a.size {
-        Some(s) => parse_size(s)?,
-        None => (q as usize, q as usize),
-    };
-    if min_size < 1 || max_size > fleet.len() {
-        return Err(Error::request(format!(
-            "--size: {} is outside 1..={} (fleet '{}' has {} robots)",
-            a.size.as_deref().unwrap_or(&q.to_string()),
-            fleet.len(),
-            fleet.name,
-            fleet.len()
-        ))
-        .into());
-    }
-    if a.top == 0 {
-        return Err(Error::request("--top: must be at least 1").into());
-    }
-    let areas: Vec<&Area> = match &a.area {
-        Some(name) => vec![map.area(name).ok_or_else(|| {
-            Error::request(format!(
-                "--area: map '{}' has no area '{name}' (areas: {})",
-                map.name,
-                map.areas
-                    .iter()
-                    .map(|a| a.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
-        })?],
-        None => map.areas.iter().collect(),
-    };
-    let req = RankRequest {
-        min_size,
-        max_size,
-        xi,
-        top: a.top,
-    };
-    let results: Vec<AreaResult> = areas
-        .into_iter()
-        .map(|area| {
-            let scorer = Scorer::new(&db, AreaProfile::new(&map, area, &db), q);
-            let ranking = rank(&scorer, &fleet, &req);
-            AreaResult {
-                area,
-                scorer,
-                ranking,
-            }
-        })
-        .collect();
+    let job = a.load(&data, &db, &scenario)?;
+    let (map, fleet, req, q) = (&job.map, &job.fleet, &job.req, job.q);
+    let (min_size, max_size, xi) = (req.min_size, req.max_size, req.xi);
+    let results = job.rank_all(&db);
 
     let text = match (a.format, a.explain) {
-        (Format::Csv, false) => ranking_csv(&db, &map, &fleet, &results)?,
-        (Format::Csv, true) => explain_csv(&db, &map, &fleet, &results)?,
-        (Format::Table, explain) => render_table(&db, &map, &fleet, &results, &req, q, explain),
+        (Format::Csv, false) => ranking_csv(&db, map, fleet, &results)?,
+        (Format::Csv, true) => explain_csv(&db, map, fleet, &results)?,
+        (Format::Table, explain) => render_table(&db, map, fleet, &results, req, q, explain),
     };
     write_output(a.out.as_deref(), &text)?;
 
@@ -159,7 +204,7 @@ pub(crate) fn run(a: TeamsArgs) -> anyhow::Result<Outcome> {
     Ok(outcome)
 }
 
-fn size_label(min: usize, max: usize) -> String {
+pub(crate) fn size_label(min: usize, max: usize) -> String {
     if min == max {
         min.to_string()
     } else {
@@ -167,7 +212,7 @@ fn size_label(min: usize, max: usize) -> String {
     }
 }
 
-const RANK_HEADER: [&str; 8] = [
+pub(crate) const RANK_HEADER: [&str; 8] = [
     "map",
     "area",
     "rank",
@@ -178,7 +223,7 @@ const RANK_HEADER: [&str; 8] = [
     "proficient",
 ];
 
-fn team_cells(
+pub(crate) fn team_cells(
     db: &Database,
     map: &Map,
     fleet: &Fleet,

@@ -22,6 +22,7 @@ mod fleet;
 mod graph;
 mod map;
 mod scenario;
+mod whatif;
 
 use std::path::{Path, PathBuf};
 
@@ -32,6 +33,7 @@ pub use fleet::{valid_id, Fleet, FleetRobot};
 pub use graph::TerrainGraph;
 pub use map::{Area, Cell, Map, Site, MAX_SIDE};
 pub use scenario::{CaptureConfig, ModelConfig, Scenario, TeamConfig};
+pub use whatif::{Degradation, Field, Sweep};
 
 use crate::error::{Error, Result};
 

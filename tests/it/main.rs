@@ -8,3 +8,4 @@ mod props;
 mod readme;
 mod story;
 mod util;
+mod whatif;

@@ -13,19 +13,20 @@ use mixrl::optimize::{
 
 use crate::util::{assert_error, mixrl, stderr, stdout};
 
+/// Database, map, fleet rows, quorum, k_max, ξ, τ, allow_uncovered.
+type Instance = (
+    Database,
+    Map,
+    Vec<(String, RobotTypeId)>,
+    u32,
+    u32,
+    f64,
+    f64,
+    bool,
+);
+
 /// A random database (terrain 0 never solid) and a random map with a depot.
-fn instance() -> impl Strategy<
-    Value = (
-        Database,
-        Map,
-        Vec<(String, RobotTypeId)>,
-        u32,
-        u32,
-        f64,
-        f64,
-        bool,
-    ),
-> {
+fn instance() -> impl Strategy<Value = Instance> {
     let db = (1usize..=3, 1usize..=3).prop_flat_map(|(nt, np)| {
         (
             prop::collection::vec(prop_oneof![Just(Solid::None), Just(Solid::Ground)], nt),

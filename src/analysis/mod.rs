@@ -1,0 +1,8 @@
+//! Analysis: reports and plots (plotters stays in `plot.rs`).
+//!
+//! Uses the layers below it; for now it draws the what-if sweeps of the optimizer.
+//! Learning curves and engagement statistics come with the training issues.
+
+mod plot;
+
+pub use plot::{line_chart_svg, Panel, Series};

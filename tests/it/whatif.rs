@@ -1,0 +1,187 @@
+//! `mixrl whatif`: degradations, sweeps, plots and their bad input.
+
+use crate::util::{assert_error, mixrl, stderr, stdout};
+
+#[test]
+fn husky_sensor_failure_leaves_student_center_without_a_proficient_pair() {
+    // Drones cannot see under cover; with the Huskies' sensors gone nobody can.
+    let o = mixrl(&[
+        "whatif",
+        "teams",
+        "--map",
+        "student_center",
+        "--degrade",
+        "husky.obs_radius=0",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let out = stdout(&o);
+    let degraded: Vec<&str> = out.lines().filter(|l| l.starts_with("degraded,")).collect();
+    assert!(!degraded.is_empty());
+    for l in degraded {
+        assert!(l.ends_with(",0,false"), "{l}");
+    }
+    assert!(out
+        .lines()
+        .any(|l| l.starts_with("baseline,") && l.ends_with(",true")));
+    assert!(stderr(&o).contains("student_center/student_center"));
+}
+
+#[test]
+fn per_terrain_degradation_only_touches_that_terrain() {
+    // On the plaza, slowing the iris only in the forest (4 % of the area) hurts the best
+    // pair less than slowing it everywhere.
+    let f = |spec: &str| -> f64 {
+        let o = mixrl(&[
+            "whatif",
+            "teams",
+            "--degrade",
+            spec,
+            "--format",
+            "csv",
+            "--top",
+            "1",
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let out = stdout(&o);
+        let l = out
+            .lines()
+            .find(|l| l.starts_with("degraded,"))
+            .unwrap()
+            .to_string();
+        l.split(',').nth(7).unwrap().parse().unwrap()
+    };
+    let forest = f("iris.forest.v_max=0.2");
+    let all = f("iris.v_max=0.2");
+    let none = f("iris.v_max=1");
+    assert!(
+        all < forest && forest <= none,
+        "all {all} forest {forest} none {none}"
+    );
+}
+
+#[test]
+fn sweep_writes_one_row_per_step_and_area_and_a_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("sweep.svg");
+    let csv = dir.path().join("sweep.csv");
+    let o = mixrl(&[
+        "whatif",
+        "teams",
+        "--sweep",
+        "iris.v_max=0.1..1.0:10",
+        "--plot",
+        svg.to_str().unwrap(),
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("factor,map,area,robots,types,f_p,proficient")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 10);
+    let factors: Vec<f64> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+    assert!((factors[0] - 0.1).abs() < 1e-12 && (factors[9] - 1.0).abs() < 1e-12);
+    let fps: Vec<f64> = rows.iter().map(|r| r[5].parse().unwrap()).collect();
+    assert!(
+        fps.windows(2).all(|w| w[1] >= w[0]),
+        "best f_p falls as the iris speeds up: {fps:?}"
+    );
+    let s = std::fs::read_to_string(&svg).unwrap();
+    assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>"));
+    assert!(s.contains("firefly+iris"));
+}
+
+#[test]
+fn whatif_plan_side_by_side() {
+    let o = mixrl(&[
+        "whatif",
+        "plan",
+        "--degrade",
+        "iris.v_max=0.8",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert_eq!(
+        out.lines().filter(|l| l.starts_with("baseline,")).count(),
+        3
+    );
+    assert_eq!(
+        out.lines().filter(|l| l.starts_with("degraded,")).count(),
+        3
+    );
+}
+
+#[test]
+fn whatif_bad_input() {
+    assert_error(
+        &mixrl(&["whatif", "teams", "--degrade", "tank.v_max=0.5"]),
+        &["--degrade", "unknown robot type 'tank'"],
+    );
+    assert_error(
+        &mixrl(&["whatif", "teams", "--degrade", "iris.lava.v_max=0.5"]),
+        &["--degrade", "unknown terrain 'lava'"],
+    );
+    assert_error(
+        &mixrl(&["whatif", "teams", "--degrade", "iris.speed=0.5"]),
+        &["--degrade", "unknown field 'speed'"],
+    );
+    assert_error(
+        &mixrl(&["whatif", "teams", "--degrade", "iris.v_max=NaN"]),
+        &["--degrade", "NaN"],
+    );
+    assert_error(
+        &mixrl(&["whatif", "teams", "--degrade", "iris.v_max=-1"]),
+        &["--degrade"],
+    );
+    assert_error(
+        &mixrl(&["whatif", "teams", "--degrade", "iris.v_max"]),
+        &["--degrade"],
+    );
+    assert_error(
+        &mixrl(&["whatif", "teams", "--sweep", "iris.v_max=1..0.1"]),
+        &["--sweep"],
+    );
+    assert_error(
+        &mixrl(&["whatif", "teams", "--sweep", "iris.v_max=0.1..1:0"]),
+        &["--sweep"],
+    );
+    assert_error(
+        &mixrl(&["whatif", "teams", "--sweep", "iris.v_max=a..1:5"]),
+        &["--sweep"],
+    );
+    assert_error(&mixrl(&["whatif", "teams"]), &["--degrade"]);
+    assert_error(
+        &mixrl(&[
+            "whatif",
+            "plan",
+            "--degrade",
+            "iris.v_max=0.5",
+            "--areas",
+            "gym",
+        ]),
+        &["--areas", "gym"],
+    );
+    assert_error(
+        &mixrl(&[
+            "whatif",
+            "plan",
+            "--degrade",
+            "iris.v_max=0.5",
+            "--map",
+            "library",
+        ]),
+        &["no [depot]"],
+    );
+    assert_error(
+        &mixrl(&["whatif", "plan", "--degrade", "husky.accel=0"]),
+        &["--degrade", "accel"],
+    );
+}
