@@ -97,13 +97,7 @@ impl PlanArgs {
         let map = data.map(&self.map, db)?;
         let fleet = data.fleet(&self.fleet, db)?;
         let q = scenario.model.quorum;
-        let xi = match self.xi {
-            Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
-                return Err(Error::request(format!("--xi: {x} is outside [0, 1)")).into())
-            }
-            Some(x) => x,
-            None => scenario.model.xi,
-        };
+        let xi = xi_or(self.xi, scenario.model.xi)?;
         let tau_s = match self.tau {
             Some(t) if t.is_nan() || t <= 0.0 => {
                 return Err(Error::request(format!("--tau: {t} must be greater than 0")).into())
@@ -320,18 +314,27 @@ pub(crate) fn plan_rows(
                     fmt_time(c.t_q_s, sig),
                 ]
             }
-            None => vec![
-                l.map.name.clone(),
-                area.name.clone(),
-                "0".into(),
-                String::new(),
-                String::new(),
-                "0".into(),
-                "-inf".into(),
-                "inf".into(),
-            ],
+            None => uncovered_row(&l.map.name, &area.name),
         })
         .collect()
+}
+
+/// The CSV row of an area without a team.
+pub(crate) fn uncovered_row(map: &str, area: &str) -> Vec<String> {
+    [map, area, "0", "", "", "0", "-inf", "inf"]
+        .map(String::from)
+        .to_vec()
+}
+
+/// `--xi` if given (checked to lie in [0, 1)), else the config's.
+pub(crate) fn xi_or(xi: Option<f64>, default: f64) -> Result<f64, Error> {
+    match xi {
+        Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
+            Err(Error::request(format!("--xi: {x} is outside [0, 1)")))
+        }
+        Some(x) => Ok(x),
+        None => Ok(default),
+    }
 }
 
 fn plan_csv(db: &Database, l: &Loaded, problem: &PlanProblem, p: &Plan) -> anyhow::Result<String> {

@@ -94,13 +94,7 @@ impl TeamsArgs {
         let map = data.map(&a.map, db)?;
         let fleet = data.fleet(&a.fleet, db)?;
         let q = scenario.model.quorum;
-        let xi = match a.xi {
-            Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
-                return Err(Error::request(format!("--xi: {x} is outside [0, 1)")).into())
-            }
-            Some(x) => x,
-            None => scenario.model.xi,
-        };
+        let xi = super::plan::xi_or(a.xi, scenario.model.xi)?;
         let (min_size, max_size) = match &a.size {
             Some(s) => parse_size(s)?,
             None => (q as usize, q as usize),

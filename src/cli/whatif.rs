@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use super::common::{csv_text, fmt_sig, table, write_output, Format};
-use super::plan::{plan_rows, report_infeasible, PlanArgs};
+use super::plan::{plan_rows, report_infeasible, uncovered_row, PlanArgs};
 use super::teams::{team_cells, AreaResult, TeamsArgs, RANK_HEADER};
 use super::Outcome;
 use crate::analysis::{line_chart_svg, Panel, Series};
@@ -359,18 +359,9 @@ fn plan_cmd(a: WhatifPlan) -> anyhow::Result<Outcome> {
                 PlanOutcome::Infeasible(_) => {
                     for (ai, area) in p.areas.iter().enumerate() {
                         per_area[ai].points.push((sw.factors[i], 0.0));
-                        rows.push(vec![
-                            f.clone(),
-                            "infeasible".into(),
-                            l.map.name.clone(),
-                            area.name.clone(),
-                            "0".into(),
-                            String::new(),
-                            String::new(),
-                            "0".into(),
-                            "-inf".into(),
-                            "inf".into(),
-                        ]);
+                        let mut r = vec![f.clone(), "infeasible".into()];
+                        r.extend(uncovered_row(&l.map.name, &area.name));
+                        rows.push(r);
                     }
                 }
             }

@@ -3,6 +3,7 @@
 
 mod bad_input;
 mod cli;
+mod gen;
 mod plan;
 mod props;
 mod readme;

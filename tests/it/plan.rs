@@ -4,9 +4,7 @@ use std::path::Path;
 
 use proptest::prelude::*;
 
-use mixrl::db::{
-    Capability, DataDir, Database, Fleet, Map, RobotKind, RobotType, RobotTypeId, Solid, Terrain,
-};
+use mixrl::db::{DataDir, Database, Fleet, Map, RobotTypeId};
 use mixrl::optimize::{
     plan, relax, Goal, PlanOutcome, PlanProblem, PlanRequest, SolverKind, TravelTable,
 };
@@ -27,48 +25,9 @@ type Instance = (
 
 /// A random database (terrain 0 never solid) and a random map with a depot.
 fn instance() -> impl Strategy<Value = Instance> {
-    let db = (1usize..=3, 1usize..=3).prop_flat_map(|(nt, np)| {
-        (
-            prop::collection::vec(prop_oneof![Just(Solid::None), Just(Solid::Ground)], nt),
-            prop::collection::vec(prop_oneof![Just(RobotKind::Uav), Just(RobotKind::Ugv)], np),
-            prop::collection::vec(
-                prop::collection::vec((prop_oneof![Just(0.0), 0.5f64..8.0], 0.0f64..12.0), nt),
-                np + 1,
-            ),
-        )
-    });
-    (db, 2u32..6, 2u32..6, 1usize..=3, any::<u64>())
-        .prop_map(|((solids, kinds, caps), w, h, n_areas, seed)| {
-            let terrains: Vec<Terrain> = solids
-                .iter()
-                .enumerate()
-                .map(|(i, &s)| Terrain {
-                    name: format!("t{i}"),
-                    glyph: (b'a' + i as u8) as char,
-                    solid_for: if i == 0 { Solid::None } else { s },
-                    description: String::new(),
-                })
-                .collect();
-            let mut robots: Vec<RobotType> = kinds
-                .iter()
-                .enumerate()
-                .map(|(i, &k)| RobotType { name: format!("r{i}"), kind: k, body_radius_m: 0.3, description: String::new() })
-                .collect();
-            robots.push(RobotType { name: "criminal".into(), kind: RobotKind::Ugv, body_radius_m: 0.4, description: String::new() });
-            let caps = caps
-                .iter()
-                .enumerate()
-                .map(|(r, row)| {
-                    row.iter()
-                        .enumerate()
-                        .map(|(t, &(v, obs))| {
-                            let v = if terrains[t].solid_for.blocks(robots[r].kind) { 0.0 } else { v };
-                            Capability { v_max: v, accel: 1.0, obs_radius: obs }
-                        })
-                        .collect()
-                })
-                .collect();
-            let db = Database::new(terrains.clone(), robots, caps).unwrap();
+    (crate::gen::database(3, 3, 12.0), 2u32..6, 2u32..6, 1usize..=3, any::<u64>())
+        .prop_map(|(db, w, h, n_areas, seed)| {
+            let terrains = db.terrains().to_vec();
             // A deterministic pseudo-random grid from the seed.
             let mut s = seed | 1;
             let mut next = move |m: u32| {

@@ -2,76 +2,12 @@
 
 use proptest::prelude::*;
 
-use mixrl::db::{Capability, Database, Fleet, RobotKind, RobotType, RobotTypeId, Solid, Terrain};
+use mixrl::db::{Database, Fleet, RobotTypeId};
 use mixrl::optimize::{rank, RankRequest};
 use mixrl::proficiency::{AreaProfile, Composition, Scorer};
 
-/// A random database: 1–4 terrains, 1–3 police types plus the target.
 fn database() -> impl Strategy<Value = Database> {
-    (1usize..=4, 1usize..=3)
-        .prop_flat_map(|(nt, np)| {
-            let solids = prop::collection::vec(
-                prop_oneof![Just(Solid::None), Just(Solid::None), Just(Solid::Ground)],
-                nt,
-            );
-            let kinds =
-                prop::collection::vec(prop_oneof![Just(RobotKind::Uav), Just(RobotKind::Ugv)], np);
-            let caps = prop::collection::vec(
-                prop::collection::vec((prop_oneof![Just(0.0), 0.1f64..8.0], 0.0f64..40.0), nt),
-                np + 1,
-            );
-            (solids, kinds, caps)
-        })
-        .prop_map(|(solids, kinds, caps)| {
-            let terrains: Vec<Terrain> = solids
-                .iter()
-                .enumerate()
-                .map(|(i, &s)| Terrain {
-                    name: format!("t{i}"),
-                    glyph: (b'a' + i as u8) as char,
-                    solid_for: s,
-                    description: String::new(),
-                })
-                .collect();
-            let mut robots: Vec<RobotType> = kinds
-                .iter()
-                .enumerate()
-                .map(|(i, &k)| RobotType {
-                    name: format!("r{i}"),
-                    kind: k,
-                    body_radius_m: 0.3,
-                    description: String::new(),
-                })
-                .collect();
-            robots.push(RobotType {
-                name: "criminal".into(),
-                kind: RobotKind::Ugv,
-                body_radius_m: 0.4,
-                description: String::new(),
-            });
-            let caps = caps
-                .iter()
-                .enumerate()
-                .map(|(r, row)| {
-                    row.iter()
-                        .enumerate()
-                        .map(|(t, &(v, obs))| {
-                            let v = if terrains[t].solid_for.blocks(robots[r].kind) {
-                                0.0
-                            } else {
-                                v
-                            };
-                            Capability {
-                                v_max: v,
-                                accel: 1.0,
-                                obs_radius: obs,
-                            }
-                        })
-                        .collect()
-                })
-                .collect();
-            Database::new(terrains, robots, caps).unwrap()
-        })
+    crate::gen::database(4, 3, 40.0)
 }
 
 /// A random area profile for `nt` terrains (at least one cell).
