@@ -186,13 +186,11 @@ fn planning(c: &mut Criterion) {
                     })
                 });
             }
-            if n <= 100 {
-                // The whole `plan`: MILP, verification and the clarabel LP relaxation.
-                let id = BenchmarkId::new(format!("plan_with_lp_{fleet}"), n);
-                g.bench_with_input(id, &p, |b, p| {
-                    b.iter(|| plan(black_box(p), SolverKind::Microlp, None).unwrap())
-                });
-            }
+            // The whole `plan`: MILP, verification and the clarabel LP relaxation.
+            let id = BenchmarkId::new(format!("plan_with_lp_{fleet}"), n);
+            g.bench_with_input(id, &p, |b, p| {
+                b.iter(|| plan(black_box(p), SolverKind::Microlp, None).unwrap())
+            });
         }
     }
     g.finish();
