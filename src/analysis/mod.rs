@@ -3,6 +3,8 @@
 //! Uses the layers below it; for now it draws the what-if sweeps of the optimizer.
 //! Learning curves and engagement statistics come with the training issues.
 
+mod mapsvg;
 mod plot;
 
+pub use mapsvg::{map_svg, robot_colour, terrain_colour};
 pub use plot::{line_chart_svg, Panel, Series};

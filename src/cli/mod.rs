@@ -8,6 +8,7 @@ mod common;
 mod config;
 mod plan;
 mod show;
+mod simulate;
 mod teams;
 mod travel;
 mod whatif;
@@ -37,6 +38,8 @@ enum Command {
     Travel(travel::TravelArgs),
     /// What if capabilities degrade or sensors fail: `teams` or `plan` beside the baseline, or a sweep.
     Whatif(whatif::WhatifCmd),
+    /// Scripted pursuit-evasion episodes in the simulator: success rate, capture time, engagement.
+    Simulate(simulate::SimulateArgs),
     /// Show the database: robots x terrains, maps with their terrain shares, fleets.
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
@@ -72,6 +75,7 @@ where
         Command::Plan(a) => plan::run(a),
         Command::Travel(a) => travel::run(a),
         Command::Whatif(a) => whatif::run(a),
+        Command::Simulate(a) => simulate::run(a),
         Command::Show(a) => show::run(a),
         Command::Config(a) => config::run(a),
     };

@@ -1,0 +1,299 @@
+//! `mixrl simulate`: scripted pursuit-evasion episodes on a map.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use clap::Args;
+
+use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
+use super::Outcome;
+use crate::analysis::map_svg;
+use crate::db::{Fleet, RobotTypeId};
+use crate::error::Error;
+use crate::sim::{
+    episode_seed, run_many, run_scripted, Arena, Replay, ReplayAgent, SimConfig, Status,
+};
+
+/// Arguments of `mixrl simulate`.
+#[derive(Debug, Args)]
+pub(crate) struct SimulateArgs {
+    /// Map: a bundled name or a path
+    #[arg(long, default_value = "risman_plaza")]
+    map: String,
+    /// Police team: fleet ids, comma-separated
+    #[arg(long, value_delimiter = ',', required = true, value_name = "ID,ID,..")]
+    team: Vec<String>,
+    /// Fleet the ids come from: a bundled name or a path
+    #[arg(long, default_value = "paper")]
+    fleet: String,
+    /// Episodes to run
+    #[arg(long, default_value_t = 100)]
+    episodes: u64,
+    /// Run seed; episode i uses a seed derived from it
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads [default: all cores]
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Draw the map and episode 0's trajectories to this SVG file
+    #[arg(long, value_name = "FILE.svg")]
+    svg: Option<PathBuf>,
+    /// Save episode 0 as a JSON replay
+    #[arg(long, value_name = "FILE.json")]
+    record: Option<PathBuf>,
+    /// Output format
+    #[arg(long, value_enum, default_value = "table")]
+    format: Format,
+    /// Write the output to this file (atomically); `-` is stdout
+    #[arg(long, value_name = "PATH")]
+    out: Option<PathBuf>,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+/// Resolve team ids against a fleet.
+pub(crate) fn team_types(fleet: &Fleet, ids: &[String]) -> Result<Vec<RobotTypeId>, Error> {
+    let mut out = Vec::new();
+    for (k, id) in ids.iter().enumerate() {
+        if ids[..k].contains(id) {
+            return Err(Error::request(format!("--team: '{id}' is listed twice")));
+        }
+        let r = fleet.robots().iter().find(|r| &r.id == id).ok_or_else(|| {
+            Error::request(format!(
+                "--team: fleet '{}' has no robot '{id}' (ids: {})",
+                fleet.name,
+                fleet
+                    .robots()
+                    .iter()
+                    .map(|r| r.id.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?;
+        out.push(r.robot);
+    }
+    if out.is_empty() {
+        return Err(Error::request("--team: give at least one robot id"));
+    }
+    Ok(out)
+}
+
+pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
+    let (data, db, scenario) = a.common.load()?;
+    let map = data.map(&a.map, &db)?;
+    let fleet = data.fleet(&a.fleet, &db)?;
+    let team = team_types(&fleet, &a.team)?;
+    if a.episodes == 0 {
+        return Err(Error::request("--episodes: must be at least 1").into());
+    }
+    let config = SimConfig {
+        capture_radius_m: scenario.capture.radius_m,
+        quorum: scenario.model.quorum,
+        ..SimConfig::default()
+    };
+    let map_name = map.name.clone();
+    let map_path = map.path.display().to_string();
+    let arena = Arena::new(db.clone(), map, config);
+
+    let threads = a.threads.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::request(format!("--threads: {e}")))?;
+    let done = AtomicU64::new(0);
+    let tty = std::io::stderr().is_terminal();
+    let bar = if tty && a.episodes >= 50 {
+        let b = indicatif::ProgressBar::new(a.episodes);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} episodes {per_sec} eta {eta}",
+            )
+            .expect("valid template"),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let step = (a.episodes / 10).max(1);
+    let on_done = || {
+        let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+        match &bar {
+            Some(b) => b.inc(1),
+            None if !tty && a.episodes >= 1000 && k.is_multiple_of(step) => {
+                eprintln!("simulate: {k}/{} episodes", a.episodes)
+            }
+            None => {}
+        }
+    };
+    let summaries = pool.install(|| run_many(&arena, &team, a.seed, a.episodes, &on_done));
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+
+    let n = summaries.len() as f64;
+    let captured: Vec<_> = summaries
+        .iter()
+        .filter(|s| s.status == Status::Captured)
+        .collect();
+    let site = summaries
+        .iter()
+        .filter(|s| s.status == Status::SiteReached)
+        .count() as f64;
+    let trunc = summaries
+        .iter()
+        .filter(|s| s.status == Status::Truncated)
+        .count() as f64;
+    let success = captured.len() as f64 / n;
+    let mean_capture = if captured.is_empty() {
+        f64::NAN
+    } else {
+        captured
+            .iter()
+            .filter_map(|s| s.capture_time_s)
+            .sum::<f64>()
+            / captured.len() as f64
+    };
+    // 95% Wilson interval for the success rate.
+    let z = 1.96f64;
+    let centre = (success + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half =
+        z * (success * (1.0 - success) / n + z * z / (4.0 * n * n)).sqrt() / (1.0 + z * z / n);
+    let share: Vec<f64> = (0..team.len())
+        .map(|i| {
+            if captured.is_empty() {
+                0.0
+            } else {
+                captured.iter().filter(|s| s.engaged.contains(&i)).count() as f64
+                    / captured.len() as f64
+            }
+        })
+        .collect();
+    let team_label = a.team.join("+");
+    let text = match a.format {
+        Format::Csv => {
+            let rows: Vec<Vec<String>> = (0..team.len())
+                .map(|i| {
+                    vec![
+                        map_name.clone(),
+                        team_label.clone(),
+                        a.team[i].clone(),
+                        db.robot(team[i]).name.clone(),
+                        a.episodes.to_string(),
+                        fmt_sig(success, 6),
+                        fmt_sig(site / n, 6),
+                        fmt_sig(trunc / n, 6),
+                        if mean_capture.is_nan() {
+                            String::new()
+                        } else {
+                            fmt_sig(mean_capture, 6)
+                        },
+                        fmt_sig(share[i], 6),
+                    ]
+                })
+                .collect();
+            csv_text(
+                &[
+                    "map",
+                    "team",
+                    "robot",
+                    "robot_type",
+                    "episodes",
+                    "success_rate",
+                    "site_rate",
+                    "truncated_rate",
+                    "mean_capture_time_s",
+                    "capture_share",
+                ],
+                &rows,
+            )?
+        }
+        Format::Table => {
+            let mut s = format!(
+                "{map_name}: team {team_label} vs the scripted criminal, {} episodes, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), site reached {:.1}%, truncated {:.1}%, mean capture time {}\n",
+                a.episodes,
+                a.seed,
+                100.0 * success,
+                100.0 * (centre - half).max(0.0),
+                100.0 * (centre + half).min(1.0),
+                100.0 * site / n,
+                100.0 * trunc / n,
+                if mean_capture.is_nan() { "-".to_string() } else { format!("{mean_capture:.1} s") }
+            );
+            let rows: Vec<Vec<String>> = (0..team.len())
+                .map(|i| {
+                    vec![
+                        a.team[i].clone(),
+                        db.robot(team[i]).name.clone(),
+                        format!("{:.1}%", 100.0 * share[i]),
+                    ]
+                })
+                .collect();
+            s.push_str(&table(
+                &["robot", "type", "in captures"],
+                &rows,
+                &[false, false, true],
+                "  ",
+            ));
+            s
+        }
+    };
+    write_output(a.out.as_deref(), &text)?;
+
+    if a.svg.is_some() || a.record.is_some() {
+        let seed0 = episode_seed(a.seed, 0);
+        let ep = run_scripted(&arena, &team, seed0, true);
+        let traj = ep.trajectory.clone().unwrap_or_default();
+        let mut agents: Vec<ReplayAgent> = (0..team.len())
+            .map(|i| ReplayAgent {
+                id: a.team[i].clone(),
+                robot: db.robot(team[i]).name.clone(),
+                kind: db.robot(team[i]).kind.as_str().into(),
+            })
+            .collect();
+        agents.push(ReplayAgent {
+            id: "criminal".into(),
+            robot: db.robot(db.target()).name.clone(),
+            kind: "ugv".into(),
+        });
+        let outcome = match ep.status {
+            Status::Captured => "captured",
+            Status::SiteReached => "site_reached",
+            _ => "truncated",
+        };
+        if let Some(p) = &a.svg {
+            let per_agent: Vec<(String, String, Vec<[f64; 2]>)> = agents
+                .iter()
+                .enumerate()
+                .map(|(k, ag)| {
+                    (
+                        ag.id.clone(),
+                        ag.robot.clone(),
+                        traj.iter().map(|s| s[k]).collect(),
+                    )
+                })
+                .collect();
+            let title = format!(
+                "{map_name}: episode 0 (seed {seed0}), {outcome} after {:.1} s",
+                f64::from(ep.steps) * arena.config.dt_s
+            );
+            write_output(Some(p), &map_svg(&arena.map, &arena.db, &per_agent, &title))?;
+        }
+        if let Some(p) = &a.record {
+            let replay = Replay {
+                version: 1,
+                map: map_name.clone(),
+                map_path: map_path.clone(),
+                cell_size_m: arena.map.cell_size_m,
+                dt_s: arena.config.dt_s,
+                seed: seed0,
+                engaged: ep.engaged.iter().map(|&i| a.team[i].clone()).collect(),
+                agents,
+                positions: traj,
+                outcome: outcome.into(),
+            };
+            write_output(Some(p), &serde_json::to_string(&replay)?)?;
+        }
+    }
+    Ok(Outcome::Found)
+}

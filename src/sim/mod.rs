@@ -1,0 +1,26 @@
+//! The pursuit-evasion simulator on rapier2d: bodies, terrain effects, sensing,
+//! capture, scripted policies and batched stepping.
+//!
+//! Uses [`crate::db`] only (maps, capabilities, the terrain graph); rapier stays in
+//! `physics.rs`. A police team of drones and ground robots chases a criminal ground
+//! robot that heads for a site of interest. Solid terrain blocks its layer (buildings
+//! and water stop ground robots; drones fly over), the terrain under a robot sets its
+//! speed and acceleration caps and its sensing radius, and capture needs q police within
+//! the capture radius. Same seed, same episode, bit for bit.
+
+mod batch;
+mod config;
+mod physics;
+mod replay;
+mod scripted;
+mod world;
+
+pub use batch::{episode_seed, run_many, run_scripted, step_scripted, EpisodeSummary};
+pub use config::SimConfig;
+pub use physics::Scene;
+pub use replay::{Replay, ReplayAgent};
+pub use scripted::{criminal, steer, ScriptedPolice};
+pub use world::{Agent, Arena, Episode, Reward, Status, OBS_SITES, POS_SCALE_M, VEL_SCALE};
+
+#[cfg(test)]
+mod tests;

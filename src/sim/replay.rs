@@ -1,0 +1,39 @@
+//! Episode replays as JSON (`mixrl simulate --record`).
+
+use serde::{Deserialize, Serialize};
+
+/// One robot of a replay.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplayAgent {
+    /// Fleet id (`criminal` for the target).
+    pub id: String,
+    /// Robot type name.
+    pub robot: String,
+    /// `uav` or `ugv`.
+    pub kind: String,
+}
+
+/// A recorded episode: everything a viewer needs besides the map file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Replay {
+    /// Format version.
+    pub version: u32,
+    /// Map name.
+    pub map: String,
+    /// Map file as given.
+    pub map_path: String,
+    /// Cell size in metres.
+    pub cell_size_m: f64,
+    /// Control step in seconds.
+    pub dt_s: f64,
+    /// The episode's seed.
+    pub seed: u64,
+    /// Police first, the criminal last.
+    pub agents: Vec<ReplayAgent>,
+    /// Positions (metres) per step, one `[x, y]` per agent; step 0 is the start.
+    pub positions: Vec<Vec<[f64; 2]>>,
+    /// `captured`, `site_reached` or `truncated`.
+    pub outcome: String,
+    /// Ids of the police within the capture radius at the capture.
+    pub engaged: Vec<String>,
+}
