@@ -11,6 +11,7 @@ use mixrl::optimize::{
     plan, rank, solve, Goal, PlanArea, PlanProblem, PlanRequest, RankRequest, SolverKind,
 };
 use mixrl::proficiency::{AreaProfile, Composition, Scorer};
+use mixrl::sim::{episode_seed, step_scripted, Arena, Episode, ScriptedPolice, SimConfig};
 
 fn scoring(c: &mut Criterion) {
     let data = DataDir::resolve(None).unwrap();
@@ -196,5 +197,45 @@ fn planning(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, scoring, ranking, planning, process);
+/// Env-steps per second: one env-step = every agent of one world acts once (scripted
+/// policies), physics, sensing, rewards and every agent's observation computed.
+fn simulator(c: &mut Criterion) {
+    let data = DataDir::resolve(None).unwrap();
+    let db = data.database().unwrap();
+    let map = data.map("risman_plaza", &db).unwrap();
+    let team: Vec<_> = ["firefly", "iris", "husky", "husky"]
+        .iter()
+        .map(|n| db.robot_by_name(n).unwrap())
+        .collect();
+    let arena = Arena::new(db, map, SimConfig::default());
+    let per = arena.obs_len(team.len()) * (team.len() + 1);
+    let mut g = c.benchmark_group("sim_env_steps");
+    g.sample_size(10);
+    for threads in [1usize, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        for worlds in [1usize, 64, 1024] {
+            let mut eps: Vec<(Episode, ScriptedPolice, u64)> = (0..worlds as u64)
+                .map(|i| {
+                    let s = episode_seed(7, i);
+                    (
+                        Episode::new(arena.clone(), &team, s),
+                        ScriptedPolice::default(),
+                        s,
+                    )
+                })
+                .collect();
+            let mut obs = vec![0f32; per * worlds];
+            g.throughput(Throughput::Elements(worlds as u64));
+            g.bench_function(BenchmarkId::new(format!("threads{threads}"), worlds), |b| {
+                b.iter(|| pool.install(|| step_scripted(black_box(&mut eps), &team, &mut obs)))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, scoring, ranking, planning, simulator, process);
 criterion_main!(benches);
