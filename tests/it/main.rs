@@ -7,6 +7,7 @@ mod gen;
 mod plan;
 mod props;
 mod readme;
+mod sim;
 mod story;
 mod util;
 mod whatif;
