@@ -5,6 +5,8 @@
 
 mod mapsvg;
 mod plot;
+mod stats;
 
 pub use mapsvg::{map_svg, robot_colour, terrain_colour};
 pub use plot::{line_chart_svg, Panel, Series};
+pub use stats::{pearson, ranks, spearman};

@@ -4,6 +4,7 @@
 //! Exit status: 0 = a result (every requested area has a proficient team),
 //! 1 = no result (some area has none), 2 = an error (bad input, bad arguments).
 
+mod calibrate;
 mod common;
 mod config;
 mod plan;
@@ -40,6 +41,10 @@ enum Command {
     Whatif(whatif::WhatifCmd),
     /// Scripted pursuit-evasion episodes in the simulator: success rate, capture time, engagement.
     Simulate(simulate::SimulateArgs),
+    /// Measure scripted capture rates on uniform arenas per terrain and composition (the calibrated model's table).
+    Calibrate(calibrate::CalibrateArgs),
+    /// Analytic f_p beside the simulated success rate of every composition on a map, with Spearman's rho.
+    ValidateModel(calibrate::ValidateArgs),
     /// Show the database: robots x terrains, maps with their terrain shares, fleets.
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
@@ -76,6 +81,8 @@ where
         Command::Travel(a) => travel::run(a),
         Command::Whatif(a) => whatif::run(a),
         Command::Simulate(a) => simulate::run(a),
+        Command::Calibrate(a) => calibrate::run_calibrate(a),
+        Command::ValidateModel(a) => calibrate::run_validate(a),
         Command::Show(a) => show::run(a),
         Command::Config(a) => config::run(a),
     };

@@ -38,12 +38,27 @@ pub(crate) struct TeamsArgs {
     /// Write the output to this file (atomically) instead of stdout; `-` is stdout
     #[arg(long, value_name = "PATH")]
     pub(crate) out: Option<PathBuf>,
+    /// Proficiency model: v1 (analytic) or calibrated (capture rates measured by `mixrl calibrate`)
+    #[arg(long, value_enum, default_value = "v1")]
+    pub(crate) model: ModelArg,
+    /// Calibrated table [default: DATA_DIR/capabilities/proficiency_table.csv]
+    #[arg(long, value_name = "PATH")]
+    pub(crate) table: Option<PathBuf>,
     /// Show every terrain's w_e, s_e, o_e and f_eta for each listed team
     /// (with --format csv: one row per team and terrain)
     #[arg(long)]
     pub(crate) explain: bool,
     #[command(flatten)]
     pub(crate) common: CommonArgs,
+}
+
+/// Which proficiency model scores teams.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum ModelArg {
+    /// The analytic model v1 (DESIGN.md)
+    V1,
+    /// f_eta replaced by scripted capture rates measured on uniform arenas
+    Calibrated,
 }
 
 /// Parse `N` or `MIN..MAX` (also `MIN..=MAX`).
@@ -80,6 +95,7 @@ pub(crate) struct TeamsJob {
     pub areas: Vec<usize>,
     pub req: RankRequest,
     pub q: u32,
+    pub calibrated: Option<std::sync::Arc<crate::proficiency::CalibratedTable>>,
 }
 
 impl TeamsArgs {
@@ -138,12 +154,44 @@ impl TeamsArgs {
             xi,
             top: a.top,
         };
+        let calibrated = match a.model {
+            ModelArg::V1 => None,
+            ModelArg::Calibrated => {
+                let path = a.table.clone().unwrap_or_else(|| {
+                    data.root()
+                        .join("capabilities")
+                        .join("proficiency_table.csv")
+                });
+                let tab = crate::proficiency::CalibratedTable::load(&path, db)?;
+                for size in min_size..=max_size {
+                    for c in crate::proficiency::all_compositions(db, size as u32, size as u32) {
+                        for t in db
+                            .terrain_ids()
+                            .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
+                        {
+                            if tab.rate(t, &c).is_none() {
+                                return Err(Error::request(format!(
+                                    "--model calibrated: {} has no rate for {} on {} (calibrated sizes {:?}; run `mixrl calibrate --sizes {min_size}..{max_size}`)",
+                                    path.display(),
+                                    crate::proficiency::composition_label(db, &c),
+                                    db.terrain(t).name,
+                                    tab.sizes()
+                                ))
+                                .into());
+                            }
+                        }
+                    }
+                }
+                Some(std::sync::Arc::new(tab))
+            }
+        };
         Ok(TeamsJob {
             map,
             fleet,
             areas,
             req,
             q,
+            calibrated,
         })
     }
 }
@@ -155,7 +203,10 @@ impl TeamsJob {
             .iter()
             .map(|&ai| {
                 let area = &self.map.areas[ai];
-                let scorer = Scorer::new(db, AreaProfile::new(&self.map, area, db), self.q);
+                let mut scorer = Scorer::new(db, AreaProfile::new(&self.map, area, db), self.q);
+                if let Some(t) = &self.calibrated {
+                    scorer = scorer.calibrated(t.clone());
+                }
                 let ranking = rank(&scorer, &self.fleet, &self.req);
                 AreaResult {
                     area,
@@ -261,14 +312,23 @@ fn explain_csv(
     results: &[AreaResult],
 ) -> anyhow::Result<String> {
     let mut header: Vec<&str> = RANK_HEADER.to_vec();
-    header.extend(["terrain", "cells", "a_e_m2", "w_e", "s_e", "o_e", "f_eta"]);
+    header.extend([
+        "terrain",
+        "cells",
+        "a_e_m2",
+        "w_e",
+        "s_e",
+        "o_e",
+        "f_eta",
+        "capture_rate",
+    ]);
     let mut rows = Vec::new();
     for r in results {
         for t in &r.ranking.teams {
             for f in r.scorer.explain(&t.composition) {
                 let mut row = team_cells(db, map, fleet, r, t);
                 let opt = |x: f64| {
-                    if f.target_present {
+                    if f.target_present && !x.is_nan() {
                         fmt_sig(x, 15)
                     } else {
                         String::new()
@@ -282,6 +342,7 @@ fn explain_csv(
                     opt(f.s),
                     opt(f.o),
                     fmt_sig(f.f_eta, 15),
+                    opt(f.rate),
                 ]);
                 rows.push(row);
             }
@@ -355,15 +416,17 @@ fn render_table(
                     .explain(&t.composition)
                     .iter()
                     .map(|f| {
-                        let (se, oe) = if f.target_present {
+                        let (se, oe) = if f.target_present && !f.s.is_nan() {
                             (format!("{:.4}", f.s), format!("{:.4}", f.o))
                         } else {
                             ("-".into(), "-".into())
                         };
-                        let note = if f.target_present {
-                            ""
+                        let note = if !f.target_present {
+                            "target cannot enter".to_string()
+                        } else if !f.rate.is_nan() {
+                            format!("measured capture rate {:.4}", f.rate)
                         } else {
-                            "target cannot enter"
+                            String::new()
                         };
                         vec![
                             db.terrain(f.share.terrain).name.clone(),
@@ -373,7 +436,7 @@ fn render_table(
                             se,
                             oe,
                             format!("{:.4}", f.f_eta),
-                            note.to_string(),
+                            note,
                         ]
                     })
                     .collect();

@@ -16,6 +16,11 @@ impl TerrainId {
     pub fn index(self) -> usize {
         self.0 as usize
     }
+
+    /// The id at position `i` (must be below the number of terrains of the database it is used with).
+    pub fn from_index(i: usize) -> Self {
+        Self(u8::try_from(i).expect("at most 255 terrains"))
+    }
 }
 
 /// Index of a robot type in `robots.csv` order.
@@ -26,6 +31,11 @@ impl RobotTypeId {
     /// Position in the database's robot type list.
     pub fn index(self) -> usize {
         self.0 as usize
+    }
+
+    /// The id at position `i` (must be below the number of robot types of the database it is used with).
+    pub fn from_index(i: usize) -> Self {
+        Self(u8::try_from(i).expect("at most 255 robot types"))
     }
 }
 

@@ -37,6 +37,8 @@ pub use whatif::{Degradation, Field, Sweep};
 
 use crate::error::{Error, Result};
 
+pub(crate) use csvio::read_table as read_csv_table;
+
 /// The data directory: `capabilities/`, `maps/`, `fleets/`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct DataDir {

@@ -25,7 +25,12 @@
 //! assert!(scorer.f_p(&uavs) > 0.25 && scorer.f_p(&ugvs) < 0.25);
 //! ```
 
+mod calibrated;
+
 use std::f64::consts::PI;
+use std::sync::Arc;
+
+pub use calibrated::{composition_label, wilson, CalibratedTable, TABLE_HEADER};
 
 use crate::db::{Area, Database, Map, RobotTypeId, TerrainId};
 
@@ -130,6 +135,43 @@ impl Composition {
     }
 }
 
+/// Every composition of police robot types (all types but the target) with size in
+/// `min..=max`, in a fixed order (lexicographic in the counts, last type fastest).
+pub fn all_compositions(db: &Database, min: u32, max: u32) -> Vec<Composition> {
+    let n = db.robots().len();
+    let police: Vec<usize> = db
+        .robot_ids()
+        .filter(|&r| r != db.target())
+        .map(|r| r.index())
+        .collect();
+    let mut out = Vec::new();
+    let mut counts = vec![0u32; n];
+    fn go(
+        police: &[usize],
+        k: usize,
+        left: u32,
+        min: u32,
+        max: u32,
+        counts: &mut Vec<u32>,
+        out: &mut Vec<Composition>,
+    ) {
+        if k == police.len() {
+            let size = max - left;
+            if size >= min {
+                out.push(Composition::new(counts.clone()));
+            }
+            return;
+        }
+        for c in 0..=left {
+            counts[police[k]] = c;
+            go(police, k + 1, left - c, min, max, counts, out);
+        }
+        counts[police[k]] = 0;
+    }
+    go(&police, 0, max, min, max, &mut counts, &mut out);
+    out
+}
+
 /// One terrain's factors for a team: what `--explain` prints.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TerrainFactor {
@@ -139,8 +181,10 @@ pub struct TerrainFactor {
     pub target_present: bool,
     /// Speed factor s_e (NaN when the target is absent).
     pub s: f64,
-    /// Sensing factor o_e (NaN when the target is absent).
+    /// Sensing factor o_e (NaN when the target is absent or with the calibrated model).
     pub o: f64,
+    /// The measured capture rate (calibrated model only; NaN with v1).
+    pub rate: f64,
     /// f_eta(e, S).
     pub f_eta: f64,
 }
@@ -163,6 +207,7 @@ pub struct Scorer {
     terms: Vec<TerrainTerms>,
     quorum: u32,
     n_types: usize,
+    calibrated: Option<Arc<CalibratedTable>>,
 }
 
 impl Scorer {
@@ -197,7 +242,16 @@ impl Scorer {
             terms,
             quorum,
             n_types: db.robots().len(),
+            calibrated: None,
         }
+    }
+
+    /// The same area scored with the calibrated model: f_eta(e, S) = rate(e, S)^{w_e}.
+    /// A composition missing from the table scores NaN; check coverage first
+    /// ([`CalibratedTable::sizes`]).
+    pub fn calibrated(mut self, table: Arc<CalibratedTable>) -> Self {
+        self.calibrated = Some(table);
+        self
     }
 
     /// The area profile.
@@ -222,7 +276,19 @@ impl Scorer {
                 target_present: false,
                 s: f64::NAN,
                 o: f64::NAN,
+                rate: f64::NAN,
                 f_eta: 1.0,
+            };
+        }
+        if let Some(tab) = &self.calibrated {
+            let rate = tab.rate(t.share.terrain, comp).unwrap_or(f64::NAN);
+            return TerrainFactor {
+                share: t.share,
+                target_present: true,
+                s: f64::NAN,
+                o: f64::NAN,
+                rate,
+                f_eta: rate.powf(t.share.weight),
             };
         }
         speeds.clear();
@@ -242,6 +308,7 @@ impl Scorer {
             target_present: true,
             s,
             o,
+            rate: f64::NAN,
             f_eta: (s * o).powf(t.share.weight),
         }
     }

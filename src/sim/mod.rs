@@ -9,6 +9,7 @@
 //! the capture radius. Same seed, same episode, bit for bit.
 
 mod batch;
+mod calibrate;
 mod config;
 mod physics;
 mod replay;
@@ -16,6 +17,7 @@ mod scripted;
 mod world;
 
 pub use batch::{episode_seed, run_many, run_scripted, step_scripted, EpisodeSummary};
+pub use calibrate::{calibrate, team_of, uniform_arena, CalibrationRow, ARENA_CELLS};
 pub use config::SimConfig;
 pub use physics::Scene;
 pub use replay::{Replay, ReplayAgent};

@@ -1,0 +1,140 @@
+//! `mixrl calibrate`, `teams --model calibrated` and `validate-model`.
+
+use std::path::Path;
+
+use mixrl::db::DataDir;
+use mixrl::proficiency::CalibratedTable;
+
+use crate::util::{assert_error, mixrl, stderr, stdout};
+
+#[test]
+fn calibrate_writes_a_complete_deterministic_table_used_by_teams() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.csv");
+    let b = dir.path().join("b.csv");
+    for (p, threads) in [(&a, "1"), (&b, "2")] {
+        let o = mixrl(&[
+            "calibrate",
+            "--episodes",
+            "4",
+            "--sizes",
+            "2",
+            "--threads",
+            threads,
+            "--out",
+            p.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    }
+    let text = std::fs::read_to_string(&a).unwrap();
+    assert_eq!(
+        text,
+        std::fs::read_to_string(&b).unwrap(),
+        "thread count changed the table"
+    );
+    let data = DataDir::resolve(Some(&crate::util::data_dir())).unwrap();
+    let db = data.database().unwrap();
+    let tab = CalibratedTable::parse(Path::new("a.csv"), &text, &db).unwrap();
+    assert_eq!(tab.sizes(), vec![2]);
+    // 4 terrains the criminal can enter (open, road, forest, covered) × 6 pairs.
+    assert_eq!(text.lines().count(), 1 + 4 * 6);
+
+    let o = mixrl(&[
+        "teams",
+        "--model",
+        "calibrated",
+        "--table",
+        a.to_str().unwrap(),
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(
+        o.status.code().map(|c| c <= 1),
+        Some(true),
+        "{}",
+        stderr(&o)
+    );
+    assert!(stdout(&o).starts_with("map,area,rank"));
+    let o = mixrl(&[
+        "teams",
+        "--model",
+        "calibrated",
+        "--table",
+        a.to_str().unwrap(),
+        "--size",
+        "3",
+    ]);
+    assert_error(&o, &["--model calibrated", "no rate for"]);
+}
+
+#[test]
+fn corrupted_table_names_line_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("t.csv");
+    std::fs::write(
+        &p,
+        "terrain,composition,size,episodes,captures,capture_rate,ci95_low,ci95_high\nopen,iris+husky,2,10,12,1.2,0.5,1\n",
+    )
+    .unwrap();
+    assert_error(
+        &mixrl(&[
+            "teams",
+            "--model",
+            "calibrated",
+            "--table",
+            p.to_str().unwrap(),
+        ]),
+        &["t.csv:2: captures: 12 captures of 10 episodes"],
+    );
+    std::fs::write(
+        &p,
+        "terrain,composition,size,episodes,captures,capture_rate,ci95_low,ci95_high\nopen,iris+tank,2,10,1,0.1,0,0.4\n",
+    )
+    .unwrap();
+    assert_error(
+        &mixrl(&[
+            "teams",
+            "--model",
+            "calibrated",
+            "--table",
+            p.to_str().unwrap(),
+        ]),
+        &["t.csv:2: composition: 'tank'"],
+    );
+}
+
+#[test]
+fn validate_model_lists_every_composition_with_the_v1_f_p() {
+    let o = mixrl(&[
+        "validate-model",
+        "--map",
+        "risman_plaza",
+        "--episodes",
+        "3",
+        "--sizes",
+        "2",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    let rows: Vec<Vec<String>> = out
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 6);
+    let fi = rows.iter().find(|r| r[2] == "firefly+iris").unwrap();
+    // The same f_p `mixrl teams` prints for police1+police2 (firefly+iris) on the plaza.
+    let teams = stdout(&mixrl(&["teams", "--format", "csv", "--top", "1"]));
+    let f_teams = teams
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(6)
+        .unwrap()
+        .to_string();
+    assert_eq!(fi[4], f_teams);
+    assert!(rows.iter().all(|r| r[6].parse::<u64>().unwrap() <= 3));
+}
