@@ -230,7 +230,13 @@ fn simulator(c: &mut Criterion) {
             let mut obs = vec![0f32; per * worlds];
             g.throughput(Throughput::Elements(worlds as u64));
             g.bench_function(BenchmarkId::new(format!("threads{threads}"), worlds), |b| {
-                b.iter(|| pool.install(|| step_scripted(black_box(&mut eps), &team, &mut obs)))
+                b.iter(|| {
+                    if worlds == 1 {
+                        step_scripted(black_box(&mut eps), &team, &mut obs)
+                    } else {
+                        pool.install(|| step_scripted(black_box(&mut eps), &team, &mut obs))
+                    }
+                })
             });
         }
     }

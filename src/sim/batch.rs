@@ -127,22 +127,27 @@ pub fn step_scripted(
     let per = episodes.first().map_or(0, |(e, _, _)| {
         e.agents().len() * e.arena().obs_len(e.n_police())
     });
+    let one = |(ep, pol, seed): &mut (Episode, ScriptedPolice, u64), o: &mut [f32]| -> f64 {
+        if ep.status() != Status::Running {
+            *seed = episode_seed(*seed, 1);
+            *ep = Episode::new(ep.arena().clone(), team, *seed);
+            *pol = ScriptedPolice::default();
+        }
+        let actions = pol.act(ep);
+        let r = ep.step(&actions);
+        let len = ep.arena().obs_len(ep.n_police());
+        for (i, chunk) in o.chunks_mut(len).enumerate() {
+            ep.observe_into(i, chunk);
+        }
+        r.iter().map(|x| x.objective + x.position).sum::<f64>()
+    };
+    if episodes.len() == 1 {
+        // No thread hand-off for a single world.
+        return one(&mut episodes[0], obs);
+    }
     episodes
         .par_iter_mut()
         .zip(obs.par_chunks_mut(per.max(1)))
-        .map(|((ep, pol, seed), o)| {
-            if ep.status() != Status::Running {
-                *seed = episode_seed(*seed, 1);
-                *ep = Episode::new(ep.arena().clone(), team, *seed);
-                *pol = ScriptedPolice::default();
-            }
-            let actions = pol.act(ep);
-            let r = ep.step(&actions);
-            let len = ep.arena().obs_len(ep.n_police());
-            for (i, chunk) in o.chunks_mut(len).enumerate() {
-                ep.observe_into(i, chunk);
-            }
-            r.iter().map(|x| x.objective + x.position).sum::<f64>()
-        })
+        .map(|(e, o)| one(e, o))
         .sum()
 }

@@ -39,6 +39,7 @@ fn obstacle_filter(kind: RobotKind) -> InteractionGroups {
 #[derive(Clone)]
 pub struct Scene {
     colliders: ColliderSet,
+
     width_m: f32,
     height_m: f32,
 }
@@ -211,16 +212,5 @@ impl Physics {
         self.world
             .cast_ray(&ray, max_m as f32, true, filter)
             .map_or(max_m, |(_, toi)| f64::from(toi))
-    }
-
-    /// Whether a robot of `kind` at `a` has an unobstructed line of sight to `b`
-    /// (the obstacles that block it also block its sight).
-    pub fn line_of_sight(&self, kind: RobotKind, a: [f64; 2], b: [f64; 2]) -> bool {
-        let d = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-        if d < 1e-9 {
-            return true;
-        }
-        let dir = [(b[0] - a[0]) / d, (b[1] - a[1]) / d];
-        self.ray(kind, a, dir, d) >= d - 1e-6
     }
 }

@@ -347,3 +347,35 @@ fn an_unopposed_scripted_criminal_actually_gets_there() {
         }
     }
 }
+
+#[test]
+fn grid_rays_equal_rapier_ray_casts() {
+    let (arena, team) = plaza();
+    let ep = Episode::new(arena.clone(), &team, 1);
+    let ext = arena.extent_m();
+    let mut k: u64 = 99;
+    let mut next = || {
+        k = episode_seed(k, 3);
+        (k >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut compared = 0;
+    for _ in 0..4000 {
+        let p = [next() * ext[0], next() * ext[1]];
+        let th = next() * std::f64::consts::TAU;
+        let dir = [th.cos(), th.sin()];
+        for kind in [RobotKind::Ugv, RobotKind::Uav] {
+            let t = arena.map.terrain(arena.cell_at(p));
+            if arena.db.terrain(t).solid_for.blocks(kind) {
+                continue;
+            }
+            let g = arena.grid_ray(kind, p, dir, 10.0);
+            let r = ep.physics_ray(kind, p, dir, 10.0);
+            assert!(
+                (g - r).abs() < 2e-3,
+                "{kind:?} from {p:?} dir {dir:?}: grid {g} rapier {r}"
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared > 7000);
+}

@@ -30,6 +30,11 @@ pub struct Arena {
     pub(crate) to_site: Vec<f64>,
     /// Per police robot type index and site: time-to-site field for ground pursuers.
     pub(crate) site_fields: Vec<Vec<Vec<f64>>>,
+    /// Per cell: blocked for ground robots, and for drones.
+    blocked_ugv: Vec<bool>,
+    blocked_uav: Vec<bool>,
+    /// Unit directions of the range rays.
+    ray_dirs: Vec<[f64; 2]>,
 }
 
 impl Arena {
@@ -53,6 +58,20 @@ impl Arena {
                 map.sois.iter().map(|s| g.times_from(s.cell)).collect()
             })
             .collect();
+        let blocked = |kind: RobotKind| -> Vec<bool> {
+            (0..map.height)
+                .flat_map(|y| (0..map.width).map(move |x| Cell { x, y }))
+                .map(|c| db.terrain(map.terrain(c)).solid_for.blocks(kind))
+                .collect()
+        };
+        let (blocked_ugv, blocked_uav) = (blocked(RobotKind::Ugv), blocked(RobotKind::Uav));
+        let n = config.n_rays;
+        let ray_dirs = (0..n)
+            .map(|r| {
+                let th = std::f64::consts::TAU * f64::from(r) / f64::from(n);
+                [th.cos(), th.sin()]
+            })
+            .collect();
         Arc::new(Self {
             db,
             map,
@@ -60,7 +79,71 @@ impl Arena {
             scene,
             to_site,
             site_fields,
+            blocked_ugv,
+            blocked_uav,
+            ray_dirs,
         })
+    }
+
+    /// Whether a robot of `kind` at `a` has an unobstructed line of sight to `b`: no cell
+    /// that blocks its layer in between (so buildings block ground robots; only `all`-solid
+    /// terrain blocks drones).
+    pub fn line_of_sight(&self, kind: RobotKind, a: [f64; 2], b: [f64; 2]) -> bool {
+        let d = dist(a, b);
+        if d < 1e-9 {
+            return true;
+        }
+        let dir = [(b[0] - a[0]) / d, (b[1] - a[1]) / d];
+        self.grid_ray(kind, a, dir, d) >= d
+    }
+
+    /// Free distance (m) from `from` along unit direction `dir` to the first cell that
+    /// blocks a robot of `kind` (or the map bound), at most `max_m`: an exact grid walk
+    /// (Amanatides–Woo) over the same solid cells that are the physics' obstacles, so it
+    /// equals the rapier ray cast against them (up to rapier's f32 precision).
+    pub fn grid_ray(&self, kind: RobotKind, from: [f64; 2], dir: [f64; 2], max_m: f64) -> f64 {
+        let blocked = match kind {
+            RobotKind::Ugv => &self.blocked_ugv,
+            RobotKind::Uav => &self.blocked_uav,
+        };
+        let cs = self.map.cell_size_m;
+        let (w, h) = (i64::from(self.map.width), i64::from(self.map.height));
+        let (mut cx, mut cy) = ((from[0] / cs).floor() as i64, (from[1] / cs).floor() as i64);
+        let is_blocked =
+            |x: i64, y: i64| x < 0 || y < 0 || x >= w || y >= h || blocked[(y * w + x) as usize];
+        if is_blocked(cx, cy) {
+            return 0.0;
+        }
+        let axis = |p: f64, d: f64, c: i64| -> (i64, f64, f64) {
+            if d > 0.0 {
+                (1, ((c + 1) as f64 * cs - p) / d, cs / d)
+            } else if d < 0.0 {
+                (-1, (c as f64 * cs - p) / d, -cs / d)
+            } else {
+                (0, f64::INFINITY, f64::INFINITY)
+            }
+        };
+        let (sx, mut tx, dx) = axis(from[0], dir[0], cx);
+        let (sy, mut ty, dy) = axis(from[1], dir[1], cy);
+        loop {
+            let t = if tx < ty {
+                cx += sx;
+                let t = tx;
+                tx += dx;
+                t
+            } else {
+                cy += sy;
+                let t = ty;
+                ty += dy;
+                t
+            };
+            if t >= max_m {
+                return max_m;
+            }
+            if is_blocked(cx, cy) {
+                return t.max(0.0);
+            }
+        }
     }
 
     /// Map width and height in metres.
@@ -328,12 +411,24 @@ impl Episode {
     fn update_sight(&mut self) {
         let n = self.agents.len();
         for i in 0..n {
-            for j in 0..n {
-                self.seen[i][j] = i != j && {
-                    let (a, b) = (&self.agents[i], &self.agents[j]);
-                    let r = self.sensing_radius(i, b.pos);
-                    dist(a.pos, b.pos) <= r && self.physics.line_of_sight(a.kind, a.pos, b.pos)
+            self.seen[i][i] = false;
+            for j in i + 1..n {
+                let (a, b) = (&self.agents[i], &self.agents[j]);
+                let d = dist(a.pos, b.pos);
+                let ij = d <= self.sensing_radius(i, b.pos);
+                let ji = d <= self.sensing_radius(j, a.pos);
+                // Sight is symmetric for robots of one layer: one ray cast serves both ways.
+                let (sij, sji) = if a.kind == b.kind {
+                    let clear = (ij || ji) && self.arena.line_of_sight(a.kind, a.pos, b.pos);
+                    (ij && clear, ji && clear)
+                } else {
+                    (
+                        ij && self.arena.line_of_sight(a.kind, a.pos, b.pos),
+                        ji && self.arena.line_of_sight(b.kind, b.pos, a.pos),
+                    )
                 };
+                self.seen[i][j] = sij;
+                self.seen[j][i] = sji;
             }
         }
     }
@@ -503,21 +598,22 @@ impl Episode {
             put(d[0] / POS_SCALE_M, out);
             put(d[1] / POS_SCALE_M, out);
         }
-        let n = ar.config.n_rays;
-        for r in 0..n {
-            let th = std::f64::consts::TAU * f64::from(r) / f64::from(n);
-            let d = self
-                .physics
-                .ray(a.kind, a.pos, [th.cos(), th.sin()], ar.config.ray_range_m);
+        for dir in &ar.ray_dirs {
+            let d = ar.grid_ray(a.kind, a.pos, *dir, ar.config.ray_range_m);
             put(d / ar.config.ray_range_m, out);
         }
         debug_assert_eq!(k, out.len());
     }
 
+    /// The rapier ray cast the grid walk of [`Arena::grid_ray`] stands for (for tests).
+    pub fn physics_ray(&self, kind: RobotKind, from: [f64; 2], dir: [f64; 2], max_m: f64) -> f64 {
+        self.physics.ray(kind, from, dir, max_m)
+    }
+
     /// Whether agent `i` could move straight to `p` (no obstacle of its layer in between).
     pub fn line_clear(&self, i: usize, p: [f64; 2]) -> bool {
         let a = &self.agents[i];
-        self.physics.line_of_sight(a.kind, a.pos, p)
+        self.arena.line_of_sight(a.kind, a.pos, p)
     }
 
     /// Agent `i`'s observation as a new vector.
