@@ -13,7 +13,9 @@
 //! | [`error`] | the error type; every error names file, line and field |
 //! | [`db`] | terrains, robot types, capabilities, maps, fleets, the scenario config |
 //! | [`proficiency`] | the model v1: f_eta, f_p, ξ |
-//! | [`optimize`] | ranking subsets for one area |
+//! | [`optimize`] | ranking subsets for one area, travel times, the multi-area MILP |
+//! | [`sim`] | the rapier2d pursuit-evasion world, scripted policies, batches, calibration (beside `optimize`, never importing it) |
+//! | [`analysis`] | plots, the map SVG, statistics |
 //! | [`cli`] | the `mixrl` command line |
 //!
 //! ```
