@@ -170,10 +170,7 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
     }
     let (lo, hi) = sizes(&a.sizes)?;
     let area = match &a.area {
-        Some(n) => map
-            .area(n)
-            .ok_or_else(|| Error::request(format!("--area: map '{}' has no area '{n}'", map.name)))?
-            .clone(),
+        Some(n) => map.areas[map.area_index(n, "--area")?].clone(),
         None => map.areas[0].clone(),
     };
     let scorer = Scorer::new(

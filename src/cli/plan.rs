@@ -132,21 +132,7 @@ impl PlanArgs {
         } else {
             let mut v = Vec::new();
             for name in &self.areas {
-                let i = map
-                    .areas
-                    .iter()
-                    .position(|a| &a.name == name)
-                    .ok_or_else(|| {
-                        Error::request(format!(
-                            "--areas: map '{}' has no area '{name}' (areas: {})",
-                            map.name,
-                            map.areas
-                                .iter()
-                                .map(|a| a.name.as_str())
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ))
-                    })?;
+                let i = map.area_index(name, "--areas")?;
                 if v.contains(&i) {
                     return Err(Error::request(format!("--areas: '{name}' is listed twice")).into());
                 }

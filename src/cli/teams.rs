@@ -129,23 +129,7 @@ impl TeamsArgs {
             return Err(Error::request("--top: must be at least 1").into());
         }
         let areas: Vec<usize> = match &a.area {
-            Some(name) => {
-                vec![map
-                    .areas
-                    .iter()
-                    .position(|x| &x.name == name)
-                    .ok_or_else(|| {
-                        Error::request(format!(
-                            "--area: map '{}' has no area '{name}' (areas: {})",
-                            map.name,
-                            map.areas
-                                .iter()
-                                .map(|a| a.name.as_str())
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ))
-                    })?]
-            }
+            Some(name) => vec![map.area_index(name, "--area")?],
             None => (0..map.areas.len()).collect(),
         };
         let req = RankRequest {

@@ -290,6 +290,25 @@ impl Map {
         self.areas.iter().find(|a| a.name == name)
     }
 
+    /// Index of the area called `name`, or a request error for option `opt` listing the
+    /// map's areas.
+    pub fn area_index(&self, name: &str, opt: &str) -> crate::error::Result<usize> {
+        self.areas
+            .iter()
+            .position(|a| a.name == name)
+            .ok_or_else(|| {
+                crate::error::Error::request(format!(
+                    "{opt}: map '{}' has no area '{name}' (areas: {})",
+                    self.name,
+                    self.areas
+                        .iter()
+                        .map(|a| a.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))
+            })
+    }
+
     /// Number of cells of each terrain (indexed by [`TerrainId::index`]) in `area`.
     pub fn terrain_counts(&self, area: &Area, n_terrains: usize) -> Vec<u64> {
         let mut counts = vec![0u64; n_terrains];
