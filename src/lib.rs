@@ -44,6 +44,7 @@ pub mod db;
 pub mod error;
 pub mod optimize;
 pub mod proficiency;
+pub mod rl;
 pub mod sim;
 
 /// The README's Rust example, compiled and run as a doctest.

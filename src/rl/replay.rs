@@ -1,0 +1,215 @@
+//! The replay buffer: a ring of joint transitions, struct of arrays, sampled with a
+//! seeded RNG so that a run is reproducible and resumable bit for bit.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// One joint transition of all agents.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transition<'a> {
+    /// Every agent's observation, concatenated (agents × obs_len).
+    pub obs: &'a [f32],
+    /// Every agent's action (agents × act_len).
+    pub act: &'a [f32],
+    /// Every agent's reward.
+    pub rew: &'a [f32],
+    /// Every agent's next observation.
+    pub next_obs: &'a [f32],
+    /// The episode terminated (capture or site reached) at this step: no bootstrap.
+    /// Truncation (step limit) is not termination and still bootstraps.
+    pub terminated: bool,
+}
+
+/// A sampled minibatch, row-major: `obs[b * agents * obs_len ..]` and so on.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Batch {
+    /// Rows sampled.
+    pub len: usize,
+    /// Observations (len × agents × obs_len).
+    pub obs: Vec<f32>,
+    /// Actions (len × agents × act_len).
+    pub act: Vec<f32>,
+    /// Rewards (len × agents).
+    pub rew: Vec<f32>,
+    /// Next observations.
+    pub next_obs: Vec<f32>,
+    /// 1 where not terminated (the TD target's bootstrap mask), else 0.
+    pub not_done: Vec<f32>,
+}
+
+/// Fixed-capacity ring buffer of joint transitions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replay {
+    agents: usize,
+    obs_len: usize,
+    act_len: usize,
+    capacity: usize,
+    len: usize,
+    next: usize,
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    rew: Vec<f32>,
+    next_obs: Vec<f32>,
+    not_done: Vec<f32>,
+}
+
+impl Replay {
+    /// An empty buffer for `agents` agents with observations of `obs_len` and actions of `act_len`.
+    pub fn new(agents: usize, obs_len: usize, act_len: usize, capacity: usize) -> Self {
+        assert!(capacity > 0, "capacity must be positive");
+        Self {
+            agents,
+            obs_len,
+            act_len,
+            capacity,
+            len: 0,
+            next: 0,
+            obs: Vec::new(),
+            act: Vec::new(),
+            rew: Vec::new(),
+            next_obs: Vec::new(),
+            not_done: Vec::new(),
+        }
+    }
+
+    /// Transitions held.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the buffer is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    fn put(dst: &mut Vec<f32>, row: usize, src: &[f32]) {
+        let w = src.len();
+        if dst.len() < (row + 1) * w {
+            dst.resize((row + 1) * w, 0.0);
+        }
+        dst[row * w..(row + 1) * w].copy_from_slice(src);
+    }
+
+    /// Add a transition, overwriting the oldest when full.
+    pub fn push(&mut self, t: &Transition) {
+        assert_eq!(t.obs.len(), self.agents * self.obs_len, "observation width");
+        assert_eq!(
+            t.next_obs.len(),
+            self.agents * self.obs_len,
+            "next observation width"
+        );
+        assert_eq!(t.act.len(), self.agents * self.act_len, "action width");
+        assert_eq!(t.rew.len(), self.agents, "one reward per agent");
+        let r = self.next;
+        Self::put(&mut self.obs, r, t.obs);
+        Self::put(&mut self.act, r, t.act);
+        Self::put(&mut self.rew, r, t.rew);
+        Self::put(&mut self.next_obs, r, t.next_obs);
+        Self::put(
+            &mut self.not_done,
+            r,
+            &[if t.terminated { 0.0 } else { 1.0 }],
+        );
+        self.next = (self.next + 1) % self.capacity;
+        self.len = (self.len + 1).min(self.capacity);
+    }
+
+    /// Sample `n` rows uniformly with replacement using `rng` into `out`.
+    pub fn sample(&self, n: usize, rng: &mut ChaCha8Rng, out: &mut Batch) {
+        assert!(!self.is_empty(), "sampling an empty buffer");
+        let (wo, wa, wr) = (
+            self.agents * self.obs_len,
+            self.agents * self.act_len,
+            self.agents,
+        );
+        out.len = n;
+        for v in [&mut out.obs, &mut out.next_obs] {
+            v.clear();
+            v.reserve(n * wo);
+        }
+        out.act.clear();
+        out.rew.clear();
+        out.not_done.clear();
+        for _ in 0..n {
+            let i = rng.random_range(0..self.len);
+            out.obs.extend_from_slice(&self.obs[i * wo..(i + 1) * wo]);
+            out.next_obs
+                .extend_from_slice(&self.next_obs[i * wo..(i + 1) * wo]);
+            out.act.extend_from_slice(&self.act[i * wa..(i + 1) * wa]);
+            out.rew.extend_from_slice(&self.rew[i * wr..(i + 1) * wr]);
+            out.not_done.push(self.not_done[i]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+
+    fn tr(x: f32, terminated: bool) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>, bool) {
+        (
+            vec![x, x + 0.5],
+            vec![-x],
+            vec![x * 10.0],
+            vec![x + 1.0, x + 1.5],
+            terminated,
+        )
+    }
+
+    #[test]
+    fn ring_overwrites_oldest_and_masks_terminals() {
+        let mut r = Replay::new(1, 2, 1, 3);
+        for k in 0..5 {
+            let (o, a, w, n, d) = tr(k as f32, k == 4);
+            r.push(&Transition {
+                obs: &o,
+                act: &a,
+                rew: &w,
+                next_obs: &n,
+                terminated: d,
+            });
+        }
+        assert_eq!(r.len(), 3);
+        // Rows now hold transitions 3, 4, 2 (slots 0, 1, 2).
+        let mut b = Batch::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        r.sample(64, &mut rng, &mut b);
+        let mut seen: Vec<i64> = b.obs.chunks(2).map(|c| c[0] as i64).collect();
+        seen.sort_unstable();
+        seen.dedup();
+        assert_eq!(seen, vec![2, 3, 4]);
+        for (row, nd) in b.obs.chunks(2).zip(&b.not_done) {
+            assert_eq!(*nd, if row[0] == 4.0 { 0.0 } else { 1.0 }, "row {row:?}");
+        }
+        // Rows stay aligned across fields.
+        for k in 0..b.len {
+            assert_eq!(b.rew[k], b.obs[2 * k] * 10.0);
+            assert_eq!(b.next_obs[2 * k], b.obs[2 * k] + 1.0);
+            assert_eq!(b.act[k], -b.obs[2 * k]);
+        }
+    }
+
+    #[test]
+    fn sampling_is_seeded() {
+        let mut r = Replay::new(1, 2, 1, 100);
+        for k in 0..50 {
+            let (o, a, w, n, d) = tr(k as f32, false);
+            r.push(&Transition {
+                obs: &o,
+                act: &a,
+                rew: &w,
+                next_obs: &n,
+                terminated: d,
+            });
+        }
+        let draw = |seed| {
+            let mut b = Batch::default();
+            r.sample(32, &mut ChaCha8Rng::seed_from_u64(seed), &mut b);
+            b
+        };
+        assert_eq!(draw(7), draw(7));
+        assert_ne!(draw(7), draw(8));
+    }
+}
