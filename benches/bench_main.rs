@@ -11,6 +11,7 @@ use mixrl::optimize::{
     plan, rank, solve, Goal, PlanArea, PlanProblem, PlanRequest, RankRequest, SolverKind,
 };
 use mixrl::proficiency::{AreaProfile, Composition, Scorer};
+use mixrl::rl::{Batch, Maddpg, MaddpgConfig};
 use mixrl::sim::{episode_seed, step_scripted, Arena, Episode, ScriptedPolice, SimConfig};
 
 fn scoring(c: &mut Criterion) {
@@ -243,5 +244,46 @@ fn simulator(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, scoring, ranking, planning, simulator, process);
+/// One MADDPG update = critic and actor step of every agent plus the soft updates, at
+/// the PyTorch reference's shapes (../shared/peers/bench_maddpg_torch.py: 5 agents,
+/// actor 20-64-64-2, critic 110-64-64-1, batch 1024) and at the simulator's (obs 36).
+fn maddpg_update(c: &mut Criterion) {
+    use rand::{Rng, SeedableRng};
+    let mut g = c.benchmark_group("maddpg_update");
+    g.sample_size(10);
+    for obs_len in [20usize, 36] {
+        let (agents, act, n) = (5usize, 2usize, 1024usize);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let cfg = MaddpgConfig::default();
+        let mut m = Maddpg::new(agents, obs_len, act, &cfg, &mut rng).unwrap();
+        let mut f = |k: usize| {
+            (0..k)
+                .map(|_| rng.random_range(-1.0f32..1.0))
+                .collect::<Vec<f32>>()
+        };
+        let b = Batch {
+            len: n,
+            obs: f(n * agents * obs_len),
+            act: f(n * agents * act),
+            rew: f(n * agents),
+            next_obs: f(n * agents * obs_len),
+            not_done: vec![1.0; n],
+        };
+        g.throughput(Throughput::Elements(1));
+        g.bench_function(BenchmarkId::new("obs", obs_len), |bch| {
+            bch.iter(|| m.update(black_box(&b)).unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    scoring,
+    ranking,
+    planning,
+    simulator,
+    maddpg_update,
+    process
+);
 criterion_main!(benches);
