@@ -13,9 +13,11 @@ mod env;
 mod maddpg;
 mod nets;
 mod replay;
+mod train;
 
 pub use config::MaddpgConfig;
 pub use env::{ControlStep, RewardSpec, TrainEnv};
 pub use maddpg::{Maddpg, UpdateStats};
 pub use nets::{Adam, BatchedLinear, BatchedMlp};
 pub use replay::{Batch, Replay, Transition};
+pub use train::{CriminalMode, EpisodeRecord, Trainer};

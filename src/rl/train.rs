@@ -1,0 +1,263 @@
+//! The training loop: roll out episodes with exploration noise, fill the replay buffer,
+//! update every `update_every` steps after the warm-up. Every random draw (weights,
+//! noise, replay sampling, episode seeds) comes from streams derived from the run seed.
+
+use std::sync::Arc;
+
+use candle_core::Result;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use super::config::MaddpgConfig;
+use super::env::{RewardSpec, TrainEnv};
+use super::maddpg::{Maddpg, UpdateStats};
+use super::replay::{Batch, Replay, Transition};
+use crate::db::RobotTypeId;
+use crate::sim::{criminal, episode_seed, Arena, Status};
+
+/// Who controls the criminal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CriminalMode {
+    /// The criminal learns too (MADDPG agent).
+    Learned,
+    /// The scripted criminal of the simulator.
+    Scripted,
+}
+
+/// What one training episode gives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRecord {
+    /// Episode index in the run.
+    pub index: u64,
+    /// Its seed.
+    pub seed: u64,
+    /// Control steps.
+    pub steps: u32,
+    /// How it ended.
+    pub status: Status,
+    /// Capture time in seconds (captures only).
+    pub capture_time_s: Option<f64>,
+    /// Sum of the police's training rewards.
+    pub police_reward: f64,
+    /// The criminal's training reward.
+    pub criminal_reward: f64,
+    /// Police (team indices) within the capture radius at the capture.
+    pub engaged: Vec<usize>,
+}
+
+/// A training run in memory.
+pub struct Trainer {
+    /// Hyper-parameters.
+    pub cfg: MaddpgConfig,
+    /// The networks.
+    pub model: Maddpg,
+    /// The replay buffer.
+    pub replay: Replay,
+    env: TrainEnv,
+    criminal_mode: CriminalMode,
+    run_seed: u64,
+    noise_rng: ChaCha8Rng,
+    sample_rng: ChaCha8Rng,
+    batch: Batch,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Control steps taken in all.
+    pub steps: u64,
+    /// Updates done, with their statistics (most recent last).
+    pub updates: Vec<UpdateStats>,
+}
+
+fn stream(run_seed: u64, k: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(episode_seed(run_seed ^ 0x5EED_0000_0000_0000, k))
+}
+
+impl Trainer {
+    /// A new run for `team` on `arena`.
+    pub fn new(
+        arena: Arc<Arena>,
+        team: Vec<RobotTypeId>,
+        spec: RewardSpec,
+        criminal_mode: CriminalMode,
+        cfg: MaddpgConfig,
+        run_seed: u64,
+    ) -> Result<Self> {
+        let env = TrainEnv::new(
+            arena,
+            team,
+            spec,
+            cfg.action_repeat,
+            episode_seed(run_seed, 0),
+        );
+        let agents = match criminal_mode {
+            CriminalMode::Learned => env.n_agents(),
+            CriminalMode::Scripted => env.n_agents() - 1,
+        };
+        let obs_len = env.obs_len();
+        let model = Maddpg::new(agents, obs_len, 2, &cfg, &mut stream(run_seed, 1))?;
+        let replay = Replay::new(agents, obs_len, 2, cfg.buffer_size);
+        Ok(Self {
+            model,
+            replay,
+            env,
+            criminal_mode,
+            run_seed,
+            noise_rng: stream(run_seed, 2),
+            sample_rng: stream(run_seed, 3),
+            batch: Batch::default(),
+            episodes: 0,
+            steps: 0,
+            updates: Vec::new(),
+            cfg,
+        })
+    }
+
+    /// Run one episode with exploration noise, learning as it goes.
+    pub fn episode(&mut self) -> Result<EpisodeRecord> {
+        let index = self.episodes;
+        let seed = episode_seed(self.run_seed, index);
+        self.env.reset(seed);
+        let n_all = self.env.n_agents();
+        let learned = self.model.agents;
+        let len = self.env.obs_len();
+        let mut obs = vec![0f32; n_all * len];
+        let mut next = vec![0f32; n_all * len];
+        self.env.observe(&mut obs);
+        let noise = Normal::new(0.0, self.cfg.noise_std.max(1e-12)).expect("finite std");
+        let (mut police_reward, mut criminal_reward, mut steps) = (0.0, 0.0, 0u32);
+        loop {
+            let mu = self.model.act(&obs[..learned * len])?;
+            let mut act: Vec<f32> = mu
+                .iter()
+                .map(|&a| {
+                    let e = if self.cfg.noise_std > 0.0 {
+                        noise.sample(&mut self.noise_rng) as f32
+                    } else {
+                        0.0
+                    };
+                    (a + e).clamp(-1.0, 1.0)
+                })
+                .collect();
+            let mut actions: Vec<[f64; 2]> = act
+                .chunks(2)
+                .map(|c| [f64::from(c[0]), f64::from(c[1])])
+                .collect();
+            if self.criminal_mode == CriminalMode::Scripted {
+                actions.push(criminal(self.env.episode()));
+            }
+            let out = self.env.step(&actions);
+            steps += 1;
+            self.steps += 1;
+            self.env.observe(&mut next);
+            let rew: Vec<f32> = out.rewards[..learned].iter().map(|&r| r as f32).collect();
+            police_reward += out.rewards[..n_all - 1].iter().sum::<f64>();
+            criminal_reward += out.rewards[n_all - 1];
+            act.truncate(learned * 2);
+            self.replay.push(&Transition {
+                obs: &obs[..learned * len],
+                act: &act,
+                rew: &rew,
+                next_obs: &next[..learned * len],
+                terminated: out.terminated,
+            });
+            if self.steps.is_multiple_of(self.cfg.update_every as u64)
+                && self.replay.len() >= self.cfg.warmup.max(self.cfg.batch_size)
+            {
+                self.replay
+                    .sample(self.cfg.batch_size, &mut self.sample_rng, &mut self.batch);
+                let s = self.model.update(&self.batch)?;
+                self.updates.push(s);
+            }
+            std::mem::swap(&mut obs, &mut next);
+            if out.terminated || out.truncated {
+                break;
+            }
+        }
+        self.episodes += 1;
+        let ep = self.env.episode();
+        Ok(EpisodeRecord {
+            index,
+            seed,
+            steps,
+            status: ep.status(),
+            capture_time_s: (ep.status() == Status::Captured).then(|| ep.time_s()),
+            police_reward,
+            criminal_reward,
+            engaged: ep.engaged().to_vec(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::SimConfig;
+
+    fn trainer(seed: u64) -> Trainer {
+        let data = crate::db::DataDir::resolve(Some(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data"),
+        ))
+        .unwrap();
+        let db = data.database().unwrap();
+        let map = data.map("risman_plaza", &db).unwrap();
+        let team: Vec<_> = ["firefly", "iris"]
+            .iter()
+            .map(|n| db.robot_by_name(n).unwrap())
+            .collect();
+        let arena = Arena::new(
+            db,
+            map,
+            SimConfig {
+                max_steps: 200,
+                ..SimConfig::default()
+            },
+        );
+        let cfg = MaddpgConfig {
+            batch_size: 32,
+            warmup: 64,
+            update_every: 10,
+            hidden: 16,
+            buffer_size: 10_000,
+            ..MaddpgConfig::default()
+        };
+        Trainer::new(
+            arena,
+            team,
+            RewardSpec::plain(2, true),
+            CriminalMode::Scripted,
+            cfg,
+            seed,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn episodes_fill_the_replay_and_update_after_the_warm_up() {
+        let mut t = trainer(1);
+        let mut total = 0u64;
+        for _ in 0..4 {
+            let r = t.episode().unwrap();
+            assert!(r.steps >= 1 && r.steps <= 40, "steps {}", r.steps);
+            total += u64::from(r.steps);
+        }
+        assert_eq!(t.replay.len() as u64, total);
+        assert_eq!(t.steps, total);
+        let expected = (1..=total).filter(|s| s % 10 == 0 && *s >= 64).count();
+        assert_eq!(t.updates.len(), expected);
+        assert!(t
+            .updates
+            .iter()
+            .all(|u| u.critic_loss.iter().all(|x| x.is_finite())));
+    }
+
+    #[test]
+    fn same_seed_same_run() {
+        let run = |seed| {
+            let mut t = trainer(seed);
+            let recs: Vec<EpisodeRecord> = (0..3).map(|_| t.episode().unwrap()).collect();
+            (recs, t.updates.clone())
+        };
+        assert_eq!(run(5), run(5));
+        assert_ne!(run(5).0, run(6).0);
+    }
+}
