@@ -109,9 +109,7 @@ impl Maddpg {
         let na = self.target_actor.forward(&next_a)?.tanh()?;
         let na_joint = na.transpose(0, 1)?.contiguous()?.reshape((n, a * u))?;
         let s_next = Tensor::cat(&[next.reshape((n, a * o))?, na_joint], 1)?;
-        let d = a * (o + u);
-        let s_next = s_next.unsqueeze(0)?.broadcast_as((a, n, d))?.contiguous()?;
-        let q_next = self.target_critic.forward(&s_next)?;
+        let q_next = self.target_critic.forward_shared(&s_next)?;
         let rew = Tensor::from_slice(&b.rew, (n, a), &self.dev)?
             .t()?
             .contiguous()?

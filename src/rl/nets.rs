@@ -76,6 +76,25 @@ impl BatchedMlp {
         self.layers[2].forward(&h)
     }
 
+    /// The same as [`BatchedMlp::forward`] when every agent gets the same input x [batch, in]:
+    /// the first layer is then one matrix product of x with all agents' weights side by
+    /// side ([in, agents·hidden]) instead of `agents` products of a copied input.
+    pub fn forward_shared(&self, x: &Tensor) -> Result<Tensor> {
+        let w = self.layers[0].w.as_tensor();
+        let (a, inp, h) = w.dims3()?;
+        let n = x.dims()[0];
+        let wide = w.transpose(0, 1)?.contiguous()?.reshape((inp, a * h))?;
+        let h0 = x
+            .matmul(&wide)?
+            .reshape((n, a, h))?
+            .transpose(0, 1)?
+            .contiguous()?
+            .broadcast_add(self.layers[0].b.as_tensor())?
+            .relu()?;
+        let h1 = self.layers[1].forward(&h0)?.relu()?;
+        self.layers[2].forward(&h1)
+    }
+
     /// Every parameter, in a fixed order (layer by layer, weight then bias).
     pub fn vars(&self) -> Vec<&Var> {
         self.layers.iter().flat_map(|l| [&l.w, &l.b]).collect()
@@ -181,5 +200,33 @@ impl Adam {
             v.set(&(v.as_tensor() - (upd * self.lr)?)?)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+
+    #[test]
+    fn shared_input_forward_equals_the_batched_forward() {
+        let dev = Device::Cpu;
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let m = BatchedMlp::new(3, 7, 5, 1, &mut rng, &dev).unwrap();
+        let x: Vec<f32> = (0..4 * 7).map(|k| (k as f32 * 0.37).sin()).collect();
+        let x = Tensor::from_vec(x, (4, 7), &dev).unwrap();
+        let shared = m.forward_shared(&x).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let copied = m
+            .forward(&x.unsqueeze(0).unwrap().broadcast_as((3, 4, 7)).unwrap().contiguous().unwrap())
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
+        assert_eq!(shared.len(), 12);
+        for (a, b) in shared.iter().zip(&copied) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
     }
 }
