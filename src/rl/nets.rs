@@ -216,9 +216,22 @@ mod tests {
         let m = BatchedMlp::new(3, 7, 5, 1, &mut rng, &dev).unwrap();
         let x: Vec<f32> = (0..4 * 7).map(|k| (k as f32 * 0.37).sin()).collect();
         let x = Tensor::from_vec(x, (4, 7), &dev).unwrap();
-        let shared = m.forward_shared(&x).unwrap().flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let shared = m
+            .forward_shared(&x)
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         let copied = m
-            .forward(&x.unsqueeze(0).unwrap().broadcast_as((3, 4, 7)).unwrap().contiguous().unwrap())
+            .forward(
+                &x.unsqueeze(0)
+                    .unwrap()
+                    .broadcast_as((3, 4, 7))
+                    .unwrap()
+                    .contiguous()
+                    .unwrap(),
+            )
             .unwrap()
             .flatten_all()
             .unwrap()
