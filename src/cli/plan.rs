@@ -189,7 +189,7 @@ pub(crate) fn run(a: PlanCmd) -> anyhow::Result<Outcome> {
                     Format::Table => format!(
                         "{}\n{}",
                         plan_table(&db, &l, &problem, &p, solve_ms),
-                        marginal_table(&problem, &p, &m)
+                        marginal_table(&problem, &m)
                     ),
                 }
             } else {
@@ -429,7 +429,7 @@ fn fmt_delta(d: Option<(i64, f64)>, allow_uncovered: bool) -> String {
     }
 }
 
-fn marginal_table(problem: &PlanProblem, p: &Plan, m: &[Marginal]) -> String {
+fn marginal_table(problem: &PlanProblem, m: &[Marginal]) -> String {
     let au = problem.request.allow_uncovered;
     let rows: Vec<Vec<String>> = m
         .iter()
@@ -447,7 +447,6 @@ fn marginal_table(problem: &PlanProblem, p: &Plan, m: &[Marginal]) -> String {
             ]
         })
         .collect();
-    let _ = p;
     format!(
         "Marginal values: change of the optimal sum ln f_p (and the factor on the product of f_p)\n{}",
         table(

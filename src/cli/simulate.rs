@@ -11,6 +11,7 @@ use super::Outcome;
 use crate::analysis::map_svg;
 use crate::db::{Fleet, RobotTypeId};
 use crate::error::Error;
+use crate::proficiency::wilson;
 use crate::sim::{
     episode_seed, run_many, run_scripted, Arena, Replay, ReplayAgent, SimConfig, Status,
 };
@@ -154,11 +155,7 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
             .sum::<f64>()
             / captured.len() as f64
     };
-    // 95% Wilson interval for the success rate.
-    let z = 1.96f64;
-    let centre = (success + z * z / (2.0 * n)) / (1.0 + z * z / n);
-    let half =
-        z * (success * (1.0 - success) / n + z * z / (4.0 * n * n)).sqrt() / (1.0 + z * z / n);
+    let (ci_lo, ci_hi) = wilson(captured.len() as u64, a.episodes);
     let share: Vec<f64> = (0..team.len())
         .map(|i| {
             if captured.is_empty() {
@@ -214,8 +211,8 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
                 a.episodes,
                 a.seed,
                 100.0 * success,
-                100.0 * (centre - half).max(0.0),
-                100.0 * (centre + half).min(1.0),
+                100.0 * ci_lo,
+                100.0 * ci_hi,
                 100.0 * site / n,
                 100.0 * trunc / n,
                 if mean_capture.is_nan() { "-".to_string() } else { format!("{mean_capture:.1} s") }

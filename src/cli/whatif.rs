@@ -13,7 +13,7 @@ use crate::analysis::{line_chart_svg, Panel, Series};
 use crate::db::{Database, Degradation, Sweep};
 use crate::error::Error;
 use crate::optimize::{plan, PlanOutcome, PlanProblem};
-use crate::proficiency::Composition;
+use crate::proficiency::{composition_label, Composition};
 
 /// Arguments of `mixrl whatif`.
 #[derive(Debug, Args)]
@@ -119,7 +119,8 @@ fn teams(a: WhatifTeams) -> anyhow::Result<Outcome> {
         let mut rows = Vec::new();
         // Per area: (composition, f_p at each step) for the compositions that were best at some step.
         let mut best_by_area: Vec<Vec<Composition>> = vec![Vec::new(); job.areas.len()];
-        let mut dbs = Vec::new();
+        // Per step, the area scorers the ranking used: the plot re-scores the best teams with them.
+        let mut scorers: Vec<Vec<crate::proficiency::Scorer>> = Vec::new();
         for i in 0..sw.factors.len() {
             let mut d = deg.clone();
             sw.at(i).apply(&mut d)?;
@@ -153,7 +154,7 @@ fn teams(a: WhatifTeams) -> anyhow::Result<Outcome> {
                     ]),
                 }
             }
-            dbs.push(d);
+            scorers.push(results.iter().map(|r| r.scorer.clone()).collect());
         }
         let text = csv_text(
             &[
@@ -178,13 +179,13 @@ fn teams(a: WhatifTeams) -> anyhow::Result<Outcome> {
                         .iter()
                         .take(6)
                         .map(|comp| {
-                            let points = dbs
+                            let points = scorers
                                 .iter()
                                 .zip(&sw.factors)
-                                .map(|(d, &f)| (f, d_scorer(d, &job, mi).f_p(comp)))
+                                .map(|(sc, &f)| (f, sc[ai].f_p(comp)))
                                 .collect();
                             Series {
-                                label: comp_label(&db, comp),
+                                label: composition_label(&db, comp),
                                 points,
                             }
                         })
@@ -292,29 +293,6 @@ fn teams(a: WhatifTeams) -> anyhow::Result<Outcome> {
     } else {
         Outcome::NotFound
     })
-}
-
-fn d_scorer(
-    db: &Database,
-    job: &super::teams::TeamsJob,
-    map_area: usize,
-) -> crate::proficiency::Scorer {
-    let area = &job.map.areas[map_area];
-    crate::proficiency::Scorer::new(
-        db,
-        crate::proficiency::AreaProfile::new(&job.map, area, db),
-        job.q,
-    )
-}
-
-fn comp_label(db: &Database, c: &Composition) -> String {
-    let mut parts = Vec::new();
-    for (t, &n) in c.counts().iter().enumerate() {
-        for _ in 0..n {
-            parts.push(db.robots()[t].name.as_str());
-        }
-    }
-    parts.join("+")
 }
 
 fn plan_cmd(a: WhatifPlan) -> anyhow::Result<Outcome> {
@@ -431,7 +409,7 @@ fn plan_cmd(a: WhatifPlan) -> anyhow::Result<Outcome> {
                     PlanOutcome::Planned(pl) => {
                         pl.chosen[ai].map_or(["uncovered".into(), "-".into()], |c| {
                             [
-                                comp_label(&db, &p.columns[c].composition),
+                                composition_label(&db, &p.columns[c].composition),
                                 format!("{:.4}", p.columns[c].f_p),
                             ]
                         })

@@ -192,10 +192,13 @@ fn proficiency_reward_terms() {
     assert_eq!(r[2].position, 0.0);
 }
 
+/// The repository's data directory.
+fn bundled() -> crate::db::DataDir {
+    crate::db::DataDir::resolve(Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data"))).unwrap()
+}
+
 fn plaza() -> (Arc<Arena>, Vec<RobotTypeId>) {
-    let data =
-        crate::db::DataDir::resolve(Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data")))
-            .unwrap();
+    let data = bundled();
     let db = data.database().unwrap();
     let map = data.map("risman_plaza", &db).unwrap();
     let team: Vec<RobotTypeId> = ["firefly", "iris", "husky", "husky"]
@@ -308,9 +311,7 @@ fn same_seed_same_trajectory_at_one_and_two_threads_and_seeds_differ() {
 
 #[test]
 fn an_unopposed_criminal_reaches_a_site_within_the_step_limit_on_every_bundled_map() {
-    let data =
-        crate::db::DataDir::resolve(Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data")))
-            .unwrap();
+    let data = bundled();
     let db = data.database().unwrap();
     for name in data.bundled("maps", "toml") {
         let map = data.map(&name, &db).unwrap();
@@ -328,9 +329,7 @@ fn an_unopposed_criminal_reaches_a_site_within_the_step_limit_on_every_bundled_m
 
 #[test]
 fn an_unopposed_scripted_criminal_actually_gets_there() {
-    let data =
-        crate::db::DataDir::resolve(Some(&Path::new(env!("CARGO_MANIFEST_DIR")).join("data")))
-            .unwrap();
+    let data = bundled();
     let db = data.database().unwrap();
     for name in data.bundled("maps", "toml") {
         let map = data.map(&name, &db).unwrap();
