@@ -11,7 +11,7 @@ use mixrl::optimize::{
     plan, rank, solve, Goal, PlanArea, PlanProblem, PlanRequest, RankRequest, SolverKind,
 };
 use mixrl::proficiency::{AreaProfile, Composition, Scorer};
-use mixrl::rl::{Batch, Maddpg, MaddpgConfig};
+use mixrl::rl::{Batch, CandleMaddpg, Maddpg, MaddpgConfig};
 use mixrl::sim::{episode_seed, step_scripted, Arena, Episode, ScriptedPolice, SimConfig};
 
 fn scoring(c: &mut Criterion) {
@@ -246,7 +246,8 @@ fn simulator(c: &mut Criterion) {
 
 /// One MADDPG update = critic and actor step of every agent plus the soft updates, at
 /// the PyTorch reference's shapes (../shared/peers/bench_maddpg_torch.py: 5 agents,
-/// actor 20-64-64-2, critic 110-64-64-1, batch 1024) and at the simulator's (obs 36).
+/// actor 20-64-64-2, critic 110-64-64-1, batch 1024) and at the simulator's (obs 36):
+/// the hand-written update on 1 and 2 threads beside candle's autograd reference.
 fn maddpg_update(c: &mut Criterion) {
     use rand::{Rng, SeedableRng};
     let mut g = c.benchmark_group("maddpg_update");
@@ -255,7 +256,8 @@ fn maddpg_update(c: &mut Criterion) {
         let (agents, act, n) = (5usize, 2usize, 1024usize);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let cfg = MaddpgConfig::default();
-        let mut m = Maddpg::new(agents, obs_len, act, &cfg, &mut rng).unwrap();
+        let mut m = Maddpg::new(agents, obs_len, act, &cfg, &mut rng);
+        let mut reference = CandleMaddpg::new(agents, obs_len, act, &cfg, &mut rng).unwrap();
         let mut f = |k: usize| {
             (0..k)
                 .map(|_| rng.random_range(-1.0f32..1.0))
@@ -270,8 +272,25 @@ fn maddpg_update(c: &mut Criterion) {
             not_done: vec![1.0; n],
         };
         g.throughput(Throughput::Elements(1));
-        g.bench_function(BenchmarkId::new("obs", obs_len), |bch| {
-            bch.iter(|| m.update(black_box(&b)).unwrap())
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            g.bench_function(
+                BenchmarkId::new(format!("mixrl_threads{threads}"), obs_len),
+                |bch| bch.iter(|| pool.install(|| m.update(black_box(&b)))),
+            );
+        }
+        g.bench_function(BenchmarkId::new("candle_reference", obs_len), |bch| {
+            bch.iter(|| reference.update(black_box(&b)).unwrap())
+        });
+        let obs = f(agents * obs_len);
+        g.bench_function(BenchmarkId::new("act_batch1_mixrl", obs_len), |bch| {
+            bch.iter(|| m.act(black_box(&obs)))
+        });
+        g.bench_function(BenchmarkId::new("act_batch1_candle", obs_len), |bch| {
+            bch.iter(|| reference.act(black_box(&obs)).unwrap())
         });
     }
     g.finish();

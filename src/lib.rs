@@ -35,7 +35,7 @@
 //! # Ok::<(), mixrl::error::Error>(())
 //! ```
 
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod analysis;

@@ -1,6 +1,7 @@
-//! The MADDPG update (Lowe et al. 2017) for all agents at once: per-agent deterministic
-//! actors on their own observations, per-agent centralised critics on every observation
-//! and action, target networks with soft updates.
+//! The MADDPG update (Lowe et al. 2017) for all agents at once, on the hand-written
+//! networks of `mlp.rs`: per-agent deterministic actors on their own observations,
+//! per-agent centralised critics on every observation and action, target networks with
+//! soft updates.
 //!
 //! One update on a minibatch (shared by the agents):
 //! - critic i: y = r_i + γ · (1 − terminated) · Q'_i(s', μ'_1(o'_1), …, μ'_N(o'_N)),
@@ -8,12 +9,16 @@
 //! - actor i (after the critic step, as openai/maddpg): loss_i = −mean Q_i(s, a_1, …,
 //!   μ_i(o_i), …, a_N) + 10⁻³ · mean(pre-tanh output²);
 //! - both with Adam, gradients clipped per agent to `grad_clip`; then θ' ← τθ + (1 − τ)θ'.
+//!
+//! After the target actions, every agent's update touches only that agent's networks, so
+//! agents run in parallel on rayon; each agent's arithmetic is sequential, so the result
+//! is bit-identical for any thread count.
 
-use candle_core::{DType, Device, Result, Tensor};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use super::config::MaddpgConfig;
-use super::nets::{Adam, BatchedMlp};
+use super::mlp::{backward, forward, soft_update, Activations, Adam, Mlp, MlpShape, View, Wanted};
 use super::replay::Batch;
 
 /// Losses and mean Q of one update, per agent.
@@ -27,8 +32,22 @@ pub struct UpdateStats {
     pub mean_q: Vec<f32>,
 }
 
+/// One agent's scratch buffers, kept between updates.
+#[derive(Debug, Clone, Default)]
+struct Work {
+    critic: Activations,
+    actor: Activations,
+    y: Vec<f32>,
+    dy: Vec<f32>,
+    cgrad: Vec<f32>,
+    agrad: Vec<f32>,
+    joint: Vec<f32>,
+    dmu: Vec<f32>,
+    mu: Vec<f32>,
+}
+
 /// Actors, critics, their targets and optimisers for `agents` agents.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Maddpg {
     /// Agents.
     pub agents: usize,
@@ -37,175 +56,368 @@ pub struct Maddpg {
     /// Action length per agent.
     pub act_len: usize,
     /// Actors (tanh applied to their output).
-    pub actor: BatchedMlp,
+    pub actor: Mlp,
     /// Centralised critics.
-    pub critic: BatchedMlp,
+    pub critic: Mlp,
     /// Target actors.
-    pub target_actor: BatchedMlp,
+    pub target_actor: Mlp,
     /// Target critics.
-    pub target_critic: BatchedMlp,
+    pub target_critic: Mlp,
     /// Actor optimiser.
     pub actor_opt: Adam,
     /// Critic optimiser.
     pub critic_opt: Adam,
-    gamma: f64,
-    tau: f64,
-    /// [agents, act_len, agents·act_len]: places agent i's action in its slot of the joint action.
-    selector: Tensor,
-    /// [agents, 1, agents·act_len]: 1 − (agent i's slot).
-    keep: Tensor,
-    dev: Device,
+    gamma: f32,
+    tau: f32,
+    work: Vec<Work>,
+    s: Vec<f32>,
+    s_next: Vec<f32>,
+}
+
+/// One agent's share of the model during an update.
+struct AgentSlices<'a> {
+    i: usize,
+    critic: &'a mut [f32],
+    cm: &'a mut [f32],
+    cv: &'a mut [f32],
+    target_critic: &'a mut [f32],
+    actor: &'a mut [f32],
+    am: &'a mut [f32],
+    av: &'a mut [f32],
+    target_actor: &'a mut [f32],
+    work: &'a mut Work,
 }
 
 impl Maddpg {
-    /// Fresh networks from `rng` (targets start as copies).
+    /// Fresh networks from `rng` (targets start as copies). Draws actor weights, then
+    /// critic weights, in the order of [`super::CandleMaddpg::new`].
     pub fn new(
         agents: usize,
         obs_len: usize,
         act_len: usize,
         cfg: &MaddpgConfig,
         rng: &mut ChaCha8Rng,
-    ) -> Result<Self> {
-        let dev = Device::Cpu;
+    ) -> Self {
         let joint = agents * (obs_len + act_len);
-        let actor = BatchedMlp::new(agents, obs_len, cfg.hidden, act_len, rng, &dev)?;
-        let critic = BatchedMlp::new(agents, joint, cfg.hidden, 1, rng, &dev)?;
-        let target_actor = actor.copy()?;
-        let target_critic = critic.copy()?;
-        let actor_opt = Adam::new(&actor.vars(), cfg.lr, cfg.grad_clip)?;
-        let critic_opt = Adam::new(&critic.vars(), cfg.lr, cfg.grad_clip)?;
-        let w = agents * act_len;
-        let mut sel = vec![0f32; agents * act_len * w];
-        let mut keep = vec![1f32; agents * w];
-        for i in 0..agents {
-            for k in 0..act_len {
-                sel[(i * act_len + k) * w + i * act_len + k] = 1.0;
-                keep[i * w + i * act_len + k] = 0.0;
-            }
-        }
-        Ok(Self {
+        let actor = Mlp::new(
+            agents,
+            MlpShape {
+                inp: obs_len,
+                hidden: cfg.hidden,
+                out: act_len,
+            },
+            rng,
+        );
+        let critic = Mlp::new(
+            agents,
+            MlpShape {
+                inp: joint,
+                hidden: cfg.hidden,
+                out: 1,
+            },
+            rng,
+        );
+        Self {
             agents,
             obs_len,
             act_len,
+            actor_opt: Adam::new(actor.params.len(), cfg.lr, cfg.grad_clip),
+            critic_opt: Adam::new(critic.params.len(), cfg.lr, cfg.grad_clip),
+            target_actor: actor.clone(),
+            target_critic: critic.clone(),
             actor,
             critic,
-            target_actor,
-            target_critic,
-            actor_opt,
-            critic_opt,
-            gamma: cfg.gamma,
-            tau: cfg.tau,
-            selector: Tensor::from_vec(sel, (agents, act_len, w), &dev)?,
-            keep: Tensor::from_vec(keep, (agents, 1, w), &dev)?,
-            dev,
-        })
+            gamma: cfg.gamma as f32,
+            tau: cfg.tau as f32,
+            work: vec![Work::default(); agents],
+            s: Vec::new(),
+            s_next: Vec::new(),
+        }
     }
 
-    /// The TD targets y [agents, batch, 1] for `b` (no gradient).
-    pub fn td_target(&self, b: &Batch) -> Result<Tensor> {
-        let (n, a, o, u) = (b.len, self.agents, self.obs_len, self.act_len);
-        let next = Tensor::from_slice(&b.next_obs, (n, a, o), &self.dev)?;
-        let next_a = next.transpose(0, 1)?.contiguous()?;
-        let na = self.target_actor.forward(&next_a)?.tanh()?;
-        let na_joint = na.transpose(0, 1)?.contiguous()?.reshape((n, a * u))?;
-        let s_next = Tensor::cat(&[next.reshape((n, a * o))?, na_joint], 1)?;
-        let q_next = self.target_critic.forward_shared(&s_next)?;
-        let rew = Tensor::from_slice(&b.rew, (n, a), &self.dev)?
-            .t()?
-            .contiguous()?
-            .reshape((a, n, 1))?;
-        let not_done = Tensor::from_slice(&b.not_done, (1, n, 1), &self.dev)?;
-        Ok((rew + (q_next.broadcast_mul(&not_done)? * self.gamma)?)?.detach())
+    fn joint_len(&self) -> usize {
+        self.agents * (self.obs_len + self.act_len)
     }
 
-    /// Every agent's joint state-action input [agents, batch, agents·(obs + act)] for `b`.
-    fn joint_input(&self, b: &Batch) -> Result<Tensor> {
-        let (n, a, o, u) = (b.len, self.agents, self.obs_len, self.act_len);
-        let obs = Tensor::from_slice(&b.obs, (n, a * o), &self.dev)?;
-        let act = Tensor::from_slice(&b.act, (n, a * u), &self.dev)?;
-        Tensor::cat(&[obs, act], 1)?
-            .unsqueeze(0)?
-            .broadcast_as((a, n, a * (o + u)))?
-            .contiguous()
+    /// Rows [obs of every agent, actions of every agent] into `dst`.
+    fn fill_joint(dst: &mut Vec<f32>, n: usize, obs: &[f32], act: &[f32], ao: usize, au: usize) {
+        dst.clear();
+        for r in 0..n {
+            dst.extend_from_slice(&obs[r * ao..(r + 1) * ao]);
+            dst.extend_from_slice(&act[r * au..(r + 1) * au]);
+        }
     }
 
-    /// Q_i(s, a) [agents, batch, 1] of the current critics on the batch's own actions.
-    pub fn q_values(&self, b: &Batch) -> Result<Tensor> {
-        self.critic.forward(&self.joint_input(b)?)
+    /// Agent j's observation rows inside a [n × agents·obs_len] block.
+    fn obs_view<'a>(&self, obs: &'a [f32], n: usize, j: usize) -> View<'a> {
+        let ao = self.agents * self.obs_len;
+        View::rows(&obs[j * self.obs_len..], n, self.obs_len, ao)
+    }
+
+    /// The target actors' actions on `next_obs`, [n × agents·act_len], in [−1, 1].
+    fn target_actions(&mut self, next_obs: &[f32], n: usize) -> Vec<f32> {
+        let (a, u) = (self.agents, self.act_len);
+        let views: Vec<View> = (0..a).map(|j| self.obs_view(next_obs, n, j)).collect();
+        let shape = self.target_actor.shape;
+        let ta = &self.target_actor;
+        self.work
+            .par_iter_mut()
+            .zip(views)
+            .enumerate()
+            .for_each(|(j, (w, x))| {
+                forward(ta.agent(j), shape, x, &mut w.actor);
+                w.actor.y.iter_mut().for_each(|v| *v = v.tanh());
+            });
+        let mut out = vec![0f32; n * a * u];
+        for (j, w) in self.work.iter().enumerate() {
+            for r in 0..n {
+                out[r * a * u + j * u..r * a * u + (j + 1) * u]
+                    .copy_from_slice(&w.actor.y[r * u..(r + 1) * u]);
+            }
+        }
+        out
+    }
+
+    /// The TD targets y, [agents × n] (agent-major), for `b`.
+    pub fn td_target(&mut self, b: &Batch) -> Vec<f32> {
+        let n = b.len;
+        let na = self.target_actions(&b.next_obs, n);
+        let (ao, au, jl) = (
+            self.agents * self.obs_len,
+            self.agents * self.act_len,
+            self.joint_len(),
+        );
+        let mut s_next = Vec::new();
+        Self::fill_joint(&mut s_next, n, &b.next_obs, &na, ao, au);
+        let mut out = Vec::with_capacity(self.agents * n);
+        let mut act = Activations::default();
+        for i in 0..self.agents {
+            forward(
+                self.target_critic.agent(i),
+                self.target_critic.shape,
+                View::rows(&s_next, n, jl, jl),
+                &mut act,
+            );
+            for r in 0..n {
+                out.push(b.rew[r * self.agents + i] + self.gamma * b.not_done[r] * act.y[r]);
+            }
+        }
+        out
+    }
+
+    /// Q_i(s, a) of the current critics on the batch's own actions, [agents × n].
+    pub fn q_values(&self, b: &Batch) -> Vec<f32> {
+        let n = b.len;
+        let (ao, au, jl) = (
+            self.agents * self.obs_len,
+            self.agents * self.act_len,
+            self.joint_len(),
+        );
+        let mut s = Vec::new();
+        Self::fill_joint(&mut s, n, &b.obs, &b.act, ao, au);
+        let mut act = Activations::default();
+        let mut out = Vec::with_capacity(self.agents * n);
+        for i in 0..self.agents {
+            forward(
+                self.critic.agent(i),
+                self.critic.shape,
+                View::rows(&s, n, jl, jl),
+                &mut act,
+            );
+            out.extend_from_slice(&act.y);
+        }
+        out
     }
 
     /// One MADDPG update of every agent on `b`.
-    pub fn update(&mut self, b: &Batch) -> Result<UpdateStats> {
-        let (n, a, o, u) = (b.len, self.agents, self.obs_len, self.act_len);
-        let y = self.td_target(b)?;
-        let q = self.q_values(b)?;
-        let critic_loss = (&q - &y)?.sqr()?.mean(1)?.reshape(a)?;
-        let mean_q = q.mean(1)?.reshape(a)?.to_vec1::<f32>()?;
-        let grads = critic_loss.sum_all()?.backward()?;
-        let cv = self.critic.vars();
-        let g: Vec<Option<Tensor>> = cv
-            .iter()
-            .map(|v| grads.get(v.as_tensor()).cloned())
+    pub fn update(&mut self, b: &Batch) -> UpdateStats {
+        let n = b.len;
+        let (a, o, u) = (self.agents, self.obs_len, self.act_len);
+        let (ao, au, jl) = (a * o, a * u, self.joint_len());
+        let na = self.target_actions(&b.next_obs, n);
+        let mut s = std::mem::take(&mut self.s);
+        let mut s_next = std::mem::take(&mut self.s_next);
+        Self::fill_joint(&mut s, n, &b.obs, &b.act, ao, au);
+        Self::fill_joint(&mut s_next, n, &b.next_obs, &na, ao, au);
+        self.critic_opt.t += 1;
+        self.actor_opt.t += 1;
+        let (cs, ash) = (self.critic.shape, self.actor.shape);
+        let (pc, pa) = (cs.len(), ash.len());
+        let (gamma, tau) = (self.gamma, self.tau);
+        let (clr, cclip, ct) = (self.critic_opt.lr, self.critic_opt.clip, self.critic_opt.t);
+        let (alr, aclip, at) = (self.actor_opt.lr, self.actor_opt.clip, self.actor_opt.t);
+        let slices: Vec<AgentSlices> = self
+            .critic
+            .params
+            .chunks_mut(pc)
+            .zip(self.critic_opt.m.chunks_mut(pc))
+            .zip(self.critic_opt.v.chunks_mut(pc))
+            .zip(self.target_critic.params.chunks_mut(pc))
+            .zip(self.actor.params.chunks_mut(pa))
+            .zip(self.actor_opt.m.chunks_mut(pa))
+            .zip(self.actor_opt.v.chunks_mut(pa))
+            .zip(self.target_actor.params.chunks_mut(pa))
+            .zip(self.work.iter_mut())
+            .enumerate()
+            .map(
+                |(
+                    i,
+                    (
+                        (((((((critic, cm), cv), target_critic), actor), am), av), target_actor),
+                        work,
+                    ),
+                )| {
+                    AgentSlices {
+                        i,
+                        critic,
+                        cm,
+                        cv,
+                        target_critic,
+                        actor,
+                        am,
+                        av,
+                        target_actor,
+                        work,
+                    }
+                },
+            )
             .collect();
-        self.critic_opt.step(&cv, &g)?;
+        let sv = View::rows(&s, n, jl, jl);
+        let snv = View::rows(&s_next, n, jl, jl);
+        let stats: Vec<(f32, f32, f32)> = slices
+            .into_par_iter()
+            .map(|ag| {
+                let AgentSlices {
+                    i,
+                    critic,
+                    cm,
+                    cv,
+                    target_critic,
+                    actor,
+                    am,
+                    av,
+                    target_actor,
+                    work: w,
+                } = ag;
+                // Critic: TD target from the target critic, then one step on the MSE.
+                forward(target_critic, cs, snv, &mut w.critic);
+                w.y.clear();
+                w.y.extend(
+                    (0..n).map(|r| b.rew[r * a + i] + gamma * b.not_done[r] * w.critic.y[r]),
+                );
+                forward(critic, cs, sv, &mut w.critic);
+                let q = &w.critic.y;
+                let mean_q = q.iter().sum::<f32>() / n as f32;
+                let closs = q
+                    .iter()
+                    .zip(&w.y)
+                    .map(|(q, y)| (q - y) * (q - y))
+                    .sum::<f32>()
+                    / n as f32;
+                w.dy.clear();
+                w.dy.extend(q.iter().zip(&w.y).map(|(q, y)| 2.0 * (q - y) / n as f32));
+                w.cgrad.resize(pc, 0.0);
+                backward(
+                    critic,
+                    cs,
+                    sv,
+                    &mut w.critic,
+                    &w.dy,
+                    Wanted {
+                        grad: Some(&mut w.cgrad),
+                        input: None,
+                    },
+                );
+                Adam::step_agent(clr, cclip, ct, critic, &w.cgrad, cm, cv);
 
-        let obs = Tensor::from_slice(&b.obs, (n, a, o), &self.dev)?;
-        let obs_a = obs.transpose(0, 1)?.contiguous()?;
-        let pre = self.actor.forward(&obs_a)?;
-        let mu = pre.tanh()?;
-        let placed = mu.matmul(&self.selector)?;
-        let act = Tensor::from_slice(&b.act, (n, a * u), &self.dev)?;
-        let joint = (act
-            .unsqueeze(0)?
-            .broadcast_as((a, n, a * u))?
-            .broadcast_mul(&self.keep)?
-            + placed)?;
-        let obs_flat = obs
-            .reshape((n, a * o))?
-            .unsqueeze(0)?
-            .broadcast_as((a, n, a * o))?;
-        let s_pi = Tensor::cat(&[&obs_flat.contiguous()?, &joint], 2)?;
-        let q_pi = self.critic.forward(&s_pi)?;
-        let actor_loss =
-            ((q_pi.mean(1)?.reshape(a)?.neg()?) + (pre.sqr()?.flatten_from(1)?.mean(1)? * 1e-3)?)?;
-        let grads = actor_loss.sum_all()?.backward()?;
-        let av = self.actor.vars();
-        let g: Vec<Option<Tensor>> = av
-            .iter()
-            .map(|v| grads.get(v.as_tensor()).cloned())
+                // Actor: own action from the policy, the others' from the batch.
+                let ov = View::rows(&b.obs[i * o..], n, o, ao);
+                forward(actor, ash, ov, &mut w.actor);
+                w.mu.clear();
+                w.mu.extend(w.actor.y.iter().map(|p| p.tanh()));
+                w.joint.clear();
+                w.joint.extend_from_slice(&s);
+                let c0 = ao + i * u;
+                for r in 0..n {
+                    w.joint[r * jl + c0..r * jl + c0 + u]
+                        .copy_from_slice(&w.mu[r * u..(r + 1) * u]);
+                }
+                let jv = View::rows(&w.joint, n, jl, jl);
+                forward(critic, cs, jv, &mut w.critic);
+                let pre = &w.actor.y;
+                let reg = pre.iter().map(|p| p * p).sum::<f32>() / (n * u) as f32;
+                let aloss = -w.critic.y.iter().sum::<f32>() / n as f32 + 1e-3 * reg;
+                w.dy.clear();
+                w.dy.resize(n, -1.0 / n as f32);
+                w.dmu.resize(n * u, 0.0);
+                backward(
+                    critic,
+                    cs,
+                    jv,
+                    &mut w.critic,
+                    &w.dy,
+                    Wanted {
+                        grad: None,
+                        input: Some((&mut w.dmu, (c0, u))),
+                    },
+                );
+                let scale = 2e-3 / (n * u) as f32;
+                for ((d, m), p) in w.dmu.iter_mut().zip(&w.mu).zip(pre) {
+                    *d = *d * (1.0 - m * m) + scale * p;
+                }
+                w.agrad.resize(pa, 0.0);
+                backward(
+                    actor,
+                    ash,
+                    ov,
+                    &mut w.actor,
+                    &w.dmu,
+                    Wanted {
+                        grad: Some(&mut w.agrad),
+                        input: None,
+                    },
+                );
+                Adam::step_agent(alr, aclip, at, actor, &w.agrad, am, av);
+                soft_update(target_actor, actor, tau);
+                soft_update(target_critic, critic, tau);
+                (closs, aloss, mean_q)
+            })
             .collect();
-        self.actor_opt.step(&av, &g)?;
-
-        self.target_actor.soft_update(&self.actor, self.tau)?;
-        self.target_critic.soft_update(&self.critic, self.tau)?;
-        Ok(UpdateStats {
-            critic_loss: critic_loss.to_vec1::<f32>()?,
-            actor_loss: actor_loss.to_vec1::<f32>()?,
-            mean_q,
-        })
+        self.s = s;
+        self.s_next = s_next;
+        UpdateStats {
+            critic_loss: stats.iter().map(|s| s.0).collect(),
+            actor_loss: stats.iter().map(|s| s.1).collect(),
+            mean_q: stats.iter().map(|s| s.2).collect(),
+        }
     }
 
     /// The actors' deterministic actions for one observation per agent ([agents × obs_len]
     /// in, [agents × act_len] out), in [−1, 1].
-    pub fn act(&self, obs: &[f32]) -> Result<Vec<f32>> {
-        let x = Tensor::from_slice(obs, (self.agents, 1, self.obs_len), &self.dev)?;
-        self.actor
-            .forward(&x)?
-            .tanh()?
-            .flatten_all()?
-            .to_vec1::<f32>()
+    pub fn act(&self, obs: &[f32]) -> Vec<f32> {
+        let mut out = vec![0f32; self.agents * self.act_len];
+        let mut scratch = vec![0f32; 2 * self.actor.shape.hidden];
+        act_with(&self.actor, obs, &mut out, &mut scratch);
+        out
     }
+}
 
-    /// The float type used throughout.
-    pub fn dtype(&self) -> DType {
-        DType::F32
+/// Every agent's deterministic action from `actor` for one observation each, into `out`.
+pub fn act_with(actor: &Mlp, obs: &[f32], out: &mut [f32], scratch: &mut [f32]) {
+    let (o, u) = (actor.shape.inp, actor.shape.out);
+    for j in 0..actor.agents {
+        let y = &mut out[j * u..(j + 1) * u];
+        actor.forward_one(j, &obs[j * o..(j + 1) * o], y, scratch);
+        y.iter_mut().for_each(|v| *v = v.tanh());
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use candle_core::Tensor;
     use rand::{Rng, SeedableRng};
 
+    use super::super::CandleMaddpg;
     use super::*;
 
     fn batch(n: usize, a: usize, o: usize, u: usize, terminal: bool, seed: u64) -> Batch {
@@ -221,47 +433,37 @@ mod tests {
             act: f(n * a * u, -1.0, 1.0),
             rew: f(n * a, -1.0, 1.0),
             next_obs: f(n * a * o, -1.0, 1.0),
-            not_done: vec![if terminal { 0.0 } else { 1.0 }; n],
+            not_done: (0..n)
+                .map(|r| if terminal || r % 3 == 0 { 0.0 } else { 1.0 })
+                .collect(),
+        }
+    }
+
+    fn cfg() -> MaddpgConfig {
+        MaddpgConfig {
+            hidden: 8,
+            ..MaddpgConfig::default()
         }
     }
 
     fn model(a: usize, o: usize, u: usize, seed: u64) -> Maddpg {
-        let cfg = MaddpgConfig {
-            hidden: 8,
-            ..MaddpgConfig::default()
-        };
-        Maddpg::new(a, o, u, &cfg, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap()
+        Maddpg::new(a, o, u, &cfg(), &mut ChaCha8Rng::seed_from_u64(seed))
     }
 
     #[test]
     fn soft_update_with_tau_one_copies() {
-        let m = model(2, 3, 2, 1);
+        let mut m = model(2, 3, 2, 1);
         let other = model(2, 3, 2, 2);
-        m.target_actor.soft_update(&other.actor, 1.0).unwrap();
-        for (t, s) in m.target_actor.vars().iter().zip(other.actor.vars()) {
-            let d = (t.as_tensor() - s.as_tensor())
-                .unwrap()
-                .abs()
-                .unwrap()
-                .max_all()
-                .unwrap()
-                .to_scalar::<f32>()
-                .unwrap();
-            assert_eq!(d, 0.0);
-        }
+        assert_ne!(m.target_actor.params, other.actor.params);
+        m.target_actor.soft_update(&other.actor, 1.0);
+        assert_eq!(m.target_actor.params, other.actor.params);
     }
 
     #[test]
     fn td_target_masks_terminated_transitions_only() {
-        let m = model(2, 3, 2, 1);
+        let mut m = model(2, 3, 2, 1);
         let done = batch(4, 2, 3, 2, true, 5);
-        let y = m
-            .td_target(&done)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap();
+        let y = m.td_target(&done);
         // y[agent][row] = r[row][agent] when terminated.
         for ag in 0..2 {
             for row in 0..4 {
@@ -272,15 +474,9 @@ mod tests {
             not_done: vec![1.0; 4],
             ..done.clone()
         };
-        let y2 = m
-            .td_target(&open)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap();
+        let y2 = m.td_target(&open);
         assert!(
-            y.iter().zip(&y2).any(|(a, b)| (a - b).abs() > 1e-6),
+            y.iter().zip(&y2).all(|(a, b)| (a - b).abs() > 1e-7),
             "bootstrap missing"
         );
     }
@@ -293,36 +489,12 @@ mod tests {
         // (gradient clipping only rescales g, which does not change the step).
         let mut m = model(3, 4, 2, 9);
         let b = batch(16, 3, 4, 2, false, 11);
-        let q = m
-            .q_values(&b)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap();
-        let y = m
-            .td_target(&b)
-            .unwrap()
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap();
-        let before = m.critic.layers[2]
-            .b
-            .as_tensor()
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap();
+        let q = m.q_values(&b);
+        let y = m.td_target(&b);
+        let pc = m.critic.shape.len();
+        let before: Vec<f32> = (0..3).map(|i| m.critic.params[i * pc + pc - 1]).collect();
         let lr = m.critic_opt.lr as f32;
-        m.update(&b).unwrap();
-        let after = m.critic.layers[2]
-            .b
-            .as_tensor()
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap();
+        m.update(&b);
         for ag in 0..3 {
             let g: f32 = 2.0
                 * (0..16)
@@ -330,23 +502,115 @@ mod tests {
                     .sum::<f32>()
                 / 16.0;
             let want = before[ag] - lr * g.signum();
+            let after = m.critic.params[ag * pc + pc - 1];
             assert!(
-                (after[ag] - want).abs() < 1e-5,
-                "agent {ag}: {} -> {} (g {g})",
+                (after - want).abs() < 1e-5,
+                "agent {ag}: {} -> {after} (g {g})",
                 before[ag],
-                after[ag]
             );
         }
     }
 
+    fn flat(t: &Tensor) -> Vec<f32> {
+        t.flatten_all().unwrap().to_vec1::<f32>().unwrap()
+    }
+
+    /// The candle model's parameters in our layout (per agent W1 b1 W2 b2 W3 b3).
+    fn candle_params(m: &super::super::BatchedMlp) -> Vec<f32> {
+        let agents = m.layers[0].w.as_tensor().dims()[0];
+        let layers: Vec<(Vec<f32>, Vec<f32>)> = m
+            .layers
+            .iter()
+            .map(|l| (flat(l.w.as_tensor()), flat(l.b.as_tensor())))
+            .collect();
+        let mut out = Vec::new();
+        for a in 0..agents {
+            for (w, b) in &layers {
+                let (wl, bl) = (w.len() / agents, b.len() / agents);
+                out.extend_from_slice(&w[a * wl..(a + 1) * wl]);
+                out.extend_from_slice(&b[a * bl..(a + 1) * bl]);
+            }
+        }
+        out
+    }
+
+    fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}");
+        for (k, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!((x - y).abs() <= tol, "{what}[{k}]: {x} vs {y}");
+        }
+    }
+
     #[test]
-    fn same_seed_same_update() {
-        let run = || {
-            let mut m = model(2, 3, 2, 4);
-            let b = batch(32, 2, 3, 2, false, 6);
-            let s = m.update(&b).unwrap();
-            (s, m.act(&b.obs[..6]).unwrap())
+    fn three_updates_equal_candles_autograd_reference() {
+        let (a, o, u) = (3, 5, 2);
+        let cfg = MaddpgConfig {
+            hidden: 16,
+            lr: 1e-3,
+            tau: 0.1,
+            ..MaddpgConfig::default()
         };
-        assert_eq!(run(), run());
+        let mut ours = Maddpg::new(a, o, u, &cfg, &mut ChaCha8Rng::seed_from_u64(4));
+        let mut theirs =
+            CandleMaddpg::new(a, o, u, &cfg, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+        close(
+            &ours.actor.params,
+            &candle_params(&theirs.actor),
+            0.0,
+            "init actor",
+        );
+        close(
+            &ours.critic.params,
+            &candle_params(&theirs.critic),
+            0.0,
+            "init critic",
+        );
+        for step in 0..3 {
+            let b = batch(64, a, o, u, false, 20 + step);
+            let s1 = ours.update(&b);
+            let s2 = theirs.update(&b).unwrap();
+            close(&s1.critic_loss, &s2.critic_loss, 1e-4, "critic loss");
+            close(&s1.actor_loss, &s2.actor_loss, 1e-4, "actor loss");
+            close(&s1.mean_q, &s2.mean_q, 1e-4, "mean q");
+            // Adam normalises the step, so parameters agree to a small fraction of lr.
+            close(
+                &ours.critic.params,
+                &candle_params(&theirs.critic),
+                2e-5,
+                "critic",
+            );
+            close(
+                &ours.actor.params,
+                &candle_params(&theirs.actor),
+                2e-5,
+                "actor",
+            );
+            close(
+                &ours.target_critic.params,
+                &candle_params(&theirs.target_critic),
+                2e-5,
+                "target critic",
+            );
+        }
+        let obs: Vec<f32> = (0..a * o).map(|k| (k as f32 * 0.3).cos()).collect();
+        close(&ours.act(&obs), &theirs.act(&obs).unwrap(), 1e-5, "act");
+    }
+
+    #[test]
+    fn updates_are_identical_on_one_and_two_threads() {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut m = model(3, 4, 2, 4);
+                let stats: Vec<UpdateStats> = (0..3)
+                    .map(|k| m.update(&batch(32, 3, 4, 2, false, k)))
+                    .collect();
+                (stats, m.actor.params, m.critic.params, m.critic_opt.v)
+            })
+        };
+        assert_eq!(run(1), run(2));
     }
 }

@@ -3,21 +3,24 @@
 //! Uses [`crate::db`] and [`crate::sim`]; takes an assignment prior as plain data
 //! (which police robots are in the chosen team), never the optimizer. This first part
 //! holds the hyper-parameters, the training environment (control period, reward
-//! composition, prior weights), the seeded replay buffer, and the batched MADDPG
-//! networks and update on candle (every agent's network in one batched matrix product
-//! per layer, our own Adam moments). Checkpoints, the training loop and the `train`
-//! command come next. candle stays under `rl/`.
+//! composition, prior weights), the seeded replay buffer, the batched MADDPG update on
+//! hand-written networks (`mlp.rs`, tested against candle's autograd in `candle_ref.rs`),
+//! checkpoints and the training loop. candle stays under `rl/`.
 
+mod candle_ref;
 mod config;
 mod env;
 mod maddpg;
+mod mlp;
 mod nets;
 mod replay;
 mod train;
 
+pub use candle_ref::CandleMaddpg;
 pub use config::MaddpgConfig;
 pub use env::{ControlStep, RewardSpec, TrainEnv};
-pub use maddpg::{Maddpg, UpdateStats};
-pub use nets::{Adam, BatchedLinear, BatchedMlp};
+pub use maddpg::{act_with, Maddpg, UpdateStats};
+pub use mlp::{Adam, Mlp, MlpShape, ADAM_BETAS};
+pub use nets::{BatchedLinear, BatchedMlp, CandleAdam};
 pub use replay::{Batch, Replay, Transition};
 pub use train::{CriminalMode, EpisodeRecord, Trainer};

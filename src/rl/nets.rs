@@ -1,7 +1,8 @@
 //! Batched networks on candle: the same architecture for every agent, one weight tensor
 //! per layer with the agent as the leading dimension, so one batched matrix product
 //! serves all agents. Initial weights come from our seeded RNG (candle's CPU RNG cannot
-//! be seeded). This is the only file besides the trainer that touches candle.
+//! be seeded). With [`super::CandleMaddpg`] this is the reference the hand-written
+//! networks in `mlp.rs` are tested against; nothing else touches candle.
 
 use candle_core::{DType, Device, Result, Tensor, Var};
 use rand::Rng;
@@ -132,7 +133,7 @@ impl BatchedMlp {
 /// be checkpointed and resumed exactly. Gradients are clipped per agent to a global L2
 /// norm over the network's parameters before the step.
 #[derive(Debug)]
-pub struct Adam {
+pub struct CandleAdam {
     /// Learning rate.
     pub lr: f64,
     /// β1 (0.9), β2 (0.999), ε (1e-8): PyTorch's defaults.
@@ -145,7 +146,7 @@ pub struct Adam {
     pub moments: Vec<(Tensor, Tensor)>,
 }
 
-impl Adam {
+impl CandleAdam {
     /// Adam for the parameters `vars`.
     pub fn new(vars: &[&Var], lr: f64, clip: f64) -> Result<Self> {
         let moments = vars

@@ -4,7 +4,6 @@
 
 use std::sync::Arc;
 
-use candle_core::Result;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -81,7 +80,7 @@ impl Trainer {
         criminal_mode: CriminalMode,
         cfg: MaddpgConfig,
         run_seed: u64,
-    ) -> Result<Self> {
+    ) -> Self {
         let env = TrainEnv::new(
             arena,
             team,
@@ -94,9 +93,9 @@ impl Trainer {
             CriminalMode::Scripted => env.n_agents() - 1,
         };
         let obs_len = env.obs_len();
-        let model = Maddpg::new(agents, obs_len, 2, &cfg, &mut stream(run_seed, 1))?;
+        let model = Maddpg::new(agents, obs_len, 2, &cfg, &mut stream(run_seed, 1));
         let replay = Replay::new(agents, obs_len, 2, cfg.buffer_size);
-        Ok(Self {
+        Self {
             model,
             replay,
             env,
@@ -109,11 +108,11 @@ impl Trainer {
             steps: 0,
             updates: Vec::new(),
             cfg,
-        })
+        }
     }
 
     /// Run one episode with exploration noise, learning as it goes.
-    pub fn episode(&mut self) -> Result<EpisodeRecord> {
+    pub fn episode(&mut self) -> EpisodeRecord {
         let index = self.episodes;
         let seed = episode_seed(self.run_seed, index);
         self.env.reset(seed);
@@ -126,7 +125,7 @@ impl Trainer {
         let noise = Normal::new(0.0, self.cfg.noise_std.max(1e-12)).expect("finite std");
         let (mut police_reward, mut criminal_reward, mut steps) = (0.0, 0.0, 0u32);
         loop {
-            let mu = self.model.act(&obs[..learned * len])?;
+            let mu = self.model.act(&obs[..learned * len]);
             let mut act: Vec<f32> = mu
                 .iter()
                 .map(|&a| {
@@ -165,7 +164,7 @@ impl Trainer {
             {
                 self.replay
                     .sample(self.cfg.batch_size, &mut self.sample_rng, &mut self.batch);
-                let s = self.model.update(&self.batch)?;
+                let s = self.model.update(&self.batch);
                 self.updates.push(s);
             }
             std::mem::swap(&mut obs, &mut next);
@@ -175,7 +174,7 @@ impl Trainer {
         }
         self.episodes += 1;
         let ep = self.env.episode();
-        Ok(EpisodeRecord {
+        EpisodeRecord {
             index,
             seed,
             steps,
@@ -184,7 +183,7 @@ impl Trainer {
             police_reward,
             criminal_reward,
             engaged: ep.engaged().to_vec(),
-        })
+        }
     }
 }
 
@@ -228,7 +227,6 @@ mod tests {
             cfg,
             seed,
         )
-        .unwrap()
     }
 
     #[test]
@@ -236,7 +234,7 @@ mod tests {
         let mut t = trainer(1);
         let mut total = 0u64;
         for _ in 0..4 {
-            let r = t.episode().unwrap();
+            let r = t.episode();
             assert!(r.steps >= 1 && r.steps <= 40, "steps {}", r.steps);
             total += u64::from(r.steps);
         }
@@ -254,7 +252,7 @@ mod tests {
     fn same_seed_same_run() {
         let run = |seed| {
             let mut t = trainer(seed);
-            let recs: Vec<EpisodeRecord> = (0..3).map(|_| t.episode().unwrap()).collect();
+            let recs: Vec<EpisodeRecord> = (0..3).map(|_| t.episode()).collect();
             (recs, t.updates.clone())
         };
         assert_eq!(run(5), run(5));
