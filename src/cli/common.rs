@@ -7,7 +7,6 @@ use anyhow::Context;
 use clap::{Args, ValueEnum};
 
 use crate::db::{DataDir, Database, Scenario};
-use crate::error::Error;
 
 /// `--data-dir` and `--config`.
 #[derive(Debug, Clone, Args)]
@@ -64,24 +63,7 @@ pub fn write_output(out: Option<&Path>, text: &str) -> anyhow::Result<()> {
     match out {
         None => write_stdout(text),
         Some(p) if p == Path::new("-") => write_stdout(text),
-        Some(p) => {
-            let dir = match p.parent() {
-                Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-                _ => PathBuf::from("."),
-            };
-            let write_err = |source| Error::Write {
-                path: p.to_path_buf(),
-                source,
-            };
-            let mut tmp = tempfile::Builder::new()
-                .prefix(".mixrl-")
-                .tempfile_in(&dir)
-                .map_err(write_err)?;
-            tmp.write_all(text.as_bytes()).map_err(write_err)?;
-            tmp.as_file().sync_all().map_err(write_err)?;
-            tmp.persist(p).map_err(|e| write_err(e.error))?;
-            Ok(())
-        }
+        Some(p) => Ok(crate::db::write_atomic(p, text.as_bytes())?),
     }
 }
 

@@ -11,6 +11,7 @@ mod plan;
 mod show;
 mod simulate;
 mod teams;
+mod train;
 mod travel;
 mod whatif;
 
@@ -45,6 +46,10 @@ enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Analytic f_p beside the simulated success rate of every composition on a map, with Spearman's rho.
     ValidateModel(calibrate::ValidateArgs),
+    /// Train police (and criminal) policies with MADDPG / Mix-RL; a run directory with CSVs and checkpoints.
+    Train(train::TrainArgs),
+    /// Evaluate a run's policies without exploration noise on fresh seeds.
+    Eval(train::EvalArgs),
     /// Show the database: robots x terrains, maps with their terrain shares, fleets.
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
@@ -83,6 +88,8 @@ where
         Command::Simulate(a) => simulate::run(a),
         Command::Calibrate(a) => calibrate::run_calibrate(a),
         Command::ValidateModel(a) => calibrate::run_validate(a),
+        Command::Train(a) => train::run_train(a),
+        Command::Eval(a) => train::run_eval(a),
         Command::Show(a) => show::run(a),
         Command::Config(a) => config::run(a),
     };

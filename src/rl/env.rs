@@ -61,6 +61,7 @@ pub struct TrainEnv {
     spec: RewardSpec,
     action_repeat: u32,
     episode: Episode,
+    trajectory: Option<Vec<Vec<[f64; 2]>>>,
 }
 
 impl TrainEnv {
@@ -85,12 +86,34 @@ impl TrainEnv {
             spec,
             action_repeat,
             episode,
+            trajectory: None,
+        }
+    }
+
+    /// Record every agent's position at every simulator step from the next reset on.
+    pub fn record_trajectories(&mut self, on: bool) {
+        self.trajectory = on.then(Vec::new);
+    }
+
+    /// Positions per simulator step since the last reset (including the start), when
+    /// recording.
+    pub fn trajectory(&self) -> Option<&[Vec<[f64; 2]>]> {
+        self.trajectory.as_deref()
+    }
+
+    fn snapshot(&mut self) {
+        if let Some(t) = self.trajectory.as_mut() {
+            t.push(self.episode.agents().iter().map(|a| a.pos).collect());
         }
     }
 
     /// Start a new episode from `seed`.
     pub fn reset(&mut self, seed: u64) {
         self.episode = Episode::new(self.arena.clone(), &self.team, seed);
+        if let Some(t) = self.trajectory.as_mut() {
+            t.clear();
+        }
+        self.snapshot();
     }
 
     /// The current episode.
@@ -128,6 +151,7 @@ impl TrainEnv {
             for (i, x) in r.iter().enumerate() {
                 rewards[i] += self.spec.compose(i, x);
             }
+            self.snapshot();
         }
         let s = self.episode.status();
         ControlStep {

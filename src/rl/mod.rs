@@ -8,12 +8,14 @@
 //! checkpoints and the training loop. candle stays under `rl/`.
 
 mod candle_ref;
+pub mod checkpoint;
 mod config;
 mod env;
 mod maddpg;
 mod mlp;
 mod nets;
 mod replay;
+mod run;
 mod train;
 
 pub use candle_ref::CandleMaddpg;
@@ -23,4 +25,8 @@ pub use maddpg::{act_with, Maddpg, UpdateStats};
 pub use mlp::{Adam, Mlp, MlpShape, ADAM_BETAS};
 pub use nets::{BatchedLinear, BatchedMlp, CandleAdam};
 pub use replay::{Batch, Replay, Transition};
+pub use run::{
+    default_max_steps, eval_episode, eval_seed, evaluate, Built, CriminalKind, EvalEpisode,
+    Policies, PriorKind, Run, RunConfig, RunSpec, TrainFile,
+};
 pub use train::{CriminalMode, EpisodeRecord, Trainer};

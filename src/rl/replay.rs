@@ -114,6 +114,61 @@ impl Replay {
         self.len = (self.len + 1).min(self.capacity);
     }
 
+    /// The ring's write position (the slot the next push overwrites).
+    pub fn next_slot(&self) -> usize {
+        self.next
+    }
+
+    /// Capacity in transitions.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// The filled rows of each field, in slot order: observations, actions, rewards,
+    /// next observations, not-done flags (for checkpoints).
+    pub fn fields(&self) -> [(&'static str, &[f32], usize); 5] {
+        let (wo, wa) = (self.agents * self.obs_len, self.agents * self.act_len);
+        let n = self.len;
+        [
+            ("replay.obs", &self.obs[..n * wo], wo),
+            ("replay.act", &self.act[..n * wa], wa),
+            ("replay.rew", &self.rew[..n * self.agents], self.agents),
+            ("replay.next_obs", &self.next_obs[..n * wo], wo),
+            ("replay.not_done", &self.not_done[..n], 1),
+        ]
+    }
+
+    /// Refill from checkpointed fields (the order of [`Replay::fields`]) holding `len`
+    /// rows, with write position `next`. On a shape mismatch, which field and why.
+    pub fn restore(
+        &mut self,
+        len: usize,
+        next: usize,
+        fields: [Vec<f32>; 5],
+    ) -> Result<(), String> {
+        if len > self.capacity || next >= self.capacity || (len < self.capacity && next != len) {
+            return Err(format!(
+                "{len} rows with write position {next} do not fit a buffer of {}",
+                self.capacity
+            ));
+        }
+        let widths = self.fields().map(|f| (f.0, f.2));
+        for ((name, w), f) in widths.iter().zip(&fields) {
+            if f.len() != len * w {
+                return Err(format!("{name}: {} values, expected {len} × {w}", f.len()));
+            }
+        }
+        let [obs, act, rew, next_obs, not_done] = fields;
+        self.obs = obs;
+        self.act = act;
+        self.rew = rew;
+        self.next_obs = next_obs;
+        self.not_done = not_done;
+        self.len = len;
+        self.next = next;
+        Ok(())
+    }
+
     /// Sample `n` rows uniformly with replacement using `rng` into `out`.
     pub fn sample(&self, n: usize, rng: &mut ChaCha8Rng, out: &mut Batch) {
         assert!(!self.is_empty(), "sampling an empty buffer");

@@ -33,6 +33,8 @@ pub struct EpisodeRecord {
     pub seed: u64,
     /// Control steps.
     pub steps: u32,
+    /// Simulator steps.
+    pub sim_steps: u32,
     /// How it ended.
     pub status: Status,
     /// Capture time in seconds (captures only).
@@ -56,15 +58,17 @@ pub struct Trainer {
     env: TrainEnv,
     criminal_mode: CriminalMode,
     run_seed: u64,
-    noise_rng: ChaCha8Rng,
-    sample_rng: ChaCha8Rng,
+    pub(crate) noise_rng: ChaCha8Rng,
+    pub(crate) sample_rng: ChaCha8Rng,
     batch: Batch,
     /// Episodes finished.
     pub episodes: u64,
     /// Control steps taken in all.
     pub steps: u64,
-    /// Updates done, with their statistics (most recent last).
-    pub updates: Vec<UpdateStats>,
+    /// Updates done in all.
+    pub updates_done: u64,
+    /// Updates since the caller last drained them: (control step, statistics).
+    pub pending_updates: Vec<(u64, UpdateStats)>,
 }
 
 fn stream(run_seed: u64, k: u64) -> ChaCha8Rng {
@@ -106,7 +110,8 @@ impl Trainer {
             batch: Batch::default(),
             episodes: 0,
             steps: 0,
-            updates: Vec::new(),
+            updates_done: 0,
+            pending_updates: Vec::new(),
             cfg,
         }
     }
@@ -165,7 +170,8 @@ impl Trainer {
                 self.replay
                     .sample(self.cfg.batch_size, &mut self.sample_rng, &mut self.batch);
                 let s = self.model.update(&self.batch);
-                self.updates.push(s);
+                self.updates_done += 1;
+                self.pending_updates.push((self.steps, s));
             }
             std::mem::swap(&mut obs, &mut next);
             if out.terminated || out.truncated {
@@ -178,6 +184,7 @@ impl Trainer {
             index,
             seed,
             steps,
+            sim_steps: ep.steps(),
             status: ep.status(),
             capture_time_s: (ep.status() == Status::Captured).then(|| ep.time_s()),
             police_reward,
@@ -241,11 +248,12 @@ mod tests {
         assert_eq!(t.replay.len() as u64, total);
         assert_eq!(t.steps, total);
         let expected = (1..=total).filter(|s| s % 10 == 0 && *s >= 64).count();
-        assert_eq!(t.updates.len(), expected);
+        assert_eq!(t.updates_done as usize, expected);
+        assert_eq!(t.pending_updates.len(), expected);
         assert!(t
-            .updates
+            .pending_updates
             .iter()
-            .all(|u| u.critic_loss.iter().all(|x| x.is_finite())));
+            .all(|(step, u)| step % 10 == 0 && u.critic_loss.iter().all(|x| x.is_finite())));
     }
 
     #[test]
@@ -253,7 +261,7 @@ mod tests {
         let run = |seed| {
             let mut t = trainer(seed);
             let recs: Vec<EpisodeRecord> = (0..3).map(|_| t.episode()).collect();
-            (recs, t.updates.clone())
+            (recs, t.pending_updates.clone())
         };
         assert_eq!(run(5), run(5));
         assert_ne!(run(5).0, run(6).0);

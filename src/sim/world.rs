@@ -38,6 +38,16 @@ pub struct Arena {
 }
 
 impl Arena {
+    /// The scripted criminal's longest unopposed time to a site over the map's criminal
+    /// spawns, in seconds (∞ if a spawn cannot reach any site).
+    pub fn unopposed_time_s(&self) -> f64 {
+        self.map
+            .criminal_spawns
+            .iter()
+            .map(|c| self.to_site[(c.y * self.map.width + c.x) as usize])
+            .fold(0.0, f64::max)
+    }
+
     /// Prepare `map` for simulation.
     pub fn new(db: Database, map: Map, config: SimConfig) -> Arc<Self> {
         let scene = Scene::new(&map, &db);

@@ -1,0 +1,482 @@
+//! `mixrl train` and `mixrl eval`: Mix-RL / MADDPG training runs on disk and the
+//! evaluation of their policies.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use clap::{Args, ValueEnum};
+
+use super::common::{csv_text, fmt_sig, table, write_output, Format};
+use super::simulate::team_types;
+use super::Outcome;
+use crate::db::{DataDir, Fleet, Scenario};
+use crate::error::Error;
+use crate::optimize::{rank, RankRequest};
+use crate::proficiency::{wilson, AreaProfile, Scorer};
+use crate::rl::{
+    default_max_steps, evaluate, CriminalKind, EvalEpisode, Policies, PriorKind, Run, RunConfig,
+    RunSpec, TrainFile,
+};
+use crate::sim::{Arena, Status};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum OnOff {
+    On,
+    Off,
+}
+
+/// Arguments of `mixrl train`.
+#[derive(Debug, Args)]
+pub(crate) struct TrainArgs {
+    /// Continue the killed or unfinished run in DIR from its last checkpoint (every other option comes from DIR/config.toml)
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "out", "checkpoint_every", "area"])]
+    resume: Option<PathBuf>,
+    /// Map: a bundled name or a path
+    #[arg(long, default_value = "risman_plaza")]
+    map: String,
+    /// Police team: fleet ids, comma-separated [default: the whole fleet]
+    #[arg(long, value_delimiter = ',', value_name = "ID,ID,..")]
+    team: Vec<String>,
+    /// Fleet the police come from: a bundled name or a path
+    #[arg(long, default_value = "paper")]
+    fleet: String,
+    /// Training episodes
+    #[arg(long, default_value_t = 20_000)]
+    episodes: u64,
+    /// Run seed: weights, noise, replay sampling and episode seeds derive from it
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The proficiency reward R_position: on is Mix-RL, off is plain MADDPG
+    #[arg(long, value_enum, default_value = "on")]
+    proficiency: OnOff,
+    /// Assignment prior: `optimizer` gives the best team of `mixrl teams` for the area full engagement weight, the others maddpg.prior_other_weight
+    #[arg(long, value_enum, default_value = "none")]
+    prior: PriorArg,
+    /// Task area for the prior [default: the map's only area]
+    #[arg(long)]
+    area: Option<String>,
+    /// Who controls the criminal
+    #[arg(long, value_enum, default_value = "learned")]
+    criminal: CriminalArg,
+    /// Training config (TOML with optional [sim] and [maddpg] tables; see README)
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Checkpoint every N episodes (and at the end)
+    #[arg(long, default_value_t = 1000, value_name = "N")]
+    checkpoint_every: u64,
+    /// Run directory to create
+    #[arg(long, value_name = "DIR", required_unless_present = "resume")]
+    out: Option<PathBuf>,
+    /// Worker threads for the updates [default: all cores]; results do not depend on it
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Data directory with capabilities/, maps/, fleets/ [default: ./data, else the source tree's data/]
+    #[arg(long, value_name = "DIR")]
+    data_dir: Option<PathBuf>,
+    /// Stop after this many episodes of the run as if killed (for tests of --resume)
+    #[arg(long, hide = true)]
+    stop_after: Option<u64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum PriorArg {
+    None,
+    Optimizer,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum CriminalArg {
+    Learned,
+    Scripted,
+}
+
+fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+    Ok(rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::request(format!("--threads: {e}")))?)
+}
+
+/// The optimizer's best team for the map's area among the police team (model v1,
+/// the default scenario's ξ, quorum and team sizes): ids and f_p.
+fn optimizer_prior(
+    data: &DataDir,
+    a: &TrainArgs,
+    ids: &[String],
+) -> anyhow::Result<(Vec<String>, f64)> {
+    let db = data.database()?;
+    let map = data.map(&a.map, &db)?;
+    let fleet = data.fleet(&a.fleet, &db)?;
+    let types = team_types(&fleet, ids)?;
+    let sub = Fleet::new("team", &db, ids.iter().cloned().zip(types))
+        .map_err(|e| Error::request(format!("--team: {e}")))?;
+    let area = match &a.area {
+        Some(name) => map.areas.iter().find(|x| &x.name == name).ok_or_else(|| {
+            Error::request(format!(
+                "--area: map '{}' has no area '{name}' (areas: {})",
+                map.name,
+                map.areas
+                    .iter()
+                    .map(|x| x.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?,
+        None if map.areas.len() == 1 => &map.areas[0],
+        None => {
+            return Err(Error::request(format!(
+                "--prior optimizer: map '{}' has {} areas; choose one with --area",
+                map.name,
+                map.areas.len()
+            ))
+            .into())
+        }
+    };
+    let sc = Scenario::default();
+    let scorer = Scorer::new(&db, AreaProfile::new(&map, area, &db), sc.model.quorum);
+    let max = (sc.team.max_size as usize).min(sub.len());
+    let min = (sc.team.min_size as usize).min(max);
+    let r = rank(
+        &scorer,
+        &sub,
+        &RankRequest {
+            min_size: min,
+            max_size: max,
+            xi: sc.model.xi,
+            top: 1,
+        },
+    );
+    let best = r
+        .teams
+        .first()
+        .ok_or_else(|| Error::request("--prior optimizer: the team has no subset to rank"))?;
+    if !best.proficient {
+        eprintln!(
+            "mixrl: note: no subset of the team is proficient for area '{}' (best f_p {} <= xi {}); the prior uses the best one",
+            area.name,
+            fmt_sig(best.f_p, 4),
+            sc.model.xi
+        );
+    }
+    Ok((
+        best.ids(&sub).into_iter().map(String::from).collect(),
+        best.f_p,
+    ))
+}
+
+fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
+    let data = DataDir::resolve(a.data_dir.as_deref())?;
+    let db = data.database()?;
+    let map = data.map(&a.map, &db)?;
+    let fleet = data.fleet(&a.fleet, &db)?;
+    let ids: Vec<String> = if a.team.is_empty() {
+        fleet.robots().iter().map(|r| r.id.clone()).collect()
+    } else {
+        a.team.clone()
+    };
+    let types = team_types(&fleet, &ids)?;
+    if a.episodes == 0 {
+        return Err(Error::request("--episodes: must be at least 1").into());
+    }
+    if a.checkpoint_every == 0 {
+        return Err(Error::request("--checkpoint-every: must be at least 1").into());
+    }
+    let file = match &a.config {
+        Some(p) => TrainFile::load(p)?,
+        None => TrainFile::default(),
+    };
+    let mut sim = file.sim.clone();
+    if !file.sets_max_steps {
+        let probe = Arena::new(db.clone(), map, sim.clone());
+        sim.max_steps = default_max_steps(&probe, file.maddpg.action_repeat);
+    }
+    let (prior, prior_team, prior_f_p) = match a.prior {
+        PriorArg::None => (PriorKind::None, Vec::new(), None),
+        PriorArg::Optimizer => {
+            let (t, f) = optimizer_prior(&data, a, &ids)?;
+            (PriorKind::Optimizer, t, Some(f))
+        }
+    };
+    let data_dir = std::fs::canonicalize(data.root()).unwrap_or_else(|_| data.root().to_path_buf());
+    Ok(RunConfig {
+        run: RunSpec {
+            data_dir,
+            map: a.map.clone(),
+            fleet: a.fleet.clone(),
+            robot_types: types.iter().map(|&t| db.robot(t).name.clone()).collect(),
+            team: ids,
+            episodes: a.episodes,
+            seed: a.seed,
+            proficiency: a.proficiency == OnOff::On,
+            prior,
+            prior_team,
+            prior_f_p,
+            criminal: match a.criminal {
+                CriminalArg::Learned => CriminalKind::Learned,
+                CriminalArg::Scripted => CriminalKind::Scripted,
+            },
+            checkpoint_every: a.checkpoint_every,
+        },
+        sim,
+        maddpg: file.maddpg,
+    })
+}
+
+pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
+    let mut run = match &a.resume {
+        Some(dir) => Run::resume(dir)?,
+        None => {
+            let cfg = new_config(&a)?;
+            Run::create(a.out.as_deref().expect("clap requires --out"), cfg)?
+        }
+    };
+    let total = run.config.run.episodes;
+    let start = run.trainer.episodes;
+    if run.finished() {
+        eprintln!(
+            "mixrl: {}: all {total} episodes are done",
+            run.dir.display()
+        );
+        return Ok(Outcome::Found);
+    }
+    let tty = std::io::stderr().is_terminal();
+    let bar = tty.then(|| {
+        let b = indicatif::ProgressBar::new(total);
+        b.set_position(start);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} episodes {per_sec} eta {eta} {msg}",
+            )
+            .expect("valid template"),
+        );
+        b
+    });
+    let mut recent: std::collections::VecDeque<bool> = std::collections::VecDeque::new();
+    let every = (total / 20).max(1);
+    let t0 = std::time::Instant::now();
+    let pool = pool(a.threads)?;
+    let mut on_episode = |rec: &crate::rl::EpisodeRecord| {
+        recent.push_back(rec.status == Status::Captured);
+        if recent.len() > 100 {
+            recent.pop_front();
+        }
+        let rate = 100.0 * recent.iter().filter(|&&c| c).count() as f64 / recent.len() as f64;
+        let done = rec.index + 1;
+        match &bar {
+            Some(b) => {
+                b.set_position(done);
+                b.set_message(format!("success (last {}) {rate:.0}%", recent.len()));
+            }
+            None if done.is_multiple_of(every) || done == total => {
+                let el = t0.elapsed().as_secs_f64();
+                eprintln!(
+                    "train: {done}/{total} episodes, {:.1} episodes/s, success (last {}) {rate:.0}%",
+                    (done - start) as f64 / el.max(1e-9),
+                    recent.len()
+                );
+            }
+            None => {}
+        }
+    };
+    pool.install(|| run.train(a.stop_after, &mut on_episode))?;
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    eprintln!(
+        "mixrl: {}: {} episodes ({} this session) in {:.1} s, {} updates; {}",
+        run.dir.display(),
+        run.trainer.episodes,
+        run.trainer.episodes - start,
+        secs,
+        run.trainer.updates_done,
+        if run.finished() {
+            "done".to_string()
+        } else {
+            format!(
+                "stopped; continue with `mixrl train --resume {}`",
+                run.dir.display()
+            )
+        }
+    );
+    Ok(Outcome::Found)
+}
+
+/// Arguments of `mixrl eval`.
+#[derive(Debug, Args)]
+pub(crate) struct EvalArgs {
+    /// Run directory (from `mixrl train`)
+    #[arg(long, value_name = "DIR")]
+    run: PathBuf,
+    /// Evaluation episodes
+    #[arg(long, default_value_t = 500)]
+    episodes: u64,
+    /// Evaluation seed [default: the run's seed]; episodes use a seed stream apart from training's
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads [default: all cores]; results do not depend on it
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output format
+    #[arg(long, value_enum, default_value = "table")]
+    format: Format,
+    /// Write the output to this file (atomically); `-` is stdout
+    #[arg(long, value_name = "PATH")]
+    out: Option<PathBuf>,
+}
+
+/// What `eval` reports.
+pub(crate) struct EvalSummary {
+    pub episodes: u64,
+    pub success: f64,
+    pub ci: (f64, f64),
+    pub mean_capture_s: Option<f64>,
+    pub police_reward: f64,
+    pub criminal_reward: f64,
+    /// Per police robot: share of captures it engaged in.
+    pub engagement: Vec<f64>,
+}
+
+pub(crate) fn summarize(eps: &[EvalEpisode], n_police: usize) -> EvalSummary {
+    let n = eps.len() as f64;
+    let caps: Vec<&EvalEpisode> = eps
+        .iter()
+        .filter(|e| e.status == Status::Captured)
+        .collect();
+    let mean = |f: &dyn Fn(&EvalEpisode) -> f64| eps.iter().map(f).sum::<f64>() / n;
+    EvalSummary {
+        episodes: eps.len() as u64,
+        success: caps.len() as f64 / n,
+        ci: wilson(caps.len() as u64, eps.len() as u64),
+        mean_capture_s: (!caps.is_empty())
+            .then(|| caps.iter().filter_map(|e| e.capture_time_s).sum::<f64>() / caps.len() as f64),
+        police_reward: mean(&|e| e.police_reward),
+        criminal_reward: mean(&|e| e.criminal_reward),
+        engagement: (0..n_police)
+            .map(|i| {
+                if caps.is_empty() {
+                    0.0
+                } else {
+                    caps.iter().filter(|e| e.engaged.contains(&i)).count() as f64
+                        / caps.len() as f64
+                }
+            })
+            .collect(),
+    }
+}
+
+pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
+    if a.episodes == 0 {
+        return Err(Error::request("--episodes: must be at least 1").into());
+    }
+    let p = Policies::load(&a.run)?;
+    let seed = a.seed.unwrap_or(p.config.run.seed);
+    let done = AtomicU64::new(0);
+    let tty = std::io::stderr().is_terminal();
+    let bar = (tty && a.episodes >= 50).then(|| indicatif::ProgressBar::new(a.episodes));
+    let on_done = || {
+        done.fetch_add(1, Ordering::Relaxed);
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    };
+    let eps = pool(a.threads)?.install(|| evaluate(&p, a.episodes, seed, &on_done));
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let run = &p.config.run;
+    let s = summarize(&eps, run.team.len());
+    let opt = |x: Option<f64>| x.map_or(String::new(), |v| fmt_sig(v, 6));
+    let text = match a.format {
+        Format::Csv => {
+            let rows: Vec<Vec<String>> = run
+                .team
+                .iter()
+                .enumerate()
+                .map(|(i, id)| {
+                    vec![
+                        run.map.clone(),
+                        a.run.display().to_string(),
+                        p.trained_episodes.to_string(),
+                        s.episodes.to_string(),
+                        seed.to_string(),
+                        fmt_sig(s.success, 6),
+                        fmt_sig(s.ci.0, 6),
+                        fmt_sig(s.ci.1, 6),
+                        opt(s.mean_capture_s),
+                        fmt_sig(s.police_reward, 6),
+                        fmt_sig(s.criminal_reward, 6),
+                        id.clone(),
+                        run.robot_types[i].clone(),
+                        fmt_sig(s.engagement[i], 6),
+                    ]
+                })
+                .collect();
+            csv_text(
+                &[
+                    "map",
+                    "run",
+                    "trained_episodes",
+                    "episodes",
+                    "seed",
+                    "success_rate",
+                    "ci_low",
+                    "ci_high",
+                    "mean_capture_time_s",
+                    "police_reward",
+                    "criminal_reward",
+                    "robot",
+                    "robot_type",
+                    "engagement",
+                ],
+                &rows,
+            )?
+        }
+        Format::Table => {
+            let mut out = format!(
+                "{}: {} (trained {} episodes, proficiency {}, prior {}, criminal {}), {} evaluation episodes, seed {seed}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), mean capture time {}, mean episode reward: police {}, criminal {}\n",
+                run.map,
+                a.run.display(),
+                p.trained_episodes,
+                if run.proficiency { "on" } else { "off" },
+                match run.prior {
+                    PriorKind::None => "none".to_string(),
+                    PriorKind::Optimizer => run.prior_team.join("+"),
+                },
+                match run.criminal {
+                    CriminalKind::Learned => "learned",
+                    CriminalKind::Scripted => "scripted",
+                },
+                s.episodes,
+                100.0 * s.success,
+                100.0 * s.ci.0,
+                100.0 * s.ci.1,
+                s.mean_capture_s.map_or("-".into(), |t| format!("{t:.1} s")),
+                fmt_sig(s.police_reward, 4),
+                fmt_sig(s.criminal_reward, 4),
+            );
+            let rows: Vec<Vec<String>> = run
+                .team
+                .iter()
+                .enumerate()
+                .map(|(i, id)| {
+                    vec![
+                        id.clone(),
+                        run.robot_types[i].clone(),
+                        format!("{:.1}%", 100.0 * s.engagement[i]),
+                    ]
+                })
+                .collect();
+            out.push_str(&table(
+                &["robot", "type", "in captures"],
+                &rows,
+                &[false, false, true],
+                "  ",
+            ));
+            out
+        }
+    };
+    write_output(a.out.as_deref(), &text)?;
+    Ok(Outcome::Found)
+}

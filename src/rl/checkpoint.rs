@@ -1,0 +1,394 @@
+//! Checkpoints: everything a training run needs to continue exactly where it stopped.
+//!
+//! A checkpoint is a directory `checkpoints/epNNNNNNNN/` holding
+//! - `model.safetensors`: actors, critics, their targets and both Adams' moments, each
+//!   `[agents, parameters]` f32 (the layout of [`super::Mlp`]);
+//! - `replay.safetensors`: the replay buffer's filled rows;
+//! - `meta.toml`: counters, Adam step counts, the RNG streams' positions, the byte length
+//!   the run's CSV files had, and the SHA-256 of both safetensors files.
+//!
+//! Every file is written to a temporary name and renamed; the text file
+//! `checkpoints/latest` names the newest complete checkpoint and is replaced last, so a
+//! run killed at any moment leaves the previous checkpoint intact. Loading verifies the
+//! hashes and every shape before anything is changed.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use rand_chacha::ChaCha8Rng;
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use super::mlp::{Mlp, MlpShape};
+use super::train::Trainer;
+use crate::db::write_atomic;
+use crate::error::{DataError, Error, Result};
+
+#[cfg(target_endian = "big")]
+compile_error!("checkpoints store f32 as little-endian bytes by reinterpretation");
+
+/// Format version written into every `meta.toml`.
+pub const FORMAT: u32 = 1;
+
+/// Position of one ChaCha8 stream.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RngState {
+    /// The 32-byte seed, hex.
+    pub seed: String,
+    /// Stream number.
+    pub stream: u64,
+    /// Word position (a u128, as decimal text).
+    pub word_pos: String,
+}
+
+impl RngState {
+    fn of(rng: &ChaCha8Rng) -> Self {
+        Self {
+            seed: hex(&rng.get_seed()),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
+    }
+
+    /// Move `rng` (built from the same run seed) to this position, after checking that it
+    /// is the same stream.
+    fn apply(&self, rng: &mut ChaCha8Rng, file: &Path, field: &str) -> Result<()> {
+        let bad = |m: String| Error::from(DataError::new(file, None, field, m));
+        if self.seed != hex(&rng.get_seed()) || self.stream != rng.get_stream() {
+            return Err(bad("belongs to a different run seed".into()));
+        }
+        let pos: u128 = self
+            .word_pos
+            .parse()
+            .map_err(|_| bad(format!("word_pos '{}' is not a number", self.word_pos)))?;
+        rng.set_word_pos(pos);
+        Ok(())
+    }
+}
+
+/// The contents of `meta.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointMeta {
+    /// [`FORMAT`].
+    pub format: u32,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Control steps taken.
+    pub steps: u64,
+    /// Updates done.
+    pub updates: u64,
+    /// Adam steps of the actors and of the critics.
+    pub adam_t: [u64; 2],
+    /// Replay rows held and the ring's write position.
+    pub replay: [u64; 2],
+    /// Exploration noise stream.
+    pub noise_rng: RngState,
+    /// Replay sampling stream.
+    pub sample_rng: RngState,
+    /// Byte length of the run's CSV files at the checkpoint (by file name).
+    pub csv_bytes: BTreeMap<String, u64>,
+    /// SHA-256 of each file of the checkpoint (by file name).
+    pub sha256: BTreeMap<String, String>,
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// SHA-256 of `bytes`, hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    hex(&Sha256::digest(bytes))
+}
+
+const MODEL: &str = "model.safetensors";
+const REPLAY: &str = "replay.safetensors";
+const META: &str = "meta.toml";
+const LATEST: &str = "latest";
+
+fn serialize(tensors: Vec<(&str, &[f32], Vec<usize>)>, info: &str) -> Result<Vec<u8>> {
+    let views: Vec<(String, TensorView)> = tensors
+        .into_iter()
+        .map(|(name, data, shape)| {
+            let v = TensorView::new(Dtype::F32, shape, bytemuck::cast_slice(data))
+                .expect("shape matches the data");
+            (name.to_string(), v)
+        })
+        .collect();
+    // One metadata key only: safetensors writes its metadata map in hash order.
+    let meta = std::collections::HashMap::from([("mixrl".to_string(), info.to_string())]);
+    safetensors::serialize(views, Some(meta))
+        .map_err(|e| Error::request(format!("safetensors: {e}")))
+}
+
+fn model_tensors(t: &Trainer) -> Vec<(&str, &[f32], Vec<usize>)> {
+    let m = &t.model;
+    let a = m.agents;
+    let (pa, pc) = (m.actor.shape.len(), m.critic.shape.len());
+    vec![
+        ("actor", &m.actor.params[..], vec![a, pa]),
+        ("critic", &m.critic.params[..], vec![a, pc]),
+        ("target_actor", &m.target_actor.params[..], vec![a, pa]),
+        ("target_critic", &m.target_critic.params[..], vec![a, pc]),
+        ("actor.adam_m", &m.actor_opt.m[..], vec![a, pa]),
+        ("actor.adam_v", &m.actor_opt.v[..], vec![a, pa]),
+        ("critic.adam_m", &m.critic_opt.m[..], vec![a, pc]),
+        ("critic.adam_v", &m.critic_opt.v[..], vec![a, pc]),
+    ]
+}
+
+fn shape_info(t: &Trainer) -> String {
+    let m = &t.model;
+    format!(
+        "agents={} obs_len={} act_len={} hidden={}",
+        m.agents, m.obs_len, m.act_len, m.actor.shape.hidden
+    )
+}
+
+/// Write a checkpoint of `t` under `root` (the run's `checkpoints/`), with the run's CSV
+/// byte lengths; returns its directory. Older checkpoints are removed once `latest`
+/// names the new one.
+pub fn save(t: &Trainer, root: &Path, csv_bytes: BTreeMap<String, u64>) -> Result<PathBuf> {
+    let name = format!("ep{:08}", t.episodes);
+    let dir = root.join(&name);
+    std::fs::create_dir_all(&dir).map_err(|source| Error::Write {
+        path: dir.clone(),
+        source,
+    })?;
+    let info = shape_info(t);
+    let model = serialize(model_tensors(t), &info)?;
+    let len = t.replay.len();
+    let replay_t: Vec<(&str, &[f32], Vec<usize>)> = t
+        .replay
+        .fields()
+        .into_iter()
+        .map(|(n, d, w)| (n, d, vec![len, w]))
+        .collect();
+    let replay = serialize(replay_t, &info)?;
+    let mut sha256 = BTreeMap::new();
+    for (file, bytes) in [(MODEL, &model), (REPLAY, &replay)] {
+        sha256.insert(file.to_string(), sha256_hex(bytes));
+        write_atomic(&dir.join(file), bytes)?;
+    }
+    let meta = CheckpointMeta {
+        format: FORMAT,
+        episodes: t.episodes,
+        steps: t.steps,
+        updates: t.updates_done,
+        adam_t: [t.model.actor_opt.t, t.model.critic_opt.t],
+        replay: [len as u64, t.replay.next_slot() as u64],
+        noise_rng: RngState::of(&t.noise_rng),
+        sample_rng: RngState::of(&t.sample_rng),
+        csv_bytes,
+        sha256,
+    };
+    let text = toml::to_string(&meta).expect("meta serializes");
+    write_atomic(&dir.join(META), text.as_bytes())?;
+    write_atomic(&root.join(LATEST), format!("{name}\n").as_bytes())?;
+    if let Ok(entries) = std::fs::read_dir(root) {
+        for e in entries.flatten() {
+            let n = e.file_name();
+            let n = n.to_string_lossy();
+            if n.starts_with("ep") && n != name && e.path().is_dir() {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
+    Ok(dir)
+}
+
+/// A checkpoint read from disk and verified.
+#[derive(Debug)]
+pub struct Loaded {
+    /// Its directory.
+    pub dir: PathBuf,
+    /// Its metadata.
+    pub meta: CheckpointMeta,
+    model: Vec<u8>,
+}
+
+fn read(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|source| Error::Read {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn bad(path: &Path, field: &str, msg: impl Into<String>) -> Error {
+    DataError::new(path, None, field, msg).into()
+}
+
+fn verified(dir: &Path, meta: &CheckpointMeta, file: &str) -> Result<Vec<u8>> {
+    let path = dir.join(file);
+    let bytes = read(&path)?;
+    let want = meta
+        .sha256
+        .get(file)
+        .ok_or_else(|| bad(&dir.join(META), "sha256", format!("no hash for {file}")))?;
+    let got = sha256_hex(&bytes);
+    if &got != want {
+        return Err(bad(
+            &path,
+            "sha256",
+            format!(
+                "the file is corrupted or truncated ({} bytes, hash {}…, meta.toml says {}…)",
+                bytes.len(),
+                &got[..12],
+                &want[..want.len().min(12)]
+            ),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// Read and verify the newest checkpoint under `root`.
+pub fn load_latest(root: &Path) -> Result<Loaded> {
+    let latest = root.join(LATEST);
+    let name = String::from_utf8(read(&latest)?)
+        .map_err(|_| bad(&latest, "", "not text"))?
+        .trim()
+        .to_string();
+    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+        return Err(bad(
+            &latest,
+            "",
+            format!("'{name}' is not a checkpoint name"),
+        ));
+    }
+    let dir = root.join(&name);
+    let meta_path = dir.join(META);
+    let text =
+        String::from_utf8(read(&meta_path)?).map_err(|_| bad(&meta_path, "", "not UTF-8"))?;
+    let meta: CheckpointMeta = toml::from_str(&text).map_err(|e| {
+        let (line, field) = match e.span() {
+            Some(sp) => (Some(crate::error::line_col(&text, sp.start).0), ""),
+            None => (None, ""),
+        };
+        Error::from(DataError::new(
+            &meta_path,
+            line,
+            field,
+            e.message().trim().to_string(),
+        ))
+    })?;
+    if meta.format != FORMAT {
+        return Err(bad(
+            &meta_path,
+            "format",
+            format!("{} is not the supported format {FORMAT}", meta.format),
+        ));
+    }
+    let model = verified(&dir, &meta, MODEL)?;
+    Ok(Loaded { dir, meta, model })
+}
+
+fn tensor(st: &SafeTensors, path: &Path, name: &str, shape: &[usize]) -> Result<Vec<f32>> {
+    let v = st
+        .tensor(name)
+        .map_err(|e| bad(path, name, format!("missing tensor: {e}")))?;
+    if v.dtype() != Dtype::F32 || v.shape() != shape {
+        return Err(bad(
+            path,
+            name,
+            format!(
+                "{:?} {:?}, expected F32 {shape:?} (a checkpoint of another team or network size?)",
+                v.dtype(),
+                v.shape()
+            ),
+        ));
+    }
+    let out: Vec<f32> = v
+        .data()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    if let Some(k) = out.iter().position(|x| !x.is_finite()) {
+        return Err(bad(path, name, format!("value {k} is {}", out[k])));
+    }
+    Ok(out)
+}
+
+fn parse<'a>(bytes: &'a [u8], path: &Path) -> Result<SafeTensors<'a>> {
+    SafeTensors::deserialize(bytes)
+        .map_err(|e| bad(path, "", format!("not a safetensors file: {e}")))
+}
+
+impl Loaded {
+    /// The actors alone (for evaluation), checked against the expected shape.
+    pub fn actor(&self, agents: usize, shape: MlpShape) -> Result<Mlp> {
+        let path = self.dir.join(MODEL);
+        let st = parse(&self.model, &path)?;
+        Ok(Mlp {
+            agents,
+            shape,
+            params: tensor(&st, &path, "actor", &[agents, shape.len()])?,
+        })
+    }
+
+    /// Put the whole training state into `t` (built from the same run config). Nothing in
+    /// `t` changes unless every file, hash and shape checks out.
+    pub fn restore(&self, t: &mut Trainer) -> Result<()> {
+        let path = self.dir.join(MODEL);
+        let meta_path = self.dir.join(META);
+        let st = parse(&self.model, &path)?;
+        let a = t.model.agents;
+        let (sa, sc) = (t.model.actor.shape, t.model.critic.shape);
+        let ga = |n: &str| tensor(&st, &path, n, &[a, sa.len()]);
+        let gc = |n: &str| tensor(&st, &path, n, &[a, sc.len()]);
+        let (actor, target_actor, am, av) = (
+            ga("actor")?,
+            ga("target_actor")?,
+            ga("actor.adam_m")?,
+            ga("actor.adam_v")?,
+        );
+        let (critic, target_critic, cm, cv) = (
+            gc("critic")?,
+            gc("target_critic")?,
+            gc("critic.adam_m")?,
+            gc("critic.adam_v")?,
+        );
+        let rpath = self.dir.join(REPLAY);
+        let rbytes = verified(&self.dir, &self.meta, REPLAY)?;
+        let rst = parse(&rbytes, &rpath)?;
+        let [len, next] = self.meta.replay;
+        let widths = t.replay.fields().map(|f| (f.0, f.2));
+        let mut fields: [Vec<f32>; 5] = Default::default();
+        for (slot, (name, w)) in fields.iter_mut().zip(widths) {
+            *slot = tensor(&rst, &rpath, name, &[len as usize, w])?;
+        }
+        let mut replay = t.replay.clone();
+        replay
+            .restore(len as usize, next as usize, fields)
+            .map_err(|m| bad(&meta_path, "replay", m))?;
+        let mut noise = t.noise_rng.clone();
+        let mut sample = t.sample_rng.clone();
+        self.meta
+            .noise_rng
+            .apply(&mut noise, &meta_path, "noise_rng")?;
+        self.meta
+            .sample_rng
+            .apply(&mut sample, &meta_path, "sample_rng")?;
+        // Everything checked: commit.
+        let m = &mut t.model;
+        m.actor.params = actor;
+        m.target_actor.params = target_actor;
+        m.actor_opt.m = am;
+        m.actor_opt.v = av;
+        m.critic.params = critic;
+        m.target_critic.params = target_critic;
+        m.critic_opt.m = cm;
+        m.critic_opt.v = cv;
+        m.actor_opt.t = self.meta.adam_t[0];
+        m.critic_opt.t = self.meta.adam_t[1];
+        t.replay = replay;
+        t.noise_rng = noise;
+        t.sample_rng = sample;
+        t.episodes = self.meta.episodes;
+        t.steps = self.meta.steps;
+        t.updates_done = self.meta.updates;
+        t.pending_updates.clear();
+        Ok(())
+    }
+}
