@@ -279,10 +279,9 @@ fn column_sums(g: &mut [f32], d: &[f32]) {
 }
 
 fn relu_mask(d: &mut [f32], h: &[f32]) {
+    // A select, not a branch, so that it vectorises.
     for (dv, hv) in d.iter_mut().zip(h) {
-        if *hv <= 0.0 {
-            *dv = 0.0;
-        }
+        *dv = if *hv > 0.0 { *dv } else { 0.0 };
     }
 }
 
