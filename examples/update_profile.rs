@@ -10,7 +10,11 @@ fn main() {
     let (agents, act, n) = (5usize, 2usize, 1024usize);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     let mut m = Maddpg::new(agents, obs_len, act, &MaddpgConfig::default(), &mut rng);
-    let mut f = |k: usize| (0..k).map(|_| rng.random_range(-1.0f32..1.0)).collect::<Vec<f32>>();
+    let mut f = |k: usize| {
+        (0..k)
+            .map(|_| rng.random_range(-1.0f32..1.0))
+            .collect::<Vec<f32>>()
+    };
     let b = Batch {
         len: n,
         obs: f(n * agents * obs_len),
@@ -24,5 +28,8 @@ fn main() {
         m.update(&b);
     }
     let s = t.elapsed().as_secs_f64();
-    println!("{updates} updates in {s:.2} s: {:.1} updates/s", updates as f64 / s);
+    println!(
+        "{updates} updates in {s:.2} s: {:.1} updates/s",
+        updates as f64 / s
+    );
 }

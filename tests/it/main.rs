@@ -10,5 +10,6 @@ mod props;
 mod readme;
 mod sim;
 mod story;
+mod train;
 mod util;
 mod whatif;

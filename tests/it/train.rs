@@ -1,0 +1,401 @@
+//! `mixrl train` / `eval` on the built binary: learning on a tiny map, determinism,
+//! resume after a cut or a real kill, damaged checkpoints, bad configs.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use crate::util::{assert_error, mixrl, stderr, stdout};
+
+/// A data directory with the bundled capabilities, a 14 × 10 walled yard (criminal spawn
+/// on the left, the site on the right, police spawns above and below the middle) and a
+/// fleet of two Iris drones.
+fn tiny_data() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("data");
+    for sub in ["capabilities", "maps", "fleets"] {
+        std::fs::create_dir_all(root.join(sub)).unwrap();
+    }
+    let caps = crate::util::data_dir().join("capabilities");
+    for f in ["terrains.csv", "robots.csv", "capabilities.csv"] {
+        std::fs::copy(caps.join(f), root.join("capabilities").join(f)).unwrap();
+    }
+    let (w, h) = (14, 10);
+    let mut grid = String::new();
+    for y in 0..h {
+        let row: String = (0..w)
+            .map(|x| {
+                if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
+                    '#'
+                } else {
+                    '.'
+                }
+            })
+            .collect();
+        grid.push_str(&row);
+        grid.push('\n');
+    }
+    let map = format!(
+        "name = \"tiny\"\ncell_size = 2.0\ngrid = \"\"\"\n{grid}\"\"\"\n\
+         [[areas]]\nname = \"yard\"\nx0 = 0\ny0 = 0\nx1 = {}\ny1 = {}\n\
+         [[sois]]\nname = \"gate\"\nx = {}\ny = 5\n\
+         [[police_spawns]]\nx = 7\ny = 2\n[[police_spawns]]\nx = 7\ny = 7\n\
+         [[criminal_spawns]]\nx = 1\ny = 5\n",
+        w - 1,
+        h - 1,
+        w - 2
+    );
+    std::fs::write(root.join("maps/tiny.toml"), map).unwrap();
+    std::fs::write(root.join("fleets/pair.csv"), "id,robot\np1,iris\np2,iris\n").unwrap();
+    dir
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Small networks and batches, updates every 5 control steps after 200 transitions, a
+/// 500-transition ring (it wraps within a few episodes).
+const SMALL: &str =
+    "[maddpg]\nbatch_size = 64\nwarmup = 200\nupdate_every = 5\nbuffer_size = 500\nhidden = 16\n";
+
+fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let data_dir = data.join("data");
+    let mut args = vec![
+        "train",
+        "--data-dir",
+        data_dir.to_str().unwrap(),
+        "--map",
+        "tiny",
+        "--fleet",
+        "pair",
+        "--criminal",
+        "scripted",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    mixrl(&args)
+}
+
+/// Every file under `dir` by relative path, with its bytes.
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(base: &Path, d: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(base, &p, out);
+            } else {
+                let rel = p.strip_prefix(base).unwrap().display().to_string();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+fn assert_same_files(a: &Path, b: &Path) {
+    let (fa, fb) = (files(a), files(b));
+    assert_eq!(
+        fa.keys().collect::<Vec<_>>(),
+        fb.keys().collect::<Vec<_>>(),
+        "different file sets"
+    );
+    for (k, v) in &fa {
+        assert!(
+            v == &fb[k],
+            "{k} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+fn success_rate(csv: &str) -> f64 {
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "success_rate").unwrap();
+    lines
+        .next()
+        .unwrap()
+        .split(',')
+        .nth(col)
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn trained_police_capture_far_more_often_than_untrained_ones() {
+    let data = tiny_data();
+    let tmp = data.path();
+    // One police within 2 m captures (quorum 1): a task MADDPG learns in a few hundred
+    // episodes. The untrained run has no update (warm-up 1,000 > one episode's steps).
+    let cfg = write(
+        tmp,
+        "learn.toml",
+        "[sim]\ncapture_radius_m = 2.0\nquorum = 1\n[maddpg]\nbatch_size = 256\nwarmup = 1000\nupdate_every = 5\nbuffer_size = 50000\nhidden = 32\n",
+    );
+    let eval = |run: &Path| {
+        let o = mixrl(&[
+            "eval",
+            "--run",
+            run.to_str().unwrap(),
+            "--episodes",
+            "100",
+            "--seed",
+            "7",
+            "--format",
+            "csv",
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        success_rate(&stdout(&o))
+    };
+    let untrained = tmp.join("untrained");
+    let o = train(tmp, &cfg, &untrained, &["--episodes", "1", "--seed", "2"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let trained = tmp.join("trained");
+    let o = train(tmp, &cfg, &trained, &["--episodes", "500", "--seed", "2"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (before, after) = (eval(&untrained), eval(&trained));
+    assert!(
+        after >= before + 0.3,
+        "success before training {before}, after {after}"
+    );
+}
+
+#[test]
+fn same_seed_gives_identical_files_and_a_cut_run_resumes_byte_identical() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let common = ["--episodes", "8", "--checkpoint-every", "3", "--seed", "5"];
+    let uncut = tmp.join("uncut");
+    let o = train(
+        tmp,
+        &cfg,
+        &uncut,
+        &[&common[..], &["--threads", "2"]].concat(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let again = tmp.join("again");
+    let o = train(
+        tmp,
+        &cfg,
+        &again,
+        &[&common[..], &["--threads", "1"]].concat(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_same_files(&uncut, &again);
+    let progress = std::fs::read_to_string(uncut.join("progress.csv")).unwrap();
+    assert!(
+        progress.lines().count() > 20,
+        "too few updates:\n{progress}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(uncut.join("episodes.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        9
+    );
+
+    // Cut after episode 5: the last checkpoint is at 3, so episodes 4 and 5 are on disk
+    // but not in the checkpoint; resume must drop and redo them.
+    let cut = tmp.join("cut");
+    let o = train(
+        tmp,
+        &cfg,
+        &cut,
+        &[&common[..], &["--stop-after", "5"]].concat(),
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(cut.join("episodes.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        6
+    );
+    let o = mixrl(&["train", "--resume", cut.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_same_files(&uncut, &cut);
+    // A finished run resumes to nothing.
+    let o = mixrl(&["train", "--resume", cut.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0));
+    assert!(
+        stderr(&o).contains("all 8 episodes are done"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let common = ["--episodes", "40", "--checkpoint-every", "2", "--seed", "9"];
+    let uncut = tmp.join("uncut");
+    let o = train(tmp, &cfg, &uncut, &common);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+
+    let killed = tmp.join("killed");
+    let data_dir = tmp.join("data");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mixrl"))
+        .args([
+            "train",
+            "--data-dir",
+            data_dir.to_str().unwrap(),
+            "--map",
+            "tiny",
+            "--fleet",
+            "pair",
+            "--criminal",
+            "scripted",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            killed.to_str().unwrap(),
+        ])
+        .args(common)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill it (SIGKILL: no chance to clean up) once a few checkpoints exist.
+    let latest = killed.join("checkpoints/latest");
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Ok(name) = std::fs::read_to_string(&latest) {
+            if name.trim() >= "ep00000006" {
+                break;
+            }
+        }
+        assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(
+        !status.success(),
+        "the run finished before it could be killed"
+    );
+    let o = mixrl(&["train", "--resume", killed.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // Temporary files a kill may leave behind are not part of the result.
+    for (name, _) in files(&killed) {
+        if name.contains(".mixrl-") {
+            std::fs::remove_file(killed.join(name)).unwrap();
+        }
+    }
+    assert_same_files(&uncut, &killed);
+}
+
+#[test]
+fn damaged_checkpoints_are_rejected_and_nothing_is_overwritten() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let run = tmp.join("run");
+    let o = train(
+        tmp,
+        &cfg,
+        &run,
+        &[
+            "--episodes",
+            "4",
+            "--checkpoint-every",
+            "2",
+            "--stop-after",
+            "3",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let ck = run.join("checkpoints/ep00000002");
+    let before = files(&run);
+    let r = run.to_str().unwrap();
+
+    // One flipped byte in the weights.
+    let model = ck.join("model.safetensors");
+    let good = std::fs::read(&model).unwrap();
+    let mut bad = good.clone();
+    let k = bad.len() - 100;
+    bad[k] ^= 0x40;
+    std::fs::write(&model, &bad).unwrap();
+    let o = mixrl(&["train", "--resume", r]);
+    assert_error(&o, &["model.safetensors", "sha256", "corrupted"]);
+    let o = mixrl(&["eval", "--run", r, "--episodes", "2"]);
+    assert_error(&o, &["model.safetensors", "corrupted"]);
+    std::fs::write(&model, &good).unwrap();
+
+    // A truncated replay buffer.
+    let replay = ck.join("replay.safetensors");
+    let good_r = std::fs::read(&replay).unwrap();
+    std::fs::write(&replay, &good_r[..good_r.len() / 2]).unwrap();
+    let o = mixrl(&["train", "--resume", r]);
+    assert_error(&o, &["replay.safetensors", "corrupted or truncated"]);
+    std::fs::write(&replay, &good_r).unwrap();
+
+    // A meta.toml that is not one.
+    let meta = ck.join("meta.toml");
+    let good_m = std::fs::read(&meta).unwrap();
+    std::fs::write(&meta, "format = 1\nepisodes = \"two\"\n").unwrap();
+    let o = mixrl(&["train", "--resume", r]);
+    assert_error(&o, &["meta.toml:2"]);
+    std::fs::write(&meta, &good_m).unwrap();
+
+    // Every rejection left the run as it was (episode 3 still past the checkpoint).
+    assert_eq!(files(&run), before);
+    let o = mixrl(&["train", "--resume", r]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(run.join("episodes.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        5
+    );
+}
+
+#[test]
+fn bad_training_requests_are_one_line_errors() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let unknown = write(
+        tmp,
+        "unknown.toml",
+        "[maddpg]\nlr = 0.01\nlearning_rate = 0.1\n",
+    );
+    let o = train(tmp, &unknown, &tmp.join("a"), &["--episodes", "2"]);
+    assert_error(&o, &["unknown.toml:3", "learning_rate"]);
+    let nan = write(tmp, "nan.toml", "[maddpg]\nlr = nan\n");
+    let o = train(tmp, &nan, &tmp.join("b"), &["--episodes", "2"]);
+    assert_error(&o, &["nan.toml", "maddpg.lr"]);
+    let radius = write(tmp, "radius.toml", "[sim]\ncapture_radius_m = -1.0\n");
+    let o = train(tmp, &radius, &tmp.join("c"), &["--episodes", "2"]);
+    assert_error(&o, &["radius.toml", "sim.capture_radius_m"]);
+    let ok = write(tmp, "ok.toml", SMALL);
+    let o = train(tmp, &ok, &tmp.join("d"), &["--episodes", "1"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = train(tmp, &ok, &tmp.join("d"), &["--episodes", "1"]);
+    assert_error(&o, &["already holds a run", "--resume"]);
+    let o = train(tmp, &ok, &tmp.join("e"), &["--team", "p1,p9"]);
+    assert_error(&o, &["p9"]);
+    let o = mixrl(&["eval", "--run", tmp.join("nowhere").to_str().unwrap()]);
+    assert_error(&o, &["config.toml", "cannot read"]);
+    let o = mixrl(&[
+        "train",
+        "--resume",
+        tmp.join("d").to_str().unwrap(),
+        "--seed",
+        "3",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "--resume takes no other option");
+}
