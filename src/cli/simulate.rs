@@ -12,9 +12,26 @@ use crate::analysis::map_svg;
 use crate::db::{Fleet, RobotTypeId};
 use crate::error::Error;
 use crate::proficiency::wilson;
+use crate::rl::{eval_episode, eval_seed, evaluate, CriminalKind, EvalEpisode, Policies};
 use crate::sim::{
-    episode_seed, run_many, run_scripted, Arena, Replay, ReplayAgent, SimConfig, Status,
+    episode_seed, run_many, run_scripted, Arena, EpisodeSummary, Replay, ReplayAgent, SimConfig,
+    Status,
 };
+
+/// An evaluation episode in the simulator's summary form.
+fn eval_summary(e: EvalEpisode) -> EpisodeSummary {
+    EpisodeSummary {
+        seed: e.seed,
+        steps: e.sim_steps,
+        status: e.status,
+        capture_time_s: e.capture_time_s,
+        engaged: e.engaged,
+        police_reward: vec![e.police_reward],
+        criminal_reward: e.criminal_reward,
+        trajectory_hash: 0,
+        trajectory: e.trajectory,
+    }
+}
 
 /// Arguments of `mixrl simulate`.
 #[derive(Debug, Args)]
@@ -23,8 +40,17 @@ pub(crate) struct SimulateArgs {
     #[arg(long, default_value = "risman_plaza")]
     map: String,
     /// Police team: fleet ids, comma-separated
-    #[arg(long, value_delimiter = ',', required = true, value_name = "ID,ID,..")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        required_unless_present = "policy",
+        conflicts_with = "policy",
+        value_name = "ID,ID,.."
+    )]
     team: Vec<String>,
+    /// Run the learned policies of a training run (its map, team and criminal) instead of the scripted ones
+    #[arg(long, value_name = "DIR")]
+    policy: Option<PathBuf>,
     /// Fleet the ids come from: a bundled name or a path
     #[arg(long, default_value = "paper")]
     fleet: String,
@@ -81,22 +107,9 @@ pub(crate) fn team_types(fleet: &Fleet, ids: &[String]) -> Result<Vec<RobotTypeI
 }
 
 pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
-    let (data, db, scenario) = a.common.load()?;
-    let map = data.map(&a.map, &db)?;
-    let fleet = data.fleet(&a.fleet, &db)?;
-    let team = team_types(&fleet, &a.team)?;
     if a.episodes == 0 {
         return Err(Error::request("--episodes: must be at least 1").into());
     }
-    let config = SimConfig {
-        capture_radius_m: scenario.capture.radius_m,
-        quorum: scenario.model.quorum,
-        ..SimConfig::default()
-    };
-    let map_name = map.name.clone();
-    let map_path = map.path.display().to_string();
-    let arena = Arena::new(db.clone(), map, config);
-
     let threads = a.threads.unwrap_or(0);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -127,11 +140,61 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
             None => {}
         }
     };
-    let summaries = pool.install(|| run_many(&arena, &team, a.seed, a.episodes, &on_done));
+    let want_ep0 = a.svg.is_some() || a.record.is_some();
+    let (arena, team, team_ids, opponent, summaries, ep0) = match &a.policy {
+        Some(dir) => {
+            let p = Policies::load(dir)?;
+            let summaries: Vec<EpisodeSummary> = pool
+                .install(|| evaluate(&p, a.episodes, a.seed, &on_done))
+                .into_iter()
+                .map(eval_summary)
+                .collect();
+            let ep0 = want_ep0.then(|| {
+                eval_summary(eval_episode(
+                    &p.built,
+                    &p.actor,
+                    p.config.run.criminal.into(),
+                    p.config.maddpg.action_repeat,
+                    eval_seed(a.seed, 0),
+                    true,
+                ))
+            });
+            let opponent = match p.config.run.criminal {
+                CriminalKind::Learned => "the learned criminal",
+                CriminalKind::Scripted => "the scripted criminal",
+            };
+            let ids = p.config.run.team.clone();
+            (p.built.arena, p.built.team, ids, opponent, summaries, ep0)
+        }
+        None => {
+            let (data, db, scenario) = a.common.load()?;
+            let map = data.map(&a.map, &db)?;
+            let fleet = data.fleet(&a.fleet, &db)?;
+            let team = team_types(&fleet, &a.team)?;
+            let config = SimConfig {
+                capture_radius_m: scenario.capture.radius_m,
+                quorum: scenario.model.quorum,
+                ..SimConfig::default()
+            };
+            let arena = Arena::new(db, map, config);
+            let summaries = pool.install(|| run_many(&arena, &team, a.seed, a.episodes, &on_done));
+            let ep0 = want_ep0.then(|| run_scripted(&arena, &team, episode_seed(a.seed, 0), true));
+            (
+                arena,
+                team,
+                a.team.clone(),
+                "the scripted criminal",
+                summaries,
+                ep0,
+            )
+        }
+    };
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-
+    let db = &arena.db;
+    let map_name = arena.map.name.clone();
+    let map_path = arena.map.path.display().to_string();
     let n = summaries.len() as f64;
     let captured: Vec<_> = summaries
         .iter()
@@ -166,7 +229,7 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
             }
         })
         .collect();
-    let team_label = a.team.join("+");
+    let team_label = team_ids.join("+");
     let text = match a.format {
         Format::Csv => {
             let rows: Vec<Vec<String>> = (0..team.len())
@@ -174,7 +237,7 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
                     vec![
                         map_name.clone(),
                         team_label.clone(),
-                        a.team[i].clone(),
+                        team_ids[i].clone(),
                         db.robot(team[i]).name.clone(),
                         a.episodes.to_string(),
                         fmt_sig(success, 6),
@@ -207,7 +270,8 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
         }
         Format::Table => {
             let mut s = format!(
-                "{map_name}: team {team_label} vs the scripted criminal, {} episodes, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), site reached {:.1}%, truncated {:.1}%, mean capture time {}\n",
+                "{map_name}: team {team_label}{} vs {opponent}, {} episodes, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), site reached {:.1}%, truncated {:.1}%, mean capture time {}\n",
+                if a.policy.is_some() { " (learned policies)" } else { "" },
                 a.episodes,
                 a.seed,
                 100.0 * success,
@@ -220,7 +284,7 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
             let rows: Vec<Vec<String>> = (0..team.len())
                 .map(|i| {
                     vec![
-                        a.team[i].clone(),
+                        team_ids[i].clone(),
                         db.robot(team[i]).name.clone(),
                         format!("{:.1}%", 100.0 * share[i]),
                     ]
@@ -237,13 +301,12 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     };
     write_output(a.out.as_deref(), &text)?;
 
-    if a.svg.is_some() || a.record.is_some() {
-        let seed0 = episode_seed(a.seed, 0);
-        let ep = run_scripted(&arena, &team, seed0, true);
+    if let Some(ep) = ep0 {
+        let seed0 = ep.seed;
         let traj = ep.trajectory.clone().unwrap_or_default();
         let mut agents: Vec<ReplayAgent> = (0..team.len())
             .map(|i| ReplayAgent {
-                id: a.team[i].clone(),
+                id: team_ids[i].clone(),
                 robot: db.robot(team[i]).name.clone(),
                 kind: db.robot(team[i]).kind.as_str().into(),
             })
@@ -284,7 +347,7 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
                 cell_size_m: arena.map.cell_size_m,
                 dt_s: arena.config.dt_s,
                 seed: seed0,
-                engaged: ep.engaged.iter().map(|&i| a.team[i].clone()).collect(),
+                engaged: ep.engaged.iter().map(|&i| team_ids[i].clone()).collect(),
                 agents,
                 positions: traj,
                 outcome: outcome.into(),

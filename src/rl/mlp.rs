@@ -437,10 +437,14 @@ impl Adam {
         let bc1 = (1.0 - b1.powi(t as i32)) as f32;
         let bc2 = (1.0 - b2.powi(t as i32)) as f32;
         let (b1, b2, eps, lr) = (b1 as f32, b2 as f32, eps as f32, lr as f32);
+        // Moments of parameters whose gradient stays zero (dead units, constant inputs)
+        // decay geometrically into subnormal floats, which x86 computes on ~100× slower;
+        // they are flushed to zero (far below ε, so the step is unchanged).
+        let flush = |x: f32| if x.abs() < f32::MIN_POSITIVE { 0.0 } else { x };
         for (((p, g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
             let g = g * scale;
-            *m = b1 * *m + (1.0 - b1) * g;
-            *v = b2 * *v + (1.0 - b2) * g * g;
+            *m = flush(b1 * *m + (1.0 - b1) * g);
+            *v = flush(b2 * *v + (1.0 - b2) * g * g);
             *p -= lr * (*m / bc1) / ((*v / bc2).sqrt() + eps);
         }
     }
@@ -570,6 +574,21 @@ mod tests {
             net.forward_one(a, &x, &mut y, &mut [0.0; 32]);
             assert!((y[0] - act.y[0]).abs() < 1e-5 && (y[1] - act.y[1]).abs() < 1e-5);
         }
+    }
+
+    #[test]
+    fn adam_flushes_moments_that_would_become_subnormal() {
+        let mut p = vec![1.0f32; 2];
+        let (mut m, mut v) = (vec![1e-37f32, -1e-37], vec![1e-37f32, 1.0]);
+        Adam::step_agent(0.01, 1.0, 5, &mut p, &[0.0, 0.0], &mut m, &mut v);
+        // 0.9 · 1e-37 and 0.999 · 1e-37 are still normal (f32::MIN_POSITIVE is 1.18e-38):
+        // kept. 0.9 · 1.2e-38 and 0.999 · 1.1e-38 would be subnormal: flushed to zero.
+        assert!(m[0] > 0.0 && m[1] < 0.0 && v[0] > 0.0);
+        let (mut m, mut v) = (vec![1.2e-38f32, -1.2e-38], vec![1.1e-38f32, 1.0]);
+        Adam::step_agent(0.01, 1.0, 5, &mut p, &[0.0, 0.0], &mut m, &mut v);
+        assert_eq!((m[0], m[1], v[0]), (0.0, 0.0, 0.0));
+        assert!(v[1] > 0.99);
+        assert!(m.iter().chain(&v).all(|x| x.is_normal() || *x == 0.0));
     }
 
     #[test]
