@@ -9,4 +9,4 @@ mod stats;
 
 pub use mapsvg::{map_svg, robot_colour, terrain_colour};
 pub use plot::{line_chart_svg, Panel, Series};
-pub use stats::{pearson, ranks, spearman};
+pub use stats::{mean_ci, pearson, ranks, spearman, t975, MeanCi};

@@ -1,4 +1,70 @@
-//! Statistics: ranks and Spearman's rank correlation.
+//! Statistics: means with t-based confidence intervals, ranks and Spearman's rank
+//! correlation.
+
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+/// Mean, sample standard deviation and the two-sided 95% confidence interval of the
+/// mean from Student's t with n − 1 degrees of freedom.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeanCi {
+    /// Number of values.
+    pub n: usize,
+    /// Their mean (NaN when there are none).
+    pub mean: f64,
+    /// Sample standard deviation (n − 1 in the denominator; NaN below 2 values).
+    pub sd: f64,
+    /// Half-width of the 95% interval: t_{0.975, n−1} · sd / √n (NaN below 2 values).
+    pub half_width: f64,
+}
+
+impl MeanCi {
+    /// Lower end of the interval.
+    pub fn low(&self) -> f64 {
+        self.mean - self.half_width
+    }
+
+    /// Upper end of the interval.
+    pub fn high(&self) -> f64 {
+        self.mean + self.half_width
+    }
+}
+
+/// The 0.975 quantile of Student's t with `df` degrees of freedom.
+pub fn t975(df: usize) -> f64 {
+    StudentsT::new(0.0, 1.0, df as f64)
+        .expect("df >= 1")
+        .inverse_cdf(0.975)
+}
+
+/// Mean and t-based 95% confidence interval of `x`.
+pub fn mean_ci(x: &[f64]) -> MeanCi {
+    let n = x.len();
+    if n == 0 {
+        return MeanCi {
+            n,
+            mean: f64::NAN,
+            sd: f64::NAN,
+            half_width: f64::NAN,
+        };
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return MeanCi {
+            n,
+            mean,
+            sd: f64::NAN,
+            half_width: f64::NAN,
+        };
+    }
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let sd = var.sqrt();
+    MeanCi {
+        n,
+        mean,
+        sd,
+        half_width: t975(n - 1) * sd / (n as f64).sqrt(),
+    }
+}
 
 /// Ranks (1-based) with ties given their average rank.
 pub fn ranks(x: &[f64]) -> Vec<f64> {
@@ -47,6 +113,33 @@ pub fn spearman(x: &[f64], y: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn t_quantiles_and_intervals_match_scipy() {
+        // scipy 1.x: stats.t.ppf(0.975, df) = 12.706204736174694 (1), 2.7764451051977934 (4),
+        // 2.262157162798205 (9), 1.9839715185235518 (100).
+        for (df, want) in [
+            (1, 12.706204736174694),
+            (4, 2.7764451051977934),
+            (9, 2.262157162798205),
+            (100, 1.9839715185235518),
+        ] {
+            assert!((t975(df) - want).abs() < 1e-9, "df {df}: {}", t975(df));
+        }
+        // x = [0.896, 0.552, 0.71, 0.65, 0.8]: scipy gives mean 0.7216, x.std(ddof=1)
+        // 0.1328412586510682 and stats.t.interval(0.95, 4, loc=mean, scale=stats.sem(x))
+        // = (0.5566557916568942, 0.8865442083431057).
+        let c = mean_ci(&[0.896, 0.552, 0.71, 0.65, 0.8]);
+        assert!((c.mean - 0.7216).abs() < 1e-12);
+        assert!((c.sd - 0.1328412586510682).abs() < 1e-12);
+        assert!((c.low() - 0.5566557916568942).abs() < 1e-9, "{}", c.low());
+        assert!((c.high() - 0.8865442083431057).abs() < 1e-9, "{}", c.high());
+        assert_eq!(mean_ci(&[3.0]).mean, 3.0);
+        assert!(mean_ci(&[3.0]).half_width.is_nan());
+        assert!(mean_ci(&[]).mean.is_nan());
+        // Constant values: zero width.
+        assert_eq!(mean_ci(&[2.0, 2.0, 2.0]).half_width, 0.0);
+    }
 
     #[test]
     fn ranks_average_ties() {

@@ -62,8 +62,8 @@ pub(crate) struct TrainArgs {
     /// Training config (TOML with optional [sim] and [maddpg] tables; see README)
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// Checkpoint every N episodes (and at the end)
-    #[arg(long, default_value_t = 1000, value_name = "N")]
+    /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.9 GB on the plaza task)
+    #[arg(long, default_value_t = 5000, value_name = "N")]
     checkpoint_every: u64,
     /// Run directory to create
     #[arg(long, value_name = "DIR", required_unless_present = "resume")]

@@ -227,6 +227,35 @@ fn same_seed_gives_identical_files_and_a_cut_run_resumes_byte_identical() {
     let o = mixrl(&["train", "--resume", cut.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_same_files(&uncut, &cut);
+    // The learned policies through the simulator's report, map and replay.
+    let svg = tmp.join("ep0.svg");
+    let rec = tmp.join("ep0.json");
+    let o = mixrl(&[
+        "simulate",
+        "--policy",
+        uncut.to_str().unwrap(),
+        "--episodes",
+        "6",
+        "--svg",
+        svg.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o)
+        .starts_with("tiny: team p1+p2 (learned policies) vs the scripted criminal, 6 episodes"));
+    assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+    let replay: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+    let ids: Vec<&str> = replay["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(ids, ["p1", "p2", "criminal"]);
+    assert!(replay["positions"].as_array().unwrap().len() > 10);
+
     // A finished run resumes to nothing.
     let o = mixrl(&["train", "--resume", cut.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0));
