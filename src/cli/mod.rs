@@ -6,6 +6,7 @@
 
 mod calibrate;
 mod common;
+mod compare;
 mod config;
 mod plan;
 mod show;
@@ -50,6 +51,8 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate a run's policies without exploration noise on fresh seeds.
     Eval(train::EvalArgs),
+    /// Learned versus optimized: the share of captures whose engaged police are the optimizer's best team, engagement per robot and type.
+    Compare(compare::CompareArgs),
     /// Show the database: robots x terrains, maps with their terrain shares, fleets.
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
@@ -90,6 +93,7 @@ where
         Command::ValidateModel(a) => calibrate::run_validate(a),
         Command::Train(a) => train::run_train(a),
         Command::Eval(a) => train::run_eval(a),
+        Command::Compare(a) => compare::run(a),
         Command::Show(a) => show::run(a),
         Command::Config(a) => config::run(a),
     };

@@ -10,10 +10,10 @@ use clap::{Args, ValueEnum};
 use super::common::{csv_text, fmt_sig, table, write_output, Format};
 use super::simulate::team_types;
 use super::Outcome;
-use crate::db::{DataDir, Fleet, Scenario};
+use crate::analysis::optimizer_choice;
+use crate::db::{DataDir, Scenario};
 use crate::error::Error;
-use crate::optimize::{rank, RankRequest};
-use crate::proficiency::{wilson, AreaProfile, Scorer};
+use crate::proficiency::wilson;
 use crate::rl::{
     default_max_steps, evaluate, CriminalKind, EvalEpisode, Policies, PriorKind, Run, RunConfig,
     RunSpec, TrainFile,
@@ -98,8 +98,8 @@ fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
         .map_err(|e| Error::request(format!("--threads: {e}")))?)
 }
 
-/// The optimizer's best team for the map's area among the police team (model v1,
-/// the default scenario's ξ, quorum and team sizes): ids and f_p.
+/// The optimizer's best team of size q for the map's area among the police team (model
+/// v1, the default scenario's ξ and quorum; `mixrl teams`' first row): ids and f_p.
 fn optimizer_prior(
     data: &DataDir,
     a: &TrainArgs,
@@ -109,60 +109,24 @@ fn optimizer_prior(
     let map = data.map(&a.map, &db)?;
     let fleet = data.fleet(&a.fleet, &db)?;
     let types = team_types(&fleet, ids)?;
-    let sub = Fleet::new("team", &db, ids.iter().cloned().zip(types))
-        .map_err(|e| Error::request(format!("--team: {e}")))?;
-    let area = match &a.area {
-        Some(name) => map.areas.iter().find(|x| &x.name == name).ok_or_else(|| {
-            Error::request(format!(
-                "--area: map '{}' has no area '{name}' (areas: {})",
-                map.name,
-                map.areas
-                    .iter()
-                    .map(|x| x.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
-        })?,
-        None if map.areas.len() == 1 => &map.areas[0],
-        None => {
-            return Err(Error::request(format!(
-                "--prior optimizer: map '{}' has {} areas; choose one with --area",
-                map.name,
-                map.areas.len()
-            ))
-            .into())
-        }
-    };
-    let sc = Scenario::default();
-    let scorer = Scorer::new(&db, AreaProfile::new(&map, area, &db), sc.model.quorum);
-    let max = (sc.team.max_size as usize).min(sub.len());
-    let min = (sc.team.min_size as usize).min(max);
-    let r = rank(
-        &scorer,
-        &sub,
-        &RankRequest {
-            min_size: min,
-            max_size: max,
-            xi: sc.model.xi,
-            top: 1,
-        },
-    );
-    let best = r
-        .teams
-        .first()
-        .ok_or_else(|| Error::request("--prior optimizer: the team has no subset to rank"))?;
-    if !best.proficient {
+    let c = optimizer_choice(
+        &db,
+        &map,
+        a.area.as_deref(),
+        ids,
+        &types,
+        &Scenario::default(),
+    )
+    .map_err(|e| Error::request(format!("--prior optimizer: {e}")))?;
+    if !c.proficient {
         eprintln!(
             "mixrl: note: no subset of the team is proficient for area '{}' (best f_p {} <= xi {}); the prior uses the best one",
-            area.name,
-            fmt_sig(best.f_p, 4),
-            sc.model.xi
+            c.area,
+            fmt_sig(c.f_p, 4),
+            c.xi
         );
     }
-    Ok((
-        best.ids(&sub).into_iter().map(String::from).collect(),
-        best.f_p,
-    ))
+    Ok((c.ids, c.f_p))
 }
 
 fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {

@@ -47,6 +47,11 @@ fn tiny_data() -> tempfile::TempDir {
     );
     std::fs::write(root.join("maps/tiny.toml"), map).unwrap();
     std::fs::write(root.join("fleets/pair.csv"), "id,robot\np1,iris\np2,iris\n").unwrap();
+    std::fs::write(
+        root.join("fleets/trio.csv"),
+        "id,robot\np1,iris\np2,iris\np3,firefly\n",
+    )
+    .unwrap();
     dir
 }
 
@@ -427,4 +432,67 @@ fn bad_training_requests_are_one_line_errors() {
         "3",
     ]);
     assert_eq!(o.status.code(), Some(2), "--resume takes no other option");
+}
+
+#[test]
+fn compare_finds_the_optimizers_team_when_it_alone_pursues_and_not_otherwise() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let run = tmp.join("run");
+    let data_dir = tmp.join("data");
+    let o = mixrl(&[
+        "train",
+        "--data-dir",
+        data_dir.to_str().unwrap(),
+        "--map",
+        "tiny",
+        "--fleet",
+        "trio",
+        "--criminal",
+        "scripted",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--episodes",
+        "1",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let compare = |ids: &str| {
+        let o = mixrl(&[
+            "compare",
+            "--run",
+            run.to_str().unwrap(),
+            "--episodes",
+            "40",
+            "--scripted",
+            ids,
+            "--format",
+            "csv",
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let text = stdout(&o);
+        let mut lines = text.lines();
+        let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+        let row: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+        let get = |k: &str| row[header.iter().position(|h| h == k).unwrap()].clone();
+        (get("optimum"), get("captures"), get("exact_share"))
+    };
+    // On open ground two Iris (7 m/s) beat an Iris and a Firefly (5 m/s) in model v1.
+    let (optimum, caps, exact) = compare("p1,p2");
+    assert_eq!(optimum, "p1+p2");
+    assert!(caps.parse::<u32>().unwrap() >= 30, "captures {caps}");
+    assert!(exact.parse::<f64>().unwrap() >= 0.9, "exact {exact}");
+    let (_, caps, exact) = compare("p1,p3");
+    assert!(caps.parse::<u32>().unwrap() >= 30, "captures {caps}");
+    assert!(exact.parse::<f64>().unwrap() <= 0.1, "exact {exact}");
+    let o = mixrl(&[
+        "compare",
+        "--run",
+        run.to_str().unwrap(),
+        "--scripted",
+        "p7",
+    ]);
+    assert_error(&o, &["--scripted", "p7"]);
 }

@@ -1,0 +1,254 @@
+//! `mixrl compare`: does a learned team engage the robots the optimizer picks?
+
+use std::path::PathBuf;
+
+use clap::Args;
+use rayon::prelude::*;
+
+use super::common::{csv_text, fmt_sig, table, write_output, Format};
+use super::Outcome;
+use crate::analysis::{agreement, optimizer_choice, scripted_subset_episode};
+use crate::db::Scenario;
+use crate::error::Error;
+use crate::proficiency::wilson;
+use crate::rl::{eval_seed, evaluate, Policies};
+
+/// Arguments of `mixrl compare`.
+#[derive(Debug, Args)]
+pub(crate) struct CompareArgs {
+    /// Run directory (from `mixrl train`)
+    #[arg(long, value_name = "DIR")]
+    run: PathBuf,
+    /// Evaluation episodes
+    #[arg(long, default_value_t = 500)]
+    episodes: u64,
+    /// Evaluation seed [default: the run's seed]
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Task area [default: the map's only area]
+    #[arg(long)]
+    area: Option<String>,
+    /// Replace the learned policies by the scripted pursuit for these police ids (the others hold still) against the scripted criminal: a check of the measure itself
+    #[arg(long, value_delimiter = ',', value_name = "ID,ID,..")]
+    scripted: Vec<String>,
+    /// Worker threads [default: all cores]; results do not depend on it
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output format
+    #[arg(long, value_enum, default_value = "table")]
+    format: Format,
+    /// Write the output to this file (atomically); `-` is stdout
+    #[arg(long, value_name = "PATH")]
+    out: Option<PathBuf>,
+}
+
+pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
+    if a.episodes == 0 {
+        return Err(Error::request("--episodes: must be at least 1").into());
+    }
+    let p = Policies::load(&a.run)?;
+    let run = &p.config.run;
+    let seed = a.seed.unwrap_or(run.seed);
+    let arena = &p.built.arena;
+    let db = &arena.db;
+    let choice = optimizer_choice(
+        db,
+        &arena.map,
+        a.area.as_deref(),
+        &run.team,
+        &p.built.team,
+        &Scenario::default(),
+    )?;
+    for id in &a.scripted {
+        if !run.team.contains(id) {
+            return Err(Error::request(format!(
+                "--scripted: '{id}' is not in the run's team ({})",
+                run.team.join(", ")
+            ))
+            .into());
+        }
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::request(format!("--threads: {e}")))?;
+    let episodes: Vec<_> = if a.scripted.is_empty() {
+        pool.install(|| evaluate(&p, a.episodes, seed, &|| {}))
+            .into_iter()
+            .map(|e| (e.status, e.engaged))
+            .collect()
+    } else {
+        let active: Vec<bool> = run.team.iter().map(|id| a.scripted.contains(id)).collect();
+        pool.install(|| {
+            (0..a.episodes)
+                .into_par_iter()
+                .map(|k| scripted_subset_episode(arena, &p.built.team, &active, eval_seed(seed, k)))
+                .collect()
+        })
+    };
+    let ag = agreement(&episodes, &choice, &p.built.team, db);
+    let label = |team: &[usize]| {
+        team.iter()
+            .map(|&i| run.team[i].as_str())
+            .collect::<Vec<_>>()
+            .join("+")
+    };
+    let policies = if a.scripted.is_empty() {
+        format!(
+            "learned policies ({} training episodes)",
+            p.trained_episodes
+        )
+    } else {
+        format!("scripted pursuit by {} only", a.scripted.join("+"))
+    };
+    let share = |x: f64| {
+        if x.is_nan() {
+            "-".to_string()
+        } else {
+            format!("{:.1}%", 100.0 * x)
+        }
+    };
+    let text = match a.format {
+        Format::Csv => {
+            let rows: Vec<Vec<String>> = run
+                .team
+                .iter()
+                .enumerate()
+                .map(|(i, id)| {
+                    let ty = &run.robot_types[i];
+                    let type_share = ag
+                        .per_type
+                        .iter()
+                        .find(|t| &t.0 == ty)
+                        .map_or(f64::NAN, |t| t.1);
+                    vec![
+                        run.map.clone(),
+                        choice.area.clone(),
+                        a.run.display().to_string(),
+                        if a.scripted.is_empty() {
+                            "learned".into()
+                        } else {
+                            format!("scripted:{}", a.scripted.join("+"))
+                        },
+                        ag.episodes.to_string(),
+                        ag.captures.to_string(),
+                        choice.ids.join("+"),
+                        fmt_sig(choice.f_p, 6),
+                        fmt_sig(ag.exact_share(), 6),
+                        fmt_sig(ag.includes_share(), 6),
+                        fmt_sig(ag.mean_used_f_p, 6),
+                        id.clone(),
+                        ty.clone(),
+                        fmt_sig(ag.per_robot[i], 6),
+                        fmt_sig(type_share, 6),
+                    ]
+                })
+                .collect();
+            csv_text(
+                &[
+                    "map",
+                    "area",
+                    "run",
+                    "policies",
+                    "episodes",
+                    "captures",
+                    "optimum",
+                    "optimum_f_p",
+                    "exact_share",
+                    "includes_share",
+                    "mean_used_f_p",
+                    "robot",
+                    "robot_type",
+                    "engagement",
+                    "type_engagement",
+                ],
+                &rows,
+            )?
+        }
+        Format::Table => {
+            let (lo, hi) = wilson(ag.exact as u64, ag.captures as u64);
+            let mut s = format!(
+                "{}/{}: {} of {}, {} episodes, seed {seed}\n  optimizer's best team: {} ({}), f_p {} (model v1, xi {}{})\n  captures: {} of {} ({})\n  engaged team = optimum (P(sum r*)): {} ({}){}\n  engaged team includes the optimum: {}\n  mean f_p of the engaged teams: {} (optimum {})\n",
+                run.map,
+                choice.area,
+                policies,
+                a.run.display(),
+                ag.episodes,
+                choice.ids.join("+"),
+                choice
+                    .members
+                    .iter()
+                    .map(|&i| run.robot_types[i].as_str())
+                    .collect::<Vec<_>>()
+                    .join("+"),
+                fmt_sig(choice.f_p, 4),
+                choice.xi,
+                if choice.proficient { "" } else { ", not proficient" },
+                ag.captures,
+                ag.episodes,
+                share(ag.captures as f64 / ag.episodes as f64),
+                share(ag.exact_share()),
+                format_args!("{} of {}", ag.exact, ag.captures),
+                if ag.captures > 0 {
+                    format!(", 95% CI {:.1}..{:.1}%", 100.0 * lo, 100.0 * hi)
+                } else {
+                    String::new()
+                },
+                share(ag.includes_share()),
+                if ag.mean_used_f_p.is_nan() { "-".into() } else { fmt_sig(ag.mean_used_f_p, 4) },
+                fmt_sig(choice.f_p, 4),
+            );
+            let rows: Vec<Vec<String>> = run
+                .team
+                .iter()
+                .enumerate()
+                .map(|(i, id)| {
+                    vec![
+                        id.clone(),
+                        run.robot_types[i].clone(),
+                        share(ag.per_robot[i]),
+                        if choice.members.contains(&i) {
+                            "yes".into()
+                        } else {
+                            String::new()
+                        },
+                    ]
+                })
+                .collect();
+            s.push_str(&table(
+                &["robot", "type", "in captures", "in optimum"],
+                &rows,
+                &[false, false, true, false],
+                "  ",
+            ));
+            let rows: Vec<Vec<String>> = ag
+                .per_type
+                .iter()
+                .map(|(t, x)| vec![t.clone(), share(*x)])
+                .collect();
+            s.push_str(&table(
+                &["type", "engagement per robot"],
+                &rows,
+                &[false, true],
+                "  ",
+            ));
+            if !ag.teams.is_empty() {
+                let rows: Vec<Vec<String>> = ag
+                    .teams
+                    .iter()
+                    .take(5)
+                    .map(|(t, c)| vec![label(t), c.to_string()])
+                    .collect();
+                s.push_str(&table(
+                    &["engaged team", "captures"],
+                    &rows,
+                    &[false, true],
+                    "  ",
+                ));
+            }
+            s
+        }
+    };
+    write_output(a.out.as_deref(), &text)?;
+    Ok(Outcome::Found)
+}
