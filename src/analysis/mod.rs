@@ -6,11 +6,18 @@
 mod compare;
 mod mapsvg;
 mod plot;
+mod report;
 mod stats;
 
 pub use compare::{
     agreement, optimizer_choice, scripted_subset_episode, Agreement, OptimizerChoice,
 };
 pub use mapsvg::{map_svg, robot_colour, terrain_colour};
-pub use plot::{line_chart_svg, Panel, Series};
+pub use plot::{
+    band_chart_svg, bar_chart_svg, line_chart_svg, BandPanel, BandSeries, Panel, Series,
+};
+pub use report::{
+    condition, conditions, curves, curves_csv, curves_svg, engagement_by_type, merged_episodes_csv,
+    read_run, CurvePoint, RunData, TrainEpisode,
+};
 pub use stats::{mean_ci, pearson, ranks, spearman, t975, MeanCi};

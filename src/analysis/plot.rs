@@ -111,6 +111,194 @@ pub fn line_chart_svg(panels: &[Panel], x_label: &str, y_label: &str) -> Result<
     Ok(svg)
 }
 
+/// One line with a shaded band (for example a mean over seeds and its 95% interval).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandSeries {
+    /// Legend label.
+    pub label: String,
+    /// (x, mean, low, high), in x order; NaN bounds draw no band there.
+    pub points: Vec<(f64, f64, f64, f64)>,
+}
+
+/// One chart of lines with bands.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandPanel {
+    /// Title above the chart.
+    pub title: String,
+    /// y-axis label.
+    pub y_label: String,
+    /// Lines with bands.
+    pub series: Vec<BandSeries>,
+    /// Fixed y range (for example 0..100 for percentages); `None` fits the data.
+    pub y_range: Option<(f64, f64)>,
+}
+
+fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo < 1e-12 {
+        return (lo - 0.5, hi + 0.5);
+    }
+    let pad = 0.05 * (hi - lo);
+    (lo - pad, hi + pad)
+}
+
+/// Draw `panels` stacked vertically: each series a line with its band at 25% opacity;
+/// returns the SVG text.
+pub fn band_chart_svg(panels: &[BandPanel], x_label: &str) -> Result<String, String> {
+    let mut svg = String::new();
+    let height = 340 * panels.len().max(1) as u32;
+    {
+        let root = SVGBackend::with_string(&mut svg, (860, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let areas = root.split_evenly((panels.len().max(1), 1));
+        for (panel, area) in panels.iter().zip(areas.iter()) {
+            let (x0, x1) = finite_range(
+                panel
+                    .series
+                    .iter()
+                    .flat_map(|s| s.points.iter().map(|p| p.0)),
+            );
+            let (y0, y1) = panel.y_range.unwrap_or_else(|| {
+                finite_range(
+                    panel
+                        .series
+                        .iter()
+                        .flat_map(|s| s.points.iter().flat_map(|p| [p.1, p.2, p.3])),
+                )
+            });
+            let mut chart = ChartBuilder::on(area)
+                .caption(&panel.title, ("sans-serif", 18))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(64)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc(x_label)
+                .y_desc(&panel.y_label)
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (i, s) in panel.series.iter().enumerate() {
+                let color = PALETTE[i % PALETTE.len()];
+                let band: Vec<&(f64, f64, f64, f64)> = s
+                    .points
+                    .iter()
+                    .filter(|p| p.2.is_finite() && p.3.is_finite())
+                    .collect();
+                if band.len() >= 2 {
+                    let mut poly: Vec<(f64, f64)> = band.iter().map(|p| (p.0, p.3)).collect();
+                    poly.extend(band.iter().rev().map(|p| (p.0, p.2)));
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(
+                            poly,
+                            color.mix(0.25).filled(),
+                        )))
+                        .map_err(|e| e.to_string())?;
+                }
+                chart
+                    .draw_series(LineSeries::new(
+                        s.points
+                            .iter()
+                            .filter(|p| p.1.is_finite())
+                            .map(|p| (p.0, p.1)),
+                        color.stroke_width(2),
+                    ))
+                    .map_err(|e| e.to_string())?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    });
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+/// Grouped bars: one group per category, one bar per series (values in [0, 1] shown as
+/// percentages); returns the SVG text.
+pub fn bar_chart_svg(
+    title: &str,
+    categories: &[String],
+    series: &[(String, Vec<f64>)],
+    y_label: &str,
+) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (860, 420)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let n = categories.len().max(1) as f64;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(64)
+            .build_cartesian_2d(0.0..n, 0.0..100.0)
+            .map_err(|e| e.to_string())?;
+        let cats = categories.to_vec();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(categories.len() * 2 + 1)
+            .x_label_formatter(&move |x| {
+                let k = x.floor() as usize;
+                if (x - k as f64 - 0.5).abs() < 0.26 {
+                    cats.get(k).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc(y_label)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let m = series.len().max(1) as f64;
+        let w = 0.8 / m;
+        for (j, (label, values)) in series.iter().enumerate() {
+            let color = PALETTE[j % PALETTE.len()];
+            chart
+                .draw_series(
+                    values
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, v)| v.is_finite())
+                        .map(|(k, v)| {
+                            let x = k as f64 + 0.1 + j as f64 * w;
+                            Rectangle::new([(x, 0.0), (x + w * 0.9, 100.0 * v)], color.filled())
+                        }),
+                )
+                .map_err(|e| e.to_string())?
+                .label(label.clone())
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,6 +9,7 @@ mod common;
 mod compare;
 mod config;
 mod plan;
+mod reproduce;
 mod show;
 mod simulate;
 mod teams;
@@ -53,6 +54,10 @@ enum Command {
     Eval(train::EvalArgs),
     /// Learned versus optimized: the share of captures whose engaged police are the optimizer's best team, engagement per robot and type.
     Compare(compare::CompareArgs),
+    /// The paper's experiment end to end: Mix-RL, plain MADDPG and Mix-RL with the optimizer prior over seeds, evaluated, with a results table and figures.
+    Reproduce(reproduce::ReproduceArgs),
+    /// Learning curves with 95% CI bands, engagement per robot type, one episode's trajectories and merged CSVs from any set of runs.
+    Report(reproduce::ReportArgs),
     /// Show the database: robots x terrains, maps with their terrain shares, fleets.
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
@@ -94,6 +99,8 @@ where
         Command::Train(a) => train::run_train(a),
         Command::Eval(a) => train::run_eval(a),
         Command::Compare(a) => compare::run(a),
+        Command::Reproduce(a) => reproduce::run_reproduce(a),
+        Command::Report(a) => reproduce::run_report(a),
         Command::Show(a) => show::run(a),
         Command::Config(a) => config::run(a),
     };

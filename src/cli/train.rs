@@ -31,52 +31,52 @@ pub(crate) enum OnOff {
 pub(crate) struct TrainArgs {
     /// Continue the killed or unfinished run in DIR from its last checkpoint (every other option comes from DIR/config.toml)
     #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "out", "checkpoint_every", "area"])]
-    resume: Option<PathBuf>,
+    pub(crate) resume: Option<PathBuf>,
     /// Map: a bundled name or a path
     #[arg(long, default_value = "risman_plaza")]
-    map: String,
+    pub(crate) map: String,
     /// Police team: fleet ids, comma-separated [default: the whole fleet]
     #[arg(long, value_delimiter = ',', value_name = "ID,ID,..")]
-    team: Vec<String>,
+    pub(crate) team: Vec<String>,
     /// Fleet the police come from: a bundled name or a path
     #[arg(long, default_value = "paper")]
-    fleet: String,
+    pub(crate) fleet: String,
     /// Training episodes
     #[arg(long, default_value_t = 20_000)]
-    episodes: u64,
+    pub(crate) episodes: u64,
     /// Run seed: weights, noise, replay sampling and episode seeds derive from it
     #[arg(long, default_value_t = 0)]
-    seed: u64,
+    pub(crate) seed: u64,
     /// The proficiency reward R_position: on is Mix-RL, off is plain MADDPG
     #[arg(long, value_enum, default_value = "on")]
-    proficiency: OnOff,
+    pub(crate) proficiency: OnOff,
     /// Assignment prior: `optimizer` gives the best team of `mixrl teams` for the area full engagement weight, the others maddpg.prior_other_weight
     #[arg(long, value_enum, default_value = "none")]
-    prior: PriorArg,
+    pub(crate) prior: PriorArg,
     /// Task area for the prior [default: the map's only area]
     #[arg(long)]
-    area: Option<String>,
+    pub(crate) area: Option<String>,
     /// Who controls the criminal
     #[arg(long, value_enum, default_value = "learned")]
-    criminal: CriminalArg,
+    pub(crate) criminal: CriminalArg,
     /// Training config (TOML with optional [sim] and [maddpg] tables; see README)
     #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
+    pub(crate) config: Option<PathBuf>,
     /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.9 GB on the plaza task)
     #[arg(long, default_value_t = 5000, value_name = "N")]
-    checkpoint_every: u64,
+    pub(crate) checkpoint_every: u64,
     /// Run directory to create
     #[arg(long, value_name = "DIR", required_unless_present = "resume")]
-    out: Option<PathBuf>,
+    pub(crate) out: Option<PathBuf>,
     /// Worker threads for the updates [default: all cores]; results do not depend on it
     #[arg(long)]
-    threads: Option<usize>,
+    pub(crate) threads: Option<usize>,
     /// Data directory with capabilities/, maps/, fleets/ [default: ./data, else the source tree's data/]
     #[arg(long, value_name = "DIR")]
-    data_dir: Option<PathBuf>,
+    pub(crate) data_dir: Option<PathBuf>,
     /// Stop after this many episodes of the run as if killed (for tests of --resume)
     #[arg(long, hide = true)]
-    stop_after: Option<u64>,
+    pub(crate) stop_after: Option<u64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -91,7 +91,7 @@ pub(crate) enum CriminalArg {
     Scripted,
 }
 
-fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+pub(crate) fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
     Ok(rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
         .build()
@@ -129,7 +129,7 @@ fn optimizer_prior(
     Ok((c.ids, c.f_p))
 }
 
-fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
+pub(crate) fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
     let data = DataDir::resolve(a.data_dir.as_deref())?;
     let db = data.database()?;
     let map = data.map(&a.map, &db)?;

@@ -496,3 +496,100 @@ fn compare_finds_the_optimizers_team_when_it_alone_pursues_and_not_otherwise() {
     ]);
     assert_error(&o, &["--scripted", "p7"]);
 }
+
+#[test]
+fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rq");
+    // --quick with fewer episodes than its 300, to keep CI short.
+    let o = mixrl(&[
+        "reproduce",
+        "--quick",
+        "--episodes",
+        "24",
+        "--eval-episodes",
+        "6",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let table = stdout(&o);
+    for needle in [
+        "mixrl ",
+        "maddpg ",
+        "mixrl_prior ",
+        "89.60%",
+        "55.20%",
+        "71.29",
+        "-16.33",
+        "wall time",
+    ] {
+        assert!(table.contains(needle), "{needle:?} not in\n{table}");
+    }
+    let results = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert_eq!(results.lines().count(), 1 + 3 * 2, "{results}");
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = summary
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(
+        rows.iter().map(|r| r[0]).collect::<Vec<_>>(),
+        ["mixrl", "maddpg", "mixrl_prior"]
+    );
+    for r in &rows {
+        assert_eq!(r[1], "2");
+        let (m, lo, hi): (f64, f64, f64) = (
+            r[2].parse().unwrap(),
+            r[3].parse().unwrap(),
+            r[4].parse().unwrap(),
+        );
+        assert!((0.0..=1.0).contains(&m) && lo <= m && m <= hi, "{r:?}");
+    }
+    let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
+    // 24 episodes in bins of 24 / 20 = 1: 24 points per condition.
+    assert_eq!(curves.lines().count(), 1 + 3 * 24);
+    for svg in ["learning_curves.svg", "engagement.svg", "trajectory.svg"] {
+        let text = std::fs::read_to_string(out.join(svg)).unwrap();
+        let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{svg}: {e}"));
+        assert_eq!(doc.root_element().tag_name().name(), "svg");
+    }
+    let episodes_all = std::fs::read_to_string(out.join("episodes_all.csv")).unwrap();
+    assert_eq!(episodes_all.lines().count(), 1 + 6 * 24);
+    // Rerunning skips the finished runs and gives the same results.
+    let again = mixrl(&[
+        "reproduce",
+        "--quick",
+        "--episodes",
+        "24",
+        "--eval-episodes",
+        "6",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(again.status.code(), Some(0), "{}", stderr(&again));
+    assert!(
+        stderr(&again).contains("0 episodes this session"),
+        "{}",
+        stderr(&again)
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("results.csv")).unwrap(),
+        results
+    );
+    // report on two of the runs.
+    let rep = tmp.path().join("rep");
+    let o = mixrl(&[
+        "report",
+        "--runs",
+        out.join("runs/mixrl-s1").to_str().unwrap(),
+        out.join("runs/maddpg-s1").to_str().unwrap(),
+        "--out",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(stdout(&o).lines().count(), 6);
+    let curves = std::fs::read_to_string(rep.join("curves.csv")).unwrap();
+    assert!(curves.contains("\nmixrl,") && curves.contains("\nmaddpg,"));
+}

@@ -1,0 +1,395 @@
+//! Reports over training runs: conditions, learning curves with 95% intervals over seeds,
+//! merged CSVs, plots.
+
+use std::path::Path;
+
+use super::plot::{band_chart_svg, bar_chart_svg, BandPanel, BandSeries};
+use super::stats::{mean_ci, MeanCi};
+use crate::error::{DataError, Error, Result};
+use crate::rl::{PriorKind, RunConfig};
+
+/// One training episode as `episodes.csv` records it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainEpisode {
+    /// Episode index.
+    pub episode: u64,
+    /// Captured.
+    pub success: bool,
+    /// The police's summed episode reward.
+    pub police_reward: f64,
+    /// Engaged police ids.
+    pub engaged: Vec<String>,
+}
+
+/// A run read back from its directory.
+#[derive(Debug, Clone)]
+pub struct RunData {
+    /// Its directory.
+    pub dir: std::path::PathBuf,
+    /// Its configuration.
+    pub config: RunConfig,
+    /// Condition label (see [`condition`]).
+    pub condition: String,
+    /// Its training episodes so far.
+    pub episodes: Vec<TrainEpisode>,
+}
+
+/// The condition a run stands for: `mixrl` (proficiency reward on), `maddpg` (off), with
+/// `_prior` when it used the optimizer's prior and `_vs_scripted` when the criminal was
+/// scripted.
+pub fn condition(cfg: &RunConfig) -> String {
+    let mut s = String::from(if cfg.run.proficiency {
+        "mixrl"
+    } else {
+        "maddpg"
+    });
+    if cfg.run.prior == PriorKind::Optimizer {
+        s.push_str("_prior");
+    }
+    if cfg.run.criminal == crate::rl::CriminalKind::Scripted {
+        s.push_str("_vs_scripted");
+    }
+    s
+}
+
+/// Read a run's `config.toml` and `episodes.csv`.
+pub fn read_run(dir: &Path) -> Result<RunData> {
+    let config = RunConfig::load(&dir.join("config.toml"))?;
+    let path = dir.join("episodes.csv");
+    let mut rdr = csv::Reader::from_path(&path).map_err(|e| Error::Read {
+        path: path.clone(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    let headers = rdr
+        .headers()
+        .map_err(|e| DataError::new(&path, Some(1), "", e.to_string()))?
+        .clone();
+    let col = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| Error::from(DataError::new(&path, Some(1), name, "missing column")))
+    };
+    let (ce, cs, cr, cg) = (
+        col("episode")?,
+        col("success")?,
+        col("police_reward")?,
+        col("engaged")?,
+    );
+    let mut episodes = Vec::new();
+    for (k, rec) in rdr.records().enumerate() {
+        let line = k + 2;
+        let rec = rec.map_err(|e| DataError::new(&path, Some(line), "", e.to_string()))?;
+        let bad = |f: &str, v: &str| {
+            Error::from(DataError::new(
+                &path,
+                Some(line),
+                f,
+                format!("'{v}' is not valid"),
+            ))
+        };
+        let field = |i: usize| rec.get(i).unwrap_or("");
+        let episode: u64 = field(ce).parse().map_err(|_| bad("episode", field(ce)))?;
+        let success = match field(cs) {
+            "0" => false,
+            "1" => true,
+            v => return Err(bad("success", v)),
+        };
+        let police_reward: f64 = field(cr)
+            .parse()
+            .map_err(|_| bad("police_reward", field(cr)))?;
+        if !police_reward.is_finite() {
+            return Err(bad("police_reward", field(cr)));
+        }
+        let engaged = field(cg)
+            .split('+')
+            .filter(|s| !s.is_empty())
+            .map(String::from)
+            .collect();
+        episodes.push(TrainEpisode {
+            episode,
+            success,
+            police_reward,
+            engaged,
+        });
+    }
+    Ok(RunData {
+        dir: dir.to_path_buf(),
+        condition: condition(&config),
+        config,
+        episodes,
+    })
+}
+
+/// One point of a learning curve: a bin of episodes, over the seeds of a condition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurvePoint {
+    /// Condition.
+    pub condition: String,
+    /// Last episode index of the bin (exclusive end).
+    pub episode_end: u64,
+    /// Per-seed mean police episode reward in the bin, then mean and 95% CI over seeds.
+    pub reward: MeanCi,
+    /// Per-seed success rate in the bin, over seeds.
+    pub success: MeanCi,
+}
+
+/// The distinct conditions of `runs`, in first-seen order.
+pub fn conditions(runs: &[RunData]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for r in runs {
+        if !out.contains(&r.condition) {
+            out.push(r.condition.clone());
+        }
+    }
+    out
+}
+
+/// Learning curves in bins of `bin` episodes (bins every run of a condition has
+/// finished).
+pub fn curves(runs: &[RunData], bin: u64) -> Vec<CurvePoint> {
+    let bin = bin.max(1);
+    let mut out = Vec::new();
+    for c in conditions(runs) {
+        let group: Vec<&RunData> = runs.iter().filter(|r| r.condition == c).collect();
+        let shortest = group
+            .iter()
+            .map(|r| r.episodes.len() as u64)
+            .min()
+            .unwrap_or(0);
+        let mut start = 0;
+        while start + bin <= shortest {
+            let (mut rew, mut suc) = (Vec::new(), Vec::new());
+            for r in &group {
+                let eps = &r.episodes[start as usize..(start + bin) as usize];
+                rew.push(eps.iter().map(|e| e.police_reward).sum::<f64>() / bin as f64);
+                suc.push(eps.iter().filter(|e| e.success).count() as f64 / bin as f64);
+            }
+            out.push(CurvePoint {
+                condition: c.clone(),
+                episode_end: start + bin,
+                reward: mean_ci(&rew),
+                success: mean_ci(&suc),
+            });
+            start += bin;
+        }
+    }
+    out
+}
+
+/// `curves.csv`.
+pub fn curves_csv(points: &[CurvePoint]) -> String {
+    let mut s = String::from(
+        "condition,episode_end,seeds,reward_mean,reward_ci_low,reward_ci_high,success_mean,success_ci_low,success_ci_high\n",
+    );
+    for p in points {
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{}\n",
+            p.condition,
+            p.episode_end,
+            p.reward.n,
+            p.reward.mean,
+            p.reward.low(),
+            p.reward.high(),
+            p.success.mean,
+            p.success.low(),
+            p.success.high()
+        ));
+    }
+    s
+}
+
+/// The learning-curve figure: mean police episode reward and success rate per
+/// condition, with 95% CI bands over seeds.
+pub fn curves_svg(points: &[CurvePoint], title: &str) -> Result<String> {
+    let mut conds: Vec<String> = Vec::new();
+    for p in points {
+        if !conds.contains(&p.condition) {
+            conds.push(p.condition.clone());
+        }
+    }
+    let series = |f: &dyn Fn(&CurvePoint) -> MeanCi, scale: f64| -> Vec<BandSeries> {
+        conds
+            .iter()
+            .map(|c| BandSeries {
+                label: c.clone(),
+                points: points
+                    .iter()
+                    .filter(|p| &p.condition == c)
+                    .map(|p| {
+                        let m = f(p);
+                        (
+                            p.episode_end as f64,
+                            scale * m.mean,
+                            scale * m.low(),
+                            scale * m.high(),
+                        )
+                    })
+                    .collect(),
+            })
+            .collect()
+    };
+    band_chart_svg(
+        &[
+            BandPanel {
+                title: format!("{title}: mean episode reward of the police (95% CI over seeds)"),
+                y_label: "episode reward".into(),
+                series: series(&|p| p.reward, 1.0),
+                y_range: None,
+            },
+            BandPanel {
+                title: format!("{title}: training success rate (95% CI over seeds)"),
+                y_label: "success %".into(),
+                series: series(&|p| p.success, 100.0),
+                y_range: Some((0.0, 100.0)),
+            },
+        ],
+        "training episode",
+    )
+    .map_err(|e| Error::request(format!("plot: {e}")))
+}
+
+/// Engagement by robot type per condition: among the captures, engaged robots of a type
+/// per capture and robot of that type. Returns the SVG and the rows
+/// (condition, type, share, captures).
+pub fn engagement_by_type(runs: &[RunData]) -> Result<(String, Vec<(String, String, f64, usize)>)> {
+    let mut types: Vec<String> = Vec::new();
+    for r in runs {
+        for t in &r.config.run.robot_types {
+            if !types.contains(t) {
+                types.push(t.clone());
+            }
+        }
+    }
+    let mut rows = Vec::new();
+    let mut series = Vec::new();
+    for c in conditions(runs) {
+        let mut vals = Vec::new();
+        for t in &types {
+            let (mut engaged, mut slots, mut caps) = (0usize, 0usize, 0usize);
+            for r in runs.iter().filter(|r| r.condition == c) {
+                let spec = &r.config.run;
+                let count = spec.robot_types.iter().filter(|x| *x == t).count();
+                for e in r.episodes.iter().filter(|e| e.success) {
+                    caps += 1;
+                    slots += count;
+                    engaged += e
+                        .engaged
+                        .iter()
+                        .filter(|id| {
+                            spec.team
+                                .iter()
+                                .position(|x| x == *id)
+                                .is_some_and(|i| &spec.robot_types[i] == t)
+                        })
+                        .count();
+                }
+            }
+            let share = engaged as f64 / slots as f64;
+            rows.push((c.clone(), t.clone(), share, caps));
+            vals.push(share);
+        }
+        series.push((c, vals));
+    }
+    let none = rows.iter().all(|r| r.3 == 0);
+    let svg = bar_chart_svg(
+        if none {
+            "engagement per robot type in training captures (no captures yet)"
+        } else {
+            "engagement per robot type in training captures"
+        },
+        &types,
+        &series,
+        "engaged (% of captures per robot)",
+    )
+    .map_err(|e| Error::request(format!("plot: {e}")))?;
+    Ok((svg, rows))
+}
+
+/// Every run's episodes in one CSV with the condition and seed in front.
+pub fn merged_episodes_csv(runs: &[RunData]) -> String {
+    let mut s = String::from("condition,seed,run,episode,success,police_reward,engaged\n");
+    for r in runs {
+        for e in &r.episodes {
+            s.push_str(&format!(
+                "{},{},{},{},{},{},{}\n",
+                r.condition,
+                r.config.run.seed,
+                r.dir.display(),
+                e.episode,
+                u8::from(e.success),
+                e.police_reward,
+                e.engaged.join("+")
+            ));
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(cond: &str, seed: u64, rewards: &[f64], success: &[bool]) -> RunData {
+        let text = format!(
+            "[run]\ndata_dir = \"data\"\nmap = \"m\"\nfleet = \"f\"\nteam = [\"a\", \"b\"]\nrobot_types = [\"iris\", \"husky\"]\nepisodes = 4\nseed = {seed}\nproficiency = {}\nprior = \"none\"\nprior_team = []\ncriminal = \"learned\"\ncheckpoint_every = 2\n[sim]\n[maddpg]\n",
+            cond == "mixrl"
+        );
+        let config: RunConfig = toml::from_str(&text).unwrap();
+        RunData {
+            dir: "x".into(),
+            condition: condition(&config),
+            config,
+            episodes: rewards
+                .iter()
+                .zip(success)
+                .enumerate()
+                .map(|(k, (r, s))| TrainEpisode {
+                    episode: k as u64,
+                    success: *s,
+                    police_reward: *r,
+                    engaged: if *s { vec!["a".into()] } else { vec![] },
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn curves_average_bins_per_seed_then_over_seeds() {
+        let runs = vec![
+            run(
+                "mixrl",
+                1,
+                &[1.0, 3.0, 5.0, 7.0],
+                &[true, false, true, true],
+            ),
+            run(
+                "mixrl",
+                2,
+                &[3.0, 5.0, 7.0, 9.0],
+                &[false, false, true, false],
+            ),
+            run("maddpg", 1, &[0.0, 0.0, 0.0, 0.0], &[false; 4]),
+        ];
+        let c = curves(&runs, 2);
+        assert_eq!(c.len(), 4);
+        // mixrl bin 1: seed means 2 and 4 → mean 3, sd √2, half-width t(1)·√2/√2 = 12.706…
+        assert_eq!((c[0].condition.as_str(), c[0].episode_end), ("mixrl", 2));
+        assert!((c[0].reward.mean - 3.0).abs() < 1e-12);
+        assert!((c[0].reward.half_width - 12.706204736174694).abs() < 1e-9);
+        // success: 0.5 and 0 → 0.25
+        assert!((c[0].success.mean - 0.25).abs() < 1e-12);
+        assert_eq!(c[1].episode_end, 4);
+        assert!((c[1].success.mean - 0.75).abs() < 1e-12);
+        assert_eq!(c[2].condition, "maddpg");
+        let csv = curves_csv(&c);
+        assert_eq!(csv.lines().count(), 5);
+        let svg = curves_svg(&c, "t").unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("mixrl") && svg.contains("maddpg"));
+        let (svg, rows) = engagement_by_type(&runs).unwrap();
+        assert!(svg.starts_with("<svg"));
+        // mixrl: 4 captures, robot a (iris) engaged in each: iris share 1, husky 0.
+        assert_eq!(rows[0], ("mixrl".into(), "iris".into(), 1.0, 4));
+        assert_eq!(rows[1].2, 0.0);
+    }
+}
