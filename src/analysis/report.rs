@@ -249,10 +249,13 @@ pub fn curves_svg(points: &[CurvePoint], title: &str) -> Result<String> {
     .map_err(|e| Error::request(format!("plot: {e}")))
 }
 
-/// Engagement by robot type per condition: among the captures, engaged robots of a type
-/// per capture and robot of that type. Returns the SVG and the rows
-/// (condition, type, share, captures).
-pub fn engagement_by_type(runs: &[RunData]) -> Result<(String, Vec<(String, String, f64, usize)>)> {
+/// One row of `engagement.csv`: condition, robot type, engaged robots of that type per
+/// capture and robot of that type, captures counted.
+pub type EngagementRow = (String, String, f64, usize);
+
+/// Engagement by robot type per condition, among the training captures. Returns the SVG
+/// and the rows.
+pub fn engagement_by_type(runs: &[RunData]) -> Result<(String, Vec<EngagementRow>)> {
     let mut types: Vec<String> = Vec::new();
     for r in runs {
         for t in &r.config.run.robot_types {
