@@ -28,25 +28,8 @@ pub fn robot_colour(name: &str) -> &'static str {
     }
 }
 
-/// Draw `map` (one pixel block of `px` per cell side) and, if given, trajectories
-/// `(label, robot type name, positions in metres)`.
-pub fn map_svg(
-    map: &Map,
-    db: &Database,
-    trajectories: &[(String, String, Vec<[f64; 2]>)],
-    title: &str,
-) -> String {
-    let px = (800.0 / f64::from(map.width.max(map.height))).clamp(2.0, 16.0);
-    let (w, h) = (f64::from(map.width) * px, f64::from(map.height) * px);
-    let legend_h = 40.0 + 16.0 * (trajectories.len() as f64 / 3.0).ceil();
-    let mut s = String::new();
-    let _ = write!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{:.0}" viewBox="0 0 {w:.0} {:.0}" font-family="sans-serif">"#,
-        h + legend_h,
-        h + legend_h
-    );
-    let _ = write!(s, r#"<title>{}</title>"#, xml(title));
+/// The map's layers (terrain, areas, sites, spawns, depot) at `px` pixels per cell, appended to `s`.
+pub(crate) fn map_layers(s: &mut String, map: &Map, db: &Database, px: f64) {
     // Terrain: one rectangle per horizontal run of equal terrain.
     for y in 0..map.height {
         let mut x = 0;
@@ -78,7 +61,6 @@ pub fn map_svg(
             f64::from(a.y1 - a.y0 + 1) * px
         );
     }
-    let scale = px / map.cell_size_m;
     let cell_c = |c: crate::db::Cell| ((f64::from(c.x) + 0.5) * px, (f64::from(c.y) + 0.5) * px);
     for site in &map.sois {
         let (cx, cy) = cell_c(site.cell);
@@ -122,6 +104,29 @@ pub fn map_svg(
             2.0 * px
         );
     }
+}
+
+/// Draw `map` (one pixel block of `px` per cell side) and, if given, trajectories
+/// `(label, robot type name, positions in metres)`.
+pub fn map_svg(
+    map: &Map,
+    db: &Database,
+    trajectories: &[(String, String, Vec<[f64; 2]>)],
+    title: &str,
+) -> String {
+    let px = (800.0 / f64::from(map.width.max(map.height))).clamp(2.0, 16.0);
+    let (w, h) = (f64::from(map.width) * px, f64::from(map.height) * px);
+    let legend_h = 40.0 + 16.0 * (trajectories.len() as f64 / 3.0).ceil();
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{:.0}" viewBox="0 0 {w:.0} {:.0}" font-family="sans-serif">"#,
+        h + legend_h,
+        h + legend_h
+    );
+    let _ = write!(s, r#"<title>{}</title>"#, xml(title));
+    map_layers(&mut s, map, db, px);
+    let scale = px / map.cell_size_m;
     for (label, robot, pts) in trajectories {
         if pts.is_empty() {
             continue;

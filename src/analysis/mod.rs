@@ -6,6 +6,7 @@
 mod compare;
 mod mapsvg;
 mod plot;
+mod replayview;
 mod report;
 mod stats;
 
@@ -16,6 +17,7 @@ pub use mapsvg::{map_svg, robot_colour, terrain_colour};
 pub use plot::{
     band_chart_svg, bar_chart_svg, line_chart_svg, BandPanel, BandSeries, Panel, Series,
 };
+pub use replayview::{replay_html, replay_svg, MAX_FRAMES};
 pub use report::{
     condition, conditions, curves, curves_csv, curves_svg, engagement_by_type, merged_episodes_csv,
     read_run, CurvePoint, RunData, TrainEpisode,

@@ -9,6 +9,7 @@ mod common;
 mod compare;
 mod config;
 mod plan;
+mod replay;
 mod reproduce;
 mod show;
 mod simulate;
@@ -58,6 +59,8 @@ enum Command {
     Reproduce(reproduce::ReproduceArgs),
     /// Learning curves with 95% CI bands, engagement per robot type, one episode's trajectories and merged CSVs from any set of runs.
     Report(reproduce::ReportArgs),
+    /// An episode replay (simulate --record) as an animated SVG or a self-contained HTML page with play/pause and a slider.
+    Replay(replay::ReplayArgs),
     /// Show the database: robots x terrains, maps with their terrain shares, fleets.
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
@@ -101,6 +104,7 @@ where
         Command::Compare(a) => compare::run(a),
         Command::Reproduce(a) => reproduce::run_reproduce(a),
         Command::Report(a) => reproduce::run_report(a),
+        Command::Replay(a) => replay::run(a),
         Command::Show(a) => show::run(a),
         Command::Config(a) => config::run(a),
     };

@@ -8,6 +8,7 @@ mod gen;
 mod plan;
 mod props;
 mod readme;
+mod replay;
 mod sim;
 mod story;
 mod train;

@@ -1,0 +1,149 @@
+//! `mixrl replay`: animated SVG and HTML viewers of a recorded episode; the HTML page in
+//! headless Chromium when it is installed (Debian's `chromium`).
+
+use std::process::Command;
+
+use crate::util::{assert_error, mixrl, stderr};
+
+#[test]
+fn replay_writes_an_animated_svg_and_an_html_page_that_loads_in_chromium() {
+    let tmp = tempfile::tempdir().unwrap();
+    let json = tmp.path().join("ep.json");
+    let o = mixrl(&[
+        "simulate",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "1",
+        "--record",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let svg = tmp.path().join("ep.svg");
+    let o = mixrl(&[
+        "replay",
+        json.to_str().unwrap(),
+        "--out",
+        svg.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let robots: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.attribute("class") == Some("robot"))
+        .collect();
+    assert_eq!(robots.len(), 3, "two police and the criminal");
+    // Each robot moves along x and y; each sensing circle also changes radius.
+    for r in &robots {
+        let anims: Vec<&str> = r
+            .children()
+            .filter(|c| c.has_tag_name("animate"))
+            .filter_map(|c| c.attribute("attributeName"))
+            .collect();
+        assert_eq!(anims, ["cx", "cy"]);
+        let values = r
+            .children()
+            .find(|c| c.has_tag_name("animate"))
+            .unwrap()
+            .attribute("values")
+            .unwrap();
+        assert!(values.split(';').count() > 10);
+    }
+    assert!(
+        text.contains("captured at")
+            || text.contains("reached a site")
+            || text.contains("no capture")
+    );
+
+    let html = tmp.path().join("ep.html");
+    let o = mixrl(&[
+        "replay",
+        json.to_str().unwrap(),
+        "--out",
+        html.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(page.contains("<input id=\"t\" type=\"range\"") && page.contains("id=\"play\""));
+    assert!(
+        !page.contains("http://") || !page.contains("<script src"),
+        "self-contained"
+    );
+
+    let Ok(chromium) = which("chromium") else {
+        eprintln!(
+            "chromium is not installed (apt-get install chromium): the browser check is skipped"
+        );
+        return;
+    };
+    let url = format!("file://{}", html.display());
+    let dom = Command::new(&chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--virtual-time-budget=3000",
+            "--dump-dom",
+            &url,
+        ])
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    // The page's script sets data-ready at its end and data-error from window.onerror.
+    assert!(
+        dom.contains("data-ready=\"1\""),
+        "the script did not finish: {}",
+        &dom[..dom.len().min(400)]
+    );
+    assert!(!dom.contains("data-error"), "a script error: {dom}");
+    let shot = tmp.path().join("shot.png");
+    let o = Command::new(&chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--window-size=900,1000",
+            &format!("--screenshot={}", shot.display()),
+            &url,
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let png = std::fs::read(&shot).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    // A blank page compresses to a few kB; the map's terrain and robots do not.
+    assert!(
+        png.len() > 20_000,
+        "screenshot of {} bytes looks empty",
+        png.len()
+    );
+}
+
+fn which(name: &str) -> Result<std::path::PathBuf, ()> {
+    std::env::var_os("PATH")
+        .and_then(|paths| {
+            std::env::split_paths(&paths)
+                .map(|d| d.join(name))
+                .find(|p| p.is_file())
+        })
+        .ok_or(())
+}
+
+#[test]
+fn bad_replays_are_one_line_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("bad.json");
+    std::fs::write(&bad, "{\"version\": 1,\n \"map\": 3}").unwrap();
+    let out = tmp.path().join("x.svg");
+    let o = mixrl(&[
+        "replay",
+        bad.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_error(&o, &["bad.json:2:"]);
+    assert!(!out.exists());
+    let o = mixrl(&["replay", bad.to_str().unwrap(), "--out", "x.txt"]);
+    assert_error(&o, &["--out", ".svg or .html"]);
+}
