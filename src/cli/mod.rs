@@ -13,6 +13,7 @@ mod replay;
 mod reproduce;
 mod show;
 mod simulate;
+mod sweep;
 mod teams;
 mod train;
 mod travel;
@@ -61,6 +62,8 @@ enum Command {
     Report(reproduce::ReportArgs),
     /// An episode replay (simulate --record) as an animated SVG or a self-contained HTML page with play/pause and a slider.
     Replay(replay::ReplayArgs),
+    /// Sweeps on a cluster: plan a manifest, run one entry, emit a Slurm job array or xargs line, collect results.
+    Sweep(sweep::SweepCmd),
     /// Show the database: robots x terrains, maps with their terrain shares, fleets.
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
@@ -105,6 +108,7 @@ where
         Command::Reproduce(a) => reproduce::run_reproduce(a),
         Command::Report(a) => reproduce::run_report(a),
         Command::Replay(a) => replay::run(a),
+        Command::Sweep(a) => sweep::run(a),
         Command::Show(a) => show::run(a),
         Command::Config(a) => config::run(a),
     };

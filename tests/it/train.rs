@@ -593,3 +593,120 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     let curves = std::fs::read_to_string(rep.join("curves.csv")).unwrap();
     assert!(curves.contains("\nmixrl,") && curves.contains("\nmaddpg,"));
 }
+
+#[test]
+fn a_sweep_runs_through_a_slurm_job_array_and_collects_every_entry() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let sweep = tmp.join("sweep");
+    let data_dir = tmp.join("data");
+    let o = mixrl(&[
+        "sweep",
+        "plan",
+        "--out",
+        sweep.to_str().unwrap(),
+        "--seeds",
+        "2",
+        "--conditions",
+        "mixrl,maddpg",
+        "--episodes",
+        "3",
+        "--eval-episodes",
+        "3",
+        "--map",
+        "tiny",
+        "--fleet",
+        "pair",
+        "--criminal",
+        "scripted",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--data-dir",
+        data_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let manifest = sweep.join("manifest.csv");
+    assert_eq!(
+        std::fs::read_to_string(&manifest).unwrap().lines().count(),
+        5
+    );
+    let m = manifest.to_str().unwrap();
+    let o = mixrl(&["sweep", "collect", "--manifest", m]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("4 of 4 entries missing: 0,1,2,3"),
+        "{}",
+        stderr(&o)
+    );
+
+    let script = sweep.join("job.sh");
+    let o = mixrl(&[
+        "sweep",
+        "emit",
+        "slurm",
+        "--manifest",
+        m,
+        "--out",
+        script.to_str().unwrap(),
+        "--cpus",
+        "1",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&script).unwrap();
+    assert!(
+        text.starts_with("#!/bin/bash\n")
+            && text.contains("#SBATCH --array=0-3\n")
+            && text.contains("#SBATCH --requeue")
+    );
+    assert!(text.contains("--index \"$SLURM_ARRAY_TASK_ID\""));
+    let o = mixrl(&["sweep", "emit", "shell", "--manifest", m]);
+    assert!(
+        stdout(&o).starts_with("seq 0 3 | xargs -P 2 -I{} "),
+        "{}",
+        stdout(&o)
+    );
+
+    // Stub sbatch: run every array task of the script as Slurm would (task 1 twice, as
+    // after a requeue); stub srun: run the command.
+    let bin = tmp.join("stubs");
+    std::fs::create_dir_all(&bin).unwrap();
+    let sbatch = write(
+        &bin,
+        "sbatch",
+        "#!/bin/bash\nset -e\nrange=$(sed -n 's/^#SBATCH --array=\\(.*\\)$/\\1/p' \"$1\")\nfor i in $(seq ${range%-*} ${range#*-}) 1; do\n  SLURM_ARRAY_TASK_ID=$i SLURM_CPUS_PER_TASK=1 bash \"$1\"\ndone\necho \"Submitted batch job 1\"\n",
+    );
+    let srun = write(&bin, "srun", "#!/bin/bash\nexec \"$@\"\n");
+    for f in [&sbatch, &srun] {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(f, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap());
+    let o = Command::new("sbatch")
+        .arg(&script)
+        .env("PATH", &path)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("[1] mixrl-s2: finished, skipped"), "{err}");
+    let merged = sweep.join("results.csv");
+    let o = mixrl(&[
+        "sweep",
+        "collect",
+        "--manifest",
+        m,
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rows = std::fs::read_to_string(&merged).unwrap();
+    let lines: Vec<&str> = rows.lines().collect();
+    assert_eq!(lines.len(), 5, "{rows}");
+    assert!(
+        lines[1].starts_with("0,mixrl,1,3,3,") && lines[4].starts_with("3,maddpg,2,3,3,"),
+        "{rows}"
+    );
+    let o = mixrl(&["sweep", "run", "--manifest", m, "--index", "4"]);
+    assert_error(&o, &["--index", "outside 0..4"]);
+}
