@@ -44,7 +44,7 @@ enum Command {
     Travel(travel::TravelArgs),
     /// What if capabilities degrade or sensors fail: `teams` or `plan` beside the baseline, or a sweep.
     Whatif(whatif::WhatifCmd),
-    /// Scripted pursuit-evasion episodes in the simulator: success rate, capture time, engagement.
+    /// Pursuit-evasion episodes in the simulator (scripted policies, or a run's learned ones with --policy): success rate, capture time, engagement.
     Simulate(simulate::SimulateArgs),
     /// Measure scripted capture rates on uniform arenas per terrain and composition (the calibrated model's table).
     Calibrate(calibrate::CalibrateArgs),
