@@ -15,11 +15,12 @@ pub use compare::{
 };
 pub use mapsvg::{map_svg, robot_colour, terrain_colour};
 pub use plot::{
-    band_chart_svg, bar_chart_svg, line_chart_svg, BandPanel, BandSeries, Panel, Series,
+    band_chart_png, band_chart_svg, bar_chart_png, bar_chart_svg, line_chart_svg, BandPanel,
+    BandSeries, Panel, Series,
 };
 pub use replayview::{replay_html, replay_svg, MAX_FRAMES};
 pub use report::{
-    condition, conditions, curves, curves_csv, curves_svg, engagement_by_type, merged_episodes_csv,
-    read_run, CurvePoint, RunData, TrainEpisode,
+    condition, conditions, curves, curves_csv, curves_png, curves_svg, engagement_by_type,
+    merged_episodes_csv, read_run, CurvePoint, RunData, TrainEpisode,
 };
 pub use stats::{mean_ci, pearson, ranks, spearman, t975, MeanCi};

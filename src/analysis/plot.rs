@@ -1,5 +1,7 @@
-//! Line charts as SVG (plotters' SVG backend: text needs no system fonts).
+//! Charts as SVG (plotters' SVG backend: text needs no system fonts) and PNG (bitmap
+//! backend with the embedded DejaVu Sans, registered once).
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 /// One line of a chart.
@@ -33,6 +35,7 @@ const PALETTE: [RGBColor; 6] = [
 
 /// Draw `panels` stacked vertically, sharing the axis labels; returns the SVG text.
 pub fn line_chart_svg(panels: &[Panel], x_label: &str, y_label: &str) -> Result<String, String> {
+    register_font()?;
     let mut svg = String::new();
     let height = 360 * panels.len().max(1) as u32;
     {
@@ -149,13 +152,43 @@ fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Size of a band chart of `n` panels.
+fn band_size(n: usize) -> (u32, u32) {
+    (860, 340 * n.max(1) as u32)
+}
+
 /// Draw `panels` stacked vertically: each series a line with its band at 25% opacity;
 /// returns the SVG text.
 pub fn band_chart_svg(panels: &[BandPanel], x_label: &str) -> Result<String, String> {
+    register_font()?;
     let mut svg = String::new();
-    let height = 340 * panels.len().max(1) as u32;
     {
-        let root = SVGBackend::with_string(&mut svg, (860, height)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, band_size(panels.len())).into_drawing_area();
+        draw_bands(&root, panels, x_label)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+/// [`band_chart_svg`] as a PNG (text from the embedded DejaVu Sans).
+pub fn band_chart_png(panels: &[BandPanel], x_label: &str) -> Result<Vec<u8>, String> {
+    let (w, h) = band_size(panels.len());
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    register_font()?;
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        draw_bands(&root, panels, x_label)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    encode_png(buf, w, h)
+}
+
+fn draw_bands<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panels: &[BandPanel],
+    x_label: &str,
+) -> Result<(), String> {
+    {
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let areas = root.split_evenly((panels.len().max(1), 1));
         for (panel, area) in panels.iter().zip(areas.iter()) {
@@ -225,9 +258,8 @@ pub fn band_chart_svg(panels: &[BandPanel], x_label: &str) -> Result<String, Str
                 .draw()
                 .map_err(|e| e.to_string())?;
         }
-        root.present().map_err(|e| e.to_string())?;
     }
-    Ok(svg)
+    Ok(())
 }
 
 /// Grouped bars: one group per category, one bar per series (values in [0, 1] shown as
@@ -238,12 +270,45 @@ pub fn bar_chart_svg(
     series: &[(String, Vec<f64>)],
     y_label: &str,
 ) -> Result<String, String> {
+    register_font()?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (860, 420)).into_drawing_area();
+        draw_bars(&root, title, categories, series, y_label)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+/// [`bar_chart_svg`] as a PNG (text from the embedded DejaVu Sans).
+pub fn bar_chart_png(
+    title: &str,
+    categories: &[String],
+    series: &[(String, Vec<f64>)],
+    y_label: &str,
+) -> Result<Vec<u8>, String> {
+    let (w, h) = (860u32, 420u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    register_font()?;
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        draw_bars(&root, title, categories, series, y_label)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    encode_png(buf, w, h)
+}
+
+fn draw_bars<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    categories: &[String],
+    series: &[(String, Vec<f64>)],
+    y_label: &str,
+) -> Result<(), String> {
+    {
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let n = categories.len().max(1) as f64;
-        let mut chart = ChartBuilder::on(&root)
+        let mut chart = ChartBuilder::on(root)
             .caption(title, ("sans-serif", 18))
             .margin(12)
             .x_label_area_size(40)
@@ -294,9 +359,28 @@ pub fn bar_chart_svg(
             .position(SeriesLabelPosition::UpperRight)
             .draw()
             .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
     }
-    Ok(svg)
+    Ok(())
+}
+
+/// Register the embedded DejaVu Sans as plotters' "sans-serif" (once): with the
+/// `ab_glyph` feature plotters lays out text, SVG included, with a registered font, so no
+/// system font is needed.
+fn register_font() -> Result<(), String> {
+    static ONCE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    ONCE.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
+            .map_err(|_| "the embedded DejaVu Sans font is invalid".to_string())
+    })
+    .clone()
+}
+
+fn encode_png(buf: Vec<u8>, w: u32, h: u32) -> Result<Vec<u8>, String> {
+    let img = image::RgbImage::from_raw(w, h, buf).ok_or("bitmap size")?;
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageOutputFormat::Png)
+        .map_err(|e| e.to_string())?;
+    Ok(out.into_inner())
 }
 
 #[cfg(test)]

@@ -3,7 +3,9 @@
 
 use std::path::Path;
 
-use super::plot::{band_chart_svg, bar_chart_svg, BandPanel, BandSeries};
+use super::plot::{
+    band_chart_png, band_chart_svg, bar_chart_png, bar_chart_svg, BandPanel, BandSeries,
+};
 use super::stats::{mean_ci, MeanCi};
 use crate::error::{DataError, Error, Result};
 use crate::rl::{PriorKind, RunConfig};
@@ -202,6 +204,17 @@ pub fn curves_csv(points: &[CurvePoint]) -> String {
 /// The learning-curve figure: mean police episode reward and success rate per
 /// condition, with 95% CI bands over seeds.
 pub fn curves_svg(points: &[CurvePoint], title: &str) -> Result<String> {
+    band_chart_svg(&curve_panels(points, title), "training episode")
+        .map_err(|e| Error::request(format!("plot: {e}")))
+}
+
+/// [`curves_svg`] as a PNG.
+pub fn curves_png(points: &[CurvePoint], title: &str) -> Result<Vec<u8>> {
+    band_chart_png(&curve_panels(points, title), "training episode")
+        .map_err(|e| Error::request(format!("plot: {e}")))
+}
+
+fn curve_panels(points: &[CurvePoint], title: &str) -> Vec<BandPanel> {
     let mut conds: Vec<String> = Vec::new();
     for p in points {
         if !conds.contains(&p.condition) {
@@ -229,33 +242,32 @@ pub fn curves_svg(points: &[CurvePoint], title: &str) -> Result<String> {
             })
             .collect()
     };
-    band_chart_svg(
-        &[
-            BandPanel {
-                title: format!("{title}: mean episode reward of the police (95% CI over seeds)"),
-                y_label: "episode reward".into(),
-                series: series(&|p| p.reward, 1.0),
-                y_range: None,
-            },
-            BandPanel {
-                title: format!("{title}: training success rate (95% CI over seeds)"),
-                y_label: "success %".into(),
-                series: series(&|p| p.success, 100.0),
-                y_range: Some((0.0, 100.0)),
-            },
-        ],
-        "training episode",
-    )
-    .map_err(|e| Error::request(format!("plot: {e}")))
+    vec![
+        BandPanel {
+            title: format!("{title}: mean episode reward of the police (95% CI over seeds)"),
+            y_label: "episode reward".into(),
+            series: series(&|p| p.reward, 1.0),
+            y_range: None,
+        },
+        BandPanel {
+            title: format!("{title}: training success rate (95% CI over seeds)"),
+            y_label: "success %".into(),
+            series: series(&|p| p.success, 100.0),
+            y_range: Some((0.0, 100.0)),
+        },
+    ]
 }
 
 /// One row of `engagement.csv`: condition, robot type, engaged robots of that type per
 /// capture and robot of that type, captures counted.
 pub type EngagementRow = (String, String, f64, usize);
 
-/// Engagement by robot type per condition, among the training captures. Returns the SVG
-/// and the rows.
-pub fn engagement_by_type(runs: &[RunData]) -> Result<(String, Vec<EngagementRow>)> {
+/// Engagement by robot type per condition, among the training captures. Returns the SVG,
+/// the PNG when `png`, and the rows.
+pub fn engagement_by_type(
+    runs: &[RunData],
+    png: bool,
+) -> Result<(String, Option<Vec<u8>>, Vec<EngagementRow>)> {
     let mut types: Vec<String> = Vec::new();
     for r in runs {
         for t in &r.config.run.robot_types {
@@ -294,19 +306,20 @@ pub fn engagement_by_type(runs: &[RunData]) -> Result<(String, Vec<EngagementRow
         }
         series.push((c, vals));
     }
-    let none = rows.iter().all(|r| r.3 == 0);
-    let svg = bar_chart_svg(
-        if none {
-            "engagement per robot type in training captures (no captures yet)"
-        } else {
-            "engagement per robot type in training captures"
-        },
-        &types,
-        &series,
-        "engaged (% of captures per robot)",
-    )
-    .map_err(|e| Error::request(format!("plot: {e}")))?;
-    Ok((svg, rows))
+    let title = if rows.iter().all(|r| r.3 == 0) {
+        "engagement per robot type in training captures (no captures yet)"
+    } else {
+        "engagement per robot type in training captures"
+    };
+    let y = "engaged (% of captures per robot)";
+    let plot_err = |e: String| Error::request(format!("plot: {e}"));
+    let svg = bar_chart_svg(title, &types, &series, y).map_err(plot_err)?;
+    let png = if png {
+        Some(bar_chart_png(title, &types, &series, y).map_err(plot_err)?)
+    } else {
+        None
+    };
+    Ok((svg, png, rows))
 }
 
 /// Every run's episodes in one CSV with the condition and seed in front.
@@ -389,8 +402,12 @@ mod tests {
         assert_eq!(csv.lines().count(), 5);
         let svg = curves_svg(&c, "t").unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("mixrl") && svg.contains("maddpg"));
-        let (svg, rows) = engagement_by_type(&runs).unwrap();
+        let (svg, png, rows) = engagement_by_type(&runs, true).unwrap();
         assert!(svg.starts_with("<svg"));
+        assert_eq!(&png.unwrap()[1..4], b"PNG");
+        let png = curves_png(&c, "t").unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        assert!(png.len() > 5_000, "{} bytes", png.len());
         // mixrl: 4 captures, robot a (iris) engaged in each: iris share 1, husky 0.
         assert_eq!(rows[0], ("mixrl".into(), "iris".into(), 1.0, 4));
         assert_eq!(rows[1].2, 0.0);

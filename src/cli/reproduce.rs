@@ -11,8 +11,8 @@ use super::common::{fmt_sig, table, write_output};
 use super::train::{new_config, pool, summarize, CriminalArg, OnOff, PriorArg, TrainArgs};
 use super::Outcome;
 use crate::analysis::{
-    curves, curves_csv, curves_svg, engagement_by_type, map_svg, mean_ci, merged_episodes_csv,
-    read_run, RunData,
+    curves, curves_csv, curves_png, curves_svg, engagement_by_type, map_svg, mean_ci,
+    merged_episodes_csv, read_run, RunData,
 };
 use crate::error::Error;
 use crate::rl::{eval_episode, eval_seed, evaluate, Policies, Run};
@@ -58,6 +58,9 @@ pub(crate) struct ReproduceArgs {
     /// Data directory [default: ./data, else the source tree's data/]
     #[arg(long, value_name = "DIR")]
     data_dir: Option<PathBuf>,
+    /// Also write the charts as PNG (the map stays SVG)
+    #[arg(long)]
+    png: bool,
 }
 
 struct Condition {
@@ -296,38 +299,46 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
         timing.push_str(&format!("{run},{n},{s:.1}\n"));
     }
     write_output(Some(&a.out.join("timing.csv")), &timing)?;
-    write_report(&runs, &a.out, (episodes / 20).max(1), &a.map)?;
+    write_report(&runs, &a.out, (episodes / 20).max(1), &a.map, a.png)?;
     write_output(None, &text)?;
     Ok(Outcome::Found)
 }
 
 /// Write `episodes_all.csv`, `curves.csv`, `engagement.csv`, `learning_curves.svg`,
-/// `engagement.svg` and `trajectory.svg` (evaluation episode 0 of the first run) to `out`.
+/// `engagement.svg` and `trajectory.svg` (evaluation episode 0 of the first run) to `out`,
+/// and the charts as PNG too when `png`.
 fn write_report(
     runs: &[RunData],
     out: &Path,
     bin: u64,
     title: &str,
+    png: bool,
 ) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out).map_err(io(out))?;
     let mut written = Vec::new();
-    let mut put = |name: &str, text: &str| -> anyhow::Result<()> {
+    let mut put_bytes = |name: &str, bytes: &[u8]| -> anyhow::Result<()> {
         let p = out.join(name);
-        write_output(Some(&p), text)?;
+        crate::db::write_atomic(&p, bytes)?;
         written.push(p);
         Ok(())
     };
-    put("episodes_all.csv", &merged_episodes_csv(runs))?;
+    put_bytes("episodes_all.csv", merged_episodes_csv(runs).as_bytes())?;
     let pts = curves(runs, bin);
-    put("curves.csv", &curves_csv(&pts))?;
-    put("learning_curves.svg", &curves_svg(&pts, title)?)?;
-    let (svg, rows) = engagement_by_type(runs)?;
+    put_bytes("curves.csv", curves_csv(&pts).as_bytes())?;
+    put_bytes("learning_curves.svg", curves_svg(&pts, title)?.as_bytes())?;
+    if png {
+        put_bytes("learning_curves.png", &curves_png(&pts, title)?)?;
+    }
+    let (svg, png_bytes, rows) = engagement_by_type(runs, png)?;
+    if let Some(b) = png_bytes {
+        put_bytes("engagement.png", &b)?;
+    }
     let mut csv = String::from("condition,robot_type,engagement,captures\n");
     for (c, t, s, n) in rows {
         csv.push_str(&format!("{c},{t},{s},{n}\n"));
     }
-    put("engagement.csv", &csv)?;
-    put("engagement.svg", &svg)?;
+    put_bytes("engagement.csv", csv.as_bytes())?;
+    put_bytes("engagement.svg", svg.as_bytes())?;
     if let Some(first) = runs.first() {
         let p = Policies::load(&first.dir)?;
         let e = eval_episode(
@@ -361,9 +372,9 @@ fn write_report(
             e.status,
             f64::from(e.sim_steps) * p.built.arena.config.dt_s
         );
-        put(
+        put_bytes(
             "trajectory.svg",
-            &map_svg(&p.built.arena.map, db, &per, &title),
+            map_svg(&p.built.arena.map, db, &per, &title).as_bytes(),
         )?;
     }
     Ok(written)
@@ -381,6 +392,9 @@ pub(crate) struct ReportArgs {
     /// Episodes per learning-curve point [default: a twentieth of the shortest run]
     #[arg(long)]
     bin: Option<u64>,
+    /// Also write the charts as PNG (the map stays SVG)
+    #[arg(long)]
+    png: bool,
 }
 
 pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
@@ -399,7 +413,7 @@ pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
     }
     let bin = a.bin.unwrap_or((shortest / 20).max(1));
     let title = runs[0].config.run.map.clone();
-    let written = write_report(&runs, &a.out, bin, &title)?;
+    let written = write_report(&runs, &a.out, bin, &title, a.png)?;
     for p in written {
         println!("{}", p.display());
     }

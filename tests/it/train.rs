@@ -509,10 +509,15 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         "24",
         "--eval-episodes",
         "6",
+        "--png",
         "--out",
         out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for png in ["learning_curves.png", "engagement.png"] {
+        let b = std::fs::read(out.join(png)).unwrap();
+        assert_eq!(&b[1..4], b"PNG", "{png}");
+    }
     let table = stdout(&o);
     for needle in [
         "mixrl ",
