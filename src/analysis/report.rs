@@ -36,6 +36,18 @@ pub struct RunData {
     pub episodes: Vec<TrainEpisode>,
 }
 
+impl RunData {
+    /// Mean over its training episodes of the police's summed episode reward (NaN with none).
+    pub fn mean_train_reward(&self) -> f64 {
+        self.episodes.iter().map(|e| e.police_reward).sum::<f64>() / self.episodes.len() as f64
+    }
+
+    /// Share of its training episodes that ended in a capture (NaN with none).
+    pub fn train_success_rate(&self) -> f64 {
+        self.episodes.iter().filter(|e| e.success).count() as f64 / self.episodes.len() as f64
+    }
+}
+
 /// The condition a run stands for: `mixrl` (proficiency reward on), `maddpg` (off), with
 /// `_prior` when it used the optimizer's prior and `_vs_scripted` when the criminal was
 /// scripted.
@@ -387,6 +399,8 @@ mod tests {
             ),
             run("maddpg", 1, &[0.0, 0.0, 0.0, 0.0], &[false; 4]),
         ];
+        assert_eq!(runs[0].mean_train_reward(), 4.0);
+        assert_eq!(runs[0].train_success_rate(), 0.75);
         let c = curves(&runs, 2);
         assert_eq!(c.len(), 4);
         // mixrl bin 1: seed means 2 and 4 → mean 3, sd √2, half-width t(1)·√2/√2 = 12.706…

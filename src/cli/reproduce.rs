@@ -157,7 +157,8 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
     let t0 = std::time::Instant::now();
     let finished = Mutex::new(0usize);
     let timings = Mutex::new(Vec::new());
-    let results: Vec<anyhow::Result<()>> = pool(a.threads)?.install(|| {
+    let workers = pool(a.threads)?;
+    let results: Vec<anyhow::Result<()>> = workers.install(|| {
         plan.par_iter()
             .map(|(name, seed, dir, cfg)| -> anyhow::Result<()> {
                 let t = std::time::Instant::now();
@@ -199,7 +200,7 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
     let mut runs: Vec<RunData> = Vec::new();
     for (name, seed, dir, _) in &plan {
         let p = Policies::load(dir)?;
-        let eps = pool(a.threads)?.install(|| evaluate(&p, eval_n, *seed, &|| {}));
+        let eps = workers.install(|| evaluate(&p, eval_n, *seed, &|| {}));
         let s = summarize(&eps, p.config.run.team.len());
         let data = read_run(dir)?;
         let mean_reward =

@@ -316,9 +316,7 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
     let eps = p.install(|| evaluate(&pol, e.eval_episodes, e.seed, &|| {}));
     let s = summarize(&eps, pol.config.run.team.len());
     let data = read_run(&e.run_dir)?;
-    let n = data.episodes.len() as f64;
-    let reward = data.episodes.iter().map(|x| x.police_reward).sum::<f64>() / n;
-    let train_success = data.episodes.iter().filter(|x| x.success).count() as f64 / n;
+    let (reward, train_success) = (data.mean_train_reward(), data.train_success_rate());
     let text = format!(
         "index,condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate\n{},{},{},{},{},{},{},{}\n",
         e.index, e.condition, e.seed, data.episodes.len(), e.eval_episodes, s.success, reward, train_success

@@ -66,9 +66,10 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
 const SMALL: &str =
     "[maddpg]\nbatch_size = 64\nwarmup = 200\nupdate_every = 5\nbuffer_size = 500\nhidden = 16\n";
 
-fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+/// `train` on the tiny yard with the pair fleet against the scripted criminal.
+fn train_args(data: &Path, cfg: &Path, out: &Path) -> Vec<String> {
     let data_dir = data.join("data");
-    let mut args = vec![
+    [
         "train",
         "--data-dir",
         data_dir.to_str().unwrap(),
@@ -82,9 +83,15 @@ fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::O
         cfg.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    mixrl(&args)
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = train_args(data, cfg, out);
+    args.extend(extra.iter().map(|s| s.to_string()));
+    mixrl(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
 
 /// Every file under `dir` by relative path, with its bytes.
@@ -282,23 +289,8 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 
     let killed = tmp.join("killed");
-    let data_dir = tmp.join("data");
     let mut child = Command::new(env!("CARGO_BIN_EXE_mixrl"))
-        .args([
-            "train",
-            "--data-dir",
-            data_dir.to_str().unwrap(),
-            "--map",
-            "tiny",
-            "--fleet",
-            "pair",
-            "--criminal",
-            "scripted",
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            killed.to_str().unwrap(),
-        ])
+        .args(train_args(tmp, &cfg, &killed))
         .args(common)
         .stderr(std::process::Stdio::null())
         .spawn()
