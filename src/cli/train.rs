@@ -3,7 +3,6 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::{Args, ValueEnum};
 
@@ -336,11 +335,9 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     }
     let p = Policies::load(&a.run)?;
     let seed = a.seed.unwrap_or(p.config.run.seed);
-    let done = AtomicU64::new(0);
     let tty = std::io::stderr().is_terminal();
     let bar = (tty && a.episodes >= 50).then(|| indicatif::ProgressBar::new(a.episodes));
     let on_done = || {
-        done.fetch_add(1, Ordering::Relaxed);
         if let Some(b) = &bar {
             b.inc(1);
         }
