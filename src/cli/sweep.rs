@@ -364,6 +364,8 @@ fn emit(a: EmitArgs) -> anyhow::Result<Outcome> {
             s.push_str(&format!("#SBATCH --cpus-per-task={}\n", a.cpus));
             s.push_str(&format!("#SBATCH --time={}\n", a.time));
             s.push_str("#SBATCH --requeue\n");
+            // A requeued task appends to its log instead of replacing the first attempt's.
+            s.push_str("#SBATCH --open-mode=append\n");
             s.push_str(&format!("#SBATCH --output={}/%A_%a.out\n", logs.display()));
             if let Some(p) = &a.partition {
                 s.push_str(&format!("#SBATCH --partition={p}\n"));

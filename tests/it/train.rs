@@ -591,10 +591,9 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     assert!(curves.contains("\nmixrl,") && curves.contains("\nmaddpg,"));
 }
 
-#[test]
-fn a_sweep_runs_through_a_slurm_job_array_and_collects_every_entry() {
-    let data = tiny_data();
-    let tmp = data.path();
+/// Plans a 4-entry sweep (2 conditions × 2 seeds, 3 episodes each) on the tiny yard and
+/// writes its Slurm script; returns (manifest, script).
+fn plan_tiny_sweep(tmp: &Path) -> (PathBuf, PathBuf) {
     let cfg = write(tmp, "small.toml", SMALL);
     let sweep = tmp.join("sweep");
     let data_dir = tmp.join("data");
@@ -628,6 +627,48 @@ fn a_sweep_runs_through_a_slurm_job_array_and_collects_every_entry() {
         std::fs::read_to_string(&manifest).unwrap().lines().count(),
         5
     );
+    let script = sweep.join("job.sh");
+    let o = mixrl(&[
+        "sweep",
+        "emit",
+        "slurm",
+        "--manifest",
+        manifest.to_str().unwrap(),
+        "--out",
+        script.to_str().unwrap(),
+        "--cpus",
+        "1",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    (manifest, script)
+}
+
+/// `sweep collect` into DIR/results.csv: every one of the 4 entries, in manifest order.
+fn assert_tiny_sweep_collected(manifest: &Path) {
+    let merged = manifest.with_file_name("results.csv");
+    let o = mixrl(&[
+        "sweep",
+        "collect",
+        "--manifest",
+        manifest.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rows = std::fs::read_to_string(&merged).unwrap();
+    let lines: Vec<&str> = rows.lines().collect();
+    assert_eq!(lines.len(), 5, "{rows}");
+    assert!(
+        lines[1].starts_with("0,mixrl,1,3,3,") && lines[4].starts_with("3,maddpg,2,3,3,"),
+        "{rows}"
+    );
+}
+
+#[test]
+fn a_sweep_runs_through_a_slurm_job_array_and_collects_every_entry() {
+    let data = tiny_data();
+    let (manifest, script) = plan_tiny_sweep(data.path());
+    let tmp = data.path();
     let m = manifest.to_str().unwrap();
     let o = mixrl(&["sweep", "collect", "--manifest", m]);
     assert_eq!(o.status.code(), Some(1));
@@ -636,25 +677,12 @@ fn a_sweep_runs_through_a_slurm_job_array_and_collects_every_entry() {
         "{}",
         stderr(&o)
     );
-
-    let script = sweep.join("job.sh");
-    let o = mixrl(&[
-        "sweep",
-        "emit",
-        "slurm",
-        "--manifest",
-        m,
-        "--out",
-        script.to_str().unwrap(),
-        "--cpus",
-        "1",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let text = std::fs::read_to_string(&script).unwrap();
     assert!(
         text.starts_with("#!/bin/bash\n")
             && text.contains("#SBATCH --array=0-3\n")
-            && text.contains("#SBATCH --requeue")
+            && text.contains("#SBATCH --requeue\n")
+            && text.contains("#SBATCH --open-mode=append\n")
     );
     assert!(text.contains("--index \"$SLURM_ARRAY_TASK_ID\""));
     let o = mixrl(&["sweep", "emit", "shell", "--manifest", m]);
@@ -687,23 +715,55 @@ fn a_sweep_runs_through_a_slurm_job_array_and_collects_every_entry() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("[1] mixrl-s2: finished, skipped"), "{err}");
-    let merged = sweep.join("results.csv");
-    let o = mixrl(&[
-        "sweep",
-        "collect",
-        "--manifest",
-        m,
-        "--out",
-        merged.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let rows = std::fs::read_to_string(&merged).unwrap();
-    let lines: Vec<&str> = rows.lines().collect();
-    assert_eq!(lines.len(), 5, "{rows}");
-    assert!(
-        lines[1].starts_with("0,mixrl,1,3,3,") && lines[4].starts_with("3,maddpg,2,3,3,"),
-        "{rows}"
-    );
+    assert_tiny_sweep_collected(&manifest);
     let o = mixrl(&["sweep", "run", "--manifest", m, "--index", "4"]);
     assert_error(&o, &["--index", "outside 0..4"]);
+}
+
+/// The same job array through a real Slurm (Debian's `slurmctld` + `slurmd` on this one
+/// node) when a controller answers `sinfo`; skipped with a message otherwise. Submitted
+/// twice: the second array finds every entry finished and appends "skipped" to each log,
+/// which is what a requeued task does.
+#[test]
+fn a_sweep_runs_as_a_job_array_on_a_real_slurm_when_one_answers() {
+    let up = Command::new("sinfo")
+        .args(["-h", "-o", "%a %T"])
+        .output()
+        .is_ok_and(|o| {
+            o.status.success()
+                && String::from_utf8_lossy(&o.stdout)
+                    .lines()
+                    .any(|l| l.starts_with("up ") && !l.contains("down") && !l.contains("drain"))
+        });
+    if !up {
+        eprintln!("skipped: no Slurm controller answers sinfo with a node up");
+        return;
+    }
+    let data = tiny_data();
+    let (manifest, script) = plan_tiny_sweep(data.path());
+    for _ in 0..2 {
+        let o = Command::new("sbatch")
+            .args(["--wait", "--parsable"])
+            .arg(&script)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_tiny_sweep_collected(&manifest);
+    let logs = manifest.with_file_name("logs");
+    let mut texts: Vec<String> = std::fs::read_dir(&logs)
+        .unwrap()
+        .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap())
+        .collect();
+    texts.sort();
+    assert_eq!(texts.len(), 8, "one log per task and submission: {texts:?}");
+    let evaluated = texts
+        .iter()
+        .filter(|t| t.contains(": evaluated, success "))
+        .count();
+    let skipped = texts
+        .iter()
+        .filter(|t| t.contains(": finished, skipped"))
+        .count();
+    assert_eq!((evaluated, skipped), (4, 4), "{texts:?}");
 }
