@@ -203,16 +203,12 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
         let eps = workers.install(|| evaluate(&p, eval_n, *seed, &|| {}));
         let s = summarize(&eps, p.config.run.team.len());
         let data = read_run(dir)?;
-        let mean_reward =
-            data.episodes.iter().map(|e| e.police_reward).sum::<f64>() / data.episodes.len() as f64;
-        let train_success =
-            data.episodes.iter().filter(|e| e.success).count() as f64 / data.episodes.len() as f64;
         rows.push((
             name.to_string(),
             *seed,
             s.success,
-            mean_reward,
-            train_success,
+            data.mean_train_reward(),
+            data.train_success_rate(),
         ));
         runs.push(data);
     }
@@ -289,12 +285,21 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
         &[false, true, true, true, true],
         "  ",
     ));
-    text.push_str(&format!(
-        "  training wall time {train_wall:.1} s for {total} runs; the paper's figures are its reported numbers, for reference only\n"
-    ));
+    let mut t = timings.into_inner().expect("no panic holds it");
+    let trained_now: u64 = t.iter().map(|x| x.1).sum();
+    let all = total as u64 * episodes;
+    if trained_now == all {
+        text.push_str(&format!(
+            "  training wall time {train_wall:.1} s for {total} runs; the paper's figures are its reported numbers, for reference only\n"
+        ));
+    } else {
+        // Resumed or skipped runs: the wall time covers only what this invocation trained.
+        text.push_str(&format!(
+            "  training wall time {train_wall:.1} s for the {trained_now} of {all} episodes trained by this invocation (the rest by earlier ones; timing.csv per run); the paper's figures are its reported numbers, for reference only\n"
+        ));
+    }
     write_output(Some(&a.out.join("summary.txt")), &text)?;
     let mut timing = String::from("run,episodes_this_session,wall_s\n");
-    let mut t = timings.into_inner().expect("no panic holds it");
     t.sort_by(|x, y| x.0.cmp(&y.0));
     for (run, n, s) in t {
         timing.push_str(&format!("{run},{n},{s:.1}\n"));

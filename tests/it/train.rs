@@ -571,6 +571,12 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         "{}",
         stderr(&again)
     );
+    assert!(table.contains("training wall time ") && table.contains(" s for 6 runs;"));
+    assert!(
+        stdout(&again).contains(" s for the 0 of 144 episodes trained by this invocation"),
+        "{}",
+        stdout(&again)
+    );
     assert_eq!(
         std::fs::read_to_string(out.join("results.csv")).unwrap(),
         results
