@@ -223,16 +223,17 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
     write_output(Some(&a.out.join("results.csv")), &csv)?;
 
     let mut summary = String::from(
-        "condition,seeds,success_mean,success_ci_low,success_ci_high,reward_mean,reward_ci_low,reward_ci_high,paper_success,paper_reward\n",
+        "condition,seeds,success_mean,success_ci_low,success_ci_high,reward_mean,reward_ci_low,reward_ci_high,train_success_mean,train_success_ci_low,train_success_ci_high,paper_success,paper_reward\n",
     );
     let mut table_rows = Vec::new();
     for c in &CONDITIONS {
         let succ: Vec<f64> = rows.iter().filter(|r| r.0 == c.name).map(|r| r.2).collect();
         let rew: Vec<f64> = rows.iter().filter(|r| r.0 == c.name).map(|r| r.3).collect();
-        let (s, r) = (mean_ci(&succ), mean_ci(&rew));
+        let train: Vec<f64> = rows.iter().filter(|r| r.0 == c.name).map(|r| r.4).collect();
+        let (s, r, tr) = (mean_ci(&succ), mean_ci(&rew), mean_ci(&train));
         let paper = PAPER.iter().find(|p| p.0 == c.name);
         summary.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             c.name,
             s.n,
             s.mean,
@@ -241,6 +242,9 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
             r.mean,
             r.low(),
             r.high(),
+            tr.mean,
+            tr.low(),
+            tr.high(),
             paper.map_or("", |p| p.1),
             paper.map_or("", |p| p.2)
         ));
@@ -265,6 +269,7 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
             paper.map_or("—".into(), |p| p.1.to_string()),
             ci(r, false),
             paper.map_or("—".into(), |p| p.2.to_string()),
+            ci(tr, true),
         ]);
     }
     write_output(Some(&a.out.join("summary.csv")), &summary)?;
@@ -280,9 +285,10 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
             "success (paper)",
             "mean training episode reward (ours)",
             "reward (paper)",
+            "training captures (ours)",
         ],
         &table_rows,
-        &[false, true, true, true, true],
+        &[false, true, true, true, true, true],
         "  ",
     ));
     let mut t = timings.into_inner().expect("no panic holds it");

@@ -543,6 +543,10 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
             r[4].parse().unwrap(),
         );
         assert!((0.0..=1.0).contains(&m) && lo <= m && m <= hi, "{r:?}");
+        // Training capture rate over seeds: columns 8..=10, a share as well.
+        assert_eq!(r.len(), 13, "{r:?}");
+        let tm: f64 = r[8].parse().unwrap();
+        assert!((0.0..=1.0).contains(&tm), "{r:?}");
     }
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     // 24 episodes in bins of 24 / 20 = 1: 24 points per condition.
