@@ -1,4 +1,5 @@
-//! The map as SVG: terrain colours, sites, spawns, and an episode's trajectories.
+//! The map as SVG (hand-written, with tooltips) or PNG (plotters' bitmap backend):
+//! terrain colours, sites, spawns, and an episode's trajectories.
 
 use std::fmt::Write;
 
@@ -181,9 +182,215 @@ pub fn map_svg(
     s
 }
 
+/// [`map_svg`] as a PNG: the same layout, colours and legend, drawn with plotters' bitmap
+/// backend (text from the embedded DejaVu Sans, no system fonts).
+pub fn map_png(
+    map: &Map,
+    db: &Database,
+    trajectories: &[(String, String, Vec<[f64; 2]>)],
+    title: &str,
+) -> Result<Vec<u8>, String> {
+    use plotters::prelude::*;
+    let px = (800.0 / f64::from(map.width.max(map.height))).clamp(2.0, 16.0);
+    let (w, h) = (f64::from(map.width) * px, f64::from(map.height) * px);
+    let legend_h = 40.0 + 16.0 * (trajectories.len() as f64 / 3.0).ceil();
+    let (wi, hi) = (w.ceil() as u32, (h + legend_h).ceil() as u32);
+    let mut buf = vec![0u8; (wi * hi * 3) as usize];
+    super::plot::register_font()?;
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (wi, hi)).into_drawing_area();
+        root.fill(&WHITE).map_err(e)?;
+        let p = |x: f64, y: f64| (x.round() as i32, y.round() as i32);
+        for y in 0..map.height {
+            for x in 0..map.width {
+                let t = map.terrain(crate::db::Cell { x, y });
+                let (x0, y0) = (f64::from(x) * px, f64::from(y) * px);
+                root.draw(&Rectangle::new(
+                    [p(x0, y0), p(x0 + px, y0 + px)],
+                    rgb(terrain_colour(&db.terrain(t).name)).filled(),
+                ))
+                .map_err(e)?;
+            }
+        }
+        for a in &map.areas {
+            let (x0, y0) = (f64::from(a.x0) * px, f64::from(a.y0) * px);
+            let (x1, y1) = (f64::from(a.x1 + 1) * px, f64::from(a.y1 + 1) * px);
+            let corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)];
+            for side in corners.windows(2) {
+                // Dashes 6 on, 4 off, as in the SVG.
+                let (a0, a1) = (side[0], side[1]);
+                let len = (a1.0 - a0.0).hypot(a1.1 - a0.1);
+                let mut d = 0.0;
+                while d < len {
+                    let f0 = d / len;
+                    let f1 = ((d + 6.0) / len).min(1.0);
+                    let at = |f: f64| p(a0.0 + f * (a1.0 - a0.0), a0.1 + f * (a1.1 - a0.1));
+                    root.draw(&PathElement::new(vec![at(f0), at(f1)], rgb("#333333")))
+                        .map_err(e)?;
+                    d += 10.0;
+                }
+            }
+        }
+        let cell_c =
+            |c: crate::db::Cell| ((f64::from(c.x) + 0.5) * px, (f64::from(c.y) + 0.5) * px);
+        for site in &map.sois {
+            let (cx, cy) = cell_c(site.cell);
+            let r = px.max(4.0).round() as i32;
+            root.draw(&Circle::new(p(cx, cy), r, rgb("#ffd700").filled()))
+                .map_err(e)?;
+            root.draw(&Circle::new(p(cx, cy), r, BLACK)).map_err(e)?;
+        }
+        for (cells, colour) in [
+            (&map.police_spawns, rgb("#1f77b4")),
+            (&map.criminal_spawns, BLACK),
+        ] {
+            for c in cells {
+                let (cx, cy) = cell_c(*c);
+                root.draw(&Rectangle::new(
+                    [
+                        p(cx - px / 2.0, cy - px / 2.0),
+                        p(cx + px / 2.0, cy + px / 2.0),
+                    ],
+                    colour.mix(0.7).filled(),
+                ))
+                .map_err(e)?;
+            }
+        }
+        if let Some(d) = map.depot {
+            let (cx, cy) = cell_c(d);
+            root.draw(&Rectangle::new(
+                [p(cx - px, cy - px), p(cx + px, cy + px)],
+                rgb("#1f77b4").stroke_width(2),
+            ))
+            .map_err(e)?;
+        }
+        let scale = px / map.cell_size_m;
+        for (_, robot, pts) in trajectories {
+            let Some(last) = pts.last() else { continue };
+            let colour = rgb(robot_colour(robot));
+            root.draw(&PathElement::new(
+                pts.iter()
+                    .map(|q| p(q[0] * scale, q[1] * scale))
+                    .collect::<Vec<_>>(),
+                colour.mix(0.85).stroke_width(2),
+            ))
+            .map_err(e)?;
+            root.draw(&Circle::new(
+                p(last[0] * scale, last[1] * scale),
+                4,
+                colour.filled(),
+            ))
+            .map_err(e)?;
+        }
+        root.draw(&Text::new(
+            title.to_string(),
+            p(6.0, h + 4.0),
+            ("sans-serif", 14).into_font().color(&BLACK),
+        ))
+        .map_err(e)?;
+        for (k, (label, robot, _)) in trajectories.iter().enumerate() {
+            let x = 6.0 + (k % 3) as f64 * (w / 3.0);
+            let y = h + 36.0 + (k / 3) as f64 * 16.0;
+            root.draw(&PathElement::new(
+                vec![p(x, y - 4.0), p(x + 18.0, y - 4.0)],
+                rgb(robot_colour(robot)).stroke_width(3),
+            ))
+            .map_err(e)?;
+            root.draw(&Text::new(
+                format!("{label} ({robot})"),
+                p(x + 22.0, y - 12.0),
+                ("sans-serif", 12).into_font().color(&BLACK),
+            ))
+            .map_err(e)?;
+        }
+        root.present().map_err(e)?;
+    }
+    super::plot::encode_png(buf, wi, hi)
+}
+
+/// `#rrggbb` as a plotters colour (grey for anything else).
+fn rgb(hex: &str) -> plotters::style::RGBColor {
+    let c = |i: usize| {
+        hex.get(i..i + 2)
+            .and_then(|h| u8::from_str_radix(h, 16).ok())
+            .unwrap_or(0xd0)
+    };
+    if hex.len() == 7 && hex.starts_with('#') {
+        plotters::style::RGBColor(c(1), c(3), c(5))
+    } else {
+        plotters::style::RGBColor(0xd0, 0xd0, 0xd0)
+    }
+}
+
 fn xml(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_png_map_has_each_cells_terrain_colour_and_the_trajectory_on_top() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let data = crate::db::DataDir::resolve(Some(&root)).unwrap();
+        let db = data.database().unwrap();
+        let map = data.map("risman_plaza", &db).unwrap();
+        let px = (800.0 / f64::from(map.width.max(map.height))).clamp(2.0, 16.0);
+        // A straight trajectory along the middle of row 3, in metres.
+        let y_m = 3.5 * map.cell_size_m;
+        let x_end = f64::from(map.width) * map.cell_size_m * 0.5;
+        let traj = vec![(
+            "police1".to_string(),
+            "firefly".to_string(),
+            vec![[0.0, y_m], [x_end, y_m]],
+        )];
+        let png = map_png(&map, &db, &traj, "test").unwrap();
+        let img = image::load_from_memory(&png).unwrap().to_rgb8();
+        assert_eq!(img.width(), (f64::from(map.width) * px).ceil() as u32);
+        assert!(img.height() > (f64::from(map.height) * px) as u32);
+        let special: Vec<crate::db::Cell> = map
+            .police_spawns
+            .iter()
+            .chain(&map.criminal_spawns)
+            .chain(map.sois.iter().map(|s| &s.cell))
+            .copied()
+            .collect();
+        let near = |c: crate::db::Cell, o: &crate::db::Cell| {
+            c.x.abs_diff(o.x) <= 2 && c.y.abs_diff(o.y) <= 2
+        };
+        let mut checked = 0;
+        for y in (0..map.height).step_by(7) {
+            for x in (0..map.width).step_by(5) {
+                let c = crate::db::Cell { x, y };
+                let on_area_edge = map.areas.iter().any(|a| {
+                    (x == a.x0 || x == a.x1 || y == a.y0 || y == a.y1)
+                        && (a.x0..=a.x1).contains(&x)
+                        && (a.y0..=a.y1).contains(&y)
+                });
+                if y == 3 || on_area_edge || special.iter().any(|o| near(c, o)) {
+                    continue;
+                }
+                let centre = (
+                    ((f64::from(x) + 0.5) * px) as u32,
+                    ((f64::from(y) + 0.5) * px) as u32,
+                );
+                let want = rgb(terrain_colour(&db.terrain(map.terrain(c)).name));
+                let got = img.get_pixel(centre.0, centre.1).0;
+                assert_eq!(got, [want.0, want.1, want.2], "cell ({x}, {y})");
+                checked += 1;
+            }
+        }
+        assert!(checked > 20, "{checked}");
+        // The firefly's red line crosses cell (5, 3): its colour dominates there.
+        let q = img
+            .get_pixel((5.5 * px) as u32, (3.5 * px) as u32)
+            .0
+            .map(i32::from);
+        assert!(q[0] > 150 && q[1] < 120 && q[2] < 120, "{q:?}");
+    }
 }

@@ -13,7 +13,7 @@ mod stats;
 pub use compare::{
     agreement, optimizer_choice, scripted_subset_episode, Agreement, OptimizerChoice,
 };
-pub use mapsvg::{map_svg, robot_colour, terrain_colour};
+pub use mapsvg::{map_png, map_svg, robot_colour, terrain_colour};
 pub use plot::{
     band_chart_png, band_chart_svg, bar_chart_png, bar_chart_svg, line_chart_svg, BandPanel,
     BandSeries, Panel, Series,

@@ -366,7 +366,7 @@ fn draw_bars<DB: DrawingBackend>(
 /// Register the embedded DejaVu Sans as plotters' "sans-serif" (once): with the
 /// `ab_glyph` feature plotters lays out text, SVG included, with a registered font, so no
 /// system font is needed.
-fn register_font() -> Result<(), String> {
+pub(crate) fn register_font() -> Result<(), String> {
     static ONCE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     ONCE.get_or_init(|| {
         plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
@@ -375,7 +375,7 @@ fn register_font() -> Result<(), String> {
     .clone()
 }
 
-fn encode_png(buf: Vec<u8>, w: u32, h: u32) -> Result<Vec<u8>, String> {
+pub(crate) fn encode_png(buf: Vec<u8>, w: u32, h: u32) -> Result<Vec<u8>, String> {
     let img = image::RgbImage::from_raw(w, h, buf).ok_or("bitmap size")?;
     let mut out = std::io::Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageOutputFormat::Png)

@@ -11,7 +11,7 @@ use super::common::{fmt_sig, table, write_output};
 use super::train::{new_config, pool, summarize, CriminalArg, OnOff, PriorArg, TrainArgs};
 use super::Outcome;
 use crate::analysis::{
-    curves, curves_csv, curves_png, curves_svg, engagement_by_type, map_svg, mean_ci,
+    curves, curves_csv, curves_png, curves_svg, engagement_by_type, map_png, map_svg, mean_ci,
     merged_episodes_csv, read_run, RunData,
 };
 use crate::error::Error;
@@ -318,7 +318,7 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
 
 /// Write `episodes_all.csv`, `curves.csv`, `engagement.csv`, `learning_curves.svg`,
 /// `engagement.svg` and `trajectory.svg` (evaluation episode 0 of the first run) to `out`,
-/// and the charts as PNG too when `png`.
+/// and the charts and the map as PNG too when `png`.
 fn write_report(
     runs: &[RunData],
     out: &Path,
@@ -388,6 +388,13 @@ fn write_report(
             "trajectory.svg",
             map_svg(&p.built.arena.map, db, &per, &title).as_bytes(),
         )?;
+        if png {
+            put_bytes(
+                "trajectory.png",
+                &map_png(&p.built.arena.map, db, &per, &title)
+                    .map_err(|e| Error::request(format!("plot: {e}")))?,
+            )?;
+        }
     }
     Ok(written)
 }

@@ -506,7 +506,7 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    for png in ["learning_curves.png", "engagement.png"] {
+    for png in ["learning_curves.png", "engagement.png", "trajectory.png"] {
         let b = std::fs::read(out.join(png)).unwrap();
         assert_eq!(&b[1..4], b"PNG", "{png}");
     }
