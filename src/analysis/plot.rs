@@ -157,7 +157,8 @@ fn band_size(n: usize) -> (u32, u32) {
     (860, 340 * n.max(1) as u32)
 }
 
-/// Draw `panels` stacked vertically: each series a line with its band at 25% opacity;
+/// Draw `panels` stacked vertically: each series a line with its band at 25% opacity (x
+/// labels as whole numbers: training episodes);
 /// returns the SVG text.
 pub fn band_chart_svg(panels: &[BandPanel], x_label: &str) -> Result<String, String> {
     register_font()?;
@@ -216,6 +217,7 @@ fn draw_bands<DB: DrawingBackend>(
             chart
                 .configure_mesh()
                 .x_desc(x_label)
+                .x_label_formatter(&|x| format!("{x:.0}"))
                 .y_desc(&panel.y_label)
                 .draw()
                 .map_err(|e| e.to_string())?;

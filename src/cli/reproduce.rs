@@ -305,10 +305,23 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
         ));
     }
     write_output(Some(&a.out.join("summary.txt")), &text)?;
+    // A run this invocation found finished keeps the row of the invocation that trained it.
+    let earlier = std::fs::read_to_string(a.out.join("timing.csv")).unwrap_or_default();
     let mut timing = String::from("run,episodes_this_session,wall_s\n");
     t.sort_by(|x, y| x.0.cmp(&y.0));
     for (run, n, s) in t {
-        timing.push_str(&format!("{run},{n},{s:.1}\n"));
+        let kept = (n == 0)
+            .then(|| {
+                earlier
+                    .lines()
+                    .skip(1)
+                    .find(|l| l.split(',').next() == Some(run.as_str()))
+            })
+            .flatten();
+        match kept {
+            Some(line) => timing.push_str(&format!("{line}\n")),
+            None => timing.push_str(&format!("{run},{n},{s:.1}\n")),
+        }
     }
     write_output(Some(&a.out.join("timing.csv")), &timing)?;
     write_report(&runs, &a.out, (episodes / 20).max(1), &a.map, a.png)?;

@@ -576,6 +576,16 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         stderr(&again)
     );
     assert!(table.contains("training wall time ") && table.contains(" s for 6 runs;"));
+    // timing.csv keeps the training invocation's rows for runs the rerun found finished.
+    let timing = std::fs::read_to_string(out.join("timing.csv")).unwrap();
+    assert_eq!(timing.lines().count(), 7, "{timing}");
+    assert!(
+        timing
+            .lines()
+            .skip(1)
+            .all(|l| l.split(',').nth(1) == Some("24")),
+        "{timing}"
+    );
     assert!(
         stdout(&again).contains(" s for the 0 of 144 episodes trained by this invocation"),
         "{}",
