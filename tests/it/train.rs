@@ -493,14 +493,11 @@ fn compare_finds_the_optimizers_team_when_it_alone_pursues_and_not_otherwise() {
 fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("rq");
-    // --quick with fewer episodes than its 300, to keep CI short.
+    // The real --quick: 3 conditions × 2 seeds × 300 episodes, 100 evaluation episodes
+    // (about 40 s in the test profile on 2 cores).
     let o = mixrl(&[
         "reproduce",
         "--quick",
-        "--episodes",
-        "24",
-        "--eval-episodes",
-        "6",
         "--png",
         "--out",
         out.to_str().unwrap(),
@@ -549,26 +546,17 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         assert!((0.0..=1.0).contains(&tm), "{r:?}");
     }
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
-    // 24 episodes in bins of 24 / 20 = 1: 24 points per condition.
-    assert_eq!(curves.lines().count(), 1 + 3 * 24);
+    // 300 episodes in bins of 300 / 20 = 15: 20 points per condition.
+    assert_eq!(curves.lines().count(), 1 + 3 * 20);
     for svg in ["learning_curves.svg", "engagement.svg", "trajectory.svg"] {
         let text = std::fs::read_to_string(out.join(svg)).unwrap();
         let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{svg}: {e}"));
         assert_eq!(doc.root_element().tag_name().name(), "svg");
     }
     let episodes_all = std::fs::read_to_string(out.join("episodes_all.csv")).unwrap();
-    assert_eq!(episodes_all.lines().count(), 1 + 6 * 24);
+    assert_eq!(episodes_all.lines().count(), 1 + 6 * 300);
     // Rerunning skips the finished runs and gives the same results.
-    let again = mixrl(&[
-        "reproduce",
-        "--quick",
-        "--episodes",
-        "24",
-        "--eval-episodes",
-        "6",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let again = mixrl(&["reproduce", "--quick", "--out", out.to_str().unwrap()]);
     assert_eq!(again.status.code(), Some(0), "{}", stderr(&again));
     assert!(
         stderr(&again).contains("0 episodes this session"),
@@ -583,11 +571,11 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         timing
             .lines()
             .skip(1)
-            .all(|l| l.split(',').nth(1) == Some("24")),
+            .all(|l| l.split(',').nth(1) == Some("300")),
         "{timing}"
     );
     assert!(
-        stdout(&again).contains(" s for the 0 of 144 episodes trained by this invocation"),
+        stdout(&again).contains(" s for the 0 of 1800 episodes trained by this invocation"),
         "{}",
         stdout(&again)
     );
