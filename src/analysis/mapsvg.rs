@@ -107,6 +107,19 @@ pub(crate) fn map_layers(s: &mut String, map: &Map, db: &Database, px: f64) {
     }
 }
 
+/// The figure's geometry for `map` with `n` trajectories in the legend: pixels per cell,
+/// the map's width and height in pixels, and the legend's height below it.
+fn layout(map: &Map, n: usize) -> (f64, f64, f64, f64) {
+    let px = (800.0 / f64::from(map.width.max(map.height))).clamp(2.0, 16.0);
+    let legend_h = 40.0 + 16.0 * (n as f64 / 3.0).ceil();
+    (
+        px,
+        f64::from(map.width) * px,
+        f64::from(map.height) * px,
+        legend_h,
+    )
+}
+
 /// Draw `map` (one pixel block of `px` per cell side) and, if given, trajectories
 /// `(label, robot type name, positions in metres)`.
 pub fn map_svg(
@@ -115,9 +128,7 @@ pub fn map_svg(
     trajectories: &[(String, String, Vec<[f64; 2]>)],
     title: &str,
 ) -> String {
-    let px = (800.0 / f64::from(map.width.max(map.height))).clamp(2.0, 16.0);
-    let (w, h) = (f64::from(map.width) * px, f64::from(map.height) * px);
-    let legend_h = 40.0 + 16.0 * (trajectories.len() as f64 / 3.0).ceil();
+    let (px, w, h, legend_h) = layout(map, trajectories.len());
     let mut s = String::new();
     let _ = write!(
         s,
@@ -191,9 +202,7 @@ pub fn map_png(
     title: &str,
 ) -> Result<Vec<u8>, String> {
     use plotters::prelude::*;
-    let px = (800.0 / f64::from(map.width.max(map.height))).clamp(2.0, 16.0);
-    let (w, h) = (f64::from(map.width) * px, f64::from(map.height) * px);
-    let legend_h = 40.0 + 16.0 * (trajectories.len() as f64 / 3.0).ceil();
+    let (px, w, h, legend_h) = layout(map, trajectories.len());
     let (wi, hi) = (w.ceil() as u32, (h + legend_h).ceil() as u32);
     let mut buf = vec![0u8; (wi * hi * 3) as usize];
     super::plot::register_font()?;
@@ -340,7 +349,7 @@ mod tests {
         let data = crate::db::DataDir::resolve(Some(&root)).unwrap();
         let db = data.database().unwrap();
         let map = data.map("risman_plaza", &db).unwrap();
-        let px = (800.0 / f64::from(map.width.max(map.height))).clamp(2.0, 16.0);
+        let (px, ..) = layout(&map, 1);
         // A straight trajectory along the middle of row 3, in metres.
         let y_m = 3.5 * map.cell_size_m;
         let x_end = f64::from(map.width) * map.cell_size_m * 0.5;

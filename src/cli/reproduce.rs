@@ -227,10 +227,15 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
     );
     let mut table_rows = Vec::new();
     for c in &CONDITIONS {
-        let succ: Vec<f64> = rows.iter().filter(|r| r.0 == c.name).map(|r| r.2).collect();
-        let rew: Vec<f64> = rows.iter().filter(|r| r.0 == c.name).map(|r| r.3).collect();
-        let train: Vec<f64> = rows.iter().filter(|r| r.0 == c.name).map(|r| r.4).collect();
-        let (s, r, tr) = (mean_ci(&succ), mean_ci(&rew), mean_ci(&train));
+        let mine: Vec<_> = rows.iter().filter(|r| r.0 == c.name).collect();
+        let over_seeds = |f: fn(&(String, u64, f64, f64, f64)) -> f64| {
+            mean_ci(&mine.iter().map(|r| f(r)).collect::<Vec<f64>>())
+        };
+        let (s, r, tr) = (
+            over_seeds(|r| r.2),
+            over_seeds(|r| r.3),
+            over_seeds(|r| r.4),
+        );
         let paper = PAPER.iter().find(|p| p.0 == c.name);
         summary.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
