@@ -8,7 +8,9 @@ use clap::Args;
 use rayon::prelude::*;
 
 use super::common::{fmt_sig, table, write_output};
-use super::train::{new_config, pool, summarize, CriminalArg, OnOff, PriorArg, TrainArgs};
+use super::train::{
+    new_config, pool, summarize, CriminalArg, OnOff, PresetArg, PriorArg, TrainArgs,
+};
 use super::Outcome;
 use crate::analysis::{
     curves, curves_csv, curves_png, curves_svg, engagement_by_type, map_png, map_svg, mean_ci,
@@ -49,6 +51,9 @@ pub(crate) struct ReproduceArgs {
     /// Training config for every run (TOML, as `train --config`) [default: the built-in defaults; the quick config with --quick]
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+    /// Training preset of every run (as `train --preset`)
+    #[arg(long, value_enum, default_value = "paper")]
+    preset: PresetArg,
     /// Output directory (runs/ inside it; rerunning resumes unfinished runs and skips finished ones)
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -133,6 +138,7 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
                 area: None,
                 criminal: CriminalArg::Learned,
                 config: config.clone(),
+                preset: a.preset,
                 checkpoint_every: (episodes / 4).max(1),
                 out: Some(dir.clone()),
                 threads: None,

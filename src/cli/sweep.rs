@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Subcommand, ValueEnum};
 
 use super::common::write_output;
-use super::train::{new_config, pool, summarize, CriminalArg, OnOff, PriorArg, TrainArgs};
+use super::train::{
+    new_config, pool, summarize, CriminalArg, OnOff, PresetArg, PriorArg, TrainArgs,
+};
 use super::Outcome;
 use crate::analysis::read_run;
 use crate::db::write_atomic;
@@ -295,6 +297,7 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
                 CriminalArg::Learned
             },
             config: (!e.config.is_empty()).then(|| PathBuf::from(&e.config)),
+            preset: PresetArg::Paper,
             checkpoint_every: (e.episodes / 10).max(1),
             out: Some(e.run_dir.clone()),
             threads: None,

@@ -14,8 +14,8 @@ use crate::db::{DataDir, Scenario};
 use crate::error::Error;
 use crate::proficiency::wilson;
 use crate::rl::{
-    default_max_steps, evaluate, CriminalKind, EvalEpisode, Policies, PriorKind, Run, RunConfig,
-    RunSpec, TrainFile,
+    default_max_steps, evaluate_against, CriminalKind, CriminalMode, EvalEpisode, Policies, Preset,
+    PriorKind, Run, RunConfig, RunSpec, TrainFile,
 };
 use crate::sim::{Arena, Status};
 
@@ -29,7 +29,7 @@ pub(crate) enum OnOff {
 #[derive(Debug, Args)]
 pub(crate) struct TrainArgs {
     /// Continue the killed or unfinished run in DIR from its last checkpoint (every other option comes from DIR/config.toml)
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "out", "checkpoint_every", "area"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "preset", "out", "checkpoint_every", "area"])]
     pub(crate) resume: Option<PathBuf>,
     /// Map: a bundled name or a path
     #[arg(long, default_value = "risman_plaza")]
@@ -58,9 +58,12 @@ pub(crate) struct TrainArgs {
     /// Who controls the criminal
     #[arg(long, value_enum, default_value = "learned")]
     pub(crate) criminal: CriminalArg,
-    /// Training config (TOML with optional [sim] and [maddpg] tables; see README)
+    /// Training config (TOML with optional [sim], [maddpg] and [learn] tables; its keys override the preset's)
     #[arg(long, value_name = "FILE")]
     pub(crate) config: Option<PathBuf>,
+    /// Named training values to start from: `paper` (the formulas as written, openai/maddpg's hyper-parameters) or `tuned` (chosen by measurement; docs/training.md)
+    #[arg(long, value_enum, default_value = "paper")]
+    pub(crate) preset: PresetArg,
     /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.9 GB on the plaza task)
     #[arg(long, default_value_t = 5000, value_name = "N")]
     pub(crate) checkpoint_every: u64,
@@ -76,6 +79,28 @@ pub(crate) struct TrainArgs {
     /// Stop after this many episodes of the run as if killed (for tests of --resume)
     #[arg(long, hide = true)]
     pub(crate) stop_after: Option<u64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum OpponentArg {
+    Own,
+    Trained,
+    Scripted,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum PresetArg {
+    Paper,
+    Tuned,
+}
+
+impl From<PresetArg> for Preset {
+    fn from(p: PresetArg) -> Self {
+        match p {
+            PresetArg::Paper => Preset::Paper,
+            PresetArg::Tuned => Preset::Tuned,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -145,9 +170,10 @@ pub(crate) fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
     if a.checkpoint_every == 0 {
         return Err(Error::request("--checkpoint-every: must be at least 1").into());
     }
+    let preset = Preset::from(a.preset);
     let file = match &a.config {
-        Some(p) => TrainFile::load(p)?,
-        None => TrainFile::default(),
+        Some(p) => TrainFile::load_over(p, preset)?,
+        None => TrainFile::preset(preset),
     };
     let mut sim = file.sim.clone();
     if !file.sets_max_steps {
@@ -180,9 +206,11 @@ pub(crate) fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
                 CriminalArg::Scripted => CriminalKind::Scripted,
             },
             checkpoint_every: a.checkpoint_every,
+            preset,
         },
         sim,
         maddpg: file.maddpg,
+        learn: file.learn,
     })
 }
 
@@ -281,6 +309,9 @@ pub(crate) struct EvalArgs {
     /// Worker threads [default: all cores]; results do not depend on it
     #[arg(long)]
     threads: Option<usize>,
+    /// Criminal to evaluate against: the run's own (`trained` when it learned one, else `scripted`), or the named one
+    #[arg(long, value_enum, default_value = "own")]
+    opponent: OpponentArg,
     /// Output format
     #[arg(long, value_enum, default_value = "table")]
     format: Format,
@@ -342,7 +373,20 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
             b.inc(1);
         }
     };
-    let eps = pool(a.threads)?.install(|| evaluate(&p, a.episodes, seed, &on_done));
+    let opponent = match a.opponent {
+        OpponentArg::Own => p.config.run.criminal.into(),
+        OpponentArg::Scripted => CriminalMode::Scripted,
+        OpponentArg::Trained if p.has_learned_criminal() => CriminalMode::Learned,
+        OpponentArg::Trained => {
+            return Err(Error::request(format!(
+                "--opponent trained: {} trained against the scripted criminal; it has no co-trained one",
+                a.run.display()
+            ))
+            .into())
+        }
+    };
+    let eps =
+        pool(a.threads)?.install(|| evaluate_against(&p, opponent, a.episodes, seed, &on_done));
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -417,6 +461,9 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
                 fmt_sig(s.police_reward, 4),
                 fmt_sig(s.criminal_reward, 4),
             );
+            if opponent != CriminalMode::from(run.criminal) {
+                out.push_str("  (against the scripted criminal, not the co-trained one)\n");
+            }
             let rows: Vec<Vec<String>> = run
                 .team
                 .iter()

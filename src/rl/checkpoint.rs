@@ -125,17 +125,17 @@ fn serialize(tensors: Vec<(&str, &[f32], Vec<usize>)>, info: &str) -> Result<Vec
 
 fn model_tensors(t: &Trainer) -> Vec<(&str, &[f32], Vec<usize>)> {
     let m = &t.model;
-    let a = m.agents;
+    let (a, ac) = (m.agents, m.critic.agents);
     let (pa, pc) = (m.actor.shape.len(), m.critic.shape.len());
     vec![
         ("actor", &m.actor.params[..], vec![a, pa]),
-        ("critic", &m.critic.params[..], vec![a, pc]),
+        ("critic", &m.critic.params[..], vec![ac, pc]),
         ("target_actor", &m.target_actor.params[..], vec![a, pa]),
-        ("target_critic", &m.target_critic.params[..], vec![a, pc]),
+        ("target_critic", &m.target_critic.params[..], vec![ac, pc]),
         ("actor.adam_m", &m.actor_opt.m[..], vec![a, pa]),
         ("actor.adam_v", &m.actor_opt.v[..], vec![a, pa]),
-        ("critic.adam_m", &m.critic_opt.m[..], vec![a, pc]),
-        ("critic.adam_v", &m.critic_opt.v[..], vec![a, pc]),
+        ("critic.adam_m", &m.critic_opt.m[..], vec![ac, pc]),
+        ("critic.adam_v", &m.critic_opt.v[..], vec![ac, pc]),
     ]
 }
 
@@ -336,7 +336,8 @@ impl Loaded {
         let a = t.model.agents;
         let (sa, sc) = (t.model.actor.shape, t.model.critic.shape);
         let ga = |n: &str| tensor(&st, &path, n, &[a, sa.len()]);
-        let gc = |n: &str| tensor(&st, &path, n, &[a, sc.len()]);
+        let ac = t.model.critic.agents;
+        let gc = |n: &str| tensor(&st, &path, n, &[ac, sc.len()]);
         let (actor, target_actor, am, av) = (
             ga("actor")?,
             ga("target_actor")?,

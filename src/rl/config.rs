@@ -2,6 +2,18 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The update rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Algorithm {
+    /// MADDPG (Lowe et al. 2017).
+    #[default]
+    Maddpg,
+    /// MATD3 (Ackermann et al. 2019): twin critics with the smaller in the target, target
+    /// policy smoothing, delayed actor and target updates.
+    Matd3,
+}
+
 /// Hyper-parameters of MADDPG training. Defaults are openai/maddpg's where it has one.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -31,6 +43,16 @@ pub struct MaddpgConfig {
     /// Weight of the engagement (objective) reward of police robots outside the prior's
     /// team, with `--prior optimizer`; robots in the team have weight 1. Default 0.5.
     pub prior_other_weight: f64,
+    /// Update rule: `maddpg` (default) or `matd3`.
+    pub algorithm: Algorithm,
+    /// MATD3: actor and target updates every this many critic updates. Default 2.
+    pub policy_delay: u64,
+    /// MATD3: standard deviation of the target policy smoothing noise. Default 0.2.
+    pub target_noise: f64,
+    /// MATD3: the smoothing noise is clipped to ± this. Default 0.5.
+    pub target_noise_clip: f64,
+    /// Weight of the actors' pre-tanh output penalty (openai/maddpg's 1e-3). Default 0.001.
+    pub actor_reg: f64,
 }
 
 impl Default for MaddpgConfig {
@@ -48,6 +70,11 @@ impl Default for MaddpgConfig {
             noise_std: 0.1,
             action_repeat: 5,
             prior_other_weight: 0.5,
+            algorithm: Algorithm::Maddpg,
+            policy_delay: 2,
+            target_noise: 0.2,
+            target_noise_clip: 0.5,
+            actor_reg: 1e-3,
         }
     }
 }
@@ -76,6 +103,18 @@ impl MaddpgConfig {
                 "noise_std",
                 format!("{} must be finite and at least 0", self.noise_std),
             ));
+        }
+        for (k, v) in [
+            ("target_noise", self.target_noise),
+            ("target_noise_clip", self.target_noise_clip),
+            ("actor_reg", self.actor_reg),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((k, format!("{v} must be finite and at least 0")));
+            }
+        }
+        if self.policy_delay == 0 {
+            return Err(("policy_delay", "must be at least 1".into()));
         }
         if !(0.0..=1.0).contains(&self.prior_other_weight) {
             return Err((

@@ -3,8 +3,18 @@
 
 use std::sync::Arc;
 
+use super::learn::{ActionMode, LearnConfig, Shaping};
 use crate::db::RobotTypeId;
-use crate::sim::{Arena, Episode, Reward, Status};
+use crate::sim::{
+    criminal, criminal_velocity, steer, Arena, Episode, Reward, ScriptedPolice, Status,
+    POS_SCALE_M, VEL_SCALE,
+};
+
+/// Scale of a sighting's age in observations, seconds.
+const AGE_SCALE_S: f64 = 10.0;
+/// Scale of the close-range copy of a sighting's relative position, metres (clipped to
+/// ±1): the last metres before a capture, which / 50 m leaves at a few hundredths.
+const NEAR_SCALE_M: f64 = 5.0;
 
 /// How rewards are composed.
 #[derive(Debug, Clone, PartialEq)]
@@ -36,10 +46,50 @@ impl RewardSpec {
         }
     }
 
-    /// The training reward of agent `i` (police first, the criminal last) for one step.
-    pub fn compose(&self, i: usize, r: &Reward) -> f64 {
+    /// The per-simulator-step part of agent `i`'s reward (police first, the criminal
+    /// last) under `learn`: in the paper forms w_i·objective + R_position (when on); a
+    /// potential form leaves its term to [`RewardSpec::potential`] (only the objective's
+    /// terminal part is paid per step).
+    pub fn per_step(&self, learn: &LearnConfig, i: usize, r: &Reward) -> f64 {
         let w = self.weights.get(i).copied().unwrap_or(1.0);
-        w * r.objective + if self.proficiency { r.position } else { 0.0 }
+        let objective = match learn.objective {
+            Shaping::Paper => r.objective,
+            Shaping::Potential => r.terminal,
+        };
+        let position = match (self.proficiency, learn.position) {
+            (true, Shaping::Paper) => r.position,
+            _ => 0.0,
+        };
+        w * objective + position
+    }
+
+    /// Agent `i`'s potential Φ in a state whose raw terms are `terms` (every agent's),
+    /// with `quorum` police needed; 0 for the terms in paper form.
+    pub fn potential(
+        &self,
+        learn: &LearnConfig,
+        weights: (f64, f64),
+        quorum: usize,
+        i: usize,
+        terms: &[Reward],
+    ) -> f64 {
+        let w = self.weights.get(i).copied().unwrap_or(1.0);
+        let n_police = terms.len() - 1;
+        let mut phi = 0.0;
+        if learn.objective == Shaping::Potential {
+            phi += if i == n_police {
+                -learn.own_weight * terms[i].distance_m
+            } else {
+                let mut d: Vec<f64> = terms[..n_police].iter().map(|r| r.distance_m).collect();
+                d.sort_by(f64::total_cmp);
+                let dq = d.get(quorum.max(1) - 1).copied().unwrap_or(0.0);
+                -w * (learn.own_weight * terms[i].distance_m + learn.quorum_weight * dq)
+            };
+        }
+        if self.proficiency && learn.position == Shaping::Potential && i < n_police {
+            phi += weights.0 * terms[i].velocity_term + weights.1 * terms[i].observation_term;
+        }
+        phi
     }
 }
 
@@ -62,6 +112,13 @@ pub struct TrainEnv {
     action_repeat: u32,
     episode: Episode,
     trajectory: Option<Vec<Vec<[f64; 2]>>>,
+    learn: LearnConfig,
+    /// Discount per control step (for potential-form shaping).
+    discount: f64,
+    /// Potential of every agent in the current state.
+    phi: Vec<f64>,
+    /// The team's last sighting of the criminal: position, velocity, simulator step.
+    last_seen: Option<([f64; 2], [f64; 2], u32)>,
 }
 
 impl TrainEnv {
@@ -80,13 +137,59 @@ impl TrainEnv {
             "one weight per police robot"
         );
         let episode = Episode::new(arena.clone(), &team, seed);
-        Self {
+        let mut env = Self {
             arena,
             team,
             spec,
             action_repeat,
             episode,
             trajectory: None,
+            learn: LearnConfig::default(),
+            discount: 0.95,
+            phi: Vec::new(),
+            last_seen: None,
+        };
+        env.start();
+        env
+    }
+
+    /// Use `learn`'s reward forms, action meaning and observations, with the learner's
+    /// discount per control step `discount`; takes effect from the next reset.
+    pub fn with_learn(mut self, learn: LearnConfig, discount: f64) -> Self {
+        self.learn = learn;
+        self.discount = discount;
+        self.start();
+        self
+    }
+
+    fn potentials(&self) -> Vec<f64> {
+        let terms = self.episode.terms();
+        let cfg = &self.arena.config;
+        (0..self.n_agents())
+            .map(|i| {
+                self.spec.potential(
+                    &self.learn,
+                    (cfg.position_beta, cfg.position_gamma),
+                    cfg.quorum as usize,
+                    i,
+                    &terms,
+                )
+            })
+            .collect()
+    }
+
+    fn start(&mut self) {
+        self.last_seen = None;
+        self.note_sighting();
+        self.phi = self.potentials();
+    }
+
+    fn note_sighting(&mut self) {
+        let ep = &self.episode;
+        let t = ep.target();
+        if (0..t).any(|i| ep.sees(i, t)) {
+            let c = &ep.agents()[t];
+            self.last_seen = Some((c.pos, c.vel, ep.steps()));
         }
     }
 
@@ -110,6 +213,7 @@ impl TrainEnv {
     /// Start a new episode from `seed`.
     pub fn reset(&mut self, seed: u64) {
         self.episode = Episode::new(self.arena.clone(), &self.team, seed);
+        self.start();
         if let Some(t) = self.trajectory.as_mut() {
             t.clear();
         }
@@ -128,32 +232,137 @@ impl TrainEnv {
 
     /// Length of one agent's observation.
     pub fn obs_len(&self) -> usize {
-        self.arena.obs_len(self.team.len())
+        self.arena.obs_len(self.team.len()) + self.learn.extra_obs()
     }
 
-    /// Every agent's observation, concatenated, into `out` (n_agents × obs_len).
+    /// Every agent's observation, concatenated, into `out` (n_agents × obs_len): the
+    /// simulator's, then with shared sightings (police only; zeros for the criminal) the
+    /// team's last sighting: known flag, relative position / 50 m, velocity / 10 m/s, age
+    /// / 10 s, relative position / 5 m clipped to ±1.
     pub fn observe(&self, out: &mut [f32]) {
         let len = self.obs_len();
+        let base = self.arena.obs_len(self.team.len());
+        let t = self.episode.target();
         for (i, chunk) in out.chunks_mut(len).enumerate() {
-            self.episode.observe_into(i, chunk);
+            self.episode.observe_into(i, &mut chunk[..base]);
+            if self.learn.share_sightings {
+                let extra = &mut chunk[base..];
+                extra.fill(0.0);
+                if let (true, Some((p, v, at))) = (i < t, self.last_seen) {
+                    let a = &self.episode.agents()[i];
+                    let age = f64::from(self.episode.steps() - at) * self.arena.config.dt_s;
+                    let vals = [
+                        1.0,
+                        (p[0] - a.pos[0]) / POS_SCALE_M,
+                        (p[1] - a.pos[1]) / POS_SCALE_M,
+                        v[0] / VEL_SCALE,
+                        v[1] / VEL_SCALE,
+                        age / AGE_SCALE_S,
+                        ((p[0] - a.pos[0]) / NEAR_SCALE_M).clamp(-1.0, 1.0),
+                        ((p[1] - a.pos[1]) / NEAR_SCALE_M).clamp(-1.0, 1.0),
+                    ];
+                    for (x, y) in extra.iter_mut().zip(vals) {
+                        *x = y as f32;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The scripted criminal's action now, in the learner's action space (an acceleration
+    /// command, or its wanted velocity over v_max).
+    pub fn scripted_criminal_action(&self) -> [f64; 2] {
+        match self.learn.action {
+            ActionMode::Acceleration => criminal(&self.episode),
+            ActionMode::Velocity => {
+                let c = &self.episode.agents()[self.episode.target()];
+                let vmax = self.arena.capability_at(c.robot, c.pos).v_max;
+                let v = criminal_velocity(&self.episode);
+                if vmax > 0.0 {
+                    [v[0] / vmax, v[1] / vmax]
+                } else {
+                    [0.0; 2]
+                }
+            }
+        }
+    }
+
+    /// The scripted police's actions now (one per police robot), in the learner's action
+    /// space: for demonstrations.
+    pub fn scripted_police_actions(&self, police: &mut ScriptedPolice) -> Vec<[f64; 2]> {
+        let want = police.wanted_velocities(&self.episode);
+        want.iter()
+            .enumerate()
+            .map(|(i, v)| match self.learn.action {
+                ActionMode::Acceleration => steer(&self.episode, i, *v),
+                ActionMode::Velocity => {
+                    let a = &self.episode.agents()[i];
+                    let vmax = self.arena.capability_at(a.robot, a.pos).v_max;
+                    if vmax > 0.0 {
+                        [v[0] / vmax, v[1] / vmax]
+                    } else {
+                        [0.0; 2]
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// The simulator's acceleration commands for `actions` under the action mode.
+    fn commands(&self, actions: &[[f64; 2]]) -> Vec<[f64; 2]> {
+        match self.learn.action {
+            ActionMode::Acceleration => actions.to_vec(),
+            ActionMode::Velocity => actions
+                .iter()
+                .enumerate()
+                .map(|(i, a)| {
+                    let ag = &self.episode.agents()[i];
+                    let vmax = self.arena.capability_at(ag.robot, ag.pos).v_max;
+                    let a = a.map(|x| {
+                        if x.is_finite() {
+                            x.clamp(-1.0, 1.0)
+                        } else {
+                            0.0
+                        }
+                    });
+                    let n = (a[0] * a[0] + a[1] * a[1]).sqrt().max(1.0);
+                    steer(&self.episode, i, [a[0] / n * vmax, a[1] / n * vmax])
+                })
+                .collect(),
         }
     }
 
     /// Hold `actions` for one control period (`action_repeat` simulator steps, fewer if
-    /// the episode ends).
+    /// the episode ends). An action mode other than acceleration is applied anew at every
+    /// simulator step; potential-form shaping is paid once per control period.
     pub fn step(&mut self, actions: &[[f64; 2]]) -> ControlStep {
         let mut rewards = vec![0.0; self.n_agents()];
+        let shaped =
+            self.learn.objective == Shaping::Potential || self.learn.position == Shaping::Potential;
         for _ in 0..self.action_repeat {
             if self.episode.status() != Status::Running {
                 break;
             }
-            let r = self.episode.step(actions);
+            let cmd = self.commands(actions);
+            let r = self.episode.step(&cmd);
             for (i, x) in r.iter().enumerate() {
-                rewards[i] += self.spec.compose(i, x);
+                rewards[i] += self.spec.per_step(&self.learn, i, x);
             }
+            self.note_sighting();
             self.snapshot();
         }
         let s = self.episode.status();
+        if shaped {
+            let next = if s.terminated() {
+                vec![0.0; self.n_agents()]
+            } else {
+                self.potentials()
+            };
+            for (i, r) in rewards.iter_mut().enumerate() {
+                *r += self.discount * next[i] - self.phi[i];
+            }
+            self.phi = next;
+        }
         ControlStep {
             rewards,
             terminated: s.terminated(),
@@ -173,16 +382,157 @@ mod tests {
             position: 0.3,
             velocity_term: 1.0,
             observation_term: 1.0,
+            terminal: 0.0,
+            distance_m: 200.0,
         };
+        let l = LearnConfig::default();
         let off = RewardSpec::plain(2, false);
         let on = RewardSpec::plain(2, true);
-        assert_eq!(off.compose(0, &r), -2.0);
-        assert_eq!(on.compose(0, &r), -2.0 + 0.3);
+        assert_eq!(off.per_step(&l, 0, &r), -2.0);
+        assert_eq!(on.per_step(&l, 0, &r), -2.0 + 0.3);
         let prior = RewardSpec::with_prior(&[true, false], 0.5, true);
-        assert_eq!(prior.compose(0, &r), -2.0 + 0.3);
-        assert_eq!(prior.compose(1, &r), -1.0 + 0.3);
+        assert_eq!(prior.per_step(&l, 0, &r), -2.0 + 0.3);
+        assert_eq!(prior.per_step(&l, 1, &r), -1.0 + 0.3);
         // The criminal (index 2) keeps weight 1.
-        assert_eq!(prior.compose(2, &r), -2.0 + 0.3);
+        assert_eq!(prior.per_step(&l, 2, &r), -2.0 + 0.3);
+        // Potential form: only the terminal part is paid per step.
+        let pot = LearnConfig {
+            objective: Shaping::Potential,
+            position: Shaping::Potential,
+            ..LearnConfig::default()
+        };
+        let r = Reward {
+            terminal: 10.0,
+            ..r
+        };
+        assert_eq!(prior.per_step(&pot, 1, &r), 5.0);
+    }
+
+    fn terms(d: [f64; 3], seen: [bool; 2]) -> Vec<Reward> {
+        let mut v: Vec<Reward> = (0..2)
+            .map(|i| Reward {
+                distance_m: d[i],
+                velocity_term: 0.5,
+                observation_term: if seen[i] { 1.0 } else { 0.0 },
+                ..Reward::default()
+            })
+            .collect();
+        v.push(Reward {
+            distance_m: d[2],
+            ..Reward::default()
+        });
+        v
+    }
+
+    #[test]
+    fn potential_position_pays_the_same_on_paths_between_the_same_states() {
+        // Two paths of four control steps from state A to state B: one keeps the target in
+        // sight (shadowing), the other does not. The paper form pays for every step seen;
+        // the potential form's discounted total is γ⁴Φ(B) − Φ(A) on both.
+        let spec = RewardSpec::plain(2, true);
+        let w = (0.1, 0.1);
+        let g = 0.99;
+        let a = terms([20.0, 30.0, 40.0], [false, false]);
+        let b = terms([10.0, 12.0, 35.0], [true, false]);
+        let shadow = [
+            a.clone(),
+            terms([15.0, 30.0, 39.0], [true, false]),
+            terms([15.0, 25.0, 38.0], [true, true]),
+            terms([12.0, 20.0, 37.0], [true, true]),
+            b.clone(),
+        ];
+        let hidden = [
+            a.clone(),
+            terms([25.0, 35.0, 39.0], [false, false]),
+            terms([22.0, 30.0, 38.0], [false, false]),
+            terms([11.0, 14.0, 36.0], [false, false]),
+            b.clone(),
+        ];
+        let total = |path: &[Vec<Reward>], learn: &LearnConfig| -> f64 {
+            let mut sum = 0.0;
+            for t in 0..path.len() - 1 {
+                let phi = |s: &[Reward]| spec.potential(learn, w, 2, 0, s);
+                let step = spec.per_step(learn, 0, &path[t + 1][0]);
+                let paper_pos = if learn.position == Shaping::Paper {
+                    w.0 * path[t + 1][0].velocity_term + w.1 * path[t + 1][0].observation_term
+                } else {
+                    0.0
+                };
+                let f = g * phi(&path[t + 1]) - phi(&path[t]);
+                sum += g.powi(t as i32) * (step + paper_pos + f);
+            }
+            sum
+        };
+        let pot = LearnConfig {
+            objective: Shaping::Potential,
+            position: Shaping::Potential,
+            ..LearnConfig::default()
+        };
+        let (x, y) = (total(&shadow, &pot), total(&hidden, &pot));
+        assert!((x - y).abs() < 1e-12, "potential form: {x} vs {y}");
+        let phi = |s: &[Reward]| spec.potential(&pot, w, 2, 0, s);
+        assert!((x - (g.powi(4) * phi(&b) - phi(&a))).abs() < 1e-12);
+        // Φ of police 0: −(0.05·d_0 + 0.1·d_(2)) + 0.1·0.5 + 0.1·seen.
+        assert!((phi(&a) - (-(0.05 * 20.0 + 0.1 * 30.0) + 0.05)).abs() < 1e-12);
+        let paper = LearnConfig {
+            objective: Shaping::Potential,
+            ..LearnConfig::default()
+        };
+        let (x, y) = (total(&shadow, &paper), total(&hidden, &paper));
+        assert!(x > y + 0.25, "paper form pays for shadowing: {x} vs {y}");
+    }
+
+    #[test]
+    fn potential_shaping_in_the_env_telescopes_to_the_end_states() {
+        let data = crate::db::DataDir::resolve(Some(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data"),
+        ))
+        .unwrap();
+        let db = data.database().unwrap();
+        let map = data.map("risman_plaza", &db).unwrap();
+        let team = vec![
+            db.robot_by_name("iris").unwrap(),
+            db.robot_by_name("firefly").unwrap(),
+        ];
+        let arena = Arena::new(db, map, crate::sim::SimConfig::default());
+        let learn = LearnConfig {
+            objective: Shaping::Potential,
+            position: Shaping::Potential,
+            action: ActionMode::Velocity,
+            share_sightings: true,
+            ..LearnConfig::default()
+        };
+        let g = 0.99;
+        let mut env =
+            TrainEnv::new(arena, team, RewardSpec::plain(2, true), 5, 7).with_learn(learn, g);
+        env.reset(7);
+        let phi0 = env.phi.clone();
+        let mut disc = [0.0; 3];
+        let mut k = 0;
+        loop {
+            let c = env.step(&[[1.0, 0.0], [0.0, -1.0], env.scripted_criminal_action()]);
+            for (d, r) in disc.iter_mut().zip(&c.rewards) {
+                *d += g.powi(k) * r;
+            }
+            k += 1;
+            if c.terminated || c.truncated {
+                assert!(c.terminated, "the lone chase ends at a site");
+                break;
+            }
+        }
+        // Terminal: Φ = 0, so the discounted sum is −Φ(s₀) plus the discounted terminal
+        // bonus (−10 for the police, +10 for the criminal at a site).
+        let bonus = g.powi(k - 1) * 10.0;
+        for i in 0..2 {
+            assert!((disc[i] - (-phi0[i] - bonus)).abs() < 1e-9, "police {i}");
+        }
+        assert!((disc[2] - (-phi0[2] + bonus)).abs() < 1e-9, "criminal");
+        let mut obs = vec![0.0; 3 * env.obs_len()];
+        env.observe(&mut obs);
+        assert_eq!(
+            env.obs_len(),
+            env.arena.obs_len(2) + super::super::learn::SIGHTING_OBS
+        );
     }
 
     #[test]

@@ -17,7 +17,7 @@
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use super::config::MaddpgConfig;
+use super::config::{Algorithm, MaddpgConfig};
 use super::mlp::{backward, forward, soft_update, Activations, Adam, Mlp, MlpShape, View, Wanted};
 use super::replay::Batch;
 
@@ -69,14 +69,29 @@ pub struct Maddpg {
     pub critic_opt: Adam,
     gamma: f32,
     tau: f32,
+    /// MATD3: `critic` (and its target and moments) holds 2 × agents networks, agent i's
+    /// twin at index agents + i.
+    pub twin: bool,
+    actor_reg: f32,
+    target_noise: f32,
+    target_noise_clip: f32,
     work: Vec<Work>,
     s: Vec<f32>,
     s_next: Vec<f32>,
 }
 
+/// One agent's twin critic (MATD3) during an update.
+struct TwinSlices<'a> {
+    critic: &'a mut [f32],
+    cm: &'a mut [f32],
+    cv: &'a mut [f32],
+    target_critic: &'a mut [f32],
+}
+
 /// One agent's share of the model during an update.
 struct AgentSlices<'a> {
     i: usize,
+    twin: Option<TwinSlices<'a>>,
     critic: &'a mut [f32],
     cm: &'a mut [f32],
     cv: &'a mut [f32],
@@ -108,8 +123,9 @@ impl Maddpg {
             },
             rng,
         );
+        let twin = cfg.algorithm == Algorithm::Matd3;
         let critic = Mlp::new(
-            agents,
+            if twin { 2 * agents } else { agents },
             MlpShape {
                 inp: joint,
                 hidden: cfg.hidden,
@@ -129,6 +145,10 @@ impl Maddpg {
             critic,
             gamma: cfg.gamma as f32,
             tau: cfg.tau as f32,
+            twin,
+            actor_reg: cfg.actor_reg as f32,
+            target_noise: cfg.target_noise as f32,
+            target_noise_clip: cfg.target_noise_clip as f32,
             work: vec![Work::default(); agents],
             s: Vec::new(),
             s_next: Vec::new(),
@@ -152,6 +172,26 @@ impl Maddpg {
     fn obs_view<'a>(&self, obs: &'a [f32], n: usize, j: usize) -> View<'a> {
         let ao = self.agents * self.obs_len;
         View::rows(&obs[j * self.obs_len..], n, self.obs_len, ao)
+    }
+
+    /// The target actors' actions on `next_obs`, [n × agents·act_len], in [−1, 1]; with
+    /// `noise` (MATD3's target policy smoothing, standard normal draws in the same
+    /// layout) each action moves by clip(target_noise · z, ±target_noise_clip), then is
+    /// clipped to [−1, 1].
+    fn smoothed_target_actions(
+        &mut self,
+        next_obs: &[f32],
+        n: usize,
+        noise: Option<&[f32]>,
+    ) -> Vec<f32> {
+        let mut out = self.target_actions(next_obs, n);
+        if let Some(z) = noise {
+            let (sd, c) = (self.target_noise, self.target_noise_clip);
+            for (x, z) in out.iter_mut().zip(z) {
+                *x = (*x + (sd * z).clamp(-c, c)).clamp(-1.0, 1.0);
+            }
+        }
+        out
     }
 
     /// The target actors' actions on `next_obs`, [n × agents·act_len], in [−1, 1].
@@ -178,10 +218,11 @@ impl Maddpg {
         out
     }
 
-    /// The TD targets y, [agents × n] (agent-major), for `b`.
-    pub fn td_target(&mut self, b: &Batch) -> Vec<f32> {
+    /// The TD targets y, [agents × n] (agent-major), for `b` (MATD3: the smaller of the
+    /// twin target critics, on target actions smoothed with `noise`).
+    pub fn td_target(&mut self, b: &Batch, noise: Option<&[f32]>) -> Vec<f32> {
         let n = b.len;
-        let na = self.target_actions(&b.next_obs, n);
+        let na = self.smoothed_target_actions(&b.next_obs, n, noise);
         let (ao, au, jl) = (
             self.agents * self.obs_len,
             self.agents * self.act_len,
@@ -198,8 +239,20 @@ impl Maddpg {
                 View::rows(&s_next, n, jl, jl),
                 &mut act,
             );
-            for r in 0..n {
-                out.push(b.rew[r * self.agents + i] + self.gamma * b.not_done[r] * act.y[r]);
+            let mut q = act.y.clone();
+            if self.twin {
+                forward(
+                    self.target_critic.agent(self.agents + i),
+                    self.target_critic.shape,
+                    View::rows(&s_next, n, jl, jl),
+                    &mut act,
+                );
+                for (a, b) in q.iter_mut().zip(&act.y) {
+                    *a = a.min(*b);
+                }
+            }
+            for (r, q) in q.iter().enumerate() {
+                out.push(b.rew[r * self.agents + i] + self.gamma * b.not_done[r] * q);
             }
         }
         out
@@ -231,28 +284,62 @@ impl Maddpg {
 
     /// One MADDPG update of every agent on `b`.
     pub fn update(&mut self, b: &Batch) -> UpdateStats {
+        self.update_with(b, None, true)
+    }
+
+    /// One update of every agent on `b`. MATD3 (with twin critics): both critics regress
+    /// on r + γ·min(Q′₁, Q′₂)(s′, μ′(o′) smoothed with `noise`); the actor (on Q₁) and every
+    /// target network step only when `actor_step` (the policy delay).
+    pub fn update_with(
+        &mut self,
+        b: &Batch,
+        noise: Option<&[f32]>,
+        actor_step: bool,
+    ) -> UpdateStats {
         let n = b.len;
         let (a, o, u) = (self.agents, self.obs_len, self.act_len);
         let (ao, au, jl) = (a * o, a * u, self.joint_len());
-        let na = self.target_actions(&b.next_obs, n);
+        let na = self.smoothed_target_actions(&b.next_obs, n, noise);
         let mut s = std::mem::take(&mut self.s);
         let mut s_next = std::mem::take(&mut self.s_next);
         Self::fill_joint(&mut s, n, &b.obs, &b.act, ao, au);
         Self::fill_joint(&mut s_next, n, &b.next_obs, &na, ao, au);
         self.critic_opt.t += 1;
-        self.actor_opt.t += 1;
+        if actor_step {
+            self.actor_opt.t += 1;
+        }
         let (cs, ash) = (self.critic.shape, self.actor.shape);
         let (pc, pa) = (cs.len(), ash.len());
-        let (gamma, tau) = (self.gamma, self.tau);
+        let (gamma, tau, reg_w) = (self.gamma, self.tau, self.actor_reg);
         let (clr, cclip, ct) = (self.critic_opt.lr, self.critic_opt.clip, self.critic_opt.t);
         let (alr, aclip, at) = (self.actor_opt.lr, self.actor_opt.clip, self.actor_opt.t);
-        let slices: Vec<AgentSlices> = self
-            .critic
-            .params
+        let split = a * pc;
+        let (c1, c2) = self.critic.params.split_at_mut(split);
+        let (m1, m2) = self.critic_opt.m.split_at_mut(split);
+        let (v1, v2) = self.critic_opt.v.split_at_mut(split);
+        let (t1, t2) = self.target_critic.params.split_at_mut(split);
+        let mut twins: Vec<Option<TwinSlices>> = if self.twin {
+            c2.chunks_mut(pc)
+                .zip(m2.chunks_mut(pc))
+                .zip(v2.chunks_mut(pc))
+                .zip(t2.chunks_mut(pc))
+                .map(|(((critic, cm), cv), target_critic)| {
+                    Some(TwinSlices {
+                        critic,
+                        cm,
+                        cv,
+                        target_critic,
+                    })
+                })
+                .collect()
+        } else {
+            (0..a).map(|_| None).collect()
+        };
+        let slices: Vec<AgentSlices> = c1
             .chunks_mut(pc)
-            .zip(self.critic_opt.m.chunks_mut(pc))
-            .zip(self.critic_opt.v.chunks_mut(pc))
-            .zip(self.target_critic.params.chunks_mut(pc))
+            .zip(m1.chunks_mut(pc))
+            .zip(v1.chunks_mut(pc))
+            .zip(t1.chunks_mut(pc))
             .zip(self.actor.params.chunks_mut(pa))
             .zip(self.actor_opt.m.chunks_mut(pa))
             .zip(self.actor_opt.v.chunks_mut(pa))
@@ -269,6 +356,7 @@ impl Maddpg {
                 )| {
                     AgentSlices {
                         i,
+                        twin: twins[i].take(),
                         critic,
                         cm,
                         cv,
@@ -289,6 +377,7 @@ impl Maddpg {
             .map(|ag| {
                 let AgentSlices {
                     i,
+                    twin,
                     critic,
                     cm,
                     cv,
@@ -299,12 +388,46 @@ impl Maddpg {
                     target_actor,
                     work: w,
                 } = ag;
-                // Critic: TD target from the target critic, then one step on the MSE.
+                // Critic: TD target from the target critic (the smaller twin), then one
+                // step on the MSE.
                 forward(target_critic, cs, snv, &mut w.critic);
+                let mut twin = twin;
+                if let Some(tw) = twin.as_mut() {
+                    w.mu.clear();
+                    w.mu.extend_from_slice(&w.critic.y);
+                    forward(tw.target_critic, cs, snv, &mut w.critic);
+                    for (q2, q1) in w.critic.y.iter_mut().zip(&w.mu) {
+                        *q2 = q2.min(*q1);
+                    }
+                }
                 w.y.clear();
                 w.y.extend(
                     (0..n).map(|r| b.rew[r * a + i] + gamma * b.not_done[r] * w.critic.y[r]),
                 );
+                if let Some(tw) = twin.as_mut() {
+                    forward(tw.critic, cs, sv, &mut w.critic);
+                    w.dy.clear();
+                    w.dy.extend(
+                        w.critic
+                            .y
+                            .iter()
+                            .zip(&w.y)
+                            .map(|(q, y)| 2.0 * (q - y) / n as f32),
+                    );
+                    w.cgrad.resize(pc, 0.0);
+                    backward(
+                        tw.critic,
+                        cs,
+                        sv,
+                        &mut w.critic,
+                        &w.dy,
+                        Wanted {
+                            grad: Some(&mut w.cgrad),
+                            input: None,
+                        },
+                    );
+                    Adam::step_agent(clr, cclip, ct, tw.critic, &w.cgrad, tw.cm, tw.cv);
+                }
                 forward(critic, cs, sv, &mut w.critic);
                 let q = &w.critic.y;
                 let mean_q = q.iter().sum::<f32>() / n as f32;
@@ -329,6 +452,9 @@ impl Maddpg {
                     },
                 );
                 Adam::step_agent(clr, cclip, ct, critic, &w.cgrad, cm, cv);
+                if !actor_step {
+                    return (closs, f32::NAN, mean_q);
+                }
 
                 // Actor: own action from the policy, the others' from the batch.
                 let ov = View::rows(&b.obs[i * o..], n, o, ao);
@@ -346,7 +472,7 @@ impl Maddpg {
                 forward(critic, cs, jv, &mut w.critic);
                 let pre = &w.actor.y;
                 let reg = pre.iter().map(|p| p * p).sum::<f32>() / (n * u) as f32;
-                let aloss = -w.critic.y.iter().sum::<f32>() / n as f32 + 1e-3 * reg;
+                let aloss = -w.critic.y.iter().sum::<f32>() / n as f32 + reg_w * reg;
                 w.dy.clear();
                 w.dy.resize(n, -1.0 / n as f32);
                 w.dmu.resize(n * u, 0.0);
@@ -361,7 +487,7 @@ impl Maddpg {
                         input: Some((&mut w.dmu, (c0, u))),
                     },
                 );
-                let scale = 2e-3 / (n * u) as f32;
+                let scale = 2.0 * reg_w / (n * u) as f32;
                 for ((d, m), p) in w.dmu.iter_mut().zip(&w.mu).zip(pre) {
                     *d = *d * (1.0 - m * m) + scale * p;
                 }
@@ -380,6 +506,9 @@ impl Maddpg {
                 Adam::step_agent(alr, aclip, at, actor, &w.agrad, am, av);
                 soft_update(target_actor, actor, tau);
                 soft_update(target_critic, critic, tau);
+                if let Some(tw) = twin {
+                    soft_update(tw.target_critic, tw.critic, tau);
+                }
                 (closs, aloss, mean_q)
             })
             .collect();
@@ -451,6 +580,97 @@ mod tests {
     }
 
     #[test]
+    fn matd3_target_uses_the_smaller_twin_and_the_smoothed_target_action() {
+        let (a, o, u, n) = (2, 3, 2, 5);
+        let c = MaddpgConfig {
+            hidden: 8,
+            algorithm: Algorithm::Matd3,
+            target_noise: 0.2,
+            target_noise_clip: 0.5,
+            ..MaddpgConfig::default()
+        };
+        let mut m = Maddpg::new(a, o, u, &c, &mut ChaCha8Rng::seed_from_u64(4));
+        assert_eq!(m.critic.agents, 2 * a);
+        let b = batch(n, a, o, u, false, 8);
+        // Large draws hit the clip (±0.5 after × 0.2 needs |z| > 2.5), small ones do not.
+        let z: Vec<f32> = (0..n * a * u)
+            .map(|k| [3.0, -0.4, 1.0, -4.0, 0.0][k % 5])
+            .collect();
+        let y = m.td_target(&b, Some(&z));
+        // By hand, one row and one agent at a time, with the batch-1 forward.
+        let mut scratch = vec![0f32; 64];
+        let mut twins_differ = 0;
+        for r in 0..n {
+            let mut na = vec![0f32; a * u];
+            for j in 0..a {
+                let mut mu = [0f32; 2];
+                let x = &b.next_obs[(r * a + j) * o..(r * a + j + 1) * o];
+                m.target_actor.forward_one(j, x, &mut mu, &mut scratch);
+                for k in 0..u {
+                    let e = (0.2f32 * z[r * a * u + j * u + k]).clamp(-0.5, 0.5);
+                    na[j * u + k] = (mu[k].tanh() + e).clamp(-1.0, 1.0);
+                }
+            }
+            let mut joint = b.next_obs[r * a * o..(r + 1) * a * o].to_vec();
+            joint.extend_from_slice(&na);
+            for i in 0..a {
+                let (mut q1, mut q2) = ([0f32], [0f32]);
+                m.target_critic
+                    .forward_one(i, &joint, &mut q1, &mut scratch);
+                m.target_critic
+                    .forward_one(a + i, &joint, &mut q2, &mut scratch);
+                twins_differ += usize::from(q1[0] != q2[0]);
+                let want = b.rew[r * a + i] + 0.95 * b.not_done[r] * q1[0].min(q2[0]);
+                let got = y[i * n + r];
+                assert!(
+                    (got - want).abs() < 1e-5,
+                    "agent {i} row {r}: {got} vs {want}"
+                );
+            }
+        }
+        assert_eq!(twins_differ, n * a, "the twins must be different networks");
+        // Without the noise the target differs (the smoothing is applied).
+        let y0 = m.td_target(&b, None);
+        assert!(y.iter().zip(&y0).any(|(p, q)| (p - q).abs() > 1e-4));
+    }
+
+    #[test]
+    fn matd3_delays_the_actor_and_the_targets() {
+        let c = MaddpgConfig {
+            hidden: 8,
+            algorithm: Algorithm::Matd3,
+            ..MaddpgConfig::default()
+        };
+        let mut m = Maddpg::new(2, 3, 2, &c, &mut ChaCha8Rng::seed_from_u64(4));
+        let b = batch(6, 2, 3, 2, false, 8);
+        let z = vec![0.1f32; 6 * 2 * 2];
+        let (actor, critic, target) = (
+            m.actor.params.clone(),
+            m.critic.params.clone(),
+            m.target_critic.params.clone(),
+        );
+        let s = m.update_with(&b, Some(&z), false);
+        assert_eq!(m.actor.params, actor, "no actor step on a delayed update");
+        assert_eq!(
+            m.target_critic.params, target,
+            "no target step on a delayed update"
+        );
+        assert_ne!(
+            m.critic.params[..critic.len() / 2],
+            critic[..critic.len() / 2]
+        );
+        assert_ne!(
+            m.critic.params[critic.len() / 2..],
+            critic[critic.len() / 2..]
+        );
+        assert!(s.actor_loss.iter().all(|x| x.is_nan()));
+        m.update_with(&b, Some(&z), true);
+        assert_ne!(m.actor.params, actor);
+        assert_ne!(m.target_critic.params, target);
+        assert_eq!((m.critic_opt.t, m.actor_opt.t), (2, 1));
+    }
+
+    #[test]
     fn soft_update_with_tau_one_copies() {
         let mut m = model(2, 3, 2, 1);
         let other = model(2, 3, 2, 2);
@@ -463,7 +683,7 @@ mod tests {
     fn td_target_masks_terminated_transitions_only() {
         let mut m = model(2, 3, 2, 1);
         let done = batch(4, 2, 3, 2, true, 5);
-        let y = m.td_target(&done);
+        let y = m.td_target(&done, None);
         // y[agent][row] = r[row][agent] when terminated.
         for ag in 0..2 {
             for row in 0..4 {
@@ -474,7 +694,7 @@ mod tests {
             not_done: vec![1.0; 4],
             ..done.clone()
         };
-        let y2 = m.td_target(&open);
+        let y2 = m.td_target(&open, None);
         assert!(
             y.iter().zip(&y2).all(|(a, b)| (a - b).abs() > 1e-7),
             "bootstrap missing"
@@ -490,7 +710,7 @@ mod tests {
         let mut m = model(3, 4, 2, 9);
         let b = batch(16, 3, 4, 2, false, 11);
         let q = m.q_values(&b);
-        let y = m.td_target(&b);
+        let y = m.td_target(&b, None);
         let pc = m.critic.shape.len();
         let before: Vec<f32> = (0..3).map(|i| m.critic.params[i * pc + pc - 1]).collect();
         let lr = m.critic_opt.lr as f32;

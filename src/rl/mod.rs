@@ -11,22 +11,26 @@ mod candle_ref;
 pub mod checkpoint;
 mod config;
 mod env;
+mod learn;
 mod maddpg;
 mod mlp;
 mod nets;
+mod preset;
 mod replay;
 mod run;
 mod train;
 
 pub use candle_ref::CandleMaddpg;
-pub use config::MaddpgConfig;
+pub use config::{Algorithm, MaddpgConfig};
 pub use env::{ControlStep, RewardSpec, TrainEnv};
+pub use learn::{ActionMode, LearnConfig, Shaping, SIGHTING_OBS};
 pub use maddpg::{act_with, Maddpg, UpdateStats};
 pub use mlp::{Adam, Mlp, MlpShape, ADAM_BETAS};
 pub use nets::{BatchedLinear, BatchedMlp, CandleAdam};
+pub use preset::Preset;
 pub use replay::{Batch, Replay, Transition};
 pub use run::{
-    default_max_steps, eval_episode, eval_seed, evaluate, Built, CriminalKind, EvalEpisode,
-    Policies, PriorKind, Run, RunConfig, RunSpec, TrainFile,
+    default_max_steps, eval_episode, eval_seed, evaluate, evaluate_against, Built, CriminalKind,
+    EvalEpisode, Policies, PriorKind, Run, RunConfig, RunSpec, TrainFile,
 };
 pub use train::{CriminalMode, EpisodeRecord, Trainer};

@@ -18,12 +18,14 @@ use serde::{Deserialize, Serialize};
 use super::checkpoint;
 use super::config::MaddpgConfig;
 use super::env::{RewardSpec, TrainEnv};
+use super::learn::LearnConfig;
 use super::maddpg::act_with;
 use super::mlp::{Mlp, MlpShape};
+use super::preset::Preset;
 use super::train::{CriminalMode, EpisodeRecord, Trainer};
 use crate::db::{write_atomic, DataDir, RobotTypeId};
 use crate::error::{line_col, DataError, Error, Result};
-use crate::sim::{criminal, episode_seed, Arena, SimConfig, Status};
+use crate::sim::{episode_seed, Arena, SimConfig, Status};
 
 /// Where the assignment prior comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -85,6 +87,10 @@ pub struct RunSpec {
     pub criminal: CriminalKind,
     /// Checkpoint every this many episodes (and at the end).
     pub checkpoint_every: u64,
+    /// The preset the `[sim]`, `[maddpg]` and `[learn]` values started from (they are
+    /// written in full below; a `--config` file may have changed some).
+    #[serde(default)]
+    pub preset: Preset,
 }
 
 /// A run's whole configuration: `config.toml`.
@@ -97,6 +103,10 @@ pub struct RunConfig {
     pub sim: SimConfig,
     /// MADDPG hyper-parameters.
     pub maddpg: MaddpgConfig,
+    /// Reward forms, observations, schedules (absent in runs made before it existed:
+    /// the paper preset's defaults).
+    #[serde(default)]
+    pub learn: LearnConfig,
 }
 
 /// The optional `--config FILE` of `mixrl train`: any of `[sim]` and `[maddpg]`'s keys.
@@ -107,6 +117,8 @@ pub struct TrainFile {
     pub sim: SimConfig,
     /// MADDPG overrides.
     pub maddpg: MaddpgConfig,
+    /// Learning overrides.
+    pub learn: LearnConfig,
     /// Whether the file set `sim.max_steps` (otherwise it follows the map).
     #[serde(skip)]
     pub sets_max_steps: bool,
@@ -118,11 +130,51 @@ fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error {
 }
 
 impl TrainFile {
-    /// Read and validate a training config file.
+    /// A preset's values, as if from a file that sets them.
+    pub fn preset(p: Preset) -> Self {
+        let (sim, maddpg, learn) = p.values();
+        Self {
+            sim,
+            maddpg,
+            learn,
+            sets_max_steps: false,
+        }
+    }
+
+    /// Read and validate a training config file (keys it does not set: the paper preset).
     pub fn load(path: &Path) -> Result<Self> {
+        Self::load_over(path, Preset::Paper)
+    }
+
+    /// Read and validate a training config file whose keys override preset `p`'s.
+    pub fn load_over(path: &Path, p: Preset) -> Result<Self> {
         let text = crate::error::read_to_string(path)?;
-        let mut f: TrainFile = toml::from_str(&text).map_err(|e| toml_error(path, &text, &e))?;
         let raw: toml::Table = toml::from_str(&text).map_err(|e| toml_error(path, &text, &e))?;
+        let base = toml::Table::try_from(Self::preset(p)).expect("presets serialize");
+        let mut merged = base;
+        for (section, v) in &raw {
+            match (merged.get_mut(section), v) {
+                (Some(toml::Value::Table(dst)), toml::Value::Table(src)) => {
+                    for (k, x) in src {
+                        // The old names of R_position's weights.
+                        let k = match (section.as_str(), k.as_str()) {
+                            ("sim", "beta") => "position_beta",
+                            ("sim", "gamma") => "position_gamma",
+                            _ => k.as_str(),
+                        };
+                        dst.insert(k.to_string(), x.clone());
+                    }
+                }
+                _ => {
+                    merged.insert(section.clone(), v.clone());
+                }
+            }
+        }
+        // Parse the file alone first so that its own errors keep their line numbers.
+        toml::from_str::<TrainFile>(&text).map_err(|e| toml_error(path, &text, &e))?;
+        let mut f: TrainFile = merged.try_into().map_err(|e: toml::de::Error| {
+            DataError::new(path, None, "", e.message().trim().to_string())
+        })?;
         f.sets_max_steps = raw
             .get("sim")
             .and_then(|s| s.as_table())
@@ -131,6 +183,9 @@ impl TrainFile {
             .validate()
             .map_err(|(k, m)| DataError::new(path, None, format!("maddpg.{k}"), m))?;
         validate_sim(&f.sim).map_err(|(k, m)| DataError::new(path, None, format!("sim.{k}"), m))?;
+        f.learn
+            .validate()
+            .map_err(|(k, m)| DataError::new(path, None, format!("learn.{k}"), m))?;
         Ok(f)
     }
 }
@@ -148,8 +203,8 @@ fn validate_sim(s: &SimConfig) -> std::result::Result<(), (&'static str, String)
     for (k, v) in [
         ("ray_range_m", s.ray_range_m),
         ("spawn_jitter_m", s.spawn_jitter_m),
-        ("beta", s.beta),
-        ("gamma", s.gamma),
+        ("position_beta", s.position_beta),
+        ("position_gamma", s.position_gamma),
         ("distance_scale", s.distance_scale),
         ("terminal_bonus", s.terminal_bonus),
     ] {
@@ -188,6 +243,29 @@ pub struct Built {
     pub team: Vec<RobotTypeId>,
     /// Reward composition (proficiency switch, prior weights).
     pub spec: RewardSpec,
+    /// Reward forms, observations, schedules.
+    pub learn: LearnConfig,
+    /// The discount per control step.
+    pub discount: f64,
+}
+
+impl Built {
+    /// A training environment for this run, first episode from `seed`.
+    pub fn env(&self, action_repeat: u32, seed: u64) -> TrainEnv {
+        TrainEnv::new(
+            self.arena.clone(),
+            self.team.clone(),
+            self.spec.clone(),
+            action_repeat,
+            seed,
+        )
+        .with_learn(self.learn.clone(), self.discount)
+    }
+
+    /// Length of each agent's observation.
+    pub fn obs_len(&self) -> usize {
+        self.arena.obs_len(self.team.len()) + self.learn.extra_obs()
+    }
 }
 
 impl RunConfig {
@@ -198,6 +276,9 @@ impl RunConfig {
             .validate()
             .map_err(|(k, m)| bad(&format!("maddpg.{k}"), m))?;
         validate_sim(&self.sim).map_err(|(k, m)| bad(&format!("sim.{k}"), m))?;
+        self.learn
+            .validate()
+            .map_err(|(k, m)| bad(&format!("learn.{k}"), m))?;
         if self.run.episodes == 0 {
             return Err(bad("run.episodes", "must be at least 1".into()));
         }
@@ -256,7 +337,13 @@ impl RunConfig {
             }
         };
         let arena = Arena::new(db, map, self.sim.clone());
-        Ok(Built { arena, team, spec })
+        Ok(Built {
+            arena,
+            team,
+            spec,
+            learn: self.learn.clone(),
+            discount: self.maddpg.gamma,
+        })
     }
 
     /// Read `config.toml` of a run directory.
@@ -269,7 +356,7 @@ impl RunConfig {
 const EPISODES_CSV: &str = "episodes.csv";
 const PROGRESS_CSV: &str = "progress.csv";
 const EPISODES_HEADER: &str =
-    "episode,seed,steps,sim_steps,outcome,success,capture_time_s,police_reward,criminal_reward,engaged\n";
+    "episode,seed,steps,sim_steps,outcome,success,capture_time_s,police_reward,criminal_reward,engaged,phase\n";
 const PROGRESS_HEADER: &str = "update,episode,step,agent,critic_loss,actor_loss,mean_q\n";
 
 /// A training run bound to its directory.
@@ -316,6 +403,7 @@ impl Run {
             built.spec,
             config.run.criminal.into(),
             config.maddpg.clone(),
+            config.learn.clone(),
             config.run.seed,
         )
     }
@@ -425,7 +513,7 @@ impl Run {
     fn write_rows(&mut self, rec: &EpisodeRecord) -> Result<()> {
         let engaged: Vec<&str> = rec.engaged.iter().map(|&i| self.agent_name(i)).collect();
         let line = format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{}\n",
             rec.index,
             rec.seed,
             rec.steps,
@@ -436,6 +524,7 @@ impl Run {
             rec.police_reward,
             rec.criminal_reward,
             engaged.join("+"),
+            rec.phase,
         );
         let epath = self.dir.join(EPISODES_CSV);
         self.episodes_csv
@@ -541,7 +630,7 @@ impl Policies {
             CriminalKind::Scripted => built.team.len(),
         };
         let shape = MlpShape {
-            inp: built.arena.obs_len(built.team.len()),
+            inp: built.obs_len(),
             hidden: config.maddpg.hidden,
             out: 2,
         };
@@ -552,6 +641,13 @@ impl Policies {
             actor,
             trained_episodes: loaded.meta.episodes,
         })
+    }
+}
+
+impl Policies {
+    /// Whether the run trained a criminal (the actors hold one more agent than police).
+    pub fn has_learned_criminal(&self) -> bool {
+        self.config.run.criminal == CriminalKind::Learned
     }
 }
 
@@ -591,13 +687,7 @@ pub fn eval_episode(
     seed: u64,
     record: bool,
 ) -> EvalEpisode {
-    let mut env = TrainEnv::new(
-        built.arena.clone(),
-        built.team.clone(),
-        built.spec.clone(),
-        action_repeat,
-        seed,
-    );
+    let mut env = built.env(action_repeat, seed);
     env.record_trajectories(record);
     env.reset(seed);
     let n_all = env.n_agents();
@@ -611,11 +701,17 @@ pub fn eval_episode(
         act_with(actor, &obs[..actor.agents * len], &mut act, &mut scratch);
         let mut actions: Vec<[f64; 2]> = act
             .chunks(2)
+            .take(n_all - 1)
             .map(|c| [f64::from(c[0]), f64::from(c[1])])
             .collect();
-        if criminal_mode == CriminalMode::Scripted {
-            actions.push(criminal(env.episode()));
-        }
+        actions.push(if criminal_mode == CriminalMode::Scripted {
+            env.scripted_criminal_action()
+        } else {
+            [
+                f64::from(act[2 * (n_all - 1)]),
+                f64::from(act[2 * (n_all - 1) + 1]),
+            ]
+        });
         let out = env.step(&actions);
         police_reward += out.rewards[..n_all - 1].iter().sum::<f64>();
         criminal_reward += out.rewards[n_all - 1];
@@ -636,16 +732,33 @@ pub fn eval_episode(
     }
 }
 
-/// Evaluate `p` on episodes `0..n` of seed `seed` in parallel on the current rayon pool;
-/// results in episode order, identical for any thread count.
+/// Evaluate `p` on episodes `0..n` of seed `seed` in parallel on the current rayon pool,
+/// against the criminal it trained with; results in episode order, identical for any
+/// thread count.
 pub fn evaluate(p: &Policies, n: u64, seed: u64, on_done: &(dyn Fn() + Sync)) -> Vec<EvalEpisode> {
+    evaluate_against(p, p.config.run.criminal.into(), n, seed, on_done)
+}
+
+/// As [`evaluate`], against `opponent`: the scripted criminal, or the co-trained one
+/// (callers check that the run has one: [`Policies::has_learned_criminal`]).
+pub fn evaluate_against(
+    p: &Policies,
+    opponent: CriminalMode,
+    n: u64,
+    seed: u64,
+    on_done: &(dyn Fn() + Sync),
+) -> Vec<EvalEpisode> {
+    assert!(
+        opponent == CriminalMode::Scripted || p.has_learned_criminal(),
+        "no co-trained criminal in this run"
+    );
     (0..n)
         .into_par_iter()
         .map(|k| {
             let e = eval_episode(
                 &p.built,
                 &p.actor,
-                p.config.run.criminal.into(),
+                opponent,
                 p.config.maddpg.action_repeat,
                 eval_seed(seed, k),
                 false,

@@ -6,14 +6,15 @@ use std::sync::Arc;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::{Distribution, Normal, StandardNormal};
 
 use super::config::MaddpgConfig;
 use super::env::{RewardSpec, TrainEnv};
+use super::learn::LearnConfig;
 use super::maddpg::{Maddpg, UpdateStats};
 use super::replay::{Batch, Replay, Transition};
 use crate::db::RobotTypeId;
-use crate::sim::{criminal, episode_seed, Arena, Status};
+use crate::sim::{episode_seed, Arena, ScriptedPolice, Status};
 
 /// Who controls the criminal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,12 +46,16 @@ pub struct EpisodeRecord {
     pub criminal_reward: f64,
     /// Police (team indices) within the capture radius at the capture.
     pub engaged: Vec<usize>,
+    /// Curriculum phase of the episode (`main` without a curriculum).
+    pub phase: &'static str,
 }
 
 /// A training run in memory.
 pub struct Trainer {
     /// Hyper-parameters.
     pub cfg: MaddpgConfig,
+    /// Reward forms, observations, schedules.
+    pub learn: LearnConfig,
     /// The networks.
     pub model: Maddpg,
     /// The replay buffer.
@@ -83,6 +88,7 @@ impl Trainer {
         spec: RewardSpec,
         criminal_mode: CriminalMode,
         cfg: MaddpgConfig,
+        learn: LearnConfig,
         run_seed: u64,
     ) -> Self {
         let env = TrainEnv::new(
@@ -91,7 +97,8 @@ impl Trainer {
             spec,
             cfg.action_repeat,
             episode_seed(run_seed, 0),
-        );
+        )
+        .with_learn(learn.clone(), cfg.gamma);
         let agents = match criminal_mode {
             CriminalMode::Learned => env.n_agents(),
             CriminalMode::Scripted => env.n_agents() - 1,
@@ -113,6 +120,7 @@ impl Trainer {
             updates_done: 0,
             pending_updates: Vec::new(),
             cfg,
+            learn,
         }
     }
 
@@ -127,14 +135,24 @@ impl Trainer {
         let mut obs = vec![0f32; n_all * len];
         let mut next = vec![0f32; n_all * len];
         self.env.observe(&mut obs);
-        let noise = Normal::new(0.0, self.cfg.noise_std.max(1e-12)).expect("finite std");
+        let sigma = self.learn.noise_at(self.cfg.noise_std, index);
+        let noise = Normal::new(0.0, sigma.max(1e-12)).expect("finite std");
+        let phase = self.learn.phase(index);
+        let scripted_criminal = self.criminal_mode == CriminalMode::Scripted || phase != "main";
+        let mut demo = (phase == "demo").then(ScriptedPolice::default);
         let (mut police_reward, mut criminal_reward, mut steps) = (0.0, 0.0, 0u32);
         loop {
-            let mu = self.model.act(&obs[..learned * len]);
+            let mut mu = self.model.act(&obs[..learned * len]);
+            if let Some(d) = demo.as_mut() {
+                for (i, a) in self.env.scripted_police_actions(d).iter().enumerate() {
+                    mu[2 * i] = a[0].clamp(-1.0, 1.0) as f32;
+                    mu[2 * i + 1] = a[1].clamp(-1.0, 1.0) as f32;
+                }
+            }
             let mut act: Vec<f32> = mu
                 .iter()
                 .map(|&a| {
-                    let e = if self.cfg.noise_std > 0.0 {
+                    let e = if sigma > 0.0 {
                         noise.sample(&mut self.noise_rng) as f32
                     } else {
                         0.0
@@ -147,7 +165,17 @@ impl Trainer {
                 .map(|c| [f64::from(c[0]), f64::from(c[1])])
                 .collect();
             if self.criminal_mode == CriminalMode::Scripted {
-                actions.push(criminal(self.env.episode()));
+                actions.push(self.env.scripted_criminal_action());
+            } else if scripted_criminal {
+                // Curriculum: the scripted criminal acts; the replay records its action.
+                let c = self
+                    .env
+                    .scripted_criminal_action()
+                    .map(|x| x.clamp(-1.0, 1.0));
+                let last = actions.len() - 1;
+                actions[last] = c;
+                act[2 * last] = c[0] as f32;
+                act[2 * last + 1] = c[1] as f32;
             }
             let out = self.env.step(&actions);
             steps += 1;
@@ -169,7 +197,16 @@ impl Trainer {
             {
                 self.replay
                     .sample(self.cfg.batch_size, &mut self.sample_rng, &mut self.batch);
-                let s = self.model.update(&self.batch);
+                let s = if self.model.twin {
+                    let k = self.batch.len * self.model.agents * self.model.act_len;
+                    let z: Vec<f32> = (0..k)
+                        .map(|_| StandardNormal.sample(&mut self.sample_rng))
+                        .collect();
+                    let actor_step = self.updates_done.is_multiple_of(self.cfg.policy_delay);
+                    self.model.update_with(&self.batch, Some(&z), actor_step)
+                } else {
+                    self.model.update(&self.batch)
+                };
                 self.updates_done += 1;
                 self.pending_updates.push((self.steps, s));
             }
@@ -190,6 +227,7 @@ impl Trainer {
             police_reward,
             criminal_reward,
             engaged: ep.engaged().to_vec(),
+            phase,
         }
     }
 }
@@ -232,6 +270,7 @@ mod tests {
             RewardSpec::plain(2, true),
             CriminalMode::Scripted,
             cfg,
+            LearnConfig::default(),
             seed,
         )
     }

@@ -24,10 +24,13 @@ pub struct SimConfig {
     pub ray_range_m: f64,
     /// Spawn jitter (uniform, each axis) in metres. Default 1.0.
     pub spawn_jitter_m: f64,
-    /// β, weight of Velocity_i in R_position. Default 0.1.
-    pub beta: f64,
-    /// γ, weight of Observation_i in R_position. Default 0.1.
-    pub gamma: f64,
+    /// β, weight of Velocity_i in R_position. Default 0.1. (Read as `beta` too.)
+    #[serde(alias = "beta")]
+    pub position_beta: f64,
+    /// The paper's γ, weight of Observation_i in R_position (not the discount, which is
+    /// `maddpg.gamma`). Default 0.1. (Read as `gamma` too.)
+    #[serde(alias = "gamma")]
+    pub position_gamma: f64,
     /// Objective shaping per step: −scale × distance (police to target, target to nearest site). Default 0.01 per metre.
     pub distance_scale: f64,
     /// Terminal bonus: capture (police +, criminal −) and site reached (criminal +, police −). Default 10.
@@ -45,8 +48,8 @@ impl Default for SimConfig {
             n_rays: 8,
             ray_range_m: 10.0,
             spawn_jitter_m: 1.0,
-            beta: 0.1,
-            gamma: 0.1,
+            position_beta: 0.1,
+            position_gamma: 0.1,
             distance_scale: 0.01,
             terminal_bonus: 10.0,
         }

@@ -21,7 +21,7 @@ pub use calibrate::{calibrate, team_of, uniform_arena, CalibrationRow, ARENA_CEL
 pub use config::SimConfig;
 pub use physics::Scene;
 pub use replay::{Replay, ReplayAgent};
-pub use scripted::{criminal, steer, ScriptedPolice};
+pub use scripted::{criminal, criminal_velocity, steer, ScriptedPolice};
 pub use world::{Agent, Arena, Episode, Reward, Status, OBS_SITES, POS_SCALE_M, VEL_SCALE};
 
 #[cfg(test)]

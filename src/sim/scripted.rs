@@ -72,7 +72,22 @@ impl ScriptedPolice {
         out
     }
 
+    /// The velocities the scripted police want now (one per police robot), before
+    /// [`steer`]; updates the shared sighting as [`ScriptedPolice::act`] does.
+    pub fn wanted_velocities(&mut self, ep: &Episode) -> Vec<[f64; 2]> {
+        let t = ep.target();
+        if (0..t).any(|i| ep.sees(i, t)) {
+            let c = &ep.agents()[t];
+            self.last_seen = Some((c.pos, c.vel));
+        }
+        (0..t).map(|i| self.pursue_velocity(ep, i)).collect()
+    }
+
     fn pursue(&self, ep: &Episode, i: usize) -> [f64; 2] {
+        steer(ep, i, self.pursue_velocity(ep, i))
+    }
+
+    fn pursue_velocity(&self, ep: &Episode, i: usize) -> [f64; 2] {
         let arena = ep.arena();
         let a = &ep.agents()[i];
         let vmax = arena.capability_at(a.robot, a.pos).v_max;
@@ -130,12 +145,18 @@ impl ScriptedPolice {
         if s > vmax && s > 0.0 {
             want = [want[0] * vmax / s, want[1] * vmax / s];
         }
-        steer(ep, i, want)
+        want
     }
 }
 
 /// The scripted criminal: down the time-to-site field, away from police it sees.
 pub fn criminal(ep: &Episode) -> [f64; 2] {
+    steer(ep, ep.target(), criminal_velocity(ep))
+}
+
+/// The velocity the scripted criminal wants (full speed on its terrain), before
+/// [`steer`] turns it into an acceleration command.
+pub fn criminal_velocity(ep: &Episode) -> [f64; 2] {
     let arena = ep.arena();
     let t = ep.target();
     let c = &ep.agents()[t];
@@ -172,5 +193,5 @@ pub fn criminal(ep: &Episode) -> [f64; 2] {
     }
     let dir = norm(dir);
     let vmax = arena.capability_at(c.robot, c.pos).v_max;
-    steer(ep, t, [dir[0] * vmax, dir[1] * vmax])
+    [dir[0] * vmax, dir[1] * vmax]
 }

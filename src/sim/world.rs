@@ -222,6 +222,12 @@ pub struct Reward {
     pub velocity_term: f64,
     /// Observation_i: 1 when the robot sees the target, else 0.
     pub observation_term: f64,
+    /// The terminal part of `objective`: +bonus for the police at a capture, −bonus at a
+    /// site (the criminal's the opposite), else 0.
+    pub terminal: f64,
+    /// The distance in `objective`'s shaping: police to the criminal; for the criminal, to
+    /// the nearest site. Metres.
+    pub distance_m: f64,
 }
 
 /// One agent of an episode.
@@ -492,13 +498,7 @@ impl Episode {
         let close: Vec<usize> = (0..t)
             .filter(|&i| dist(self.agents[i].pos, tpos) <= cfg.capture_radius_m)
             .collect();
-        let site_d = self
-            .arena
-            .map
-            .sois
-            .iter()
-            .map(|s| dist(self.arena.centre(s.cell), tpos))
-            .fold(f64::INFINITY, f64::min);
+        let site_d = self.site_distance();
         if close.len() >= cfg.quorum as usize {
             self.status = Status::Captured;
             self.engaged = close;
@@ -527,19 +527,42 @@ impl Episode {
                 let m = vi.max(vc);
                 let velocity_term = if m > 0.0 { (vi - vc) / m } else { 0.0 };
                 let observation_term = if self.seen[i][t] { 1.0 } else { 0.0 };
+                let d = dist(a.pos, tpos);
                 Reward {
-                    objective: -cfg.distance_scale * dist(a.pos, tpos) + bonus,
-                    position: cfg.beta * velocity_term + cfg.gamma * observation_term,
+                    objective: -cfg.distance_scale * d + bonus,
+                    position: cfg.position_beta * velocity_term
+                        + cfg.position_gamma * observation_term,
                     velocity_term,
                     observation_term,
+                    terminal: bonus,
+                    distance_m: d,
                 }
             })
             .collect();
         out.push(Reward {
             objective: -cfg.distance_scale * site_d - bonus,
+            terminal: -bonus,
+            distance_m: site_d,
             ..Reward::default()
         });
         out
+    }
+
+    /// The raw reward terms of the current state (what [`Episode::step`] returned for the
+    /// step that led here; at the start, with no terminal part).
+    pub fn terms(&self) -> Vec<Reward> {
+        self.rewards(self.site_distance())
+    }
+
+    /// The criminal's distance to the nearest site of interest, metres.
+    fn site_distance(&self) -> f64 {
+        let tpos = self.agents[self.target()].pos;
+        self.arena
+            .map
+            .sois
+            .iter()
+            .map(|s| dist(self.arena.centre(s.cell), tpos))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Agent `i`'s observation, written into `out` (length [`Arena::obs_len`]).

@@ -6,6 +6,7 @@ mod calibrate;
 mod cli;
 mod gen;
 mod plan;
+mod presets;
 mod props;
 mod readme;
 mod replay;

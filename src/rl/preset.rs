@@ -1,0 +1,61 @@
+//! Presets: named sets of `[sim]`, `[maddpg]` and `[learn]` values a training config
+//! starts from; any key of a `--config` file still overrides them.
+
+use serde::{Deserialize, Serialize};
+
+use super::config::MaddpgConfig;
+use super::learn::{ActionMode, LearnConfig, Shaping};
+use crate::sim::SimConfig;
+
+/// A named set of training values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Preset {
+    /// The paper's formulas as written and openai/maddpg's hyper-parameters: the runs of
+    /// docs/reproduce, value for value.
+    #[default]
+    Paper,
+    /// Chosen by measurement on tuning seeds (docs/training.md): potential-form shaping,
+    /// velocity actions, shared sightings, a longer horizon, more and smaller updates,
+    /// an annealed noise and police first against the scripted criminal.
+    Tuned,
+}
+
+impl Preset {
+    /// Its name in `config.toml`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Tuned => "tuned",
+        }
+    }
+
+    /// The preset's values.
+    pub fn values(self) -> (SimConfig, MaddpgConfig, LearnConfig) {
+        match self {
+            Preset::Paper => Default::default(),
+            Preset::Tuned => (
+                SimConfig::default(),
+                MaddpgConfig {
+                    lr: 1e-3,
+                    gamma: 0.99,
+                    batch_size: 256,
+                    update_every: 20,
+                    warmup: 5000,
+                    noise_std: 0.3,
+                    ..MaddpgConfig::default()
+                },
+                LearnConfig {
+                    objective: Shaping::Potential,
+                    position: Shaping::Potential,
+                    action: ActionMode::Velocity,
+                    share_sightings: true,
+                    noise_final: 0.05,
+                    noise_decay_episodes: 5000,
+                    scripted_criminal_episodes: 5000,
+                    ..LearnConfig::default()
+                },
+            ),
+        }
+    }
+}

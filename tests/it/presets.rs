@@ -1,0 +1,132 @@
+//! Presets: `--preset paper` gives the runs of the binary before presets existed, value
+//! for value (goldens made by that binary, commit 1fb8c36, on the bundled plaza), and
+//! every preset round-trips through `config.toml`.
+
+use std::path::{Path, PathBuf};
+
+use crate::util::{data_dir, mixrl, stderr};
+
+fn golden() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/paper_preset")
+}
+
+/// The first `n` comma-separated columns of every line.
+fn columns(text: &str, n: usize) -> Vec<String> {
+    text.lines()
+        .map(|l| l.split(',').take(n).collect::<Vec<_>>().join(","))
+        .collect()
+}
+
+fn train(out: &Path, extra: &[&str]) {
+    let cfg = golden().join("tiny.toml");
+    let data = data_dir();
+    let mut args = vec![
+        "train",
+        "--data-dir",
+        data.to_str().unwrap(),
+        "--map",
+        "risman_plaza",
+        "--episodes",
+        "40",
+        "--threads",
+        "1",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = mixrl(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+fn check(out: &Path, name: &str) {
+    for (file, cols) in [("episodes", 10), ("progress", 7)] {
+        let want = std::fs::read_to_string(golden().join(format!("{name}_{file}.csv"))).unwrap();
+        let got = std::fs::read_to_string(out.join(format!("{file}.csv"))).unwrap();
+        assert_eq!(
+            columns(&got, cols),
+            columns(&want, cols),
+            "{name}: {file}.csv differs from the pre-preset binary's"
+        );
+    }
+}
+
+#[test]
+fn the_paper_preset_reproduces_the_runs_made_before_presets() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    train(&a, &["--seed", "3"]);
+    check(&a, "learned");
+    let b = dir.path().join("b");
+    train(
+        &b,
+        &[
+            "--seed",
+            "4",
+            "--preset",
+            "paper",
+            "--proficiency",
+            "off",
+            "--prior",
+            "optimizer",
+            "--criminal",
+            "scripted",
+        ],
+    );
+    check(&b, "prior");
+    let eps = std::fs::read_to_string(a.join("episodes.csv")).unwrap();
+    assert!(eps.lines().next().unwrap().ends_with(",phase"));
+    assert!(eps.lines().skip(1).all(|l| l.ends_with(",main")));
+}
+
+#[test]
+fn presets_round_trip_through_config_toml_and_a_file_overrides_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let over = dir.path().join("over.toml");
+    std::fs::write(
+        &over,
+        "[maddpg]\nbatch_size = 32\nwarmup = 64\nhidden = 16\nbuffer_size = 10000\n\
+         [learn]\ndemo_episodes = 2\n[sim]\nmax_steps = 100\nbeta = 0.02\n",
+    )
+    .unwrap();
+    let t = dir.path().join("t");
+    let data = data_dir();
+    let o = mixrl(&[
+        "train",
+        "--data-dir",
+        data.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--preset",
+        "tuned",
+        "--config",
+        over.to_str().unwrap(),
+        "--out",
+        t.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cfg: toml::Table = std::fs::read_to_string(t.join("config.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(cfg["run"]["preset"].as_str(), Some("tuned"));
+    // The preset's values, except where the file overrides them (old key names too).
+    assert_eq!(cfg["maddpg"]["gamma"].as_float(), Some(0.99));
+    assert_eq!(cfg["maddpg"]["batch_size"].as_integer(), Some(32));
+    assert_eq!(cfg["learn"]["objective"].as_str(), Some("potential"));
+    assert_eq!(cfg["learn"]["action"].as_str(), Some("velocity"));
+    assert_eq!(cfg["learn"]["demo_episodes"].as_integer(), Some(2));
+    assert_eq!(cfg["sim"]["position_beta"].as_float(), Some(0.02));
+    // The phases as configured: 2 demonstration episodes, then the scripted-criminal phase.
+    let eps = std::fs::read_to_string(t.join("episodes.csv")).unwrap();
+    let phases: Vec<&str> = eps
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap())
+        .collect();
+    assert_eq!(phases, ["demo", "demo", "scripted"]);
+    // The written config.toml rebuilds the same run: resuming the finished run is a no-op.
+    let o = mixrl(&["train", "--resume", t.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
