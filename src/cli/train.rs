@@ -14,7 +14,7 @@ use crate::db::{DataDir, Scenario};
 use crate::error::Error;
 use crate::proficiency::wilson;
 use crate::rl::{
-    default_max_steps, evaluate_against, CriminalKind, CriminalMode, EvalEpisode, Policies, Preset,
+    default_max_steps, evaluate_noisy, CriminalKind, CriminalMode, EvalEpisode, Policies, Preset,
     PriorKind, Run, RunConfig, RunSpec, TrainFile,
 };
 use crate::sim::{Arena, Status};
@@ -312,6 +312,9 @@ pub(crate) struct EvalArgs {
     /// Criminal to evaluate against: the run's own (`trained` when it learned one, else `scripted`), or the named one
     #[arg(long, value_enum, default_value = "own")]
     opponent: OpponentArg,
+    /// Gaussian noise of this standard deviation on the actors' actions (a diagnostic: how much the policy relies on exploration noise) [default: 0, deterministic]
+    #[arg(long, default_value_t = 0.0, value_name = "SIGMA")]
+    noise: f64,
     /// Output format
     #[arg(long, value_enum, default_value = "table")]
     format: Format,
@@ -385,8 +388,15 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
             .into())
         }
     };
-    let eps =
-        pool(a.threads)?.install(|| evaluate_against(&p, opponent, a.episodes, seed, &on_done));
+    if !(a.noise.is_finite() && a.noise >= 0.0) {
+        return Err(Error::request(format!(
+            "--noise: {} must be finite and at least 0",
+            a.noise
+        ))
+        .into());
+    }
+    let eps = pool(a.threads)?
+        .install(|| evaluate_noisy(&p, opponent, a.episodes, seed, a.noise, &on_done));
     if let Some(b) = bar {
         b.finish_and_clear();
     }
@@ -463,6 +473,12 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
             );
             if opponent != CriminalMode::from(run.criminal) {
                 out.push_str("  (against the scripted criminal, not the co-trained one)\n");
+            }
+            if a.noise > 0.0 {
+                out.push_str(&format!(
+                    "  (with action noise sigma {}, not the deterministic policy)\n",
+                    a.noise
+                ));
             }
             let rows: Vec<Vec<String>> = run
                 .team

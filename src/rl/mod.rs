@@ -30,7 +30,8 @@ pub use nets::{BatchedLinear, BatchedMlp, CandleAdam};
 pub use preset::Preset;
 pub use replay::{Batch, Replay, Transition};
 pub use run::{
-    default_max_steps, eval_episode, eval_seed, evaluate, evaluate_against, Built, CriminalKind,
-    EvalEpisode, Policies, PriorKind, Run, RunConfig, RunSpec, TrainFile,
+    default_max_steps, eval_episode, eval_episode_noisy, eval_seed, evaluate, evaluate_against,
+    evaluate_noisy, Built, CriminalKind, EvalEpisode, Policies, PriorKind, Run, RunConfig, RunSpec,
+    TrainFile,
 };
 pub use train::{CriminalMode, EpisodeRecord, Trainer};

@@ -12,6 +12,9 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -687,6 +690,31 @@ pub fn eval_episode(
     seed: u64,
     record: bool,
 ) -> EvalEpisode {
+    eval_episode_noisy(
+        built,
+        actor,
+        criminal_mode,
+        action_repeat,
+        seed,
+        record,
+        0.0,
+    )
+}
+
+/// As [`eval_episode`], with Gaussian noise of standard deviation `noise_std` on the
+/// learned agents' actions (clipped to [−1, 1]), drawn from a stream of `seed`: a
+/// diagnostic of how much a policy relies on exploration noise. 0 is [`eval_episode`].
+pub fn eval_episode_noisy(
+    built: &Built,
+    actor: &Mlp,
+    criminal_mode: CriminalMode,
+    action_repeat: u32,
+    seed: u64,
+    record: bool,
+    noise_std: f64,
+) -> EvalEpisode {
+    let mut noise_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0015_E000_0000_0000);
+    let noise = Normal::new(0.0, noise_std.max(1e-12)).expect("finite std");
     let mut env = built.env(action_repeat, seed);
     env.record_trajectories(record);
     env.reset(seed);
@@ -699,6 +727,11 @@ pub fn eval_episode(
     loop {
         env.observe(&mut obs);
         act_with(actor, &obs[..actor.agents * len], &mut act, &mut scratch);
+        if noise_std > 0.0 {
+            for a in act.iter_mut() {
+                *a = (*a + noise.sample(&mut noise_rng) as f32).clamp(-1.0, 1.0);
+            }
+        }
         let mut actions: Vec<[f64; 2]> = act
             .chunks(2)
             .take(n_all - 1)
@@ -748,6 +781,19 @@ pub fn evaluate_against(
     seed: u64,
     on_done: &(dyn Fn() + Sync),
 ) -> Vec<EvalEpisode> {
+    evaluate_noisy(p, opponent, n, seed, 0.0, on_done)
+}
+
+/// As [`evaluate_against`], with action noise of standard deviation `noise_std` (see
+/// [`eval_episode_noisy`]).
+pub fn evaluate_noisy(
+    p: &Policies,
+    opponent: CriminalMode,
+    n: u64,
+    seed: u64,
+    noise_std: f64,
+    on_done: &(dyn Fn() + Sync),
+) -> Vec<EvalEpisode> {
     assert!(
         opponent == CriminalMode::Scripted || p.has_learned_criminal(),
         "no co-trained criminal in this run"
@@ -755,13 +801,14 @@ pub fn evaluate_against(
     (0..n)
         .into_par_iter()
         .map(|k| {
-            let e = eval_episode(
+            let e = eval_episode_noisy(
                 &p.built,
                 &p.actor,
                 opponent,
                 p.config.maddpg.action_repeat,
                 eval_seed(seed, k),
                 false,
+                noise_std,
             );
             on_done();
             e
