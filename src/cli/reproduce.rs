@@ -17,7 +17,10 @@ use crate::analysis::{
     merged_episodes_csv, read_run, RunData,
 };
 use crate::error::Error;
-use crate::rl::{eval_episode, eval_seed, evaluate, Policies, Run};
+use crate::rl::{
+    eval_episode, eval_seed, evaluate, evaluate_against, CriminalMode, Policies, Preset, Run,
+    Shaping,
+};
 
 /// The paper's reported figures (Mix-RL paper, 20,000 episodes, 5 runs): success rate
 /// and mean training episode reward, by condition.
@@ -72,25 +75,70 @@ struct Condition {
     name: &'static str,
     proficiency: OnOff,
     prior: PriorArg,
+    /// R_position's form, when the condition sets it (else the preset's).
+    position: Option<Shaping>,
 }
 
-const CONDITIONS: [Condition; 3] = [
+/// The paper preset's conditions: Mix-RL, MADDPG, Mix-RL with the prior.
+const PAPER_CONDITIONS: [Condition; 3] = [
     Condition {
         name: "mixrl",
         proficiency: OnOff::On,
         prior: PriorArg::None,
+        position: None,
     },
     Condition {
         name: "maddpg",
         proficiency: OnOff::Off,
         prior: PriorArg::None,
+        position: None,
     },
     Condition {
         name: "mixrl_prior",
         proficiency: OnOff::On,
         prior: PriorArg::Optimizer,
+        position: None,
     },
 ];
+
+/// The tuned preset's conditions: MADDPG, Mix-RL with R_position as the paper writes it,
+/// Mix-RL with its potential form, and that with the prior.
+const TUNED_CONDITIONS: [Condition; 4] = [
+    Condition {
+        name: "maddpg",
+        proficiency: OnOff::Off,
+        prior: PriorArg::None,
+        position: None,
+    },
+    Condition {
+        name: "mixrl_paper",
+        proficiency: OnOff::On,
+        prior: PriorArg::None,
+        position: Some(Shaping::Paper),
+    },
+    Condition {
+        name: "mixrl",
+        proficiency: OnOff::On,
+        prior: PriorArg::None,
+        position: Some(Shaping::Potential),
+    },
+    Condition {
+        name: "mixrl_prior",
+        proficiency: OnOff::On,
+        prior: PriorArg::Optimizer,
+        position: Some(Shaping::Potential),
+    },
+];
+
+/// One run's figures in `results.csv`.
+struct RunRow {
+    condition: String,
+    seed: u64,
+    success: f64,
+    success_vs_scripted: f64,
+    train_reward: f64,
+    train_success: f64,
+}
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
     move |source| Error::Write {
@@ -122,8 +170,12 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
         }
         (None, false) => None,
     };
+    let conditions: &[Condition] = match a.preset {
+        PresetArg::Paper => &PAPER_CONDITIONS,
+        PresetArg::Tuned => &TUNED_CONDITIONS,
+    };
     let mut plan = Vec::new();
-    for c in &CONDITIONS {
+    for c in conditions {
         for seed in 1..=seeds {
             let dir = a.out.join("runs").join(format!("{}-s{seed}", c.name));
             let args = TrainArgs {
@@ -149,7 +201,11 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
             let cfg = if dir.join("config.toml").exists() {
                 None
             } else {
-                Some(new_config(&args)?)
+                let mut cfg = new_config(&args)?;
+                if let Some(f) = c.position {
+                    cfg.learn.position = f;
+                }
+                Some(cfg)
             };
             plan.push((c.name, seed, dir, cfg));
         }
@@ -157,7 +213,7 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
     let total = plan.len();
     eprintln!(
         "reproduce: {total} runs ({} conditions × {seeds} seeds × {episodes} episodes) into {}",
-        CONDITIONS.len(),
+        conditions.len(),
         a.out.display()
     );
     let t0 = std::time::Instant::now();
@@ -208,43 +264,47 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
         let p = Policies::load(dir)?;
         let eps = workers.install(|| evaluate(&p, eval_n, *seed, &|| {}));
         let s = summarize(&eps, p.config.run.team.len());
+        let vs =
+            workers.install(|| evaluate_against(&p, CriminalMode::Scripted, eval_n, *seed, &|| {}));
         let data = read_run(dir)?;
-        rows.push((
-            name.to_string(),
-            *seed,
-            s.success,
-            data.mean_train_reward(),
-            data.train_success_rate(),
-        ));
+        rows.push(RunRow {
+            condition: name.to_string(),
+            seed: *seed,
+            success: s.success,
+            success_vs_scripted: summarize(&vs, p.config.run.team.len()).success,
+            train_reward: data.mean_train_reward(),
+            train_success: data.train_success_rate(),
+        });
         runs.push(data);
     }
     let mut csv = String::from(
-        "condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate\n",
+        "condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate,eval_success_rate_vs_scripted\n",
     );
-    for (c, seed, succ, rew, ts) in &rows {
+    for r in &rows {
         csv.push_str(&format!(
-            "{c},{seed},{episodes},{eval_n},{succ},{rew},{ts}\n"
+            "{},{},{episodes},{eval_n},{},{},{},{}\n",
+            r.condition, r.seed, r.success, r.train_reward, r.train_success, r.success_vs_scripted
         ));
     }
     write_output(Some(&a.out.join("results.csv")), &csv)?;
 
     let mut summary = String::from(
-        "condition,seeds,success_mean,success_ci_low,success_ci_high,reward_mean,reward_ci_low,reward_ci_high,train_success_mean,train_success_ci_low,train_success_ci_high,paper_success,paper_reward\n",
+        "condition,seeds,success_mean,success_ci_low,success_ci_high,reward_mean,reward_ci_low,reward_ci_high,train_success_mean,train_success_ci_low,train_success_ci_high,paper_success,paper_reward,success_vs_scripted_mean,success_vs_scripted_ci_low,success_vs_scripted_ci_high\n",
     );
     let mut table_rows = Vec::new();
-    for c in &CONDITIONS {
-        let mine: Vec<_> = rows.iter().filter(|r| r.0 == c.name).collect();
-        let over_seeds = |f: fn(&(String, u64, f64, f64, f64)) -> f64| {
-            mean_ci(&mine.iter().map(|r| f(r)).collect::<Vec<f64>>())
-        };
-        let (s, r, tr) = (
-            over_seeds(|r| r.2),
-            over_seeds(|r| r.3),
-            over_seeds(|r| r.4),
+    for c in conditions {
+        let mine: Vec<_> = rows.iter().filter(|r| r.condition == c.name).collect();
+        let over_seeds =
+            |f: fn(&RunRow) -> f64| mean_ci(&mine.iter().map(|r| f(r)).collect::<Vec<f64>>());
+        let (s, r, tr, vs) = (
+            over_seeds(|r| r.success),
+            over_seeds(|r| r.train_reward),
+            over_seeds(|r| r.train_success),
+            over_seeds(|r| r.success_vs_scripted),
         );
         let paper = PAPER.iter().find(|p| p.0 == c.name);
         summary.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             c.name,
             s.n,
             s.mean,
@@ -257,7 +317,10 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
             tr.low(),
             tr.high(),
             paper.map_or("", |p| p.1),
-            paper.map_or("", |p| p.2)
+            paper.map_or("", |p| p.2),
+            vs.mean,
+            vs.low(),
+            vs.high()
         ));
         let ci = |m: crate::analysis::MeanCi, pct: bool| {
             let k = if pct { 100.0 } else { 1.0 };
@@ -281,13 +344,15 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
             ci(r, false),
             paper.map_or("—".into(), |p| p.2.to_string()),
             ci(tr, true),
+            ci(vs, true),
         ]);
     }
     write_output(Some(&a.out.join("summary.csv")), &summary)?;
     let mut text = format!(
-        "{}: {} conditions × {seeds} seeds × {episodes} episodes, {eval_n} evaluation episodes per run; mean and t-based 95% CI over seeds\n",
+        "{}: {} conditions × {seeds} seeds × {episodes} episodes ({} preset), {eval_n} evaluation episodes per run against the co-trained criminal and as many against the scripted one; mean and t-based 95% CI over seeds\n",
         a.map,
-        CONDITIONS.len()
+        conditions.len(),
+        Preset::from(a.preset).name()
     );
     text.push_str(&table(
         &[
@@ -297,9 +362,10 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
             "mean training episode reward (ours)",
             "reward (paper)",
             "training captures (ours)",
+            "success vs scripted criminal (ours)",
         ],
         &table_rows,
-        &[false, true, true, true, true, true],
+        &[false, true, true, true, true, true, true],
         "  ",
     ));
     let mut t = timings.into_inner().expect("no panic holds it");

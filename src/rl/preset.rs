@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::config::MaddpgConfig;
+use super::config::{Algorithm, MaddpgConfig};
 use super::learn::{ActionMode, LearnConfig, Shaping};
 use crate::sim::SimConfig;
 
@@ -15,9 +15,11 @@ pub enum Preset {
     /// docs/reproduce, value for value.
     #[default]
     Paper,
-    /// Chosen by measurement on tuning seeds (docs/training.md): potential-form shaping,
-    /// velocity actions, shared sightings, a longer horizon, more and smaller updates,
-    /// an annealed noise and police first against the scripted criminal.
+    /// Chosen by measurement on tuning seeds (docs/training.md): MATD3, 1,000 episodes
+    /// of scripted demonstrations, velocity actions, shared sightings, R_position in
+    /// potential form, a small distance scale, a longer horizon, more and smaller
+    /// updates, an annealed noise, and 10,000 episodes against the scripted criminal
+    /// before co-training.
     Tuned,
 }
 
@@ -35,8 +37,12 @@ impl Preset {
         match self {
             Preset::Paper => Default::default(),
             Preset::Tuned => (
-                SimConfig::default(),
+                SimConfig {
+                    distance_scale: 0.001,
+                    ..SimConfig::default()
+                },
                 MaddpgConfig {
+                    algorithm: Algorithm::Matd3,
                     lr: 1e-3,
                     gamma: 0.99,
                     batch_size: 256,
@@ -46,13 +52,14 @@ impl Preset {
                     ..MaddpgConfig::default()
                 },
                 LearnConfig {
-                    objective: Shaping::Potential,
+                    objective: Shaping::Paper,
                     position: Shaping::Potential,
                     action: ActionMode::Velocity,
                     share_sightings: true,
                     noise_final: 0.05,
                     noise_decay_episodes: 5000,
-                    scripted_criminal_episodes: 5000,
+                    demo_episodes: 1000,
+                    scripted_criminal_episodes: 10_000,
                     ..LearnConfig::default()
                 },
             ),

@@ -540,10 +540,13 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
             r[4].parse().unwrap(),
         );
         assert!((0.0..=1.0).contains(&m) && lo <= m && m <= hi, "{r:?}");
-        // Training capture rate over seeds: columns 8..=10, a share as well.
-        assert_eq!(r.len(), 13, "{r:?}");
-        let tm: f64 = r[8].parse().unwrap();
-        assert!((0.0..=1.0).contains(&tm), "{r:?}");
+        // Training capture rate over seeds: columns 8..=10, a share as well; success
+        // against the scripted criminal: columns 13..=15.
+        assert_eq!(r.len(), 16, "{r:?}");
+        for k in [8, 13] {
+            let x: f64 = r[k].parse().unwrap();
+            assert!((0.0..=1.0).contains(&x), "{r:?}");
+        }
     }
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     // 300 episodes in bins of 300 / 20 = 15: 20 points per condition.
@@ -597,6 +600,51 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     assert_eq!(stdout(&o).lines().count(), 6);
     let curves = std::fs::read_to_string(rep.join("curves.csv")).unwrap();
     assert!(curves.contains("\nmixrl,") && curves.contains("\nmaddpg,"));
+}
+
+#[test]
+fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rt");
+    let o = mixrl(&[
+        "reproduce",
+        "--quick",
+        "--preset",
+        "tuned",
+        "--seeds",
+        "1",
+        "--episodes",
+        "12",
+        "--eval-episodes",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let names: Vec<&str> = summary
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(names, ["maddpg", "mixrl_paper", "mixrl", "mixrl_prior"]);
+    // Each condition's R_position form and switch as stated.
+    for (run, prof, form) in [
+        ("maddpg-s1", false, "potential"),
+        ("mixrl_paper-s1", true, "paper"),
+        ("mixrl-s1", true, "potential"),
+        ("mixrl_prior-s1", true, "potential"),
+    ] {
+        let cfg: toml::Table =
+            std::fs::read_to_string(out.join("runs").join(run).join("config.toml"))
+                .unwrap()
+                .parse()
+                .unwrap();
+        assert_eq!(cfg["run"]["proficiency"].as_bool(), Some(prof), "{run}");
+        assert_eq!(cfg["learn"]["position"].as_str(), Some(form), "{run}");
+        assert_eq!(cfg["run"]["preset"].as_str(), Some("tuned"), "{run}");
+    }
+    assert!(stdout(&o).contains("(tuned preset)"), "{}", stdout(&o));
 }
 
 /// Plans a 4-entry sweep (2 conditions × 2 seeds, 3 episodes each) on the tiny yard and
