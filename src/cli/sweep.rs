@@ -15,7 +15,7 @@ use super::Outcome;
 use crate::analysis::read_run;
 use crate::db::write_atomic;
 use crate::error::{DataError, Error};
-use crate::rl::{evaluate, Policies, Run};
+use crate::rl::{evaluate, evaluate_against, CriminalMode, Policies, Preset, Run};
 
 /// `mixrl sweep ...`.
 #[derive(Debug, Args)]
@@ -41,9 +41,15 @@ struct PlanArgs {
     /// Sweep directory (manifest.csv and runs/ inside)
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
-    /// Seeds per condition (1..=N)
+    /// Seeds per condition (FIRST..FIRST+N-1)
     #[arg(long, default_value_t = 5)]
     seeds: u64,
+    /// First seed (tuning seeds apart from the held-out 1..=5, e.g. 101)
+    #[arg(long, default_value_t = 1)]
+    first_seed: u64,
+    /// Training preset of every run (as `train --preset`)
+    #[arg(long, value_enum, default_value = "paper")]
+    preset: PresetArg,
     /// Conditions: mixrl (proficiency on), maddpg (off), mixrl_prior (on, optimizer prior)
     #[arg(
         long,
@@ -125,6 +131,9 @@ struct CollectArgs {
 }
 
 const HEADER: &str =
+    "index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir,preset";
+/// Manifests written before presets: every entry the paper preset.
+const HEADER_V1: &str =
     "index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir";
 const RESULT: &str = "result.csv";
 
@@ -141,6 +150,7 @@ struct Entry {
     config: String,
     data_dir: String,
     run_dir: PathBuf,
+    preset: PresetArg,
 }
 
 fn condition(name: &str) -> Option<(OnOff, PriorArg)> {
@@ -160,20 +170,29 @@ fn abs(p: &Path) -> PathBuf {
 fn read_manifest(path: &Path) -> anyhow::Result<Vec<Entry>> {
     let text = crate::error::read_to_string(path)?;
     let mut lines = text.lines();
-    if lines.next() != Some(HEADER) {
-        return Err(
-            DataError::new(path, Some(1), "", format!("expected the header {HEADER}")).into(),
-        );
-    }
+    let fields = match lines.next() {
+        Some(HEADER) => 12,
+        Some(HEADER_V1) => 11,
+        _ => {
+            return Err(
+                DataError::new(path, Some(1), "", format!("expected the header {HEADER}")).into(),
+            )
+        }
+    };
     let mut out = Vec::new();
     for (k, line) in lines.enumerate() {
         let n = k + 2;
         let f: Vec<&str> = line.split(',').collect();
         let bad =
             |field: &str, m: &str| Error::from(DataError::new(path, Some(n), field, m.to_string()));
-        if f.len() != 11 {
-            return Err(bad("", "expected 11 fields").into());
+        if f.len() != fields {
+            return Err(bad("", &format!("expected {fields} fields")).into());
         }
+        let preset = match f.get(11) {
+            None | Some(&"paper") => PresetArg::Paper,
+            Some(&"tuned") => PresetArg::Tuned,
+            Some(_) => return Err(bad("preset", "unknown preset (paper, tuned)").into()),
+        };
         let num = |i: usize, name: &str| f[i].parse::<u64>().map_err(|_| bad(name, "not a number"));
         let e = Entry {
             index: num(0, "index")? as usize,
@@ -187,6 +206,7 @@ fn read_manifest(path: &Path) -> anyhow::Result<Vec<Entry>> {
             config: f[8].to_string(),
             data_dir: f[9].to_string(),
             run_dir: PathBuf::from(f[10]),
+            preset,
         };
         if e.index != k {
             return Err(bad(
@@ -237,10 +257,15 @@ fn plan(a: PlanArgs) -> anyhow::Result<Outcome> {
     };
     let mut text = format!("{HEADER}\n");
     let mut k = 0;
+    let preset = Preset::from(a.preset).name();
+    let last = a
+        .first_seed
+        .checked_add(a.seeds - 1)
+        .ok_or_else(|| Error::request("--first-seed: the seeds run past 2^64"))?;
     for c in &a.conditions {
-        for seed in 1..=a.seeds {
+        for seed in a.first_seed..=last {
             text.push_str(&format!(
-                "{k},{c},{seed},{},{},{},{},{criminal},{},{},{}\n",
+                "{k},{c},{seed},{},{},{},{},{criminal},{},{},{},{preset}\n",
                 a.episodes,
                 a.eval_episodes,
                 a.map,
@@ -297,7 +322,7 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
                 CriminalArg::Learned
             },
             config: (!e.config.is_empty()).then(|| PathBuf::from(&e.config)),
-            preset: PresetArg::Paper,
+            preset: e.preset,
             checkpoint_every: (e.episodes / 10).max(1),
             out: Some(e.run_dir.clone()),
             threads: None,
@@ -318,10 +343,20 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
     let pol = Policies::load(&e.run_dir)?;
     let eps = p.install(|| evaluate(&pol, e.eval_episodes, e.seed, &|| {}));
     let s = summarize(&eps, pol.config.run.team.len());
+    let vs = p.install(|| {
+        evaluate_against(
+            &pol,
+            CriminalMode::Scripted,
+            e.eval_episodes,
+            e.seed,
+            &|| {},
+        )
+    });
+    let vs = summarize(&vs, pol.config.run.team.len()).success;
     let data = read_run(&e.run_dir)?;
     let (reward, train_success) = (data.mean_train_reward(), data.train_success_rate());
     let text = format!(
-        "index,condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate\n{},{},{},{},{},{},{},{}\n",
+        "index,condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate,eval_success_rate_vs_scripted\n{},{},{},{},{},{},{},{},{vs}\n",
         e.index, e.condition, e.seed, data.episodes.len(), e.eval_episodes, s.success, reward, train_success
     );
     // Written last: its presence marks the entry finished.
