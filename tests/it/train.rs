@@ -143,6 +143,54 @@ fn success_rate(csv: &str) -> f64 {
         .unwrap()
 }
 
+/// Success rate of `run`'s deterministic police over 100 evaluation episodes of seed 7.
+fn eval_success(run: &Path) -> f64 {
+    let o = mixrl(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--episodes",
+        "100",
+        "--seed",
+        "7",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    success_rate(&stdout(&o))
+}
+
+#[test]
+fn the_tuned_preset_learns_the_papers_two_police_rule_on_the_tiny_yard() {
+    // The paper's rule (two police within 1.0 m), two Iris against the scripted criminal,
+    // the tuned preset with a small budget: 30 demonstration episodes, then 2,970 of its
+    // own. Measured with the release binary: 98, 100, 98, 100 % on seeds 1-4, where the
+    // paper preset with the same budget captures in 0 % (docs/training.md).
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(
+        tmp,
+        "tuned_small.toml",
+        "[maddpg]\nbatch_size = 128\nwarmup = 1000\nbuffer_size = 50000\nhidden = 32\nupdate_every = 5\n\
+         [learn]\ndemo_episodes = 30\nnoise_decay_episodes = 200\n",
+    );
+    let run = tmp.join("tuned");
+    let o = train(
+        tmp,
+        &cfg,
+        &run,
+        &["--preset", "tuned", "--episodes", "3000", "--seed", "2"],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(config.contains("quorum = 2") && config.contains("capture_radius_m = 1.0"));
+    let after = eval_success(&run);
+    assert!(
+        after >= 0.6,
+        "tuned preset: success {after} on the two-police rule"
+    );
+}
+
 #[test]
 fn trained_police_capture_far_more_often_than_untrained_ones() {
     let data = tiny_data();
@@ -154,21 +202,7 @@ fn trained_police_capture_far_more_often_than_untrained_ones() {
         "learn.toml",
         "[sim]\ncapture_radius_m = 2.0\nquorum = 1\n[maddpg]\nbatch_size = 256\nwarmup = 1000\nupdate_every = 5\nbuffer_size = 50000\nhidden = 32\n",
     );
-    let eval = |run: &Path| {
-        let o = mixrl(&[
-            "eval",
-            "--run",
-            run.to_str().unwrap(),
-            "--episodes",
-            "100",
-            "--seed",
-            "7",
-            "--format",
-            "csv",
-        ]);
-        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-        success_rate(&stdout(&o))
-    };
+    let eval = eval_success;
     let untrained = tmp.join("untrained");
     let o = train(tmp, &cfg, &untrained, &["--episodes", "1", "--seed", "2"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
