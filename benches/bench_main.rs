@@ -11,7 +11,9 @@ use mixrl::optimize::{
     plan, rank, solve, Goal, PlanArea, PlanProblem, PlanRequest, RankRequest, SolverKind,
 };
 use mixrl::proficiency::{AreaProfile, Composition, Scorer};
-use mixrl::rl::{Batch, CandleMaddpg, Maddpg, MaddpgConfig};
+#[cfg(feature = "candle-ref")]
+use mixrl::rl::CandleMaddpg;
+use mixrl::rl::{Batch, Maddpg, MaddpgConfig};
 use mixrl::sim::{episode_seed, step_scripted, Arena, Episode, ScriptedPolice, SimConfig};
 
 fn scoring(c: &mut Criterion) {
@@ -257,6 +259,7 @@ fn maddpg_update(c: &mut Criterion) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let cfg = MaddpgConfig::default();
         let mut m = Maddpg::new(agents, obs_len, act, &cfg, &mut rng);
+        #[cfg(feature = "candle-ref")]
         let mut reference = CandleMaddpg::new(agents, obs_len, act, &cfg, &mut rng).unwrap();
         let mut f = |k: usize| {
             (0..k)
@@ -282,6 +285,7 @@ fn maddpg_update(c: &mut Criterion) {
                 |bch| bch.iter(|| pool.install(|| m.update(black_box(&b)))),
             );
         }
+        #[cfg(feature = "candle-ref")]
         g.bench_function(BenchmarkId::new("candle_reference", obs_len), |bch| {
             bch.iter(|| reference.update(black_box(&b)).unwrap())
         });
@@ -289,6 +293,7 @@ fn maddpg_update(c: &mut Criterion) {
         g.bench_function(BenchmarkId::new("act_batch1_mixrl", obs_len), |bch| {
             bch.iter(|| m.act(black_box(&obs)))
         });
+        #[cfg(feature = "candle-ref")]
         g.bench_function(BenchmarkId::new("act_batch1_candle", obs_len), |bch| {
             bch.iter(|| reference.act(black_box(&obs)).unwrap())
         });

@@ -105,7 +105,7 @@ struct AgentSlices<'a> {
 
 impl Maddpg {
     /// Fresh networks from `rng` (targets start as copies). Draws actor weights, then
-    /// critic weights, in the order of [`super::CandleMaddpg::new`].
+    /// critic weights, in the order of `CandleMaddpg::new` (feature `candle-ref`).
     pub fn new(
         agents: usize,
         obs_len: usize,
@@ -543,9 +543,11 @@ pub fn act_with(actor: &Mlp, obs: &[f32], out: &mut [f32], scratch: &mut [f32]) 
 
 #[cfg(test)]
 mod tests {
+    #[cfg(feature = "candle-ref")]
     use candle_core::Tensor;
     use rand::{Rng, SeedableRng};
 
+    #[cfg(feature = "candle-ref")]
     use super::super::CandleMaddpg;
     use super::*;
 
@@ -731,11 +733,13 @@ mod tests {
         }
     }
 
+    #[cfg(feature = "candle-ref")]
     fn flat(t: &Tensor) -> Vec<f32> {
         t.flatten_all().unwrap().to_vec1::<f32>().unwrap()
     }
 
     /// The candle model's parameters in our layout (per agent W1 b1 W2 b2 W3 b3).
+    #[cfg(feature = "candle-ref")]
     fn candle_params(m: &super::super::BatchedMlp) -> Vec<f32> {
         let agents = m.layers[0].w.as_tensor().dims()[0];
         let layers: Vec<(Vec<f32>, Vec<f32>)> = m
@@ -754,6 +758,7 @@ mod tests {
         out
     }
 
+    #[cfg(feature = "candle-ref")]
     fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
         assert_eq!(a.len(), b.len(), "{what}");
         for (k, (x, y)) in a.iter().zip(b).enumerate() {
@@ -762,6 +767,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "candle-ref")]
     fn three_updates_equal_candles_autograd_reference() {
         let (a, o, u) = (3, 5, 2);
         let cfg = MaddpgConfig {

@@ -4,7 +4,7 @@
 //! Why not candle's autograd: at our shapes (64 hidden units, batch 1024) candle measured
 //! 12 MADDPG updates/s against PyTorch's 16.5, its backprop graph and element-wise maps
 //! costing as much as the matrix products. The same update here is a fixed sequence of
-//! matrix products and loops; candle's version ([`super::CandleMaddpg`]) stays as the
+//! matrix products and loops; candle's version (`CandleMaddpg`, feature `candle-ref`) stays as the
 //! reference it is tested against.
 //!
 //! Parameters of one network live in one flat `f32` vector per agent, in the order
@@ -64,7 +64,7 @@ pub struct Mlp {
 
 impl Mlp {
     /// PyTorch's default `Linear` initialisation from `rng` (uniform in ±1/√fan_in for weights
-    /// and biases). Draws in the order of [`super::BatchedMlp::new`] (layer by layer: every
+    /// and biases). Draws in the order of `BatchedMlp::new` (feature `candle-ref`) (layer by layer: every
     /// agent's weights, then every agent's biases), so both start from the same numbers.
     pub fn new(agents: usize, shape: MlpShape, rng: &mut ChaCha8Rng) -> Self {
         let p = shape.len();

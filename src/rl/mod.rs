@@ -5,8 +5,10 @@
 //! holds the hyper-parameters, the training environment (control period, reward
 //! composition, prior weights), the seeded replay buffer, the batched MADDPG update on
 //! hand-written networks (`mlp.rs`, tested against candle's autograd in `candle_ref.rs`),
-//! checkpoints and the training loop. candle stays under `rl/`.
+//! checkpoints and the training loop. candle stays under `rl/`, behind the `candle-ref`
+//! feature (tests and the benchmark's baseline).
 
+#[cfg(feature = "candle-ref")]
 mod candle_ref;
 pub mod checkpoint;
 mod config;
@@ -14,18 +16,21 @@ mod env;
 mod learn;
 mod maddpg;
 mod mlp;
+#[cfg(feature = "candle-ref")]
 mod nets;
 mod preset;
 mod replay;
 mod run;
 mod train;
 
+#[cfg(feature = "candle-ref")]
 pub use candle_ref::CandleMaddpg;
 pub use config::{Algorithm, MaddpgConfig};
 pub use env::{ControlStep, RewardSpec, TrainEnv};
 pub use learn::{ActionMode, LearnConfig, Shaping, SIGHTING_OBS};
 pub use maddpg::{act_with, Maddpg, UpdateStats};
 pub use mlp::{Adam, Mlp, MlpShape, ADAM_BETAS};
+#[cfg(feature = "candle-ref")]
 pub use nets::{BatchedLinear, BatchedMlp, CandleAdam};
 pub use preset::Preset;
 pub use replay::{Batch, Replay, Transition};

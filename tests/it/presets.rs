@@ -114,7 +114,8 @@ fn presets_round_trip_through_config_toml_and_a_file_overrides_them() {
     // The preset's values, except where the file overrides them (old key names too).
     assert_eq!(cfg["maddpg"]["gamma"].as_float(), Some(0.99));
     assert_eq!(cfg["maddpg"]["batch_size"].as_integer(), Some(32));
-    assert_eq!(cfg["learn"]["objective"].as_str(), Some("potential"));
+    assert_eq!(cfg["learn"]["position"].as_str(), Some("potential"));
+    assert_eq!(cfg["maddpg"]["algorithm"].as_str(), Some("matd3"));
     assert_eq!(cfg["learn"]["action"].as_str(), Some("velocity"));
     assert_eq!(cfg["learn"]["demo_episodes"].as_integer(), Some(2));
     assert_eq!(cfg["sim"]["position_beta"].as_float(), Some(0.02));
