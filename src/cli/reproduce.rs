@@ -57,6 +57,9 @@ pub(crate) struct ReproduceArgs {
     /// Training preset of every run (as `train --preset`)
     #[arg(long, value_enum, default_value = "paper")]
     preset: PresetArg,
+    /// Only these of the preset's conditions (comma-separated) [default: all]; to run the experiment in parts
+    #[arg(long, value_delimiter = ',', value_name = "NAME,..")]
+    conditions: Vec<String>,
     /// Output directory (runs/ inside it; rerunning resumes unfinished runs and skips finished ones)
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -170,12 +173,29 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
         }
         (None, false) => None,
     };
-    let conditions: &[Condition] = match a.preset {
+    let all: &[Condition] = match a.preset {
         PresetArg::Paper => &PAPER_CONDITIONS,
         PresetArg::Tuned => &TUNED_CONDITIONS,
     };
+    if let Some(bad) = a
+        .conditions
+        .iter()
+        .find(|c| !all.iter().any(|x| x.name == *c))
+    {
+        let names: Vec<&str> = all.iter().map(|c| c.name).collect();
+        return Err(Error::request(format!(
+            "--conditions: '{bad}' is not a condition of the {} preset ({})",
+            Preset::from(a.preset).name(),
+            names.join(", ")
+        ))
+        .into());
+    }
+    let conditions: Vec<&Condition> = all
+        .iter()
+        .filter(|c| a.conditions.is_empty() || a.conditions.iter().any(|x| x == c.name))
+        .collect();
     let mut plan = Vec::new();
-    for c in conditions {
+    for &c in &conditions {
         for seed in 1..=seeds {
             let dir = a.out.join("runs").join(format!("{}-s{seed}", c.name));
             let args = TrainArgs {
@@ -292,7 +312,7 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
         "condition,seeds,success_mean,success_ci_low,success_ci_high,reward_mean,reward_ci_low,reward_ci_high,train_success_mean,train_success_ci_low,train_success_ci_high,paper_success,paper_reward,success_vs_scripted_mean,success_vs_scripted_ci_low,success_vs_scripted_ci_high\n",
     );
     let mut table_rows = Vec::new();
-    for c in conditions {
+    for &c in &conditions {
         let mine: Vec<_> = rows.iter().filter(|r| r.condition == c.name).collect();
         let over_seeds =
             |f: fn(&RunRow) -> f64| mean_ci(&mine.iter().map(|r| f(r)).collect::<Vec<f64>>());

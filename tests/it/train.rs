@@ -679,6 +679,41 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
         assert_eq!(cfg["run"]["preset"].as_str(), Some("tuned"), "{run}");
     }
     assert!(stdout(&o).contains("(tuned preset)"), "{}", stdout(&o));
+    // In parts: one condition alone reuses the finished run; an unknown one is refused.
+    let o = mixrl(&[
+        "reproduce",
+        "--quick",
+        "--preset",
+        "tuned",
+        "--seeds",
+        "1",
+        "--episodes",
+        "12",
+        "--eval-episodes",
+        "4",
+        "--conditions",
+        "mixrl",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("0 episodes this session"),
+        "{}",
+        stderr(&o)
+    );
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert_eq!(summary.lines().count(), 2, "{summary}");
+    let o = mixrl(&[
+        "reproduce",
+        "--preset",
+        "tuned",
+        "--conditions",
+        "mixrl,nope",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_error(&o, &["--conditions", "'nope'", "mixrl_paper"]);
 }
 
 /// Plans a 4-entry sweep (2 conditions × 2 seeds, 3 episodes each) on the tiny yard and
