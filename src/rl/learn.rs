@@ -66,6 +66,10 @@ pub struct LearnConfig {
     /// the scripted one (its actions go into the replay as the criminal's); then
     /// co-training. Default 0.
     pub scripted_criminal_episodes: u64,
+    /// With a learned criminal, after the scripted phase: every this many episodes
+    /// (episode index divisible by it) the scripted criminal acts instead, so the police
+    /// keep meeting both opponents; 0: never. Default 0.
+    pub scripted_criminal_every: u64,
 }
 
 impl Default for LearnConfig {
@@ -81,6 +85,7 @@ impl Default for LearnConfig {
             noise_decay_episodes: 0,
             demo_episodes: 0,
             scripted_criminal_episodes: 0,
+            scripted_criminal_every: 0,
         }
     }
 }
@@ -113,7 +118,10 @@ impl LearnConfig {
     pub fn phase(&self, episode: u64) -> &'static str {
         if episode < self.demo_episodes {
             "demo"
-        } else if episode < self.scripted_criminal_episodes {
+        } else if episode < self.scripted_criminal_episodes
+            || (self.scripted_criminal_every > 0
+                && episode.is_multiple_of(self.scripted_criminal_every))
+        {
             "scripted"
         } else {
             "main"
@@ -161,6 +169,20 @@ mod tests {
         };
         let p: Vec<_> = (0..5).map(|e| c.phase(e)).collect();
         assert_eq!(p, ["scripted", "scripted", "scripted", "main", "main"]);
+        let c = LearnConfig {
+            demo_episodes: 2,
+            scripted_criminal_episodes: 4,
+            scripted_criminal_every: 3,
+            ..c
+        };
+        let p: Vec<_> = (0..10).map(|e| c.phase(e)).collect();
+        assert_eq!(
+            p,
+            [
+                "demo", "demo", "scripted", "scripted", "main", "main", "scripted", "main", "main",
+                "scripted"
+            ]
+        );
     }
 
     #[test]
