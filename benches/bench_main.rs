@@ -182,9 +182,10 @@ fn planning(c: &mut Criterion) {
             let p = synthetic_plan(&db, n, per_area);
             for &solver in &solvers {
                 let id = BenchmarkId::new(format!("{}_{fleet}", solver.name()), n);
-                g.bench_with_input(id, &p, |b, p| {
+                let model = p.column_model();
+                g.bench_with_input(id, &model, |b, m| {
                     b.iter(|| {
-                        solve(black_box(p), Goal::CoverAll, solver, None)
+                        solve(black_box(m), Goal::CoverAll, solver, None)
                             .unwrap()
                             .expect("feasible")
                     })

@@ -11,8 +11,40 @@ use good_lp::{
     WithTimeLimit,
 };
 
-use super::plan::PlanProblem;
 use crate::error::{Error, Result};
+
+/// A set-packing model with one binary column per (area, team): the only thing the
+/// solver sees, so this file does not depend on how a plan problem is built.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ColumnModel {
+    /// Area names (row labels for messages), one per area row.
+    pub areas: Vec<String>,
+    /// Capacity per resource (robots available per robot type).
+    pub capacity: Vec<u32>,
+    /// The columns.
+    pub columns: Vec<ModelColumn>,
+}
+
+/// One column: a team for one area.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelColumn {
+    /// The area row it covers.
+    pub area: usize,
+    /// Its objective weight (ln f_p).
+    pub weight: f64,
+    /// Units of each resource it uses.
+    pub uses: Vec<u32>,
+}
+
+impl ColumnModel {
+    fn area_columns(&self, area: usize) -> impl Iterator<Item = usize> + '_ {
+        self.columns
+            .iter()
+            .enumerate()
+            .filter(move |(_, c)| c.area == area)
+            .map(|(i, _)| i)
+    }
+}
 
 /// MILP solver backend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -95,7 +127,7 @@ struct Built {
     fleet_rows: Vec<(usize, usize)>,
 }
 
-fn build(p: &PlanProblem, goal: Goal, integer: bool) -> Built {
+fn build(p: &ColumnModel, goal: Goal, integer: bool) -> Built {
     let mut vars = ProblemVariables::new();
     let x: Vec<Variable> = p
         .columns
@@ -107,7 +139,7 @@ fn build(p: &PlanProblem, goal: Goal, integer: bool) -> Built {
         .collect();
     let objective: Expression = match goal {
         Goal::MaxCoverage => x.iter().map(|&v| Expression::from(v)).sum(),
-        _ => p.columns.iter().zip(&x).map(|(c, &v)| c.log_f_p * v).sum(),
+        _ => p.columns.iter().zip(&x).map(|(c, &v)| c.weight * v).sum(),
     };
     let mut constraints = Vec::new();
     for a in 0..p.areas.len() {
@@ -122,15 +154,15 @@ fn build(p: &PlanProblem, goal: Goal, integer: bool) -> Built {
         constraints.push(constraint!(all == k as f64));
     }
     let mut fleet_rows = Vec::new();
-    for (t, &n) in p.avail.iter().enumerate() {
+    for (t, &n) in p.capacity.iter().enumerate() {
         let used: Expression = p
             .columns
             .iter()
             .zip(&x)
-            .filter(|(c, _)| c.composition.counts()[t] > 0)
-            .map(|(c, &v)| f64::from(c.composition.counts()[t]) * v)
+            .filter(|(c, _)| c.uses[t] > 0)
+            .map(|(c, &v)| f64::from(c.uses[t]) * v)
             .sum();
-        if p.columns.iter().any(|c| c.composition.counts()[t] > 0) {
+        if p.columns.iter().any(|c| c.uses[t] > 0) {
             fleet_rows.push((t, constraints.len()));
             constraints.push(constraint!(used <= f64::from(n)));
         }
@@ -153,7 +185,7 @@ fn status_of(s: SolutionStatus) -> Status {
 }
 
 fn read_solution(
-    p: &PlanProblem,
+    p: &ColumnModel,
     x: &[Variable],
     sol: &impl Solution,
 ) -> Result<Vec<Option<usize>>> {
@@ -170,7 +202,7 @@ fn read_solution(
             if chosen[a].is_some() {
                 return Err(Error::request(format!(
                     "solver chose two teams for area {}",
-                    p.areas[a].name
+                    p.areas[a]
                 )));
             }
             chosen[a] = Some(i);
@@ -181,7 +213,7 @@ fn read_solution(
 
 /// Solve the MILP for `goal`. `Ok(None)` when infeasible.
 pub fn solve(
-    p: &PlanProblem,
+    p: &ColumnModel,
     goal: Goal,
     solver: SolverKind,
     time_limit_s: Option<f64>,
@@ -236,7 +268,7 @@ type SolveResult = std::result::Result<(Result<Vec<Option<usize>>>, f64, Status)
 
 #[cfg(feature = "highs")]
 fn solve_highs(
-    p: &PlanProblem,
+    p: &ColumnModel,
     unsolved: good_lp::variable::UnsolvedProblem,
     constraints: Vec<Constraint>,
     x: &[Variable],
@@ -269,7 +301,7 @@ fn solve_highs(
 
 #[cfg(not(feature = "highs"))]
 fn solve_highs(
-    _p: &PlanProblem,
+    _p: &ColumnModel,
     _unsolved: good_lp::variable::UnsolvedProblem,
     _constraints: Vec<Constraint>,
     _x: &[Variable],
@@ -284,7 +316,7 @@ fn solve_highs(
 
 /// The LP relaxation (x in [0, 1]) of `goal`, solved with clarabel, with the dual
 /// prices of the fleet constraints. `None` when infeasible or when clarabel fails.
-pub fn relax(p: &PlanProblem, goal: Goal) -> Option<LpRelaxation> {
+pub fn relax(p: &ColumnModel, goal: Goal) -> Option<LpRelaxation> {
     if p.columns.is_empty() {
         return None;
     }
@@ -299,7 +331,7 @@ pub fn relax(p: &PlanProblem, goal: Goal) -> Option<LpRelaxation> {
     let mut sol = m.solve().ok()?;
     let bound = sol.eval(&objective);
     let dual = sol.compute_dual();
-    let mut duals = vec![0.0; p.avail.len()];
+    let mut duals = vec![0.0; p.capacity.len()];
     for (t, row) in &b.fleet_rows {
         duals[*t] = dual.dual(refs[*row].clone());
     }

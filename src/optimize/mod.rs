@@ -26,7 +26,9 @@ mod plan;
 mod rank;
 mod travel;
 
-pub use milp::{relax, solve, Goal, LpRelaxation, MilpSolution, SolverKind, Status};
+pub use milp::{
+    relax, solve, ColumnModel, Goal, LpRelaxation, MilpSolution, ModelColumn, SolverKind, Status,
+};
 pub use plan::{
     assign_ids, marginals, plan, Column, Marginal, Plan, PlanArea, PlanOutcome, PlanProblem,
     PlanRequest, Uncovered,

@@ -8,7 +8,7 @@
 use crate::db::{Database, Fleet, Map};
 use crate::proficiency::{response_factor, AreaProfile, Composition, Scorer};
 
-use super::milp::{relax, solve, Goal, LpRelaxation, SolverKind, Status};
+use super::milp::{relax, solve, ColumnModel, Goal, LpRelaxation, ModelColumn, SolverKind, Status};
 use super::rank::compositions;
 use super::travel::TravelTable;
 
@@ -211,6 +211,23 @@ impl PlanProblem {
                 .total_cmp(&b.f_p)
                 .then(b.composition.size().cmp(&a.composition.size()))
         })
+    }
+
+    /// The problem as the solver's plain column model.
+    pub fn column_model(&self) -> ColumnModel {
+        ColumnModel {
+            areas: self.areas.iter().map(|a| a.name.clone()).collect(),
+            capacity: self.avail.clone(),
+            columns: self
+                .columns
+                .iter()
+                .map(|c| ModelColumn {
+                    area: c.area,
+                    weight: c.log_f_p,
+                    uses: c.composition.counts().to_vec(),
+                })
+                .collect(),
+        }
     }
 
     /// Indices of the columns of problem area `area`.
@@ -461,25 +478,26 @@ pub fn plan(
     solver: SolverKind,
     time_limit_s: Option<f64>,
 ) -> crate::error::Result<PlanOutcome> {
+    let model = problem.column_model();
     let (sol, goal) = if problem.request.allow_uncovered {
-        let cover = solve(problem, Goal::MaxCoverage, solver, time_limit_s)?
+        let cover = solve(&model, Goal::MaxCoverage, solver, time_limit_s)?
             .expect("covering nothing is always feasible");
         let k = cover.chosen.iter().flatten().count();
         let goal = Goal::CoverExactly(k);
         let mut best =
-            solve(problem, goal, solver, time_limit_s)?.expect("a cover of k areas exists");
+            solve(&model, goal, solver, time_limit_s)?.expect("a cover of k areas exists");
         if cover.status != Status::Optimal {
             best.status = cover.status;
         }
         (best, goal)
     } else {
-        match solve(problem, Goal::CoverAll, solver, time_limit_s)? {
+        match solve(&model, Goal::CoverAll, solver, time_limit_s)? {
             Some(s) => (s, Goal::CoverAll),
             None => {
-                let cover = solve(problem, Goal::MaxCoverage, solver, time_limit_s)?
+                let cover = solve(&model, Goal::MaxCoverage, solver, time_limit_s)?
                     .expect("covering nothing is always feasible");
                 let k = cover.chosen.iter().flatten().count();
-                let best = solve(problem, Goal::CoverExactly(k), solver, time_limit_s)?
+                let best = solve(&model, Goal::CoverExactly(k), solver, time_limit_s)?
                     .expect("a cover of k areas exists");
                 return Ok(PlanOutcome::Infeasible(explain_uncovered(
                     problem,
@@ -491,7 +509,7 @@ pub fn plan(
     let objective = problem.verify(&sol.chosen, sol.objective).map_err(|e| {
         crate::error::Error::request(format!("--solver {}: invalid solution: {e}", solver.name()))
     })?;
-    let lp = relax(problem, goal);
+    let lp = relax(&model, goal);
     Ok(PlanOutcome::Planned(Plan {
         uncovered: explain_uncovered(problem, &sol.chosen),
         chosen: sol.chosen,

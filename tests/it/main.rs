@@ -5,6 +5,7 @@ mod bad_input;
 mod calibrate;
 mod cli;
 mod gen;
+mod layering;
 mod plan;
 mod presets;
 mod props;

@@ -164,11 +164,11 @@ fn lp_duals_match_the_lp_objective_slope() {
     // right-hand side: compare it with a one-robot finite difference of the LP, which
     // bounds it from above for a concave piecewise-linear value function.
     let (db, p) = campus_problem(4, 0.25);
-    let lp = relax(&p, Goal::CoverAll).unwrap();
+    let lp = relax(&p.column_model(), Goal::CoverAll).unwrap();
     for t in db.robot_ids().filter(|&t| t != db.target()) {
         let mut more = p.avail.clone();
         more[t.index()] += 1;
-        let lp_more = relax(&p.with_avail(more), Goal::CoverAll).unwrap();
+        let lp_more = relax(&p.with_avail(more).column_model(), Goal::CoverAll).unwrap();
         let gain = lp_more.bound - lp.bound;
         let dual = lp.duals[t.index()];
         assert!(dual >= -1e-6, "{}: dual {dual}", db.robot(t).name);
