@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::Args;
 
-use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
+use super::common::{csv_text, fmt_sig, pool, table, write_output, CommonArgs, Format};
 use super::teams::parse_size;
 use super::Outcome;
 use crate::analysis::spearman;
@@ -37,13 +37,6 @@ pub(crate) struct CalibrateArgs {
     out: Option<PathBuf>,
     #[command(flatten)]
     common: CommonArgs,
-}
-
-fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
-    Ok(rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::request(format!("--threads: {e}")))?)
 }
 
 fn sim_config(s: &crate::db::Scenario) -> SimConfig {

@@ -122,6 +122,23 @@ pub(crate) fn csv_text(header: &[&str], rows: &[Vec<String>]) -> anyhow::Result<
     Ok(String::from_utf8(w.into_inner()?)?)
 }
 
+/// Most worker threads a `--threads` may ask for.
+pub(crate) const MAX_THREADS: usize = 1024;
+
+/// The worker pool of a `--threads` option (all cores when `None`).
+pub(crate) fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
+    if let Some(n) = threads.filter(|&n| n > MAX_THREADS) {
+        return Err(crate::error::Error::request(format!(
+            "--threads: {n} is more than {MAX_THREADS}"
+        ))
+        .into());
+    }
+    Ok(rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| crate::error::Error::request(format!("--threads: {e}")))?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

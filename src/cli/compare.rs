@@ -68,10 +68,7 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
             .into());
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(a.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::request(format!("--threads: {e}")))?;
+    let pool = super::common::pool(a.threads)?;
     let episodes: Vec<_> = if a.scripted.is_empty() {
         pool.install(|| evaluate(&p, a.episodes, seed, &|| {}))
             .into_iter()

@@ -7,10 +7,8 @@ use std::sync::Mutex;
 use clap::Args;
 use rayon::prelude::*;
 
-use super::common::{fmt_sig, table, write_output};
-use super::train::{
-    new_config, pool, summarize, CriminalArg, OnOff, PresetArg, PriorArg, TrainArgs,
-};
+use super::common::{fmt_sig, pool, table, write_output};
+use super::train::{new_config, summarize, CriminalArg, PresetArg, PriorArg, Switch, TrainArgs};
 use super::Outcome;
 use crate::analysis::{
     curves, curves_csv, curves_png, curves_svg, engagement_by_type, map_png, map_svg, mean_ci,
@@ -18,8 +16,8 @@ use crate::analysis::{
 };
 use crate::error::Error;
 use crate::rl::{
-    eval_episode, eval_seed, evaluate, evaluate_against, CriminalMode, Policies, Preset, Run,
-    Shaping,
+    checkpoint_every_for, eval_episode, eval_seed, evaluate, evaluate_against, CriminalMode,
+    Policies, Preset, Run, Shaping, REPRODUCE_CHECKPOINTS,
 };
 
 /// The paper's reported figures (Mix-RL paper, 20,000 episodes, 5 runs): success rate
@@ -76,7 +74,7 @@ pub(crate) struct ReproduceArgs {
 
 struct Condition {
     name: &'static str,
-    proficiency: OnOff,
+    proficiency: Switch,
     prior: PriorArg,
     /// R_position's form, when the condition sets it (else the preset's).
     position: Option<Shaping>,
@@ -86,19 +84,19 @@ struct Condition {
 const PAPER_CONDITIONS: [Condition; 3] = [
     Condition {
         name: "mixrl",
-        proficiency: OnOff::On,
+        proficiency: Switch::On,
         prior: PriorArg::None,
         position: None,
     },
     Condition {
         name: "maddpg",
-        proficiency: OnOff::Off,
+        proficiency: Switch::Off,
         prior: PriorArg::None,
         position: None,
     },
     Condition {
         name: "mixrl_prior",
-        proficiency: OnOff::On,
+        proficiency: Switch::On,
         prior: PriorArg::Optimizer,
         position: None,
     },
@@ -109,25 +107,25 @@ const PAPER_CONDITIONS: [Condition; 3] = [
 const TUNED_CONDITIONS: [Condition; 4] = [
     Condition {
         name: "maddpg",
-        proficiency: OnOff::Off,
+        proficiency: Switch::Off,
         prior: PriorArg::None,
         position: None,
     },
     Condition {
         name: "mixrl_paper",
-        proficiency: OnOff::On,
+        proficiency: Switch::On,
         prior: PriorArg::None,
         position: Some(Shaping::Paper),
     },
     Condition {
         name: "mixrl",
-        proficiency: OnOff::On,
+        proficiency: Switch::On,
         prior: PriorArg::None,
         position: Some(Shaping::Potential),
     },
     Condition {
         name: "mixrl_prior",
-        proficiency: OnOff::On,
+        proficiency: Switch::On,
         prior: PriorArg::Optimizer,
         position: Some(Shaping::Potential),
     },
@@ -211,7 +209,7 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
                 criminal: CriminalArg::Learned,
                 config: config.clone(),
                 preset: a.preset,
-                checkpoint_every: (episodes / 4).max(1),
+                checkpoint_every: checkpoint_every_for(episodes, REPRODUCE_CHECKPOINTS),
                 out: Some(dir.clone()),
                 threads: None,
                 data_dir: a.data_dir.clone(),

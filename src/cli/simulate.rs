@@ -110,11 +110,7 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     if a.episodes == 0 {
         return Err(Error::request("--episodes: must be at least 1").into());
     }
-    let threads = a.threads.unwrap_or(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Error::request(format!("--threads: {e}")))?;
+    let pool = super::common::pool(a.threads)?;
     let done = AtomicU64::new(0);
     let tty = std::io::stderr().is_terminal();
     let bar = if tty && a.episodes >= 50 {

@@ -7,15 +7,16 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand, ValueEnum};
 
-use super::common::write_output;
-use super::train::{
-    new_config, pool, summarize, CriminalArg, OnOff, PresetArg, PriorArg, TrainArgs,
-};
+use super::common::{pool, write_output};
+use super::train::{new_config, summarize, CriminalArg, PresetArg, PriorArg, Switch, TrainArgs};
 use super::Outcome;
 use crate::analysis::read_run;
 use crate::db::write_atomic;
 use crate::error::{DataError, Error};
-use crate::rl::{evaluate, evaluate_against, CriminalMode, Policies, Preset, Run};
+use crate::rl::{
+    checkpoint_every_for, evaluate, evaluate_against, CriminalMode, Policies, Preset, Run,
+    SWEEP_CHECKPOINTS,
+};
 
 /// `mixrl sweep ...`.
 #[derive(Debug, Args)]
@@ -153,12 +154,12 @@ struct Entry {
     preset: PresetArg,
 }
 
-fn condition(name: &str) -> Option<(OnOff, PriorArg)> {
+fn condition(name: &str) -> Option<(Switch, PriorArg)> {
     match name {
-        "mixrl" => Some((OnOff::On, PriorArg::None)),
-        "maddpg" => Some((OnOff::Off, PriorArg::None)),
-        "mixrl_prior" => Some((OnOff::On, PriorArg::Optimizer)),
-        "maddpg_prior" => Some((OnOff::Off, PriorArg::Optimizer)),
+        "mixrl" => Some((Switch::On, PriorArg::None)),
+        "maddpg" => Some((Switch::Off, PriorArg::None)),
+        "mixrl_prior" => Some((Switch::On, PriorArg::Optimizer)),
+        "maddpg_prior" => Some((Switch::Off, PriorArg::Optimizer)),
         _ => None,
     }
 }
@@ -323,7 +324,7 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
             },
             config: (!e.config.is_empty()).then(|| PathBuf::from(&e.config)),
             preset: e.preset,
-            checkpoint_every: (e.episodes / 10).max(1),
+            checkpoint_every: checkpoint_every_for(e.episodes, SWEEP_CHECKPOINTS),
             out: Some(e.run_dir.clone()),
             threads: None,
             data_dir: (!e.data_dir.is_empty()).then(|| PathBuf::from(&e.data_dir)),

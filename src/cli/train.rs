@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
-use super::common::{csv_text, fmt_sig, table, write_output, Format};
+use super::common::{csv_text, fmt_sig, pool, table, write_output, Format};
 use super::simulate::team_types;
 use super::Outcome;
 use crate::analysis::optimizer_choice;
@@ -15,12 +15,12 @@ use crate::error::Error;
 use crate::proficiency::wilson;
 use crate::rl::{
     default_max_steps, evaluate_noisy, CriminalKind, CriminalMode, EvalEpisode, Policies, Preset,
-    PriorKind, Run, RunConfig, RunSpec, TrainFile,
+    PriorKind, Run, RunConfig, RunSpec, TrainFile, DEFAULT_CHECKPOINT_EVERY,
 };
 use crate::sim::{Arena, Status};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum OnOff {
+pub(crate) enum Switch {
     On,
     Off,
 }
@@ -48,7 +48,7 @@ pub(crate) struct TrainArgs {
     pub(crate) seed: u64,
     /// The proficiency reward R_position: on is Mix-RL, off is plain MADDPG
     #[arg(long, value_enum, default_value = "on")]
-    pub(crate) proficiency: OnOff,
+    pub(crate) proficiency: Switch,
     /// Assignment prior: `optimizer` gives the best team of `mixrl teams` for the area full engagement weight, the others maddpg.prior_other_weight
     #[arg(long, value_enum, default_value = "none")]
     pub(crate) prior: PriorArg,
@@ -65,7 +65,7 @@ pub(crate) struct TrainArgs {
     #[arg(long, value_enum, default_value = "paper")]
     pub(crate) preset: PresetArg,
     /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.9 GB on the plaza task)
-    #[arg(long, default_value_t = 5000, value_name = "N")]
+    #[arg(long, default_value_t = DEFAULT_CHECKPOINT_EVERY, value_name = "N")]
     pub(crate) checkpoint_every: u64,
     /// Run directory to create
     #[arg(long, value_name = "DIR", required_unless_present = "resume")]
@@ -113,13 +113,6 @@ pub(crate) enum PriorArg {
 pub(crate) enum CriminalArg {
     Learned,
     Scripted,
-}
-
-pub(crate) fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> {
-    Ok(rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::request(format!("--threads: {e}")))?)
 }
 
 /// The optimizer's best team of size q for the map's area among the police team (model
@@ -197,7 +190,7 @@ pub(crate) fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
             team: ids,
             episodes: a.episodes,
             seed: a.seed,
-            proficiency: a.proficiency == OnOff::On,
+            proficiency: a.proficiency == Switch::On,
             prior,
             prior_team,
             prior_f_p,

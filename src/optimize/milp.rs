@@ -67,7 +67,7 @@ impl SolverKind {
 
 /// How the solver stopped, reported honestly.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Status {
+pub enum SolveStatus {
     /// Proven optimal.
     Optimal,
     /// Stopped by the time limit: the best solution found, not proven optimal.
@@ -76,13 +76,13 @@ pub enum Status {
     GapLimit,
 }
 
-impl Status {
+impl SolveStatus {
     /// Lower-case name.
     pub fn name(self) -> &'static str {
         match self {
-            Status::Optimal => "optimal",
-            Status::TimeLimit => "time limit (not proven optimal)",
-            Status::GapLimit => "gap limit (not proven optimal)",
+            SolveStatus::Optimal => "optimal",
+            SolveStatus::TimeLimit => "time limit (not proven optimal)",
+            SolveStatus::GapLimit => "gap limit (not proven optimal)",
         }
     }
 }
@@ -106,7 +106,7 @@ pub struct MilpSolution {
     /// The solver's objective value.
     pub objective: f64,
     /// How it stopped.
-    pub status: Status,
+    pub status: SolveStatus,
 }
 
 /// The LP relaxation's answer.
@@ -119,7 +119,7 @@ pub struct LpRelaxation {
     pub duals: Vec<f64>,
 }
 
-struct Built {
+struct LpModel {
     vars: ProblemVariables,
     x: Vec<Variable>,
     objective: Expression,
@@ -127,7 +127,7 @@ struct Built {
     fleet_rows: Vec<(usize, usize)>,
 }
 
-fn build(p: &ColumnModel, goal: Goal, integer: bool) -> Built {
+fn build(p: &ColumnModel, goal: Goal, integer: bool) -> LpModel {
     let mut vars = ProblemVariables::new();
     let x: Vec<Variable> = p
         .columns
@@ -167,7 +167,7 @@ fn build(p: &ColumnModel, goal: Goal, integer: bool) -> Built {
             constraints.push(constraint!(used <= f64::from(n)));
         }
     }
-    Built {
+    LpModel {
         vars,
         x,
         objective,
@@ -176,11 +176,11 @@ fn build(p: &ColumnModel, goal: Goal, integer: bool) -> Built {
     }
 }
 
-fn status_of(s: SolutionStatus) -> Status {
+fn status_of(s: SolutionStatus) -> SolveStatus {
     match s {
-        SolutionStatus::Optimal => Status::Optimal,
-        SolutionStatus::TimeLimit => Status::TimeLimit,
-        SolutionStatus::GapLimit => Status::GapLimit,
+        SolutionStatus::Optimal => SolveStatus::Optimal,
+        SolutionStatus::TimeLimit => SolveStatus::TimeLimit,
+        SolutionStatus::GapLimit => SolveStatus::GapLimit,
     }
 }
 
@@ -225,7 +225,7 @@ pub fn solve(
             _ => Some(MilpSolution {
                 chosen: vec![None; p.areas.len()],
                 objective: 0.0,
-                status: Status::Optimal,
+                status: SolveStatus::Optimal,
             }),
         });
     }
@@ -264,7 +264,8 @@ pub fn solve(
     }
 }
 
-type SolveResult = std::result::Result<(Result<Vec<Option<usize>>>, f64, Status), ResolutionError>;
+type SolveResult =
+    std::result::Result<(Result<Vec<Option<usize>>>, f64, SolveStatus), ResolutionError>;
 
 #[cfg(feature = "highs")]
 fn solve_highs(

@@ -27,7 +27,8 @@ mod rank;
 mod travel;
 
 pub use milp::{
-    relax, solve, ColumnModel, Goal, LpRelaxation, MilpSolution, ModelColumn, SolverKind, Status,
+    relax, solve, ColumnModel, Goal, LpRelaxation, MilpSolution, ModelColumn, SolveStatus,
+    SolverKind,
 };
 pub use plan::{
     assign_ids, marginals, plan, Column, Marginal, Plan, PlanArea, PlanOutcome, PlanProblem,

@@ -8,7 +8,9 @@
 use crate::db::{Database, Fleet, Map};
 use crate::proficiency::{response_factor, AreaProfile, Composition, Scorer};
 
-use super::milp::{relax, solve, ColumnModel, Goal, LpRelaxation, ModelColumn, SolverKind, Status};
+use super::milp::{
+    relax, solve, ColumnModel, Goal, LpRelaxation, ModelColumn, SolveStatus, SolverKind,
+};
 use super::rank::compositions;
 use super::travel::TravelTable;
 
@@ -434,7 +436,7 @@ pub struct Plan {
     /// Σ ln f_p over covered areas, recomputed from the model.
     pub objective: f64,
     /// How the solver stopped.
-    pub status: Status,
+    pub status: SolveStatus,
     /// Areas left out (only with `allow_uncovered`).
     pub uncovered: Vec<Uncovered>,
     /// The LP relaxation of the final model (covered areas fixed), when clarabel solved it.
@@ -486,7 +488,7 @@ pub fn plan(
         let goal = Goal::CoverExactly(k);
         let mut best =
             solve(&model, goal, solver, time_limit_s)?.expect("a cover of k areas exists");
-        if cover.status != Status::Optimal {
+        if cover.status != SolveStatus::Optimal {
             best.status = cover.status;
         }
         (best, goal)

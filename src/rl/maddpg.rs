@@ -18,7 +18,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::config::{Algorithm, MaddpgConfig};
-use super::mlp::{backward, forward, soft_update, Activations, Adam, Mlp, MlpShape, View, Wanted};
+use super::mlp::{
+    backward, forward, soft_update, Activations, Adam, BackwardWants, Mlp, MlpShape, View,
+};
 use super::replay::Batch;
 
 /// Losses and mean Q of one update, per agent.
@@ -421,7 +423,7 @@ impl Maddpg {
                         sv,
                         &mut w.critic,
                         &w.dy,
-                        Wanted {
+                        BackwardWants {
                             grad: Some(&mut w.cgrad),
                             input: None,
                         },
@@ -446,7 +448,7 @@ impl Maddpg {
                     sv,
                     &mut w.critic,
                     &w.dy,
-                    Wanted {
+                    BackwardWants {
                         grad: Some(&mut w.cgrad),
                         input: None,
                     },
@@ -482,7 +484,7 @@ impl Maddpg {
                     jv,
                     &mut w.critic,
                     &w.dy,
-                    Wanted {
+                    BackwardWants {
                         grad: None,
                         input: Some((&mut w.dmu, (c0, u))),
                     },
@@ -498,7 +500,7 @@ impl Maddpg {
                     ov,
                     &mut w.actor,
                     &w.dmu,
-                    Wanted {
+                    BackwardWants {
                         grad: Some(&mut w.agrad),
                         input: None,
                     },

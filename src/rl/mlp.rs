@@ -317,7 +317,7 @@ pub(crate) fn forward(p: &[f32], s: MlpShape, x: View, act: &mut Activations) {
 }
 
 /// What a backward pass computes besides the hidden layers' gradients.
-pub(crate) struct Wanted<'a> {
+pub(crate) struct BackwardWants<'a> {
     /// Parameter gradients (overwritten), same layout as `p`.
     pub grad: Option<&'a mut [f32]>,
     /// Gradient with respect to input columns `cols.0 .. cols.0 + cols.1`, written as
@@ -333,7 +333,7 @@ pub(crate) fn backward(
     x: View,
     act: &mut Activations,
     dy: &[f32],
-    want: Wanted,
+    want: BackwardWants,
 ) {
     let (h, o, n) = (s.hidden, s.out, x.rows);
     let off = s.offsets();
@@ -526,7 +526,7 @@ mod tests {
             xv,
             &mut act,
             &c,
-            Wanted {
+            BackwardWants {
                 grad: Some(&mut grad),
                 input: Some((&mut dx, (1, 2))),
             },

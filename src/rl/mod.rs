@@ -33,10 +33,11 @@ pub use mlp::{Adam, Mlp, MlpShape, ADAM_BETAS};
 #[cfg(feature = "candle-ref")]
 pub use nets::{BatchedLinear, BatchedMlp, CandleAdam};
 pub use preset::Preset;
-pub use replay::{Batch, Replay, Transition};
+pub use replay::{Batch, ReplayBuffer, Transition};
 pub use run::{
-    default_max_steps, eval_episode, eval_episode_noisy, eval_seed, evaluate, evaluate_against,
-    evaluate_noisy, Built, CriminalKind, EvalEpisode, Policies, PriorKind, Run, RunConfig, RunSpec,
-    TrainFile,
+    checkpoint_every_for, default_max_steps, eval_episode, eval_episode_noisy, eval_seed, evaluate,
+    evaluate_against, evaluate_noisy, CriminalKind, EvalEpisode, Policies, PriorKind, Run,
+    RunConfig, RunSetup, RunSpec, TrainFile, DEFAULT_CHECKPOINT_EVERY, REPRODUCE_CHECKPOINTS,
+    SWEEP_CHECKPOINTS,
 };
 pub use train::{CriminalMode, EpisodeRecord, Trainer};

@@ -39,7 +39,7 @@ pub struct Batch {
 
 /// Fixed-capacity ring buffer of joint transitions.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Replay {
+pub struct ReplayBuffer {
     agents: usize,
     obs_len: usize,
     act_len: usize,
@@ -53,7 +53,7 @@ pub struct Replay {
     not_done: Vec<f32>,
 }
 
-impl Replay {
+impl ReplayBuffer {
     /// An empty buffer for `agents` agents with observations of `obs_len` and actions of `act_len`.
     pub fn new(agents: usize, obs_len: usize, act_len: usize, capacity: usize) -> Self {
         assert!(capacity > 0, "capacity must be positive");
@@ -138,7 +138,7 @@ impl Replay {
         ]
     }
 
-    /// Refill from checkpointed fields (the order of [`Replay::fields`]) holding `len`
+    /// Refill from checkpointed fields (the order of [`ReplayBuffer::fields`]) holding `len`
     /// rows, with write position `next`. On a shape mismatch, which field and why.
     pub fn restore(
         &mut self,
@@ -215,7 +215,7 @@ mod tests {
 
     #[test]
     fn ring_overwrites_oldest_and_masks_terminals() {
-        let mut r = Replay::new(1, 2, 1, 3);
+        let mut r = ReplayBuffer::new(1, 2, 1, 3);
         for k in 0..5 {
             let (o, a, w, n, d) = tr(k as f32, k == 4);
             r.push(&Transition {
@@ -248,7 +248,7 @@ mod tests {
 
     #[test]
     fn sampling_is_seeded() {
-        let mut r = Replay::new(1, 2, 1, 100);
+        let mut r = ReplayBuffer::new(1, 2, 1, 100);
         for k in 0..50 {
             let (o, a, w, n, d) = tr(k as f32, false);
             r.push(&Transition {

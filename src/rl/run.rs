@@ -224,6 +224,20 @@ fn validate_sim(s: &SimConfig) -> std::result::Result<(), (&'static str, String)
     Ok(())
 }
 
+/// Default checkpoint interval of `mixrl train`, episodes (each checkpoint holds the
+/// replay buffer).
+pub const DEFAULT_CHECKPOINT_EVERY: u64 = 5000;
+/// `reproduce` checkpoints each run this many times (and at the end).
+pub const REPRODUCE_CHECKPOINTS: u64 = 4;
+/// `sweep run` checkpoints each run this many times (and at the end): often enough that
+/// a requeued cluster task loses little.
+pub const SWEEP_CHECKPOINTS: u64 = 10;
+
+/// The checkpoint interval that gives `n` checkpoints over a run of `episodes`.
+pub fn checkpoint_every_for(episodes: u64, n: u64) -> u64 {
+    (episodes / n.max(1)).max(1)
+}
+
 /// The default episode cap for `arena`: 1.25 × the scripted criminal's longest unopposed
 /// time to a site, rounded up to whole control periods, so an unopposed criminal always
 /// has time to get there (the margin of the simulator's own test of its step limit).
@@ -239,7 +253,7 @@ pub fn default_max_steps(arena: &Arena, action_repeat: u32) -> u32 {
 }
 
 /// The environment pieces a config stands for.
-pub struct Built {
+pub struct RunSetup {
     /// The arena.
     pub arena: Arc<Arena>,
     /// Police robot types in agent order.
@@ -252,7 +266,7 @@ pub struct Built {
     pub discount: f64,
 }
 
-impl Built {
+impl RunSetup {
     /// A training environment for this run, first episode from `seed`.
     pub fn env(&self, action_repeat: u32, seed: u64) -> TrainEnv {
         TrainEnv::new(
@@ -273,7 +287,7 @@ impl Built {
 
 impl RunConfig {
     /// Rebuild the arena, team and reward spec, checking the config against the data.
-    pub fn build(&self, config_path: &Path) -> Result<Built> {
+    pub fn build(&self, config_path: &Path) -> Result<RunSetup> {
         let bad = |field: &str, m: String| Error::from(DataError::new(config_path, None, field, m));
         self.maddpg
             .validate()
@@ -340,7 +354,7 @@ impl RunConfig {
             }
         };
         let arena = Arena::new(db, map, self.sim.clone());
-        Ok(Built {
+        Ok(RunSetup {
             arena,
             team,
             spec,
@@ -399,7 +413,7 @@ fn outcome(s: Status) -> &'static str {
 }
 
 impl Run {
-    fn new_trainer(config: &RunConfig, built: Built) -> Trainer {
+    fn new_trainer(config: &RunConfig, built: RunSetup) -> Trainer {
         Trainer::new(
             built.arena,
             built.team,
@@ -607,7 +621,7 @@ pub struct Policies {
     /// The configuration.
     pub config: RunConfig,
     /// Arena, team and reward spec.
-    pub built: Built,
+    pub built: RunSetup,
     /// Actors of the learned agents (police, then the criminal when it learned).
     pub actor: Mlp,
     /// Episodes the checkpoint had trained.
@@ -683,7 +697,7 @@ pub fn eval_seed(seed: u64, k: u64) -> u64 {
 
 /// Run one episode with the deterministic actors (no noise), the criminal learned or scripted.
 pub fn eval_episode(
-    built: &Built,
+    built: &RunSetup,
     actor: &Mlp,
     criminal_mode: CriminalMode,
     action_repeat: u32,
@@ -705,7 +719,7 @@ pub fn eval_episode(
 /// learned agents' actions (clipped to [−1, 1]), drawn from a stream of `seed`: a
 /// diagnostic of how much a policy relies on exploration noise. 0 is [`eval_episode`].
 pub fn eval_episode_noisy(
-    built: &Built,
+    built: &RunSetup,
     actor: &Mlp,
     criminal_mode: CriminalMode,
     action_repeat: u32,

@@ -12,7 +12,7 @@ use super::config::MaddpgConfig;
 use super::env::{RewardSpec, TrainEnv};
 use super::learn::LearnConfig;
 use super::maddpg::{Maddpg, UpdateStats};
-use super::replay::{Batch, Replay, Transition};
+use super::replay::{Batch, ReplayBuffer, Transition};
 use crate::db::RobotTypeId;
 use crate::sim::{episode_seed, Arena, ScriptedPolice, Status};
 
@@ -59,7 +59,7 @@ pub struct Trainer {
     /// The networks.
     pub model: Maddpg,
     /// The replay buffer.
-    pub replay: Replay,
+    pub replay: ReplayBuffer,
     env: TrainEnv,
     criminal_mode: CriminalMode,
     run_seed: u64,
@@ -105,7 +105,7 @@ impl Trainer {
         };
         let obs_len = env.obs_len();
         let model = Maddpg::new(agents, obs_len, 2, &cfg, &mut stream(run_seed, 1));
-        let replay = Replay::new(agents, obs_len, 2, cfg.buffer_size);
+        let replay = ReplayBuffer::new(agents, obs_len, 2, cfg.buffer_size);
         Self {
             model,
             replay,

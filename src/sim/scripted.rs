@@ -5,6 +5,14 @@
 use super::world::{Arena, Episode};
 use crate::db::{Cell, RobotKind};
 
+/// The scripted criminal flees police it sees within this distance, metres.
+pub const FLEE_RANGE_M: f64 = 10.0;
+/// Weight of the flee direction against the way to the site, at zero distance (falls
+/// linearly to 0 at [`FLEE_RANGE_M`]).
+pub const FLEE_WEIGHT: f64 = 1.5;
+/// Longest lead time of the scripted police's interception, seconds.
+pub const MAX_LEAD_S: f64 = 3.0;
+
 fn norm(v: [f64; 2]) -> [f64; 2] {
     let s = (v[0] * v[0] + v[1] * v[1]).sqrt();
     if s > 1e-12 {
@@ -98,7 +106,7 @@ impl ScriptedPolice {
                 let vc = arena.capability_at(ep.agents()[t].robot, p).v_max;
                 if seen_now && vmax > vc {
                     // Intercept: aim where the target will be when we could get there.
-                    let lead = (dist(a.pos, p) / vmax.max(1e-6)).min(3.0);
+                    let lead = (dist(a.pos, p) / vmax.max(1e-6)).min(MAX_LEAD_S);
                     [p[0] + v[0] * lead, p[1] + v[1] * lead]
                 } else {
                     p
@@ -179,14 +187,14 @@ pub fn criminal_velocity(ep: &Episode) -> [f64; 2] {
         let p = arena.centre(next);
         norm([p[0] - c.pos[0], p[1] - c.pos[1]])
     };
-    // Flee: push away from every police robot seen within 10 m, harder when closer.
+    // Flee: push away from every police robot seen within FLEE_RANGE_M, harder when closer.
     for i in 0..t {
         if ep.sees(t, i) {
             let p = ep.agents()[i].pos;
             let d = dist(p, c.pos);
-            if d < 10.0 {
+            if d < FLEE_RANGE_M {
                 let away = norm([c.pos[0] - p[0], c.pos[1] - p[1]]);
-                let w = 1.5 * (1.0 - d / 10.0);
+                let w = FLEE_WEIGHT * (1.0 - d / FLEE_RANGE_M);
                 dir = [dir[0] + w * away[0], dir[1] + w * away[1]];
             }
         }

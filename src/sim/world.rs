@@ -13,6 +13,12 @@ use crate::db::{Capability, Cell, Database, Map, RobotKind, RobotTypeId, Terrain
 pub const POS_SCALE_M: f64 = 50.0;
 /// Scale of velocities in observations, m/s.
 pub const VEL_SCALE: f64 = 10.0;
+/// Scale of the robot's own speed cap in observations, m/s.
+pub const CAP_SPEED_SCALE: f64 = 10.0;
+/// Scale of the robot's own acceleration cap in observations, m/s².
+pub const CAP_ACCEL_SCALE: f64 = 5.0;
+/// Scale of the robot's own sensing radius in observations, metres.
+pub const CAP_RADIUS_SCALE_M: f64 = 50.0;
 /// Sites of interest in each observation (nearest first).
 pub const OBS_SITES: usize = 2;
 
@@ -587,9 +593,9 @@ impl Episode {
         put(a.pos[1] / ext[1], out);
         put(a.vel[0] / VEL_SCALE, out);
         put(a.vel[1] / VEL_SCALE, out);
-        put(cap.v_max / 10.0, out);
-        put(cap.accel / 5.0, out);
-        put(cap.obs_radius / 50.0, out);
+        put(cap.v_max / CAP_SPEED_SCALE, out);
+        put(cap.accel / CAP_ACCEL_SCALE, out);
+        put(cap.obs_radius / CAP_RADIUS_SCALE_M, out);
         let here = ar.map.terrain(ar.cell_at(a.pos));
         for t in ar.db.terrain_ids() {
             put(if t == here { 1.0 } else { 0.0 }, out);
