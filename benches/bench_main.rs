@@ -248,7 +248,7 @@ fn simulator(c: &mut Criterion) {
 }
 
 /// One MADDPG update = critic and actor step of every agent plus the soft updates, at
-/// the PyTorch reference's shapes (../shared/peers/bench_maddpg_torch.py: 5 agents,
+/// the PyTorch reference's shapes (the PyTorch MADDPG of the README's benchmarks: 5 agents,
 /// actor 20-64-64-2, critic 110-64-64-1, batch 1024) and at the simulator's (obs 36):
 /// the hand-written update on 1 and 2 threads beside candle's autograd reference.
 fn maddpg_update(c: &mut Criterion) {
