@@ -55,7 +55,7 @@ pub(crate) struct TeamsArgs {
 /// Which proficiency model scores teams.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum ModelArg {
-    /// The analytic model v1 (README, "The proficiency model v1")
+    /// The analytic model v1 (docs/model.md)
     V1,
     /// f_eta replaced by scripted capture rates measured on uniform arenas
     Calibrated,

@@ -37,7 +37,7 @@ fn fleet(db: &Database) -> impl Strategy<Value = Vec<(String, RobotTypeId)>> {
         .prop_shuffle()
 }
 
-/// The model written out directly from its definition (README, "The proficiency model v1"), one subset at a time.
+/// The model written out directly from its definition (docs/model.md), one subset at a time.
 fn naive_f_p(db: &Database, p: &AreaProfile, team: &[RobotTypeId], q: usize) -> f64 {
     let mut f = 1.0;
     for sh in &p.shares {
