@@ -42,6 +42,7 @@ pub mod analysis;
 pub mod cli;
 pub mod db;
 pub mod error;
+pub mod experiment;
 pub mod optimize;
 pub mod proficiency;
 pub mod rl;

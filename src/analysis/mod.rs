@@ -9,6 +9,7 @@ mod plot;
 mod replayview;
 mod report;
 mod stats;
+mod text;
 
 pub use compare::{
     agreement, optimizer_choice, scripted_subset_episode, Agreement, OptimizerChoice,
@@ -24,3 +25,4 @@ pub use report::{
     merged_episodes_csv, read_run, CurvePoint, RunData, TrainEpisode,
 };
 pub use stats::{mean_ci, pearson, ranks, spearman, t975, MeanCi};
+pub use text::{fmt_sig, table};

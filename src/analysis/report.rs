@@ -8,7 +8,7 @@ use super::plot::{
 };
 use super::stats::{mean_ci, MeanCi};
 use crate::error::{DataError, Error, Result};
-use crate::rl::{PriorKind, RunConfig};
+use crate::rl::RunConfig;
 
 /// One training episode as `episodes.csv` records it.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,18 +52,7 @@ impl RunData {
 /// `_prior` when it used the optimizer's prior and `_vs_scripted` when the criminal was
 /// scripted.
 pub fn condition(cfg: &RunConfig) -> String {
-    let mut s = String::from(if cfg.run.proficiency {
-        "mixrl"
-    } else {
-        "maddpg"
-    });
-    if cfg.run.prior == PriorKind::Optimizer {
-        s.push_str("_prior");
-    }
-    if cfg.run.criminal == crate::rl::CriminalKind::Scripted {
-        s.push_str("_vs_scripted");
-    }
-    s
+    crate::rl::condition_name(cfg)
 }
 
 /// Read a run's `config.toml` and `episodes.csv`.

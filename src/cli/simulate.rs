@@ -9,7 +9,7 @@ use clap::Args;
 use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
 use super::Outcome;
 use crate::analysis::map_svg;
-use crate::db::{Fleet, RobotTypeId};
+
 use crate::error::Error;
 use crate::proficiency::wilson;
 use crate::rl::{eval_episode, eval_seed, evaluate, CriminalKind, EvalEpisode, Policies};
@@ -79,33 +79,6 @@ pub(crate) struct SimulateArgs {
     common: CommonArgs,
 }
 
-/// Resolve team ids against a fleet.
-pub(crate) fn team_types(fleet: &Fleet, ids: &[String]) -> Result<Vec<RobotTypeId>, Error> {
-    let mut out = Vec::new();
-    for (k, id) in ids.iter().enumerate() {
-        if ids[..k].contains(id) {
-            return Err(Error::request(format!("--team: '{id}' is listed twice")));
-        }
-        let r = fleet.robots().iter().find(|r| &r.id == id).ok_or_else(|| {
-            Error::request(format!(
-                "--team: fleet '{}' has no robot '{id}' (ids: {})",
-                fleet.name,
-                fleet
-                    .robots()
-                    .iter()
-                    .map(|r| r.id.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
-        })?;
-        out.push(r.robot);
-    }
-    if out.is_empty() {
-        return Err(Error::request("--team: give at least one robot id"));
-    }
-    Ok(out)
-}
-
 pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     if a.episodes == 0 {
         return Err(Error::request("--episodes: must be at least 1").into());
@@ -166,7 +139,7 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
             let (data, db, scenario) = a.common.load()?;
             let map = data.map(&a.map, &db)?;
             let fleet = data.fleet(&a.fleet, &db)?;
-            let team = team_types(&fleet, &a.team)?;
+            let team = fleet.team_types(&a.team)?;
             let config = SimConfig {
                 capture_radius_m: scenario.capture.radius_m,
                 quorum: scenario.model.quorum,

@@ -8,13 +8,13 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Subcommand, ValueEnum};
 
 use super::common::{pool, write_output};
-use super::train::{new_config, summarize, CriminalArg, PresetArg, PriorArg, Switch, TrainArgs};
+use super::train::{CriminalArg, PresetArg};
 use super::Outcome;
-use crate::analysis::read_run;
 use crate::db::write_atomic;
 use crate::error::{DataError, Error};
+use crate::experiment::{evaluate_run, run_config, train_run, RunRequest};
 use crate::rl::{
-    checkpoint_every_for, evaluate, evaluate_against, CriminalMode, Policies, Preset, Run,
+    checkpoint_every_for, conditions, find_condition, CriminalKind, Preset, EXTRA_CONDITIONS,
     SWEEP_CHECKPOINTS,
 };
 
@@ -154,16 +154,6 @@ struct Entry {
     preset: PresetArg,
 }
 
-fn condition(name: &str) -> Option<(Switch, PriorArg)> {
-    match name {
-        "mixrl" => Some((Switch::On, PriorArg::None)),
-        "maddpg" => Some((Switch::Off, PriorArg::None)),
-        "mixrl_prior" => Some((Switch::On, PriorArg::Optimizer)),
-        "maddpg_prior" => Some((Switch::Off, PriorArg::Optimizer)),
-        _ => None,
-    }
-}
-
 fn abs(p: &Path) -> PathBuf {
     std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
 }
@@ -216,7 +206,7 @@ fn read_manifest(path: &Path) -> anyhow::Result<Vec<Entry>> {
             )
             .into());
         }
-        if condition(&e.condition).is_none() {
+        if find_condition(e.preset.into(), &e.condition).is_none() {
             return Err(bad("condition", "unknown condition").into());
         }
         out.push(e);
@@ -230,10 +220,17 @@ fn plan(a: PlanArgs) -> anyhow::Result<Outcome> {
             Error::request("--seeds, --episodes, --eval-episodes: must be at least 1").into(),
         );
     }
+    let preset = Preset::from(a.preset);
     for c in &a.conditions {
-        if condition(c).is_none() {
+        if find_condition(preset, c).is_none() {
+            let known: Vec<&str> = conditions(preset)
+                .iter()
+                .chain(&EXTRA_CONDITIONS)
+                .map(|c| c.name)
+                .collect();
             return Err(Error::request(format!(
-                "--conditions: unknown '{c}' (mixrl, maddpg, mixrl_prior, maddpg_prior)"
+                "--conditions: unknown '{c}' ({})",
+                known.join(", ")
             ))
             .into());
         }
@@ -258,7 +255,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<Outcome> {
     };
     let mut text = format!("{HEADER}\n");
     let mut k = 0;
-    let preset = Preset::from(a.preset).name();
+    let preset = preset.name();
     let last = a
         .first_seed
         .checked_add(a.seeds - 1)
@@ -303,69 +300,54 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
         eprintln!("sweep: [{}] {label}: finished, skipped", e.index);
         return Ok(Outcome::Found);
     }
-    let (proficiency, prior) = condition(&e.condition).expect("checked");
-    let mut run = if e.run_dir.join("config.toml").exists() {
-        Run::resume(&e.run_dir)?
+    let c = find_condition(e.preset.into(), &e.condition).expect("checked");
+    let config = if e.run_dir.join("config.toml").exists() {
+        None
     } else {
-        let args = TrainArgs {
-            resume: None,
+        let mut prepared = run_config(&RunRequest {
+            data_dir: (!e.data_dir.is_empty()).then(|| PathBuf::from(&e.data_dir)),
             map: e.map.clone(),
-            team: Vec::new(),
             fleet: e.fleet.clone(),
+            team: Vec::new(),
+            area: None,
             episodes: e.episodes,
             seed: e.seed,
-            proficiency,
-            prior,
-            area: None,
+            proficiency: c.proficiency,
+            prior: c.prior,
             criminal: if e.criminal == "scripted" {
-                CriminalArg::Scripted
+                CriminalKind::Scripted
             } else {
-                CriminalArg::Learned
+                CriminalKind::Learned
             },
             config: (!e.config.is_empty()).then(|| PathBuf::from(&e.config)),
-            preset: e.preset,
+            preset: e.preset.into(),
             checkpoint_every: checkpoint_every_for(e.episodes, SWEEP_CHECKPOINTS),
-            out: Some(e.run_dir.clone()),
-            threads: None,
-            data_dir: (!e.data_dir.is_empty()).then(|| PathBuf::from(&e.data_dir)),
-            stop_after: None,
-        };
-        Run::create(&e.run_dir, new_config(&args)?)?
+        })?;
+        for n in &prepared.notes {
+            eprintln!("mixrl: note: {n}");
+        }
+        if let Some(f) = c.position {
+            prepared.config.learn.position = f;
+        }
+        Some(prepared.config)
     };
-    let start = run.trainer.episodes;
     let p = pool(a.threads)?;
-    p.install(|| run.train(None, &mut |_| {}))?;
+    let trained = p.install(|| train_run(&e.run_dir, config, &mut |_| {}))?;
     eprintln!(
-        "sweep: [{}] {label}: trained ({} episodes this session)",
-        e.index,
-        run.trainer.episodes - start
+        "sweep: [{}] {label}: trained ({trained} episodes this session)",
+        e.index
     );
-    drop(run);
-    let pol = Policies::load(&e.run_dir)?;
-    let eps = p.install(|| evaluate(&pol, e.eval_episodes, e.seed, &|| {}));
-    let s = summarize(&eps, pol.config.run.team.len());
-    let vs = p.install(|| {
-        evaluate_against(
-            &pol,
-            CriminalMode::Scripted,
-            e.eval_episodes,
-            e.seed,
-            &|| {},
-        )
-    });
-    let vs = summarize(&vs, pol.config.run.team.len()).success;
-    let data = read_run(&e.run_dir)?;
-    let (reward, train_success) = (data.mean_train_reward(), data.train_success_rate());
+    let (r, _) = p.install(|| evaluate_run(&e.run_dir, &e.condition, e.eval_episodes, e.seed))?;
     let text = format!(
-        "index,condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate,eval_success_rate_vs_scripted\n{},{},{},{},{},{},{},{},{vs}\n",
-        e.index, e.condition, e.seed, data.episodes.len(), e.eval_episodes, s.success, reward, train_success
+        "index,condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate,eval_success_rate_vs_scripted\n{},{},{},{},{},{},{},{},{}\n",
+        e.index, e.condition, e.seed, r.train_episodes, e.eval_episodes, r.success, r.train_reward, r.train_success, r.success_vs_scripted
     );
     // Written last: its presence marks the entry finished.
     write_atomic(&e.run_dir.join(RESULT), text.as_bytes())?;
     eprintln!(
         "sweep: [{}] {label}: evaluated, success {:.1}%",
         e.index,
-        100.0 * s.success
+        100.0 * r.success
     );
     Ok(Outcome::Found)
 }

@@ -7,17 +7,14 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 
 use super::common::{csv_text, fmt_sig, pool, table, write_output, Format};
-use super::simulate::team_types;
 use super::Outcome;
-use crate::analysis::optimizer_choice;
-use crate::db::{DataDir, Scenario};
 use crate::error::Error;
-use crate::proficiency::wilson;
+use crate::experiment::{run_config, summarize, RunRequest};
 use crate::rl::{
-    default_max_steps, evaluate_noisy, CriminalKind, CriminalMode, EvalEpisode, Policies, Preset,
-    PriorKind, Run, RunConfig, RunSpec, TrainFile, DEFAULT_CHECKPOINT_EVERY,
+    evaluate_noisy, CriminalKind, CriminalMode, Policies, Preset, PriorKind, Run, RunConfig,
+    DEFAULT_CHECKPOINT_EVERY,
 };
-use crate::sim::{Arena, Status};
+use crate::sim::Status;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub(crate) enum Switch {
@@ -115,96 +112,52 @@ pub(crate) enum CriminalArg {
     Scripted,
 }
 
-/// The optimizer's best team of size q for the map's area among the police team (model
-/// v1, the default scenario's ξ and quorum; `mixrl teams`' first row): ids and f_p.
-fn optimizer_prior(
-    data: &DataDir,
-    a: &TrainArgs,
-    ids: &[String],
-) -> anyhow::Result<(Vec<String>, f64)> {
-    let db = data.database()?;
-    let map = data.map(&a.map, &db)?;
-    let fleet = data.fleet(&a.fleet, &db)?;
-    let types = team_types(&fleet, ids)?;
-    let c = optimizer_choice(
-        &db,
-        &map,
-        a.area.as_deref(),
-        ids,
-        &types,
-        &Scenario::default(),
-    )
-    .map_err(|e| Error::request(format!("--prior optimizer: {e}")))?;
-    if !c.proficient {
-        eprintln!(
-            "mixrl: note: no subset of the team is proficient for area '{}' (best f_p {} <= xi {}); the prior uses the best one",
-            c.area,
-            fmt_sig(c.f_p, 4),
-            c.xi
-        );
+impl TrainArgs {
+    /// The library's request for these options.
+    pub(crate) fn request(&self) -> RunRequest {
+        RunRequest {
+            data_dir: self.data_dir.clone(),
+            map: self.map.clone(),
+            fleet: self.fleet.clone(),
+            team: self.team.clone(),
+            area: self.area.clone(),
+            episodes: self.episodes,
+            seed: self.seed,
+            proficiency: self.proficiency == Switch::On,
+            prior: self.prior.into(),
+            criminal: self.criminal.into(),
+            config: self.config.clone(),
+            preset: self.preset.into(),
+            checkpoint_every: self.checkpoint_every,
+        }
     }
-    Ok((c.ids, c.f_p))
 }
 
-pub(crate) fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
-    let data = DataDir::resolve(a.data_dir.as_deref())?;
-    let db = data.database()?;
-    let map = data.map(&a.map, &db)?;
-    let fleet = data.fleet(&a.fleet, &db)?;
-    let ids: Vec<String> = if a.team.is_empty() {
-        fleet.robots().iter().map(|r| r.id.clone()).collect()
-    } else {
-        a.team.clone()
-    };
-    let types = team_types(&fleet, &ids)?;
-    if a.episodes == 0 {
-        return Err(Error::request("--episodes: must be at least 1").into());
-    }
-    if a.checkpoint_every == 0 {
-        return Err(Error::request("--checkpoint-every: must be at least 1").into());
-    }
-    let preset = Preset::from(a.preset);
-    let file = match &a.config {
-        Some(p) => TrainFile::load_over(p, preset)?,
-        None => TrainFile::preset(preset),
-    };
-    let mut sim = file.sim.clone();
-    if !file.sets_max_steps {
-        let probe = Arena::new(db.clone(), map, sim.clone());
-        sim.max_steps = default_max_steps(&probe, file.maddpg.action_repeat);
-    }
-    let (prior, prior_team, prior_f_p) = match a.prior {
-        PriorArg::None => (PriorKind::None, Vec::new(), None),
-        PriorArg::Optimizer => {
-            let (t, f) = optimizer_prior(&data, a, &ids)?;
-            (PriorKind::Optimizer, t, Some(f))
+impl From<PriorArg> for PriorKind {
+    fn from(p: PriorArg) -> Self {
+        match p {
+            PriorArg::None => PriorKind::None,
+            PriorArg::Optimizer => PriorKind::Optimizer,
         }
-    };
-    let data_dir = std::fs::canonicalize(data.root()).unwrap_or_else(|_| data.root().to_path_buf());
-    Ok(RunConfig {
-        run: RunSpec {
-            data_dir,
-            map: a.map.clone(),
-            fleet: a.fleet.clone(),
-            robot_types: types.iter().map(|&t| db.robot(t).name.clone()).collect(),
-            team: ids,
-            episodes: a.episodes,
-            seed: a.seed,
-            proficiency: a.proficiency == Switch::On,
-            prior,
-            prior_team,
-            prior_f_p,
-            criminal: match a.criminal {
-                CriminalArg::Learned => CriminalKind::Learned,
-                CriminalArg::Scripted => CriminalKind::Scripted,
-            },
-            checkpoint_every: a.checkpoint_every,
-            preset,
-        },
-        sim,
-        maddpg: file.maddpg,
-        learn: file.learn,
-    })
+    }
+}
+
+impl From<CriminalArg> for CriminalKind {
+    fn from(c: CriminalArg) -> Self {
+        match c {
+            CriminalArg::Learned => CriminalKind::Learned,
+            CriminalArg::Scripted => CriminalKind::Scripted,
+        }
+    }
+}
+
+/// The run configuration of `a`, its notes printed.
+fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
+    let prepared = run_config(&a.request())?;
+    for n in &prepared.notes {
+        eprintln!("mixrl: note: {n}");
+    }
+    Ok(prepared.config)
 }
 
 pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
@@ -314,46 +267,6 @@ pub(crate) struct EvalArgs {
     /// Write the output to this file (atomically); `-` is stdout
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
-}
-
-/// What `eval` reports.
-pub(crate) struct EvalSummary {
-    pub episodes: u64,
-    pub success: f64,
-    pub ci: (f64, f64),
-    pub mean_capture_s: Option<f64>,
-    pub police_reward: f64,
-    pub criminal_reward: f64,
-    /// Per police robot: share of captures it engaged in.
-    pub engagement: Vec<f64>,
-}
-
-pub(crate) fn summarize(eps: &[EvalEpisode], n_police: usize) -> EvalSummary {
-    let n = eps.len() as f64;
-    let caps: Vec<&EvalEpisode> = eps
-        .iter()
-        .filter(|e| e.status == Status::Captured)
-        .collect();
-    let mean = |f: &dyn Fn(&EvalEpisode) -> f64| eps.iter().map(f).sum::<f64>() / n;
-    EvalSummary {
-        episodes: eps.len() as u64,
-        success: caps.len() as f64 / n,
-        ci: wilson(caps.len() as u64, eps.len() as u64),
-        mean_capture_s: (!caps.is_empty())
-            .then(|| caps.iter().filter_map(|e| e.capture_time_s).sum::<f64>() / caps.len() as f64),
-        police_reward: mean(&|e| e.police_reward),
-        criminal_reward: mean(&|e| e.criminal_reward),
-        engagement: (0..n_police)
-            .map(|i| {
-                if caps.is_empty() {
-                    0.0
-                } else {
-                    caps.iter().filter(|e| e.engaged.contains(&i)).count() as f64
-                        / caps.len() as f64
-                }
-            })
-            .collect(),
-    }
 }
 
 pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {

@@ -6,7 +6,7 @@ use serde::Deserialize;
 
 use super::capabilities::{Database, RobotTypeId};
 use super::csvio::read_table;
-use crate::error::{read_to_string, DataError, Result};
+use crate::error::{read_to_string, DataError, Error, Result};
 
 /// One police robot of a fleet.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -46,6 +46,33 @@ pub fn valid_id(id: &str) -> bool {
 }
 
 impl Fleet {
+    /// The robot types of the robots `ids` (a police team, in order): every id once, each
+    /// in the fleet, at least one.
+    pub fn team_types(&self, ids: &[String]) -> Result<Vec<RobotTypeId>> {
+        let mut out = Vec::new();
+        for (k, id) in ids.iter().enumerate() {
+            if ids[..k].contains(id) {
+                return Err(Error::request(format!("--team: '{id}' is listed twice")));
+            }
+            let r = self.robots().iter().find(|r| &r.id == id).ok_or_else(|| {
+                Error::request(format!(
+                    "--team: fleet '{}' has no robot '{id}' (ids: {})",
+                    self.name,
+                    self.robots()
+                        .iter()
+                        .map(|r| r.id.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))
+            })?;
+            out.push(r.robot);
+        }
+        if out.is_empty() {
+            return Err(Error::request("--team: give at least one robot id"));
+        }
+        Ok(out)
+    }
+
     /// Build a fleet from `(id, type)` pairs; ids must be valid and unique, and no robot
     /// may be the target type.
     pub fn new(

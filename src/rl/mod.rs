@@ -11,6 +11,7 @@
 #[cfg(feature = "candle-ref")]
 mod candle_ref;
 pub mod checkpoint;
+mod condition;
 mod config;
 mod env;
 mod learn;
@@ -25,6 +26,10 @@ mod train;
 
 #[cfg(feature = "candle-ref")]
 pub use candle_ref::CandleMaddpg;
+pub use condition::{
+    condition_name, conditions, find_condition, Condition, EXTRA_CONDITIONS, PAPER_CONDITIONS,
+    TUNED_CONDITIONS,
+};
 pub use config::{Algorithm, MaddpgConfig};
 pub use env::{ControlStep, RewardSpec, TrainEnv};
 pub use learn::{ActionMode, LearnConfig, Shaping, SIGHTING_OBS};

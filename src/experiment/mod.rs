@@ -1,0 +1,15 @@
+//! Experiments over the layers below (`rl`, `analysis`): a run request turned into a
+//! validated run configuration; train → evaluate → record as one function used by
+//! `reproduce`, `sweep run` and the tests; evaluation summaries computed once; the
+//! paper's experiment with its conditions, tables and report. The CLI parses options
+//! into these requests and prints what comes back.
+
+mod reproduce;
+mod runs;
+
+pub use reproduce::{
+    reproduce, select_conditions, write_report, ReproduceRequest, PAPER, QUICK_CONFIG,
+};
+pub use runs::{
+    evaluate_run, run_config, summarize, train_run, EvalSummary, PreparedRun, RunRequest, RunResult,
+};

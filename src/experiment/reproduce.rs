@@ -1,0 +1,432 @@
+//! The paper's experiment end to end: a preset's conditions × seeds trained (resuming
+//! unfinished runs, skipping finished ones), evaluated against both criminals, and the
+//! tables and figures written; and the report over any set of runs.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use rayon::prelude::*;
+
+use super::runs::{evaluate_run, run_config, train_run, RunRequest, RunResult};
+use crate::analysis::{
+    curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, map_png, map_svg,
+    mean_ci, merged_episodes_csv, table, MeanCi, RunData,
+};
+use crate::db::write_atomic;
+use crate::error::{Error, Result};
+use crate::rl::{
+    checkpoint_every_for, conditions, eval_episode, eval_seed, Condition, CriminalKind, Policies,
+    Preset, RunConfig, REPRODUCE_CHECKPOINTS,
+};
+
+/// The paper's reported figures (Mix-RL paper, 20,000 episodes, 5 runs): success rate
+/// and mean training episode reward, by condition.
+pub const PAPER: [(&str, &str, &str); 2] =
+    [("mixrl", "89.60%", "71.29"), ("maddpg", "55.20%", "-16.33")];
+
+/// The training config of `--quick`: small networks and batches, frequent updates.
+pub const QUICK_CONFIG: &str = "# mixrl reproduce --quick: a first look, not the paper's settings\n[maddpg]\nbatch_size = 256\nwarmup = 2048\nupdate_every = 20\nhidden = 32\nbuffer_size = 100000\n";
+
+/// The options of `mixrl reproduce`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReproduceRequest {
+    /// The quick look: 2 seeds × 300 episodes, small networks, 100 evaluation episodes.
+    pub quick: bool,
+    /// Seeds per condition (`None`: 5, or 2 with `quick`).
+    pub seeds: Option<u64>,
+    /// Training episodes per run (`None`: 20,000, or 300 with `quick`).
+    pub episodes: Option<u64>,
+    /// Evaluation episodes per run (`None`: 500, or 100 with `quick`).
+    pub eval_episodes: Option<u64>,
+    /// Map.
+    pub map: String,
+    /// Fleet (all of it is the police team).
+    pub fleet: String,
+    /// Training config for every run.
+    pub config: Option<PathBuf>,
+    /// Preset of every run.
+    pub preset: Preset,
+    /// Only these of the preset's conditions (empty: all).
+    pub conditions: Vec<String>,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Data directory.
+    pub data_dir: Option<PathBuf>,
+    /// Also write the charts and the map as PNG.
+    pub png: bool,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Write {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The preset's conditions named in `names` (all when empty).
+pub fn select_conditions(preset: Preset, names: &[String]) -> Result<Vec<&'static Condition>> {
+    let all = conditions(preset);
+    if let Some(bad) = names.iter().find(|c| !all.iter().any(|x| x.name == *c)) {
+        let known: Vec<&str> = all.iter().map(|c| c.name).collect();
+        return Err(Error::request(format!(
+            "--conditions: '{bad}' is not a condition of the {} preset ({})",
+            preset.name(),
+            known.join(", ")
+        )));
+    }
+    Ok(all
+        .iter()
+        .filter(|c| names.is_empty() || names.iter().any(|x| x == c.name))
+        .collect())
+}
+
+/// One planned run.
+struct Planned {
+    name: &'static str,
+    seed: u64,
+    dir: PathBuf,
+    config: Option<RunConfig>,
+}
+
+/// Run the experiment on `workers` (runs in parallel; the updates of a run share the
+/// pool) and write `results.csv`, `summary.csv`, `summary.txt`, `timing.csv` and the
+/// report files into `r.out`. `progress` gets one line at a time. Returns the summary
+/// text (as `summary.txt` holds it).
+pub fn reproduce(
+    r: &ReproduceRequest,
+    workers: &rayon::ThreadPool,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<String> {
+    let seeds = r.seeds.unwrap_or(if r.quick { 2 } else { 5 });
+    let episodes = r.episodes.unwrap_or(if r.quick { 300 } else { 20_000 });
+    let eval_n = r.eval_episodes.unwrap_or(if r.quick { 100 } else { 500 });
+    for (k, v) in [
+        ("--seeds", seeds),
+        ("--episodes", episodes),
+        ("--eval-episodes", eval_n),
+    ] {
+        if v == 0 {
+            return Err(Error::request(format!("{k}: must be at least 1")));
+        }
+    }
+    let conditions = select_conditions(r.preset, &r.conditions)?;
+    std::fs::create_dir_all(r.out.join("runs")).map_err(io(&r.out))?;
+    let config = match (&r.config, r.quick) {
+        (Some(p), _) => Some(p.clone()),
+        (None, true) => {
+            let p = r.out.join("quick.toml");
+            write_atomic(&p, QUICK_CONFIG.as_bytes())?;
+            Some(p)
+        }
+        (None, false) => None,
+    };
+    let mut plan = Vec::new();
+    for &c in &conditions {
+        for seed in 1..=seeds {
+            let dir = r.out.join("runs").join(format!("{}-s{seed}", c.name));
+            // Build every config first, so a bad request fails before any training.
+            let config = if dir.join("config.toml").exists() {
+                None
+            } else {
+                let mut prepared = run_config(&RunRequest {
+                    data_dir: r.data_dir.clone(),
+                    map: r.map.clone(),
+                    fleet: r.fleet.clone(),
+                    team: Vec::new(),
+                    area: None,
+                    episodes,
+                    seed,
+                    proficiency: c.proficiency,
+                    prior: c.prior,
+                    criminal: CriminalKind::Learned,
+                    config: config.clone(),
+                    preset: r.preset,
+                    checkpoint_every: checkpoint_every_for(episodes, REPRODUCE_CHECKPOINTS),
+                })?;
+                for n in &prepared.notes {
+                    progress(&format!("mixrl: note: {n}"));
+                }
+                if let Some(f) = c.position {
+                    prepared.config.learn.position = f;
+                }
+                Some(prepared.config)
+            };
+            plan.push(Planned {
+                name: c.name,
+                seed,
+                dir,
+                config,
+            });
+        }
+    }
+    let total = plan.len();
+    progress(&format!(
+        "reproduce: {total} runs ({} conditions × {seeds} seeds × {episodes} episodes) into {}",
+        conditions.len(),
+        r.out.display()
+    ));
+    let t0 = std::time::Instant::now();
+    let finished = Mutex::new(0usize);
+    let timings = Mutex::new(Vec::new());
+    let results: Vec<Result<()>> = workers.install(|| {
+        plan.par_iter()
+            .map(|p| -> Result<()> {
+                let t = std::time::Instant::now();
+                let every = (episodes / 5).max(1);
+                let (name, seed) = (p.name, p.seed);
+                let trained = train_run(&p.dir, p.config.clone(), &mut |rec| {
+                    let done = rec.index + 1;
+                    if done.is_multiple_of(every) && done < episodes {
+                        progress(&format!("reproduce: {name}-s{seed}: {done}/{episodes} episodes"));
+                    }
+                })?;
+                let secs = t.elapsed().as_secs_f64();
+                let mut f = finished.lock().expect("no panic holds it");
+                *f += 1;
+                progress(&format!(
+                    "reproduce: {name}-s{seed} done ({trained} episodes this session, {secs:.1} s) [{}/{total}]",
+                    *f
+                ));
+                timings
+                    .lock()
+                    .expect("no panic holds it")
+                    .push((format!("{name}-s{seed}"), trained, secs));
+                Ok(())
+            })
+            .collect()
+    });
+    for x in results {
+        x?;
+    }
+    let train_wall = t0.elapsed().as_secs_f64();
+
+    // Evaluate every run and read its training episodes.
+    let mut rows = Vec::new();
+    let mut runs: Vec<RunData> = Vec::new();
+    for p in &plan {
+        let (row, data) = workers.install(|| evaluate_run(&p.dir, p.name, eval_n, p.seed))?;
+        rows.push(row);
+        runs.push(data);
+    }
+    write_atomic(
+        &r.out.join("results.csv"),
+        results_csv(&rows, episodes, eval_n).as_bytes(),
+    )?;
+    let (summary, text_rows) = summary_tables(&conditions, &rows);
+    write_atomic(&r.out.join("summary.csv"), summary.as_bytes())?;
+    let mut text = format!(
+        "{}: {} conditions × {seeds} seeds × {episodes} episodes ({} preset), {eval_n} evaluation episodes per run against the co-trained criminal and as many against the scripted one; mean and t-based 95% CI over seeds\n",
+        r.map,
+        conditions.len(),
+        r.preset.name()
+    );
+    text.push_str(&table(
+        &[
+            "condition",
+            "success (ours)",
+            "success (paper)",
+            "mean training episode reward (ours)",
+            "reward (paper)",
+            "training captures (ours)",
+            "success vs scripted criminal (ours)",
+        ],
+        &text_rows,
+        &[false, true, true, true, true, true, true],
+        "  ",
+    ));
+    let mut t = timings.into_inner().expect("no panic holds it");
+    let trained_now: u64 = t.iter().map(|x| x.1).sum();
+    let all = total as u64 * episodes;
+    if trained_now == all {
+        text.push_str(&format!(
+            "  training wall time {train_wall:.1} s for {total} runs; the paper's figures are its reported numbers, for reference only\n"
+        ));
+    } else {
+        // Resumed or skipped runs: the wall time covers only what this invocation trained.
+        text.push_str(&format!(
+            "  training wall time {train_wall:.1} s for the {trained_now} of {all} episodes trained by this invocation (the rest by earlier ones; timing.csv per run); the paper's figures are its reported numbers, for reference only\n"
+        ));
+    }
+    write_atomic(&r.out.join("summary.txt"), text.as_bytes())?;
+    // A run this invocation found finished keeps the row of the invocation that trained it.
+    let earlier = std::fs::read_to_string(r.out.join("timing.csv")).unwrap_or_default();
+    let mut timing = String::from("run,episodes_this_session,wall_s\n");
+    t.sort_by(|x, y| x.0.cmp(&y.0));
+    for (run, n, s) in t {
+        let kept = (n == 0)
+            .then(|| {
+                earlier
+                    .lines()
+                    .skip(1)
+                    .find(|l| l.split(',').next() == Some(run.as_str()))
+            })
+            .flatten();
+        match kept {
+            Some(line) => timing.push_str(&format!("{line}\n")),
+            None => timing.push_str(&format!("{run},{n},{s:.1}\n")),
+        }
+    }
+    write_atomic(&r.out.join("timing.csv"), timing.as_bytes())?;
+    write_report(&runs, &r.out, (episodes / 20).max(1), &r.map, r.png)?;
+    Ok(text)
+}
+
+fn results_csv(rows: &[RunResult], episodes: u64, eval_n: u64) -> String {
+    let mut csv = String::from(
+        "condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate,eval_success_rate_vs_scripted\n",
+    );
+    for r in rows {
+        csv.push_str(&format!(
+            "{},{},{episodes},{eval_n},{},{},{},{}\n",
+            r.condition, r.seed, r.success, r.train_reward, r.train_success, r.success_vs_scripted
+        ));
+    }
+    csv
+}
+
+/// `summary.csv` and the rows of the summary table, per condition.
+fn summary_tables(conditions: &[&Condition], rows: &[RunResult]) -> (String, Vec<Vec<String>>) {
+    let mut summary = String::from(
+        "condition,seeds,success_mean,success_ci_low,success_ci_high,reward_mean,reward_ci_low,reward_ci_high,train_success_mean,train_success_ci_low,train_success_ci_high,paper_success,paper_reward,success_vs_scripted_mean,success_vs_scripted_ci_low,success_vs_scripted_ci_high\n",
+    );
+    let mut table_rows = Vec::new();
+    for &c in conditions {
+        let mine: Vec<_> = rows.iter().filter(|r| r.condition == c.name).collect();
+        let over_seeds =
+            |f: fn(&RunResult) -> f64| mean_ci(&mine.iter().map(|r| f(r)).collect::<Vec<f64>>());
+        let (s, rw, tr, vs) = (
+            over_seeds(|r| r.success),
+            over_seeds(|r| r.train_reward),
+            over_seeds(|r| r.train_success),
+            over_seeds(|r| r.success_vs_scripted),
+        );
+        let paper = PAPER.iter().find(|p| p.0 == c.name);
+        summary.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            c.name,
+            s.n,
+            s.mean,
+            s.low(),
+            s.high(),
+            rw.mean,
+            rw.low(),
+            rw.high(),
+            tr.mean,
+            tr.low(),
+            tr.high(),
+            paper.map_or("", |p| p.1),
+            paper.map_or("", |p| p.2),
+            vs.mean,
+            vs.low(),
+            vs.high()
+        ));
+        let ci = |m: MeanCi, pct: bool| {
+            let k = if pct { 100.0 } else { 1.0 };
+            let unit = if pct { "%" } else { "" };
+            if m.half_width.is_nan() {
+                format!("{}{unit}", fmt_sig(k * m.mean, 4))
+            } else {
+                format!(
+                    "{:.2}{unit} ± {:.2} ({:.2}..{:.2})",
+                    k * m.mean,
+                    k * m.half_width,
+                    k * m.low(),
+                    k * m.high()
+                )
+            }
+        };
+        table_rows.push(vec![
+            c.name.to_string(),
+            ci(s, true),
+            paper.map_or("—".into(), |p| p.1.to_string()),
+            ci(rw, false),
+            paper.map_or("—".into(), |p| p.2.to_string()),
+            ci(tr, true),
+            ci(vs, true),
+        ]);
+    }
+    (summary, table_rows)
+}
+
+/// Write `episodes_all.csv`, `curves.csv`, `engagement.csv`, `learning_curves.svg`,
+/// `engagement.svg` and `trajectory.svg` (evaluation episode 0 of the first run) to `out`,
+/// and the charts and the map as PNG too when `png`. Returns the files written.
+pub fn write_report(
+    runs: &[RunData],
+    out: &Path,
+    bin: u64,
+    title: &str,
+    png: bool,
+) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let mut written = Vec::new();
+    let mut put_bytes = |name: &str, bytes: &[u8]| -> Result<()> {
+        let p = out.join(name);
+        write_atomic(&p, bytes)?;
+        written.push(p);
+        Ok(())
+    };
+    put_bytes("episodes_all.csv", merged_episodes_csv(runs).as_bytes())?;
+    let pts = curves(runs, bin);
+    put_bytes("curves.csv", curves_csv(&pts).as_bytes())?;
+    put_bytes("learning_curves.svg", curves_svg(&pts, title)?.as_bytes())?;
+    if png {
+        put_bytes("learning_curves.png", &curves_png(&pts, title)?)?;
+    }
+    let (svg, png_bytes, rows) = engagement_by_type(runs, png)?;
+    if let Some(b) = png_bytes {
+        put_bytes("engagement.png", &b)?;
+    }
+    let mut csv = String::from("condition,robot_type,engagement,captures\n");
+    for (c, t, s, n) in rows {
+        csv.push_str(&format!("{c},{t},{s},{n}\n"));
+    }
+    put_bytes("engagement.csv", csv.as_bytes())?;
+    put_bytes("engagement.svg", svg.as_bytes())?;
+    if let Some(first) = runs.first() {
+        let p = Policies::load(&first.dir)?;
+        let e = eval_episode(
+            &p.built,
+            &p.actor,
+            p.config.run.criminal.into(),
+            p.config.maddpg.action_repeat,
+            eval_seed(p.config.run.seed, 0),
+            true,
+        );
+        let traj = e.trajectory.unwrap_or_default();
+        let db = &p.built.arena.db;
+        let mut agents: Vec<(String, String)> = p
+            .config
+            .run
+            .team
+            .iter()
+            .zip(&p.config.run.robot_types)
+            .map(|(i, t)| (i.clone(), t.clone()))
+            .collect();
+        agents.push(("criminal".into(), db.robot(db.target()).name.clone()));
+        let per: Vec<(String, String, Vec<[f64; 2]>)> = agents
+            .into_iter()
+            .enumerate()
+            .map(|(k, (id, ty))| (id, ty, traj.iter().map(|s| s[k]).collect()))
+            .collect();
+        let title = format!(
+            "{}: {} evaluation episode 0, {:?} after {:.1} s",
+            p.built.arena.map.name,
+            first.condition,
+            e.status,
+            f64::from(e.sim_steps) * p.built.arena.config.dt_s
+        );
+        put_bytes(
+            "trajectory.svg",
+            map_svg(&p.built.arena.map, db, &per, &title).as_bytes(),
+        )?;
+        if png {
+            put_bytes(
+                "trajectory.png",
+                &map_png(&p.built.arena.map, db, &per, &title)
+                    .map_err(|e| Error::request(format!("plot: {e}")))?,
+            )?;
+        }
+    }
+    Ok(written)
+}

@@ -1,0 +1,263 @@
+//! One run: a request turned into a run configuration, trained (or resumed) to its end,
+//! evaluated against the co-trained and the scripted criminal, and summarised.
+
+use std::path::{Path, PathBuf};
+
+use crate::analysis::{optimizer_choice, read_run, RunData};
+use crate::db::{DataDir, Scenario};
+use crate::error::{Error, Result};
+use crate::proficiency::wilson;
+use crate::rl::{
+    default_max_steps, evaluate, evaluate_against, CriminalKind, CriminalMode, EpisodeRecord,
+    EvalEpisode, Policies, Preset, PriorKind, Run, RunConfig, RunSpec, TrainFile,
+};
+use crate::sim::{Arena, Status};
+
+/// What to train: the options of `mixrl train`, validated by [`run_config`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRequest {
+    /// Data directory (`None`: the default search).
+    pub data_dir: Option<PathBuf>,
+    /// Map: a bundled name or a path.
+    pub map: String,
+    /// Fleet: a bundled name or a path.
+    pub fleet: String,
+    /// Police ids from the fleet, in agent order (empty: the whole fleet).
+    pub team: Vec<String>,
+    /// Task area for the prior (`None`: the map's only area).
+    pub area: Option<String>,
+    /// Training episodes.
+    pub episodes: u64,
+    /// Run seed.
+    pub seed: u64,
+    /// R_position on (Mix-RL) or off (MADDPG).
+    pub proficiency: bool,
+    /// Assignment prior.
+    pub prior: PriorKind,
+    /// Who controls the criminal.
+    pub criminal: CriminalKind,
+    /// A training config file whose keys override the preset's.
+    pub config: Option<PathBuf>,
+    /// The preset.
+    pub preset: Preset,
+    /// Checkpoint interval, episodes.
+    pub checkpoint_every: u64,
+}
+
+/// A run configuration and the notes its making produced (for the user, not errors).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PreparedRun {
+    /// The configuration, as `config.toml` will hold it.
+    pub config: RunConfig,
+    /// Remarks such as "no subset is proficient; the prior uses the best one".
+    pub notes: Vec<String>,
+}
+
+/// The optimizer's best team of size q for the map's area among the police team (model
+/// v1, the default scenario's ξ and quorum; `mixrl teams`' first row): ids, f_p and a
+/// note when it is not proficient.
+fn optimizer_prior(
+    data: &DataDir,
+    r: &RunRequest,
+    ids: &[String],
+) -> Result<(Vec<String>, f64, Option<String>)> {
+    let db = data.database()?;
+    let map = data.map(&r.map, &db)?;
+    let fleet = data.fleet(&r.fleet, &db)?;
+    let types = fleet.team_types(ids)?;
+    let c = optimizer_choice(
+        &db,
+        &map,
+        r.area.as_deref(),
+        ids,
+        &types,
+        &Scenario::default(),
+    )
+    .map_err(|e| Error::request(format!("--prior optimizer: {e}")))?;
+    let note = (!c.proficient).then(|| {
+        format!(
+            "no subset of the team is proficient for area '{}' (best f_p {} <= xi {}); the prior uses the best one",
+            c.area,
+            crate::analysis::fmt_sig(c.f_p, 4),
+            c.xi
+        )
+    });
+    Ok((c.ids, c.f_p, note))
+}
+
+/// The run configuration `r` stands for, checked against the data.
+pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
+    let data = DataDir::resolve(r.data_dir.as_deref())?;
+    let db = data.database()?;
+    let map = data.map(&r.map, &db)?;
+    let fleet = data.fleet(&r.fleet, &db)?;
+    let ids: Vec<String> = if r.team.is_empty() {
+        fleet.robots().iter().map(|x| x.id.clone()).collect()
+    } else {
+        r.team.clone()
+    };
+    let types = fleet.team_types(&ids)?;
+    if r.episodes == 0 {
+        return Err(Error::request("--episodes: must be at least 1"));
+    }
+    if r.checkpoint_every == 0 {
+        return Err(Error::request("--checkpoint-every: must be at least 1"));
+    }
+    let file = match &r.config {
+        Some(p) => TrainFile::load_over(p, r.preset)?,
+        None => TrainFile::preset(r.preset),
+    };
+    let mut sim = file.sim.clone();
+    if !file.sets_max_steps {
+        let probe = Arena::new(db.clone(), map, sim.clone());
+        sim.max_steps = default_max_steps(&probe, file.maddpg.action_repeat);
+    }
+    let mut notes = Vec::new();
+    let (prior_team, prior_f_p) = match r.prior {
+        PriorKind::None => (Vec::new(), None),
+        PriorKind::Optimizer => {
+            let (t, f, note) = optimizer_prior(&data, r, &ids)?;
+            notes.extend(note);
+            (t, Some(f))
+        }
+    };
+    let data_dir = std::fs::canonicalize(data.root()).unwrap_or_else(|_| data.root().to_path_buf());
+    Ok(PreparedRun {
+        config: RunConfig {
+            run: RunSpec {
+                data_dir,
+                map: r.map.clone(),
+                fleet: r.fleet.clone(),
+                robot_types: types.iter().map(|&t| db.robot(t).name.clone()).collect(),
+                team: ids,
+                episodes: r.episodes,
+                seed: r.seed,
+                proficiency: r.proficiency,
+                prior: r.prior,
+                prior_team,
+                prior_f_p,
+                criminal: r.criminal,
+                checkpoint_every: r.checkpoint_every,
+                preset: r.preset,
+            },
+            sim,
+            maddpg: file.maddpg,
+            learn: file.learn,
+        },
+        notes,
+    })
+}
+
+/// What an evaluation of deterministic police reports.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalSummary {
+    /// Episodes evaluated.
+    pub episodes: u64,
+    /// Capture rate.
+    pub success: f64,
+    /// Its Wilson 95 % interval.
+    pub ci: (f64, f64),
+    /// Mean capture time over the captures, seconds.
+    pub mean_capture_s: Option<f64>,
+    /// Mean police episode reward.
+    pub police_reward: f64,
+    /// Mean criminal episode reward.
+    pub criminal_reward: f64,
+    /// Per police robot: share of captures it engaged in.
+    pub engagement: Vec<f64>,
+}
+
+/// The summary of evaluation episodes `eps` of a team of `n_police`.
+pub fn summarize(eps: &[EvalEpisode], n_police: usize) -> EvalSummary {
+    let n = eps.len() as f64;
+    let caps: Vec<&EvalEpisode> = eps
+        .iter()
+        .filter(|e| e.status == Status::Captured)
+        .collect();
+    let mean = |f: &dyn Fn(&EvalEpisode) -> f64| eps.iter().map(f).sum::<f64>() / n;
+    EvalSummary {
+        episodes: eps.len() as u64,
+        success: caps.len() as f64 / n,
+        ci: wilson(caps.len() as u64, eps.len() as u64),
+        mean_capture_s: (!caps.is_empty())
+            .then(|| caps.iter().filter_map(|e| e.capture_time_s).sum::<f64>() / caps.len() as f64),
+        police_reward: mean(&|e| e.police_reward),
+        criminal_reward: mean(&|e| e.criminal_reward),
+        engagement: (0..n_police)
+            .map(|i| {
+                if caps.is_empty() {
+                    0.0
+                } else {
+                    caps.iter().filter(|e| e.engaged.contains(&i)).count() as f64
+                        / caps.len() as f64
+                }
+            })
+            .collect(),
+    }
+}
+
+/// Create the run in `dir` from `config` (or resume it when `config` is `None`) and train
+/// it to its end on the current rayon pool; `on_episode` sees every finished episode.
+/// Returns the episodes this call trained.
+pub fn train_run(
+    dir: &Path,
+    config: Option<RunConfig>,
+    on_episode: &mut dyn FnMut(&EpisodeRecord),
+) -> Result<u64> {
+    let mut run = match config {
+        Some(c) => Run::create(dir, c)?,
+        None => Run::resume(dir)?,
+    };
+    let start = run.trainer.episodes;
+    run.train(None, on_episode)?;
+    Ok(run.trainer.episodes - start)
+}
+
+/// A finished run's figures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunResult {
+    /// Its condition name.
+    pub condition: String,
+    /// Its seed.
+    pub seed: u64,
+    /// Training episodes.
+    pub train_episodes: u64,
+    /// Evaluation success against the criminal it trained with.
+    pub success: f64,
+    /// Evaluation success against the scripted criminal.
+    pub success_vs_scripted: f64,
+    /// Mean police training episode reward.
+    pub train_reward: f64,
+    /// Training capture rate.
+    pub train_success: f64,
+}
+
+/// Evaluate the run in `dir` on `n` episodes of seed `seed` (the current rayon pool),
+/// against its own criminal and against the scripted one, and read its training record.
+pub fn evaluate_run(
+    dir: &Path,
+    condition: &str,
+    n: u64,
+    seed: u64,
+) -> Result<(RunResult, RunData)> {
+    let p = Policies::load(dir)?;
+    let n_police = p.config.run.team.len();
+    let own = summarize(&evaluate(&p, n, seed, &|| {}), n_police);
+    let vs = summarize(
+        &evaluate_against(&p, CriminalMode::Scripted, n, seed, &|| {}),
+        n_police,
+    );
+    let data = read_run(dir)?;
+    Ok((
+        RunResult {
+            condition: condition.to_string(),
+            seed,
+            train_episodes: data.episodes.len() as u64,
+            success: own.success,
+            success_vs_scripted: vs.success,
+            train_reward: data.mean_train_reward(),
+            train_success: data.train_success_rate(),
+        },
+        data,
+    ))
+}
