@@ -11,7 +11,7 @@ use super::Outcome;
 use crate::analysis::map_svg;
 
 use crate::error::Error;
-use crate::proficiency::wilson;
+use crate::experiment::{outcome_stats, OutcomeStats};
 use crate::rl::{eval_episode, eval_seed, evaluate, CriminalKind, EvalEpisode, Policies};
 use crate::sim::{
     episode_seed, run_many, run_scripted, Arena, EpisodeSummary, Replay, ReplayAgent, SimConfig,
@@ -79,42 +79,26 @@ pub(crate) struct SimulateArgs {
     common: CommonArgs,
 }
 
-pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
-    if a.episodes == 0 {
-        return Err(Error::request("--episodes: must be at least 1").into());
-    }
+/// The episodes a `simulate` ran, and what they ran on.
+struct Simulated {
+    arena: std::sync::Arc<Arena>,
+    team: Vec<crate::db::RobotTypeId>,
+    ids: Vec<String>,
+    opponent: &'static str,
+    summaries: Vec<EpisodeSummary>,
+    /// Episode 0 with its trajectory, for `--svg` and `--record`.
+    ep0: Option<EpisodeSummary>,
+}
+
+/// Run the episodes: the learned policies of `--policy`, else the scripted police.
+fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Simulated> {
     let pool = super::common::pool(a.threads)?;
-    let done = AtomicU64::new(0);
-    let tty = std::io::stderr().is_terminal();
-    let bar = if tty && a.episodes >= 50 {
-        let b = indicatif::ProgressBar::new(a.episodes);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} episodes {per_sec} eta {eta}",
-            )
-            .expect("valid template"),
-        );
-        Some(b)
-    } else {
-        None
-    };
-    let step = (a.episodes / 10).max(1);
-    let on_done = || {
-        let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-        match &bar {
-            Some(b) => b.inc(1),
-            None if !tty && a.episodes >= 1000 && k.is_multiple_of(step) => {
-                eprintln!("simulate: {k}/{} episodes", a.episodes)
-            }
-            None => {}
-        }
-    };
     let want_ep0 = a.svg.is_some() || a.record.is_some();
-    let (arena, team, team_ids, opponent, summaries, ep0) = match &a.policy {
+    Ok(match &a.policy {
         Some(dir) => {
             let p = Policies::load(dir)?;
             let summaries: Vec<EpisodeSummary> = pool
-                .install(|| evaluate(&p, a.episodes, a.seed, &on_done))
+                .install(|| evaluate(&p, a.episodes, a.seed, on_done))
                 .into_iter()
                 .map(eval_summary)
                 .collect();
@@ -132,8 +116,14 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
                 CriminalKind::Learned => "the learned criminal",
                 CriminalKind::Scripted => "the scripted criminal",
             };
-            let ids = p.config.run.team.clone();
-            (p.built.arena, p.built.team, ids, opponent, summaries, ep0)
+            Simulated {
+                ids: p.config.run.team.clone(),
+                arena: p.built.arena,
+                team: p.built.team,
+                opponent,
+                summaries,
+                ep0,
+            }
         }
         None => {
             let (data, db, scenario) = a.common.load()?;
@@ -146,183 +136,194 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
                 ..SimConfig::default()
             };
             let arena = Arena::new(db, map, config);
-            let summaries = pool.install(|| run_many(&arena, &team, a.seed, a.episodes, &on_done));
+            let summaries = pool.install(|| run_many(&arena, &team, a.seed, a.episodes, on_done));
             let ep0 = want_ep0.then(|| run_scripted(&arena, &team, episode_seed(a.seed, 0), true));
-            (
+            Simulated {
                 arena,
                 team,
-                a.team.clone(),
-                "the scripted criminal",
+                ids: a.team.clone(),
+                opponent: "the scripted criminal",
                 summaries,
                 ep0,
+            }
+        }
+    })
+}
+
+pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
+    if a.episodes == 0 {
+        return Err(Error::request("--episodes: must be at least 1").into());
+    }
+    let done = AtomicU64::new(0);
+    let tty = std::io::stderr().is_terminal();
+    let bar = (tty && a.episodes >= 50).then(|| {
+        let b = indicatif::ProgressBar::new(a.episodes);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} episodes {per_sec} eta {eta}",
             )
+            .expect("valid template"),
+        );
+        b
+    });
+    let step = (a.episodes / 10).max(1);
+    let on_done = || {
+        let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+        match &bar {
+            Some(b) => b.inc(1),
+            None if !tty && a.episodes >= 1000 && k.is_multiple_of(step) => {
+                eprintln!("simulate: {k}/{} episodes", a.episodes)
+            }
+            None => {}
         }
     };
+    let sim = simulate(&a, &on_done)?;
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let db = &arena.db;
-    let map_name = arena.map.name.clone();
-    let map_path = arena.map.path.display().to_string();
-    let n = summaries.len() as f64;
-    let captured: Vec<_> = summaries
-        .iter()
-        .filter(|s| s.status == Status::Captured)
-        .collect();
-    let site = summaries
-        .iter()
-        .filter(|s| s.status == Status::SiteReached)
-        .count() as f64;
-    let trunc = summaries
-        .iter()
-        .filter(|s| s.status == Status::Truncated)
-        .count() as f64;
-    let success = captured.len() as f64 / n;
-    let mean_capture = if captured.is_empty() {
-        f64::NAN
-    } else {
-        captured
+    let stats = outcome_stats(
+        sim.summaries
             .iter()
-            .filter_map(|s| s.capture_time_s)
-            .sum::<f64>()
-            / captured.len() as f64
-    };
-    let (ci_lo, ci_hi) = wilson(captured.len() as u64, a.episodes);
-    let share: Vec<f64> = (0..team.len())
-        .map(|i| {
-            if captured.is_empty() {
-                0.0
-            } else {
-                captured.iter().filter(|s| s.engaged.contains(&i)).count() as f64
-                    / captured.len() as f64
-            }
-        })
-        .collect();
-    let team_label = team_ids.join("+");
+            .map(|s| (s.status, s.capture_time_s, s.engaged.as_slice())),
+        sim.team.len(),
+    );
     let text = match a.format {
-        Format::Csv => {
-            let rows: Vec<Vec<String>> = (0..team.len())
-                .map(|i| {
-                    vec![
-                        map_name.clone(),
-                        team_label.clone(),
-                        team_ids[i].clone(),
-                        db.robot(team[i]).name.clone(),
-                        a.episodes.to_string(),
-                        fmt_sig(success, 6),
-                        fmt_sig(site / n, 6),
-                        fmt_sig(trunc / n, 6),
-                        if mean_capture.is_nan() {
-                            String::new()
-                        } else {
-                            fmt_sig(mean_capture, 6)
-                        },
-                        fmt_sig(share[i], 6),
-                    ]
-                })
-                .collect();
-            csv_text(
-                &[
-                    "map",
-                    "team",
-                    "robot",
-                    "robot_type",
-                    "episodes",
-                    "success_rate",
-                    "site_rate",
-                    "truncated_rate",
-                    "mean_capture_time_s",
-                    "capture_share",
-                ],
-                &rows,
-            )?
-        }
-        Format::Table => {
-            let mut s = format!(
-                "{map_name}: team {team_label}{} vs {opponent}, {} episodes, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), site reached {:.1}%, truncated {:.1}%, mean capture time {}\n",
-                if a.policy.is_some() { " (learned policies)" } else { "" },
-                a.episodes,
-                a.seed,
-                100.0 * success,
-                100.0 * ci_lo,
-                100.0 * ci_hi,
-                100.0 * site / n,
-                100.0 * trunc / n,
-                if mean_capture.is_nan() { "-".to_string() } else { format!("{mean_capture:.1} s") }
-            );
-            let rows: Vec<Vec<String>> = (0..team.len())
-                .map(|i| {
-                    vec![
-                        team_ids[i].clone(),
-                        db.robot(team[i]).name.clone(),
-                        format!("{:.1}%", 100.0 * share[i]),
-                    ]
-                })
-                .collect();
-            s.push_str(&table(
-                &["robot", "type", "in captures"],
-                &rows,
-                &[false, false, true],
-                "  ",
-            ));
-            s
-        }
+        Format::Csv => simulate_csv(&a, &sim, &stats)?,
+        Format::Table => simulate_table(&a, &sim, &stats),
     };
     write_output(a.out.as_deref(), &text)?;
-
-    if let Some(ep) = ep0 {
-        let seed0 = ep.seed;
-        let traj = ep.trajectory.clone().unwrap_or_default();
-        let mut agents: Vec<ReplayAgent> = (0..team.len())
-            .map(|i| ReplayAgent {
-                id: team_ids[i].clone(),
-                robot: db.robot(team[i]).name.clone(),
-                kind: db.robot(team[i]).kind.as_str().into(),
-            })
-            .collect();
-        agents.push(ReplayAgent {
-            id: "criminal".into(),
-            robot: db.robot(db.target()).name.clone(),
-            kind: "ugv".into(),
-        });
-        let outcome = match ep.status {
-            Status::Captured => "captured",
-            Status::SiteReached => "site_reached",
-            _ => "truncated",
-        };
-        if let Some(p) = &a.svg {
-            let per_agent: Vec<(String, String, Vec<[f64; 2]>)> = agents
-                .iter()
-                .enumerate()
-                .map(|(k, ag)| {
-                    (
-                        ag.id.clone(),
-                        ag.robot.clone(),
-                        traj.iter().map(|s| s[k]).collect(),
-                    )
-                })
-                .collect();
-            let title = format!(
-                "{map_name}: episode 0 (seed {seed0}), {outcome} after {:.1} s",
-                f64::from(ep.steps) * arena.config.dt_s
-            );
-            write_output(Some(p), &map_svg(&arena.map, &arena.db, &per_agent, &title))?;
-        }
-        if let Some(p) = &a.record {
-            let replay = Replay {
-                version: 1,
-                map: map_name.clone(),
-                map_path: map_path.clone(),
-                cell_size_m: arena.map.cell_size_m,
-                dt_s: arena.config.dt_s,
-                seed: seed0,
-                engaged: ep.engaged.iter().map(|&i| team_ids[i].clone()).collect(),
-                agents,
-                positions: traj,
-                outcome: outcome.into(),
-            };
-            write_output(Some(p), &serde_json::to_string(&replay)?)?;
-        }
+    if let Some(ep) = &sim.ep0 {
+        write_episode0(&a, &sim, ep)?;
     }
     Ok(Outcome::Found)
+}
+
+fn simulate_csv(a: &SimulateArgs, sim: &Simulated, st: &OutcomeStats) -> anyhow::Result<String> {
+    let db = &sim.arena.db;
+    let team_label = sim.ids.join("+");
+    let rows: Vec<Vec<String>> = (0..sim.team.len())
+        .map(|i| {
+            vec![
+                sim.arena.map.name.clone(),
+                team_label.clone(),
+                sim.ids[i].clone(),
+                db.robot(sim.team[i]).name.clone(),
+                a.episodes.to_string(),
+                fmt_sig(st.success, 6),
+                fmt_sig(st.site_rate, 6),
+                fmt_sig(st.truncated_rate, 6),
+                st.mean_capture_s.map_or(String::new(), |t| fmt_sig(t, 6)),
+                fmt_sig(st.engagement[i], 6),
+            ]
+        })
+        .collect();
+    Ok(csv_text(
+        &[
+            "map",
+            "team",
+            "robot",
+            "robot_type",
+            "episodes",
+            "success_rate",
+            "site_rate",
+            "truncated_rate",
+            "mean_capture_time_s",
+            "capture_share",
+        ],
+        &rows,
+    )?)
+}
+
+fn simulate_table(a: &SimulateArgs, sim: &Simulated, st: &OutcomeStats) -> String {
+    let db = &sim.arena.db;
+    let mut s = format!(
+        "{}: team {}{} vs {}, {} episodes, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), site reached {:.1}%, truncated {:.1}%, mean capture time {}\n",
+        sim.arena.map.name,
+        sim.ids.join("+"),
+        if a.policy.is_some() { " (learned policies)" } else { "" },
+        sim.opponent,
+        a.episodes,
+        a.seed,
+        100.0 * st.success,
+        100.0 * st.ci.0,
+        100.0 * st.ci.1,
+        100.0 * st.site_rate,
+        100.0 * st.truncated_rate,
+        st.mean_capture_s.map_or("-".to_string(), |t| format!("{t:.1} s"))
+    );
+    let rows: Vec<Vec<String>> = (0..sim.team.len())
+        .map(|i| {
+            vec![
+                sim.ids[i].clone(),
+                db.robot(sim.team[i]).name.clone(),
+                format!("{:.1}%", 100.0 * st.engagement[i]),
+            ]
+        })
+        .collect();
+    s.push_str(&table(
+        &["robot", "type", "in captures"],
+        &rows,
+        &[false, false, true],
+        "  ",
+    ));
+    s
+}
+
+/// `--svg` and `--record`: episode 0 as a map with trajectories and as a replay file.
+fn write_episode0(a: &SimulateArgs, sim: &Simulated, ep: &EpisodeSummary) -> anyhow::Result<()> {
+    let (arena, db) = (&sim.arena, &sim.arena.db);
+    let map_name = arena.map.name.clone();
+    let seed0 = ep.seed;
+    let traj = ep.trajectory.clone().unwrap_or_default();
+    let mut agents: Vec<ReplayAgent> = (0..sim.team.len())
+        .map(|i| ReplayAgent {
+            id: sim.ids[i].clone(),
+            robot: db.robot(sim.team[i]).name.clone(),
+            kind: db.robot(sim.team[i]).kind.as_str().into(),
+        })
+        .collect();
+    agents.push(ReplayAgent {
+        id: "criminal".into(),
+        robot: db.robot(db.target()).name.clone(),
+        kind: "ugv".into(),
+    });
+    let outcome = match ep.status {
+        Status::Captured => "captured",
+        Status::SiteReached => "site_reached",
+        _ => "truncated",
+    };
+    if let Some(p) = &a.svg {
+        let per_agent: Vec<(String, String, Vec<[f64; 2]>)> = agents
+            .iter()
+            .enumerate()
+            .map(|(k, ag)| {
+                (
+                    ag.id.clone(),
+                    ag.robot.clone(),
+                    traj.iter().map(|s| s[k]).collect(),
+                )
+            })
+            .collect();
+        let title = format!(
+            "{map_name}: episode 0 (seed {seed0}), {outcome} after {:.1} s",
+            f64::from(ep.steps) * arena.config.dt_s
+        );
+        write_output(Some(p), &map_svg(&arena.map, &arena.db, &per_agent, &title))?;
+    }
+    if let Some(p) = &a.record {
+        let replay = Replay {
+            version: 1,
+            map: map_name,
+            map_path: arena.map.path.display().to_string(),
+            cell_size_m: arena.map.cell_size_m,
+            dt_s: arena.config.dt_s,
+            seed: seed0,
+            engaged: ep.engaged.iter().map(|&i| sim.ids[i].clone()).collect(),
+            agents,
+            positions: traj,
+            outcome: outcome.into(),
+        };
+        write_output(Some(p), &serde_json::to_string(&replay)?)?;
+    }
+    Ok(())
 }

@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use super::common::{csv_text, fmt_sig, pool, table, write_output, Format};
 use super::Outcome;
 use crate::error::Error;
-use crate::experiment::{run_config, summarize, RunRequest};
+use crate::experiment::{run_config, summarize, EvalSummary, RunRequest};
 use crate::rl::{
     evaluate_noisy, CriminalKind, CriminalMode, Policies, Preset, PriorKind, Run, RunConfig,
     DEFAULT_CHECKPOINT_EVERY,
@@ -306,107 +306,120 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let run = &p.config.run;
-    let s = summarize(&eps, run.team.len());
-    let opt = |x: Option<f64>| x.map_or(String::new(), |v| fmt_sig(v, 6));
+    let s = summarize(&eps, p.config.run.team.len());
     let text = match a.format {
-        Format::Csv => {
-            let rows: Vec<Vec<String>> = run
-                .team
-                .iter()
-                .enumerate()
-                .map(|(i, id)| {
-                    vec![
-                        run.map.clone(),
-                        a.run.display().to_string(),
-                        p.trained_episodes.to_string(),
-                        s.episodes.to_string(),
-                        seed.to_string(),
-                        fmt_sig(s.success, 6),
-                        fmt_sig(s.ci.0, 6),
-                        fmt_sig(s.ci.1, 6),
-                        opt(s.mean_capture_s),
-                        fmt_sig(s.police_reward, 6),
-                        fmt_sig(s.criminal_reward, 6),
-                        id.clone(),
-                        run.robot_types[i].clone(),
-                        fmt_sig(s.engagement[i], 6),
-                    ]
-                })
-                .collect();
-            csv_text(
-                &[
-                    "map",
-                    "run",
-                    "trained_episodes",
-                    "episodes",
-                    "seed",
-                    "success_rate",
-                    "ci_low",
-                    "ci_high",
-                    "mean_capture_time_s",
-                    "police_reward",
-                    "criminal_reward",
-                    "robot",
-                    "robot_type",
-                    "engagement",
-                ],
-                &rows,
-            )?
-        }
-        Format::Table => {
-            let mut out = format!(
-                "{}: {} (trained {} episodes, proficiency {}, prior {}, criminal {}), {} evaluation episodes, seed {seed}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), mean capture time {}, mean episode reward: police {}, criminal {}\n",
-                run.map,
-                a.run.display(),
-                p.trained_episodes,
-                if run.proficiency { "on" } else { "off" },
-                match run.prior {
-                    PriorKind::None => "none".to_string(),
-                    PriorKind::Optimizer => run.prior_team.join("+"),
-                },
-                match run.criminal {
-                    CriminalKind::Learned => "learned",
-                    CriminalKind::Scripted => "scripted",
-                },
-                s.episodes,
-                100.0 * s.success,
-                100.0 * s.ci.0,
-                100.0 * s.ci.1,
-                s.mean_capture_s.map_or("-".into(), |t| format!("{t:.1} s")),
-                fmt_sig(s.police_reward, 4),
-                fmt_sig(s.criminal_reward, 4),
-            );
-            if opponent != CriminalMode::from(run.criminal) {
-                out.push_str("  (against the scripted criminal, not the co-trained one)\n");
-            }
-            if a.noise > 0.0 {
-                out.push_str(&format!(
-                    "  (with action noise sigma {}, not the deterministic policy)\n",
-                    a.noise
-                ));
-            }
-            let rows: Vec<Vec<String>> = run
-                .team
-                .iter()
-                .enumerate()
-                .map(|(i, id)| {
-                    vec![
-                        id.clone(),
-                        run.robot_types[i].clone(),
-                        format!("{:.1}%", 100.0 * s.engagement[i]),
-                    ]
-                })
-                .collect();
-            out.push_str(&table(
-                &["robot", "type", "in captures"],
-                &rows,
-                &[false, false, true],
-                "  ",
-            ));
-            out
-        }
+        Format::Csv => eval_csv(&a, &p, seed, &s)?,
+        Format::Table => eval_table(&a, &p, seed, &s, opponent),
     };
     write_output(a.out.as_deref(), &text)?;
     Ok(Outcome::Found)
+}
+
+/// `eval --format csv`: one row per police robot.
+fn eval_csv(a: &EvalArgs, p: &Policies, seed: u64, s: &EvalSummary) -> anyhow::Result<String> {
+    let run = &p.config.run;
+    let opt = |x: Option<f64>| x.map_or(String::new(), |v| fmt_sig(v, 6));
+    let rows: Vec<Vec<String>> = run
+        .team
+        .iter()
+        .enumerate()
+        .map(|(i, id)| {
+            vec![
+                run.map.clone(),
+                a.run.display().to_string(),
+                p.trained_episodes.to_string(),
+                s.episodes.to_string(),
+                seed.to_string(),
+                fmt_sig(s.success, 6),
+                fmt_sig(s.ci.0, 6),
+                fmt_sig(s.ci.1, 6),
+                opt(s.mean_capture_s),
+                fmt_sig(s.police_reward, 6),
+                fmt_sig(s.criminal_reward, 6),
+                id.clone(),
+                run.robot_types[i].clone(),
+                fmt_sig(s.engagement[i], 6),
+            ]
+        })
+        .collect();
+    Ok(csv_text(
+        &[
+            "map",
+            "run",
+            "trained_episodes",
+            "episodes",
+            "seed",
+            "success_rate",
+            "ci_low",
+            "ci_high",
+            "mean_capture_time_s",
+            "police_reward",
+            "criminal_reward",
+            "robot",
+            "robot_type",
+            "engagement",
+        ],
+        &rows,
+    )?)
+}
+
+/// `eval`'s table.
+fn eval_table(
+    a: &EvalArgs,
+    p: &Policies,
+    seed: u64,
+    s: &EvalSummary,
+    opponent: CriminalMode,
+) -> String {
+    let run = &p.config.run;
+    let mut out = format!(
+        "{}: {} (trained {} episodes, proficiency {}, prior {}, criminal {}), {} evaluation episodes, seed {seed}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), mean capture time {}, mean episode reward: police {}, criminal {}\n",
+        run.map,
+        a.run.display(),
+        p.trained_episodes,
+        if run.proficiency { "on" } else { "off" },
+        match run.prior {
+            PriorKind::None => "none".to_string(),
+            PriorKind::Optimizer => run.prior_team.join("+"),
+        },
+        match run.criminal {
+            CriminalKind::Learned => "learned",
+            CriminalKind::Scripted => "scripted",
+        },
+        s.episodes,
+        100.0 * s.success,
+        100.0 * s.ci.0,
+        100.0 * s.ci.1,
+        s.mean_capture_s.map_or("-".into(), |t| format!("{t:.1} s")),
+        fmt_sig(s.police_reward, 4),
+        fmt_sig(s.criminal_reward, 4),
+    );
+    if opponent != CriminalMode::from(run.criminal) {
+        out.push_str("  (against the scripted criminal, not the co-trained one)\n");
+    }
+    if a.noise > 0.0 {
+        out.push_str(&format!(
+            "  (with action noise sigma {}, not the deterministic policy)\n",
+            a.noise
+        ));
+    }
+    let rows: Vec<Vec<String>> = run
+        .team
+        .iter()
+        .enumerate()
+        .map(|(i, id)| {
+            vec![
+                id.clone(),
+                run.robot_types[i].clone(),
+                format!("{:.1}%", 100.0 * s.engagement[i]),
+            ]
+        })
+        .collect();
+    out.push_str(&table(
+        &["robot", "type", "in captures"],
+        &rows,
+        &[false, false, true],
+        "  ",
+    ));
+    out
 }

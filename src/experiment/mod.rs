@@ -11,5 +11,6 @@ pub use reproduce::{
     reproduce, select_conditions, write_report, ReproduceRequest, PAPER, QUICK_CONFIG,
 };
 pub use runs::{
-    evaluate_run, run_config, summarize, train_run, EvalSummary, PreparedRun, RunRequest, RunResult,
+    evaluate_run, outcome_stats, run_config, summarize, train_run, EvalSummary, OutcomeStats,
+    PreparedRun, RunRequest, RunResult,
 };

@@ -167,32 +167,71 @@ pub struct EvalSummary {
     pub engagement: Vec<f64>,
 }
 
-/// The summary of evaluation episodes `eps` of a team of `n_police`.
-pub fn summarize(eps: &[EvalEpisode], n_police: usize) -> EvalSummary {
+/// How a set of episodes ended, counted once for every command that shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutcomeStats {
+    /// Episodes.
+    pub episodes: u64,
+    /// Capture rate.
+    pub success: f64,
+    /// Its Wilson 95 % interval.
+    pub ci: (f64, f64),
+    /// Share of episodes in which the criminal reached a site.
+    pub site_rate: f64,
+    /// Share of episodes truncated at the step limit.
+    pub truncated_rate: f64,
+    /// Mean capture time over the captures, seconds.
+    pub mean_capture_s: Option<f64>,
+    /// Per police robot: share of captures it engaged in.
+    pub engagement: Vec<f64>,
+}
+
+/// The outcome statistics of episodes given as (status, capture time, engaged police).
+pub fn outcome_stats<'a>(
+    eps: impl IntoIterator<Item = (Status, Option<f64>, &'a [usize])>,
+    n_police: usize,
+) -> OutcomeStats {
+    let eps: Vec<_> = eps.into_iter().collect();
     let n = eps.len() as f64;
-    let caps: Vec<&EvalEpisode> = eps
-        .iter()
-        .filter(|e| e.status == Status::Captured)
-        .collect();
-    let mean = |f: &dyn Fn(&EvalEpisode) -> f64| eps.iter().map(f).sum::<f64>() / n;
-    EvalSummary {
+    let caps: Vec<_> = eps.iter().filter(|e| e.0 == Status::Captured).collect();
+    let count = |s: Status| eps.iter().filter(|e| e.0 == s).count() as f64;
+    OutcomeStats {
         episodes: eps.len() as u64,
         success: caps.len() as f64 / n,
         ci: wilson(caps.len() as u64, eps.len() as u64),
+        site_rate: count(Status::SiteReached) / n,
+        truncated_rate: count(Status::Truncated) / n,
         mean_capture_s: (!caps.is_empty())
-            .then(|| caps.iter().filter_map(|e| e.capture_time_s).sum::<f64>() / caps.len() as f64),
-        police_reward: mean(&|e| e.police_reward),
-        criminal_reward: mean(&|e| e.criminal_reward),
+            .then(|| caps.iter().filter_map(|e| e.1).sum::<f64>() / caps.len() as f64),
         engagement: (0..n_police)
             .map(|i| {
                 if caps.is_empty() {
                     0.0
                 } else {
-                    caps.iter().filter(|e| e.engaged.contains(&i)).count() as f64
-                        / caps.len() as f64
+                    caps.iter().filter(|e| e.2.contains(&i)).count() as f64 / caps.len() as f64
                 }
             })
             .collect(),
+    }
+}
+
+/// The summary of evaluation episodes `eps` of a team of `n_police`.
+pub fn summarize(eps: &[EvalEpisode], n_police: usize) -> EvalSummary {
+    let n = eps.len() as f64;
+    let o = outcome_stats(
+        eps.iter()
+            .map(|e| (e.status, e.capture_time_s, e.engaged.as_slice())),
+        n_police,
+    );
+    let mean = |f: &dyn Fn(&EvalEpisode) -> f64| eps.iter().map(f).sum::<f64>() / n;
+    EvalSummary {
+        episodes: o.episodes,
+        success: o.success,
+        ci: o.ci,
+        mean_capture_s: o.mean_capture_s,
+        police_reward: mean(&|e| e.police_reward),
+        criminal_reward: mean(&|e| e.criminal_reward),
+        engagement: o.engagement,
     }
 }
 
