@@ -217,7 +217,7 @@ fn simulate_csv(a: &SimulateArgs, sim: &Simulated, st: &OutcomeStats) -> anyhow:
             ]
         })
         .collect();
-    Ok(csv_text(
+    csv_text(
         &[
             "map",
             "team",
@@ -231,7 +231,7 @@ fn simulate_csv(a: &SimulateArgs, sim: &Simulated, st: &OutcomeStats) -> anyhow:
             "capture_share",
         ],
         &rows,
-    )?)
+    )
 }
 
 fn simulate_table(a: &SimulateArgs, sim: &Simulated, st: &OutcomeStats) -> String {

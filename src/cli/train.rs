@@ -342,7 +342,7 @@ fn eval_csv(a: &EvalArgs, p: &Policies, seed: u64, s: &EvalSummary) -> anyhow::R
             ]
         })
         .collect();
-    Ok(csv_text(
+    csv_text(
         &[
             "map",
             "run",
@@ -360,7 +360,7 @@ fn eval_csv(a: &EvalArgs, p: &Policies, seed: u64, s: &EvalSummary) -> anyhow::R
             "engagement",
         ],
         &rows,
-    )?)
+    )
 }
 
 /// `eval`'s table.
