@@ -7,7 +7,9 @@ use rayon::prelude::*;
 
 use super::common::{csv_text, fmt_sig, table, write_output, Format};
 use super::Outcome;
-use crate::analysis::{agreement, optimizer_choice, scripted_subset_episode};
+use crate::analysis::{
+    agreement, optimizer_choice, scripted_subset_episode, Agreement, OptimizerChoice,
+};
 use crate::db::Scenario;
 use crate::error::Error;
 use crate::proficiency::wilson;
@@ -84,6 +86,85 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
         })
     };
     let ag = agreement(&episodes, &choice, &p.built.team, db);
+    let text = match a.format {
+        Format::Csv => compare_csv(&a, &p, &choice, &ag)?,
+        Format::Table => compare_table(&a, &p, seed, &choice, &ag),
+    };
+    write_output(a.out.as_deref(), &text)?;
+    Ok(Outcome::Found)
+}
+
+fn compare_csv(
+    a: &CompareArgs,
+    p: &Policies,
+    choice: &OptimizerChoice,
+    ag: &Agreement,
+) -> anyhow::Result<String> {
+    let run = &p.config.run;
+    let rows: Vec<Vec<String>> = run
+        .team
+        .iter()
+        .enumerate()
+        .map(|(i, id)| {
+            let ty = &run.robot_types[i];
+            let type_share = ag
+                .per_type
+                .iter()
+                .find(|t| &t.0 == ty)
+                .map_or(f64::NAN, |t| t.1);
+            vec![
+                run.map.clone(),
+                choice.area.clone(),
+                a.run.display().to_string(),
+                if a.scripted.is_empty() {
+                    "learned".into()
+                } else {
+                    format!("scripted:{}", a.scripted.join("+"))
+                },
+                ag.episodes.to_string(),
+                ag.captures.to_string(),
+                choice.ids.join("+"),
+                fmt_sig(choice.f_p, 6),
+                fmt_sig(ag.exact_share(), 6),
+                fmt_sig(ag.includes_share(), 6),
+                fmt_sig(ag.mean_used_f_p, 6),
+                id.clone(),
+                ty.clone(),
+                fmt_sig(ag.per_robot[i], 6),
+                fmt_sig(type_share, 6),
+            ]
+        })
+        .collect();
+    csv_text(
+        &[
+            "map",
+            "area",
+            "run",
+            "policies",
+            "episodes",
+            "captures",
+            "optimum",
+            "optimum_f_p",
+            "exact_share",
+            "includes_share",
+            "mean_used_f_p",
+            "robot",
+            "robot_type",
+            "engagement",
+            "type_engagement",
+        ],
+        &rows,
+    )
+}
+
+fn compare_table(
+    a: &CompareArgs,
+    p: &Policies,
+    seed: u64,
+    choice: &OptimizerChoice,
+    ag: &Agreement,
+) -> String {
+    let run = &p.config.run;
     let label = |team: &[usize]| {
         team.iter()
             .map(|&i| run.team[i].as_str())
@@ -98,154 +179,107 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
     } else {
         format!("scripted pursuit by {} only", a.scripted.join("+"))
     };
-    let share = |x: f64| {
-        if x.is_nan() {
-            "-".to_string()
-        } else {
-            format!("{:.1}%", 100.0 * x)
-        }
-    };
-    let text = match a.format {
-        Format::Csv => {
-            let rows: Vec<Vec<String>> = run
-                .team
-                .iter()
-                .enumerate()
-                .map(|(i, id)| {
-                    let ty = &run.robot_types[i];
-                    let type_share = ag
-                        .per_type
-                        .iter()
-                        .find(|t| &t.0 == ty)
-                        .map_or(f64::NAN, |t| t.1);
-                    vec![
-                        run.map.clone(),
-                        choice.area.clone(),
-                        a.run.display().to_string(),
-                        if a.scripted.is_empty() {
-                            "learned".into()
-                        } else {
-                            format!("scripted:{}", a.scripted.join("+"))
-                        },
-                        ag.episodes.to_string(),
-                        ag.captures.to_string(),
-                        choice.ids.join("+"),
-                        fmt_sig(choice.f_p, 6),
-                        fmt_sig(ag.exact_share(), 6),
-                        fmt_sig(ag.includes_share(), 6),
-                        fmt_sig(ag.mean_used_f_p, 6),
-                        id.clone(),
-                        ty.clone(),
-                        fmt_sig(ag.per_robot[i], 6),
-                        fmt_sig(type_share, 6),
-                    ]
-                })
-                .collect();
-            csv_text(
-                &[
-                    "map",
-                    "area",
-                    "run",
-                    "policies",
-                    "episodes",
-                    "captures",
-                    "optimum",
-                    "optimum_f_p",
-                    "exact_share",
-                    "includes_share",
-                    "mean_used_f_p",
-                    "robot",
-                    "robot_type",
-                    "engagement",
-                    "type_engagement",
-                ],
-                &rows,
-            )?
-        }
-        Format::Table => {
-            let (lo, hi) = wilson(ag.exact as u64, ag.captures as u64);
-            let mut s = format!(
-                "{}/{}: {} of {}, {} episodes, seed {seed}\n  optimizer's best team: {} ({}), f_p {} (model v1, xi {}{})\n  captures: {} of {} ({})\n  engaged team = optimum (P(sum r*)): {} ({}){}\n  engaged team includes the optimum: {}\n  mean f_p of the engaged teams: {} (optimum {})\n",
-                run.map,
-                choice.area,
-                policies,
-                a.run.display(),
-                ag.episodes,
-                choice.ids.join("+"),
-                choice
-                    .members
-                    .iter()
-                    .map(|&i| run.robot_types[i].as_str())
-                    .collect::<Vec<_>>()
-                    .join("+"),
-                fmt_sig(choice.f_p, 4),
-                choice.xi,
-                if choice.proficient { "" } else { ", not proficient" },
-                ag.captures,
-                ag.episodes,
-                share(ag.captures as f64 / ag.episodes as f64),
-                share(ag.exact_share()),
-                format_args!("{} of {}", ag.exact, ag.captures),
-                if ag.captures > 0 {
-                    format!(", 95% CI {:.1}..{:.1}%", 100.0 * lo, 100.0 * hi)
+    let mut s = compare_header(a, p, seed, choice, ag, &policies);
+    let rows: Vec<Vec<String>> = run
+        .team
+        .iter()
+        .enumerate()
+        .map(|(i, id)| {
+            vec![
+                id.clone(),
+                run.robot_types[i].clone(),
+                share(ag.per_robot[i]),
+                if choice.members.contains(&i) {
+                    "yes".into()
                 } else {
                     String::new()
                 },
-                share(ag.includes_share()),
-                if ag.mean_used_f_p.is_nan() { "-".into() } else { fmt_sig(ag.mean_used_f_p, 4) },
-                fmt_sig(choice.f_p, 4),
-            );
-            let rows: Vec<Vec<String>> = run
-                .team
-                .iter()
-                .enumerate()
-                .map(|(i, id)| {
-                    vec![
-                        id.clone(),
-                        run.robot_types[i].clone(),
-                        share(ag.per_robot[i]),
-                        if choice.members.contains(&i) {
-                            "yes".into()
-                        } else {
-                            String::new()
-                        },
-                    ]
-                })
-                .collect();
-            s.push_str(&table(
-                &["robot", "type", "in captures", "in optimum"],
-                &rows,
-                &[false, false, true, false],
-                "  ",
-            ));
-            let rows: Vec<Vec<String>> = ag
-                .per_type
-                .iter()
-                .map(|(t, x)| vec![t.clone(), share(*x)])
-                .collect();
-            s.push_str(&table(
-                &["type", "engagement per robot"],
-                &rows,
-                &[false, true],
-                "  ",
-            ));
-            if !ag.teams.is_empty() {
-                let rows: Vec<Vec<String>> = ag
-                    .teams
-                    .iter()
-                    .take(5)
-                    .map(|(t, c)| vec![label(t), c.to_string()])
-                    .collect();
-                s.push_str(&table(
-                    &["engaged team", "captures"],
-                    &rows,
-                    &[false, true],
-                    "  ",
-                ));
-            }
-            s
-        }
-    };
-    write_output(a.out.as_deref(), &text)?;
-    Ok(Outcome::Found)
+            ]
+        })
+        .collect();
+    s.push_str(&table(
+        &["robot", "type", "in captures", "in optimum"],
+        &rows,
+        &[false, false, true, false],
+        "  ",
+    ));
+    let rows: Vec<Vec<String>> = ag
+        .per_type
+        .iter()
+        .map(|(t, x)| vec![t.clone(), share(*x)])
+        .collect();
+    s.push_str(&table(
+        &["type", "engagement per robot"],
+        &rows,
+        &[false, true],
+        "  ",
+    ));
+    if !ag.teams.is_empty() {
+        let rows: Vec<Vec<String>> = ag
+            .teams
+            .iter()
+            .take(5)
+            .map(|(t, c)| vec![label(t), c.to_string()])
+            .collect();
+        s.push_str(&table(
+            &["engaged team", "captures"],
+            &rows,
+            &[false, true],
+            "  ",
+        ));
+    }
+    s
+}
+
+/// The first lines of `compare`'s table: the optimum, captures and agreement.
+fn compare_header(
+    a: &CompareArgs,
+    p: &Policies,
+    seed: u64,
+    choice: &OptimizerChoice,
+    ag: &Agreement,
+    policies: &str,
+) -> String {
+    let run = &p.config.run;
+    let (lo, hi) = wilson(ag.exact as u64, ag.captures as u64);
+    format!(
+        "{}/{}: {} of {}, {} episodes, seed {seed}\n  optimizer's best team: {} ({}), f_p {} (model v1, xi {}{})\n  captures: {} of {} ({})\n  engaged team = optimum (P(sum r*)): {} ({}){}\n  engaged team includes the optimum: {}\n  mean f_p of the engaged teams: {} (optimum {})\n",
+        run.map,
+        choice.area,
+        policies,
+        a.run.display(),
+        ag.episodes,
+        choice.ids.join("+"),
+        choice
+            .members
+            .iter()
+            .map(|&i| run.robot_types[i].as_str())
+            .collect::<Vec<_>>()
+            .join("+"),
+        fmt_sig(choice.f_p, 4),
+        choice.xi,
+        if choice.proficient { "" } else { ", not proficient" },
+        ag.captures,
+        ag.episodes,
+        share(ag.captures as f64 / ag.episodes as f64),
+        share(ag.exact_share()),
+        format_args!("{} of {}", ag.exact, ag.captures),
+        if ag.captures > 0 {
+            format!(", 95% CI {:.1}..{:.1}%", 100.0 * lo, 100.0 * hi)
+        } else {
+            String::new()
+        },
+        share(ag.includes_share()),
+        if ag.mean_used_f_p.is_nan() { "-".into() } else { fmt_sig(ag.mean_used_f_p, 4) },
+        fmt_sig(choice.f_p, 4),
+    )
+}
+
+/// A share as a percentage, `-` when undefined.
+fn share(x: f64) -> String {
+    if x.is_nan() {
+        "-".to_string()
+    } else {
+        format!("{:.1}%", 100.0 * x)
+    }
 }
