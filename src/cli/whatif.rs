@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 
 use super::common::{csv_text, fmt_sig, table, write_output, Format};
 use super::plan::{plan_rows, report_infeasible, uncovered_row, PlanArgs};
-use super::teams::{team_cells, AreaResult, TeamsArgs, RANK_HEADER};
+use super::teams::{team_cells, AreaResult, TeamsArgs, TeamsJob, RANK_HEADER};
 use super::Outcome;
 use crate::analysis::{line_chart_svg, Panel, Series};
 use crate::db::{Database, Degradation, Sweep};
@@ -116,93 +116,7 @@ fn teams(a: WhatifTeams) -> anyhow::Result<Outcome> {
     let proficient_all = |r: &[AreaResult]| r.iter().all(|x| x.ranking.any_proficient());
 
     if let Some(sw) = sweep {
-        let mut rows = Vec::new();
-        // Per area: (composition, f_p at each step) for the compositions that were best at some step.
-        let mut best_by_area: Vec<Vec<Composition>> = vec![Vec::new(); job.areas.len()];
-        // Per step, the area scorers the ranking used: the plot re-scores the best teams with them.
-        let mut scorers: Vec<Vec<crate::proficiency::Scorer>> = Vec::new();
-        for i in 0..sw.factors.len() {
-            let mut d = deg.clone();
-            sw.at(i).apply(&mut d)?;
-            let results = job.rank_all(&d);
-            for (ai, r) in results.iter().enumerate() {
-                let f = fmt_sig(sw.factors[i], 6);
-                match r.ranking.teams.first() {
-                    Some(t) => {
-                        let c = team_cells(&d, &job.map, &job.fleet, r, t);
-                        rows.push(vec![
-                            f,
-                            c[0].clone(),
-                            c[1].clone(),
-                            c[4].clone(),
-                            c[5].clone(),
-                            c[6].clone(),
-                            c[7].clone(),
-                        ]);
-                        if !best_by_area[ai].contains(&t.composition) {
-                            best_by_area[ai].push(t.composition.clone());
-                        }
-                    }
-                    None => rows.push(vec![
-                        f,
-                        job.map.name.clone(),
-                        r.area.name.clone(),
-                        String::new(),
-                        String::new(),
-                        "0".into(),
-                        "false".into(),
-                    ]),
-                }
-            }
-            scorers.push(results.iter().map(|r| r.scorer.clone()).collect());
-        }
-        let text = csv_text(
-            &[
-                "factor",
-                "map",
-                "area",
-                "robots",
-                "types",
-                "f_p",
-                "proficient",
-            ],
-            &rows,
-        )?;
-        write_output(a.teams.out.as_deref(), &text)?;
-        if let Some(p) = &a.whatif.plot {
-            let panels: Vec<Panel> = job
-                .areas
-                .iter()
-                .enumerate()
-                .map(|(ai, &mi)| {
-                    let series = best_by_area[ai]
-                        .iter()
-                        .take(6)
-                        .map(|comp| {
-                            let points = scorers
-                                .iter()
-                                .zip(&sw.factors)
-                                .map(|(sc, &f)| (f, sc[ai].f_p(comp)))
-                                .collect();
-                            Series {
-                                label: composition_label(&db, comp),
-                                points,
-                            }
-                        })
-                        .collect();
-                    Panel {
-                        title: format!(
-                            "{} / {}: best teams under {} x factor",
-                            job.map.name, job.map.areas[mi].name, sw.label
-                        ),
-                        series,
-                        threshold: Some((job.req.xi, format!("xi = {}", job.req.xi))),
-                    }
-                })
-                .collect();
-            write_plot(p, &panels, &format!("{} factor", sw.label))?;
-        }
-        return Ok(Outcome::Found);
+        return teams_sweep(&a, &job, &db, &deg, &sw);
     }
 
     let base = job.rank_all(&db);
@@ -223,58 +137,7 @@ fn teams(a: WhatifTeams) -> anyhow::Result<Outcome> {
             }
             csv_text(&header, &rows)?
         }
-        Format::Table => {
-            let mut s = format!("what if: {}\n", label(&a.whatif.degrade));
-            for (b, w) in base.iter().zip(&worse) {
-                s.push_str(&format!(
-                    "\n{} / {}: size {}, xi = {}\n",
-                    job.map.name,
-                    b.area.name,
-                    super::teams::size_label(job.req.min_size, job.req.max_size),
-                    job.req.xi
-                ));
-                let n = b.ranking.teams.len().max(w.ranking.teams.len());
-                let cell = |r: &AreaResult, i: usize| -> [String; 3] {
-                    r.ranking.teams.get(i).map_or(
-                        [String::new(), String::new(), String::new()],
-                        |t| {
-                            [
-                                t.types(&job.fleet, &db).join("+"),
-                                format!("{:.6}", t.f_p),
-                                if t.proficient {
-                                    "yes".into()
-                                } else {
-                                    "no".into()
-                                },
-                            ]
-                        },
-                    )
-                };
-                let rows: Vec<Vec<String>> = (0..n)
-                    .map(|i| {
-                        let mut row = vec![(i + 1).to_string()];
-                        row.extend(cell(b, i));
-                        row.extend(cell(w, i));
-                        row
-                    })
-                    .collect();
-                s.push_str(&table(
-                    &[
-                        "rank",
-                        "baseline team",
-                        "f_p",
-                        "proficient",
-                        "degraded team",
-                        "f_p",
-                        "proficient",
-                    ],
-                    &rows,
-                    &[true, false, true, false, false, true, false],
-                    "  ",
-                ));
-            }
-            s
-        }
+        Format::Table => teams_table(&a, &job, &db, &base, &worse),
     };
     write_output(a.teams.out.as_deref(), &text)?;
     for r in &worse {
@@ -295,76 +158,184 @@ fn teams(a: WhatifTeams) -> anyhow::Result<Outcome> {
     })
 }
 
+/// `whatif teams --sweep`: the best team per area at every step, as CSV, and the plot.
+fn teams_sweep(
+    a: &WhatifTeams,
+    job: &TeamsJob,
+    db: &Database,
+    deg: &Database,
+    sw: &Sweep,
+) -> anyhow::Result<Outcome> {
+    let mut rows = Vec::new();
+    // Per area: (composition, f_p at each step) for the compositions that were best at some step.
+    let mut best_by_area: Vec<Vec<Composition>> = vec![Vec::new(); job.areas.len()];
+    // Per step, the area scorers the ranking used: the plot re-scores the best teams with them.
+    let mut scorers: Vec<Vec<crate::proficiency::Scorer>> = Vec::new();
+    for i in 0..sw.factors.len() {
+        let mut d = deg.clone();
+        sw.at(i).apply(&mut d)?;
+        let results = job.rank_all(&d);
+        for (ai, r) in results.iter().enumerate() {
+            let f = fmt_sig(sw.factors[i], 6);
+            match r.ranking.teams.first() {
+                Some(t) => {
+                    let c = team_cells(&d, &job.map, &job.fleet, r, t);
+                    rows.push(vec![
+                        f,
+                        c[0].clone(),
+                        c[1].clone(),
+                        c[4].clone(),
+                        c[5].clone(),
+                        c[6].clone(),
+                        c[7].clone(),
+                    ]);
+                    if !best_by_area[ai].contains(&t.composition) {
+                        best_by_area[ai].push(t.composition.clone());
+                    }
+                }
+                None => rows.push(vec![
+                    f,
+                    job.map.name.clone(),
+                    r.area.name.clone(),
+                    String::new(),
+                    String::new(),
+                    "0".into(),
+                    "false".into(),
+                ]),
+            }
+        }
+        scorers.push(results.iter().map(|r| r.scorer.clone()).collect());
+    }
+    let text = csv_text(
+        &[
+            "factor",
+            "map",
+            "area",
+            "robots",
+            "types",
+            "f_p",
+            "proficient",
+        ],
+        &rows,
+    )?;
+    write_output(a.teams.out.as_deref(), &text)?;
+    if let Some(p) = &a.whatif.plot {
+        teams_sweep_plot(p, job, db, sw, &best_by_area, &scorers)?;
+    }
+    Ok(Outcome::Found)
+}
+
+/// The plot of `whatif teams --sweep`: f_p of the teams that were best at some step.
+fn teams_sweep_plot(
+    p: &std::path::Path,
+    job: &TeamsJob,
+    db: &Database,
+    sw: &Sweep,
+    best_by_area: &[Vec<Composition>],
+    scorers: &[Vec<crate::proficiency::Scorer>],
+) -> anyhow::Result<()> {
+    let panels: Vec<Panel> = job
+        .areas
+        .iter()
+        .enumerate()
+        .map(|(ai, &mi)| {
+            let series = best_by_area[ai]
+                .iter()
+                .take(6)
+                .map(|comp| {
+                    let points = scorers
+                        .iter()
+                        .zip(&sw.factors)
+                        .map(|(sc, &f)| (f, sc[ai].f_p(comp)))
+                        .collect();
+                    Series {
+                        label: composition_label(db, comp),
+                        points,
+                    }
+                })
+                .collect();
+            Panel {
+                title: format!(
+                    "{} / {}: best teams under {} x factor",
+                    job.map.name, job.map.areas[mi].name, sw.label
+                ),
+                series,
+                threshold: Some((job.req.xi, format!("xi = {}", job.req.xi))),
+            }
+        })
+        .collect();
+    write_plot(p, &panels, &format!("{} factor", sw.label))?;
+    Ok(())
+}
+
+/// `whatif teams`' table: baseline and degraded rankings side by side.
+fn teams_table(
+    a: &WhatifTeams,
+    job: &TeamsJob,
+    db: &Database,
+    base: &[AreaResult],
+    worse: &[AreaResult],
+) -> String {
+    let mut s = format!("what if: {}\n", label(&a.whatif.degrade));
+    for (b, w) in base.iter().zip(worse) {
+        s.push_str(&format!(
+            "\n{} / {}: size {}, xi = {}\n",
+            job.map.name,
+            b.area.name,
+            super::teams::size_label(job.req.min_size, job.req.max_size),
+            job.req.xi
+        ));
+        let n = b.ranking.teams.len().max(w.ranking.teams.len());
+        let cell = |r: &AreaResult, i: usize| -> [String; 3] {
+            r.ranking
+                .teams
+                .get(i)
+                .map_or([String::new(), String::new(), String::new()], |t| {
+                    [
+                        t.types(&job.fleet, db).join("+"),
+                        format!("{:.6}", t.f_p),
+                        if t.proficient {
+                            "yes".into()
+                        } else {
+                            "no".into()
+                        },
+                    ]
+                })
+        };
+        let rows: Vec<Vec<String>> = (0..n)
+            .map(|i| {
+                let mut row = vec![(i + 1).to_string()];
+                row.extend(cell(b, i));
+                row.extend(cell(w, i));
+                row
+            })
+            .collect();
+        s.push_str(&table(
+            &[
+                "rank",
+                "baseline team",
+                "f_p",
+                "proficient",
+                "degraded team",
+                "f_p",
+                "proficient",
+            ],
+            &rows,
+            &[true, false, true, false, false, true, false],
+            "  ",
+        ));
+    }
+    s
+}
+
 fn plan_cmd(a: WhatifPlan) -> anyhow::Result<Outcome> {
     let (data, db, scenario) = a.plan.common.load()?;
     let (specs, sweep) = parse_all(&a.whatif, &db)?;
     let deg = degraded(&db, &specs)?;
-    let solve = |d: &Database| -> anyhow::Result<(super::plan::Loaded, PlanProblem, PlanOutcome)> {
-        let l = a.plan.load(d, &data, &scenario)?;
-        let p = PlanProblem::new(d, &l.map, &l.travel, &l.fleet, l.request.clone());
-        let o = plan(&p, l.solver, l.time_limit_s)?;
-        Ok((l, p, o))
-    };
+    let solve = |d: &Database| solve_plan(&a, d, &data, &scenario);
 
     if let Some(sw) = sweep {
-        let mut rows = Vec::new();
-        let mut per_area: Vec<Series> = Vec::new();
-        for i in 0..sw.factors.len() {
-            let mut d = deg.clone();
-            sw.at(i).apply(&mut d)?;
-            let (l, p, o) = solve(&d)?;
-            let f = fmt_sig(sw.factors[i], 6);
-            if per_area.is_empty() {
-                per_area = p
-                    .areas
-                    .iter()
-                    .map(|a| Series {
-                        label: a.name.clone(),
-                        points: Vec::new(),
-                    })
-                    .collect();
-            }
-            match &o {
-                PlanOutcome::Planned(pl) => {
-                    for (ai, row) in plan_rows(&d, &l, &p, pl, 15).into_iter().enumerate() {
-                        let fp = pl.chosen[ai].map_or(0.0, |c| p.columns[c].f_p);
-                        per_area[ai].points.push((sw.factors[i], fp));
-                        let mut r = vec![f.clone(), "planned".into()];
-                        r.extend(row);
-                        rows.push(r);
-                    }
-                }
-                PlanOutcome::Infeasible(_) => {
-                    for (ai, area) in p.areas.iter().enumerate() {
-                        per_area[ai].points.push((sw.factors[i], 0.0));
-                        let mut r = vec![f.clone(), "infeasible".into()];
-                        r.extend(uncovered_row(&l.map.name, &area.name));
-                        rows.push(r);
-                    }
-                }
-            }
-        }
-        let text = csv_text(
-            &[
-                "factor", "status", "map", "area", "size", "robots", "types", "f_p", "log_f_p",
-                "t_q_s",
-            ],
-            &rows,
-        )?;
-        write_output(a.plan.out.as_deref(), &text)?;
-        if let Some(path) = &a.whatif.plot {
-            let xi = a.plan.xi.unwrap_or(scenario.model.xi);
-            let panel = Panel {
-                title: format!(
-                    "plan: f_p of each area's team under {} x factor (0 = uncovered)",
-                    sw.label
-                ),
-                series: per_area,
-                threshold: Some((xi, format!("xi = {xi}"))),
-            };
-            write_plot(path, &[panel], &format!("{} factor", sw.label))?;
-        }
-        return Ok(Outcome::Found);
+        return plan_sweep(&a, &deg, &sw, &solve, scenario.model.xi);
     }
 
     let (lb, pb, ob) = solve(&db)?;
@@ -399,48 +370,7 @@ fn plan_cmd(a: WhatifPlan) -> anyhow::Result<Outcome> {
                 &rows,
             )?
         }
-        Format::Table => {
-            let obj = |o: &PlanOutcome| match o {
-                PlanOutcome::Planned(p) => format!("{:.6}", p.objective),
-                PlanOutcome::Infeasible(_) => "infeasible".into(),
-            };
-            let team = |p: &PlanProblem, o: &PlanOutcome, ai: usize| -> [String; 2] {
-                match o {
-                    PlanOutcome::Planned(pl) => {
-                        pl.chosen[ai].map_or(["uncovered".into(), "-".into()], |c| {
-                            [
-                                composition_label(&db, &p.columns[c].composition),
-                                format!("{:.4}", p.columns[c].f_p),
-                            ]
-                        })
-                    }
-                    PlanOutcome::Infeasible(_) => ["infeasible".into(), "-".into()],
-                }
-            };
-            let rows: Vec<Vec<String>> = pb
-                .areas
-                .iter()
-                .enumerate()
-                .map(|(ai, area)| {
-                    let mut r = vec![area.name.clone()];
-                    r.extend(team(&pb, &ob, ai));
-                    r.extend(team(&pw, &ow, ai));
-                    r
-                })
-                .collect();
-            format!(
-                "what if: {}\n{}  objective sum ln f_p: baseline {}, degraded {}\n",
-                label(&a.whatif.degrade),
-                table(
-                    &["area", "baseline team", "f_p", "degraded team", "f_p"],
-                    &rows,
-                    &[false, false, true, false, true],
-                    "  "
-                ),
-                obj(&ob),
-                obj(&ow)
-            )
-        }
+        Format::Table => plan_table(&a, &db, (&pb, &ob), (&pw, &ow)),
     };
     write_output(a.plan.out.as_deref(), &text)?;
     Ok(match ow {
@@ -450,4 +380,135 @@ fn plan_cmd(a: WhatifPlan) -> anyhow::Result<Outcome> {
             Outcome::NotFound
         }
     })
+}
+
+/// One plan for database `d` under `a`'s options.
+fn solve_plan(
+    a: &WhatifPlan,
+    d: &Database,
+    data: &crate::db::DataDir,
+    scenario: &crate::db::Scenario,
+) -> anyhow::Result<(super::plan::Loaded, PlanProblem, PlanOutcome)> {
+    let l = a.plan.load(d, data, scenario)?;
+    let p = PlanProblem::new(d, &l.map, &l.travel, &l.fleet, l.request.clone());
+    let o = plan(&p, l.solver, l.time_limit_s)?;
+    Ok((l, p, o))
+}
+
+type Solved = (super::plan::Loaded, PlanProblem, PlanOutcome);
+
+/// `whatif plan --sweep`: every area's team at every step, as CSV, and the plot.
+fn plan_sweep(
+    a: &WhatifPlan,
+    deg: &Database,
+    sw: &Sweep,
+    solve: &dyn Fn(&Database) -> anyhow::Result<Solved>,
+    default_xi: f64,
+) -> anyhow::Result<Outcome> {
+    let mut rows = Vec::new();
+    let mut per_area: Vec<Series> = Vec::new();
+    for i in 0..sw.factors.len() {
+        let mut d = deg.clone();
+        sw.at(i).apply(&mut d)?;
+        let (l, p, o) = solve(&d)?;
+        let f = fmt_sig(sw.factors[i], 6);
+        if per_area.is_empty() {
+            per_area = p
+                .areas
+                .iter()
+                .map(|a| Series {
+                    label: a.name.clone(),
+                    points: Vec::new(),
+                })
+                .collect();
+        }
+        match &o {
+            PlanOutcome::Planned(pl) => {
+                for (ai, row) in plan_rows(&d, &l, &p, pl, 15).into_iter().enumerate() {
+                    let fp = pl.chosen[ai].map_or(0.0, |c| p.columns[c].f_p);
+                    per_area[ai].points.push((sw.factors[i], fp));
+                    let mut r = vec![f.clone(), "planned".into()];
+                    r.extend(row);
+                    rows.push(r);
+                }
+            }
+            PlanOutcome::Infeasible(_) => {
+                for (ai, area) in p.areas.iter().enumerate() {
+                    per_area[ai].points.push((sw.factors[i], 0.0));
+                    let mut r = vec![f.clone(), "infeasible".into()];
+                    r.extend(uncovered_row(&l.map.name, &area.name));
+                    rows.push(r);
+                }
+            }
+        }
+    }
+    let text = csv_text(
+        &[
+            "factor", "status", "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
+        ],
+        &rows,
+    )?;
+    write_output(a.plan.out.as_deref(), &text)?;
+    if let Some(path) = &a.whatif.plot {
+        let xi = a.plan.xi.unwrap_or(default_xi);
+        let panel = Panel {
+            title: format!(
+                "plan: f_p of each area's team under {} x factor (0 = uncovered)",
+                sw.label
+            ),
+            series: per_area,
+            threshold: Some((xi, format!("xi = {xi}"))),
+        };
+        write_plot(path, &[panel], &format!("{} factor", sw.label))?;
+    }
+    Ok(Outcome::Found)
+}
+
+/// `whatif plan`'s table: baseline and degraded teams per area side by side.
+fn plan_table(
+    a: &WhatifPlan,
+    db: &Database,
+    (pb, ob): (&PlanProblem, &PlanOutcome),
+    (pw, ow): (&PlanProblem, &PlanOutcome),
+) -> String {
+    let obj = |o: &PlanOutcome| match o {
+        PlanOutcome::Planned(p) => format!("{:.6}", p.objective),
+        PlanOutcome::Infeasible(_) => "infeasible".into(),
+    };
+    let team = |p: &PlanProblem, o: &PlanOutcome, ai: usize| -> [String; 2] {
+        match o {
+            PlanOutcome::Planned(pl) => {
+                pl.chosen[ai].map_or(["uncovered".into(), "-".into()], |c| {
+                    [
+                        composition_label(db, &p.columns[c].composition),
+                        format!("{:.4}", p.columns[c].f_p),
+                    ]
+                })
+            }
+            PlanOutcome::Infeasible(_) => ["infeasible".into(), "-".into()],
+        }
+    };
+    let rows: Vec<Vec<String>> = pb
+        .areas
+        .iter()
+        .enumerate()
+        .map(|(ai, area)| {
+            let mut r = vec![area.name.clone()];
+            r.extend(team(pb, ob, ai));
+            r.extend(team(pw, ow, ai));
+            r
+        })
+        .collect();
+    format!(
+        "what if: {}\n{}  objective sum ln f_p: baseline {}, degraded {}\n",
+        label(&a.whatif.degrade),
+        table(
+            &["area", "baseline team", "f_p", "degraded team", "f_p"],
+            &rows,
+            &[false, false, true, false, true],
+            "  "
+        ),
+        obj(ob),
+        obj(ow)
+    )
 }
