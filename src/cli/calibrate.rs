@@ -10,12 +10,13 @@ use clap::Args;
 use super::common::{csv_text, fmt_sig, pool, table, write_output, CommonArgs, Format};
 use super::teams::parse_size;
 use super::Outcome;
-use crate::analysis::spearman;
+use crate::db::Database;
 use crate::error::Error;
+use crate::experiment::{validate_model, ValidationRow};
 use crate::proficiency::{
     all_compositions, composition_label, wilson, AreaProfile, CalibratedTable, Scorer,
 };
-use crate::sim::{calibrate, episode_seed, run_scripted, team_of, Arena, SimConfig, Status};
+use crate::sim::{calibrate, Arena, SimConfig};
 
 /// Arguments of `mixrl calibrate`.
 #[derive(Debug, Args)]
@@ -174,90 +175,87 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
     let comps = all_compositions(&db, lo, hi);
     let map_name = map.name.clone();
     let arena = Arena::new(db.clone(), map, sim_config(&scenario));
-    let pool = pool(a.threads)?;
-    let mut rows = Vec::new();
-    for (ci, c) in comps.iter().enumerate() {
-        let team = team_of(c);
-        let run_seed = episode_seed(a.seed, ci as u64);
-        let captures = pool.install(|| {
-            use rayon::prelude::*;
-            (0..a.episodes)
-                .into_par_iter()
-                .filter(|&i| {
-                    run_scripted(&arena, &team, episode_seed(run_seed, i), false).status
-                        == Status::Captured
-                })
-                .count() as u64
-        });
-        rows.push((c.clone(), scorer.f_p(c), captures));
-    }
-    let fps: Vec<f64> = rows.iter().map(|r| r.1).collect();
-    let succ: Vec<f64> = rows
-        .iter()
-        .map(|r| r.2 as f64 / a.episodes as f64)
-        .collect();
-    let rho = spearman(&fps, &succ);
+    let (rows, rho) =
+        pool(a.threads)?.install(|| validate_model(&arena, &scorer, &comps, a.episodes, a.seed));
     let text = match a.format {
-        Format::Csv => {
-            let body: Vec<Vec<String>> = rows
-                .iter()
-                .map(|(c, f, k)| {
-                    let (l, h) = wilson(*k, a.episodes);
-                    vec![
-                        map_name.clone(),
-                        area.name.clone(),
-                        composition_label(&db, c),
-                        c.size().to_string(),
-                        fmt_sig(*f, 15),
-                        a.episodes.to_string(),
-                        k.to_string(),
-                        fmt_sig(*k as f64 / a.episodes as f64, 6),
-                        fmt_sig(l, 6),
-                        fmt_sig(h, 6),
-                    ]
-                })
-                .collect();
-            csv_text(
-                &[
-                    "map",
-                    "area",
-                    "composition",
-                    "size",
-                    "f_p",
-                    "episodes",
-                    "captures",
-                    "success_rate",
-                    "ci95_low",
-                    "ci95_high",
-                ],
-                &body,
-            )?
-        }
-        Format::Table => {
-            let mut order: Vec<usize> = (0..rows.len()).collect();
-            order.sort_by(|&x, &y| rows[y].1.total_cmp(&rows[x].1));
-            let body: Vec<Vec<String>> = order
-                .iter()
-                .map(|&i| {
-                    let (c, f, k) = &rows[i];
-                    let (l, h) = wilson(*k, a.episodes);
-                    vec![
-                        composition_label(&db, c),
-                        format!("{f:.4}"),
-                        format!("{:.1}%", 100.0 * *k as f64 / a.episodes as f64),
-                        format!("{:.1}..{:.1}%", 100.0 * l, 100.0 * h),
-                    ]
-                })
-                .collect();
-            format!(
-                "{map_name} / {}: analytic f_p (model v1) beside scripted capture rate, {} episodes per composition\n{}  Spearman rank correlation: {}\n",
-                area.name,
-                a.episodes,
-                table(&["composition", "f_p", "success", "95% CI"], &body, &[false, true, true, true], "  "),
-                if rho.is_nan() { "undefined (constant column)".to_string() } else { format!("{rho:.3}") }
-            )
-        }
+        Format::Csv => validate_csv(&a, &db, &map_name, &area.name, &rows)?,
+        Format::Table => validate_table(&a, &db, &map_name, &area.name, &rows, rho),
     };
     write_output(a.out.as_deref(), &text)?;
     Ok(Outcome::Found)
+}
+
+fn validate_csv(
+    a: &ValidateArgs,
+    db: &Database,
+    map_name: &str,
+    area: &str,
+    rows: &[ValidationRow],
+) -> anyhow::Result<String> {
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let (c, f, k) = (&r.composition, &r.f_p, &r.captures);
+            let (l, h) = wilson(*k, a.episodes);
+            vec![
+                map_name.to_string(),
+                area.to_string(),
+                composition_label(db, c),
+                c.size().to_string(),
+                fmt_sig(*f, 15),
+                a.episodes.to_string(),
+                k.to_string(),
+                fmt_sig(*k as f64 / a.episodes as f64, 6),
+                fmt_sig(l, 6),
+                fmt_sig(h, 6),
+            ]
+        })
+        .collect();
+    csv_text(
+        &[
+            "map",
+            "area",
+            "composition",
+            "size",
+            "f_p",
+            "episodes",
+            "captures",
+            "success_rate",
+            "ci95_low",
+            "ci95_high",
+        ],
+        &body,
+    )
+}
+
+fn validate_table(
+    a: &ValidateArgs,
+    db: &Database,
+    map_name: &str,
+    area: &str,
+    rows: &[ValidationRow],
+    rho: f64,
+) -> String {
+    let mut order: Vec<usize> = (0..rows.len()).collect();
+    order.sort_by(|&x, &y| rows[y].f_p.total_cmp(&rows[x].f_p));
+    let body: Vec<Vec<String>> = order
+        .iter()
+        .map(|&i| {
+            let (c, f, k) = (&rows[i].composition, &rows[i].f_p, &rows[i].captures);
+            let (l, h) = wilson(*k, a.episodes);
+            vec![
+                composition_label(db, c),
+                format!("{f:.4}"),
+                format!("{:.1}%", 100.0 * *k as f64 / a.episodes as f64),
+                format!("{:.1}..{:.1}%", 100.0 * l, 100.0 * h),
+            ]
+        })
+        .collect();
+    format!(
+        "{map_name} / {}: analytic f_p (model v1) beside scripted capture rate, {} episodes per composition\n{}  Spearman rank correlation: {}\n",
+        area,
+        a.episodes,
+        table(&["composition", "f_p", "success", "95% CI"], &body, &[false, true, true, true], "  "),
+        if rho.is_nan() { "undefined (constant column)".to_string() } else { format!("{rho:.3}") }
+    )
 }

@@ -6,6 +6,7 @@
 
 mod reproduce;
 mod runs;
+mod validate;
 
 pub use reproduce::{
     reproduce, select_conditions, write_report, ReproduceRequest, PAPER, QUICK_CONFIG,
@@ -14,3 +15,4 @@ pub use runs::{
     evaluate_run, outcome_stats, run_config, summarize, train_run, EvalSummary, OutcomeStats,
     PreparedRun, RunRequest, RunResult,
 };
+pub use validate::{validate_model, ValidationRow};
