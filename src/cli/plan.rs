@@ -332,13 +332,8 @@ fn plan_csv(db: &Database, l: &Loaded, problem: &PlanProblem, p: &Plan) -> anyho
     )
 }
 
-pub(crate) fn plan_table(
-    db: &Database,
-    l: &Loaded,
-    problem: &PlanProblem,
-    p: &Plan,
-    solve_ms: f64,
-) -> String {
+/// The first line of `plan`'s table: the problem and the fleet.
+fn plan_header(db: &Database, l: &Loaded, problem: &PlanProblem) -> String {
     let r = &problem.request;
     let counts = l.fleet.type_counts(db);
     let fleet_summary: Vec<String> = db
@@ -346,7 +341,7 @@ pub(crate) fn plan_table(
         .filter(|t| counts[t.index()] > 0)
         .map(|t| format!("{} {}", counts[t.index()], db.robot(t).name))
         .collect();
-    let mut s = format!(
+    format!(
         "{}: {} areas; fleet {} ({}); q = {}, team size {}..{}, xi = {}, tau = {} s; depot [{}, {}]\n",
         l.map.name,
         problem.areas.len(),
@@ -359,7 +354,17 @@ pub(crate) fn plan_table(
         r.tau_s,
         l.travel.depot.x,
         l.travel.depot.y
-    );
+    )
+}
+
+pub(crate) fn plan_table(
+    db: &Database,
+    l: &Loaded,
+    problem: &PlanProblem,
+    p: &Plan,
+    solve_ms: f64,
+) -> String {
+    let mut s = plan_header(db, l, problem);
     let rows: Vec<Vec<String>> = plan_rows(db, l, problem, p, 4)
         .into_iter()
         .zip(&p.chosen)

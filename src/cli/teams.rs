@@ -8,7 +8,7 @@ use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
 use super::Outcome;
 use crate::db::{Area, Database, Fleet, Map};
 use crate::error::Error;
-use crate::optimize::{rank, RankRequest, Ranking};
+use crate::optimize::{rank, RankRequest, RankedTeam, Ranking};
 use crate::proficiency::{AreaProfile, Scorer};
 
 /// Arguments of `mixrl teams`.
@@ -388,53 +388,60 @@ fn render_table(
         ));
         if explain {
             for t in &r.ranking.teams {
-                s.push_str(&format!(
-                    "\n  #{} {} ({}): f_p = {:.6} = product of f_eta = (s_e * o_e)^w_e\n",
-                    t.rank,
-                    t.ids(fleet).join("+"),
-                    t.types(fleet, db).join("+"),
-                    t.f_p
-                ));
-                let rows: Vec<Vec<String>> = r
-                    .scorer
-                    .explain(&t.composition)
-                    .iter()
-                    .map(|f| {
-                        let (se, oe) = if f.target_present && !f.s.is_nan() {
-                            (format!("{:.4}", f.s), format!("{:.4}", f.o))
-                        } else {
-                            ("-".into(), "-".into())
-                        };
-                        let note = if !f.target_present {
-                            "target cannot enter".to_string()
-                        } else if !f.rate.is_nan() {
-                            format!("measured capture rate {:.4}", f.rate)
-                        } else {
-                            String::new()
-                        };
-                        vec![
-                            db.terrain(f.share.terrain).name.clone(),
-                            f.share.cells.to_string(),
-                            format!("{:.1}", f.share.area_m2),
-                            format!("{:.4}", f.share.weight),
-                            se,
-                            oe,
-                            format!("{:.4}", f.f_eta),
-                            note,
-                        ]
-                    })
-                    .collect();
-                s.push_str(&table(
-                    &[
-                        "terrain", "cells", "A_e m²", "w_e", "s_e", "o_e", "f_eta", "",
-                    ],
-                    &rows,
-                    &[false, true, true, true, true, true, true, false],
-                    "     ",
-                ));
+                s.push_str(&explain_team(db, fleet, r, t));
             }
         }
     }
+    s
+}
+
+/// `--explain` for one team: every terrain's share and factors.
+fn explain_team(db: &Database, fleet: &Fleet, r: &AreaResult, t: &RankedTeam) -> String {
+    let mut s = String::new();
+    s.push_str(&format!(
+        "\n  #{} {} ({}): f_p = {:.6} = product of f_eta = (s_e * o_e)^w_e\n",
+        t.rank,
+        t.ids(fleet).join("+"),
+        t.types(fleet, db).join("+"),
+        t.f_p
+    ));
+    let rows: Vec<Vec<String>> = r
+        .scorer
+        .explain(&t.composition)
+        .iter()
+        .map(|f| {
+            let (se, oe) = if f.target_present && !f.s.is_nan() {
+                (format!("{:.4}", f.s), format!("{:.4}", f.o))
+            } else {
+                ("-".into(), "-".into())
+            };
+            let note = if !f.target_present {
+                "target cannot enter".to_string()
+            } else if !f.rate.is_nan() {
+                format!("measured capture rate {:.4}", f.rate)
+            } else {
+                String::new()
+            };
+            vec![
+                db.terrain(f.share.terrain).name.clone(),
+                f.share.cells.to_string(),
+                format!("{:.1}", f.share.area_m2),
+                format!("{:.4}", f.share.weight),
+                se,
+                oe,
+                format!("{:.4}", f.f_eta),
+                note,
+            ]
+        })
+        .collect();
+    s.push_str(&table(
+        &[
+            "terrain", "cells", "A_e m²", "w_e", "s_e", "o_e", "f_eta", "",
+        ],
+        &rows,
+        &[false, true, true, true, true, true, true, false],
+        "     ",
+    ));
     s
 }
 

@@ -275,3 +275,60 @@ fn the_scanner_finds_a_cycle_it_is_shown() {
     e.entry("milp".into()).or_default().insert("plan".into());
     assert_eq!(find_cycle(&e).unwrap(), ["milp", "plan", "milp"]);
 }
+
+/// Lengths of the functions in `text` (from the `fn` line to the closing brace at its
+/// indentation), by name.
+fn function_lengths(text: &str) -> Vec<(String, usize)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < lines.len() {
+        let l = lines[i];
+        let t = l.trim_start();
+        let indent = l.len() - t.len();
+        let t = t
+            .strip_prefix("pub(crate) ")
+            .or_else(|| t.strip_prefix("pub "))
+            .unwrap_or(t);
+        if let Some(rest) = t.strip_prefix("fn ") {
+            let name = ident(rest).to_string();
+            let close = format!("{}}}", " ".repeat(indent));
+            let mut j = i + 1;
+            while j < lines.len()
+                && !(lines[j].starts_with(&close)
+                    && lines[j].len() - lines[j].trim_start().len() == indent)
+            {
+                j += 1;
+            }
+            out.push((name, j - i + 1));
+            i = j;
+        }
+        i += 1;
+    }
+    out
+}
+
+#[test]
+fn no_function_in_the_cli_is_over_80_lines() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/cli");
+    let mut files = Vec::new();
+    rust_files(&dir, &mut files);
+    let mut long = Vec::new();
+    let mut seen = 0;
+    for f in files {
+        for (name, n) in function_lengths(&std::fs::read_to_string(&f).unwrap()) {
+            seen += 1;
+            if n > 80 {
+                long.push(format!("{}: {name}: {n} lines", f.display()));
+            }
+        }
+    }
+    assert!(seen > 50, "the scan found only {seen} functions");
+    assert!(long.is_empty(), "{}", long.join("\n"));
+    let sample =
+        "fn a() {\n    x();\n}\n\npub(crate) fn b(\n    y: u8,\n) {\n    if y {\n    }\n}\n";
+    assert_eq!(
+        function_lengths(sample),
+        [("a".to_string(), 3), ("b".to_string(), 6)]
+    );
+}
