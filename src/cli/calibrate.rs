@@ -7,8 +7,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::Args;
 
+use super::common::parse_size;
 use super::common::{csv_text, fmt_sig, pool, table, write_output, CommonArgs, Format};
-use super::teams::parse_size;
 use super::Outcome;
 use crate::db::Database;
 use crate::error::Error;

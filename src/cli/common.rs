@@ -8,6 +8,8 @@ use clap::{Args, ValueEnum};
 
 pub use crate::analysis::{fmt_sig, table};
 use crate::db::{DataDir, Database, Scenario};
+use crate::error::Error;
+use crate::rl::{CriminalKind, Preset, PriorKind};
 
 /// `--data-dir` and `--config`.
 #[derive(Debug, Clone, Args)]
@@ -86,6 +88,94 @@ pub(crate) fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> 
         .num_threads(threads.unwrap_or(0))
         .build()
         .map_err(|e| crate::error::Error::request(format!("--threads: {e}")))?)
+}
+
+/// `--size N` or `--size MIN..MAX`.
+pub(crate) fn parse_size(s: &str) -> Result<(usize, usize), Error> {
+    let bad = || Error::request(format!("--size: '{s}' is not N or MIN..MAX"));
+    let num = |t: &str| t.trim().parse::<usize>().map_err(|_| bad());
+    match s.split_once("..") {
+        Some((a, b)) => {
+            let (lo, hi) = (num(a)?, num(b.strip_prefix('=').unwrap_or(b))?);
+            if lo > hi {
+                return Err(Error::request(format!(
+                    "--size: {lo}..{hi} is an empty range"
+                )));
+            }
+            Ok((lo, hi))
+        }
+        None => {
+            let n = num(s)?;
+            Ok((n, n))
+        }
+    }
+}
+
+/// A time in seconds, `inf` when unreachable.
+pub(crate) fn fmt_time(t: f64, sig: usize) -> String {
+    if t.is_finite() {
+        fmt_sig(t, sig)
+    } else {
+        "inf".to_string()
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum Switch {
+    On,
+    Off,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum OpponentArg {
+    Own,
+    Trained,
+    Scripted,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum PresetArg {
+    Paper,
+    Tuned,
+}
+
+impl From<PresetArg> for Preset {
+    fn from(p: PresetArg) -> Self {
+        match p {
+            PresetArg::Paper => Preset::Paper,
+            PresetArg::Tuned => Preset::Tuned,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum PriorArg {
+    None,
+    Optimizer,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum CriminalArg {
+    Learned,
+    Scripted,
+}
+
+impl From<PriorArg> for PriorKind {
+    fn from(p: PriorArg) -> Self {
+        match p {
+            PriorArg::None => PriorKind::None,
+            PriorArg::Optimizer => PriorKind::Optimizer,
+        }
+    }
+}
+
+impl From<CriminalArg> for CriminalKind {
+    fn from(c: CriminalArg) -> Self {
+        match c {
+            CriminalArg::Learned => CriminalKind::Learned,
+            CriminalArg::Scripted => CriminalKind::Scripted,
+        }
+    }
 }
 
 #[cfg(test)]

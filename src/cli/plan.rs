@@ -5,8 +5,8 @@ use std::time::Instant;
 
 use clap::{Args, ValueEnum};
 
+use super::common::fmt_time;
 use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
-use super::travel::fmt_time;
 use super::Outcome;
 use crate::db::{Database, Fleet, Map, Scenario};
 use crate::error::Error;

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use super::common::PresetArg;
 use super::common::{pool, write_output};
-use super::train::PresetArg;
 use super::Outcome;
 use crate::analysis::{read_run, RunData};
 use crate::error::Error;

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Subcommand, ValueEnum};
 
 use super::common::{pool, write_output};
-use super::train::{CriminalArg, PresetArg};
+use super::common::{CriminalArg, PresetArg};
 use super::Outcome;
 use crate::db::write_atomic;
 use crate::error::{DataError, Error};

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
+use super::common::{csv_text, fmt_sig, parse_size, table, write_output, CommonArgs, Format};
 use super::Outcome;
 use crate::db::{Area, Database, Fleet, Map};
 use crate::error::Error;
@@ -62,25 +62,6 @@ pub(crate) enum ModelArg {
 }
 
 /// Parse `N` or `MIN..MAX` (also `MIN..=MAX`).
-pub(crate) fn parse_size(s: &str) -> Result<(usize, usize), Error> {
-    let bad = || Error::request(format!("--size: '{s}' is not N or MIN..MAX"));
-    let num = |t: &str| t.trim().parse::<usize>().map_err(|_| bad());
-    match s.split_once("..") {
-        Some((a, b)) => {
-            let (lo, hi) = (num(a)?, num(b.strip_prefix('=').unwrap_or(b))?);
-            if lo > hi {
-                return Err(Error::request(format!(
-                    "--size: {lo}..{hi} is an empty range"
-                )));
-            }
-            Ok((lo, hi))
-        }
-        None => {
-            let n = num(s)?;
-            Ok((n, n))
-        }
-    }
-}
 
 pub(crate) struct AreaResult<'a> {
     pub area: &'a Area,

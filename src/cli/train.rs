@@ -4,23 +4,20 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use clap::{Args, ValueEnum};
+use clap::Args;
 
-use super::common::{csv_text, fmt_sig, pool, table, write_output, Format};
+use super::common::{
+    csv_text, fmt_sig, pool, table, write_output, CriminalArg, Format, OpponentArg, PresetArg,
+    PriorArg, Switch,
+};
 use super::Outcome;
 use crate::error::Error;
 use crate::experiment::{run_config, summarize, EvalSummary, RunRequest};
 use crate::rl::{
-    evaluate_noisy, CriminalKind, CriminalMode, Policies, Preset, PriorKind, Run, RunConfig,
+    evaluate_noisy, CriminalKind, CriminalMode, Policies, PriorKind, Run, RunConfig,
     DEFAULT_CHECKPOINT_EVERY,
 };
 use crate::sim::Status;
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum Switch {
-    On,
-    Off,
-}
 
 /// Arguments of `mixrl train`.
 #[derive(Debug, Args)]
@@ -78,40 +75,6 @@ pub(crate) struct TrainArgs {
     pub(crate) stop_after: Option<u64>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum OpponentArg {
-    Own,
-    Trained,
-    Scripted,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum PresetArg {
-    Paper,
-    Tuned,
-}
-
-impl From<PresetArg> for Preset {
-    fn from(p: PresetArg) -> Self {
-        match p {
-            PresetArg::Paper => Preset::Paper,
-            PresetArg::Tuned => Preset::Tuned,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum PriorArg {
-    None,
-    Optimizer,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum CriminalArg {
-    Learned,
-    Scripted,
-}
-
 impl TrainArgs {
     /// The library's request for these options.
     pub(crate) fn request(&self) -> RunRequest {
@@ -129,24 +92,6 @@ impl TrainArgs {
             config: self.config.clone(),
             preset: self.preset.into(),
             checkpoint_every: self.checkpoint_every,
-        }
-    }
-}
-
-impl From<PriorArg> for PriorKind {
-    fn from(p: PriorArg) -> Self {
-        match p {
-            PriorArg::None => PriorKind::None,
-            PriorArg::Optimizer => PriorKind::Optimizer,
-        }
-    }
-}
-
-impl From<CriminalArg> for CriminalKind {
-    fn from(c: CriminalArg) -> Self {
-        match c {
-            CriminalArg::Learned => CriminalKind::Learned,
-            CriminalArg::Scripted => CriminalKind::Scripted,
         }
     }
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
+use super::common::{csv_text, fmt_time, table, write_output, CommonArgs, Format};
 use super::Outcome;
 use crate::optimize::TravelTable;
 
@@ -25,13 +25,6 @@ pub(crate) struct TravelArgs {
 }
 
 /// Seconds as printed: `inf` when unreachable.
-pub(crate) fn fmt_time(t: f64, sig: usize) -> String {
-    if t.is_finite() {
-        fmt_sig(t, sig)
-    } else {
-        "inf".to_string()
-    }
-}
 
 pub(crate) fn run(a: TravelArgs) -> anyhow::Result<Outcome> {
     let (data, db, _) = a.common.load()?;
