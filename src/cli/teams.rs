@@ -61,8 +61,6 @@ pub(crate) enum ModelArg {
     Calibrated,
 }
 
-/// Parse `N` or `MIN..MAX` (also `MIN..=MAX`).
-
 pub(crate) struct AreaResult<'a> {
     pub area: &'a Area,
     pub scorer: Scorer,
