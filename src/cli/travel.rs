@@ -24,8 +24,6 @@ pub(crate) struct TravelArgs {
     common: CommonArgs,
 }
 
-/// Seconds as printed: `inf` when unreachable.
-
 pub(crate) fn run(a: TravelArgs) -> anyhow::Result<Outcome> {
     let (data, db, _) = a.common.load()?;
     let map = data.map(&a.map, &db)?;
