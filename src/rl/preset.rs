@@ -19,7 +19,7 @@ pub enum Preset {
     /// of scripted demonstrations, velocity actions, shared sightings, R_position in
     /// potential form, a small distance scale, a longer horizon, more and smaller
     /// updates, an annealed noise, and 10,000 episodes against the scripted criminal
-    /// before co-training.
+    /// before co-training, which meets the scripted criminal in every other episode.
     Tuned,
 }
 
@@ -60,6 +60,7 @@ impl Preset {
                     noise_decay_episodes: 5000,
                     demo_episodes: 1000,
                     scripted_criminal_episodes: 10_000,
+                    scripted_criminal_every: 2,
                     ..LearnConfig::default()
                 },
             ),
