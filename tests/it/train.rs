@@ -640,20 +640,26 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
 fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("rt");
-    let o = mixrl(&[
-        "reproduce",
-        "--quick",
-        "--preset",
-        "tuned",
-        "--seeds",
-        "1",
-        "--episodes",
-        "12",
-        "--eval-episodes",
-        "4",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    // The quick config over the tuned preset, one seed, a dozen episodes.
+    let tiny = |extra: &[&str]| {
+        let mut args = vec![
+            "reproduce",
+            "--quick",
+            "--preset",
+            "tuned",
+            "--seeds",
+            "1",
+            "--episodes",
+            "12",
+            "--eval-episodes",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        mixrl(&args)
+    };
+    let o = tiny(&[]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let names: Vec<&str> = summary
@@ -680,22 +686,7 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
     }
     assert!(stdout(&o).contains("(tuned preset)"), "{}", stdout(&o));
     // In parts: one condition alone reuses the finished run; an unknown one is refused.
-    let o = mixrl(&[
-        "reproduce",
-        "--quick",
-        "--preset",
-        "tuned",
-        "--seeds",
-        "1",
-        "--episodes",
-        "12",
-        "--eval-episodes",
-        "4",
-        "--conditions",
-        "mixrl",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = tiny(&["--conditions", "mixrl"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("0 episodes this session"),
