@@ -1,6 +1,8 @@
 //! The crate's error type. Every error that comes from input names where it came
 //! from: `file:line: field: what is wrong` (or `file:line:col` inside a map grid).
 
+#![forbid(unsafe_code)]
+
 use std::fmt;
 use std::path::{Path, PathBuf};
 

@@ -6,6 +6,8 @@
 //! optimizer's best team (the paper's P(Σ r*)), and the share whose engaged set
 //! contains it.
 
+#![forbid(unsafe_code)]
+
 use std::sync::Arc;
 
 use crate::db::{Database, Fleet, Map, RobotTypeId, Scenario};

@@ -1,6 +1,8 @@
 //! The map as SVG (hand-written, with tooltips) or PNG (plotters' bitmap backend):
 //! terrain colours, sites, spawns, and an episode's trajectories.
 
+#![forbid(unsafe_code)]
+
 use std::fmt::Write;
 
 use crate::db::{Database, Map};

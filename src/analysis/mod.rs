@@ -3,6 +3,8 @@
 //! Uses the layers below it: the optimizer's what-if sweeps, learned-versus-optimized
 //! agreement, statistics over seeds, plots.
 
+#![forbid(unsafe_code)]
+
 mod compare;
 mod mapsvg;
 mod plot;

@@ -1,6 +1,8 @@
 //! Charts as SVG (plotters' SVG backend: text needs no system fonts) and PNG (bitmap
 //! backend with the embedded DejaVu Sans, registered once).
 
+#![forbid(unsafe_code)]
+
 use plotters::coord::Shift;
 use plotters::prelude::*;
 

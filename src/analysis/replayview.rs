@@ -2,6 +2,8 @@
 //! play/pause and a time slider. Both show the terrain, sites, robots coloured by type,
 //! their sensing circles (radius on the terrain under them) and the outcome.
 
+#![forbid(unsafe_code)]
+
 use std::fmt::Write;
 
 use super::mapsvg::{map_layers, robot_colour};

@@ -1,6 +1,8 @@
 //! Reports over training runs: conditions, learning curves with 95% intervals over seeds,
 //! merged CSVs, plots.
 
+#![forbid(unsafe_code)]
+
 use std::path::Path;
 
 use super::plot::{

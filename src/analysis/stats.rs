@@ -1,6 +1,8 @@
 //! Statistics: means with t-based confidence intervals, ranks and Spearman's rank
 //! correlation.
 
+#![forbid(unsafe_code)]
+
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Mean, sample standard deviation and the two-sided 95% confidence interval of the

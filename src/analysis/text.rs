@@ -1,5 +1,7 @@
 //! Numbers and tables as text, for every command that prints them.
 
+#![forbid(unsafe_code)]
+
 /// `x` with at least `sig` significant digits, in fixed notation when that stays
 /// readable (1e-4 ≤ |x| < 1e15), else in scientific notation. Zero prints as `0`.
 pub fn fmt_sig(x: f64, sig: usize) -> String {

@@ -1,6 +1,8 @@
 //! `mixrl calibrate` (scripted capture rates on uniform arenas, the calibrated model's
 //! table) and `mixrl validate-model` (analytic f_p beside simulated success on a map).
 
+#![forbid(unsafe_code)]
+
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -1,5 +1,7 @@
 //! Options and output helpers shared by the subcommands.
 
+#![forbid(unsafe_code)]
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 

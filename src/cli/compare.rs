@@ -1,5 +1,7 @@
 //! `mixrl compare`: does a learned team engage the robots the optimizer picks?
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 use clap::Args;

@@ -1,5 +1,7 @@
 //! `mixrl config`: print the scenario config as commented TOML.
 
+#![forbid(unsafe_code)]
+
 use clap::Args;
 
 use super::common::write_output;

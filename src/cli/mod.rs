@@ -4,6 +4,8 @@
 //! Exit status: 0 = a result (every requested area has a proficient team),
 //! 1 = no result (some area has none), 2 = an error (bad input, bad arguments).
 
+#![forbid(unsafe_code)]
+
 mod calibrate;
 mod common;
 mod compare;

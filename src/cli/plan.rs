@@ -1,5 +1,7 @@
 //! `mixrl plan`: split a fleet over several areas (MILP), with marginal values.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 use std::time::Instant;
 

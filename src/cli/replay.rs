@@ -1,5 +1,7 @@
 //! `mixrl replay`: an episode replay (`simulate --record`) as an animated SVG or an HTML page.
 
+#![forbid(unsafe_code)]
+
 use std::path::{Path, PathBuf};
 
 use clap::Args;

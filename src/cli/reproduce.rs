@@ -1,6 +1,8 @@
 //! `mixrl reproduce` (the paper's experiment end to end) and `mixrl report` (figures and
 //! merged CSVs from any set of runs).
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 use clap::Args;

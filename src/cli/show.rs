@@ -1,5 +1,7 @@
 //! `mixrl show`: the database as a person needs it.
 
+#![forbid(unsafe_code)]
+
 use clap::Args;
 
 use super::common::{table, write_output, CommonArgs};

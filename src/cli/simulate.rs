@@ -1,5 +1,7 @@
 //! `mixrl simulate`: scripted pursuit-evasion episodes on a map.
 
+#![forbid(unsafe_code)]
+
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};

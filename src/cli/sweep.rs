@@ -3,6 +3,8 @@
 //! `run` trains, evaluates and records one entry idempotently, `emit` writes the job
 //! script, `collect` merges the results and lists what is missing.
 
+#![forbid(unsafe_code)]
+
 use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand, ValueEnum};

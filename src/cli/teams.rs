@@ -1,5 +1,7 @@
 //! `mixrl teams`: rank the fleet's subsets for each task area by f_p.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 use clap::Args;

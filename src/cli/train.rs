@@ -1,6 +1,8 @@
 //! `mixrl train` and `mixrl eval`: Mix-RL / MADDPG training runs on disk and the
 //! evaluation of their policies.
 
+#![forbid(unsafe_code)]
+
 use std::io::IsTerminal;
 use std::path::PathBuf;
 

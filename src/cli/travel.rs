@@ -1,5 +1,7 @@
 //! `mixrl travel`: travel times from the depot to every area's entry, per robot type.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 use clap::Args;

@@ -1,6 +1,8 @@
 //! `mixrl whatif teams|plan`: capability degradation and sensor failure, side by side
 //! with the baseline, and sweeps of one factor.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};

@@ -1,5 +1,7 @@
 //! Terrains, robot types and their per-terrain capabilities.
 
+#![forbid(unsafe_code)]
+
 use std::path::Path;
 
 use serde::Deserialize;

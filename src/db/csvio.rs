@@ -1,5 +1,7 @@
 //! Reading CSV tables with exact headers, reporting `file:line: field: problem`.
 
+#![forbid(unsafe_code)]
+
 use std::path::Path;
 
 use serde::de::DeserializeOwned;

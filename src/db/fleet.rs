@@ -1,5 +1,7 @@
 //! Fleets: the police robots available, one `id,robot` row each.
 
+#![forbid(unsafe_code)]
+
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;

@@ -2,6 +2,8 @@
 //! the robot can move in, with travel-time edge costs. Shared by travel times
 //! (planning) and, later, scripted paths (simulator).
 
+#![forbid(unsafe_code)]
+
 use petgraph::algo::dijkstra;
 use petgraph::graph::{NodeIndex, UnGraph};
 

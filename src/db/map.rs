@@ -1,5 +1,7 @@
 //! Maps: a terrain grid, task areas, sites of interest, spawns and an optional depot.
 
+#![forbid(unsafe_code)]
+
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 

@@ -16,6 +16,8 @@
 //! assert_eq!(map.areas[0].name, "plaza");
 //! ```
 
+#![forbid(unsafe_code)]
+
 mod capabilities;
 mod csvio;
 mod fleet;

@@ -1,5 +1,7 @@
 //! The scenario config: model parameters (ξ, q, τ), capture radius and team size bounds.
 
+#![forbid(unsafe_code)]
+
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};

@@ -2,6 +2,8 @@
 //! `robot.terrain.field=factor` multiplies a capability (a factor of 0 on
 //! `obs_radius` is a sensor failure).
 
+#![forbid(unsafe_code)]
+
 use super::capabilities::{Capability, Database, RobotTypeId, TerrainId};
 use crate::error::{Error, Result};
 

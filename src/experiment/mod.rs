@@ -4,6 +4,8 @@
 //! paper's experiment with its conditions, tables and report. The CLI parses options
 //! into these requests and prints what comes back.
 
+#![forbid(unsafe_code)]
+
 mod reproduce;
 mod runs;
 mod validate;

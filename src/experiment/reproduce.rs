@@ -2,6 +2,8 @@
 //! unfinished runs, skipping finished ones), evaluated against both criminals, and the
 //! tables and figures written; and the report over any set of runs.
 
+#![forbid(unsafe_code)]
+
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 

@@ -1,6 +1,8 @@
 //! One run: a request turned into a run configuration, trained (or resumed) to its end,
 //! evaluated against the co-trained and the scripted criminal, and summarised.
 
+#![forbid(unsafe_code)]
+
 use std::path::{Path, PathBuf};
 
 use crate::analysis::{optimizer_choice, read_run, RunData};

@@ -1,6 +1,8 @@
 //! The model against the simulator: every composition's analytic f_p beside the
 //! scripted police's capture rate, and their rank correlation.
 
+#![forbid(unsafe_code)]
+
 use rayon::prelude::*;
 
 use crate::analysis::spearman;

@@ -5,6 +5,8 @@
 //! subject to Σ_c x_{T,c} = 1 per area (≤ 1 when areas may stay uncovered) and
 //! Σ_{T,c} c_t · x_{T,c} ≤ n_t per robot type t.
 
+#![forbid(unsafe_code)]
+
 use good_lp::{
     clarabel, constraint, microlp, variable, Constraint, DualValues, Expression, ProblemVariables,
     ResolutionError, Solution, SolutionStatus, SolutionWithDual, SolverModel, Variable,

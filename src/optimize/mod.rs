@@ -21,6 +21,8 @@
 //! assert_eq!(r.teams[0].ids(&fleet), vec!["police1", "police2"]); // firefly + iris
 //! ```
 
+#![forbid(unsafe_code)]
+
 mod milp;
 mod plan;
 mod rank;

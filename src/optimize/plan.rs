@@ -5,6 +5,8 @@
 //! robot in at most one team, every covered area proficient (f_p > ξ), where f_p
 //! includes the response factor exp(−t_(q)/τ) of the travel from the depot.
 
+#![forbid(unsafe_code)]
+
 use crate::db::{Database, Fleet, Map};
 use crate::proficiency::{response_factor, AreaProfile, Composition, Scorer};
 

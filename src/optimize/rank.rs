@@ -1,5 +1,7 @@
 //! Ranking the subsets of a fleet for one area.
 
+#![forbid(unsafe_code)]
+
 use std::cmp::Ordering;
 
 use crate::db::{Database, Fleet};

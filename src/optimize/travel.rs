@@ -1,5 +1,7 @@
 //! Travel times from a map's depot to each area's entry cell, per robot type.
 
+#![forbid(unsafe_code)]
+
 use crate::db::{Cell, Database, Map, RobotTypeId, TerrainGraph};
 use crate::error::{Error, Result};
 

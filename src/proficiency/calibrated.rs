@@ -3,6 +3,8 @@
 //! (`data/capabilities/proficiency_table.csv`). Terrains the target cannot enter keep
 //! f_eta = 1, as in v1.
 
+#![forbid(unsafe_code)]
+
 use std::collections::BTreeMap;
 use std::path::Path;
 

@@ -25,6 +25,8 @@
 //! assert!(scorer.f_p(&uavs) > 0.25 && scorer.f_p(&ugvs) < 0.25);
 //! ```
 
+#![forbid(unsafe_code)]
+
 mod calibrated;
 
 use std::f64::consts::PI;

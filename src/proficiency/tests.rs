@@ -5,6 +5,8 @@
 //! Robots: `uav` v 4, r 2 everywhere; `ugv` v 1, r 1 on open, 0 on wall;
 //! `criminal` v 1 on open, 0 on wall (so f_eta(wall) = 1 for every team).
 
+#![forbid(unsafe_code)]
+
 use std::path::Path;
 
 use super::*;

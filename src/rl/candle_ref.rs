@@ -10,6 +10,8 @@
 //!   μ_i(o_i), …, a_N) + 10⁻³ · mean(pre-tanh output²);
 //! - both with Adam, gradients clipped per agent to `grad_clip`; then θ' ← τθ + (1 − τ)θ'.
 
+#![forbid(unsafe_code)]
+
 use candle_core::{DType, Device, Result, Tensor};
 use rand_chacha::ChaCha8Rng;
 

@@ -12,6 +12,8 @@
 //! run killed at any moment leaves the previous checkpoint intact. Loading verifies the
 //! hashes and every shape before anything is changed.
 
+#![forbid(unsafe_code)]
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

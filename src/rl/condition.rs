@@ -2,6 +2,8 @@
 //! (proficiency reward, assignment prior, R_position's form) under a preset. `reproduce`
 //! trains them, `report` groups runs by them.
 
+#![forbid(unsafe_code)]
+
 use super::learn::Shaping;
 use super::preset::Preset;
 use super::run::{CriminalKind, PriorKind, RunConfig};

@@ -1,5 +1,7 @@
 //! MADDPG and Mix-RL hyper-parameters.
 
+#![forbid(unsafe_code)]
+
 use serde::{Deserialize, Serialize};
 
 /// The update rule.

@@ -1,6 +1,8 @@
 //! The training environment: a simulator episode seen at the control period, with the
 //! Mix-RL reward (proficiency reward on or off) and the assignment prior's weights.
 
+#![forbid(unsafe_code)]
+
 use std::sync::Arc;
 
 use super::learn::{ActionMode, LearnConfig, Shaping};

@@ -3,6 +3,8 @@
 //! schedule, curriculum). Every default is the paper preset's, so a `config.toml`
 //! written before this section existed rebuilds the same run.
 
+#![forbid(unsafe_code)]
+
 use serde::{Deserialize, Serialize};
 
 /// How a shaping term is paid.

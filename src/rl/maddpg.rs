@@ -14,6 +14,8 @@
 //! agents run in parallel on rayon; each agent's arithmetic is sequential, so the result
 //! is bit-identical for any thread count.
 
+#![forbid(unsafe_code)]
+
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 

@@ -12,6 +12,10 @@
 //! and the agents' vectors are concatenated. Gradients, Adam moments and target networks
 //! use the same layout, so clipping, Adam and soft updates are plain loops.
 
+#![forbid(unsafe_code)]
+
+use super::kernel::matmul;
+pub(crate) use super::kernel::View;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -138,93 +142,6 @@ fn dense_one(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
 pub fn soft_update(dst: &mut [f32], src: &[f32], tau: f32) {
     for (t, s) in dst.iter_mut().zip(src) {
         *t = tau * s + (1.0 - tau) * *t;
-    }
-}
-
-/// A strided read-only matrix view: element (r, c) at `data[r * rs + c * cs]`.
-#[derive(Clone, Copy)]
-pub(crate) struct View<'a> {
-    pub data: &'a [f32],
-    pub rows: usize,
-    pub cols: usize,
-    pub rs: usize,
-    pub cs: usize,
-}
-
-impl<'a> View<'a> {
-    /// A row-major matrix with row stride `rs`.
-    pub fn rows(data: &'a [f32], rows: usize, cols: usize, rs: usize) -> Self {
-        Self {
-            data,
-            rows,
-            cols,
-            rs,
-            cs: 1,
-        }
-    }
-
-    /// The transpose (no copy).
-    pub fn t(self) -> Self {
-        Self {
-            rows: self.cols,
-            cols: self.rows,
-            rs: self.cs,
-            cs: self.rs,
-            ..self
-        }
-    }
-
-    fn check(&self) {
-        if self.rows > 0 && self.cols > 0 {
-            let last = (self.rows - 1) * self.rs + (self.cols - 1) * self.cs;
-            assert!(last < self.data.len(), "matrix view out of bounds");
-        }
-    }
-}
-
-/// c (row-major, row stride `rsc`, `a.rows × b.cols`) = [c +] a · b, single-threaded.
-#[allow(unsafe_code)] // the one call into gemm's raw-pointer kernel
-pub(crate) fn matmul(c: &mut [f32], rsc: usize, a: View, b: View, accumulate: bool) {
-    assert_eq!(a.cols, b.rows, "inner dimensions");
-    a.check();
-    b.check();
-    let (m, n, k) = (a.rows, b.cols, a.cols);
-    if m == 0 || n == 0 {
-        return;
-    }
-    assert!((m - 1) * rsc + n <= c.len(), "output out of bounds");
-    if k == 0 {
-        if !accumulate {
-            for r in 0..m {
-                c[r * rsc..r * rsc + n].fill(0.0);
-            }
-        }
-        return;
-    }
-    // SAFETY: every index the kernel touches was bounds-checked above (views and output),
-    // `c` is borrowed mutably and cannot alias `a` or `b`.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            c.as_mut_ptr(),
-            1,
-            rsc as isize,
-            accumulate,
-            a.data.as_ptr(),
-            a.cs as isize,
-            a.rs as isize,
-            b.data.as_ptr(),
-            b.cs as isize,
-            b.rs as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
     }
 }
 

@@ -8,12 +8,15 @@
 //! checkpoints and the training loop. candle stays under `rl/`, behind the `candle-ref`
 //! feature (tests and the benchmark's baseline).
 
+// No `forbid(unsafe_code)` here: `kernel.rs` (the one module with `unsafe`) is a child.
+
 #[cfg(feature = "candle-ref")]
 mod candle_ref;
 pub mod checkpoint;
 mod condition;
 mod config;
 mod env;
+mod kernel;
 mod learn;
 mod maddpg;
 mod mlp;

@@ -4,6 +4,8 @@
 //! be seeded). With [`super::CandleMaddpg`] this is the reference the hand-written
 //! networks in `mlp.rs` are tested against; nothing else touches candle.
 
+#![forbid(unsafe_code)]
+
 use candle_core::{DType, Device, Result, Tensor, Var};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;

@@ -1,6 +1,8 @@
 //! Presets: named sets of `[sim]`, `[maddpg]` and `[learn]` values a training config
 //! starts from; any key of a `--config` file still overrides them.
 
+#![forbid(unsafe_code)]
+
 use serde::{Deserialize, Serialize};
 
 use super::config::{Algorithm, MaddpgConfig};

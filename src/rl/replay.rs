@@ -1,6 +1,8 @@
 //! The replay buffer: a ring of joint transitions, struct of arrays, sampled with a
 //! seeded RNG so that a run is reproducible and resumable bit for bit.
 
+#![forbid(unsafe_code)]
+
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 

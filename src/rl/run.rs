@@ -6,6 +6,8 @@
 //! each checkpoint records the CSV files' byte lengths, and `resume` cuts them back to
 //! those lengths so no episode is lost or written twice.
 
+#![forbid(unsafe_code)]
+
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};

@@ -2,6 +2,8 @@
 //! update every `update_every` steps after the warm-up. Every random draw (weights,
 //! noise, replay sampling, episode seeds) comes from streams derived from the run seed.
 
+#![forbid(unsafe_code)]
+
 use std::sync::Arc;
 
 use rand::SeedableRng;

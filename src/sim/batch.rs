@@ -1,6 +1,8 @@
 //! Many independent episodes in parallel (rayon), bit-for-bit reproducible at any
 //! thread count: each episode has its own seed and is stepped by one thread.
 
+#![forbid(unsafe_code)]
+
 use std::sync::Arc;
 
 use rayon::prelude::*;

@@ -1,6 +1,8 @@
 //! Calibration: scripted capture rates on uniform arenas, one per terrain and
 //! composition, for the calibrated proficiency model.
 
+#![forbid(unsafe_code)]
+
 use std::path::Path;
 use std::sync::Arc;
 

@@ -1,5 +1,7 @@
 //! Simulator parameters.
 
+#![forbid(unsafe_code)]
+
 use serde::{Deserialize, Serialize};
 
 /// Episode and reward parameters. Every field has a default; units in the names.

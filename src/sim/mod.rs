@@ -8,6 +8,8 @@
 //! speed and acceleration caps and its sensing radius, and capture needs q police within
 //! the capture radius. Same seed, same episode, bit for bit.
 
+#![forbid(unsafe_code)]
+
 mod batch;
 mod calibrate;
 mod config;

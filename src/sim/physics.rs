@@ -6,6 +6,8 @@
 //! ground robots only, `all` obstacles stop every robot. The map bounds are walls for
 //! everyone. Ground robots collide with each other; drones fly over everything else.
 
+#![forbid(unsafe_code)]
+
 use rapier2d::prelude::*;
 
 use crate::db::{Cell, Database, Map, RobotKind, Solid};

@@ -1,5 +1,7 @@
 //! Episode replays as JSON (`mixrl simulate --record`).
 
+#![forbid(unsafe_code)]
+
 use serde::{Deserialize, Serialize};
 
 /// One robot of a replay.

@@ -2,6 +2,8 @@
 //! terrain graph and turns away from police it sees; a pursuer chases what the team has
 //! seen (intercepting when faster), else guards a site. Deterministic.
 
+#![forbid(unsafe_code)]
+
 use super::world::{Arena, Episode};
 use crate::db::{Cell, RobotKind};
 

@@ -1,5 +1,7 @@
 //! Headless simulator tests on small scenes, bounded steps, invariants with the step number.
 
+#![forbid(unsafe_code)]
+
 use std::path::Path;
 use std::sync::Arc;
 

@@ -1,5 +1,7 @@
 //! The pursuit-evasion episode: police robots and one criminal on a map.
 
+#![forbid(unsafe_code)]
+
 use std::sync::Arc;
 
 use rand::{Rng, SeedableRng};

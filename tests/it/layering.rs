@@ -332,3 +332,41 @@ fn no_function_in_the_cli_is_over_80_lines() {
         [("a".to_string(), 3), ("b".to_string(), 6)]
     );
 }
+
+#[test]
+fn unsafe_code_is_forbidden_everywhere_but_the_gemm_kernel() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    let exempt = ["lib.rs", "rl/mod.rs", "rl/kernel.rs"];
+    let mut checked = 0;
+    for f in &files {
+        let rel = f
+            .strip_prefix(&src)
+            .unwrap()
+            .to_string_lossy()
+            .replace('\\', "/");
+        let text = std::fs::read_to_string(f).unwrap();
+        let code = code_of(&text);
+        if rel == "rl/kernel.rs" {
+            assert_eq!(code.matches("unsafe {").count(), 1, "one unsafe block");
+            assert!(
+                text.contains("// SAFETY:"),
+                "the block states its safety argument"
+            );
+            continue;
+        }
+        assert!(!code.contains("unsafe {"), "{rel} has an unsafe block");
+        if !exempt.contains(&rel.as_str()) {
+            assert!(
+                text.contains("#![forbid(unsafe_code)]"),
+                "{rel} does not forbid unsafe code"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked > 40, "only {checked} files checked");
+    // lib.rs denies it for the whole crate (the kernel alone allows it).
+    let lib = std::fs::read_to_string(src.join("lib.rs")).unwrap();
+    assert!(lib.contains("#![deny(unsafe_code)]"));
+}
