@@ -180,6 +180,27 @@ impl From<CriminalArg> for CriminalKind {
     }
 }
 
+/// The criminal an `--opponent` names for the run `p` (in directory `dir`).
+pub(crate) fn opponent_mode(
+    o: OpponentArg,
+    p: &crate::rl::Policies,
+    dir: &Path,
+) -> anyhow::Result<crate::rl::CriminalMode> {
+    use crate::rl::CriminalMode;
+    Ok(match o {
+        OpponentArg::Own => p.config.run.criminal.into(),
+        OpponentArg::Scripted => CriminalMode::Scripted,
+        OpponentArg::Trained if p.has_learned_criminal() => CriminalMode::Learned,
+        OpponentArg::Trained => {
+            return Err(Error::request(format!(
+                "--opponent trained: {} trained against the scripted criminal; it has no co-trained one",
+                dir.display()
+            ))
+            .into())
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

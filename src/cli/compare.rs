@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use clap::Args;
 use rayon::prelude::*;
 
-use super::common::{csv_text, fmt_sig, table, write_output, Format};
+use super::common::{csv_text, fmt_sig, opponent_mode, table, write_output, Format, OpponentArg};
 use super::Outcome;
 use crate::analysis::{
     agreement, optimizer_choice, scripted_subset_episode, Agreement, OptimizerChoice,
@@ -15,7 +15,7 @@ use crate::analysis::{
 use crate::db::Scenario;
 use crate::error::Error;
 use crate::proficiency::wilson;
-use crate::rl::{eval_seed, evaluate, Policies};
+use crate::rl::{eval_seed, evaluate_against, Policies};
 
 /// Arguments of `mixrl compare`.
 #[derive(Debug, Args)]
@@ -38,6 +38,9 @@ pub(crate) struct CompareArgs {
     /// Worker threads [default: all cores]; results do not depend on it
     #[arg(long)]
     threads: Option<usize>,
+    /// Criminal the learned police face: the run's own, or the named one
+    #[arg(long, value_enum, default_value = "own")]
+    opponent: OpponentArg,
     /// Output format
     #[arg(long, value_enum, default_value = "table")]
     format: Format,
@@ -74,7 +77,8 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
     }
     let pool = super::common::pool(a.threads)?;
     let episodes: Vec<_> = if a.scripted.is_empty() {
-        pool.install(|| evaluate(&p, a.episodes, seed, &|| {}))
+        let opponent = opponent_mode(a.opponent, &p, &a.run)?;
+        pool.install(|| evaluate_against(&p, opponent, a.episodes, seed, &|| {}))
             .into_iter()
             .map(|e| (e.status, e.engaged))
             .collect()
@@ -180,6 +184,15 @@ fn compare_table(
         )
     } else {
         format!("scripted pursuit by {} only", a.scripted.join("+"))
+    };
+    let policies = match a.opponent {
+        OpponentArg::Scripted if a.scripted.is_empty() => {
+            format!("{policies} against the scripted criminal")
+        }
+        OpponentArg::Trained if a.scripted.is_empty() => {
+            format!("{policies} against the co-trained criminal")
+        }
+        _ => policies,
     };
     let mut s = compare_header(a, p, seed, choice, ag, &policies);
     let rows: Vec<Vec<String>> = run

@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::common::{
-    csv_text, fmt_sig, pool, table, write_output, CriminalArg, Format, OpponentArg, PresetArg,
-    PriorArg, Switch,
+    csv_text, fmt_sig, opponent_mode, pool, table, write_output, CriminalArg, Format, OpponentArg,
+    PresetArg, PriorArg, Switch,
 };
 use super::Outcome;
 use crate::error::Error;
@@ -229,18 +229,7 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
             b.inc(1);
         }
     };
-    let opponent = match a.opponent {
-        OpponentArg::Own => p.config.run.criminal.into(),
-        OpponentArg::Scripted => CriminalMode::Scripted,
-        OpponentArg::Trained if p.has_learned_criminal() => CriminalMode::Learned,
-        OpponentArg::Trained => {
-            return Err(Error::request(format!(
-                "--opponent trained: {} trained against the scripted criminal; it has no co-trained one",
-                a.run.display()
-            ))
-            .into())
-        }
-    };
+    let opponent = opponent_mode(a.opponent, &p, &a.run)?;
     if !(a.noise.is_finite() && a.noise >= 0.0) {
         return Err(Error::request(format!(
             "--noise: {} must be finite and at least 0",

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::util::{data_dir, mixrl, stderr};
+use crate::util::{data_dir, mixrl, stderr, stdout};
 
 fn golden() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/paper_preset")
@@ -78,6 +78,48 @@ fn the_paper_preset_reproduces_the_runs_made_before_presets() {
     let eps = std::fs::read_to_string(a.join("episodes.csv")).unwrap();
     assert!(eps.lines().next().unwrap().ends_with(",phase"));
     assert!(eps.lines().skip(1).all(|l| l.ends_with(",main")));
+    // Both opponents: the learned-criminal run against the scripted one; the run trained
+    // against the scripted criminal has no co-trained one to face.
+    let (ra, rb) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let o = mixrl(&[
+        "eval",
+        "--run",
+        ra,
+        "--episodes",
+        "4",
+        "--opponent",
+        "scripted",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("(against the scripted criminal, not the co-trained one)"));
+    let own = mixrl(&["eval", "--run", ra, "--episodes", "4"]);
+    assert!(!stdout(&own).contains("against the scripted criminal"));
+    let o = mixrl(&[
+        "compare",
+        "--run",
+        ra,
+        "--episodes",
+        "4",
+        "--opponent",
+        "scripted",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("against the scripted criminal"),
+        "{}",
+        stdout(&o)
+    );
+    let o = mixrl(&[
+        "eval",
+        "--run",
+        rb,
+        "--episodes",
+        "4",
+        "--opponent",
+        "trained",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--opponent trained"), "{}", stderr(&o));
 }
 
 #[test]
