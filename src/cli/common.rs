@@ -9,7 +9,8 @@ use anyhow::Context;
 use clap::{Args, ValueEnum};
 
 pub use crate::analysis::{fmt_sig, table};
-use crate::db::{DataDir, Database, Scenario};
+use crate::analysis::{line_chart_svg, Panel};
+use crate::db::{DataDir, Database, Degradation, Scenario, Sweep};
 use crate::error::Error;
 use crate::rl::{CriminalKind, Preset, PriorKind};
 
@@ -199,6 +200,83 @@ pub(crate) fn opponent_mode(
             .into())
         }
     })
+}
+
+/// Degradations and sweeps.
+#[derive(Debug, Clone, Args)]
+pub(crate) struct WhatIf {
+    /// Scale a capability: robot.field=FACTOR or robot.terrain.field=FACTOR, field one of
+    /// v_max, accel, obs_radius (husky.obs_radius=0 is a sensor failure); repeatable
+    #[arg(long, value_name = "SPEC")]
+    pub degrade: Vec<String>,
+    /// Sweep one factor, on top of --degrade: robot[.terrain].field=A..B:N (N steps);
+    /// writes one CSV row per step and area
+    #[arg(long, value_name = "SPEC")]
+    pub sweep: Option<String>,
+    /// With --sweep: also draw f_p against the factor as an SVG file
+    #[arg(long, value_name = "FILE.svg", requires = "sweep")]
+    pub plot: Option<PathBuf>,
+}
+
+/// The database with the degradations applied.
+pub(crate) fn degraded(db: &Database, specs: &[Degradation]) -> anyhow::Result<Database> {
+    let mut d = db.clone();
+    for s in specs {
+        s.apply(&mut d)?;
+    }
+    Ok(d)
+}
+
+/// The `--degrade` and `--sweep` specs, at least one given.
+pub(crate) fn parse_all(
+    w: &WhatIf,
+    db: &Database,
+) -> anyhow::Result<(Vec<Degradation>, Option<Sweep>)> {
+    let specs = w
+        .degrade
+        .iter()
+        .map(|s| Degradation::parse(s, db))
+        .collect::<Result<Vec<_>, _>>()?;
+    let sweep = w
+        .sweep
+        .as_deref()
+        .map(|s| Sweep::parse(s, db))
+        .transpose()?;
+    if specs.is_empty() && sweep.is_none() {
+        return Err(Error::request("whatif: give at least one --degrade or a --sweep").into());
+    }
+    Ok((specs, sweep))
+}
+
+/// The degradations as printed (`none` without any).
+pub(crate) fn whatif_label(specs: &[String]) -> String {
+    if specs.is_empty() {
+        "none".into()
+    } else {
+        specs.join(", ")
+    }
+}
+
+/// Write a sweep's line chart to `path` (SVG).
+pub(crate) fn write_plot(
+    path: &std::path::Path,
+    panels: &[Panel],
+    x_label: &str,
+) -> anyhow::Result<()> {
+    let svg = line_chart_svg(panels, x_label, "f_p")
+        .map_err(|e| Error::request(format!("--plot: {e}")))?;
+    write_output(Some(path), &svg)
+}
+
+/// `--xi` if given (checked to lie in [0, 1)), else the config's.
+pub(crate) fn xi_or(xi: Option<f64>, default: f64) -> Result<f64, Error> {
+    match xi {
+        Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
+            Err(Error::request(format!("--xi: {x} is outside [0, 1)")))
+        }
+        Some(x) => Ok(x),
+        None => Ok(default),
+    }
 }
 
 #[cfg(test)]

@@ -177,23 +177,7 @@ fn compare_table(
             .collect::<Vec<_>>()
             .join("+")
     };
-    let policies = if a.scripted.is_empty() {
-        format!(
-            "learned policies ({} training episodes)",
-            p.trained_episodes
-        )
-    } else {
-        format!("scripted pursuit by {} only", a.scripted.join("+"))
-    };
-    let policies = match a.opponent {
-        OpponentArg::Scripted if a.scripted.is_empty() => {
-            format!("{policies} against the scripted criminal")
-        }
-        OpponentArg::Trained if a.scripted.is_empty() => {
-            format!("{policies} against the co-trained criminal")
-        }
-        _ => policies,
-    };
+    let policies = policies_label(a, p);
     let mut s = compare_header(a, p, seed, choice, ag, &policies);
     let rows: Vec<Vec<String>> = run
         .team
@@ -288,6 +272,27 @@ fn compare_header(
         if ag.mean_used_f_p.is_nan() { "-".into() } else { fmt_sig(ag.mean_used_f_p, 4) },
         fmt_sig(choice.f_p, 4),
     )
+}
+
+/// Which police acted, against which criminal, as the table names them.
+fn policies_label(a: &CompareArgs, p: &Policies) -> String {
+    let policies = if a.scripted.is_empty() {
+        format!(
+            "learned policies ({} training episodes)",
+            p.trained_episodes
+        )
+    } else {
+        format!("scripted pursuit by {} only", a.scripted.join("+"))
+    };
+    match a.opponent {
+        OpponentArg::Scripted if a.scripted.is_empty() => {
+            format!("{policies} against the scripted criminal")
+        }
+        OpponentArg::Trained if a.scripted.is_empty() => {
+            format!("{policies} against the co-trained criminal")
+        }
+        _ => policies,
+    }
 }
 
 /// A share as a percentage, `-` when undefined.

@@ -19,7 +19,6 @@ mod sweep;
 mod teams;
 mod train;
 mod travel;
-mod whatif;
 
 use std::ffi::OsString;
 use std::process::ExitCode;
@@ -45,7 +44,7 @@ enum Command {
     /// Travel times from the map's depot to every area's entry, per robot type.
     Travel(travel::TravelArgs),
     /// What if capabilities degrade or sensors fail: `teams` or `plan` beside the baseline, or a sweep.
-    Whatif(whatif::WhatifCmd),
+    Whatif(WhatifCmd),
     /// Pursuit-evasion episodes in the simulator (scripted policies, or a run's learned ones with --policy): success rate, capture time, engagement.
     Simulate(simulate::SimulateArgs),
     /// Measure scripted capture rates on uniform arenas per terrain and composition (the calibrated model's table).
@@ -70,6 +69,21 @@ enum Command {
     Show(show::ShowArgs),
     /// Print the scenario config (defaults, or the effective one with --config) as TOML.
     Config(config::ConfigArgs),
+}
+
+/// Arguments of `mixrl whatif`.
+#[derive(Debug, clap::Args)]
+struct WhatifCmd {
+    #[command(subcommand)]
+    target: WhatifTarget,
+}
+
+#[derive(Debug, Subcommand)]
+enum WhatifTarget {
+    /// `mixrl teams` with degraded capabilities, beside the baseline.
+    Teams(teams::WhatifTeams),
+    /// `mixrl plan` with degraded capabilities, beside the baseline.
+    Plan(plan::WhatifPlan),
 }
 
 /// What a subcommand found.
@@ -100,7 +114,10 @@ where
         Command::Teams(a) => teams::run(a),
         Command::Plan(a) => plan::run(a),
         Command::Travel(a) => travel::run(a),
-        Command::Whatif(a) => whatif::run(a),
+        Command::Whatif(a) => match a.target {
+            WhatifTarget::Teams(t) => teams::run_whatif(t),
+            WhatifTarget::Plan(p) => plan::run_whatif(p),
+        },
         Command::Simulate(a) => simulate::run(a),
         Command::Calibrate(a) => calibrate::run_calibrate(a),
         Command::ValidateModel(a) => calibrate::run_validate(a),

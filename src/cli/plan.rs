@@ -7,15 +7,19 @@ use std::time::Instant;
 
 use clap::{Args, ValueEnum};
 
-use super::common::fmt_time;
-use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
+use super::common::{
+    csv_text, degraded, fmt_sig, fmt_time, parse_all, table, whatif_label, write_output,
+    write_plot, xi_or, CommonArgs, Format, WhatIf,
+};
 use super::Outcome;
-use crate::db::{Database, Fleet, Map, Scenario};
+use crate::analysis::{Panel, Series};
+use crate::db::{Database, Fleet, Map, Scenario, Sweep};
 use crate::error::Error;
 use crate::optimize::{
     assign_ids, marginals, plan, Marginal, Plan, PlanOutcome, PlanProblem, PlanRequest, SolverKind,
     TravelTable,
 };
+use crate::proficiency::composition_label;
 
 /// MILP solver on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -314,17 +318,6 @@ pub(crate) fn uncovered_row(map: &str, area: &str) -> Vec<String> {
         .to_vec()
 }
 
-/// `--xi` if given (checked to lie in [0, 1)), else the config's.
-pub(crate) fn xi_or(xi: Option<f64>, default: f64) -> Result<f64, Error> {
-    match xi {
-        Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
-            Err(Error::request(format!("--xi: {x} is outside [0, 1)")))
-        }
-        Some(x) => Ok(x),
-        None => Ok(default),
-    }
-}
-
 fn plan_csv(db: &Database, l: &Loaded, problem: &PlanProblem, p: &Plan) -> anyhow::Result<String> {
     csv_text(
         &[
@@ -501,5 +494,196 @@ fn marginal_csv(problem: &PlanProblem, m: &[Marginal]) -> anyhow::Result<String>
             "lp_dual",
         ],
         &rows,
+    )
+}
+/// Arguments of `mixrl whatif plan`.
+#[derive(Debug, Args)]
+pub(crate) struct WhatifPlan {
+    #[command(flatten)]
+    plan: PlanArgs,
+    #[command(flatten)]
+    whatif: WhatIf,
+}
+
+/// `mixrl whatif plan`: the plan with degraded capabilities beside the baseline.
+pub(crate) fn run_whatif(a: WhatifPlan) -> anyhow::Result<Outcome> {
+    let (data, db, scenario) = a.plan.common.load()?;
+    let (specs, sweep) = parse_all(&a.whatif, &db)?;
+    let deg = degraded(&db, &specs)?;
+    let solve = |d: &Database| solve_plan(&a, d, &data, &scenario);
+
+    if let Some(sw) = sweep {
+        return plan_sweep(&a, &deg, &sw, &solve, scenario.model.xi);
+    }
+
+    let (lb, pb, ob) = solve(&db)?;
+    let (lw, pw, ow) = solve(&deg)?;
+    let rows_of =
+        |d: &Database, l: &Loaded, p: &PlanProblem, o: &PlanOutcome| -> Vec<Vec<String>> {
+            match o {
+                PlanOutcome::Planned(pl) => plan_rows(d, l, p, pl, 15),
+                PlanOutcome::Infeasible(_) => Vec::new(),
+            }
+        };
+    let text = match a.plan.format {
+        Format::Csv => {
+            let mut rows = Vec::new();
+            for (name, r) in [
+                ("baseline", rows_of(&db, &lb, &pb, &ob)),
+                ("degraded", rows_of(&deg, &lw, &pw, &ow)),
+            ] {
+                for row in r {
+                    let mut x = vec![name.to_string()];
+                    x.extend(row);
+                    rows.push(x);
+                }
+            }
+            csv_text(
+                &[
+                    "scenario", "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
+                ],
+                &rows,
+            )?
+        }
+        Format::Table => whatif_table(&a, &db, (&pb, &ob), (&pw, &ow)),
+    };
+    write_output(a.plan.out.as_deref(), &text)?;
+    Ok(match ow {
+        PlanOutcome::Planned(_) => Outcome::Found,
+        PlanOutcome::Infeasible(why) => {
+            report_infeasible(&lw.map, &pw, &why);
+            Outcome::NotFound
+        }
+    })
+}
+
+/// One plan for database `d` under `a`'s options.
+fn solve_plan(
+    a: &WhatifPlan,
+    d: &Database,
+    data: &crate::db::DataDir,
+    scenario: &crate::db::Scenario,
+) -> anyhow::Result<(Loaded, PlanProblem, PlanOutcome)> {
+    let l = a.plan.load(d, data, scenario)?;
+    let p = PlanProblem::new(d, &l.map, &l.travel, &l.fleet, l.request.clone());
+    let o = plan(&p, l.solver, l.time_limit_s)?;
+    Ok((l, p, o))
+}
+
+type Solved = (Loaded, PlanProblem, PlanOutcome);
+
+/// `whatif plan --sweep`: every area's team at every step, as CSV, and the plot.
+fn plan_sweep(
+    a: &WhatifPlan,
+    deg: &Database,
+    sw: &Sweep,
+    solve: &dyn Fn(&Database) -> anyhow::Result<Solved>,
+    default_xi: f64,
+) -> anyhow::Result<Outcome> {
+    let mut rows = Vec::new();
+    let mut per_area: Vec<Series> = Vec::new();
+    for i in 0..sw.factors.len() {
+        let mut d = deg.clone();
+        sw.at(i).apply(&mut d)?;
+        let (l, p, o) = solve(&d)?;
+        let f = fmt_sig(sw.factors[i], 6);
+        if per_area.is_empty() {
+            per_area = p
+                .areas
+                .iter()
+                .map(|a| Series {
+                    label: a.name.clone(),
+                    points: Vec::new(),
+                })
+                .collect();
+        }
+        match &o {
+            PlanOutcome::Planned(pl) => {
+                for (ai, row) in plan_rows(&d, &l, &p, pl, 15).into_iter().enumerate() {
+                    let fp = pl.chosen[ai].map_or(0.0, |c| p.columns[c].f_p);
+                    per_area[ai].points.push((sw.factors[i], fp));
+                    let mut r = vec![f.clone(), "planned".into()];
+                    r.extend(row);
+                    rows.push(r);
+                }
+            }
+            PlanOutcome::Infeasible(_) => {
+                for (ai, area) in p.areas.iter().enumerate() {
+                    per_area[ai].points.push((sw.factors[i], 0.0));
+                    let mut r = vec![f.clone(), "infeasible".into()];
+                    r.extend(uncovered_row(&l.map.name, &area.name));
+                    rows.push(r);
+                }
+            }
+        }
+    }
+    let text = csv_text(
+        &[
+            "factor", "status", "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
+        ],
+        &rows,
+    )?;
+    write_output(a.plan.out.as_deref(), &text)?;
+    if let Some(path) = &a.whatif.plot {
+        let xi = a.plan.xi.unwrap_or(default_xi);
+        let panel = Panel {
+            title: format!(
+                "plan: f_p of each area's team under {} x factor (0 = uncovered)",
+                sw.label
+            ),
+            series: per_area,
+            threshold: Some((xi, format!("xi = {xi}"))),
+        };
+        write_plot(path, &[panel], &format!("{} factor", sw.label))?;
+    }
+    Ok(Outcome::Found)
+}
+
+/// `whatif plan`'s table: baseline and degraded teams per area side by side.
+fn whatif_table(
+    a: &WhatifPlan,
+    db: &Database,
+    (pb, ob): (&PlanProblem, &PlanOutcome),
+    (pw, ow): (&PlanProblem, &PlanOutcome),
+) -> String {
+    let obj = |o: &PlanOutcome| match o {
+        PlanOutcome::Planned(p) => format!("{:.6}", p.objective),
+        PlanOutcome::Infeasible(_) => "infeasible".into(),
+    };
+    let team = |p: &PlanProblem, o: &PlanOutcome, ai: usize| -> [String; 2] {
+        match o {
+            PlanOutcome::Planned(pl) => {
+                pl.chosen[ai].map_or(["uncovered".into(), "-".into()], |c| {
+                    [
+                        composition_label(db, &p.columns[c].composition),
+                        format!("{:.4}", p.columns[c].f_p),
+                    ]
+                })
+            }
+            PlanOutcome::Infeasible(_) => ["infeasible".into(), "-".into()],
+        }
+    };
+    let rows: Vec<Vec<String>> = pb
+        .areas
+        .iter()
+        .enumerate()
+        .map(|(ai, area)| {
+            let mut r = vec![area.name.clone()];
+            r.extend(team(pb, ob, ai));
+            r.extend(team(pw, ow, ai));
+            r
+        })
+        .collect();
+    format!(
+        "what if: {}\n{}  objective sum ln f_p: baseline {}, degraded {}\n",
+        whatif_label(&a.whatif.degrade),
+        table(
+            &["area", "baseline team", "f_p", "degraded team", "f_p"],
+            &rows,
+            &[false, false, true, false, true],
+            "  "
+        ),
+        obj(ob),
+        obj(ow)
     )
 }

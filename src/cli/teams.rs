@@ -6,12 +6,16 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::common::{csv_text, fmt_sig, parse_size, table, write_output, CommonArgs, Format};
+use super::common::{
+    csv_text, degraded, fmt_sig, parse_all, parse_size, table, whatif_label, write_output,
+    write_plot, xi_or, CommonArgs, Format, WhatIf,
+};
 use super::Outcome;
-use crate::db::{Area, Database, Fleet, Map};
+use crate::analysis::{Panel, Series};
+use crate::db::{Area, Database, Fleet, Map, Sweep};
 use crate::error::Error;
 use crate::optimize::{rank, RankRequest, RankedTeam, Ranking};
-use crate::proficiency::{AreaProfile, Scorer};
+use crate::proficiency::{composition_label, AreaProfile, Composition, Scorer};
 
 /// Arguments of `mixrl teams`.
 #[derive(Debug, Args)]
@@ -91,7 +95,7 @@ impl TeamsArgs {
         let map = data.map(&a.map, db)?;
         let fleet = data.fleet(&a.fleet, db)?;
         let q = scenario.model.quorum;
-        let xi = super::plan::xi_or(a.xi, scenario.model.xi)?;
+        let xi = xi_or(a.xi, scenario.model.xi)?;
         let (min_size, max_size) = match &a.size {
             Some(s) => parse_size(s)?,
             None => (q as usize, q as usize),
@@ -423,6 +427,236 @@ fn explain_team(db: &Database, fleet: &Fleet, r: &AreaResult, t: &RankedTeam) ->
         &[false, true, true, true, true, true, true, false],
         "     ",
     ));
+    s
+}
+
+/// Arguments of `mixrl whatif teams`.
+#[derive(Debug, Args)]
+pub(crate) struct WhatifTeams {
+    #[command(flatten)]
+    teams: TeamsArgs,
+    #[command(flatten)]
+    whatif: WhatIf,
+}
+
+/// `mixrl whatif teams`: the rankings with degraded capabilities beside the baseline.
+pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
+    let (data, db, scenario) = a.teams.common.load()?;
+    let job = a.teams.load(&data, &db, &scenario)?;
+    let (specs, sweep) = parse_all(&a.whatif, &db)?;
+    let deg = degraded(&db, &specs)?;
+    let proficient_all = |r: &[AreaResult]| r.iter().all(|x| x.ranking.any_proficient());
+
+    if let Some(sw) = sweep {
+        return teams_sweep(&a, &job, &db, &deg, &sw);
+    }
+
+    let base = job.rank_all(&db);
+    let worse = job.rank_all(&deg);
+    let text = match a.teams.format {
+        Format::Csv => {
+            let mut header = vec!["scenario"];
+            header.extend(RANK_HEADER);
+            let mut rows = Vec::new();
+            for (name, rs, d) in [("baseline", &base, &db), ("degraded", &worse, &deg)] {
+                for r in rs.iter() {
+                    for t in &r.ranking.teams {
+                        let mut row = vec![name.to_string()];
+                        row.extend(team_cells(d, &job.map, &job.fleet, r, t));
+                        rows.push(row);
+                    }
+                }
+            }
+            csv_text(&header, &rows)?
+        }
+        Format::Table => teams_table(&a, &job, &db, &base, &worse),
+    };
+    write_output(a.teams.out.as_deref(), &text)?;
+    for r in &worse {
+        if !r.ranking.any_proficient() {
+            eprintln!(
+                "mixrl: {}/{}: no proficient team when degraded (best f_p {} <= xi {})",
+                job.map.name,
+                r.area.name,
+                fmt_sig(r.ranking.best_f_p, 6),
+                job.req.xi
+            );
+        }
+    }
+    Ok(if proficient_all(&worse) {
+        Outcome::Found
+    } else {
+        Outcome::NotFound
+    })
+}
+
+/// `whatif teams --sweep`: the best team per area at every step, as CSV, and the plot.
+fn teams_sweep(
+    a: &WhatifTeams,
+    job: &TeamsJob,
+    db: &Database,
+    deg: &Database,
+    sw: &Sweep,
+) -> anyhow::Result<Outcome> {
+    let mut rows = Vec::new();
+    // Per area: (composition, f_p at each step) for the compositions that were best at some step.
+    let mut best_by_area: Vec<Vec<Composition>> = vec![Vec::new(); job.areas.len()];
+    // Per step, the area scorers the ranking used: the plot re-scores the best teams with them.
+    let mut scorers: Vec<Vec<crate::proficiency::Scorer>> = Vec::new();
+    for i in 0..sw.factors.len() {
+        let mut d = deg.clone();
+        sw.at(i).apply(&mut d)?;
+        let results = job.rank_all(&d);
+        for (ai, r) in results.iter().enumerate() {
+            let f = fmt_sig(sw.factors[i], 6);
+            match r.ranking.teams.first() {
+                Some(t) => {
+                    let c = team_cells(&d, &job.map, &job.fleet, r, t);
+                    rows.push(vec![
+                        f,
+                        c[0].clone(),
+                        c[1].clone(),
+                        c[4].clone(),
+                        c[5].clone(),
+                        c[6].clone(),
+                        c[7].clone(),
+                    ]);
+                    if !best_by_area[ai].contains(&t.composition) {
+                        best_by_area[ai].push(t.composition.clone());
+                    }
+                }
+                None => rows.push(vec![
+                    f,
+                    job.map.name.clone(),
+                    r.area.name.clone(),
+                    String::new(),
+                    String::new(),
+                    "0".into(),
+                    "false".into(),
+                ]),
+            }
+        }
+        scorers.push(results.iter().map(|r| r.scorer.clone()).collect());
+    }
+    let text = csv_text(
+        &[
+            "factor",
+            "map",
+            "area",
+            "robots",
+            "types",
+            "f_p",
+            "proficient",
+        ],
+        &rows,
+    )?;
+    write_output(a.teams.out.as_deref(), &text)?;
+    if let Some(p) = &a.whatif.plot {
+        teams_sweep_plot(p, job, db, sw, &best_by_area, &scorers)?;
+    }
+    Ok(Outcome::Found)
+}
+
+/// The plot of `whatif teams --sweep`: f_p of the teams that were best at some step.
+fn teams_sweep_plot(
+    p: &std::path::Path,
+    job: &TeamsJob,
+    db: &Database,
+    sw: &Sweep,
+    best_by_area: &[Vec<Composition>],
+    scorers: &[Vec<crate::proficiency::Scorer>],
+) -> anyhow::Result<()> {
+    let panels: Vec<Panel> = job
+        .areas
+        .iter()
+        .enumerate()
+        .map(|(ai, &mi)| {
+            let series = best_by_area[ai]
+                .iter()
+                .take(6)
+                .map(|comp| {
+                    let points = scorers
+                        .iter()
+                        .zip(&sw.factors)
+                        .map(|(sc, &f)| (f, sc[ai].f_p(comp)))
+                        .collect();
+                    Series {
+                        label: composition_label(db, comp),
+                        points,
+                    }
+                })
+                .collect();
+            Panel {
+                title: format!(
+                    "{} / {}: best teams under {} x factor",
+                    job.map.name, job.map.areas[mi].name, sw.label
+                ),
+                series,
+                threshold: Some((job.req.xi, format!("xi = {}", job.req.xi))),
+            }
+        })
+        .collect();
+    write_plot(p, &panels, &format!("{} factor", sw.label))?;
+    Ok(())
+}
+
+/// `whatif teams`' table: baseline and degraded rankings side by side.
+fn teams_table(
+    a: &WhatifTeams,
+    job: &TeamsJob,
+    db: &Database,
+    base: &[AreaResult],
+    worse: &[AreaResult],
+) -> String {
+    let mut s = format!("what if: {}\n", whatif_label(&a.whatif.degrade));
+    for (b, w) in base.iter().zip(worse) {
+        s.push_str(&format!(
+            "\n{} / {}: size {}, xi = {}\n",
+            job.map.name,
+            b.area.name,
+            size_label(job.req.min_size, job.req.max_size),
+            job.req.xi
+        ));
+        let n = b.ranking.teams.len().max(w.ranking.teams.len());
+        let cell = |r: &AreaResult, i: usize| -> [String; 3] {
+            r.ranking
+                .teams
+                .get(i)
+                .map_or([String::new(), String::new(), String::new()], |t| {
+                    [
+                        t.types(&job.fleet, db).join("+"),
+                        format!("{:.6}", t.f_p),
+                        if t.proficient {
+                            "yes".into()
+                        } else {
+                            "no".into()
+                        },
+                    ]
+                })
+        };
+        let rows: Vec<Vec<String>> = (0..n)
+            .map(|i| {
+                let mut row = vec![(i + 1).to_string()];
+                row.extend(cell(b, i));
+                row.extend(cell(w, i));
+                row
+            })
+            .collect();
+        s.push_str(&table(
+            &[
+                "rank",
+                "baseline team",
+                "f_p",
+                "proficient",
+                "degraded team",
+                "f_p",
+                "proficient",
+            ],
+            &rows,
+            &[true, false, true, false, false, true, false],
+            "  ",
+        ));
+    }
     s
 }
 

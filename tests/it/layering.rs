@@ -370,3 +370,27 @@ fn unsafe_code_is_forbidden_everywhere_but_the_gemm_kernel() {
     let lib = std::fs::read_to_string(src.join("lib.rs")).unwrap();
     assert!(lib.contains("#![deny(unsafe_code)]"));
 }
+
+#[test]
+fn no_cli_module_uses_another_ones_code() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/cli");
+    let mut files = Vec::new();
+    rust_files(&dir, &mut files);
+    let mut seen = 0;
+    for f in files {
+        let name = f.file_name().unwrap().to_string_lossy().into_owned();
+        if name == "mod.rs" || name == "common.rs" {
+            continue;
+        }
+        seen += 1;
+        let code = code_of(&std::fs::read_to_string(&f).unwrap());
+        for p in paths_after(&code, "super") {
+            assert!(
+                ["common", "Outcome", "*"].contains(&p[0].as_str()) || p[0].is_empty(),
+                "{name} uses super::{} (shared helpers belong in cli/common.rs, logic in the library)",
+                p.join("::")
+            );
+        }
+    }
+    assert!(seen >= 10, "only {seen} cli files");
+}
