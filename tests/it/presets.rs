@@ -173,3 +173,50 @@ fn presets_round_trip_through_config_toml_and_a_file_overrides_them() {
     let o = mixrl(&["train", "--resume", t.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn config_prints_every_training_key_of_a_preset_and_the_file_rebuilds_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = mixrl(&["config", "--training", "tuned"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let printed = dir.path().join("tuned.toml");
+    std::fs::write(&printed, stdout(&o)).unwrap();
+    let data = data_dir();
+    let run = |name: &str, extra: &[&str]| -> toml::Table {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "train",
+            "--data-dir",
+            data.to_str().unwrap(),
+            "--episodes",
+            "1",
+            "--stop-after",
+            "0",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = mixrl(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read_to_string(out.join("config.toml"))
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let from_file = run(
+        "file",
+        &["--preset", "paper", "--config", printed.to_str().unwrap()],
+    );
+    let preset = run("preset", &["--preset", "tuned"]);
+    for section in ["maddpg", "learn"] {
+        assert_eq!(from_file[section], preset[section], "[{section}]");
+    }
+    let (mut a, mut b) = (
+        from_file["sim"].as_table().unwrap().clone(),
+        preset["sim"].as_table().unwrap().clone(),
+    );
+    // The printed file sets max_steps (2000); the preset alone follows the map.
+    assert_eq!(a.remove("max_steps").unwrap().as_integer(), Some(2000));
+    b.remove("max_steps");
+    assert_eq!(a, b);
+}
