@@ -88,6 +88,13 @@ fn train_args(data: &Path, cfg: &Path, out: &Path) -> Vec<String> {
     .to_vec()
 }
 
+/// [`train`] that must succeed.
+fn train_ok(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let o = train(data, cfg, out, extra);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    o
+}
+
 fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = train_args(data, cfg, out);
     args.extend(extra.iter().map(|s| s.to_string()));
@@ -175,13 +182,12 @@ fn the_tuned_preset_learns_the_papers_two_police_rule_on_the_tiny_yard() {
          [learn]\ndemo_episodes = 30\nnoise_decay_episodes = 200\n",
     );
     let run = tmp.join("tuned");
-    let o = train(
+    train_ok(
         tmp,
         &cfg,
         &run,
         &["--preset", "tuned", "--episodes", "3000", "--seed", "2"],
     );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(config.contains("quorum = 2") && config.contains("capture_radius_m = 1.0"));
     let after = eval_success(&run);
@@ -204,11 +210,9 @@ fn trained_police_capture_far_more_often_than_untrained_ones() {
     );
     let eval = eval_success;
     let untrained = tmp.join("untrained");
-    let o = train(tmp, &cfg, &untrained, &["--episodes", "1", "--seed", "2"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    train_ok(tmp, &cfg, &untrained, &["--episodes", "1", "--seed", "2"]);
     let trained = tmp.join("trained");
-    let o = train(tmp, &cfg, &trained, &["--episodes", "500", "--seed", "2"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    train_ok(tmp, &cfg, &trained, &["--episodes", "500", "--seed", "2"]);
     let (before, after) = (eval(&untrained), eval(&trained));
     assert!(
         after >= before + 0.3,
@@ -223,21 +227,19 @@ fn same_seed_gives_identical_files_and_a_cut_run_resumes_byte_identical() {
     let cfg = write(tmp, "small.toml", SMALL);
     let common = ["--episodes", "8", "--checkpoint-every", "3", "--seed", "5"];
     let uncut = tmp.join("uncut");
-    let o = train(
+    train_ok(
         tmp,
         &cfg,
         &uncut,
         &[&common[..], &["--threads", "2"]].concat(),
     );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let again = tmp.join("again");
-    let o = train(
+    train_ok(
         tmp,
         &cfg,
         &again,
         &[&common[..], &["--threads", "1"]].concat(),
     );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_same_files(&uncut, &again);
     let progress = std::fs::read_to_string(uncut.join("progress.csv")).unwrap();
     assert!(
@@ -255,13 +257,12 @@ fn same_seed_gives_identical_files_and_a_cut_run_resumes_byte_identical() {
     // Cut after episode 5: the last checkpoint is at 3, so episodes 4 and 5 are on disk
     // but not in the checkpoint; resume must drop and redo them.
     let cut = tmp.join("cut");
-    let o = train(
+    let o = train_ok(
         tmp,
         &cfg,
         &cut,
         &[&common[..], &["--stop-after", "5"]].concat(),
     );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
     assert_eq!(
         std::fs::read_to_string(cut.join("episodes.csv"))
@@ -319,8 +320,7 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
     let cfg = write(tmp, "small.toml", SMALL);
     let common = ["--episodes", "40", "--checkpoint-every", "2", "--seed", "9"];
     let uncut = tmp.join("uncut");
-    let o = train(tmp, &cfg, &uncut, &common);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    train_ok(tmp, &cfg, &uncut, &common);
 
     let killed = tmp.join("killed");
     let mut child = Command::new(env!("CARGO_BIN_EXE_mixrl"))
@@ -364,7 +364,7 @@ fn damaged_checkpoints_are_rejected_and_nothing_is_overwritten() {
     let tmp = data.path();
     let cfg = write(tmp, "small.toml", SMALL);
     let run = tmp.join("run");
-    let o = train(
+    train_ok(
         tmp,
         &cfg,
         &run,
@@ -377,7 +377,6 @@ fn damaged_checkpoints_are_rejected_and_nothing_is_overwritten() {
             "3",
         ],
     );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let ck = run.join("checkpoints/ep00000002");
     let before = files(&run);
     let r = run.to_str().unwrap();
@@ -442,8 +441,7 @@ fn bad_training_requests_are_one_line_errors() {
     let o = train(tmp, &radius, &tmp.join("c"), &["--episodes", "2"]);
     assert_error(&o, &["radius.toml", "sim.capture_radius_m"]);
     let ok = write(tmp, "ok.toml", SMALL);
-    let o = train(tmp, &ok, &tmp.join("d"), &["--episodes", "1"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    train_ok(tmp, &ok, &tmp.join("d"), &["--episodes", "1"]);
     let o = train(tmp, &ok, &tmp.join("d"), &["--episodes", "1"]);
     assert_error(&o, &["already holds a run", "--resume"]);
     let o = train(tmp, &ok, &tmp.join("e"), &["--team", "p1,p9"]);
