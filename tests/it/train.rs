@@ -881,3 +881,75 @@ fn a_sweep_runs_as_a_job_array_on_a_real_slurm_when_one_answers() {
         .count();
     assert_eq!((evaluated, skipped), (4, 4), "{texts:?}");
 }
+
+#[test]
+fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sweep = tmp.path().join("tune");
+    let plan = |extra: &[&str]| {
+        let mut args = vec!["sweep", "plan", "--out", sweep.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        mixrl(&args)
+    };
+    let o = plan(&[
+        "--preset",
+        "tuned",
+        "--first-seed",
+        "101",
+        "--seeds",
+        "2",
+        "--conditions",
+        "mixrl_paper,maddpg_prior",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let manifest = std::fs::read_to_string(sweep.join("manifest.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = manifest
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert!(manifest.lines().next().unwrap().ends_with(",preset"));
+    let seeds: Vec<(&str, &str, &str)> = rows.iter().map(|r| (r[1], r[2], r[11])).collect();
+    assert_eq!(
+        seeds,
+        [
+            ("mixrl_paper", "101", "tuned"),
+            ("mixrl_paper", "102", "tuned"),
+            ("maddpg_prior", "101", "tuned"),
+            ("maddpg_prior", "102", "tuned")
+        ]
+    );
+    // mixrl_paper is a condition of the tuned preset only.
+    let o = plan(&["--conditions", "mixrl_paper"]);
+    assert_error(&o, &["--conditions", "'mixrl_paper'"]);
+    // A manifest written before presets (11 fields) is read as the paper preset.
+    let old = tmp.path().join("old.csv");
+    std::fs::write(
+        &old,
+        "index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir\n\
+         0,mixrl,1,3,3,risman_plaza,paper,learned,,,/nowhere/mixrl-s1\n",
+    )
+    .unwrap();
+    let o = mixrl(&[
+        "sweep",
+        "emit",
+        "shell",
+        "--manifest",
+        old.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    std::fs::write(
+        &old,
+        "index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir\n\
+         0,mixrl_paper,1,3,3,risman_plaza,paper,learned,,,/nowhere/mixrl-s1\n",
+    )
+    .unwrap();
+    let o = mixrl(&[
+        "sweep",
+        "emit",
+        "shell",
+        "--manifest",
+        old.to_str().unwrap(),
+    ]);
+    assert_error(&o, &["old.csv:2", "condition"]);
+}
