@@ -229,7 +229,8 @@ for (const a of R.agents) {{
   const t = document.createElementNS(NS, "title"); t.textContent = a.id + " (" + a.robot + ")";
   c.appendChild(t); g.appendChild(c); dots.push(c);
   const l = document.createElement("span");
-  l.innerHTML = '<i style="background:' + a.colour + '"></i>' + a.id + " " + a.robot;
+  const swatch = document.createElement("i"); swatch.style.background = a.colour;
+  l.appendChild(swatch); l.appendChild(document.createTextNode(a.id + " " + a.robot));
   document.getElementById("legend").appendChild(l);
 }}
 const slider = document.getElementById("t"), clock = document.getElementById("clock");

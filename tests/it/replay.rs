@@ -147,3 +147,38 @@ fn bad_replays_are_one_line_errors() {
     let o = mixrl(&["replay", bad.to_str().unwrap(), "--out", "x.txt"]);
     assert_error(&o, &["--out", ".svg or .html"]);
 }
+
+#[test]
+fn a_crafted_agent_id_stays_text_in_the_html_viewer() {
+    let tmp = tempfile::tempdir().unwrap();
+    let json = tmp.path().join("ep.json");
+    let o = mixrl(&[
+        "simulate",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "1",
+        "--record",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let evil = "<img src=x onerror=alert(1)></script><script>alert(2)</script>";
+    let text = std::fs::read_to_string(&json)
+        .unwrap()
+        .replace("\"police1\"", &serde_json::to_string(evil).unwrap());
+    assert!(text.contains("onerror"), "the id was replaced");
+    std::fs::write(&json, text).unwrap();
+    let html = tmp.path().join("ep.html");
+    let o = mixrl(&[
+        "replay",
+        json.to_str().unwrap(),
+        "--out",
+        html.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let page = std::fs::read_to_string(&html).unwrap();
+    // No markup is built from data, and the data cannot close its script element.
+    assert!(!page.contains("innerHTML"));
+    assert!(!page.contains("</script><script>alert"));
+    assert!(page.contains("createTextNode(a.id"));
+}
