@@ -102,6 +102,15 @@ pub(crate) struct ReportArgs {
 }
 
 pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
+    // One run given twice would count as two seeds.
+    let mut seen = Vec::new();
+    for d in &a.runs {
+        let c = std::fs::canonicalize(d).unwrap_or_else(|_| d.clone());
+        if seen.contains(&c) {
+            return Err(Error::request(format!("--runs: {} is listed twice", d.display())).into());
+        }
+        seen.push(c);
+    }
     let runs: Vec<RunData> = a
         .runs
         .iter()

@@ -201,6 +201,15 @@ fn read_manifest(path: &Path) -> anyhow::Result<Vec<Entry>> {
             run_dir: PathBuf::from(f[10]),
             preset,
         };
+        if e.episodes == 0 {
+            return Err(bad("episodes", "must be at least 1").into());
+        }
+        if e.eval_episodes == 0 {
+            return Err(bad("eval_episodes", "must be at least 1").into());
+        }
+        if !["learned", "scripted"].contains(&e.criminal.as_str()) {
+            return Err(bad("criminal", "must be learned or scripted").into());
+        }
         if e.index != k {
             return Err(bad(
                 "index",

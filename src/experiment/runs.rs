@@ -102,6 +102,19 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
     if r.episodes == 0 {
         return Err(Error::request("--episodes: must be at least 1"));
     }
+    // config.toml stores integers as TOML's signed 64-bit numbers.
+    for (k, v) in [
+        ("--episodes", r.episodes),
+        ("--seed", r.seed),
+        ("--checkpoint-every", r.checkpoint_every),
+    ] {
+        if v > i64::MAX as u64 {
+            return Err(Error::request(format!(
+                "{k}: {v} is above {} (config.toml stores 64-bit signed integers)",
+                i64::MAX
+            )));
+        }
+    }
     if r.checkpoint_every == 0 {
         return Err(Error::request("--checkpoint-every: must be at least 1"));
     }

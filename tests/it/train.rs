@@ -446,6 +446,27 @@ fn bad_training_requests_are_one_line_errors() {
     assert_error(&o, &["already holds a run", "--resume"]);
     let o = train(tmp, &ok, &tmp.join("e"), &["--team", "p1,p9"]);
     assert_error(&o, &["p9"]);
+    let o = train(
+        tmp,
+        &ok,
+        &tmp.join("f"),
+        &["--seed", "18446744073709551615"],
+    );
+    assert_error(&o, &["--seed", "9223372036854775807"]);
+    assert!(
+        !tmp.join("f").exists(),
+        "nothing written for a refused request"
+    );
+    let d = tmp.join("d");
+    let o = mixrl(&[
+        "report",
+        "--runs",
+        d.to_str().unwrap(),
+        d.to_str().unwrap(),
+        "--out",
+        tmp.join("rep").to_str().unwrap(),
+    ]);
+    assert_error(&o, &["--runs", "listed twice"]);
     let o = mixrl(&["eval", "--run", tmp.join("nowhere").to_str().unwrap()]);
     assert_error(&o, &["config.toml", "cannot read"]);
     let o = mixrl(&[
@@ -952,4 +973,28 @@ fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
         old.to_str().unwrap(),
     ]);
     assert_error(&o, &["old.csv:2", "condition"]);
+    for (row, field) in [
+        (
+            "0,mixrl,1,3,0,risman_plaza,paper,learned,,,/nowhere/mixrl-s1",
+            "eval_episodes",
+        ),
+        (
+            "0,mixrl,1,3,3,risman_plaza,paper,nobody,,,/nowhere/mixrl-s1",
+            "criminal",
+        ),
+    ] {
+        std::fs::write(
+            &old,
+            format!("index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir\n{row}\n"),
+        )
+        .unwrap();
+        let o = mixrl(&[
+            "sweep",
+            "emit",
+            "shell",
+            "--manifest",
+            old.to_str().unwrap(),
+        ]);
+        assert_error(&o, &["old.csv:2", field]);
+    }
 }
