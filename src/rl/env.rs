@@ -310,28 +310,25 @@ impl TrainEnv {
             .collect()
     }
 
-    /// The simulator's acceleration commands for `actions` under the action mode.
-    fn commands(&self, actions: &[[f64; 2]]) -> Vec<[f64; 2]> {
-        match self.learn.action {
-            ActionMode::Acceleration => actions.to_vec(),
-            ActionMode::Velocity => actions
-                .iter()
-                .enumerate()
-                .map(|(i, a)| {
-                    let ag = &self.episode.agents()[i];
-                    let vmax = self.arena.capability_at(ag.robot, ag.pos).v_max;
-                    let a = a.map(|x| {
-                        if x.is_finite() {
-                            x.clamp(-1.0, 1.0)
-                        } else {
-                            0.0
-                        }
-                    });
-                    let n = (a[0] * a[0] + a[1] * a[1]).sqrt().max(1.0);
-                    steer(&self.episode, i, [a[0] / n * vmax, a[1] / n * vmax])
-                })
-                .collect(),
-        }
+    /// The simulator's acceleration commands for velocity actions `actions`.
+    fn velocity_commands(&self, actions: &[[f64; 2]]) -> Vec<[f64; 2]> {
+        actions
+            .iter()
+            .enumerate()
+            .map(|(i, a)| {
+                let ag = &self.episode.agents()[i];
+                let vmax = self.arena.capability_at(ag.robot, ag.pos).v_max;
+                let a = a.map(|x| {
+                    if x.is_finite() {
+                        x.clamp(-1.0, 1.0)
+                    } else {
+                        0.0
+                    }
+                });
+                let n = (a[0] * a[0] + a[1] * a[1]).sqrt().max(1.0);
+                steer(&self.episode, i, [a[0] / n * vmax, a[1] / n * vmax])
+            })
+            .collect()
     }
 
     /// Hold `actions` for one control period (`action_repeat` simulator steps, fewer if
@@ -345,8 +342,14 @@ impl TrainEnv {
             if self.episode.status() != Status::Running {
                 break;
             }
-            let cmd = self.commands(actions);
-            let r = self.episode.step(&cmd);
+            let r = match self.learn.action {
+                // Acceleration commands go to the simulator as they are (no copy per step).
+                ActionMode::Acceleration => self.episode.step(actions),
+                ActionMode::Velocity => {
+                    let cmd = self.velocity_commands(actions);
+                    self.episode.step(&cmd)
+                }
+            };
             for (i, x) in r.iter().enumerate() {
                 rewards[i] += self.spec.per_step(&self.learn, i, x);
             }

@@ -5,10 +5,9 @@ use std::process::Command;
 
 use crate::util::{assert_error, mixrl, stderr};
 
-#[test]
-fn replay_writes_an_animated_svg_and_an_html_page_that_loads_in_chromium() {
-    let tmp = tempfile::tempdir().unwrap();
-    let json = tmp.path().join("ep.json");
+/// `simulate --record` of one scripted episode into `dir`/ep.json.
+fn record_episode(dir: &std::path::Path) -> std::path::PathBuf {
+    let json = dir.join("ep.json");
     let o = mixrl(&[
         "simulate",
         "--team",
@@ -19,6 +18,13 @@ fn replay_writes_an_animated_svg_and_an_html_page_that_loads_in_chromium() {
         json.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    json
+}
+
+#[test]
+fn replay_writes_an_animated_svg_and_an_html_page_that_loads_in_chromium() {
+    let tmp = tempfile::tempdir().unwrap();
+    let json = record_episode(tmp.path());
     let svg = tmp.path().join("ep.svg");
     let o = mixrl(&[
         "replay",
@@ -151,17 +157,7 @@ fn bad_replays_are_one_line_errors() {
 #[test]
 fn a_crafted_agent_id_stays_text_in_the_html_viewer() {
     let tmp = tempfile::tempdir().unwrap();
-    let json = tmp.path().join("ep.json");
-    let o = mixrl(&[
-        "simulate",
-        "--team",
-        "police1,police2",
-        "--episodes",
-        "1",
-        "--record",
-        json.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let json = record_episode(tmp.path());
     let evil = "<img src=x onerror=alert(1)></script><script>alert(2)</script>";
     let text = std::fs::read_to_string(&json)
         .unwrap()

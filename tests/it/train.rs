@@ -945,35 +945,27 @@ fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
     assert_error(&o, &["--conditions", "'mixrl_paper'"]);
     // A manifest written before presets (11 fields) is read as the paper preset.
     let old = tmp.path().join("old.csv");
-    std::fs::write(
-        &old,
-        "index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir\n\
-         0,mixrl,1,3,3,risman_plaza,paper,learned,,,/nowhere/mixrl-s1\n",
-    )
-    .unwrap();
-    let o = mixrl(&[
-        "sweep",
-        "emit",
-        "shell",
-        "--manifest",
-        old.to_str().unwrap(),
-    ]);
+    let emit_old = |row: &str| {
+        std::fs::write(
+            &old,
+            format!("index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir\n{row}\n"),
+        )
+        .unwrap();
+        mixrl(&[
+            "sweep",
+            "emit",
+            "shell",
+            "--manifest",
+            old.to_str().unwrap(),
+        ])
+    };
+    let o = emit_old("0,mixrl,1,3,3,risman_plaza,paper,learned,,,/nowhere/mixrl-s1");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    std::fs::write(
-        &old,
-        "index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir\n\
-         0,mixrl_paper,1,3,3,risman_plaza,paper,learned,,,/nowhere/mixrl-s1\n",
-    )
-    .unwrap();
-    let o = mixrl(&[
-        "sweep",
-        "emit",
-        "shell",
-        "--manifest",
-        old.to_str().unwrap(),
-    ]);
-    assert_error(&o, &["old.csv:2", "condition"]);
     for (row, field) in [
+        (
+            "0,mixrl_paper,1,3,3,risman_plaza,paper,learned,,,/nowhere/mixrl-s1",
+            "condition",
+        ),
         (
             "0,mixrl,1,3,0,risman_plaza,paper,learned,,,/nowhere/mixrl-s1",
             "eval_episodes",
@@ -983,18 +975,6 @@ fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
             "criminal",
         ),
     ] {
-        std::fs::write(
-            &old,
-            format!("index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir\n{row}\n"),
-        )
-        .unwrap();
-        let o = mixrl(&[
-            "sweep",
-            "emit",
-            "shell",
-            "--manifest",
-            old.to_str().unwrap(),
-        ]);
-        assert_error(&o, &["old.csv:2", field]);
+        assert_error(&emit_old(row), &["old.csv:2", field]);
     }
 }
