@@ -39,7 +39,7 @@ pub(crate) struct ReproduceArgs {
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Training preset of every run (as `train --preset`)
-    #[arg(long, value_enum, default_value = "paper")]
+    #[arg(long, value_enum, default_value = "tuned")]
     preset: PresetArg,
     /// Only these of the preset's conditions (comma-separated) [default: all]; to run the experiment in parts
     #[arg(long, value_delimiter = ',', value_name = "NAME,..")]

@@ -51,7 +51,7 @@ struct PlanArgs {
     #[arg(long, default_value_t = 1)]
     first_seed: u64,
     /// Training preset of every run (as `train --preset`)
-    #[arg(long, value_enum, default_value = "paper")]
+    #[arg(long, value_enum, default_value = "tuned")]
     preset: PresetArg,
     /// Conditions: mixrl (proficiency on), maddpg (off), mixrl_prior (on, optimizer prior)
     #[arg(

@@ -58,7 +58,7 @@ pub(crate) struct TrainArgs {
     #[arg(long, value_name = "FILE")]
     pub(crate) config: Option<PathBuf>,
     /// Named training values to start from: `paper` (the formulas as written, openai/maddpg's hyper-parameters) or `tuned` (chosen by measurement; docs/training.md)
-    #[arg(long, value_enum, default_value = "paper")]
+    #[arg(long, value_enum, default_value = "tuned")]
     pub(crate) preset: PresetArg,
     /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.9 GB on the plaza task)
     #[arg(long, default_value_t = DEFAULT_CHECKPOINT_EVERY, value_name = "N")]

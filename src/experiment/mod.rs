@@ -12,6 +12,7 @@ mod validate;
 
 pub use reproduce::{
     reproduce, select_conditions, write_report, ReproduceRequest, PAPER, QUICK_CONFIG,
+    QUICK_TUNED_CONFIG,
 };
 pub use runs::{
     evaluate_run, outcome_stats, run_config, summarize, train_run, EvalSummary, OutcomeStats,

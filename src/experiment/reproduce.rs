@@ -29,6 +29,11 @@ pub const PAPER: [(&str, &str, &str); 2] =
 /// The training config of `--quick`: small networks and batches, frequent updates.
 pub const QUICK_CONFIG: &str = "# mixrl reproduce --quick: a first look, not the paper's settings\n[maddpg]\nbatch_size = 256\nwarmup = 2048\nupdate_every = 20\nhidden = 32\nbuffer_size = 100000\n";
 
+/// The quick look's config under the tuned preset: [`QUICK_CONFIG`] with the curriculum
+/// shrunk to the 300-episode budget (demonstrations, the scripted-criminal phase and the
+/// noise schedule at a tenth and a fiftieth of the tuned preset's).
+pub const QUICK_TUNED_CONFIG: &str = "# mixrl reproduce --quick --preset tuned: a first look, not the tuned settings\n[maddpg]\nbatch_size = 256\nwarmup = 2048\nupdate_every = 20\nhidden = 32\nbuffer_size = 100000\n[learn]\ndemo_episodes = 100\nscripted_criminal_episodes = 200\nnoise_decay_episodes = 100\n";
+
 /// The options of `mixrl reproduce`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReproduceRequest {
@@ -117,7 +122,11 @@ pub fn reproduce(
         (Some(p), _) => Some(p.clone()),
         (None, true) => {
             let p = r.out.join("quick.toml");
-            write_atomic(&p, QUICK_CONFIG.as_bytes())?;
+            let text = match r.preset {
+                Preset::Paper => QUICK_CONFIG,
+                Preset::Tuned => QUICK_TUNED_CONFIG,
+            };
+            write_atomic(&p, text.as_bytes())?;
             Some(p)
         }
         (None, false) => None,

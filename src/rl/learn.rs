@@ -55,6 +55,12 @@ pub struct LearnConfig {
     /// Police observations carry the team's last sighting of the criminal (relative
     /// position at two scales, velocity, age), as the scripted police use. Default false.
     pub share_sightings: bool,
+    /// The centralised critics see the full state whatever the actors see: with a scripted
+    /// criminal (no criminal actor) its own observation (position, velocity, terrain,
+    /// what it sees) joins every critic's input. With a learned criminal its observation
+    /// is there already (every observation starts with the robot's absolute position and
+    /// velocity), so this changes nothing. Default false.
+    pub critic_state: bool,
     /// Exploration noise at the end of the schedule (linear from `maddpg.noise_std` over
     /// `noise_decay_episodes`). Default 0.1 (with `noise_decay_episodes` 0: constant).
     pub noise_final: f64,
@@ -83,6 +89,7 @@ impl Default for LearnConfig {
             quorum_weight: 0.1,
             action: ActionMode::Acceleration,
             share_sightings: false,
+            critic_state: false,
             noise_final: 0.1,
             noise_decay_episodes: 0,
             demo_episodes: 0,

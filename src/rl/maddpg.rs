@@ -55,6 +55,9 @@ struct Work {
 pub struct Maddpg {
     /// Agents.
     pub agents: usize,
+    /// Observation slots the critics see (agents, or more: the observations of robots
+    /// without an actor, such as a scripted criminal, stored after the agents').
+    pub observed: usize,
     /// Observation length per agent.
     pub obs_len: usize,
     /// Action length per agent.
@@ -117,7 +120,22 @@ impl Maddpg {
         cfg: &MaddpgConfig,
         rng: &mut ChaCha8Rng,
     ) -> Self {
-        let joint = agents * (obs_len + act_len);
+        Self::with_observed(agents, agents, obs_len, act_len, cfg, rng)
+    }
+
+    /// As [`Maddpg::new`], with critics that see `observed` ≥ `agents` observation slots:
+    /// every agent's, then those of robots without an actor (a scripted criminal), so that
+    /// the centralised critic sees the full state whatever the actors see.
+    pub fn with_observed(
+        agents: usize,
+        observed: usize,
+        obs_len: usize,
+        act_len: usize,
+        cfg: &MaddpgConfig,
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
+        assert!(observed >= agents, "the critics see at least every agent");
+        let joint = observed * obs_len + agents * act_len;
         let actor = Mlp::new(
             agents,
             MlpShape {
@@ -139,6 +157,7 @@ impl Maddpg {
         );
         Self {
             agents,
+            observed,
             obs_len,
             act_len,
             actor_opt: Adam::new(actor.params.len(), cfg.lr, cfg.grad_clip),
@@ -160,10 +179,15 @@ impl Maddpg {
     }
 
     fn joint_len(&self) -> usize {
-        self.agents * (self.obs_len + self.act_len)
+        self.obs_row() + self.agents * self.act_len
     }
 
-    /// Rows [obs of every agent, actions of every agent] into `dst`.
+    /// Width of one replay row of observations (every observed slot).
+    fn obs_row(&self) -> usize {
+        self.observed * self.obs_len
+    }
+
+    /// Rows [every observed slot's obs, actions of every agent] into `dst`.
     fn fill_joint(dst: &mut Vec<f32>, n: usize, obs: &[f32], act: &[f32], ao: usize, au: usize) {
         dst.clear();
         for r in 0..n {
@@ -172,9 +196,9 @@ impl Maddpg {
         }
     }
 
-    /// Agent j's observation rows inside a [n × agents·obs_len] block.
+    /// Agent j's observation rows inside a [n × observed·obs_len] block.
     fn obs_view<'a>(&self, obs: &'a [f32], n: usize, j: usize) -> View<'a> {
-        let ao = self.agents * self.obs_len;
+        let ao = self.obs_row();
         View::rows(&obs[j * self.obs_len..], n, self.obs_len, ao)
     }
 
@@ -227,11 +251,7 @@ impl Maddpg {
     pub fn td_target(&mut self, b: &Batch, noise: Option<&[f32]>) -> Vec<f32> {
         let n = b.len;
         let na = self.smoothed_target_actions(&b.next_obs, n, noise);
-        let (ao, au, jl) = (
-            self.agents * self.obs_len,
-            self.agents * self.act_len,
-            self.joint_len(),
-        );
+        let (ao, au, jl) = (self.obs_row(), self.agents * self.act_len, self.joint_len());
         let mut s_next = Vec::new();
         Self::fill_joint(&mut s_next, n, &b.next_obs, &na, ao, au);
         let mut out = Vec::with_capacity(self.agents * n);
@@ -265,11 +285,7 @@ impl Maddpg {
     /// Q_i(s, a) of the current critics on the batch's own actions, [agents × n].
     pub fn q_values(&self, b: &Batch) -> Vec<f32> {
         let n = b.len;
-        let (ao, au, jl) = (
-            self.agents * self.obs_len,
-            self.agents * self.act_len,
-            self.joint_len(),
-        );
+        let (ao, au, jl) = (self.obs_row(), self.agents * self.act_len, self.joint_len());
         let mut s = Vec::new();
         Self::fill_joint(&mut s, n, &b.obs, &b.act, ao, au);
         let mut act = Activations::default();
@@ -302,7 +318,7 @@ impl Maddpg {
     ) -> UpdateStats {
         let n = b.len;
         let (a, o, u) = (self.agents, self.obs_len, self.act_len);
-        let (ao, au, jl) = (a * o, a * u, self.joint_len());
+        let (ao, au, jl) = (self.obs_row(), a * u, self.joint_len());
         let na = self.smoothed_target_actions(&b.next_obs, n, noise);
         let mut s = std::mem::take(&mut self.s);
         let mut s_next = std::mem::take(&mut self.s_next);

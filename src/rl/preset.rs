@@ -58,6 +58,7 @@ impl Preset {
                     position: Shaping::Potential,
                     action: ActionMode::Velocity,
                     share_sightings: true,
+                    critic_state: true,
                     noise_final: 0.05,
                     noise_decay_episodes: 5000,
                     demo_episodes: 1000,

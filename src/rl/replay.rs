@@ -43,6 +43,7 @@ pub struct Batch {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayBuffer {
     agents: usize,
+    observed: usize,
     obs_len: usize,
     act_len: usize,
     capacity: usize,
@@ -58,9 +59,23 @@ pub struct ReplayBuffer {
 impl ReplayBuffer {
     /// An empty buffer for `agents` agents with observations of `obs_len` and actions of `act_len`.
     pub fn new(agents: usize, obs_len: usize, act_len: usize, capacity: usize) -> Self {
+        Self::with_observed(agents, agents, obs_len, act_len, capacity)
+    }
+
+    /// As [`ReplayBuffer::new`], with `observed` ≥ `agents` observation slots per row
+    /// (the agents', then those of robots without an actor, for the critics).
+    pub fn with_observed(
+        agents: usize,
+        observed: usize,
+        obs_len: usize,
+        act_len: usize,
+        capacity: usize,
+    ) -> Self {
         assert!(capacity > 0, "capacity must be positive");
+        assert!(observed >= agents, "every agent is observed");
         Self {
             agents,
+            observed,
             obs_len,
             act_len,
             capacity,
@@ -94,10 +109,14 @@ impl ReplayBuffer {
 
     /// Add a transition, overwriting the oldest when full.
     pub fn push(&mut self, t: &Transition) {
-        assert_eq!(t.obs.len(), self.agents * self.obs_len, "observation width");
+        assert_eq!(
+            t.obs.len(),
+            self.observed * self.obs_len,
+            "observation width"
+        );
         assert_eq!(
             t.next_obs.len(),
-            self.agents * self.obs_len,
+            self.observed * self.obs_len,
             "next observation width"
         );
         assert_eq!(t.act.len(), self.agents * self.act_len, "action width");
@@ -129,7 +148,7 @@ impl ReplayBuffer {
     /// The filled rows of each field, in slot order: observations, actions, rewards,
     /// next observations, not-done flags (for checkpoints).
     pub fn fields(&self) -> [(&'static str, &[f32], usize); 5] {
-        let (wo, wa) = (self.agents * self.obs_len, self.agents * self.act_len);
+        let (wo, wa) = (self.observed * self.obs_len, self.agents * self.act_len);
         let n = self.len;
         [
             ("replay.obs", &self.obs[..n * wo], wo),
@@ -175,7 +194,7 @@ impl ReplayBuffer {
     pub fn sample(&self, n: usize, rng: &mut ChaCha8Rng, out: &mut Batch) {
         assert!(!self.is_empty(), "sampling an empty buffer");
         let (wo, wa, wr) = (
-            self.agents * self.obs_len,
+            self.observed * self.obs_len,
             self.agents * self.act_len,
             self.agents,
         );

@@ -105,9 +105,15 @@ impl Trainer {
             CriminalMode::Learned => env.n_agents(),
             CriminalMode::Scripted => env.n_agents() - 1,
         };
+        let observed = if learn.critic_state {
+            env.n_agents()
+        } else {
+            agents
+        };
         let obs_len = env.obs_len();
-        let model = Maddpg::new(agents, obs_len, 2, &cfg, &mut stream(run_seed, 1));
-        let replay = ReplayBuffer::new(agents, obs_len, 2, cfg.buffer_size);
+        let model =
+            Maddpg::with_observed(agents, observed, obs_len, 2, &cfg, &mut stream(run_seed, 1));
+        let replay = ReplayBuffer::with_observed(agents, observed, obs_len, 2, cfg.buffer_size);
         Self {
             model,
             replay,
@@ -133,6 +139,7 @@ impl Trainer {
         self.env.reset(seed);
         let n_all = self.env.n_agents();
         let learned = self.model.agents;
+        let observed = self.model.observed;
         let len = self.env.obs_len();
         let mut obs = vec![0f32; n_all * len];
         let mut next = vec![0f32; n_all * len];
@@ -188,10 +195,10 @@ impl Trainer {
             criminal_reward += out.rewards[n_all - 1];
             act.truncate(learned * 2);
             self.replay.push(&Transition {
-                obs: &obs[..learned * len],
+                obs: &obs[..observed * len],
                 act: &act,
                 rew: &rew,
-                next_obs: &next[..learned * len],
+                next_obs: &next[..observed * len],
                 terminated: out.terminated,
             });
             if self.steps.is_multiple_of(self.cfg.update_every as u64)
@@ -240,6 +247,10 @@ mod tests {
     use crate::sim::SimConfig;
 
     fn trainer(seed: u64) -> Trainer {
+        trainer_with(seed, CriminalMode::Scripted, LearnConfig::default())
+    }
+
+    fn trainer_with(seed: u64, mode: CriminalMode, learn: LearnConfig) -> Trainer {
         let data = crate::db::DataDir::resolve(Some(
             &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data"),
         ))
@@ -270,11 +281,53 @@ mod tests {
             arena,
             team,
             RewardSpec::plain(2, true),
-            CriminalMode::Scripted,
+            mode,
             cfg,
-            LearnConfig::default(),
+            learn,
             seed,
         )
+    }
+
+    #[test]
+    fn the_critic_sees_the_scripted_criminals_observation_with_critic_state() {
+        let full = LearnConfig {
+            critic_state: true,
+            ..LearnConfig::default()
+        };
+        let mut t = trainer_with(3, CriminalMode::Scripted, full.clone());
+        let o = t.env.obs_len();
+        // Two police actors; three observation slots for the critics.
+        assert_eq!((t.model.agents, t.model.observed), (2, 3));
+        assert_eq!(t.model.actor.shape.inp, o);
+        assert_eq!(t.model.critic.shape.inp, 3 * o + 2 * 2);
+        let mut start = vec![0f32; 3 * o];
+        t.env.observe(&mut start);
+        t.episode();
+        // The first transition holds every robot's observation at the start, the
+        // criminal's (its absolute position first) last.
+        let first = &t.replay.fields()[0].1[..3 * o];
+        assert_eq!(first, &start[..]);
+        assert!(first[2 * o..].iter().any(|&x| x != 0.0));
+        // Without it the critics see the police only.
+        let plain = trainer_with(3, CriminalMode::Scripted, LearnConfig::default());
+        assert_eq!(plain.model.observed, 2);
+        assert_eq!(plain.model.critic.shape.inp, 2 * o + 2 * 2);
+        // With a learned criminal its observation is in the critics' input already:
+        // the option changes nothing.
+        let run = |learn: LearnConfig| {
+            let mut t = trainer_with(4, CriminalMode::Learned, learn);
+            let recs: Vec<EpisodeRecord> = (0..8).map(|_| t.episode()).collect();
+            (
+                t.model.observed,
+                recs,
+                t.pending_updates.clone(),
+                t.model.critic.params.clone(),
+            )
+        };
+        let (a, b) = (run(full), run(LearnConfig::default()));
+        assert_eq!(a.0, 3);
+        assert!(!a.2.is_empty(), "some updates happened");
+        assert_eq!(a, b);
     }
 
     #[test]

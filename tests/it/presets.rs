@@ -56,7 +56,7 @@ fn check(out: &Path, name: &str) {
 fn the_paper_preset_reproduces_the_runs_made_before_presets() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    train(&a, &["--seed", "3"]);
+    train(&a, &["--seed", "3", "--preset", "paper"]);
     check(&a, "learned");
     let b = dir.path().join("b");
     train(

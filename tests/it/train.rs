@@ -95,8 +95,12 @@ fn train_ok(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process
     o
 }
 
+/// `mixrl train` on the tiny yard under the paper preset, unless `extra` names another.
 fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = train_args(data, cfg, out);
+    if !extra.contains(&"--preset") {
+        args.extend(["--preset", "paper"].map(String::from));
+    }
     args.extend(extra.iter().map(|s| s.to_string()));
     mixrl(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
@@ -318,7 +322,16 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
     let data = tiny_data();
     let tmp = data.path();
     let cfg = write(tmp, "small.toml", SMALL);
-    let common = ["--episodes", "40", "--checkpoint-every", "2", "--seed", "9"];
+    let common = [
+        "--episodes",
+        "40",
+        "--checkpoint-every",
+        "2",
+        "--seed",
+        "9",
+        "--preset",
+        "paper",
+    ];
     let uncut = tmp.join("uncut");
     train_ok(tmp, &cfg, &uncut, &common);
 
@@ -488,6 +501,8 @@ fn compare_finds_the_optimizers_team_when_it_alone_pursues_and_not_otherwise() {
     let data_dir = tmp.join("data");
     let o = mixrl(&[
         "train",
+        "--preset",
+        "paper",
         "--data-dir",
         data_dir.to_str().unwrap(),
         "--map",
@@ -551,6 +566,8 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     let o = mixrl(&[
         "reproduce",
         "--quick",
+        "--preset",
+        "paper",
         "--png",
         "--out",
         out.to_str().unwrap(),
@@ -612,7 +629,14 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     let episodes_all = std::fs::read_to_string(out.join("episodes_all.csv")).unwrap();
     assert_eq!(episodes_all.lines().count(), 1 + 6 * 300);
     // Rerunning skips the finished runs and gives the same results.
-    let again = mixrl(&["reproduce", "--quick", "--out", out.to_str().unwrap()]);
+    let again = mixrl(&[
+        "reproduce",
+        "--quick",
+        "--preset",
+        "paper",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(again.status.code(), Some(0), "{}", stderr(&again));
     assert!(
         stderr(&again).contains("0 episodes this session"),
@@ -735,6 +759,8 @@ fn plan_tiny_sweep(tmp: &Path) -> (PathBuf, PathBuf) {
     let o = mixrl(&[
         "sweep",
         "plan",
+        "--preset",
+        "paper",
         "--out",
         sweep.to_str().unwrap(),
         "--seeds",
@@ -941,7 +967,7 @@ fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
         ]
     );
     // mixrl_paper is a condition of the tuned preset only.
-    let o = plan(&["--conditions", "mixrl_paper"]);
+    let o = plan(&["--preset", "paper", "--conditions", "mixrl_paper"]);
     assert_error(&o, &["--conditions", "'mixrl_paper'"]);
     // A manifest written before presets (11 fields) is read as the paper preset.
     let old = tmp.path().join("old.csv");
