@@ -5,6 +5,7 @@ mod bad_input;
 mod calibrate;
 mod cli;
 mod gen;
+mod goldens;
 mod layering;
 mod plan;
 mod presets;
