@@ -14,7 +14,8 @@ use crate::sim::SimConfig;
 #[serde(rename_all = "lowercase")]
 pub enum Preset {
     /// The paper's formulas as written and openai/maddpg's hyper-parameters: the runs of
-    /// docs/reproduce, value for value.
+    /// docs/reproduce, value for value. The `Default` only for reading a `config.toml`
+    /// written before presets existed (no `[run] preset`); the CLI's default is `Tuned`.
     #[default]
     Paper,
     /// Chosen by measurement on tuning seeds (docs/training.md): MATD3, 1,000 episodes

@@ -388,6 +388,47 @@ pub struct Run {
     pub trainer: Trainer,
     episodes_csv: BufWriter<File>,
     progress_csv: BufWriter<File>,
+    /// The run directory's exclusive lock, held for the run's life (the kernel releases
+    /// it when the process ends, even on SIGKILL).
+    _lock: File,
+}
+
+/// The lock file of a run directory.
+pub const LOCK_FILE: &str = "lock";
+
+/// Take `dir`'s exclusive writer lock (creating `dir/lock`), or fail at once naming the
+/// process that holds it. The lock file holds the holder's process id.
+pub fn lock_run_dir(dir: &Path) -> Result<File> {
+    let path = dir.join(LOCK_FILE);
+    let mut f = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(io_write(&path))?;
+    match f.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            let holder = holder.trim();
+            return Err(Error::request(format!(
+                "{}: another mixrl process is writing this run{} (it holds {}); wait for it or stop it",
+                dir.display(),
+                if holder.is_empty() {
+                    String::new()
+                } else {
+                    format!(", pid {holder}")
+                },
+                path.display()
+            )));
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(io_write(&path)(e)),
+    }
+    f.set_len(0).map_err(io_write(&path))?;
+    writeln!(f, "{}", std::process::id()).map_err(io_write(&path))?;
+    f.flush().map_err(io_write(&path))?;
+    Ok(f)
 }
 
 fn io_write(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
@@ -438,6 +479,13 @@ impl Run {
             )));
         }
         std::fs::create_dir_all(dir.join("checkpoints")).map_err(io_write(dir))?;
+        let lock = lock_run_dir(dir)?;
+        if cfg_path.exists() {
+            return Err(Error::request(format!(
+                "{}: another process created a run here just now",
+                dir.display()
+            )));
+        }
         let built = config.build(&cfg_path)?;
         let trainer = Self::new_trainer(&config, built);
         write_atomic(&dir.join(EPISODES_CSV), EPISODES_HEADER.as_bytes())?;
@@ -450,6 +498,7 @@ impl Run {
             progress_csv: open_append(&dir.join(PROGRESS_CSV))?,
             config,
             trainer,
+            _lock: lock,
         })
     }
 
@@ -459,6 +508,7 @@ impl Run {
     pub fn resume(dir: &Path) -> Result<Self> {
         let cfg_path = dir.join("config.toml");
         let config = RunConfig::load(&cfg_path)?;
+        let lock = lock_run_dir(dir)?;
         let built = config.build(&cfg_path)?;
         let mut trainer = Self::new_trainer(&config, built);
         let root = dir.join("checkpoints");
@@ -513,6 +563,7 @@ impl Run {
             progress_csv: open_append(&dir.join(PROGRESS_CSV))?,
             config,
             trainer,
+            _lock: lock,
         })
     }
 

@@ -105,14 +105,15 @@ fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::O
     mixrl(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
 
-/// Every file under `dir` by relative path, with its bytes.
+/// Every file under `dir` by relative path, with its bytes (but the run's lock file,
+/// which holds the writer's process id).
 fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     fn walk(base: &Path, d: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
         for e in std::fs::read_dir(d).unwrap() {
             let p = e.unwrap().path();
             if p.is_dir() {
                 walk(base, &p, out);
-            } else {
+            } else if p.file_name() != Some(std::ffi::OsStr::new("lock")) {
                 let rel = p.strip_prefix(base).unwrap().display().to_string();
                 out.insert(rel, std::fs::read(&p).unwrap());
             }
@@ -369,6 +370,59 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
         }
     }
     assert_same_files(&uncut, &killed);
+}
+
+#[test]
+fn a_second_writer_on_a_run_directory_fails_at_once_and_changes_nothing() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let run = tmp.join("run");
+    train_ok(
+        tmp,
+        &cfg,
+        &run,
+        &["--episodes", "6", "--checkpoint-every", "3"],
+    );
+    // Another process (this test) holds the lock: resume fails at once, nothing changes.
+    let before = files(&run);
+    {
+        let mut held = std::fs::OpenOptions::new()
+            .write(true)
+            .open(run.join("lock"))
+            .unwrap();
+        held.try_lock().unwrap();
+        held.set_len(0).unwrap();
+        std::io::Write::write_all(&mut held, b"4242\n").unwrap();
+        let o = mixrl(&["train", "--resume", run.to_str().unwrap()]);
+        assert_error(&o, &["another mixrl process", "pid 4242", "lock"]);
+        assert_eq!(files(&run), before, "a refused resume changed the run");
+    }
+    // The lock dies with its holder.
+    let o = mixrl(&["train", "--resume", run.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+
+    // Two real processes: the second fails naming the first, which is still running.
+    let long = tmp.join("long");
+    let mut first = Command::new(env!("CARGO_BIN_EXE_mixrl"))
+        .args(train_args(tmp, &cfg, &long))
+        .args(["--preset", "paper", "--episodes", "1000000"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !long.join("episodes.csv").exists() {
+        assert!(t0.elapsed().as_secs() < 60, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let second = mixrl(&["train", "--resume", long.to_str().unwrap()]);
+    assert!(first.try_wait().unwrap().is_none(), "the first run ended");
+    first.kill().unwrap();
+    first.wait().unwrap();
+    assert_error(
+        &second,
+        &["another mixrl process", &format!("pid {}", first.id())],
+    );
 }
 
 #[test]
