@@ -333,6 +333,7 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
             config: (!e.config.is_empty()).then(|| PathBuf::from(&e.config)),
             preset: e.preset.into(),
             checkpoint_every: checkpoint_every_for(e.episodes, SWEEP_CHECKPOINTS),
+            keep_replay: false,
         })?;
         for n in &prepared.notes {
             eprintln!("mixrl: note: {n}");

@@ -25,7 +25,7 @@ use crate::sim::Status;
 #[derive(Debug, Args)]
 pub(crate) struct TrainArgs {
     /// Continue the killed or unfinished run in DIR from its last checkpoint (every other option comes from DIR/config.toml)
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "preset", "out", "checkpoint_every", "area"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "preset", "out", "checkpoint_every", "area", "keep_replay"])]
     pub(crate) resume: Option<PathBuf>,
     /// Map: a bundled name or a path
     #[arg(long, default_value = "risman_plaza")]
@@ -72,6 +72,11 @@ pub(crate) struct TrainArgs {
     /// Data directory with capabilities/, maps/, fleets/ [default: ./data, else the source tree's data/]
     #[arg(long, value_name = "DIR")]
     pub(crate) data_dir: Option<PathBuf>,
+    /// Keep the replay buffer in the final checkpoint (up to 1.9 GB on the plaza task), so
+    /// that the run can later be extended exactly; by default a finished run keeps its
+    /// weights and counters only
+    #[arg(long)]
+    pub(crate) keep_replay: bool,
     /// Stop after this many episodes of the run as if killed (for tests of --resume)
     #[arg(long, hide = true)]
     pub(crate) stop_after: Option<u64>,
@@ -94,6 +99,7 @@ impl TrainArgs {
             config: self.config.clone(),
             preset: self.preset.into(),
             checkpoint_every: self.checkpoint_every,
+            keep_replay: self.keep_replay,
         }
     }
 }

@@ -153,6 +153,7 @@ pub fn reproduce(
                     config: config.clone(),
                     preset: r.preset,
                     checkpoint_every: checkpoint_every_for(episodes, REPRODUCE_CHECKPOINTS),
+                    keep_replay: false,
                 })?;
                 for n in &prepared.notes {
                     progress(&format!("mixrl: note: {n}"));

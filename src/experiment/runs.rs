@@ -44,6 +44,8 @@ pub struct RunRequest {
     pub preset: Preset,
     /// Checkpoint interval, episodes.
     pub checkpoint_every: u64,
+    /// Keep the replay buffer in the final checkpoint.
+    pub keep_replay: bool,
 }
 
 /// A run configuration and the notes its making produced (for the user, not errors).
@@ -154,6 +156,7 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
                 criminal: r.criminal,
                 checkpoint_every: r.checkpoint_every,
                 preset: r.preset,
+                keep_replay: r.keep_replay,
             },
             sim,
             maddpg: file.maddpg,

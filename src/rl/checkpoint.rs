@@ -150,9 +150,16 @@ fn shape_info(t: &Trainer) -> String {
 }
 
 /// Write a checkpoint of `t` under `root` (the run's `checkpoints/`), with the run's CSV
-/// byte lengths; returns its directory. Older checkpoints are removed once `latest`
+/// byte lengths, and its replay buffer when `with_replay` (a checkpoint without one has
+/// no `replay.safetensors` and no hash for it: it serves evaluation, and a resume only of
+/// a finished run); returns its directory. Older checkpoints are removed once `latest`
 /// names the new one.
-pub fn save(t: &Trainer, root: &Path, csv_bytes: BTreeMap<String, u64>) -> Result<PathBuf> {
+pub fn save(
+    t: &Trainer,
+    root: &Path,
+    csv_bytes: BTreeMap<String, u64>,
+    with_replay: bool,
+) -> Result<PathBuf> {
     let name = format!("ep{:08}", t.episodes);
     let dir = root.join(&name);
     std::fs::create_dir_all(&dir).map_err(|source| Error::Write {
@@ -168,11 +175,17 @@ pub fn save(t: &Trainer, root: &Path, csv_bytes: BTreeMap<String, u64>) -> Resul
         .into_iter()
         .map(|(n, d, w)| (n, d, vec![len, w]))
         .collect();
-    let replay = serialize(replay_t, &info)?;
+    let replay = if with_replay {
+        Some(serialize(replay_t, &info)?)
+    } else {
+        None
+    };
     let mut sha256 = BTreeMap::new();
-    for (file, bytes) in [(MODEL, &model), (REPLAY, &replay)] {
-        sha256.insert(file.to_string(), sha256_hex(bytes));
-        write_atomic(&dir.join(file), bytes)?;
+    for (file, bytes) in [(MODEL, Some(&model)), (REPLAY, replay.as_ref())] {
+        if let Some(bytes) = bytes {
+            sha256.insert(file.to_string(), sha256_hex(bytes));
+            write_atomic(&dir.join(file), bytes)?;
+        }
     }
     let meta = CheckpointMeta {
         format: FORMAT,
@@ -318,6 +331,12 @@ fn parse<'a>(bytes: &'a [u8], path: &Path) -> Result<SafeTensors<'a>> {
 }
 
 impl Loaded {
+    /// Whether the checkpoint holds the replay buffer (every checkpoint but a finished
+    /// run's last one, unless the run keeps it).
+    pub fn has_replay(&self) -> bool {
+        self.meta.sha256.contains_key(REPLAY)
+    }
+
     /// The actors alone (for evaluation), checked against the expected shape.
     pub fn actor(&self, agents: usize, shape: MlpShape) -> Result<Mlp> {
         let path = self.dir.join(MODEL);
@@ -352,19 +371,21 @@ impl Loaded {
             gc("critic.adam_m")?,
             gc("critic.adam_v")?,
         );
-        let rpath = self.dir.join(REPLAY);
-        let rbytes = verified(&self.dir, &self.meta, REPLAY)?;
-        let rst = parse(&rbytes, &rpath)?;
-        let [len, next] = self.meta.replay;
-        let widths = t.replay.fields().map(|f| (f.0, f.2));
-        let mut fields: [Vec<f32>; 5] = Default::default();
-        for (slot, (name, w)) in fields.iter_mut().zip(widths) {
-            *slot = tensor(&rst, &rpath, name, &[len as usize, w])?;
-        }
         let mut replay = t.replay.clone();
-        replay
-            .restore(len as usize, next as usize, fields)
-            .map_err(|m| bad(&meta_path, "replay", m))?;
+        if self.has_replay() {
+            let rpath = self.dir.join(REPLAY);
+            let rbytes = verified(&self.dir, &self.meta, REPLAY)?;
+            let rst = parse(&rbytes, &rpath)?;
+            let [len, next] = self.meta.replay;
+            let widths = t.replay.fields().map(|f| (f.0, f.2));
+            let mut fields: [Vec<f32>; 5] = Default::default();
+            for (slot, (name, w)) in fields.iter_mut().zip(widths) {
+                *slot = tensor(&rst, &rpath, name, &[len as usize, w])?;
+            }
+            replay
+                .restore(len as usize, next as usize, fields)
+                .map_err(|m| bad(&meta_path, "replay", m))?;
+        }
         let mut noise = t.noise_rng.clone();
         let mut sample = t.sample_rng.clone();
         self.meta

@@ -96,6 +96,11 @@ pub struct RunSpec {
     /// written in full below; a `--config` file may have changed some).
     #[serde(default)]
     pub preset: Preset,
+    /// Keep the replay buffer in the final checkpoint (default false: a finished run
+    /// keeps its weights, optimiser state and counters, a few MB, and drops the replay
+    /// buffer, up to 1.9 GB; such a run cannot be extended exactly).
+    #[serde(default)]
+    pub keep_replay: bool,
 }
 
 /// A run's whole configuration: `config.toml`.
@@ -514,6 +519,14 @@ impl Run {
         let root = dir.join("checkpoints");
         let cut: BTreeMap<String, u64> = if root.join("latest").exists() {
             let loaded = checkpoint::load_latest(&root)?;
+            if !loaded.has_replay() && loaded.meta.episodes < config.run.episodes {
+                return Err(Error::request(format!(
+                    "{}: its last checkpoint (episode {}) kept no replay buffer (the run finished without keep_replay), so it cannot continue exactly to episode {}; start a new run (train --keep-replay keeps the buffer for runs you mean to extend)",
+                    dir.display(),
+                    loaded.meta.episodes,
+                    config.run.episodes
+                )));
+            }
             loaded.restore(&mut trainer)?;
             loaded.meta.csv_bytes.clone()
         } else {
@@ -637,7 +650,13 @@ impl Run {
             let len = w.get_ref().metadata().map_err(io_write(&path))?.len();
             lens.insert(name.to_string(), len);
         }
-        checkpoint::save(&self.trainer, &self.dir.join("checkpoints"), lens)
+        let with_replay = self.config.run.keep_replay || !self.finished();
+        checkpoint::save(
+            &self.trainer,
+            &self.dir.join("checkpoints"),
+            lens,
+            with_replay,
+        )
     }
 
     /// Train until the run's episode count, or until `stop_after` episodes of the whole

@@ -426,6 +426,90 @@ fn a_second_writer_on_a_run_directory_fails_at_once_and_changes_nothing() {
 }
 
 #[test]
+fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let ck = |run: &Path| {
+        let name = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
+        run.join("checkpoints").join(name.trim())
+    };
+    let lean = tmp.join("lean");
+    train_ok(
+        tmp,
+        &cfg,
+        &lean,
+        &["--episodes", "6", "--checkpoint-every", "3"],
+    );
+    let dir = ck(&lean);
+    assert!(dir.ends_with("ep00000006"), "{}", dir.display());
+    assert!(dir.join("model.safetensors").exists());
+    assert!(
+        !dir.join("replay.safetensors").exists(),
+        "the final checkpoint kept the replay"
+    );
+    let meta = std::fs::read_to_string(dir.join("meta.toml")).unwrap();
+    assert!(!meta.contains("replay.safetensors"), "{meta}");
+    // It still evaluates, and resuming the finished run is a no-op.
+    let o = mixrl(&["eval", "--run", lean.to_str().unwrap(), "--episodes", "3"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let before = files(&lean);
+    let o = mixrl(&["train", "--resume", lean.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(files(&lean), before);
+    // Extending it cannot be exact: refused, nothing changed.
+    let cfg_path = lean.join("config.toml");
+    let text = std::fs::read_to_string(&cfg_path).unwrap();
+    std::fs::write(&cfg_path, text.replace("episodes = 6", "episodes = 10")).unwrap();
+    let before = files(&lean);
+    let o = mixrl(&["train", "--resume", lean.to_str().unwrap()]);
+    assert_error(&o, &["no replay buffer", "episode 6", "--keep-replay"]);
+    assert_eq!(files(&lean), before);
+
+    // With --keep-replay the buffer stays and the run extends exactly: 6 episodes, then
+    // 4 more, give the rows of 10 in one go.
+    let kept = tmp.join("kept");
+    train_ok(
+        tmp,
+        &cfg,
+        &kept,
+        &[
+            "--episodes",
+            "6",
+            "--checkpoint-every",
+            "3",
+            "--keep-replay",
+        ],
+    );
+    assert!(ck(&kept).join("replay.safetensors").exists());
+    let cfg_path = kept.join("config.toml");
+    let text = std::fs::read_to_string(&cfg_path).unwrap();
+    std::fs::write(&cfg_path, text.replace("episodes = 6", "episodes = 10")).unwrap();
+    let o = mixrl(&["train", "--resume", kept.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let whole = tmp.join("whole");
+    train_ok(
+        tmp,
+        &cfg,
+        &whole,
+        &[
+            "--episodes",
+            "10",
+            "--checkpoint-every",
+            "3",
+            "--keep-replay",
+        ],
+    );
+    for f in ["episodes.csv", "progress.csv"] {
+        assert_eq!(
+            std::fs::read(kept.join(f)).unwrap(),
+            std::fs::read(whole.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+}
+
+#[test]
 fn damaged_checkpoints_are_rejected_and_nothing_is_overwritten() {
     let data = tiny_data();
     let tmp = data.path();
