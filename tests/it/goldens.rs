@@ -54,13 +54,14 @@ fn the_mask_hides_solver_times_only() {
 
 #[test]
 fn commands_print_what_they_printed_before_the_move() {
-    let data = data_dir();
+    // `mixrl` runs from the repository root; the relative data dir keeps paths out of
+    // the goldens.
     let cases = read("cases.tsv");
     let mut n = 0;
     for line in cases.lines().filter(|l| !l.trim().is_empty()) {
         let (name, args) = line.split_once('\t').unwrap();
         let mut argv: Vec<&str> = args.split(' ').collect();
-        argv.extend(["--data-dir", data.to_str().unwrap()]);
+        argv.extend(["--data-dir", "data"]);
         let o = mixrl(&argv);
         same(name, &o);
         assert_eq!(stderr(&o), read(&format!("{name}.err")), "{name}: stderr");
