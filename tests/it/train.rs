@@ -176,7 +176,8 @@ fn eval_success(run: &Path) -> f64 {
 fn the_tuned_preset_learns_the_papers_two_police_rule_on_the_tiny_yard() {
     // The paper's rule (two police within 1.0 m), two Iris against the scripted criminal,
     // the tuned preset with a small budget: 30 demonstration episodes, then 2,970 of its
-    // own. Measured with the release binary: 98, 100, 98, 100 % on seeds 1-4, where the
+    // own. Measured with the release binary: 100, 97, 93, 100 % on seeds 1-4 (98, 100,
+    // 98, 100 % before learn.critic_state joined the preset), where the
     // paper preset with the same budget captures in 0 % (docs/training.md).
     let data = tiny_data();
     let tmp = data.path();
