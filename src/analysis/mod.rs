@@ -10,6 +10,7 @@ mod mapsvg;
 mod plot;
 mod replayview;
 mod report;
+pub mod robust;
 mod stats;
 mod text;
 

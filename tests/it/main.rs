@@ -13,6 +13,7 @@ mod props;
 mod readme;
 mod replay;
 mod sim;
+mod stats;
 mod story;
 mod train;
 mod util;
