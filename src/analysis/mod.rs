@@ -11,6 +11,7 @@ mod plot;
 mod replayview;
 mod report;
 pub mod robust;
+mod seeds;
 mod stats;
 mod text;
 
@@ -26,6 +27,10 @@ pub use replayview::{replay_html, replay_svg, MAX_FRAMES};
 pub use report::{
     condition, conditions, curves, curves_csv, curves_png, curves_svg, engagement_by_type,
     merged_episodes_csv, read_run, CurvePoint, RunData, TrainEpisode,
+};
+pub use seeds::{
+    improvement_csv, robust_csv, robust_text, summarize as summarize_seeds, Metric, SeedSummary,
+    SeedValues, IMPROVEMENT_HEADER, ROBUST_HEADER,
 };
 pub use stats::{mean_ci, pearson, ranks, spearman, t975, MeanCi};
 pub use text::{fmt_sig, table};

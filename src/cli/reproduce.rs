@@ -12,7 +12,7 @@ use super::common::{pool, write_output};
 use super::Outcome;
 use crate::analysis::{read_run, RunData};
 use crate::error::Error;
-use crate::experiment::{reproduce, write_report, ReproduceRequest};
+use crate::experiment::{report_results, reproduce, write_report, ReproduceRequest};
 
 /// Arguments of `mixrl reproduce`.
 #[derive(Debug, Args)]
@@ -88,8 +88,11 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
 #[derive(Debug, Args)]
 pub(crate) struct ReportArgs {
     /// Run directories (from `mixrl train` or `reproduce`'s runs/)
-    #[arg(long, num_args = 1.., required = true, value_name = "DIR")]
+    #[arg(long, num_args = 1.., required_unless_present = "results", conflicts_with = "results", value_name = "DIR")]
     runs: Vec<PathBuf>,
+    /// Instead of runs: a `results.csv` of `mixrl reproduce`; writes its robust tables (robust.csv, improvement.csv, robust.txt) again from the per-seed values, no retraining or evaluation
+    #[arg(long, value_name = "FILE")]
+    results: Option<PathBuf>,
     /// Output directory for the CSVs and figures
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -102,6 +105,13 @@ pub(crate) struct ReportArgs {
 }
 
 pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
+    if let Some(results) = &a.results {
+        let written = report_results(results, &a.out)?;
+        for p in written {
+            println!("{}", p.display());
+        }
+        return Ok(Outcome::Found);
+    }
     // One run given twice would count as two seeds.
     let mut seen = Vec::new();
     for d in &a.runs {

@@ -10,12 +10,14 @@ use std::sync::Mutex;
 use rayon::prelude::*;
 
 use super::runs::{evaluate_run, run_config, train_run, RunRequest, RunResult};
+use crate::analysis::robust::Bootstrap;
 use crate::analysis::{
-    curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, map_png, map_svg,
-    mean_ci, merged_episodes_csv, table, MeanCi, RunData,
+    curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, improvement_csv,
+    map_png, map_svg, mean_ci, merged_episodes_csv, robust_csv, robust_text, table, MeanCi, Metric,
+    RunData, SeedValues,
 };
 use crate::db::write_atomic;
-use crate::error::{Error, Result};
+use crate::error::{DataError, Error, Result};
 use crate::rl::{
     checkpoint_every_for, conditions, eval_episode, eval_seed, Condition, CriminalKind, Policies,
     Preset, RunConfig, REPRODUCE_CHECKPOINTS,
@@ -226,6 +228,17 @@ pub fn reproduce(
     )?;
     let (summary, text_rows) = summary_tables(&conditions, &rows);
     write_atomic(&r.out.join("summary.csv"), summary.as_bytes())?;
+    let names: Vec<&str> = conditions.iter().map(|c| c.name).collect();
+    let metrics = seed_metrics(&names, &rows);
+    let boot = Bootstrap::default();
+    write_atomic(
+        &r.out.join("robust.csv"),
+        robust_csv(&metrics, &boot).as_bytes(),
+    )?;
+    write_atomic(
+        &r.out.join("improvement.csv"),
+        improvement_csv(&metrics, &boot).as_bytes(),
+    )?;
     let mut text = format!(
         "{}: {} conditions × {seeds} seeds × {episodes} episodes ({} preset), {eval_n} evaluation episodes per run against the co-trained criminal and as many against the scripted one; mean and t-based 95% CI over seeds\n",
         r.map,
@@ -259,6 +272,7 @@ pub fn reproduce(
             "  training wall time {train_wall:.1} s for the {trained_now} of {all} episodes trained by this invocation (the rest by earlier ones; timing.csv per run); the paper's figures are its reported numbers, for reference only\n"
         ));
     }
+    text.push_str(&robust_text(&metrics, &boot));
     write_atomic(&r.out.join("summary.txt"), text.as_bytes())?;
     // A run this invocation found finished keeps the row of the invocation that trained it.
     let earlier = std::fs::read_to_string(r.out.join("timing.csv")).unwrap_or_default();
@@ -294,6 +308,169 @@ fn results_csv(rows: &[RunResult], episodes: u64, eval_n: u64) -> String {
         ));
     }
     csv
+}
+
+/// The per-seed metrics of the robust tables: evaluation success against the
+/// co-trained and the scripted criminal, mean training episode reward.
+pub fn seed_metrics(conditions: &[&str], rows: &[RunResult]) -> Vec<Metric> {
+    let metric = |name: &str, rate: bool, f: fn(&RunResult) -> f64| Metric {
+        name: name.to_string(),
+        rate,
+        conditions: conditions
+            .iter()
+            .map(|&c| SeedValues {
+                condition: c.to_string(),
+                values: rows
+                    .iter()
+                    .filter(|r| r.condition == c)
+                    .map(|r| (r.seed, f(r)))
+                    .collect(),
+            })
+            .collect(),
+    };
+    vec![
+        metric("eval_success", true, |r| r.success),
+        metric("eval_success_vs_scripted", true, |r| r.success_vs_scripted),
+        metric("mean_train_reward", false, |r| r.train_reward),
+    ]
+}
+
+/// The per-seed training metrics of any set of runs, by condition in order of first
+/// appearance: training capture rate and mean training episode reward.
+pub fn training_metrics(runs: &[RunData]) -> Vec<Metric> {
+    let mut names: Vec<&str> = Vec::new();
+    for r in runs {
+        if !names.contains(&r.condition.as_str()) {
+            names.push(&r.condition);
+        }
+    }
+    let metric = |name: &str, rate: bool, f: fn(&RunData) -> f64| Metric {
+        name: name.to_string(),
+        rate,
+        conditions: names
+            .iter()
+            .map(|&c| SeedValues {
+                condition: c.to_string(),
+                values: runs
+                    .iter()
+                    .filter(|r| r.condition == c)
+                    .map(|r| (r.config.run.seed, f(r)))
+                    .collect(),
+            })
+            .collect(),
+    };
+    vec![
+        metric("train_success", true, RunData::train_success_rate),
+        metric("mean_train_reward", false, RunData::mean_train_reward),
+    ]
+}
+
+/// The robust tables of a `results.csv` that `reproduce` wrote (today's or an earlier
+/// one: `eval_success_rate_vs_scripted` is used when present): `robust.csv`,
+/// `improvement.csv` and the text tables, under bootstrap `b`.
+pub fn robust_from_results(path: &Path, b: &Bootstrap) -> Result<(String, String, String)> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut rdr = csv::Reader::from_reader(text.as_bytes());
+    let head = rdr
+        .headers()
+        .map_err(|e| DataError::new(path, Some(1), "", e.to_string()))?
+        .clone();
+    let col = |name: &str| head.iter().position(|h| h == name);
+    let need = |name: &'static str| {
+        col(name).ok_or_else(|| {
+            Error::from(DataError::new(
+                path,
+                Some(1),
+                name,
+                "missing column (not a results.csv of `mixrl reproduce`?)",
+            ))
+        })
+    };
+    let (kc, ks, ke, kr) = (
+        need("condition")?,
+        need("seed")?,
+        need("eval_success_rate")?,
+        need("mean_train_episode_reward")?,
+    );
+    let kv = col("eval_success_rate_vs_scripted");
+    let mut rows: Vec<RunResult> = Vec::new();
+    for (i, rec) in rdr.records().enumerate() {
+        let line = i + 2;
+        let rec = rec.map_err(|e| DataError::new(path, Some(line), "", e.to_string()))?;
+        let num = |k: usize, field: &'static str, rate: bool| -> Result<f64> {
+            let s = rec.get(k).unwrap_or("");
+            let v: f64 = s.trim().parse().map_err(|_| {
+                DataError::new(path, Some(line), field, format!("'{s}' is not a number"))
+            })?;
+            if !v.is_finite() || (rate && !(0.0..=1.0).contains(&v)) {
+                return Err(DataError::new(
+                    path,
+                    Some(line),
+                    field,
+                    format!("{v} is out of range"),
+                )
+                .into());
+            }
+            Ok(v)
+        };
+        let seed: u64 =
+            rec.get(ks).unwrap_or("").trim().parse().map_err(|_| {
+                DataError::new(path, Some(line), "seed", "not a non-negative integer")
+            })?;
+        rows.push(RunResult {
+            condition: rec.get(kc).unwrap_or("").to_string(),
+            seed,
+            train_episodes: 0,
+            success: num(ke, "eval_success_rate", true)?,
+            success_vs_scripted: match kv {
+                Some(k) => num(k, "eval_success_rate_vs_scripted", true)?,
+                None => f64::NAN,
+            },
+            train_reward: num(kr, "mean_train_episode_reward", false)?,
+            train_success: f64::NAN,
+        });
+    }
+    if rows.is_empty() {
+        return Err(DataError::new(path, None, "", "no rows").into());
+    }
+    let mut names: Vec<String> = Vec::new();
+    for r in &rows {
+        if !names.contains(&r.condition) {
+            names.push(r.condition.clone());
+        }
+    }
+    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+    let mut metrics = seed_metrics(&refs, &rows);
+    if kv.is_none() {
+        metrics.retain(|m| m.name != "eval_success_vs_scripted");
+    }
+    Ok((
+        robust_csv(&metrics, b),
+        improvement_csv(&metrics, b),
+        robust_text(&metrics, b),
+    ))
+}
+
+/// Write the robust tables of `results` (a `reproduce` results.csv) into `out`:
+/// `robust.csv`, `improvement.csv` and `robust.txt`, under the default bootstrap.
+/// Returns the files written.
+pub fn report_results(results: &Path, out: &Path) -> Result<Vec<PathBuf>> {
+    let (robust, imp, text) = robust_from_results(results, &Bootstrap::default())?;
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let mut written = Vec::new();
+    for (name, body) in [
+        ("robust.csv", robust),
+        ("improvement.csv", imp),
+        ("robust.txt", text),
+    ] {
+        let p = out.join(name);
+        write_atomic(&p, body.as_bytes())?;
+        written.push(p);
+    }
+    Ok(written)
 }
 
 /// `summary.csv` and the rows of the summary table, per condition.
@@ -379,6 +556,16 @@ pub fn write_report(
         Ok(())
     };
     put_bytes("episodes_all.csv", merged_episodes_csv(runs).as_bytes())?;
+    let training = training_metrics(runs);
+    let boot = Bootstrap::default();
+    put_bytes(
+        "robust_training.csv",
+        robust_csv(&training, &boot).as_bytes(),
+    )?;
+    put_bytes(
+        "improvement_training.csv",
+        improvement_csv(&training, &boot).as_bytes(),
+    )?;
     let pts = curves(runs, bin);
     put_bytes("curves.csv", curves_csv(&pts).as_bytes())?;
     put_bytes("learning_curves.svg", curves_svg(&pts, title)?.as_bytes())?;

@@ -757,6 +757,103 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
             assert!((0.0..=1.0).contains(&x), "{r:?}");
         }
     }
+    // The robust tables: per metric and condition the per-seed values (as in
+    // results.csv), IQM and bootstrap intervals inside [0, 1] for rates.
+    let robust = std::fs::read_to_string(out.join("robust.csv")).unwrap();
+    let res: Vec<Vec<&str>> = results
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let rrows: Vec<Vec<&str>> = robust
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rrows.len(), 3 * 3, "{robust}");
+    for r in &rrows {
+        assert_eq!(r.len(), 12, "{r:?}");
+        let col = match r[0] {
+            "eval_success" => 4,
+            "eval_success_vs_scripted" => 7,
+            "mean_train_reward" => 5,
+            m => panic!("metric {m}"),
+        };
+        let want: Vec<String> = res
+            .iter()
+            .filter(|x| x[0] == r[1])
+            .map(|x| format!("{}:{}", x[1], x[col]))
+            .collect();
+        assert_eq!(r[3], want.join(";"), "{r:?}");
+        let v: Vec<f64> = r[4..].iter().map(|x| x.parse().unwrap()).collect();
+        if r[0] != "mean_train_reward" {
+            for x in [v[3], v[4], v[5], v[6], v[7]] {
+                assert!((0.0..=1.0).contains(&x), "{r:?}");
+            }
+            assert!(
+                v[6] <= v[5] && v[5] <= v[7],
+                "IQM inside its interval: {r:?}"
+            );
+        }
+    }
+    let imp = std::fs::read_to_string(out.join("improvement.csv")).unwrap();
+    let pairs: Vec<Vec<&str>> = imp
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(pairs.len(), 3 * 6, "{imp}");
+    for p in &pairs {
+        let back = pairs
+            .iter()
+            .find(|q| q[0] == p[0] && q[1] == p[2] && q[2] == p[1])
+            .unwrap();
+        let (a, b): (f64, f64) = (p[3].parse().unwrap(), back[3].parse().unwrap());
+        assert!((a + b - 1.0).abs() < 1e-12, "{p:?} {back:?}");
+    }
+    assert!(
+        table.contains("IQM [boot 95% CI]") && table.contains("P(row > column) eval_success"),
+        "{table}"
+    );
+    // `report --results` remakes the same tables from results.csv alone.
+    let again = out.join("again");
+    let o = mixrl(&[
+        "report",
+        "--results",
+        out.join("results.csv").to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for f in ["robust.csv", "improvement.csv"] {
+        assert_eq!(
+            std::fs::read_to_string(again.join(f)).unwrap(),
+            std::fs::read_to_string(out.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let bad = out.join("bad.csv");
+    for (text, needles) in [
+        (
+            "condition,seed,eval_success_rate,mean_train_episode_reward\nmixrl,1,0.5,-3\nmixrl,2,1.5,-3\n",
+            ["bad.csv:3", "eval_success_rate", "1.5 is out of range"],
+        ),
+        (
+            "condition,seed,mean_train_episode_reward\nmixrl,1,-3\n",
+            ["bad.csv:1", "eval_success_rate", "missing column"],
+        ),
+    ] {
+        std::fs::write(&bad, text).unwrap();
+        let o = mixrl(&[
+            "report",
+            "--results",
+            bad.to_str().unwrap(),
+            "--out",
+            tmp.path().join("nothing").to_str().unwrap(),
+        ]);
+        assert_error(&o, &needles);
+        assert!(!tmp.path().join("nothing").exists(), "an error wrote output");
+    }
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     // 300 episodes in bins of 300 / 20 = 15: 20 points per condition.
     assert_eq!(curves.lines().count(), 1 + 3 * 20);
@@ -813,9 +910,28 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         rep.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert_eq!(stdout(&o).lines().count(), 6);
+    assert_eq!(stdout(&o).lines().count(), 8);
     let curves = std::fs::read_to_string(rep.join("curves.csv")).unwrap();
     assert!(curves.contains("\nmixrl,") && curves.contains("\nmaddpg,"));
+    // Training metrics over the given runs: one seed per condition here.
+    let robust = std::fs::read_to_string(rep.join("robust_training.csv")).unwrap();
+    let conds: Vec<(&str, &str, &str)> = robust
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[0], f[1], f[2])
+        })
+        .collect();
+    assert_eq!(
+        conds,
+        [
+            ("train_success", "mixrl", "1"),
+            ("train_success", "maddpg", "1"),
+            ("mean_train_reward", "mixrl", "1"),
+            ("mean_train_reward", "maddpg", "1")
+        ]
+    );
 }
 
 #[test]

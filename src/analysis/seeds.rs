@@ -1,0 +1,199 @@
+//! Tables over seeds for the experiments (`reproduce`, `report`): per condition and
+//! metric the per-seed values, the mean with its t interval (the paper's estimator), the
+//! IQM and the mean with stratified bootstrap intervals, and for every ordered pair of
+//! conditions the probability of improvement P(A > B) with its bootstrap interval.
+
+#![forbid(unsafe_code)]
+
+use super::robust::{improvement, iqm_ci, mean_boot_ci, Bootstrap, Estimate};
+use super::stats::{mean_ci, MeanCi};
+use super::text::{fmt_sig, table};
+
+/// One metric's per-seed values of one condition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeedValues {
+    /// The condition.
+    pub condition: String,
+    /// (seed, value) per run.
+    pub values: Vec<(u64, f64)>,
+}
+
+/// One metric over the conditions: its name, whether it is a rate in [0, 1], and the
+/// values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Metric {
+    /// Column name (`eval_success`, `mean_train_reward`, ...).
+    pub name: String,
+    /// A rate in [0, 1] (printed in %).
+    pub rate: bool,
+    /// Per condition.
+    pub conditions: Vec<SeedValues>,
+}
+
+/// The estimators of one condition's metric.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeedSummary {
+    /// Student-t interval of the mean (the paper's estimator).
+    pub t: MeanCi,
+    /// Bootstrap interval of the mean.
+    pub mean: Estimate,
+    /// IQM with its bootstrap interval.
+    pub iqm: Estimate,
+}
+
+fn vals(s: &SeedValues) -> Vec<f64> {
+    s.values.iter().map(|v| v.1).collect()
+}
+
+/// The estimators of `s` under bootstrap `b`.
+pub fn summarize(s: &SeedValues, b: &Bootstrap) -> SeedSummary {
+    let v = vals(s);
+    let tasks = vec![v.clone()];
+    SeedSummary {
+        t: mean_ci(&v),
+        mean: mean_boot_ci(&tasks, b),
+        iqm: iqm_ci(&tasks, b),
+    }
+}
+
+/// Header of [`robust_csv`].
+pub const ROBUST_HEADER: &str = "metric,condition,seeds,per_seed,mean,mean_t95_low,mean_t95_high,mean_boot95_low,mean_boot95_high,iqm,iqm_boot95_low,iqm_boot95_high";
+
+/// Header of [`improvement_csv`].
+pub const IMPROVEMENT_HEADER: &str =
+    "metric,condition_a,condition_b,p_a_beats_b,p_boot95_low,p_boot95_high";
+
+/// `robust.csv`: a row per metric and condition; `per_seed` is `seed:value` joined by `;`.
+pub fn robust_csv(metrics: &[Metric], b: &Bootstrap) -> String {
+    let mut out = format!("{ROBUST_HEADER}\n");
+    for m in metrics {
+        for c in &m.conditions {
+            let s = summarize(c, b);
+            let per: Vec<String> = c.values.iter().map(|(k, v)| format!("{k}:{v}")).collect();
+            out.push_str(&format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{}\n",
+                m.name,
+                c.condition,
+                c.values.len(),
+                per.join(";"),
+                s.t.mean,
+                s.t.low(),
+                s.t.high(),
+                s.mean.ci.low,
+                s.mean.ci.high,
+                s.iqm.point,
+                s.iqm.ci.low,
+                s.iqm.ci.high
+            ));
+        }
+    }
+    out
+}
+
+/// `improvement.csv`: a row per metric and ordered pair of distinct conditions.
+pub fn improvement_csv(metrics: &[Metric], b: &Bootstrap) -> String {
+    let mut out = format!("{IMPROVEMENT_HEADER}\n");
+    for m in metrics {
+        for a in &m.conditions {
+            for c in m.conditions.iter().filter(|c| c.condition != a.condition) {
+                let e = improvement(&[vals(a)], &[vals(c)], b);
+                out.push_str(&format!(
+                    "{},{},{},{},{},{}\n",
+                    m.name, a.condition, c.condition, e.point, e.ci.low, e.ci.high
+                ));
+            }
+        }
+    }
+    out
+}
+
+fn show(x: f64, rate: bool) -> String {
+    if rate {
+        format!("{:.1}%", 100.0 * x)
+    } else {
+        fmt_sig(x, 5)
+    }
+}
+
+/// The text tables: per metric, a row per condition (per-seed values, IQM [95 % CI],
+/// mean [bootstrap 95 % CI], mean ± t half-width), then P(A > B) for every ordered pair.
+pub fn robust_text(metrics: &[Metric], b: &Bootstrap) -> String {
+    let mut text = format!(
+        "  per seed, IQM and mean with stratified bootstrap 95% CIs ({} resamples, seed {}), and the t interval the paper used:\n",
+        b.reps, b.seed
+    );
+    for m in metrics {
+        let rows: Vec<Vec<String>> = m
+            .conditions
+            .iter()
+            .map(|c| {
+                let s = summarize(c, b);
+                let per: Vec<String> = c.values.iter().map(|v| show(v.1, m.rate)).collect();
+                let t = if s.t.half_width.is_nan() {
+                    "—".into()
+                } else {
+                    format!(
+                        "{} ± {}",
+                        show(s.t.mean, m.rate),
+                        show(s.t.half_width, m.rate)
+                    )
+                };
+                vec![
+                    c.condition.clone(),
+                    per.join(" "),
+                    format!(
+                        "{} [{}, {}]",
+                        show(s.iqm.point, m.rate),
+                        show(s.iqm.ci.low, m.rate),
+                        show(s.iqm.ci.high, m.rate)
+                    ),
+                    format!(
+                        "{} [{}, {}]",
+                        show(s.mean.point, m.rate),
+                        show(s.mean.ci.low, m.rate),
+                        show(s.mean.ci.high, m.rate)
+                    ),
+                    t,
+                ]
+            })
+            .collect();
+        text.push_str(&format!("  {}\n", m.name));
+        text.push_str(&table(
+            &[
+                "condition",
+                "per seed",
+                "IQM [boot 95% CI]",
+                "mean [boot 95% CI]",
+                "mean ± t 95%",
+            ],
+            &rows,
+            &[false, false, true, true, true],
+            "    ",
+        ));
+        if m.conditions.len() > 1 {
+            let mut head = vec![format!("P(row > column) {}", m.name)];
+            head.extend(m.conditions.iter().map(|c| c.condition.clone()));
+            let rows: Vec<Vec<String>> = m
+                .conditions
+                .iter()
+                .map(|a| {
+                    let mut row = vec![a.condition.clone()];
+                    row.extend(m.conditions.iter().map(|c| {
+                        if c.condition == a.condition {
+                            "—".to_string()
+                        } else {
+                            let e = improvement(&[vals(a)], &[vals(c)], b);
+                            format!("{:.2} [{:.2}, {:.2}]", e.point, e.ci.low, e.ci.high)
+                        }
+                    }));
+                    row
+                })
+                .collect();
+            let heads: Vec<&str> = head.iter().map(String::as_str).collect();
+            let mut right = vec![false];
+            right.extend(m.conditions.iter().map(|_| true));
+            text.push_str(&table(&heads, &rows, &right, "    "));
+        }
+    }
+    text
+}
