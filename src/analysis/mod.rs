@@ -20,8 +20,8 @@ pub use compare::{
 };
 pub use mapsvg::{map_png, map_svg, robot_colour, terrain_colour};
 pub use plot::{
-    band_chart_png, band_chart_svg, bar_chart_png, bar_chart_svg, line_chart_svg, BandPanel,
-    BandSeries, Panel, Series,
+    band_chart_png, band_chart_svg, bar_chart_png, bar_chart_svg, dot_chart_png, dot_chart_svg,
+    line_chart_svg, BandPanel, BandSeries, DotGroup, DotPanel, Panel, Series,
 };
 pub use replayview::{replay_html, replay_svg, MAX_FRAMES};
 pub use report::{
@@ -29,8 +29,9 @@ pub use report::{
     merged_episodes_csv, read_run, CurvePoint, RunData, TrainEpisode,
 };
 pub use seeds::{
-    improvement_csv, robust_csv, robust_text, summarize as summarize_seeds, Metric, SeedSummary,
-    SeedValues, IMPROVEMENT_HEADER, ROBUST_HEADER,
+    improvement_csv, profile_panels, robust_csv, robust_text, seed_figures, seed_panels,
+    summarize as summarize_seeds, Metric, SeedSummary, SeedValues, IMPROVEMENT_HEADER,
+    ROBUST_HEADER,
 };
 pub use stats::{mean_ci, pearson, ranks, spearman, t975, MeanCi};
 pub use text::{fmt_sig, table};

@@ -417,3 +417,128 @@ mod tests {
         assert!(svg.contains("plaza"));
     }
 }
+
+/// One group of a dot chart: every run's value as a dot, and a summary (point and
+/// interval) drawn beside them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DotGroup {
+    /// Category label (the condition).
+    pub label: String,
+    /// One value per run (in the order the dots are spread left to right).
+    pub values: Vec<f64>,
+    /// (point, low, high) of a summary statistic, drawn as a bar with a whisker.
+    pub summary: Option<(f64, f64, f64)>,
+}
+
+/// One panel of a dot chart.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DotPanel {
+    /// Title above it.
+    pub title: String,
+    /// Y axis label.
+    pub y_label: String,
+    /// One group per category.
+    pub groups: Vec<DotGroup>,
+    /// Fixed y range, or fitted to the data.
+    pub y_range: Option<(f64, f64)>,
+}
+
+/// Every run as a dot (spread sideways so equal values stay visible), per category, with
+/// the summary's point as a black bar and its interval as a whisker; panels stacked.
+pub fn dot_chart_svg(panels: &[DotPanel]) -> Result<String, String> {
+    register_font()?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, band_size(panels.len())).into_drawing_area();
+        draw_dots(&root, panels)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+/// [`dot_chart_svg`] as a PNG (text from the embedded DejaVu Sans).
+pub fn dot_chart_png(panels: &[DotPanel]) -> Result<Vec<u8>, String> {
+    let (w, h) = band_size(panels.len());
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    register_font()?;
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        draw_dots(&root, panels)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    encode_png(buf, w, h)
+}
+
+fn draw_dots<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panels: &[DotPanel],
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let areas = root.split_evenly((panels.len().max(1), 1));
+    for (panel, area) in panels.iter().zip(areas.iter()) {
+        let n = panel.groups.len().max(1) as f64;
+        let (y0, y1) = panel.y_range.unwrap_or_else(|| {
+            finite_range(panel.groups.iter().flat_map(|g| {
+                g.values
+                    .iter()
+                    .copied()
+                    .chain(g.summary.into_iter().flat_map(|s| [s.1, s.2]))
+            }))
+        });
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(64)
+            .build_cartesian_2d(0.0..n, y0..y1)
+            .map_err(|e| e.to_string())?;
+        let cats: Vec<String> = panel.groups.iter().map(|g| g.label.clone()).collect();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(cats.len() * 2 + 1)
+            .x_label_formatter(&move |x| {
+                let k = x.floor() as usize;
+                if (x - k as f64 - 0.5).abs() < 0.26 {
+                    cats.get(k).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc(&panel.y_label)
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (k, g) in panel.groups.iter().enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            let m = g.values.len().max(1) as f64;
+            let dots = g
+                .values
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.is_finite())
+                .map(|(j, v)| {
+                    let x = k as f64 + 0.15 + 0.45 * (j as f64 + 0.5) / m;
+                    Circle::new((x, *v), 5, color.filled())
+                });
+            chart.draw_series(dots).map_err(|e| e.to_string())?;
+            if let Some((p, lo, hi)) = g.summary {
+                let x = k as f64 + 0.75;
+                chart
+                    .draw_series([
+                        PathElement::new(vec![(x - 0.08, p), (x + 0.08, p)], BLACK.stroke_width(3)),
+                        PathElement::new(vec![(x, lo), (x, hi)], BLACK.stroke_width(1)),
+                        PathElement::new(
+                            vec![(x - 0.03, lo), (x + 0.03, lo)],
+                            BLACK.stroke_width(1),
+                        ),
+                        PathElement::new(
+                            vec![(x - 0.03, hi), (x + 0.03, hi)],
+                            BLACK.stroke_width(1),
+                        ),
+                    ])
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+    }
+    Ok(())
+}

@@ -8,6 +8,7 @@ use std::path::Path;
 use super::plot::{
     band_chart_png, band_chart_svg, bar_chart_png, bar_chart_svg, BandPanel, BandSeries,
 };
+use super::robust::{mean_boot_ci, Bootstrap, Interval};
 use super::stats::{mean_ci, MeanCi};
 use crate::error::{DataError, Error, Result};
 use crate::rl::RunConfig;
@@ -133,10 +134,14 @@ pub struct CurvePoint {
     pub condition: String,
     /// Last episode index of the bin (exclusive end).
     pub episode_end: u64,
-    /// Per-seed mean police episode reward in the bin, then mean and 95% CI over seeds.
+    /// Per-seed mean police episode reward in the bin, then mean and t 95% CI over seeds.
     pub reward: MeanCi,
-    /// Per-seed success rate in the bin, over seeds.
+    /// Per-seed success rate in the bin, over seeds (t interval).
     pub success: MeanCi,
+    /// Bootstrap 95% percentile interval of the mean reward over seeds (the bands).
+    pub reward_boot: Interval,
+    /// Bootstrap 95% percentile interval of the mean success rate over seeds, in [0, 1].
+    pub success_boot: Interval,
 }
 
 /// The distinct conditions of `runs`, in first-seen order.
@@ -170,11 +175,19 @@ pub fn curves(runs: &[RunData], bin: u64) -> Vec<CurvePoint> {
                 rew.push(eps.iter().map(|e| e.police_reward).sum::<f64>() / bin as f64);
                 suc.push(eps.iter().filter(|e| e.success).count() as f64 / bin as f64);
             }
+            // One resampling stream per bin (seeded by the bin), so a curve is the same
+            // whatever other conditions are in the report.
+            let b = Bootstrap {
+                seed: start,
+                ..Bootstrap::default()
+            };
             out.push(CurvePoint {
                 condition: c.clone(),
                 episode_end: start + bin,
                 reward: mean_ci(&rew),
                 success: mean_ci(&suc),
+                reward_boot: mean_boot_ci(&[rew], &b).ci,
+                success_boot: mean_boot_ci(&[suc], &b).ci,
             });
             start += bin;
         }
@@ -185,11 +198,11 @@ pub fn curves(runs: &[RunData], bin: u64) -> Vec<CurvePoint> {
 /// `curves.csv`.
 pub fn curves_csv(points: &[CurvePoint]) -> String {
     let mut s = String::from(
-        "condition,episode_end,seeds,reward_mean,reward_ci_low,reward_ci_high,success_mean,success_ci_low,success_ci_high\n",
+        "condition,episode_end,seeds,reward_mean,reward_t95_low,reward_t95_high,success_mean,success_t95_low,success_t95_high,reward_boot95_low,reward_boot95_high,success_boot95_low,success_boot95_high\n",
     );
     for p in points {
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             p.condition,
             p.episode_end,
             p.reward.n,
@@ -198,7 +211,11 @@ pub fn curves_csv(points: &[CurvePoint]) -> String {
             p.reward.high(),
             p.success.mean,
             p.success.low(),
-            p.success.high()
+            p.success.high(),
+            p.reward_boot.low,
+            p.reward_boot.high,
+            p.success_boot.low,
+            p.success_boot.high
         ));
     }
     s
@@ -224,7 +241,7 @@ fn curve_panels(points: &[CurvePoint], title: &str) -> Vec<BandPanel> {
             conds.push(p.condition.clone());
         }
     }
-    let series = |f: &dyn Fn(&CurvePoint) -> MeanCi, scale: f64| -> Vec<BandSeries> {
+    let series = |f: &dyn Fn(&CurvePoint) -> (f64, Interval), scale: f64| -> Vec<BandSeries> {
         conds
             .iter()
             .map(|c| BandSeries {
@@ -233,12 +250,12 @@ fn curve_panels(points: &[CurvePoint], title: &str) -> Vec<BandPanel> {
                     .iter()
                     .filter(|p| &p.condition == c)
                     .map(|p| {
-                        let m = f(p);
+                        let (m, ci) = f(p);
                         (
                             p.episode_end as f64,
-                            scale * m.mean,
-                            scale * m.low(),
-                            scale * m.high(),
+                            scale * m,
+                            scale * ci.low,
+                            scale * ci.high,
                         )
                     })
                     .collect(),
@@ -247,15 +264,17 @@ fn curve_panels(points: &[CurvePoint], title: &str) -> Vec<BandPanel> {
     };
     vec![
         BandPanel {
-            title: format!("{title}: mean episode reward of the police (95% CI over seeds)"),
+            title: format!(
+                "{title}: mean episode reward of the police (bootstrap 95% CI over seeds)"
+            ),
             y_label: "episode reward".into(),
-            series: series(&|p| p.reward, 1.0),
+            series: series(&|p| (p.reward.mean, p.reward_boot), 1.0),
             y_range: None,
         },
         BandPanel {
-            title: format!("{title}: training success rate (95% CI over seeds)"),
+            title: format!("{title}: training success rate (bootstrap 95% CI over seeds)"),
             y_label: "success %".into(),
-            series: series(&|p| p.success, 100.0),
+            series: series(&|p| (p.success.mean, p.success_boot), 100.0),
             y_range: Some((0.0, 100.0)),
         },
     ]
@@ -402,6 +421,10 @@ mod tests {
         assert!((c[0].success.mean - 0.25).abs() < 1e-12);
         assert_eq!(c[1].episode_end, 4);
         assert!((c[1].success.mean - 0.75).abs() < 1e-12);
+        // Bootstrap band of two seeds' success 0.5 and 0: resample means 0, 0.25, 0.5, so
+        // the band is inside [0, 0.5] and reaches both ends (t's reaches below zero).
+        assert_eq!((c[0].success_boot.low, c[0].success_boot.high), (0.0, 0.5));
+        assert!(c[0].success.low() < 0.0);
         assert_eq!(c[2].condition, "maddpg");
         let csv = curves_csv(&c);
         assert_eq!(csv.lines().count(), 5);

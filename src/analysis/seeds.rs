@@ -5,9 +5,14 @@
 
 #![forbid(unsafe_code)]
 
-use super::robust::{improvement, iqm_ci, mean_boot_ci, Bootstrap, Estimate};
+use super::plot::{
+    band_chart_png, band_chart_svg, dot_chart_png, dot_chart_svg, BandPanel, BandSeries, DotGroup,
+    DotPanel,
+};
+use super::robust::{improvement, iqm_ci, mean_boot_ci, profile, Bootstrap, Estimate};
 use super::stats::{mean_ci, MeanCi};
 use super::text::{fmt_sig, table};
+use crate::error::{Error, Result};
 
 /// One metric's per-seed values of one condition.
 #[derive(Debug, Clone, PartialEq)]
@@ -196,4 +201,106 @@ pub fn robust_text(metrics: &[Metric], b: &Bootstrap) -> String {
         }
     }
     text
+}
+
+/// The per-seed dot panels: one per metric, every seed a dot, the IQM with its bootstrap
+/// interval beside them.
+pub fn seed_panels(metrics: &[Metric], b: &Bootstrap) -> Vec<DotPanel> {
+    metrics
+        .iter()
+        .map(|m| {
+            let k = if m.rate { 100.0 } else { 1.0 };
+            DotPanel {
+                title: format!(
+                    "{}: every seed, and the IQM with its bootstrap 95% CI",
+                    m.name
+                ),
+                y_label: if m.rate { "%".into() } else { m.name.clone() },
+                groups: m
+                    .conditions
+                    .iter()
+                    .map(|c| {
+                        let s = summarize(c, b);
+                        DotGroup {
+                            label: c.condition.clone(),
+                            values: c.values.iter().map(|v| k * v.1).collect(),
+                            summary: Some((k * s.iqm.point, k * s.iqm.ci.low, k * s.iqm.ci.high)),
+                        }
+                    })
+                    .collect(),
+                y_range: m.rate.then_some((-3.0, 103.0)),
+            }
+        })
+        .collect()
+}
+
+/// Performance profiles of the rate metrics: the share of runs whose value exceeds τ,
+/// for τ from 0 to 100 %, with stratified bootstrap bands.
+pub fn profile_panels(metrics: &[Metric], b: &Bootstrap) -> Vec<BandPanel> {
+    let taus: Vec<f64> = (0..=100).map(|t| f64::from(t) / 100.0).collect();
+    metrics
+        .iter()
+        .filter(|m| m.rate)
+        .map(|m| BandPanel {
+            title: format!(
+                "{}: performance profile, share of runs above τ (bootstrap 95% CI)",
+                m.name
+            ),
+            y_label: "runs above τ %".into(),
+            series: m
+                .conditions
+                .iter()
+                .map(|c| BandSeries {
+                    label: c.condition.clone(),
+                    points: profile(&[vals(c)], &taus, b)
+                        .iter()
+                        .zip(&taus)
+                        .map(|(e, t)| {
+                            (
+                                100.0 * t,
+                                100.0 * e.point,
+                                100.0 * e.ci.low,
+                                100.0 * e.ci.high,
+                            )
+                        })
+                        .collect(),
+                })
+                .collect(),
+            y_range: Some((0.0, 100.0)),
+        })
+        .collect()
+}
+
+/// `{prefix}seeds.svg` and `{prefix}profile.svg` (and their PNGs when `png`): the
+/// figures of the robust tables, as (file name, bytes).
+pub fn seed_figures(
+    metrics: &[Metric],
+    b: &Bootstrap,
+    png: bool,
+    prefix: &str,
+) -> Result<Vec<(String, Vec<u8>)>> {
+    let plot = |e: String| Error::request(format!("plot: {e}"));
+    let dots = seed_panels(metrics, b);
+    let prof = profile_panels(metrics, b);
+    let mut out = vec![
+        (
+            format!("{prefix}seeds.svg"),
+            dot_chart_svg(&dots).map_err(plot)?.into_bytes(),
+        ),
+        (
+            format!("{prefix}profile.svg"),
+            band_chart_svg(&prof, "τ %").map_err(plot)?.into_bytes(),
+        ),
+    ];
+    if png {
+        out.push((
+            format!("{prefix}seeds.png"),
+            dot_chart_png(&dots).map_err(plot)?,
+        ));
+        out.push((
+            format!("{prefix}profile.png"),
+            band_chart_png(&prof, "τ %").map_err(plot)?,
+        ));
+    }
+    Ok(out)
 }

@@ -106,7 +106,7 @@ pub(crate) struct ReportArgs {
 
 pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
     if let Some(results) = &a.results {
-        let written = report_results(results, &a.out)?;
+        let written = report_results(results, &a.out, a.png)?;
         for p in written {
             println!("{}", p.display());
         }

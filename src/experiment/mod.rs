@@ -11,8 +11,8 @@ mod runs;
 mod validate;
 
 pub use reproduce::{
-    report_results, reproduce, robust_from_results, seed_metrics, select_conditions,
-    training_metrics, write_report, ReproduceRequest, PAPER, QUICK_CONFIG, QUICK_TUNED_CONFIG,
+    report_results, reproduce, results_metrics, seed_metrics, select_conditions, training_metrics,
+    write_report, ReproduceRequest, PAPER, QUICK_CONFIG, QUICK_TUNED_CONFIG,
 };
 pub use runs::{
     evaluate_run, outcome_stats, run_config, summarize, train_run, EvalSummary, OutcomeStats,

@@ -13,8 +13,8 @@ use super::runs::{evaluate_run, run_config, train_run, RunRequest, RunResult};
 use crate::analysis::robust::Bootstrap;
 use crate::analysis::{
     curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, improvement_csv,
-    map_png, map_svg, mean_ci, merged_episodes_csv, robust_csv, robust_text, table, MeanCi, Metric,
-    RunData, SeedValues,
+    map_png, map_svg, mean_ci, merged_episodes_csv, robust_csv, robust_text, seed_figures, table,
+    MeanCi, Metric, RunData, SeedValues,
 };
 use crate::db::write_atomic;
 use crate::error::{DataError, Error, Result};
@@ -239,6 +239,9 @@ pub fn reproduce(
         &r.out.join("improvement.csv"),
         improvement_csv(&metrics, &boot).as_bytes(),
     )?;
+    for (name, bytes) in seed_figures(&metrics, &boot, r.png, "")? {
+        write_atomic(&r.out.join(name), &bytes)?;
+    }
     let mut text = format!(
         "{}: {} conditions × {seeds} seeds × {episodes} episodes ({} preset), {eval_n} evaluation episodes per run against the co-trained criminal and as many against the scripted one; mean and t-based 95% CI over seeds\n",
         r.map,
@@ -365,10 +368,9 @@ pub fn training_metrics(runs: &[RunData]) -> Vec<Metric> {
     ]
 }
 
-/// The robust tables of a `results.csv` that `reproduce` wrote (today's or an earlier
-/// one: `eval_success_rate_vs_scripted` is used when present): `robust.csv`,
-/// `improvement.csv` and the text tables, under bootstrap `b`.
-pub fn robust_from_results(path: &Path, b: &Bootstrap) -> Result<(String, String, String)> {
+/// The per-seed metrics of a `results.csv` that `reproduce` wrote (today's or an
+/// earlier one: `eval_success_rate_vs_scripted` is used when present).
+pub fn results_metrics(path: &Path) -> Result<Vec<Metric>> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
         path: path.to_path_buf(),
         source,
@@ -447,27 +449,36 @@ pub fn robust_from_results(path: &Path, b: &Bootstrap) -> Result<(String, String
     if kv.is_none() {
         metrics.retain(|m| m.name != "eval_success_vs_scripted");
     }
-    Ok((
-        robust_csv(&metrics, b),
-        improvement_csv(&metrics, b),
-        robust_text(&metrics, b),
-    ))
+    Ok(metrics)
 }
 
 /// Write the robust tables of `results` (a `reproduce` results.csv) into `out`:
-/// `robust.csv`, `improvement.csv` and `robust.txt`, under the default bootstrap.
-/// Returns the files written.
-pub fn report_results(results: &Path, out: &Path) -> Result<Vec<PathBuf>> {
-    let (robust, imp, text) = robust_from_results(results, &Bootstrap::default())?;
+/// `robust.csv`, `improvement.csv`, `robust.txt`, `seeds.svg` and `profile.svg` (and
+/// PNGs when `png`), under the default bootstrap. Returns the files written; nothing is
+/// written when `results` is bad.
+pub fn report_results(results: &Path, out: &Path, png: bool) -> Result<Vec<PathBuf>> {
+    let boot = Bootstrap::default();
+    let metrics = results_metrics(results)?;
+    let mut files: Vec<(String, Vec<u8>)> = vec![
+        (
+            "robust.csv".into(),
+            robust_csv(&metrics, &boot).into_bytes(),
+        ),
+        (
+            "improvement.csv".into(),
+            improvement_csv(&metrics, &boot).into_bytes(),
+        ),
+        (
+            "robust.txt".into(),
+            robust_text(&metrics, &boot).into_bytes(),
+        ),
+    ];
+    files.extend(seed_figures(&metrics, &boot, png, "")?);
     std::fs::create_dir_all(out).map_err(io(out))?;
     let mut written = Vec::new();
-    for (name, body) in [
-        ("robust.csv", robust),
-        ("improvement.csv", imp),
-        ("robust.txt", text),
-    ] {
+    for (name, body) in files {
         let p = out.join(name);
-        write_atomic(&p, body.as_bytes())?;
+        write_atomic(&p, &body)?;
         written.push(p);
     }
     Ok(written)
@@ -566,6 +577,9 @@ pub fn write_report(
         "improvement_training.csv",
         improvement_csv(&training, &boot).as_bytes(),
     )?;
+    for (name, bytes) in seed_figures(&training, &boot, png, "training_")? {
+        put_bytes(&name, &bytes)?;
+    }
     let pts = curves(runs, bin);
     put_bytes("curves.csv", curves_csv(&pts).as_bytes())?;
     put_bytes("learning_curves.svg", curves_svg(&pts, title)?.as_bytes())?;

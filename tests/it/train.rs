@@ -712,10 +712,29 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    for png in ["learning_curves.png", "engagement.png", "trajectory.png"] {
+    for png in [
+        "learning_curves.png",
+        "engagement.png",
+        "trajectory.png",
+        "seeds.png",
+        "profile.png",
+    ] {
         let b = std::fs::read(out.join(png)).unwrap();
-        assert_eq!(&b[1..4], b"PNG", "{png}");
+        let img = image::load_from_memory(&b).unwrap_or_else(|e| panic!("{png}: {e}"));
+        assert!(img.width() >= 800, "{png}");
     }
+    // The per-seed figure shows every seed: a dot per run and metric (3 metrics × 3
+    // conditions × 2 seeds).
+    let seeds = std::fs::read_to_string(out.join("seeds.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&seeds).unwrap();
+    let dots = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("circle"))
+        .count();
+    assert_eq!(dots, 18, "dots in seeds.svg");
+    let profile = std::fs::read_to_string(out.join("profile.svg")).unwrap();
+    roxmltree::Document::parse(&profile).unwrap();
+    assert!(profile.contains("eval_success_vs_scripted") && profile.contains("mixrl_prior"));
     let table = stdout(&o);
     for needle in [
         "mixrl ",
@@ -910,7 +929,7 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         rep.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert_eq!(stdout(&o).lines().count(), 8);
+    assert_eq!(stdout(&o).lines().count(), 10);
     let curves = std::fs::read_to_string(rep.join("curves.csv")).unwrap();
     assert!(curves.contains("\nmixrl,") && curves.contains("\nmaddpg,"));
     // Training metrics over the given runs: one seed per condition here.
