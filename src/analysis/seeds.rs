@@ -35,6 +35,27 @@ pub struct Metric {
     pub conditions: Vec<SeedValues>,
 }
 
+/// A rate metric from (condition, seed, value) rows, conditions in order of first
+/// appearance; rows whose value is NaN (undefined, such as P(sum r*) without a capture)
+/// are left out.
+pub fn run_metric(name: &str, rows: &[(String, u64, f64)]) -> Metric {
+    let mut conditions: Vec<SeedValues> = Vec::new();
+    for (c, seed, v) in rows.iter().filter(|r| !r.2.is_nan()) {
+        match conditions.iter_mut().find(|s| &s.condition == c) {
+            Some(s) => s.values.push((*seed, *v)),
+            None => conditions.push(SeedValues {
+                condition: c.clone(),
+                values: vec![(*seed, *v)],
+            }),
+        }
+    }
+    Metric {
+        name: name.to_string(),
+        rate: true,
+        conditions,
+    }
+}
+
 /// The estimators of one condition's metric.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SeedSummary {

@@ -2,27 +2,29 @@
 
 #![forbid(unsafe_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::Args;
 use rayon::prelude::*;
 
 use super::common::{csv_text, fmt_sig, opponent_mode, table, write_output, Format, OpponentArg};
 use super::Outcome;
+use crate::analysis::robust::Bootstrap;
 use crate::analysis::{
-    agreement, optimizer_choice, scripted_subset_episode, Agreement, OptimizerChoice,
+    agreement, optimizer_choice, robust_csv, robust_text, run_metric, scripted_subset_episode,
+    Agreement, OptimizerChoice,
 };
 use crate::db::Scenario;
 use crate::error::Error;
 use crate::proficiency::wilson;
-use crate::rl::{eval_seed, evaluate_against, Policies};
+use crate::rl::{condition_name, eval_seed, evaluate_against, Policies};
 
 /// Arguments of `mixrl compare`.
 #[derive(Debug, Args)]
 pub(crate) struct CompareArgs {
-    /// Run directory (from `mixrl train`)
-    #[arg(long, value_name = "DIR")]
-    run: PathBuf,
+    /// Run directory (from `mixrl train`); several (`--run A B ..`) give each run's P(sum r*) and, per condition, their IQM and mean with bootstrap 95% CIs
+    #[arg(long, value_name = "DIR", num_args = 1.., required = true)]
+    run: Vec<PathBuf>,
     /// Evaluation episodes
     #[arg(long, default_value_t = 500)]
     episodes: u64,
@@ -53,7 +55,25 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
     if a.episodes == 0 {
         return Err(Error::request("--episodes: must be at least 1").into());
     }
-    let p = Policies::load(&a.run)?;
+    if a.run.len() > 1 {
+        return run_many(&a);
+    }
+    let dir = a.run[0].clone();
+    let (p, seed, choice, ag) = agree(&a, &dir)?;
+    let text = match a.format {
+        Format::Csv => compare_csv(&a, &dir, &p, &choice, &ag)?,
+        Format::Table => compare_table(&a, &dir, &p, seed, &choice, &ag),
+    };
+    write_output(a.out.as_deref(), &text)?;
+    Ok(Outcome::Found)
+}
+
+/// One run's policies, evaluation seed, the optimizer's choice and the agreement.
+fn agree(
+    a: &CompareArgs,
+    dir: &Path,
+) -> anyhow::Result<(Policies, u64, OptimizerChoice, Agreement)> {
+    let p = Policies::load(dir)?;
     let run = &p.config.run;
     let seed = a.seed.unwrap_or(run.seed);
     let arena = &p.built.arena;
@@ -77,7 +97,7 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
     }
     let pool = super::common::pool(a.threads)?;
     let episodes: Vec<_> = if a.scripted.is_empty() {
-        let opponent = opponent_mode(a.opponent, &p, &a.run)?;
+        let opponent = opponent_mode(a.opponent, &p, dir)?;
         pool.install(|| evaluate_against(&p, opponent, a.episodes, seed, &|| {}))
             .into_iter()
             .map(|e| (e.status, e.engaged))
@@ -92,9 +112,57 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
         })
     };
     let ag = agreement(&episodes, &choice, &p.built.team, db);
+    Ok((p, seed, choice, ag))
+}
+
+/// Several runs: P(sum r*) per run, then per condition over its runs (runs without a
+/// capture have no P(sum r*) and are left out of the summary).
+fn run_many(a: &CompareArgs) -> anyhow::Result<Outcome> {
+    let mut per_run = Vec::new();
+    for dir in &a.run {
+        let (p, _, _, ag) = agree(a, dir)?;
+        per_run.push((
+            dir.clone(),
+            condition_name(&p.config),
+            p.config.run.seed,
+            ag,
+        ));
+    }
+    let rows: Vec<(String, u64, f64)> = per_run
+        .iter()
+        .map(|(_, c, s, ag)| (c.clone(), *s, ag.exact_share()))
+        .collect();
+    let metric = run_metric("p_sum_r_star", &rows);
+    let boot = Bootstrap::default();
     let text = match a.format {
-        Format::Csv => compare_csv(&a, &p, &choice, &ag)?,
-        Format::Table => compare_table(&a, &p, seed, &choice, &ag),
+        Format::Csv => robust_csv(std::slice::from_ref(&metric), &boot),
+        Format::Table => {
+            let table_rows: Vec<Vec<String>> = per_run
+                .iter()
+                .map(|(d, c, s, ag)| {
+                    vec![
+                        d.display().to_string(),
+                        c.clone(),
+                        s.to_string(),
+                        format!("{} of {}", ag.captures, ag.episodes),
+                        share(ag.exact_share()),
+                    ]
+                })
+                .collect();
+            let mut s = format!(
+                "P(sum r*) (captures whose engaged team is the optimizer's) of {} runs, {} episodes each\n",
+                a.run.len(),
+                a.episodes
+            );
+            s.push_str(&table(
+                &["run", "condition", "seed", "captures", "P(sum r*)"],
+                &table_rows,
+                &[false, false, true, true, true],
+                "  ",
+            ));
+            s.push_str(&robust_text(std::slice::from_ref(&metric), &boot));
+            s
+        }
     };
     write_output(a.out.as_deref(), &text)?;
     Ok(Outcome::Found)
@@ -102,6 +170,7 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
 
 fn compare_csv(
     a: &CompareArgs,
+    dir: &Path,
     p: &Policies,
     choice: &OptimizerChoice,
     ag: &Agreement,
@@ -121,7 +190,7 @@ fn compare_csv(
             vec![
                 run.map.clone(),
                 choice.area.clone(),
-                a.run.display().to_string(),
+                dir.display().to_string(),
                 if a.scripted.is_empty() {
                     "learned".into()
                 } else {
@@ -165,6 +234,7 @@ fn compare_csv(
 
 fn compare_table(
     a: &CompareArgs,
+    dir: &Path,
     p: &Policies,
     seed: u64,
     choice: &OptimizerChoice,
@@ -178,7 +248,7 @@ fn compare_table(
             .join("+")
     };
     let policies = policies_label(a, p);
-    let mut s = compare_header(a, p, seed, choice, ag, &policies);
+    let mut s = compare_header(dir, p, seed, choice, ag, &policies);
     let rows: Vec<Vec<String>> = run
         .team
         .iter()
@@ -232,7 +302,7 @@ fn compare_table(
 
 /// The first lines of `compare`'s table: the optimum, captures and agreement.
 fn compare_header(
-    a: &CompareArgs,
+    dir: &Path,
     p: &Policies,
     seed: u64,
     choice: &OptimizerChoice,
@@ -246,7 +316,7 @@ fn compare_header(
         run.map,
         choice.area,
         policies,
-        a.run.display(),
+        dir.display(),
         ag.episodes,
         choice.ids.join("+"),
         choice

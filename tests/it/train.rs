@@ -632,6 +632,54 @@ fn bad_training_requests_are_one_line_errors() {
 }
 
 #[test]
+fn compare_over_several_runs_gives_each_runs_share_and_their_summary() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let (r1, r2) = (tmp.join("r1"), tmp.join("r2"));
+    train_ok(tmp, &cfg, &r1, &["--episodes", "2", "--seed", "1"]);
+    train_ok(tmp, &cfg, &r2, &["--episodes", "2", "--seed", "2"]);
+    // The scripted pursuit by the pair (the optimizer's team of the pair fleet): every
+    // capture is engaged by exactly the optimum, so P(sum r*) is 1 in each run.
+    let args = |format: &str| {
+        mixrl(&[
+            "compare",
+            "--run",
+            r1.to_str().unwrap(),
+            r2.to_str().unwrap(),
+            "--episodes",
+            "12",
+            "--scripted",
+            "p1,p2",
+            "--format",
+            format,
+        ])
+    };
+    let o = args("csv");
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let csv = stdout(&o);
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 1, "{csv}");
+    assert_eq!(
+        &rows[0][..4],
+        ["p_sum_r_star", "mixrl", "2", "1:1;2:1"],
+        "{csv}"
+    );
+    assert_eq!(rows[0][9], "1", "IQM: {csv}");
+    let o = args("table");
+    let text = stdout(&o);
+    assert!(
+        text.contains("of 2 runs") && text.contains("IQM [boot 95% CI]"),
+        "{text}"
+    );
+    assert!(text.matches("100.0%").count() >= 2, "{text}");
+}
+
+#[test]
 fn compare_finds_the_optimizers_team_when_it_alone_pursues_and_not_otherwise() {
     let data = tiny_data();
     let tmp = data.path();
