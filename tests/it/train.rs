@@ -666,7 +666,7 @@ fn compare_over_several_runs_gives_each_runs_share_and_their_summary() {
     assert_eq!(rows.len(), 1, "{csv}");
     assert_eq!(
         &rows[0][..4],
-        ["p_sum_r_star", "mixrl", "2", "1:1;2:1"],
+        ["p_sum_r_star", "mixrl_vs_scripted", "2", "1:1;2:1"],
         "{csv}"
     );
     assert_eq!(rows[0][9], "1", "IQM: {csv}");
