@@ -27,6 +27,9 @@ pub(crate) struct TrainArgs {
     /// Continue the killed or unfinished run in DIR from its last checkpoint (every other option comes from DIR/config.toml)
     #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "preset", "out", "checkpoint_every", "area", "keep_replay"])]
     pub(crate) resume: Option<PathBuf>,
+    /// With --resume: raise the run's episode target to N (the one key of a run's config that may change; a hand-edited config.toml is refused)
+    #[arg(long, value_name = "N", requires = "resume")]
+    pub(crate) extend_to: Option<u64>,
     /// Map: a bundled name or a path
     #[arg(long, default_value = "risman_plaza")]
     pub(crate) map: String,
@@ -115,7 +118,7 @@ fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
 
 pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
     let mut run = match &a.resume {
-        Some(dir) => Run::resume(dir)?,
+        Some(dir) => Run::resume_to(dir, a.extend_to)?,
         None => {
             let cfg = new_config(&a)?;
             Run::create(a.out.as_deref().expect("clap requires --out"), cfg)?

@@ -51,6 +51,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         path: path.to_path_buf(),
         source,
     };
+    // Replace regular files only: renaming over a symlink, a FIFO or a device node would
+    // destroy it (as root, `--out /dev/null` would replace the device).
+    if let Ok(m) = std::fs::symlink_metadata(path) {
+        if !m.file_type().is_file() {
+            return Err(write_err(std::io::Error::other(
+                "not a regular file (a directory, symlink, FIFO or device); refusing to replace it",
+            )));
+        }
+    }
     let mut tmp = tempfile::Builder::new()
         .prefix(".mixrl-")
         .tempfile_in(&dir)

@@ -201,17 +201,40 @@ pub fn save(
     };
     let text = toml::to_string(&meta).expect("meta serializes");
     write_atomic(&dir.join(META), text.as_bytes())?;
-    write_atomic(&root.join(LATEST), format!("{name}\n").as_bytes())?;
-    if let Ok(entries) = std::fs::read_dir(root) {
-        for e in entries.flatten() {
-            let n = e.file_name();
-            let n = n.to_string_lossy();
-            if n.starts_with("ep") && n != name && e.path().is_dir() {
-                let _ = std::fs::remove_dir_all(e.path());
-            }
+    // `latest` names the checkpoint and holds meta.toml's SHA-256, so an edited
+    // meta.toml (counters, CSV lengths, RNG positions) is refused, not trusted.
+    write_atomic(
+        &root.join(LATEST),
+        format!("{name}\nmeta.toml sha256 {}\n", sha256_hex(text.as_bytes())).as_bytes(),
+    )?;
+    for other in checkpoint_names(root) {
+        if other != name {
+            let _ = std::fs::remove_dir_all(root.join(other));
         }
     }
     Ok(dir)
+}
+
+/// Whether `name` is one the program writes for a checkpoint: `ep` and eight digits.
+pub fn is_checkpoint_name(name: &str) -> bool {
+    name.len() == 10 && name.starts_with("ep") && name[2..].bytes().all(|b| b.is_ascii_digit())
+}
+
+/// The checkpoint directories under `root` (names the program wrote only), oldest
+/// first.
+pub fn checkpoint_names(root: &Path) -> Vec<String> {
+    let mut out: Vec<String> = std::fs::read_dir(root)
+        .map(|entries| {
+            entries
+                .flatten()
+                .filter(|e| e.path().is_dir())
+                .filter_map(|e| e.file_name().to_str().map(str::to_string))
+                .filter(|n| is_checkpoint_name(n))
+                .collect()
+        })
+        .unwrap_or_default();
+    out.sort();
+    out
 }
 
 /// A checkpoint read from disk and verified.
@@ -258,24 +281,72 @@ fn verified(dir: &Path, meta: &CheckpointMeta, file: &str) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// Read and verify the newest checkpoint under `root`.
+/// Read and verify the checkpoint `latest` names under `root`; when `latest` is missing
+/// (deleted, or a kill between a checkpoint and its `latest`), the newest checkpoint
+/// directory that verifies, never a silent restart. `None` when there is no checkpoint
+/// at all.
+pub fn load_newest(root: &Path) -> Result<Option<Loaded>> {
+    if root.join(LATEST).exists() {
+        return load_latest(root).map(Some);
+    }
+    let mut first_err = None;
+    for name in checkpoint_names(root).into_iter().rev() {
+        match load_named(root, &name, None) {
+            Ok(l) => return Ok(Some(l)),
+            Err(e) => {
+                first_err.get_or_insert(e);
+            }
+        }
+    }
+    match first_err {
+        Some(e) => Err(e),
+        None => Ok(None),
+    }
+}
+
+/// Read and verify the newest checkpoint under `root` (the one `latest` names).
 pub fn load_latest(root: &Path) -> Result<Loaded> {
     let latest = root.join(LATEST);
-    let name = String::from_utf8(read(&latest)?)
-        .map_err(|_| bad(&latest, "", "not text"))?
-        .trim()
-        .to_string();
-    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+    let text = String::from_utf8(read(&latest)?).map_err(|_| bad(&latest, "", "not text"))?;
+    let mut lines = text.lines();
+    let name = lines.next().unwrap_or("").trim().to_string();
+    if !is_checkpoint_name(&name) {
         return Err(bad(
             &latest,
             "",
             format!("'{name}' is not a checkpoint name"),
         ));
     }
-    let dir = root.join(&name);
+    // Written since meta.toml's hash joined it; a `latest` of an older run has none.
+    let meta_hash = match lines.next().map(str::trim) {
+        None | Some("") => None,
+        Some(l) => match l.strip_prefix("meta.toml sha256 ") {
+            Some(h) => Some(h.to_string()),
+            None => return Err(bad(&latest, "", format!("unexpected line '{l}'"))),
+        },
+    };
+    load_named(root, &name, meta_hash.as_deref())
+}
+
+fn load_named(root: &Path, name: &str, meta_hash: Option<&str>) -> Result<Loaded> {
+    let dir = root.join(name);
     let meta_path = dir.join(META);
-    let text =
-        String::from_utf8(read(&meta_path)?).map_err(|_| bad(&meta_path, "", "not UTF-8"))?;
+    let raw = read(&meta_path)?;
+    if let Some(want) = meta_hash {
+        let got = sha256_hex(&raw);
+        if got != want {
+            return Err(bad(
+                &meta_path,
+                "sha256",
+                format!(
+                    "meta.toml was changed after it was written (hash {}…, checkpoints/latest says {}…)",
+                    &got[..12],
+                    &want[..want.len().min(12)]
+                ),
+            ));
+        }
+    }
+    let text = String::from_utf8(raw).map_err(|_| bad(&meta_path, "", "not UTF-8"))?;
     let meta: CheckpointMeta = toml::from_str(&text).map_err(|e| {
         let (line, field) = match e.span() {
             Some(sp) => (Some(crate::error::line_col(&text, sp.start).0), ""),

@@ -401,6 +401,84 @@ pub struct Run {
 /// The lock file of a run directory.
 pub const LOCK_FILE: &str = "lock";
 
+/// The run's `config.toml` as it was created (or last extended), under `checkpoints/`:
+/// a resume compares the two.
+pub const ORIGINAL_CONFIG: &str = "config.toml";
+
+/// Refuse a `config.toml` that differs from the copy the run wrote at its creation,
+/// naming the first changed key (a run made before the copy existed is not checked).
+fn check_unchanged(original: &Path, current: &Path) -> Result<()> {
+    let Ok(orig) = std::fs::read_to_string(original) else {
+        return Ok(());
+    };
+    let now = std::fs::read_to_string(current).map_err(|source| Error::Read {
+        path: current.to_path_buf(),
+        source,
+    })?;
+    if orig == now {
+        return Ok(());
+    }
+    let parse = |t: &str| t.parse::<toml::Table>().unwrap_or_default();
+    let (a, b) = (parse(&orig), parse(&now));
+    let key = first_difference(&a, &b, "").unwrap_or_else(|| "(formatting)".into());
+    Err(DataError::new(
+        current,
+        None,
+        &key,
+        "changed since the run was created (checkpoints/config.toml has the original); a resumed run must keep its config, except the episode target: `mixrl train --resume DIR --extend-to N`",
+    )
+    .into())
+}
+
+/// The first key (dotted) whose value differs between two TOML tables.
+fn first_difference(a: &toml::Table, b: &toml::Table, prefix: &str) -> Option<String> {
+    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    for k in keys {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (a.get(k), b.get(k)) {
+            (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                if let Some(d) = first_difference(x, y, &name) {
+                    return Some(d);
+                }
+            }
+            (x, y) if x != y => return Some(name),
+            _ => {}
+        }
+    }
+    None
+}
+
+/// Remove the temporary files (`.mixrl-*`) a killed writer left in a run directory and
+/// its checkpoints; only names of that pattern are touched.
+fn remove_stray_temporaries(dir: &Path) {
+    let root = dir.join("checkpoints");
+    let mut dirs = vec![dir.to_path_buf(), root.clone()];
+    dirs.extend(
+        checkpoint::checkpoint_names(&root)
+            .into_iter()
+            .map(|n| root.join(n)),
+    );
+    for d in dirs {
+        if let Ok(entries) = std::fs::read_dir(&d) {
+            for e in entries.flatten() {
+                let is_temp = e
+                    .file_name()
+                    .to_str()
+                    .is_some_and(|n| n.starts_with(".mixrl-"));
+                if is_temp && e.path().is_file() {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
+}
+
 /// Take `dir`'s exclusive writer lock (creating `dir/lock`), or fail at once naming the
 /// process that holds it. The lock file holds the holder's process id.
 pub fn lock_run_dir(dir: &Path) -> Result<File> {
@@ -496,6 +574,10 @@ impl Run {
         write_atomic(&dir.join(EPISODES_CSV), EPISODES_HEADER.as_bytes())?;
         write_atomic(&dir.join(PROGRESS_CSV), PROGRESS_HEADER.as_bytes())?;
         let text = toml::to_string(&config).expect("config serializes");
+        write_atomic(
+            &dir.join("checkpoints").join(ORIGINAL_CONFIG),
+            text.as_bytes(),
+        )?;
         write_atomic(&cfg_path, text.as_bytes())?;
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -511,14 +593,40 @@ impl Run {
     /// before its first one), cutting the CSV files back to that point. Nothing on disk
     /// changes if the checkpoint is damaged.
     pub fn resume(dir: &Path) -> Result<Self> {
+        Self::resume_to(dir, None)
+    }
+
+    /// As [`Run::resume`]; with `extend_to`, the run's episode target becomes that many
+    /// (at least the episodes done), written into `config.toml` once every check passed.
+    /// A `config.toml` edited since the run was created is refused, naming the key.
+    pub fn resume_to(dir: &Path, extend_to: Option<u64>) -> Result<Self> {
         let cfg_path = dir.join("config.toml");
-        let config = RunConfig::load(&cfg_path)?;
-        let lock = lock_run_dir(dir)?;
+        // The lock first (a run being created holds it before its config.toml exists).
+        let lock = if cfg_path.exists() || dir.join(LOCK_FILE).exists() {
+            Some(lock_run_dir(dir)?)
+        } else {
+            None
+        };
+        let mut config = RunConfig::load(&cfg_path)?;
+        let lock = match lock {
+            Some(l) => l,
+            None => lock_run_dir(dir)?,
+        };
+        let root = dir.join("checkpoints");
+        check_unchanged(&root.join(ORIGINAL_CONFIG), &cfg_path)?;
         let built = config.build(&cfg_path)?;
         let mut trainer = Self::new_trainer(&config, built);
-        let root = dir.join("checkpoints");
-        let cut: BTreeMap<String, u64> = if root.join("latest").exists() {
-            let loaded = checkpoint::load_latest(&root)?;
+        let newest = checkpoint::load_newest(&root)?;
+        if let Some(n) = extend_to {
+            let done = newest.as_ref().map_or(0, |l| l.meta.episodes);
+            if n < done {
+                return Err(Error::request(format!(
+                    "--extend-to: {n} is below the {done} episodes the run has done"
+                )));
+            }
+            config.run.episodes = n;
+        }
+        let cut: BTreeMap<String, u64> = if let Some(loaded) = newest {
             if !loaded.has_replay() && loaded.meta.episodes < config.run.episodes {
                 return Err(Error::request(format!(
                     "{}: its last checkpoint (episode {}) kept no replay buffer (the run finished without keep_replay), so it cannot continue exactly to episode {}; start a new run (train --keep-replay keeps the buffer for runs you mean to extend)",
@@ -560,6 +668,13 @@ impl Run {
                 )
                 .into());
             }
+        }
+        // Every check passed: from here on files change.
+        remove_stray_temporaries(dir);
+        if extend_to.is_some() {
+            let text = toml::to_string(&config).expect("config serializes");
+            write_atomic(&cfg_path, text.as_bytes())?;
+            write_atomic(&root.join(ORIGINAL_CONFIG), text.as_bytes())?;
         }
         for name in [EPISODES_CSV, PROGRESS_CSV] {
             let path = dir.join(name);

@@ -224,3 +224,46 @@ fn usage_errors_exit_two() {
     let o = mixrl(&["--help"]);
     assert_eq!(o.status.code(), Some(0));
 }
+
+#[test]
+fn out_refuses_to_replace_anything_but_a_regular_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let target = tmp.path().join("precious.txt");
+    std::fs::write(&target, "mine").unwrap();
+    let link = tmp.path().join("link.csv");
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let fifo = tmp.path().join("fifo");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    let dir = tmp.path().join("a_dir");
+    std::fs::create_dir(&dir).unwrap();
+    for p in [&link, &fifo, &dir] {
+        let o = mixrl(&["teams", "--format", "csv", "--out", p.to_str().unwrap()]);
+        assert_error(&o, &["cannot write", "not a regular file"]);
+    }
+    // The symlink, the FIFO and what the link points to are intact.
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert_eq!(std::fs::read_to_string(&target).unwrap(), "mine");
+    assert!(!std::fs::symlink_metadata(&fifo)
+        .unwrap()
+        .file_type()
+        .is_file());
+    // A regular file is still replaced.
+    let o = mixrl(&[
+        "teams",
+        "--format",
+        "csv",
+        "--out",
+        target.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(std::fs::read_to_string(&target)
+        .unwrap()
+        .starts_with("map,area,rank"));
+}

@@ -349,7 +349,7 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
     let t0 = std::time::Instant::now();
     loop {
         if let Ok(name) = std::fs::read_to_string(&latest) {
-            if name.trim() >= "ep00000006" {
+            if name.lines().next().unwrap_or("") >= "ep00000006" {
                 break;
             }
         }
@@ -371,6 +371,56 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
         }
     }
     assert_same_files(&uncut, &killed);
+}
+
+#[test]
+fn a_resume_trusts_no_edited_meta_survives_a_deleted_latest_and_touches_only_its_own_files() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let common = ["--episodes", "8", "--checkpoint-every", "3", "--seed", "5"];
+    let uncut = tmp.join("uncut");
+    train_ok(tmp, &cfg, &uncut, &common);
+    let cut_run = |name: &str| {
+        let d = tmp.join(name);
+        train_ok(
+            tmp,
+            &cfg,
+            &d,
+            &[&common[..], &["--stop-after", "7"]].concat(),
+        );
+        d
+    };
+    // An edited meta.toml (here: fewer CSV bytes, which would drop rows) is refused.
+    let edited = cut_run("edited");
+    let meta = edited.join("checkpoints/ep00000006/meta.toml");
+    let text = std::fs::read_to_string(&meta).unwrap();
+    let changed = text.replacen("episodes = 6", "episodes = 5", 1);
+    assert_ne!(text, changed);
+    std::fs::write(&meta, changed).unwrap();
+    let before = files(&edited);
+    let o = mixrl(&["train", "--resume", edited.to_str().unwrap()]);
+    assert_error(&o, &["meta.toml", "changed after it was written"]);
+    assert_eq!(files(&edited), before, "a refused resume changed files");
+
+    // `latest` deleted: the newest checkpoint still counts (no restart from episode 0).
+    // A user's files in checkpoints/ that look a little like ours stay; the temporary
+    // files a killed writer left are removed.
+    let lost = cut_run("lost");
+    std::fs::remove_file(lost.join("checkpoints/latest")).unwrap();
+    std::fs::create_dir_all(lost.join("checkpoints/ep_notes")).unwrap();
+    std::fs::write(lost.join("checkpoints/ep_notes/mine.txt"), "keep me").unwrap();
+    std::fs::write(lost.join("checkpoints/epilogue.txt"), "keep me too").unwrap();
+    std::fs::write(lost.join(".mixrl-AbC123"), "half a file").unwrap();
+    let o = mixrl(&["train", "--resume", lost.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!lost.join(".mixrl-AbC123").exists(), "stray temporary kept");
+    for f in ["ep_notes/mine.txt", "epilogue.txt"] {
+        assert!(lost.join("checkpoints").join(f).exists(), "{f} deleted");
+        std::fs::remove_file(lost.join("checkpoints").join(f)).unwrap();
+    }
+    std::fs::remove_dir(lost.join("checkpoints/ep_notes")).unwrap();
+    assert_same_files(&uncut, &lost);
 }
 
 #[test]
@@ -433,7 +483,7 @@ fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
     let cfg = write(tmp, "small.toml", SMALL);
     let ck = |run: &Path| {
         let name = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
-        run.join("checkpoints").join(name.trim())
+        run.join("checkpoints").join(name.lines().next().unwrap())
     };
     let lean = tmp.join("lean");
     train_ok(
@@ -459,12 +509,30 @@ fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_eq!(files(&lean), before);
     // Extending it cannot be exact: refused, nothing changed.
+    let before = files(&lean);
+    let o = mixrl(&[
+        "train",
+        "--resume",
+        lean.to_str().unwrap(),
+        "--extend-to",
+        "10",
+    ]);
+    assert_error(&o, &["no replay buffer", "episode 6", "--keep-replay"]);
+    assert_eq!(files(&lean), before);
+    // A hand-edited config.toml is refused, naming the key, and nothing changes.
     let cfg_path = lean.join("config.toml");
     let text = std::fs::read_to_string(&cfg_path).unwrap();
     std::fs::write(&cfg_path, text.replace("episodes = 6", "episodes = 10")).unwrap();
     let before = files(&lean);
     let o = mixrl(&["train", "--resume", lean.to_str().unwrap()]);
-    assert_error(&o, &["no replay buffer", "episode 6", "--keep-replay"]);
+    assert_error(
+        &o,
+        &[
+            "config.toml",
+            "run.episodes",
+            "changed since the run was created",
+        ],
+    );
     assert_eq!(files(&lean), before);
 
     // With --keep-replay the buffer stays and the run extends exactly: 6 episodes, then
@@ -483,10 +551,13 @@ fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
         ],
     );
     assert!(ck(&kept).join("replay.safetensors").exists());
-    let cfg_path = kept.join("config.toml");
-    let text = std::fs::read_to_string(&cfg_path).unwrap();
-    std::fs::write(&cfg_path, text.replace("episodes = 6", "episodes = 10")).unwrap();
-    let o = mixrl(&["train", "--resume", kept.to_str().unwrap()]);
+    let o = mixrl(&[
+        "train",
+        "--resume",
+        kept.to_str().unwrap(),
+        "--extend-to",
+        "10",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let whole = tmp.join("whole");
     train_ok(
@@ -559,7 +630,16 @@ fn damaged_checkpoints_are_rejected_and_nothing_is_overwritten() {
     let good_m = std::fs::read(&meta).unwrap();
     std::fs::write(&meta, "format = 1\nepisodes = \"two\"\n").unwrap();
     let o = mixrl(&["train", "--resume", r]);
+    assert_error(&o, &["meta.toml", "changed after it was written"]);
+    // The same under a `latest` of a run made before it held meta.toml's hash: the
+    // parse error, with its line.
+    let latest = run.join("checkpoints/latest");
+    let good_l = std::fs::read(&latest).unwrap();
+    let name = String::from_utf8(good_l.clone()).unwrap();
+    std::fs::write(&latest, format!("{}\n", name.lines().next().unwrap())).unwrap();
+    let o = mixrl(&["train", "--resume", r]);
     assert_error(&o, &["meta.toml:2"]);
+    std::fs::write(&latest, &good_l).unwrap();
     std::fs::write(&meta, &good_m).unwrap();
 
     // Every rejection left the run as it was (episode 3 still past the checkpoint).
