@@ -786,6 +786,18 @@ impl Run {
         let every = self.config.run.checkpoint_every;
         while self.trainer.episodes < end {
             let rec = self.trainer.episode();
+            if let Some(why) = self.trainer.diverged.take() {
+                let last = checkpoint::load_newest(&self.dir.join("checkpoints"))
+                    .ok()
+                    .flatten()
+                    .map_or("none yet".to_string(), |l| {
+                        format!("episode {}", l.meta.episodes)
+                    });
+                return Err(Error::request(format!(
+                    "{}: training diverged at {why}; the run stops here (no checkpoint written; checkpoints/latest still names the last good one: {last}); a smaller maddpg.lr or grad_clip may help",
+                    self.dir.display()
+                )));
+            }
             self.write_rows(&rec)?;
             on_episode(&rec);
             let done = self.trainer.episodes;

@@ -76,6 +76,32 @@ pub struct Trainer {
     pub updates_done: u64,
     /// Updates since the caller last drained them: (control step, statistics).
     pub pending_updates: Vec<(u64, UpdateStats)>,
+    /// Set when an update gave a non-finite loss or Q value (the episode stopped there):
+    /// which update, agent and tensor.
+    pub diverged: Option<String>,
+}
+
+/// The first non-finite value of an update's statistics: agent and tensor (the actor
+/// loss only on an update that stepped the actors).
+fn non_finite(s: &UpdateStats, actor_step: bool) -> Option<String> {
+    for (i, ((c, a), q)) in s
+        .critic_loss
+        .iter()
+        .zip(&s.actor_loss)
+        .zip(&s.mean_q)
+        .enumerate()
+    {
+        for (name, v, check) in [
+            ("critic loss", *c, true),
+            ("mean Q", *q, true),
+            ("actor loss", *a, actor_step),
+        ] {
+            if check && !v.is_finite() {
+                return Some(format!("agent {i}'s {name} is {v}"));
+            }
+        }
+    }
+    None
 }
 
 fn stream(run_seed: u64, k: u64) -> ChaCha8Rng {
@@ -127,6 +153,7 @@ impl Trainer {
             steps: 0,
             updates_done: 0,
             pending_updates: Vec::new(),
+            diverged: None,
             cfg,
             learn,
         }
@@ -216,8 +243,22 @@ impl Trainer {
                 } else {
                     self.model.update(&self.batch)
                 };
+                let actor_step = self
+                    .model
+                    .twin
+                    .then(|| self.updates_done.is_multiple_of(self.cfg.policy_delay))
+                    .unwrap_or(true);
+                if let Some(bad) = non_finite(&s, actor_step) {
+                    self.diverged = Some(format!(
+                        "update {} (control step {}, episode {}): {bad}",
+                        self.updates_done, self.steps, index
+                    ));
+                }
                 self.updates_done += 1;
                 self.pending_updates.push((self.steps, s));
+                if self.diverged.is_some() {
+                    break;
+                }
             }
             std::mem::swap(&mut obs, &mut next);
             if out.terminated || out.truncated {

@@ -424,6 +424,43 @@ fn a_resume_trusts_no_edited_meta_survives_a_deleted_latest_and_touches_only_its
 }
 
 #[test]
+fn a_diverging_run_stops_at_the_update_and_keeps_its_last_good_checkpoint() {
+    let data = tiny_data();
+    let tmp = data.path();
+    // Adam with lr 1e30: the first critic step blows the Q values up.
+    let cfg = write(tmp, "boom.toml", &format!("{SMALL}lr = 1e30\n"));
+    let run = tmp.join("boom");
+    let o = train(
+        tmp,
+        &cfg,
+        &run,
+        &["--episodes", "40", "--checkpoint-every", "2", "--seed", "1"],
+    );
+    // Progress lines, then one error line.
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    let last = err.lines().last().unwrap();
+    for needle in [
+        "training diverged at update 0",
+        "agent 0",
+        "is NaN",
+        "last good one: episode 4",
+    ] {
+        assert!(last.contains(needle), "{needle:?} not in {last}");
+    }
+    assert!(!err.contains("panicked"));
+    let latest = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
+    assert!(latest.starts_with("ep00000004\n"), "{latest}");
+    // The good checkpoint still loads (evaluation works), and a resume meets the same
+    // divergence again, deterministically.
+    let o = mixrl(&["eval", "--run", run.to_str().unwrap(), "--episodes", "2"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let again = mixrl(&["train", "--resume", run.to_str().unwrap()]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(stderr(&again).contains("training diverged at update 0 (control step 200, episode 5)"));
+}
+
+#[test]
 fn a_second_writer_on_a_run_directory_fails_at_once_and_changes_nothing() {
     let data = tiny_data();
     let tmp = data.path();
