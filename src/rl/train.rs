@@ -238,17 +238,13 @@ impl Trainer {
                     let z: Vec<f32> = (0..k)
                         .map(|_| StandardNormal.sample(&mut self.sample_rng))
                         .collect();
-                    let actor_step =
-                        !self.model.twin || self.updates_done.is_multiple_of(self.cfg.policy_delay);
+                    let actor_step = self.updates_done.is_multiple_of(self.cfg.policy_delay);
                     self.model.update_with(&self.batch, Some(&z), actor_step)
                 } else {
                     self.model.update(&self.batch)
                 };
-                let actor_step = self
-                    .model
-                    .twin
-                    .then(|| self.updates_done.is_multiple_of(self.cfg.policy_delay))
-                    .unwrap_or(true);
+                let actor_step =
+                    !self.model.twin || self.updates_done.is_multiple_of(self.cfg.policy_delay);
                 if let Some(bad) = non_finite(&s, actor_step) {
                     self.diverged = Some(format!(
                         "update {} (control step {}, episode {}): {bad}",
