@@ -78,6 +78,11 @@ fn replay_writes_an_animated_svg_and_an_html_page_that_loads_in_chromium() {
     );
 
     let Ok(chromium) = which("chromium") else {
+        // In CI (.ci/run installs it) a missing browser is a failure, not a skip.
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI is set but chromium is not installed (.ci/run installs Debian's chromium)"
+        );
         eprintln!(
             "chromium is not installed (apt-get install chromium): the browser check is skipped"
         );

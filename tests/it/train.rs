@@ -1336,6 +1336,12 @@ fn a_sweep_runs_as_a_job_array_on_a_real_slurm_when_one_answers() {
                     .any(|l| l.starts_with("up ") && !l.contains("down") && !l.contains("drain"))
         });
     if !up {
+        // In CI (.ci/run starts tools/slurm-single-node.sh) a missing cluster is a
+        // failure, not a skip.
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI is set but no Slurm controller answers sinfo with a node up"
+        );
         eprintln!("skipped: no Slurm controller answers sinfo with a node up");
         return;
     }
