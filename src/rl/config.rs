@@ -84,6 +84,11 @@ impl Default for MaddpgConfig {
 impl MaddpgConfig {
     /// Check every value's range; on failure the key and the problem.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        const MAX_BATCH: usize = 1 << 16;
+        const MAX_HIDDEN: usize = 4096;
+        const MAX_BUFFER: usize = 10_000_000;
+        const MAX_UPDATE_EVERY: usize = 1 << 30;
+        const MAX_ACTION_REPEAT: usize = 10_000;
         let pos = |k: &'static str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -124,15 +129,24 @@ impl MaddpgConfig {
                 format!("{} is outside [0, 1]", self.prior_other_weight),
             ));
         }
-        for (k, v) in [
-            ("batch_size", self.batch_size),
-            ("hidden", self.hidden),
-            ("buffer_size", self.buffer_size),
-            ("update_every", self.update_every),
-            ("action_repeat", self.action_repeat as usize),
+        // Upper bounds keep every allocation a size this machine class can hold (a
+        // 10^7-row replay of the plaza task is about 19 GB) instead of aborting.
+        for (k, v, max) in [
+            ("batch_size", self.batch_size, MAX_BATCH),
+            ("hidden", self.hidden, MAX_HIDDEN),
+            ("buffer_size", self.buffer_size, MAX_BUFFER),
+            ("update_every", self.update_every, MAX_UPDATE_EVERY),
+            (
+                "action_repeat",
+                self.action_repeat as usize,
+                MAX_ACTION_REPEAT,
+            ),
         ] {
             if v == 0 {
                 return Err((k, "must be at least 1".into()));
+            }
+            if v > max {
+                return Err((k, format!("{v} is above the limit {max}")));
             }
         }
         if self.batch_size > self.buffer_size {

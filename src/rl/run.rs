@@ -225,6 +225,19 @@ fn validate_sim(s: &SimConfig) -> std::result::Result<(), (&'static str, String)
     if s.max_steps == 0 {
         return Err(("max_steps", "must be at least 1".into()));
     }
+    // Bounds that keep an episode and an observation a size the machine can hold.
+    if s.n_rays > 360 {
+        return Err(("n_rays", format!("{} is above the limit 360", s.n_rays)));
+    }
+    if !(1e-4..=1.0).contains(&s.dt_s) {
+        return Err(("dt_s", format!("{:?} is outside [0.0001, 1] s", s.dt_s)));
+    }
+    if s.max_steps > 10_000_000 {
+        return Err((
+            "max_steps",
+            format!("{} is above the limit 10000000", s.max_steps),
+        ));
+    }
     if s.quorum == 0 {
         return Err(("quorum", "must be at least 1".into()));
     }

@@ -709,6 +709,27 @@ fn bad_training_requests_are_one_line_errors() {
     let radius = write(tmp, "radius.toml", "[sim]\ncapture_radius_m = -1.0\n");
     let o = train(tmp, &radius, &tmp.join("c"), &["--episodes", "2"]);
     assert_error(&o, &["radius.toml", "sim.capture_radius_m"]);
+    // Sizes that would abort on allocation (or never finish) are refused up front.
+    for (text, needle) in [
+        (
+            "[maddpg]\nhidden = 100000000\n",
+            "maddpg.hidden: 100000000 is above the limit 4096",
+        ),
+        (
+            "[maddpg]\nbuffer_size = 100000000000\n",
+            "maddpg.buffer_size",
+        ),
+        (
+            "[sim]\nn_rays = 4000000000\n",
+            "sim.n_rays: 4000000000 is above the limit 360",
+        ),
+        ("[sim]\ndt_s = 1e-300\n", "sim.dt_s: 1e-300 is outside"),
+    ] {
+        let f = write(tmp, "huge.toml", text);
+        let o = train(tmp, &f, &tmp.join("huge"), &["--episodes", "2"]);
+        assert_error(&o, &["huge.toml", needle]);
+        assert!(!tmp.join("huge").exists(), "{text}: wrote a run");
+    }
     let ok = write(tmp, "ok.toml", SMALL);
     train_ok(tmp, &ok, &tmp.join("d"), &["--episodes", "1"]);
     let o = train(tmp, &ok, &tmp.join("d"), &["--episodes", "1"]);
