@@ -5,19 +5,15 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
-use rayon::prelude::*;
 
 use super::common::{csv_text, fmt_sig, opponent_mode, table, write_output, Format, OpponentArg};
 use super::Outcome;
 use crate::analysis::robust::Bootstrap;
-use crate::analysis::{
-    agreement, optimizer_choice, robust_csv, robust_text, run_metric, scripted_subset_episode,
-    Agreement, OptimizerChoice,
-};
-use crate::db::Scenario;
+use crate::analysis::{robust_csv, robust_text, run_metric, Agreement, OptimizerChoice};
 use crate::error::Error;
+use crate::experiment::{compare_run, CompareRequest};
 use crate::proficiency::wilson;
-use crate::rl::{condition_name, eval_seed, evaluate_against, Policies};
+use crate::rl::{condition_name, Policies};
 
 /// Arguments of `mixrl compare`.
 #[derive(Debug, Args)]
@@ -68,51 +64,24 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
     Ok(Outcome::Found)
 }
 
-/// One run's policies, evaluation seed, the optimizer's choice and the agreement.
+/// One run compared as the options ask: the library's [`compare_run`] on the `--threads`
+/// pool.
 fn agree(
     a: &CompareArgs,
     dir: &Path,
 ) -> anyhow::Result<(Policies, u64, OptimizerChoice, Agreement)> {
     let p = Policies::load(dir)?;
-    let run = &p.config.run;
-    let seed = a.seed.unwrap_or(run.seed);
-    let arena = &p.built.arena;
-    let db = &arena.db;
-    let choice = optimizer_choice(
-        db,
-        &arena.map,
-        a.area.as_deref(),
-        &run.team,
-        &p.built.team,
-        &Scenario::default(),
-    )?;
-    for id in &a.scripted {
-        if !run.team.contains(id) {
-            return Err(Error::request(format!(
-                "--scripted: '{id}' is not in the run's team ({})",
-                run.team.join(", ")
-            ))
-            .into());
-        }
-    }
-    let pool = super::common::pool(a.threads)?;
-    let episodes: Vec<_> = if a.scripted.is_empty() {
-        let opponent = opponent_mode(a.opponent, &p, dir)?;
-        pool.install(|| evaluate_against(&p, opponent, a.episodes, seed, &|| {}))
-            .into_iter()
-            .map(|e| (e.status, e.engaged))
-            .collect()
-    } else {
-        let active: Vec<bool> = run.team.iter().map(|id| a.scripted.contains(id)).collect();
-        pool.install(|| {
-            (0..a.episodes)
-                .into_par_iter()
-                .map(|k| scripted_subset_episode(arena, &p.built.team, &active, eval_seed(seed, k)))
-                .collect()
-        })
+    let opponent = opponent_mode(a.opponent, &p, dir)?;
+    let request = CompareRequest {
+        episodes: a.episodes,
+        seed: a.seed,
+        area: a.area.clone(),
+        scripted: a.scripted.clone(),
+        opponent,
     };
-    let ag = agreement(&episodes, &choice, &p.built.team, db);
-    Ok((p, seed, choice, ag))
+    let pool = super::common::pool(a.threads)?;
+    let c = pool.install(|| compare_run(dir, p, &request))?;
+    Ok((c.policies, c.seed, c.choice, c.agreement))
 }
 
 /// Several runs: P(sum r*) per run, then per condition over its runs (runs without a

@@ -6,10 +6,12 @@
 
 #![forbid(unsafe_code)]
 
+mod compare;
 mod reproduce;
 mod runs;
 mod validate;
 
+pub use compare::{compare_run, CompareRequest, RunComparison};
 pub use reproduce::{
     report_results, reproduce, results_metrics, seed_metrics, select_conditions, training_metrics,
     write_report, ReproduceRequest, PAPER, QUICK_CONFIG, QUICK_TUNED_CONFIG,
