@@ -487,7 +487,7 @@ pub fn report_results(results: &Path, out: &Path, png: bool) -> Result<Vec<PathB
 /// `summary.csv` and the rows of the summary table, per condition.
 fn summary_tables(conditions: &[&Condition], rows: &[RunResult]) -> (String, Vec<Vec<String>>) {
     let mut summary = String::from(
-        "condition,seeds,success_mean,success_ci_low,success_ci_high,reward_mean,reward_ci_low,reward_ci_high,train_success_mean,train_success_ci_low,train_success_ci_high,paper_success,paper_reward,success_vs_scripted_mean,success_vs_scripted_ci_low,success_vs_scripted_ci_high\n",
+        "condition,seeds,success_mean,success_t95_low,success_t95_high,reward_mean,reward_t95_low,reward_t95_high,train_success_mean,train_success_t95_low,train_success_t95_high,paper_success,paper_reward,success_vs_scripted_mean,success_vs_scripted_t95_low,success_vs_scripted_t95_high\n",
     );
     let mut table_rows = Vec::new();
     for &c in conditions {
