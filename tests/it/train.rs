@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::util::{assert_error, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
 
 /// A data directory with the bundled capabilities, a 14 × 10 walled yard (criminal spawn
 /// on the left, the site on the right, police spawns above and below the middle) and a
@@ -796,11 +796,7 @@ fn compare_over_several_runs_gives_each_runs_share_and_their_summary() {
     let o = args("csv");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let csv = stdout(&o);
-    let rows: Vec<Vec<&str>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
+    let rows: Vec<Vec<&str>> = csv_rows(&csv);
     assert_eq!(rows.len(), 1, "{csv}");
     assert_eq!(
         &rows[0][..4],
@@ -937,11 +933,7 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     let results = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert_eq!(results.lines().count(), 1 + 3 * 2, "{results}");
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    let rows: Vec<Vec<&str>> = summary
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
+    let rows: Vec<Vec<&str>> = csv_rows(&summary);
     assert_eq!(
         rows.iter().map(|r| r[0]).collect::<Vec<_>>(),
         ["mixrl", "maddpg", "mixrl_prior"]
@@ -965,16 +957,8 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     // The robust tables: per metric and condition the per-seed values (as in
     // results.csv), IQM and bootstrap intervals inside [0, 1] for rates.
     let robust = std::fs::read_to_string(out.join("robust.csv")).unwrap();
-    let res: Vec<Vec<&str>> = results
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
-    let rrows: Vec<Vec<&str>> = robust
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
+    let res: Vec<Vec<&str>> = csv_rows(&results);
+    let rrows: Vec<Vec<&str>> = csv_rows(&robust);
     assert_eq!(rrows.len(), 3 * 3, "{robust}");
     for r in &rrows {
         assert_eq!(r.len(), 12, "{r:?}");
@@ -1002,11 +986,7 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         }
     }
     let imp = std::fs::read_to_string(out.join("improvement.csv")).unwrap();
-    let pairs: Vec<Vec<&str>> = imp
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
+    let pairs: Vec<Vec<&str>> = csv_rows(&imp);
     assert_eq!(pairs.len(), 3 * 6, "{imp}");
     for p in &pairs {
         let back = pairs
@@ -1416,11 +1396,7 @@ fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let manifest = std::fs::read_to_string(sweep.join("manifest.csv")).unwrap();
-    let rows: Vec<Vec<&str>> = manifest
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
+    let rows: Vec<Vec<&str>> = csv_rows(&manifest);
     assert!(manifest.lines().next().unwrap().ends_with(",preset"));
     let seeds: Vec<(&str, &str, &str)> = rows.iter().map(|r| (r[1], r[2], r[11])).collect();
     assert_eq!(

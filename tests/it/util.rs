@@ -58,3 +58,11 @@ fn copy_dir(from: &Path, to: &Path) {
         }
     }
 }
+
+/// The data rows of a CSV text (after its header), split at commas.
+pub fn csv_rows(text: &str) -> Vec<Vec<&str>> {
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect()
+}
