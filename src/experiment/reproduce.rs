@@ -262,7 +262,7 @@ pub fn reproduce(
         &[false, true, true, true, true, true, true],
         "  ",
     ));
-    let mut t = timings.into_inner().expect("no panic holds it");
+    let t = timings.into_inner().expect("no panic holds it");
     let trained_now: u64 = t.iter().map(|x| x.1).sum();
     let all = total as u64 * episodes;
     if trained_now == all {
@@ -278,22 +278,23 @@ pub fn reproduce(
     text.push_str(&robust_text(&metrics, &boot));
     write_atomic(&r.out.join("summary.txt"), text.as_bytes())?;
     // A run this invocation found finished keeps the row of the invocation that trained it.
+    // Rows of runs this invocation did not train (finished earlier, or of conditions it
+    // did not run) keep the row of the invocation that trained them.
     let earlier = std::fs::read_to_string(r.out.join("timing.csv")).unwrap_or_default();
-    let mut timing = String::from("run,episodes_this_session,wall_s\n");
-    t.sort_by(|x, y| x.0.cmp(&y.0));
+    let mut rows: std::collections::BTreeMap<String, String> = earlier
+        .lines()
+        .skip(1)
+        .filter_map(|l| Some((l.split(',').next()?.to_string(), l.to_string())))
+        .collect();
     for (run, n, s) in t {
-        let kept = (n == 0)
-            .then(|| {
-                earlier
-                    .lines()
-                    .skip(1)
-                    .find(|l| l.split(',').next() == Some(run.as_str()))
-            })
-            .flatten();
-        match kept {
-            Some(line) => timing.push_str(&format!("{line}\n")),
-            None => timing.push_str(&format!("{run},{n},{s:.1}\n")),
+        if n > 0 || !rows.contains_key(&run) {
+            rows.insert(run.clone(), format!("{run},{n},{s:.1}"));
         }
+    }
+    let mut timing = String::from("run,episodes_this_session,wall_s\n");
+    for line in rows.values() {
+        timing.push_str(line);
+        timing.push('\n');
     }
     write_atomic(&r.out.join("timing.csv"), timing.as_bytes())?;
     write_report(&runs, &r.out, (episodes / 20).max(1), &r.map, r.png)?;

@@ -1178,6 +1178,12 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
     );
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     assert_eq!(summary.lines().count(), 2, "{summary}");
+    // timing.csv keeps every run's row from the invocation that trained it, those of
+    // the conditions this invocation did not run included.
+    let timing = std::fs::read_to_string(out.join("timing.csv")).unwrap();
+    let rows = csv_rows(&timing);
+    assert_eq!(rows.len(), 4, "{timing}");
+    assert!(rows.iter().all(|r| r[1] == "12"), "{timing}");
     let o = mixrl(&[
         "reproduce",
         "--preset",
