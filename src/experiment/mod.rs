@@ -9,6 +9,7 @@
 mod compare;
 mod reproduce;
 mod runs;
+mod sweep;
 mod validate;
 
 pub use compare::{compare_run, CompareRequest, RunComparison};
@@ -19,5 +20,9 @@ pub use reproduce::{
 pub use runs::{
     evaluate_run, outcome_stats, run_config, summarize, train_run, EvalSummary, OutcomeStats,
     PreparedRun, RunRequest, RunResult,
+};
+pub use sweep::{
+    collect_results, plan_sweep, read_manifest, run_sweep_entry, shell_line, slurm_script,
+    EntryOutcome, SlurmOptions, SweepEntry, SweepPlan, MANIFEST_HEADER, SWEEP_RESULT,
 };
 pub use validate::{validate_model, ValidationRow};

@@ -1382,6 +1382,34 @@ fn a_sweep_runs_as_a_job_array_on_a_real_slurm_when_one_answers() {
 }
 
 #[test]
+fn a_manifest_is_real_csv_a_comma_in_a_field_round_trips_and_bad_fields_are_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sweep = tmp.path().join("s");
+    let o = mixrl(&[
+        "sweep",
+        "plan",
+        "--out",
+        sweep.to_str().unwrap(),
+        "--seeds",
+        "1",
+        "--conditions",
+        "maddpg",
+        "--map",
+        "maps/a,b.toml",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let m = sweep.join("manifest.csv");
+    let text = std::fs::read_to_string(&m).unwrap();
+    assert!(text.contains("\"maps/a,b.toml\""), "{text}");
+    let o = mixrl(&["sweep", "emit", "shell", "--manifest", m.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // A field out of range names its line and column.
+    std::fs::write(&m, text.replacen(",learned,", ",robot,", 1)).unwrap();
+    let o = mixrl(&["sweep", "emit", "shell", "--manifest", m.to_str().unwrap()]);
+    assert_error(&o, &["manifest.csv:2", "criminal", "learned or scripted"]);
+}
+
+#[test]
 fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
     let tmp = tempfile::tempdir().unwrap();
     let sweep = tmp.path().join("tune");

@@ -1,0 +1,398 @@
+//! Sweeps on an existing distributed engine (Slurm job arrays, or `xargs -P` on one
+//! machine): a manifest with one line per run (read and written with the csv crate),
+//! one entry trained, evaluated and recorded idempotently, the job script, and the
+//! merge of the results (`mixrl sweep`).
+
+#![forbid(unsafe_code)]
+
+use std::path::{Path, PathBuf};
+
+use super::runs::{evaluate_run, run_config, train_run, RunRequest, RunResult};
+use crate::db::write_atomic;
+use crate::error::{DataError, Error, Result};
+use crate::rl::{
+    checkpoint_every_for, conditions, find_condition, CriminalKind, Preset, EXTRA_CONDITIONS,
+    SWEEP_CHECKPOINTS,
+};
+
+/// The manifest's columns.
+pub const MANIFEST_HEADER: [&str; 12] = [
+    "index",
+    "condition",
+    "seed",
+    "episodes",
+    "eval_episodes",
+    "map",
+    "fleet",
+    "criminal",
+    "config",
+    "data_dir",
+    "run_dir",
+    "preset",
+];
+
+/// The file a finished entry writes last into its run directory.
+pub const SWEEP_RESULT: &str = "result.csv";
+
+/// One run of a sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepEntry {
+    /// Its line number among the entries (the job-array index).
+    pub index: usize,
+    /// Condition name (of the preset's, or an extra one).
+    pub condition: String,
+    /// Run seed.
+    pub seed: u64,
+    /// Training episodes.
+    pub episodes: u64,
+    /// Evaluation episodes.
+    pub eval_episodes: u64,
+    /// Map.
+    pub map: String,
+    /// Fleet.
+    pub fleet: String,
+    /// Who controls the criminal.
+    pub criminal: CriminalKind,
+    /// Training config file (absolute), if any.
+    pub config: Option<PathBuf>,
+    /// Data directory (absolute), if any.
+    pub data_dir: Option<PathBuf>,
+    /// Run directory.
+    pub run_dir: PathBuf,
+    /// Preset.
+    pub preset: Preset,
+}
+
+fn criminal_name(c: CriminalKind) -> &'static str {
+    match c {
+        CriminalKind::Learned => "learned",
+        CriminalKind::Scripted => "scripted",
+    }
+}
+
+/// Read a manifest (today's 12 columns, or the 11 of one written before presets: read
+/// as the paper preset), checking every field; errors name the file, line and field.
+pub fn read_manifest(path: &Path) -> Result<Vec<SweepEntry>> {
+    let text = crate::error::read_to_string(path)?;
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    let mut records = rdr.records();
+    let header = match records.next() {
+        Some(Ok(h)) => h,
+        _ => {
+            return Err(DataError::new(
+                path,
+                Some(1),
+                "",
+                format!("expected the header {}", MANIFEST_HEADER.join(",")),
+            )
+            .into())
+        }
+    };
+    let fields = if header.iter().eq(MANIFEST_HEADER) {
+        12
+    } else if header.iter().eq(MANIFEST_HEADER[..11].iter().copied()) {
+        11
+    } else {
+        return Err(DataError::new(
+            path,
+            Some(1),
+            "",
+            format!("expected the header {}", MANIFEST_HEADER.join(",")),
+        )
+        .into());
+    };
+    let mut out = Vec::new();
+    for (k, rec) in records.enumerate() {
+        let n = k + 2;
+        let bad = |field: &str, m: &str| Error::from(DataError::new(path, Some(n), field, m));
+        let f = rec.map_err(|e| bad("", &e.to_string()))?;
+        if f.len() != fields {
+            return Err(bad("", &format!("expected {fields} fields")));
+        }
+        let preset = match f.get(11) {
+            None | Some("paper") => Preset::Paper,
+            Some("tuned") => Preset::Tuned,
+            Some(_) => return Err(bad("preset", "unknown preset (paper, tuned)")),
+        };
+        let num = |i: usize, name: &str| f[i].parse::<u64>().map_err(|_| bad(name, "not a number"));
+        let path_or_none = |s: &str| (!s.is_empty()).then(|| PathBuf::from(s));
+        let criminal = match &f[7] {
+            "learned" => CriminalKind::Learned,
+            "scripted" => CriminalKind::Scripted,
+            _ => return Err(bad("criminal", "must be learned or scripted")),
+        };
+        let e = SweepEntry {
+            index: num(0, "index")? as usize,
+            condition: f[1].to_string(),
+            seed: num(2, "seed")?,
+            episodes: num(3, "episodes")?,
+            eval_episodes: num(4, "eval_episodes")?,
+            map: f[5].to_string(),
+            fleet: f[6].to_string(),
+            criminal,
+            config: path_or_none(&f[8]),
+            data_dir: path_or_none(&f[9]),
+            run_dir: PathBuf::from(&f[10]),
+            preset,
+        };
+        if e.episodes == 0 {
+            return Err(bad("episodes", "must be at least 1"));
+        }
+        if e.eval_episodes == 0 {
+            return Err(bad("eval_episodes", "must be at least 1"));
+        }
+        if e.index != k {
+            return Err(bad(
+                "index",
+                &format!("{} is out of order (expected {k})", e.index),
+            ));
+        }
+        if find_condition(e.preset, &e.condition).is_none() {
+            return Err(bad("condition", "unknown condition"));
+        }
+        out.push(e);
+    }
+    Ok(out)
+}
+
+/// What `sweep plan` asks for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepPlan {
+    /// Sweep directory (manifest.csv and runs/ inside).
+    pub out: PathBuf,
+    /// Seeds per condition.
+    pub seeds: u64,
+    /// First seed.
+    pub first_seed: u64,
+    /// Preset of every run.
+    pub preset: Preset,
+    /// Conditions.
+    pub conditions: Vec<String>,
+    /// Training episodes per run.
+    pub episodes: u64,
+    /// Evaluation episodes per run.
+    pub eval_episodes: u64,
+    /// Map.
+    pub map: String,
+    /// Fleet.
+    pub fleet: String,
+    /// Who controls the criminal.
+    pub criminal: CriminalKind,
+    /// Training config file.
+    pub config: Option<PathBuf>,
+    /// Data directory.
+    pub data_dir: Option<PathBuf>,
+}
+
+fn abs(p: &Path) -> PathBuf {
+    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+/// Write `p.out/manifest.csv` (and create `runs/`); returns its path and the number of
+/// entries. Nothing is written for a bad request.
+pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
+    if p.seeds == 0 || p.episodes == 0 || p.eval_episodes == 0 {
+        return Err(Error::request(
+            "--seeds, --episodes, --eval-episodes: must be at least 1",
+        ));
+    }
+    for c in &p.conditions {
+        if find_condition(p.preset, c).is_none() {
+            let known: Vec<&str> = conditions(p.preset)
+                .iter()
+                .chain(&EXTRA_CONDITIONS)
+                .map(|c| c.name)
+                .collect();
+            return Err(Error::request(format!(
+                "--conditions: unknown '{c}' ({})",
+                known.join(", ")
+            )));
+        }
+    }
+    let last = p
+        .first_seed
+        .checked_add(p.seeds - 1)
+        .ok_or_else(|| Error::request("--first-seed: the seeds run past 2^64"))?;
+    std::fs::create_dir_all(p.out.join("runs")).map_err(|source| Error::Write {
+        path: p.out.clone(),
+        source,
+    })?;
+    let root = abs(&p.out);
+    let config = p.config.as_deref().map(abs);
+    let data_dir = p.data_dir.as_deref().map(abs);
+    let show = |x: &Option<PathBuf>| {
+        x.as_ref()
+            .map_or(String::new(), |p| p.display().to_string())
+    };
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let csv_err = |e: csv::Error| Error::request(format!("manifest: {e}"));
+    w.write_record(MANIFEST_HEADER).map_err(csv_err)?;
+    let mut k = 0usize;
+    for c in &p.conditions {
+        for seed in p.first_seed..=last {
+            let run_dir = root.join("runs").join(format!("{c}-s{seed}"));
+            w.write_record([
+                k.to_string(),
+                c.clone(),
+                seed.to_string(),
+                p.episodes.to_string(),
+                p.eval_episodes.to_string(),
+                p.map.clone(),
+                p.fleet.clone(),
+                criminal_name(p.criminal).to_string(),
+                show(&config),
+                show(&data_dir),
+                run_dir.display().to_string(),
+                p.preset.name().to_string(),
+            ])
+            .map_err(csv_err)?;
+            k += 1;
+        }
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| Error::request(format!("manifest: {e}")))?;
+    let manifest = p.out.join("manifest.csv");
+    write_atomic(&manifest, &bytes)?;
+    Ok((manifest, k))
+}
+
+/// How one entry went.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EntryOutcome {
+    /// Its result file existed: nothing done.
+    Skipped,
+    /// Trained (this many episodes in this call) and evaluated.
+    Done {
+        /// Episodes trained by this call (0 when the run had finished training).
+        trained: u64,
+        /// Its evaluation.
+        result: RunResult,
+    },
+}
+
+/// Train, evaluate and record `e` on the current rayon pool, resuming a partial run;
+/// its `result.csv` is written last, so a finished entry is skipped next time. Notes
+/// go to `note`.
+pub fn run_sweep_entry(e: &SweepEntry, note: &dyn Fn(&str)) -> Result<EntryOutcome> {
+    if e.run_dir.join(SWEEP_RESULT).exists() {
+        return Ok(EntryOutcome::Skipped);
+    }
+    let c = find_condition(e.preset, &e.condition)
+        .ok_or_else(|| Error::request(format!("unknown condition '{}'", e.condition)))?;
+    let config = if e.run_dir.join("config.toml").exists() {
+        None
+    } else {
+        let mut prepared = run_config(&RunRequest {
+            data_dir: e.data_dir.clone(),
+            map: e.map.clone(),
+            fleet: e.fleet.clone(),
+            team: Vec::new(),
+            area: None,
+            episodes: e.episodes,
+            seed: e.seed,
+            proficiency: c.proficiency,
+            prior: c.prior,
+            criminal: e.criminal,
+            config: e.config.clone(),
+            preset: e.preset,
+            checkpoint_every: checkpoint_every_for(e.episodes, SWEEP_CHECKPOINTS),
+            keep_replay: false,
+        })?;
+        for n in &prepared.notes {
+            note(&format!("mixrl: note: {n}"));
+        }
+        if let Some(f) = c.position {
+            prepared.config.learn.position = f;
+        }
+        Some(prepared.config)
+    };
+    let trained = train_run(&e.run_dir, config, &mut |_| {})?;
+    let (r, _) = evaluate_run(&e.run_dir, &e.condition, e.eval_episodes, e.seed)?;
+    let text = format!(
+        "index,condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate,eval_success_rate_vs_scripted\n{},{},{},{},{},{},{},{},{}\n",
+        e.index, e.condition, e.seed, r.train_episodes, e.eval_episodes, r.success, r.train_reward, r.train_success, r.success_vs_scripted
+    );
+    // Written last: its presence marks the entry finished.
+    write_atomic(&e.run_dir.join(SWEEP_RESULT), text.as_bytes())?;
+    Ok(EntryOutcome::Done { trained, result: r })
+}
+
+fn sh_quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+/// Settings of a Slurm job array.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlurmOptions {
+    /// CPUs per task.
+    pub cpus: usize,
+    /// Time limit per task (Slurm's format).
+    pub time: String,
+    /// Partition, or the cluster's default.
+    pub partition: Option<String>,
+}
+
+/// A Slurm job-array script that runs every entry of `manifest` (`n` entries) with the
+/// binary `exe`, logs appended under `logs`.
+pub fn slurm_script(exe: &str, manifest: &Path, n: usize, o: &SlurmOptions, logs: &Path) -> String {
+    let mut s = String::from("#!/bin/bash\n");
+    s.push_str("#SBATCH --job-name=mixrl-sweep\n");
+    s.push_str(&format!("#SBATCH --array=0-{}\n", n.saturating_sub(1)));
+    s.push_str(&format!("#SBATCH --cpus-per-task={}\n", o.cpus));
+    s.push_str(&format!("#SBATCH --time={}\n", o.time));
+    s.push_str("#SBATCH --requeue\n");
+    // A requeued task appends to its log instead of replacing the first attempt's.
+    s.push_str("#SBATCH --open-mode=append\n");
+    s.push_str(&format!("#SBATCH --output={}/%A_%a.out\n", logs.display()));
+    if let Some(p) = &o.partition {
+        s.push_str(&format!("#SBATCH --partition={p}\n"));
+    }
+    s.push_str(
+        "# Each task trains one manifest entry; a requeued or repeated task resumes\n# from the run's last checkpoint or skips a finished run.\nset -euo pipefail\n",
+    );
+    s.push_str(&format!(
+        "srun {} sweep run --manifest {} --index \"$SLURM_ARRAY_TASK_ID\" --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
+        sh_quote(exe),
+        sh_quote(&manifest.display().to_string())
+    ));
+    s
+}
+
+/// An `xargs -P` line that runs every entry on this machine, `cpus` at a time.
+pub fn shell_line(exe: &str, manifest: &Path, n: usize, cpus: usize) -> String {
+    format!(
+        "seq 0 {} | xargs -P {cpus} -I{{}} {} sweep run --manifest {} --index {{}} --threads 1\n",
+        n.saturating_sub(1),
+        sh_quote(exe),
+        sh_quote(&manifest.display().to_string())
+    )
+}
+
+/// The merged results of `entries` (one header, then every finished entry's row) and
+/// the indices of the entries without a result.
+pub fn collect_results(entries: &[SweepEntry]) -> (String, Vec<usize>) {
+    let mut out = String::new();
+    let mut missing = Vec::new();
+    for e in entries {
+        match std::fs::read_to_string(e.run_dir.join(SWEEP_RESULT)) {
+            Ok(text) => {
+                let mut lines = text.lines();
+                let header = lines.next().unwrap_or("");
+                if out.is_empty() {
+                    out.push_str(header);
+                    out.push('\n');
+                }
+                for l in lines {
+                    out.push_str(l);
+                    out.push('\n');
+                }
+            }
+            Err(_) => missing.push(e.index),
+        }
+    }
+    (out, missing)
+}
