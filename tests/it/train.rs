@@ -335,42 +335,45 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
         "paper",
     ];
     let uncut = tmp.join("uncut");
-    train_ok(tmp, &cfg, &uncut, &common);
-
-    let killed = tmp.join("killed");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_mixrl"))
-        .args(train_args(tmp, &cfg, &killed))
-        .args(common)
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    // Kill it (SIGKILL: no chance to clean up) once a few checkpoints exist.
-    let latest = killed.join("checkpoints/latest");
     let t0 = std::time::Instant::now();
-    loop {
-        if let Ok(name) = std::fs::read_to_string(&latest) {
-            if name.lines().next().unwrap_or("") >= "ep00000006" {
-                break;
-            }
+    train_ok(tmp, &cfg, &uncut, &common);
+    let wall = t0.elapsed();
+    // SIGKILL (no chance to clean up) at moments drawn from a seeded stream over the
+    // uncut run's wall time: before the first checkpoint, between two, in the middle
+    // of writing one; every resumed run ends byte-identical to the uncut one, and the
+    // resume removes the temporaries a kill left behind.
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0x5EED);
+    let mut interrupted = 0;
+    for k in 0..4 {
+        let killed = tmp.join(format!("killed{k}"));
+        let at = wall.mul_f64(rand::Rng::random_range(&mut rng, 0.05..0.95));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_mixrl"))
+            .args(train_args(tmp, &cfg, &killed))
+            .args(common)
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(at);
+        if child.try_wait().unwrap().is_none() {
+            child.kill().unwrap();
+            interrupted += 1;
         }
-        assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
-        std::thread::sleep(std::time::Duration::from_millis(5));
+        child.wait().unwrap();
+        if killed.join("config.toml").exists() {
+            let o = mixrl(&["train", "--resume", killed.to_str().unwrap()]);
+            assert_eq!(
+                o.status.code(),
+                Some(0),
+                "kill {k} at {at:?}: {}",
+                stderr(&o)
+            );
+            assert_same_files(&uncut, &killed);
+        }
     }
-    child.kill().unwrap();
-    let status = child.wait().unwrap();
     assert!(
-        !status.success(),
-        "the run finished before it could be killed"
+        interrupted >= 2,
+        "only {interrupted} of 4 kills hit a running process"
     );
-    let o = mixrl(&["train", "--resume", killed.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    // Temporary files a kill may leave behind are not part of the result.
-    for (name, _) in files(&killed) {
-        if name.contains(".mixrl-") {
-            std::fs::remove_file(killed.join(name)).unwrap();
-        }
-    }
-    assert_same_files(&uncut, &killed);
 }
 
 #[test]
