@@ -6,6 +6,7 @@ mod calibrate;
 mod cli;
 mod gen;
 mod goldens;
+mod hostile;
 mod layering;
 mod plan;
 mod presets;
