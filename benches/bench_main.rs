@@ -56,7 +56,9 @@ fn ranking(c: &mut Criterion) {
             top: 5,
         };
         let subsets = rank(&scorer, fleet, &req).subsets;
-        g.throughput(Throughput::Elements(subsets.min(u64::MAX as u128) as u64));
+        g.throughput(Throughput::Elements(
+            subsets.exact.unwrap_or(u128::MAX).min(u64::MAX as u128) as u64,
+        ));
         g.bench_with_input(BenchmarkId::from_parameter(name), &req, |b, req| {
             b.iter(|| rank(black_box(&scorer), black_box(fleet), black_box(req)))
         });

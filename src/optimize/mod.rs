@@ -36,5 +36,5 @@ pub use plan::{
     assign_ids, marginals, plan, Column, Marginal, Plan, PlanArea, PlanOutcome, PlanProblem,
     PlanRequest, Uncovered,
 };
-pub use rank::{rank, RankRequest, RankedTeam, Ranking};
+pub use rank::{rank, RankRequest, RankedTeam, Ranking, SubsetCount};
 pub use travel::TravelTable;

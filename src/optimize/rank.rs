@@ -62,9 +62,9 @@ pub struct Ranking {
     /// Number of distinct compositions scored.
     pub compositions: usize,
     /// Number of subsets those compositions stand for.
-    pub subsets: u128,
+    pub subsets: SubsetCount,
     /// Number of proficient subsets (f_p > ξ).
-    pub proficient_subsets: u128,
+    pub proficient_subsets: SubsetCount,
     /// The best f_p over all subsets (0 when there are none).
     pub best_f_p: f64,
 }
@@ -72,20 +72,90 @@ pub struct Ranking {
 impl Ranking {
     /// Whether any subset of the requested sizes is proficient.
     pub fn any_proficient(&self) -> bool {
-        self.proficient_subsets > 0
+        self.proficient_subsets.approx > 0.0
     }
 }
 
-fn binomial(n: u32, k: u32) -> u128 {
+/// A count of subsets: exact while it fits in a u128, else a floating-point value
+/// (C(300, 150) ≈ 9.4e88 does not fit); printed as an integer or as `≈9.376e88`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SubsetCount {
+    /// The exact count, when it fits.
+    pub exact: Option<u128>,
+    /// The count as a float (exact below 2^53).
+    pub approx: f64,
+}
+
+impl SubsetCount {
+    /// Zero.
+    pub const ZERO: SubsetCount = SubsetCount {
+        exact: Some(0),
+        approx: 0.0,
+    };
+
+    fn of(n: u128) -> Self {
+        Self {
+            exact: Some(n),
+            approx: n as f64,
+        }
+    }
+
+    fn add(self, o: Self) -> Self {
+        Self {
+            exact: self.exact.zip(o.exact).and_then(|(a, b)| a.checked_add(b)),
+            approx: self.approx + o.approx,
+        }
+    }
+
+    fn mul(self, o: Self) -> Self {
+        Self {
+            exact: self.exact.zip(o.exact).and_then(|(a, b)| a.checked_mul(b)),
+            approx: self.approx * o.approx,
+        }
+    }
+}
+
+impl std::fmt::Display for SubsetCount {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.exact {
+            Some(n) => write!(f, "{n}"),
+            None => write!(f, "≈{:.3e}", self.approx),
+        }
+    }
+}
+
+fn gcd(mut a: u128, mut b: u128) -> u128 {
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    a
+}
+
+/// C(n, k), exact while it fits in a u128 (every product checked).
+fn binomial(n: u32, k: u32) -> SubsetCount {
     if k > n {
-        return 0;
+        return SubsetCount::ZERO;
     }
     let k = k.min(n - k);
-    let mut r: u128 = 1;
+    let mut exact: Option<u128> = Some(1);
+    let mut approx = 1.0f64;
     for i in 0..k {
-        r = r * u128::from(n - i) / u128::from(i + 1);
+        // r·(n−i)/(i+1) is an integer; dividing by the common factor first keeps the
+        // product as small as the result.
+        exact = exact.and_then(|r| {
+            let (num, den) = (u128::from(n - i), u128::from(i + 1));
+            let g = gcd(r, den);
+            (r / g).checked_mul(num / (den / g))
+        });
+        approx = approx * f64::from(n - i) / f64::from(i + 1);
     }
-    r
+    match exact {
+        Some(e) => SubsetCount::of(e),
+        None => SubsetCount {
+            exact: None,
+            approx,
+        },
+    }
 }
 
 /// Every composition drawable from `avail` with size in `min..=max`.
@@ -187,7 +257,7 @@ pub fn rank(scorer: &Scorer, fleet: &Fleet, req: &RankRequest) -> Ranking {
     }
     let types: Vec<usize> = fleet.robots().iter().map(|r| r.robot.index()).collect();
     let comps = compositions(&avail, req.min_size, req.max_size.min(fleet.len()));
-    let mut scored: Vec<(f64, Composition, u128)> = comps
+    let mut scored: Vec<(f64, Composition, SubsetCount)> = comps
         .into_iter()
         .map(|c| {
             let mult = c
@@ -195,14 +265,21 @@ pub fn rank(scorer: &Scorer, fleet: &Fleet, req: &RankRequest) -> Ranking {
                 .iter()
                 .zip(&avail)
                 .map(|(&k, &n)| binomial(n, k))
-                .product::<u128>();
+                .fold(SubsetCount::of(1), SubsetCount::mul);
             (scorer.f_p(&c), c, mult)
         })
         .collect();
     scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.size().cmp(&b.1.size())));
 
-    let subsets = scored.iter().map(|s| s.2).sum();
-    let proficient_subsets = scored.iter().filter(|s| s.0 > req.xi).map(|s| s.2).sum();
+    let subsets = scored
+        .iter()
+        .map(|s| s.2)
+        .fold(SubsetCount::ZERO, SubsetCount::add);
+    let proficient_subsets = scored
+        .iter()
+        .filter(|s| s.0 > req.xi)
+        .map(|s| s.2)
+        .fold(SubsetCount::ZERO, SubsetCount::add);
     let best_f_p = scored.first().map_or(0.0, |s| s.0);
 
     let mut teams: Vec<RankedTeam> = Vec::new();
@@ -259,10 +336,19 @@ mod tests {
 
     #[test]
     fn binomials() {
-        assert_eq!(binomial(6, 2), 15);
-        assert_eq!(binomial(6, 0), 1);
-        assert_eq!(binomial(2, 3), 0);
-        assert_eq!(binomial(60, 30), 118264581564861424);
+        assert_eq!(binomial(6, 2).exact, Some(15));
+        assert_eq!(binomial(6, 0).exact, Some(1));
+        assert_eq!(binomial(2, 3).exact, Some(0));
+        assert_eq!(binomial(60, 30).exact, Some(118264581564861424));
+        // C(130, 65) ≈ 9.5e37 fits; C(300, 150) ≈ 9.4e88 does not: approximate only.
+        assert_eq!(
+            binomial(130, 65).exact,
+            Some(95067625827960698145584333020095113100)
+        );
+        let big = binomial(300, 150);
+        assert_eq!(big.exact, None);
+        assert!((big.approx / 9.375_970_277_281_39e88 - 1.0).abs() < 1e-9);
+        assert_eq!(big.to_string(), "≈9.376e88");
     }
 
     #[test]

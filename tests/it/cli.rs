@@ -267,3 +267,38 @@ fn out_refuses_to_replace_anything_but_a_regular_file() {
         .unwrap()
         .starts_with("map,area,rank"));
 }
+
+#[test]
+fn subset_counts_past_u128_are_printed_approximately_not_wrapped() {
+    // 130 robots, every size: 2^130 − 1 ≈ 1.361e39 subsets, above u128::MAX ≈ 3.4e38.
+    let d = scratch_data();
+    let rows: Vec<String> = (0..130)
+        .map(|i| format!("r{i},{}", ["firefly", "iris", "husky"][i % 3]))
+        .collect();
+    std::fs::write(
+        d.path().join("data/fleets/big.csv"),
+        format!("id,robot\n{}\n", rows.join("\n")),
+    )
+    .unwrap();
+    let data = d.path().join("data");
+    let o = mixrl(&[
+        "teams",
+        "--data-dir",
+        data.to_str().unwrap(),
+        "--fleet",
+        "big",
+        "--size",
+        "1..130",
+        "--top",
+        "1",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("≈1.361e39 subsets in 87119 compositions"),
+        "{out}"
+    );
+    // Small fleets still count exactly.
+    let o = mixrl(&["teams"]);
+    assert!(stdout(&o).contains("  6 subsets in 4 compositions"));
+}

@@ -129,8 +129,8 @@ proptest! {
             all.push((s.f_p(&comp), members.len(), ids.join("+"), members));
         }
         all.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
-        prop_assert_eq!(got.subsets, all.len() as u128);
-        prop_assert_eq!(got.proficient_subsets, all.iter().filter(|x| x.0 > xi).count() as u128);
+        prop_assert_eq!(got.subsets.exact, Some(all.len() as u128));
+        prop_assert_eq!(got.proficient_subsets.exact, Some(all.iter().filter(|x| x.0 > xi).count() as u128));
         prop_assert_eq!(got.teams.len(), top.min(all.len()));
         for (t, want) in got.teams.iter().zip(&all) {
             prop_assert_eq!(t.f_p.to_bits(), want.0.to_bits());
