@@ -124,6 +124,15 @@ impl std::fmt::Display for SubsetCount {
     }
 }
 
+/// Higher f_p first; a NaN f_p (a capability table built in code, not read from a
+/// checked file, can give one) after every number, never ahead of a real team.
+fn by_f_p_desc(a: f64, b: f64) -> Ordering {
+    match (a.is_nan(), b.is_nan()) {
+        (false, false) => b.total_cmp(&a),
+        (x, y) => x.cmp(&y),
+    }
+}
+
 fn gcd(mut a: u128, mut b: u128) -> u128 {
     while b != 0 {
         (a, b) = (b, a % b);
@@ -269,7 +278,7 @@ pub fn rank(scorer: &Scorer, fleet: &Fleet, req: &RankRequest) -> Ranking {
             (scorer.f_p(&c), c, mult)
         })
         .collect();
-    scored.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.size().cmp(&b.1.size())));
+    scored.sort_by(|a, b| by_f_p_desc(a.0, b.0).then(a.1.size().cmp(&b.1.size())));
 
     let subsets = scored
         .iter()
@@ -280,6 +289,7 @@ pub fn rank(scorer: &Scorer, fleet: &Fleet, req: &RankRequest) -> Ranking {
         .filter(|s| s.0 > req.xi)
         .map(|s| s.2)
         .fold(SubsetCount::ZERO, SubsetCount::add);
+    // NaN sorts last, so the first is the best real f_p whenever there is one.
     let best_f_p = scored.first().map_or(0.0, |s| s.0);
 
     let mut teams: Vec<RankedTeam> = Vec::new();
@@ -333,6 +343,14 @@ fn cmp_ids(fleet: &Fleet, a: &[usize], b: &[usize]) -> Ordering {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nan_f_p_ranks_after_every_number() {
+        let mut v = [0.2, f64::NAN, 0.9, -0.0, f64::NAN, 0.5];
+        v.sort_by(|a, b| by_f_p_desc(*a, *b));
+        assert_eq!(&v[..4], &[0.9, 0.5, 0.2, -0.0]);
+        assert!(v[4].is_nan() && v[5].is_nan());
+    }
 
     #[test]
     fn binomials() {
