@@ -29,9 +29,9 @@ pub use report::{
     merged_episodes_csv, read_run, CurvePoint, RunData, TrainEpisode,
 };
 pub use seeds::{
-    improvement_csv, profile_panels, robust_csv, robust_text, run_metric, seed_figures,
-    seed_panels, summarize as summarize_seeds, Metric, SeedSummary, SeedValues, IMPROVEMENT_HEADER,
-    ROBUST_HEADER,
+    improvement_csv, profile_panels, robust_csv, robust_files, robust_text, run_metric,
+    seed_figures, seed_panels, summarize as summarize_seeds, Metric, SeedSummary, SeedValues,
+    IMPROVEMENT_HEADER, ROBUST_HEADER,
 };
 pub use stats::{mean_ci, pearson, ranks, spearman, t975, MeanCi};
 pub use text::{fmt_sig, table};

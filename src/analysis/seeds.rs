@@ -325,3 +325,25 @@ pub fn seed_figures(
     }
     Ok(out)
 }
+
+/// Every file of the robust tables, as (file name, bytes): `{prefix}robust.csv`,
+/// `{prefix}improvement.csv` and the figures of [`seed_figures`].
+pub fn robust_files(
+    metrics: &[Metric],
+    b: &Bootstrap,
+    png: bool,
+    prefix: &str,
+) -> Result<Vec<(String, Vec<u8>)>> {
+    let mut out = vec![
+        (
+            format!("{prefix}robust.csv"),
+            robust_csv(metrics, b).into_bytes(),
+        ),
+        (
+            format!("{prefix}improvement.csv"),
+            improvement_csv(metrics, b).into_bytes(),
+        ),
+    ];
+    out.extend(seed_figures(metrics, b, png, prefix)?);
+    Ok(out)
+}

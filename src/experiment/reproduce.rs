@@ -12,9 +12,9 @@ use rayon::prelude::*;
 use super::runs::{evaluate_run, run_config, train_run, RunRequest, RunResult};
 use crate::analysis::robust::Bootstrap;
 use crate::analysis::{
-    curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, improvement_csv,
-    map_png, map_svg, mean_ci, merged_episodes_csv, robust_csv, robust_text, seed_figures, table,
-    MeanCi, Metric, RunData, SeedValues,
+    curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, map_png, map_svg,
+    mean_ci, merged_episodes_csv, robust_files, robust_text, table, MeanCi, Metric, RunData,
+    SeedValues,
 };
 use crate::db::write_atomic;
 use crate::error::{DataError, Error, Result};
@@ -231,15 +231,7 @@ pub fn reproduce(
     let names: Vec<&str> = conditions.iter().map(|c| c.name).collect();
     let metrics = seed_metrics(&names, &rows);
     let boot = Bootstrap::default();
-    write_atomic(
-        &r.out.join("robust.csv"),
-        robust_csv(&metrics, &boot).as_bytes(),
-    )?;
-    write_atomic(
-        &r.out.join("improvement.csv"),
-        improvement_csv(&metrics, &boot).as_bytes(),
-    )?;
-    for (name, bytes) in seed_figures(&metrics, &boot, r.png, "")? {
+    for (name, bytes) in robust_files(&metrics, &boot, r.png, "")? {
         write_atomic(&r.out.join(name), &bytes)?;
     }
     let mut text = format!(
@@ -460,21 +452,11 @@ pub fn results_metrics(path: &Path) -> Result<Vec<Metric>> {
 pub fn report_results(results: &Path, out: &Path, png: bool) -> Result<Vec<PathBuf>> {
     let boot = Bootstrap::default();
     let metrics = results_metrics(results)?;
-    let mut files: Vec<(String, Vec<u8>)> = vec![
-        (
-            "robust.csv".into(),
-            robust_csv(&metrics, &boot).into_bytes(),
-        ),
-        (
-            "improvement.csv".into(),
-            improvement_csv(&metrics, &boot).into_bytes(),
-        ),
-        (
-            "robust.txt".into(),
-            robust_text(&metrics, &boot).into_bytes(),
-        ),
-    ];
-    files.extend(seed_figures(&metrics, &boot, png, "")?);
+    let mut files = robust_files(&metrics, &boot, png, "")?;
+    files.push((
+        "robust.txt".into(),
+        robust_text(&metrics, &boot).into_bytes(),
+    ));
     std::fs::create_dir_all(out).map_err(io(out))?;
     let mut written = Vec::new();
     for (name, body) in files {
@@ -570,15 +552,7 @@ pub fn write_report(
     put_bytes("episodes_all.csv", merged_episodes_csv(runs).as_bytes())?;
     let training = training_metrics(runs);
     let boot = Bootstrap::default();
-    put_bytes(
-        "robust_training.csv",
-        robust_csv(&training, &boot).as_bytes(),
-    )?;
-    put_bytes(
-        "improvement_training.csv",
-        improvement_csv(&training, &boot).as_bytes(),
-    )?;
-    for (name, bytes) in seed_figures(&training, &boot, png, "training_")? {
+    for (name, bytes) in robust_files(&training, &boot, png, "training_")? {
         put_bytes(&name, &bytes)?;
     }
     let pts = curves(runs, bin);

@@ -614,17 +614,14 @@ impl Run {
     /// A `config.toml` edited since the run was created is refused, naming the key.
     pub fn resume_to(dir: &Path, extend_to: Option<u64>) -> Result<Self> {
         let cfg_path = dir.join("config.toml");
-        // The lock first (a run being created holds it before its config.toml exists).
-        let lock = if cfg_path.exists() || dir.join(LOCK_FILE).exists() {
-            Some(lock_run_dir(dir)?)
-        } else {
-            None
-        };
+        // A directory with neither a config nor a lock holds no run: the config's read
+        // error says so, and no lock file is left there. Otherwise the lock first (a run
+        // being created holds it before its config.toml exists).
+        if !cfg_path.exists() && !dir.join(LOCK_FILE).exists() {
+            RunConfig::load(&cfg_path)?;
+        }
+        let lock = lock_run_dir(dir)?;
         let mut config = RunConfig::load(&cfg_path)?;
-        let lock = match lock {
-            Some(l) => l,
-            None => lock_run_dir(dir)?,
-        };
         let root = dir.join("checkpoints");
         check_unchanged(&root.join(ORIGINAL_CONFIG), &cfg_path)?;
         let built = config.build(&cfg_path)?;

@@ -9,7 +9,7 @@ use std::process::Output;
 
 use proptest::prelude::*;
 
-use crate::util::{data_dir, mixrl, scratch_data};
+use crate::util::{copy_dir, data_dir, files, mixrl, scratch_data};
 
 /// One mutation of a file's bytes.
 #[derive(Debug, Clone)]
@@ -177,36 +177,6 @@ fn small_run() -> &'static Path {
     .1
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap() {
-        let p = e.unwrap().path();
-        let t = to.join(p.file_name().unwrap());
-        if p.is_dir() {
-            copy_dir(&p, &t);
-        } else {
-            std::fs::copy(&p, &t).unwrap();
-        }
-    }
-}
-
-fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.file_name().unwrap() != "lock" {
-                out.push((p.clone(), std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    out.sort();
-    out
-}
-
 const RUN_FILES: [&str; 5] = [
     "config.toml",
     "checkpoints/config.toml",
@@ -230,7 +200,7 @@ proptest! {
         let path = run.join(file);
         let bytes = std::fs::read(&path).unwrap();
         std::fs::write(&path, apply(&bytes, &m)).unwrap();
-        let before = snapshot(&run);
+        let before = files(&run);
         let r = run.to_str().unwrap();
         let mut args = vec!["train", "--resume", r];
         if extend {
@@ -239,7 +209,7 @@ proptest! {
         let o = mixrl(&args);
         sane(&o, &format!("{file} {m:?} resume"))?;
         if o.status.code() == Some(2) {
-            prop_assert!(snapshot(&run) == before, "{file} {m:?}: a refused resume changed files");
+            prop_assert!(files(&run) == before, "{file} {m:?}: a refused resume changed files");
         }
         sane(&mixrl(&["eval", "--run", r, "--episodes", "2"]), &format!("{file} {m:?} eval"))?;
     }

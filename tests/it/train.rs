@@ -1,11 +1,10 @@
 //! `mixrl train` / `eval` on the built binary: learning on a tiny map, determinism,
 //! resume after a cut or a real kill, damaged checkpoints, bad configs.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, files, mixrl, stderr, stdout};
 
 /// A data directory with the bundled capabilities, a 14 × 10 walled yard (criminal spawn
 /// on the left, the site on the right, police spawns above and below the middle) and a
@@ -103,25 +102,6 @@ fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::O
     }
     args.extend(extra.iter().map(|s| s.to_string()));
     mixrl(&args.iter().map(String::as_str).collect::<Vec<_>>())
-}
-
-/// Every file under `dir` by relative path, with its bytes (but the run's lock file,
-/// which holds the writer's process id).
-fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    fn walk(base: &Path, d: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
-        for e in std::fs::read_dir(d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                walk(base, &p, out);
-            } else if p.file_name() != Some(std::ffi::OsStr::new("lock")) {
-                let rel = p.strip_prefix(base).unwrap().display().to_string();
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    let mut out = BTreeMap::new();
-    walk(dir, dir, &mut out);
-    out
 }
 
 fn assert_same_files(a: &Path, b: &Path) {
@@ -1102,7 +1082,7 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     let curves = std::fs::read_to_string(rep.join("curves.csv")).unwrap();
     assert!(curves.contains("\nmixrl,") && curves.contains("\nmaddpg,"));
     // Training metrics over the given runs: one seed per condition here.
-    let robust = std::fs::read_to_string(rep.join("robust_training.csv")).unwrap();
+    let robust = std::fs::read_to_string(rep.join("training_robust.csv")).unwrap();
     let conds: Vec<(&str, &str, &str)> = robust
         .lines()
         .skip(1)
