@@ -742,6 +742,12 @@ fn bad_training_requests_are_one_line_errors() {
     assert_error(&o, &["--runs", "listed twice"]);
     let o = mixrl(&["eval", "--run", tmp.join("nowhere").to_str().unwrap()]);
     assert_error(&o, &["config.toml", "cannot read"]);
+    assert_eq!(
+        stderr(&o).matches("os error 2").count(),
+        1,
+        "{}",
+        stderr(&o)
+    );
     let o = mixrl(&[
         "train",
         "--resume",
