@@ -154,6 +154,41 @@ fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Render `draw` on an SVG canvas of `size`; returns the SVG text.
+fn render_svg(
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), String>,
+) -> Result<String, String> {
+    register_font()?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(svg)
+}
+
+/// Render `draw` on a bitmap of `size` (text from the embedded DejaVu Sans); returns PNG
+/// bytes.
+fn render_png(
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
+) -> Result<Vec<u8>, String> {
+    let (w, h) = size;
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    register_font()?;
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    encode_png(buf, w, h)
+}
+
+/// Size of a bar chart.
+const BAR_SIZE: (u32, u32) = (860, 420);
+
 /// Size of a band chart of `n` panels.
 fn band_size(n: usize) -> (u32, u32) {
     (860, 340 * n.max(1) as u32)
@@ -163,27 +198,16 @@ fn band_size(n: usize) -> (u32, u32) {
 /// labels as whole numbers: training episodes);
 /// returns the SVG text.
 pub fn band_chart_svg(panels: &[BandPanel], x_label: &str) -> Result<String, String> {
-    register_font()?;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, band_size(panels.len())).into_drawing_area();
-        draw_bands(&root, panels, x_label)?;
-        root.present().map_err(|e| e.to_string())?;
-    }
-    Ok(svg)
+    render_svg(band_size(panels.len()), |root| {
+        draw_bands(root, panels, x_label)
+    })
 }
 
 /// [`band_chart_svg`] as a PNG (text from the embedded DejaVu Sans).
 pub fn band_chart_png(panels: &[BandPanel], x_label: &str) -> Result<Vec<u8>, String> {
-    let (w, h) = band_size(panels.len());
-    let mut buf = vec![0u8; (w * h * 3) as usize];
-    register_font()?;
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        draw_bands(&root, panels, x_label)?;
-        root.present().map_err(|e| e.to_string())?;
-    }
-    encode_png(buf, w, h)
+    render_png(band_size(panels.len()), |root| {
+        draw_bands(root, panels, x_label)
+    })
 }
 
 fn draw_bands<DB: DrawingBackend>(
@@ -274,14 +298,9 @@ pub fn bar_chart_svg(
     series: &[(String, Vec<f64>)],
     y_label: &str,
 ) -> Result<String, String> {
-    register_font()?;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, (860, 420)).into_drawing_area();
-        draw_bars(&root, title, categories, series, y_label)?;
-        root.present().map_err(|e| e.to_string())?;
-    }
-    Ok(svg)
+    render_svg(BAR_SIZE, |root| {
+        draw_bars(root, title, categories, series, y_label)
+    })
 }
 
 /// [`bar_chart_svg`] as a PNG (text from the embedded DejaVu Sans).
@@ -291,15 +310,9 @@ pub fn bar_chart_png(
     series: &[(String, Vec<f64>)],
     y_label: &str,
 ) -> Result<Vec<u8>, String> {
-    let (w, h) = (860u32, 420u32);
-    let mut buf = vec![0u8; (w * h * 3) as usize];
-    register_font()?;
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        draw_bars(&root, title, categories, series, y_label)?;
-        root.present().map_err(|e| e.to_string())?;
-    }
-    encode_png(buf, w, h)
+    render_png(BAR_SIZE, |root| {
+        draw_bars(root, title, categories, series, y_label)
+    })
 }
 
 fn draw_bars<DB: DrawingBackend>(
@@ -446,27 +459,12 @@ pub struct DotPanel {
 /// Every run as a dot (spread sideways so equal values stay visible), per category, with
 /// the summary's point as a black bar and its interval as a whisker; panels stacked.
 pub fn dot_chart_svg(panels: &[DotPanel]) -> Result<String, String> {
-    register_font()?;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, band_size(panels.len())).into_drawing_area();
-        draw_dots(&root, panels)?;
-        root.present().map_err(|e| e.to_string())?;
-    }
-    Ok(svg)
+    render_svg(band_size(panels.len()), |root| draw_dots(root, panels))
 }
 
 /// [`dot_chart_svg`] as a PNG (text from the embedded DejaVu Sans).
 pub fn dot_chart_png(panels: &[DotPanel]) -> Result<Vec<u8>, String> {
-    let (w, h) = band_size(panels.len());
-    let mut buf = vec![0u8; (w * h * 3) as usize];
-    register_font()?;
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        draw_dots(&root, panels)?;
-        root.present().map_err(|e| e.to_string())?;
-    }
-    encode_png(buf, w, h)
+    render_png(band_size(panels.len()), |root| draw_dots(root, panels))
 }
 
 fn draw_dots<DB: DrawingBackend>(
