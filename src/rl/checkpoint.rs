@@ -30,8 +30,10 @@ use crate::error::{DataError, Error, Result};
 #[cfg(target_endian = "big")]
 compile_error!("checkpoints store f32 as little-endian bytes by reinterpretation");
 
-/// Format version written into every `meta.toml`.
-pub const FORMAT: u32 = 1;
+/// Format version written into every `meta.toml`: 2 stores the replay buffer's next
+/// observations only where they differ from the following row's observation; format 1
+/// (every next observation) still loads.
+pub const FORMAT: u32 = 2;
 
 /// Position of one ChaCha8 stream.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -109,6 +111,17 @@ const MODEL: &str = "model.safetensors";
 const REPLAY: &str = "replay.safetensors";
 const META: &str = "meta.toml";
 const LATEST: &str = "latest";
+const NEXT_OBS: &str = "replay.next_obs";
+const NEXT_LINK: &str = "replay.next_link";
+const NEXT_REST: &str = "replay.next_obs_rest";
+
+/// Rows of a two-dimensional tensor `name` (its first dimension), before its shape is checked.
+fn st_rows(st: &SafeTensors, path: &Path, name: &str) -> Result<usize> {
+    let v = st
+        .tensor(name)
+        .map_err(|e| bad(path, name, format!("missing tensor: {e}")))?;
+    Ok(v.shape().first().copied().unwrap_or(0))
+}
 
 fn serialize(tensors: Vec<(&str, &[f32], Vec<usize>)>, info: &str) -> Result<Vec<u8>> {
     let views: Vec<(String, TensorView)> = tensors
@@ -169,13 +182,20 @@ pub fn save(
     let info = shape_info(t);
     let model = serialize(model_tensors(t), &info)?;
     let len = t.replay.len();
-    let replay_t: Vec<(&str, &[f32], Vec<usize>)> = t
-        .replay
-        .fields()
-        .into_iter()
-        .map(|(n, d, w)| (n, d, vec![len, w]))
-        .collect();
     let replay = if with_replay {
+        // The next observations are stored only where they are not the following row's
+        // observation (episode ends, the newest row): half the bytes of the full buffer.
+        let (link, rest) = t.replay.next_obs_compact();
+        let wo = t.replay.obs_width();
+        let mut replay_t: Vec<(&str, &[f32], Vec<usize>)> = t
+            .replay
+            .fields()
+            .into_iter()
+            .filter(|(n, _, _)| *n != NEXT_OBS)
+            .map(|(n, d, w)| (n, d, vec![len, w]))
+            .collect();
+        replay_t.push((NEXT_LINK, &link, vec![len]));
+        replay_t.push((NEXT_REST, &rest, vec![rest.len() / wo.max(1), wo]));
         Some(serialize(replay_t, &info)?)
     } else {
         None
@@ -359,11 +379,11 @@ fn load_named(root: &Path, name: &str, meta_hash: Option<&str>) -> Result<Loaded
             e.message().trim().to_string(),
         ))
     })?;
-    if meta.format != FORMAT {
+    if !(1..=FORMAT).contains(&meta.format) {
         return Err(bad(
             &meta_path,
             "format",
-            format!("{} is not the supported format {FORMAT}", meta.format),
+            format!("{} is not a supported format (1 to {FORMAT})", meta.format),
         ));
     }
     let model = verified(&dir, &meta, MODEL)?;
@@ -451,7 +471,20 @@ impl Loaded {
             let widths = t.replay.fields().map(|f| (f.0, f.2));
             let mut fields: [Vec<f32>; 5] = Default::default();
             for (slot, (name, w)) in fields.iter_mut().zip(widths) {
-                *slot = tensor(&rst, &rpath, name, &[len as usize, w])?;
+                if name != NEXT_OBS || self.meta.format == 1 {
+                    *slot = tensor(&rst, &rpath, name, &[len as usize, w])?;
+                }
+            }
+            if self.meta.format >= 2 {
+                // Format 2 stores link flags and the unlinked rows' next observations.
+                let wo = t.replay.obs_width();
+                let link = tensor(&rst, &rpath, NEXT_LINK, &[len as usize])?;
+                let k = st_rows(&rst, &rpath, NEXT_REST)?;
+                let rest = tensor(&rst, &rpath, NEXT_REST, &[k, wo])?;
+                fields[3] = t
+                    .replay
+                    .expand_next_obs(len as usize, next as usize, &fields[0], &link, &rest)
+                    .map_err(|m| bad(&rpath, NEXT_LINK, m))?;
             }
             replay
                 .restore(len as usize, next as usize, fields)

@@ -159,6 +159,96 @@ impl ReplayBuffer {
         ]
     }
 
+    /// Slot of the row that follows `slot` in time, if it is in the buffer.
+    fn successor(&self, slot: usize) -> Option<usize> {
+        let newest = (self.next + self.capacity - 1) % self.capacity;
+        (slot != newest && self.len > 0).then_some((slot + 1) % self.capacity)
+    }
+
+    /// The next observations without the redundancy a checkpoint need not store: for
+    /// each filled row a link flag (1 when its next observation is, bit for bit, the
+    /// observation of the row that follows it in time), and the next observations of the
+    /// unlinked rows (episode ends and the newest row), in slot order.
+    pub fn next_obs_compact(&self) -> (Vec<f32>, Vec<f32>) {
+        let wo = self.observed * self.obs_len;
+        let mut link = Vec::with_capacity(self.len);
+        let mut rest = Vec::new();
+        for i in 0..self.len {
+            let row = &self.next_obs[i * wo..(i + 1) * wo];
+            let same = self.successor(i).is_some_and(|j| {
+                let succ = &self.obs[j * wo..(j + 1) * wo];
+                row.iter()
+                    .zip(succ)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            });
+            link.push(if same { 1.0 } else { 0.0 });
+            if !same {
+                rest.extend_from_slice(row);
+            }
+        }
+        (link, rest)
+    }
+
+    /// Width of an observation row (every observed slot), for checkpoints.
+    pub fn obs_width(&self) -> usize {
+        self.observed * self.obs_len
+    }
+
+    /// The next observations of `len` rows written up to position `next`, rebuilt from
+    /// the observations and [`ReplayBuffer::next_obs_compact`]'s link flags and rest.
+    /// On a mismatch (a flag that is not 0 or 1, a link with no successor, too few or too
+    /// many rest rows), what is wrong.
+    pub fn expand_next_obs(
+        &self,
+        len: usize,
+        next: usize,
+        obs: &[f32],
+        link: &[f32],
+        rest: &[f32],
+    ) -> Result<Vec<f32>, String> {
+        let wo = self.obs_width();
+        if len > self.capacity || next >= self.capacity || obs.len() != len * wo {
+            return Err(format!("{len} rows do not fit the buffer's shape"));
+        }
+        if link.len() != len {
+            return Err(format!("{} link flags for {len} rows", link.len()));
+        }
+        let probe = Self {
+            len,
+            next,
+            obs: Vec::new(),
+            act: Vec::new(),
+            rew: Vec::new(),
+            next_obs: Vec::new(),
+            not_done: Vec::new(),
+            ..*self
+        };
+        let mut out = Vec::with_capacity(len * wo);
+        let mut rest_rows = rest.chunks_exact(wo);
+        if rest.len() % wo.max(1) != 0 {
+            return Err(format!(
+                "{} rest values are not whole rows of {wo}",
+                rest.len()
+            ));
+        }
+        for (i, &flag) in link.iter().enumerate() {
+            match (flag.to_bits(), probe.successor(i)) {
+                (b, Some(j)) if b == 1.0f32.to_bits() && j < len => {
+                    out.extend_from_slice(&obs[j * wo..(j + 1) * wo]);
+                }
+                (b, _) if b == 0.0f32.to_bits() => match rest_rows.next() {
+                    Some(row) => out.extend_from_slice(row),
+                    None => return Err(format!("row {i}: no next observation left in the rest")),
+                },
+                _ => return Err(format!("row {i}: link flag {flag} is not a valid 0 or 1")),
+            }
+        }
+        if rest_rows.next().is_some() {
+            return Err("more next observations in the rest than unlinked rows".into());
+        }
+        Ok(out)
+    }
+
     /// Refill from checkpointed fields (the order of [`ReplayBuffer::fields`]) holding `len`
     /// rows, with write position `next`. On a shape mismatch, which field and why.
     pub fn restore(
@@ -287,5 +377,73 @@ mod tests {
         };
         assert_eq!(draw(7), draw(7));
         assert_ne!(draw(7), draw(8));
+    }
+
+    /// Pushes `n` transitions in episodes of `ep` steps, the next observation of each
+    /// step the observation of the next (a fresh start after an episode end).
+    fn episodes(r: &mut ReplayBuffer, n: usize, ep: usize) {
+        for k in 0..n {
+            let o = [k as f32, -(k as f32)];
+            let end = (k + 1) % ep == 0;
+            let nx = if end {
+                [1e6 + k as f32, 7.0]
+            } else {
+                [(k + 1) as f32, -((k + 1) as f32)]
+            };
+            r.push(&Transition {
+                obs: &o,
+                act: &[0.5],
+                rew: &[1.0],
+                next_obs: &nx,
+                terminated: end,
+            });
+        }
+    }
+
+    #[test]
+    fn compact_next_obs_round_trips_through_the_ring() {
+        // Not yet full, exactly full, and wrapped many times with the newest row mid-ring.
+        for (cap, n) in [(10, 7), (10, 10), (10, 37), (1, 5)] {
+            let mut r = ReplayBuffer::new(1, 2, 1, cap);
+            episodes(&mut r, n, 4);
+            let (link, rest) = r.next_obs_compact();
+            let unlinked = link.iter().filter(|&&f| f == 0.0).count();
+            // Episode ends and the newest row carry their own next observation.
+            let ends = (0..r.len()).filter(|&i| r.not_done[i] == 0.0).count();
+            let newest_is_end = r.not_done[(r.next + cap - 1) % cap] == 0.0;
+            assert_eq!(
+                unlinked,
+                ends + usize::from(!newest_is_end),
+                "cap {cap} n {n}"
+            );
+            assert_eq!(rest.len(), unlinked * 2);
+            let back = r
+                .expand_next_obs(r.len(), r.next_slot(), &r.obs, &link, &rest)
+                .unwrap();
+            assert_eq!(back, r.next_obs, "cap {cap} n {n}");
+        }
+    }
+
+    #[test]
+    fn damaged_compact_next_obs_is_refused() {
+        let mut r = ReplayBuffer::new(1, 2, 1, 10);
+        episodes(&mut r, 13, 4);
+        let (link, rest) = r.next_obs_compact();
+        let expand = |link: &[f32], rest: &[f32]| {
+            r.expand_next_obs(r.len(), r.next_slot(), &r.obs, link, rest)
+        };
+        assert!(expand(&link, &rest).is_ok());
+        let mut bad = link.clone();
+        bad[0] = 0.5;
+        assert!(expand(&bad, &rest).unwrap_err().contains("row 0"));
+        // The newest row has no successor: a link there is invalid.
+        let mut bad = link.clone();
+        bad[(r.next_slot() + 9) % 10] = 1.0;
+        assert!(expand(&bad, &rest).is_err());
+        assert!(expand(&link, &rest[..rest.len() - 2]).is_err());
+        let mut more = rest.clone();
+        more.extend([1.0, 2.0]);
+        assert!(expand(&link, &more).unwrap_err().contains("more next"));
+        assert!(expand(&link[1..], &rest).is_err());
     }
 }
