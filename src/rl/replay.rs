@@ -225,7 +225,7 @@ impl ReplayBuffer {
         };
         let mut out = Vec::with_capacity(len * wo);
         let mut rest_rows = rest.chunks_exact(wo);
-        if rest.len() % wo.max(1) != 0 {
+        if !rest.len().is_multiple_of(wo.max(1)) {
             return Err(format!(
                 "{} rest values are not whole rows of {wo}",
                 rest.len()
