@@ -55,7 +55,9 @@ fn ranking(c: &mut Criterion) {
             xi: 0.25,
             top: 5,
         };
-        let subsets = rank(&scorer, fleet, &req).subsets;
+        let subsets = rank(&scorer, fleet, &req)
+            .expect("within the limits")
+            .subsets;
         g.throughput(Throughput::Elements(
             subsets.exact.unwrap_or(u128::MAX).min(u64::MAX as u128) as u64,
         ));
@@ -167,7 +169,7 @@ fn synthetic_plan(db: &Database, n: usize, per_area: f64) -> PlanProblem {
         tau_s: 60.0,
         allow_uncovered: false,
     };
-    PlanProblem::from_areas(db, areas, avail, req)
+    PlanProblem::from_areas(db, areas, avail, req).expect("within the limits")
 }
 
 fn planning(c: &mut Criterion) {

@@ -29,7 +29,7 @@
 //! let fleet = data.fleet("paper", &db)?;
 //! let area = &map.areas[0];
 //! let scorer = Scorer::new(&db, AreaProfile::new(&map, area, &db), 2);
-//! let best = rank(&scorer, &fleet, &RankRequest { min_size: 2, max_size: 2, xi: 0.25, top: 1 });
+//! let best = rank(&scorer, &fleet, &RankRequest { min_size: 2, max_size: 2, xi: 0.25, top: 1 })?;
 //! // Covered ground blinds the drones: the best pair includes a Husky.
 //! assert!(best.teams[0].types(&fleet, &db).contains(&"husky"));
 //! # Ok::<(), mixrl::error::Error>(())
@@ -43,6 +43,7 @@ pub mod cli;
 pub mod db;
 pub mod error;
 pub mod experiment;
+pub mod limits;
 pub mod optimize;
 pub mod proficiency;
 pub mod rl;

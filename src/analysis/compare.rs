@@ -83,7 +83,7 @@ pub fn optimizer_choice(
             xi: sc.model.xi,
             top: 1,
         },
-    );
+    )?;
     let best = r
         .teams
         .first()

@@ -61,11 +61,9 @@ fn sizes(spec: &str) -> anyhow::Result<(u32, u32)> {
 
 pub(crate) fn run_calibrate(a: CalibrateArgs) -> anyhow::Result<Outcome> {
     let (data, db, scenario) = a.common.load()?;
-    if a.episodes == 0 {
-        return Err(Error::request("--episodes: must be at least 1").into());
-    }
+    crate::limits::eval_episodes("--episodes", a.episodes)?;
     let (lo, hi) = sizes(&a.sizes)?;
-    let comps = all_compositions(&db, lo, hi);
+    let comps = all_compositions(&db, lo, hi)?;
     let cells = db
         .terrain_ids()
         .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
@@ -161,9 +159,7 @@ pub(crate) struct ValidateArgs {
 pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
     let (data, db, scenario) = a.common.load()?;
     let map = data.map(&a.map, &db)?;
-    if a.episodes == 0 {
-        return Err(Error::request("--episodes: must be at least 1").into());
-    }
+    crate::limits::eval_episodes("--episodes", a.episodes)?;
     let (lo, hi) = sizes(&a.sizes)?;
     let area = match &a.area {
         Some(n) => map.areas[map.area_index(n, "--area")?].clone(),
@@ -174,7 +170,7 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
         AreaProfile::new(&map, &area, &db),
         scenario.model.quorum,
     );
-    let comps = all_compositions(&db, lo, hi);
+    let comps = all_compositions(&db, lo, hi)?;
     let map_name = map.name.clone();
     let arena = Arena::new(db.clone(), map, sim_config(&scenario));
     let (rows, rho) =

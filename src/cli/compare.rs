@@ -10,7 +10,6 @@ use super::common::{csv_text, fmt_sig, opponent_mode, table, write_output, Forma
 use super::Outcome;
 use crate::analysis::robust::Bootstrap;
 use crate::analysis::{robust_csv, robust_text, run_metric, Agreement, OptimizerChoice};
-use crate::error::Error;
 use crate::experiment::{compare_run, CompareRequest};
 use crate::proficiency::wilson;
 use crate::rl::{condition_name, Policies};
@@ -48,9 +47,7 @@ pub(crate) struct CompareArgs {
 }
 
 pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
-    if a.episodes == 0 {
-        return Err(Error::request("--episodes: must be at least 1").into());
-    }
+    crate::limits::eval_episodes("--episodes", a.episodes)?;
     if a.run.len() > 1 {
         return run_many(&a);
     }

@@ -126,9 +126,10 @@ impl PlanArgs {
             .into());
         }
         if let Some(t) = self.time_limit {
-            if !t.is_finite() || t <= 0.0 {
+            if !t.is_finite() || t <= 0.0 || t > crate::limits::MAX_TIME_LIMIT_S {
                 return Err(Error::request(format!(
-                    "--time-limit: {t} must be a positive number of seconds"
+                    "--time-limit: {t} must be a positive number of seconds up to {}",
+                    crate::limits::MAX_TIME_LIMIT_S
                 ))
                 .into());
             }
@@ -173,7 +174,7 @@ impl PlanArgs {
 pub(crate) fn run(a: PlanCmd) -> anyhow::Result<Outcome> {
     let (data, db, scenario) = a.plan.common.load()?;
     let l = a.plan.load(&db, &data, &scenario)?;
-    let problem = PlanProblem::new(&db, &l.map, &l.travel, &l.fleet, l.request.clone());
+    let problem = PlanProblem::new(&db, &l.map, &l.travel, &l.fleet, l.request.clone())?;
     let t0 = Instant::now();
     let outcome = plan(&problem, l.solver, l.time_limit_s)?;
     let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -565,7 +566,7 @@ fn solve_plan(
     scenario: &crate::db::Scenario,
 ) -> anyhow::Result<(Loaded, PlanProblem, PlanOutcome)> {
     let l = a.plan.load(d, data, scenario)?;
-    let p = PlanProblem::new(d, &l.map, &l.travel, &l.fleet, l.request.clone());
+    let p = PlanProblem::new(d, &l.map, &l.travel, &l.fleet, l.request.clone())?;
     let o = plan(&p, l.solver, l.time_limit_s)?;
     Ok((l, p, o))
 }

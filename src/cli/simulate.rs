@@ -12,7 +12,6 @@ use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
 use super::Outcome;
 use crate::analysis::map_svg;
 
-use crate::error::Error;
 use crate::experiment::{outcome_stats, OutcomeStats};
 use crate::rl::{eval_episode, eval_seed, evaluate, CriminalKind, EvalEpisode, Policies};
 use crate::sim::{
@@ -153,9 +152,7 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
 }
 
 pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
-    if a.episodes == 0 {
-        return Err(Error::request("--episodes: must be at least 1").into());
-    }
+    crate::limits::eval_episodes("--episodes", a.episodes)?;
     let done = AtomicU64::new(0);
     let tty = std::io::stderr().is_terminal();
     let bar = (tty && a.episodes >= 50).then(|| {

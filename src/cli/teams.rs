@@ -133,7 +133,7 @@ impl TeamsArgs {
                 });
                 let tab = crate::proficiency::CalibratedTable::load(&path, db)?;
                 for size in min_size..=max_size {
-                    for c in crate::proficiency::all_compositions(db, size as u32, size as u32) {
+                    for c in crate::proficiency::all_compositions(db, size as u32, size as u32)? {
                         for t in db
                             .terrain_ids()
                             .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
@@ -167,7 +167,7 @@ impl TeamsArgs {
 
 impl TeamsJob {
     /// Rank every requested area with database `db`.
-    pub(crate) fn rank_all(&self, db: &Database) -> Vec<AreaResult<'_>> {
+    pub(crate) fn rank_all(&self, db: &Database) -> crate::error::Result<Vec<AreaResult<'_>>> {
         self.areas
             .iter()
             .map(|&ai| {
@@ -176,12 +176,12 @@ impl TeamsJob {
                 if let Some(t) = &self.calibrated {
                     scorer = scorer.calibrated(t.clone());
                 }
-                let ranking = rank(&scorer, &self.fleet, &self.req);
-                AreaResult {
+                let ranking = rank(&scorer, &self.fleet, &self.req)?;
+                Ok(AreaResult {
                     area,
                     scorer,
                     ranking,
-                }
+                })
             })
             .collect()
     }
@@ -192,7 +192,7 @@ pub(crate) fn run(a: TeamsArgs) -> anyhow::Result<Outcome> {
     let job = a.load(&data, &db, &scenario)?;
     let (map, fleet, req, q) = (&job.map, &job.fleet, &job.req, job.q);
     let (min_size, max_size, xi) = (req.min_size, req.max_size, req.xi);
-    let results = job.rank_all(&db);
+    let results = job.rank_all(&db)?;
 
     let text = match (a.format, a.explain) {
         (Format::Csv, false) => ranking_csv(&db, map, fleet, &results)?,
@@ -451,8 +451,8 @@ pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
         return teams_sweep(&a, &job, &db, &deg, &sw);
     }
 
-    let base = job.rank_all(&db);
-    let worse = job.rank_all(&deg);
+    let base = job.rank_all(&db)?;
+    let worse = job.rank_all(&deg)?;
     let text = match a.teams.format {
         Format::Csv => {
             let mut header = vec!["scenario"];
@@ -506,7 +506,7 @@ fn teams_sweep(
     for i in 0..sw.factors.len() {
         let mut d = deg.clone();
         sw.at(i).apply(&mut d)?;
-        let results = job.rank_all(&d);
+        let results = job.rank_all(&d)?;
         for (ai, r) in results.iter().enumerate() {
             let f = fmt_sig(sw.factors[i], 6);
             match r.ranking.teams.first() {

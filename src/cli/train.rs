@@ -226,9 +226,7 @@ pub(crate) struct EvalArgs {
 }
 
 pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
-    if a.episodes == 0 {
-        return Err(Error::request("--episodes: must be at least 1").into());
-    }
+    crate::limits::eval_episodes("--episodes", a.episodes)?;
     let p = Policies::load(&a.run)?;
     let seed = a.seed.unwrap_or(p.config.run.seed);
     let tty = std::io::stderr().is_terminal();

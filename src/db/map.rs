@@ -126,6 +126,10 @@ struct RawPoint {
 /// Largest grid side accepted, in cells.
 pub const MAX_SIDE: u32 = 4096;
 
+/// Range of `cell_size` accepted, in metres (a centimetre to ten kilometres): the
+/// physics works in f32 metres and needs a world wider than a millimetre.
+pub const CELL_SIZE_M: (f64, f64) = (0.01, 10_000.0);
+
 struct Ctx<'a> {
     path: &'a Path,
     text: &'a str,
@@ -159,11 +163,14 @@ impl Map {
             return Err(ctx.err(raw.name.span(), "name", "empty"));
         }
         let cell_size_m = *raw.cell_size.get_ref();
-        if !cell_size_m.is_finite() || cell_size_m <= 0.0 {
+        if !(CELL_SIZE_M.0..=CELL_SIZE_M.1).contains(&cell_size_m) {
             return Err(ctx.err(
                 raw.cell_size.span(),
                 "cell_size",
-                format!("{cell_size_m} must be a finite number greater than 0"),
+                format!(
+                    "{cell_size_m} must be a number of metres in {}..={}",
+                    CELL_SIZE_M.0, CELL_SIZE_M.1
+                ),
             ));
         }
 

@@ -109,15 +109,9 @@ pub fn reproduce(
     let seeds = r.seeds.unwrap_or(if r.quick { 2 } else { 5 });
     let episodes = r.episodes.unwrap_or(if r.quick { 300 } else { 20_000 });
     let eval_n = r.eval_episodes.unwrap_or(if r.quick { 100 } else { 500 });
-    for (k, v) in [
-        ("--seeds", seeds),
-        ("--episodes", episodes),
-        ("--eval-episodes", eval_n),
-    ] {
-        if v == 0 {
-            return Err(Error::request(format!("{k}: must be at least 1")));
-        }
-    }
+    crate::limits::count("--seeds", seeds, crate::limits::MAX_SEEDS)?;
+    crate::limits::count("--episodes", episodes, u64::MAX)?;
+    crate::limits::eval_episodes("--eval-episodes", eval_n)?;
     let conditions = select_conditions(r.preset, &r.conditions)?;
     std::fs::create_dir_all(r.out.join("runs")).map_err(io(&r.out))?;
     let config = match (&r.config, r.quick) {

@@ -141,8 +141,11 @@ pub fn read_manifest(path: &Path) -> Result<Vec<SweepEntry>> {
         if e.episodes == 0 {
             return Err(bad("episodes", "must be at least 1"));
         }
-        if e.eval_episodes == 0 {
-            return Err(bad("eval_episodes", "must be at least 1"));
+        if e.eval_episodes == 0 || e.eval_episodes > crate::limits::MAX_EVAL_EPISODES {
+            return Err(bad(
+                "eval_episodes",
+                &format!("must lie in 1..={}", crate::limits::MAX_EVAL_EPISODES),
+            ));
         }
         if e.index != k {
             return Err(bad(
@@ -194,11 +197,9 @@ fn abs(p: &Path) -> PathBuf {
 /// Write `p.out/manifest.csv` (and create `runs/`); returns its path and the number of
 /// entries. Nothing is written for a bad request.
 pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
-    if p.seeds == 0 || p.episodes == 0 || p.eval_episodes == 0 {
-        return Err(Error::request(
-            "--seeds, --episodes, --eval-episodes: must be at least 1",
-        ));
-    }
+    crate::limits::count("--seeds", p.seeds, crate::limits::MAX_SEEDS)?;
+    crate::limits::count("--episodes", p.episodes, u64::MAX)?;
+    crate::limits::eval_episodes("--eval-episodes", p.eval_episodes)?;
     for c in &p.conditions {
         if find_condition(p.preset, c).is_none() {
             let known: Vec<&str> = conditions(p.preset)

@@ -17,7 +17,7 @@
 //! let map = data.map("risman_plaza", &db).unwrap();
 //! let fleet = data.fleet("paper", &db).unwrap();
 //! let scorer = Scorer::new(&db, AreaProfile::new(&map, &map.areas[0], &db), 2);
-//! let r = rank(&scorer, &fleet, &RankRequest { min_size: 2, max_size: 2, xi: 0.25, top: 1 });
+//! let r = rank(&scorer, &fleet, &RankRequest { min_size: 2, max_size: 2, xi: 0.25, top: 1 }).unwrap();
 //! assert_eq!(r.teams[0].ids(&fleet), vec!["police1", "police2"]); // firefly + iris
 //! ```
 

@@ -97,19 +97,22 @@ impl PlanProblem {
         areas: Vec<PlanArea>,
         avail: Vec<u32>,
         request: PlanRequest,
-    ) -> Self {
+    ) -> crate::error::Result<Self> {
         let type_names = db.robots().iter().map(|r| r.name.clone()).collect();
         Self::from_parts(areas, avail, request, type_names)
     }
 
     /// Build the problem for `fleet` on `map`.
+    ///
+    /// # Errors
+    /// More compositions per area than [`crate::limits::MAX_COMPOSITIONS`].
     pub fn new(
         db: &Database,
         map: &Map,
         travel: &TravelTable,
         fleet: &Fleet,
         request: PlanRequest,
-    ) -> Self {
+    ) -> crate::error::Result<Self> {
         let areas = request
             .areas
             .iter()
@@ -132,7 +135,22 @@ impl PlanProblem {
         avail: Vec<u32>,
         request: PlanRequest,
         type_names: Vec<String>,
-    ) -> Self {
+    ) -> crate::error::Result<Self> {
+        let per_area = crate::limits::composition_count(
+            &avail,
+            request.min_size as usize,
+            request.max_size as usize,
+        );
+        let all = per_area.saturating_mul(areas.len() as u128);
+        if all > crate::limits::MAX_COMPOSITIONS {
+            return Err(crate::error::Error::request(format!(
+                "plan: {} areas × {per_area} compositions of sizes {}..={} is more than the limit {} (narrow --kmax, the areas or the fleet)",
+                areas.len(),
+                request.min_size,
+                request.max_size,
+                crate::limits::MAX_COMPOSITIONS
+            )));
+        }
         let mut p = Self {
             areas,
             avail,
@@ -141,11 +159,18 @@ impl PlanProblem {
             type_names,
         };
         p.columns = p.generate_columns(&p.avail.clone(), true);
-        p
+        if p.columns.len() > crate::limits::MAX_PLAN_COLUMNS {
+            return Err(crate::error::Error::request(format!(
+                "plan: {} proficient columns, more than the limit {} (raise --xi, narrow --kmax, the areas or the fleet)",
+                p.columns.len(),
+                crate::limits::MAX_PLAN_COLUMNS
+            )));
+        }
+        Ok(p)
     }
 
     /// The same problem with `avail` robots per type (for marginal values).
-    pub fn with_avail(&self, avail: Vec<u32>) -> Self {
+    pub fn with_avail(&self, avail: Vec<u32>) -> crate::error::Result<Self> {
         Self::from_parts(
             self.areas.clone(),
             avail,
@@ -557,7 +582,7 @@ pub fn marginals(
             }
             let mut avail = problem.avail.clone();
             avail[t] = n as u32;
-            let p2 = problem.with_avail(avail);
+            let p2 = problem.with_avail(avail)?;
             Ok(match plan(&p2, solver, time_limit_s)? {
                 PlanOutcome::Planned(pl) => {
                     Some((covered(&pl) - covered(base), pl.objective - base.objective))

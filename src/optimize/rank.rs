@@ -258,14 +258,20 @@ fn smallest_subsets(types: &[usize], comp: &[u32], need: usize) -> Vec<Vec<usize
 /// # Complexity
 /// One f_p evaluation per composition (at most Π (n_t + 1) of them for n_t robots of
 /// type t), plus O(top · |fleet| · types) to expand the listed ones to ids.
-pub fn rank(scorer: &Scorer, fleet: &Fleet, req: &RankRequest) -> Ranking {
+///
+/// # Errors
+/// More compositions than [`crate::limits::MAX_COMPOSITIONS`] (checked before any is
+/// built).
+pub fn rank(scorer: &Scorer, fleet: &Fleet, req: &RankRequest) -> crate::error::Result<Ranking> {
     let n_types = scorer.n_types();
     let mut avail = vec![0u32; n_types];
     for r in fleet.robots() {
         avail[r.robot.index()] += 1;
     }
     let types: Vec<usize> = fleet.robots().iter().map(|r| r.robot.index()).collect();
-    let comps = compositions(&avail, req.min_size, req.max_size.min(fleet.len()));
+    let max = req.max_size.min(fleet.len());
+    crate::limits::compositions("teams", &avail, req.min_size, max)?;
+    let comps = compositions(&avail, req.min_size, max);
     let mut scored: Vec<(f64, Composition, SubsetCount)> = comps
         .into_iter()
         .map(|c| {
@@ -320,13 +326,13 @@ pub fn rank(scorer: &Scorer, fleet: &Fleet, req: &RankRequest) -> Ranking {
         }
         g = end;
     }
-    Ranking {
+    Ok(Ranking {
         teams,
         compositions: scored.len(),
         subsets,
         proficient_subsets,
         best_f_p,
-    }
+    })
 }
 
 /// Order two member lists by their `+`-joined id strings.

@@ -139,13 +139,26 @@ impl Composition {
 
 /// Every composition of police robot types (all types but the target) with size in
 /// `min..=max`, in a fixed order (lexicographic in the counts, last type fastest).
-pub fn all_compositions(db: &Database, min: u32, max: u32) -> Vec<Composition> {
+///
+/// # Errors
+/// More than [`crate::limits::MAX_COMPOSITIONS`] of them (checked before any is built).
+pub fn all_compositions(
+    db: &Database,
+    min: u32,
+    max: u32,
+) -> crate::error::Result<Vec<Composition>> {
     let n = db.robots().len();
     let police: Vec<usize> = db
         .robot_ids()
         .filter(|&r| r != db.target())
         .map(|r| r.index())
         .collect();
+    crate::limits::compositions(
+        "compositions",
+        &vec![max; police.len()],
+        min as usize,
+        max as usize,
+    )?;
     let mut out = Vec::new();
     let mut counts = vec![0u32; n];
     fn go(
@@ -171,7 +184,7 @@ pub fn all_compositions(db: &Database, min: u32, max: u32) -> Vec<Composition> {
         counts[police[k]] = 0;
     }
     go(&police, 0, max, min, max, &mut counts, &mut out);
-    out
+    Ok(out)
 }
 
 /// One terrain's factors for a team: what `--explain` prints.

@@ -274,3 +274,123 @@ fn unknown_map_name_lists_bundled_maps() {
     );
     let _ = data_dir();
 }
+
+/// Counts past their documented limit (src/limits.rs) are refused at once with exit 2:
+/// before the limits, these panicked (a Duration from 1e308 s, a summary vector of 2^64
+/// episodes) or ran for ever (2^64 seeds or episodes per composition), and a map with
+/// a 1e-320 m cell panicked in the physics.
+#[test]
+fn counts_past_their_limits_are_refused_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path().to_str().unwrap();
+    let max = "18446744073709551615";
+    let out = |n: &str| format!("{t}/{n}");
+    for (args, needles) in [
+        (
+            vec!["plan", "--time-limit", "1e308"],
+            vec!["--time-limit", "up to 31536000"],
+        ),
+        (
+            vec!["simulate", "--team", "police1,police2", "--episodes", max],
+            vec!["--episodes", "more than the limit 10000000"],
+        ),
+        (
+            vec!["validate-model", "--episodes", max],
+            vec!["--episodes", "limit"],
+        ),
+        (
+            vec!["calibrate", "--episodes", max, "--out", &out("c.csv")],
+            vec!["--episodes", "limit"],
+        ),
+        (
+            vec!["sweep", "plan", "--seeds", max, "--out", &out("s")],
+            vec!["--seeds", "more than the limit 10000"],
+        ),
+        (
+            vec!["reproduce", "--quick", "--seeds", max, "--out", &out("r")],
+            vec!["--seeds", "limit"],
+        ),
+        (
+            vec![
+                "reproduce",
+                "--quick",
+                "--eval-episodes",
+                "10000001",
+                "--out",
+                &out("r2"),
+            ],
+            vec!["--eval-episodes", "limit"],
+        ),
+    ] {
+        assert_error(&mixrl(&args), &needles);
+    }
+    // Nothing was created for the refused requests.
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+    let d = scratch_data();
+    let m = d.path().join("data/maps/risman_plaza.toml");
+    let text = std::fs::read_to_string(&m).unwrap();
+    let tiny = text.replace("cell_size = 2.0", "cell_size = 1e-320");
+    assert_ne!(tiny, text);
+    std::fs::write(&m, tiny).unwrap();
+    let data = d.path().join("data");
+    let o = mixrl(&[
+        "simulate",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "1",
+        "--data-dir",
+        data.to_str().unwrap(),
+    ]);
+    assert_error(&o, &["risman_plaza.toml:5", "cell_size", "0.01..=10000"]);
+}
+
+/// A fleet of 60 robot types: before the composition limit, `teams --size 1..8` and
+/// `plan` grew to the machine's 24 GB and were killed; now they are refused at once with
+/// the count, and a request within the limit still counts exactly.
+#[test]
+fn many_robot_types_are_refused_past_the_composition_limit_not_run_out_of_memory() {
+    let d = scratch_data();
+    let data = d.path().join("data");
+    let caps = data.join("capabilities");
+    let terrains: Vec<String> = std::fs::read_to_string(caps.join("terrains.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().to_string())
+        .collect();
+    let (mut robots, mut cap, mut fleet) = (String::new(), String::new(), "id,robot\n".to_string());
+    for i in 0..60 {
+        robots += &format!("r{i},uav,0.3,x\n");
+        for t in &terrains {
+            cap += &format!("r{i},{t},{},1.0,{}\n", 1 + i % 5, 10 + i);
+        }
+        fleet += &format!("p{i},r{i}\n");
+    }
+    let append = |f: &str, s: &str| {
+        let p = caps.join(f);
+        let old = std::fs::read_to_string(&p).unwrap();
+        std::fs::write(p, old + s).unwrap();
+    };
+    append("robots.csv", &robots);
+    append("capabilities.csv", &cap);
+    std::fs::write(data.join("fleets/big.csv"), fleet).unwrap();
+    let dd = data.to_str().unwrap();
+    let run = |extra: &[&str]| {
+        let mut a = extra.to_vec();
+        a.extend(["--data-dir", dd, "--fleet", "big"]);
+        mixrl(&a)
+    };
+    assert_error(
+        &run(&["teams", "--size", "1..8"]),
+        &[
+            "teams: sizes 1..=8 of 60 robot types give 3.001e9 compositions",
+            "limit 5000000",
+        ],
+    );
+    assert_error(&run(&["plan"]), &["plan:", "more than the limit"]);
+    let o = run(&["teams", "--size", "1..3", "--top", "1"]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
+    // C(60,1) + C(60,2) + C(60,3) single robots of distinct types.
+    assert!(crate::util::stdout(&o).contains("36050 subsets in 36050 compositions"));
+}

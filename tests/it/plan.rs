@@ -88,7 +88,7 @@ proptest! {
             tau_s: tau,
             allow_uncovered: allow,
         };
-        let problem = PlanProblem::new(&db, &map, &travel, &fleet, req);
+        let problem = PlanProblem::new(&db, &map, &travel, &fleet, req).unwrap();
         let brute = problem.brute_force();
         let got = plan(&problem, SolverKind::Microlp, None).unwrap();
         let n = problem.areas.len();
@@ -132,7 +132,7 @@ fn campus_problem(kmax: u32, xi: f64) -> (Database, PlanProblem) {
         tau_s: 60.0,
         allow_uncovered: false,
     };
-    let p = PlanProblem::new(&db, &map, &travel, &fleet, req);
+    let p = PlanProblem::new(&db, &map, &travel, &fleet, req).unwrap();
     (db, p)
 }
 
@@ -168,7 +168,7 @@ fn lp_duals_match_the_lp_objective_slope() {
     for t in db.robot_ids().filter(|&t| t != db.target()) {
         let mut more = p.avail.clone();
         more[t.index()] += 1;
-        let lp_more = relax(&p.with_avail(more).column_model(), Goal::CoverAll).unwrap();
+        let lp_more = relax(&p.with_avail(more).unwrap().column_model(), Goal::CoverAll).unwrap();
         let gain = lp_more.bound - lp.bound;
         let dual = lp.duals[t.index()];
         assert!(dual >= -1e-6, "{}: dual {dual}", db.robot(t).name);

@@ -105,7 +105,7 @@ proptest! {
         rev.reverse();
         let f2 = Fleet::new("b", &db, rev).unwrap();
         let req = RankRequest { min_size: 1, max_size: robots.len(), xi: 0.25, top };
-        let (a, b) = (rank(&s, &f1, &req), rank(&s, &f2, &req));
+        let (a, b) = (rank(&s, &f1, &req).unwrap(), rank(&s, &f2, &req).unwrap());
         prop_assert_eq!(a, b);
     }
 
@@ -117,7 +117,7 @@ proptest! {
         let lo = lo.min(n);
         let hi = (lo + span).min(n);
         let req = RankRequest { min_size: lo, max_size: hi, xi, top };
-        let got = rank(&s, &fleet, &req);
+        let got = rank(&s, &fleet, &req).unwrap();
 
         // Brute force: every subset of the fleet by bitmask.
         let mut all: Vec<(f64, usize, String, Vec<usize>)> = Vec::new();

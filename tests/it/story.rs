@@ -23,7 +23,8 @@ fn ranking(
             xi: 0.25,
             top: 10_000,
         },
-    );
+    )
+    .unwrap();
     (db, fleet, r)
 }
 
