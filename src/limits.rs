@@ -4,6 +4,8 @@
 //! run's memory or time finite where the count would otherwise allocate per item or run
 //! for ever by accident.
 
+#![forbid(unsafe_code)]
+
 use crate::error::{Error, Result};
 
 /// Most evaluation episodes one request may ask for (`simulate`, `eval`, `compare`,
