@@ -359,9 +359,18 @@ fn parse_terrains(path: &Path, text: &str) -> Result<Vec<Terrain>, DataError> {
         &["terrain", "glyph", "solid_for", "description"],
     )?;
     let mut out: Vec<Terrain> = Vec::new();
+    let mut names = std::collections::HashSet::new();
     for (line, r) in rows {
+        if out.len() == 255 {
+            return Err(DataError::new(
+                path,
+                Some(line),
+                "terrain",
+                "more than 255 terrains",
+            ));
+        }
         check_name(path, line, "terrain", &r.terrain)?;
-        if out.iter().any(|t| t.name == r.terrain) {
+        if !names.insert(r.terrain.clone()) {
             return Err(DataError::new(
                 path,
                 Some(line),
@@ -412,9 +421,6 @@ fn parse_terrains(path: &Path, text: &str) -> Result<Vec<Terrain>, DataError> {
     if out.is_empty() {
         return Err(DataError::new(path, None, "", "no terrains"));
     }
-    if out.len() > 255 {
-        return Err(DataError::new(path, None, "", "more than 255 terrains"));
-    }
     Ok(out)
 }
 
@@ -422,9 +428,18 @@ fn parse_robots(path: &Path, text: &str) -> Result<(Vec<RobotType>, RobotTypeId)
     let rows: Vec<(usize, RawRobot)> =
         read_table(path, text, &["robot", "kind", "body_radius", "description"])?;
     let mut out: Vec<RobotType> = Vec::new();
+    let mut names = std::collections::HashSet::new();
     for (line, r) in rows {
+        if out.len() == 255 {
+            return Err(DataError::new(
+                path,
+                Some(line),
+                "robot",
+                "more than 255 robot types",
+            ));
+        }
         check_name(path, line, "robot", &r.robot)?;
-        if out.iter().any(|t| t.name == r.robot) {
+        if !names.insert(r.robot.clone()) {
             return Err(DataError::new(
                 path,
                 Some(line),
@@ -467,9 +482,6 @@ fn parse_robots(path: &Path, text: &str) -> Result<(Vec<RobotType>, RobotTypeId)
             body_radius_m,
             description: r.description,
         });
-    }
-    if out.len() > 255 {
-        return Err(DataError::new(path, None, "", "more than 255 robot types"));
     }
     let target = out.iter().position(|r| r.name == TARGET).ok_or_else(|| {
         DataError::new(

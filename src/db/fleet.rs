@@ -83,6 +83,7 @@ impl Fleet {
         robots: impl IntoIterator<Item = (String, RobotTypeId)>,
     ) -> std::result::Result<Self, String> {
         let mut out: Vec<FleetRobot> = Vec::new();
+        let mut ids = std::collections::HashSet::new();
         for (id, robot) in robots {
             if !valid_id(&id) {
                 return Err(format!(
@@ -95,7 +96,7 @@ impl Fleet {
                     db.robot(robot).name
                 ));
             }
-            if out.iter().any(|r| r.id == id) {
+            if !ids.insert(id.clone()) {
                 return Err(format!("duplicate id '{id}'"));
             }
             out.push(FleetRobot { id, robot });
@@ -120,7 +121,7 @@ impl Fleet {
     /// Parse fleet CSV text; `path` is used in messages and its stem is the name.
     pub fn parse(path: &Path, text: &str, db: &Database) -> Result<Self, DataError> {
         let rows: Vec<(usize, RawFleetRow)> = read_table(path, text, &["id", "robot"])?;
-        let mut seen: Vec<(String, usize)> = Vec::new();
+        let mut seen: std::collections::HashMap<String, usize> = Default::default();
         let mut robots = Vec::new();
         for (line, r) in rows {
             if !valid_id(&r.id) {
@@ -134,7 +135,7 @@ impl Fleet {
                     ),
                 ));
             }
-            if let Some((_, first)) = seen.iter().find(|(id, _)| *id == r.id) {
+            if let Some(first) = seen.get(&r.id) {
                 return Err(DataError::new(
                     path,
                     Some(line),
@@ -161,7 +162,7 @@ impl Fleet {
                     ),
                 ));
             }
-            seen.push((r.id.clone(), line));
+            seen.insert(r.id.clone(), line);
             robots.push((r.id, ty));
         }
         if robots.is_empty() {

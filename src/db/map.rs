@@ -196,6 +196,7 @@ impl Map {
                 "a map needs at least one task area",
             ));
         }
+        let mut names = std::collections::HashSet::new();
         for (i, a) in raw.areas.get_ref().iter().enumerate() {
             let span = a.span();
             let a = a.get_ref();
@@ -203,7 +204,7 @@ impl Map {
             if a.name.is_empty() {
                 return Err(ctx.err(span, &f("name"), "empty"));
             }
-            if map.areas.iter().any(|b| b.name == a.name) {
+            if !names.insert(a.name.as_str()) {
                 return Err(ctx.err(span, &f("name"), format!("duplicate area '{}'", a.name)));
             }
             let x0 = map.coord(&ctx, span.clone(), &f("x0"), a.x0, true)?;
@@ -253,6 +254,7 @@ impl Map {
                 "a map needs at least one site of interest",
             ));
         }
+        let mut names = std::collections::HashSet::new();
         for (i, s) in raw.sois.get_ref().iter().enumerate() {
             let span = s.span();
             let s = s.get_ref();
@@ -260,7 +262,7 @@ impl Map {
             if s.name.is_empty() {
                 return Err(ctx.err(span, &format!("{field}.name"), "empty"));
             }
-            if map.sois.iter().any(|b| b.name == s.name) {
+            if !names.insert(s.name.as_str()) {
                 return Err(ctx.err(
                     span,
                     &format!("{field}.name"),

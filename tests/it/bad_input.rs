@@ -197,6 +197,26 @@ fn unknown_and_missing_map_keys() {
 }
 
 #[test]
+fn more_than_255_terrains_or_robot_types_names_the_first_line_past_the_limit() {
+    let mut t = "terrain,glyph,solid_for,description\n".to_string();
+    for i in 0..300u32 {
+        t += &format!("t{i},{},none,x\n", char::from_u32(0x4e00 + i).unwrap());
+    }
+    assert_eq!(
+        db_err(&t, R, C),
+        "t.csv:257: terrain: more than 255 terrains"
+    );
+    let mut r = R.to_string();
+    for i in 0..300 {
+        r += &format!("u{i},uav,0.3,x\n");
+    }
+    assert_eq!(
+        db_err(T, &r, C),
+        "r.csv:257: robot: more than 255 robot types"
+    );
+}
+
+#[test]
 fn fleet_unknown_robot_and_duplicate_id() {
     let db = db();
     let e = Fleet::parse(Path::new("f.csv"), "id,robot\np1,uav\np2,tank\n", &db).unwrap_err();
@@ -208,6 +228,18 @@ fn fleet_unknown_robot_and_duplicate_id() {
     assert_eq!(
         e.to_string(),
         "f.csv:3: id: duplicate id 'p1' (first on line 2)"
+    );
+    // A 100,000-robot fleet (the duplicate check is a hash set, not a scan per row) with
+    // its one duplicate at the end, named with the first line.
+    let mut big = "id,robot\n".to_string();
+    for i in 0..100_000 {
+        big += &format!("p{i},uav\n");
+    }
+    big += "p77,ugv\n";
+    let e = Fleet::parse(Path::new("f.csv"), &big, &db).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "f.csv:100002: id: duplicate id 'p77' (first on line 79)"
     );
     let e = Fleet::parse(Path::new("f.csv"), "id,robot\np 1,uav\n", &db).unwrap_err();
     assert!(
