@@ -60,6 +60,7 @@ fn sizes(spec: &str) -> anyhow::Result<(u32, u32)> {
 }
 
 pub(crate) fn run_calibrate(a: CalibrateArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.out.as_deref()])?;
     let (data, db, scenario) = a.common.load()?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
     let (lo, hi) = sizes(&a.sizes)?;
@@ -157,6 +158,7 @@ pub(crate) struct ValidateArgs {
 }
 
 pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.out.as_deref()])?;
     let (data, db, scenario) = a.common.load()?;
     let map = data.map(&a.map, &db)?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;

@@ -58,6 +58,18 @@ pub fn write_output(out: Option<&Path>, text: &str) -> anyhow::Result<()> {
     }
 }
 
+/// Check every output path of a command (`None` and `-` are stdout) before it starts its
+/// work: a bad path (a directory, FIFO, device or symlink; a missing directory) fails at
+/// once, before any of the command's outputs is written.
+pub(crate) fn preflight(paths: &[Option<&Path>]) -> anyhow::Result<()> {
+    for p in paths.iter().flatten() {
+        if *p != Path::new("-") {
+            crate::db::check_output_path(p)?;
+        }
+    }
+    Ok(())
+}
+
 fn write_stdout(text: &str) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
     out.write_all(text.as_bytes())

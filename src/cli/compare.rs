@@ -47,6 +47,7 @@ pub(crate) struct CompareArgs {
 }
 
 pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.out.as_deref()])?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
     if a.run.len() > 1 {
         return run_many(&a);

@@ -172,6 +172,7 @@ impl PlanArgs {
 }
 
 pub(crate) fn run(a: PlanCmd) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.plan.out.as_deref()])?;
     let (data, db, scenario) = a.plan.common.load()?;
     let l = a.plan.load(&db, &data, &scenario)?;
     let problem = PlanProblem::new(&db, &l.map, &l.travel, &l.fleet, l.request.clone())?;
@@ -508,6 +509,7 @@ pub(crate) struct WhatifPlan {
 
 /// `mixrl whatif plan`: the plan with degraded capabilities beside the baseline.
 pub(crate) fn run_whatif(a: WhatifPlan) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.plan.out.as_deref(), a.whatif.plot.as_deref()])?;
     let (data, db, scenario) = a.plan.common.load()?;
     let (specs, sweep) = parse_all(&a.whatif, &db)?;
     let deg = degraded(&db, &specs)?;

@@ -68,6 +68,7 @@ fn load(path: &Path) -> anyhow::Result<Replay> {
 }
 
 pub(crate) fn run(a: ReplayArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[Some(&a.out)])?;
     if !(a.speed.is_finite() && a.speed > 0.0) {
         return Err(Error::request(format!(
             "--speed: {} must be a number greater than 0",

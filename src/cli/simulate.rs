@@ -152,6 +152,7 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
 }
 
 pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.out.as_deref(), a.svg.as_deref(), a.record.as_deref()])?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
     let done = AtomicU64::new(0);
     let tty = std::io::stderr().is_terminal();

@@ -188,6 +188,7 @@ impl TeamsJob {
 }
 
 pub(crate) fn run(a: TeamsArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.out.as_deref()])?;
     let (data, db, scenario) = a.common.load()?;
     let job = a.load(&data, &db, &scenario)?;
     let (map, fleet, req, q) = (&job.map, &job.fleet, &job.req, job.q);
@@ -441,6 +442,7 @@ pub(crate) struct WhatifTeams {
 
 /// `mixrl whatif teams`: the rankings with degraded capabilities beside the baseline.
 pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.teams.out.as_deref(), a.whatif.plot.as_deref()])?;
     let (data, db, scenario) = a.teams.common.load()?;
     let job = a.teams.load(&data, &db, &scenario)?;
     let (specs, sweep) = parse_all(&a.whatif, &db)?;

@@ -226,6 +226,7 @@ pub(crate) struct EvalArgs {
 }
 
 pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.out.as_deref()])?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
     let p = Policies::load(&a.run)?;
     let seed = a.seed.unwrap_or(p.config.run.seed);

@@ -27,6 +27,7 @@ pub(crate) struct TravelArgs {
 }
 
 pub(crate) fn run(a: TravelArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.out.as_deref()])?;
     let (data, db, _) = a.common.load()?;
     let map = data.map(&a.map, &db)?;
     let travel = TravelTable::new(&map, &db)?;

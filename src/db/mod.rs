@@ -42,27 +42,69 @@ use crate::error::{Error, Result};
 /// Write `bytes` to `path` atomically: a temporary file in the same directory, synced,
 /// then renamed over `path`, so an existing file is never left half-written.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    use std::io::Write;
-    let dir = match path.parent() {
+    write_atomic_all(&[(path, bytes)])
+}
+
+/// Write several files as one step: every path is checked (a regular file or nothing, in
+/// an existing directory), then every file is written to a synced temporary beside its
+/// target, and only then are they renamed into place. A bad path or a failed write
+/// leaves every target as it was.
+pub fn write_atomic_all(files: &[(&Path, &[u8])]) -> Result<()> {
+    for (path, _) in files {
+        check_output_path(path)?;
+    }
+    let mut staged = Vec::with_capacity(files.len());
+    for (path, bytes) in files {
+        staged.push((stage(path, bytes)?, *path));
+    }
+    for (tmp, path) in staged {
+        tmp.persist(path).map_err(|e| Error::Write {
+            path: path.to_path_buf(),
+            source: e.error,
+        })?;
+    }
+    Ok(())
+}
+
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
+    }
+}
+
+/// Whether `path` can take an output file: nothing there or a regular file (renaming
+/// over a symlink, a FIFO or a device node would destroy it; as root, `--out /dev/null`
+/// would replace the device), in an existing directory. Checked before a command starts
+/// its work, so that a bad path fails at once, before any output is written.
+pub fn check_output_path(path: &Path) -> Result<()> {
+    let err = |msg: &str| Error::Write {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(msg.to_string()),
     };
+    if let Ok(m) = std::fs::symlink_metadata(path) {
+        if !m.file_type().is_file() {
+            return Err(err(
+                "not a regular file (a directory, symlink, FIFO or device); refusing to replace it",
+            ));
+        }
+    }
+    let dir = parent_dir(path);
+    if !dir.is_dir() {
+        return Err(err(&format!("no directory {}", dir.display())));
+    }
+    Ok(())
+}
+
+fn stage(path: &Path, bytes: &[u8]) -> Result<tempfile::NamedTempFile> {
+    use std::io::Write;
     let write_err = |source| Error::Write {
         path: path.to_path_buf(),
         source,
     };
-    // Replace regular files only: renaming over a symlink, a FIFO or a device node would
-    // destroy it (as root, `--out /dev/null` would replace the device).
-    if let Ok(m) = std::fs::symlink_metadata(path) {
-        if !m.file_type().is_file() {
-            return Err(write_err(std::io::Error::other(
-                "not a regular file (a directory, symlink, FIFO or device); refusing to replace it",
-            )));
-        }
-    }
     let mut tmp = tempfile::Builder::new()
         .prefix(".mixrl-")
-        .tempfile_in(&dir)
+        .tempfile_in(parent_dir(path))
         .map_err(write_err)?;
     tmp.write_all(bytes).map_err(write_err)?;
     // tempfile creates 0600; a result file should get the usual 0644.
@@ -75,8 +117,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
             .map_err(write_err)?;
     }
     tmp.as_file().sync_all().map_err(write_err)?;
-    tmp.persist(path).map_err(|e| write_err(e.error))?;
-    Ok(())
+    Ok(tmp)
 }
 
 pub(crate) use csvio::read_table as read_csv_table;

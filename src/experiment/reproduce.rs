@@ -16,7 +16,7 @@ use crate::analysis::{
     mean_ci, merged_episodes_csv, robust_files, robust_text, table, MeanCi, Metric, RunData,
     SeedValues,
 };
-use crate::db::write_atomic;
+use crate::db::{write_atomic, write_atomic_all};
 use crate::error::{DataError, Error, Result};
 use crate::rl::{
     checkpoint_every_for, conditions, eval_episode, eval_seed, Condition, CriminalKind, Policies,
@@ -216,17 +216,18 @@ pub fn reproduce(
         rows.push(row);
         runs.push(data);
     }
-    write_atomic(
-        &r.out.join("results.csv"),
-        results_csv(&rows, episodes, eval_n).as_bytes(),
-    )?;
+    // Every table and figure is rendered first and written as one step at the end.
+    let mut files: Vec<(PathBuf, Vec<u8>)> = vec![(
+        r.out.join("results.csv"),
+        results_csv(&rows, episodes, eval_n).into_bytes(),
+    )];
     let (summary, text_rows) = summary_tables(&conditions, &rows);
-    write_atomic(&r.out.join("summary.csv"), summary.as_bytes())?;
+    files.push((r.out.join("summary.csv"), summary.into_bytes()));
     let names: Vec<&str> = conditions.iter().map(|c| c.name).collect();
     let metrics = seed_metrics(&names, &rows);
     let boot = Bootstrap::default();
     for (name, bytes) in robust_files(&metrics, &boot, r.png, "")? {
-        write_atomic(&r.out.join(name), &bytes)?;
+        files.push((r.out.join(name), bytes));
     }
     let mut text = format!(
         "{}: {} conditions × {seeds} seeds × {episodes} episodes ({} preset), {eval_n} evaluation episodes per run against the co-trained criminal and as many against the scripted one; mean and t-based 95% CI over seeds\n",
@@ -262,7 +263,7 @@ pub fn reproduce(
         ));
     }
     text.push_str(&robust_text(&metrics, &boot));
-    write_atomic(&r.out.join("summary.txt"), text.as_bytes())?;
+    files.push((r.out.join("summary.txt"), text.clone().into_bytes()));
     // A run this invocation found finished keeps the row of the invocation that trained it.
     // Rows of runs this invocation did not train (finished earlier, or of conditions it
     // did not run) keep the row of the invocation that trained them.
@@ -282,8 +283,15 @@ pub fn reproduce(
         timing.push_str(line);
         timing.push('\n');
     }
-    write_atomic(&r.out.join("timing.csv"), timing.as_bytes())?;
-    write_report(&runs, &r.out, (episodes / 20).max(1), &r.map, r.png)?;
+    files.push((r.out.join("timing.csv"), timing.into_bytes()));
+    files.extend(report_files(
+        &runs,
+        &r.out,
+        (episodes / 20).max(1),
+        &r.map,
+        r.png,
+    )?);
+    write_files(&r.out, files)?;
     Ok(text)
 }
 
@@ -451,14 +459,13 @@ pub fn report_results(results: &Path, out: &Path, png: bool) -> Result<Vec<PathB
         "robust.txt".into(),
         robust_text(&metrics, &boot).into_bytes(),
     ));
-    std::fs::create_dir_all(out).map_err(io(out))?;
-    let mut written = Vec::new();
-    for (name, body) in files {
-        let p = out.join(name);
-        write_atomic(&p, &body)?;
-        written.push(p);
-    }
-    Ok(written)
+    write_files(
+        out,
+        files
+            .into_iter()
+            .map(|(name, body)| (out.join(name), body))
+            .collect(),
+    )
 }
 
 /// `summary.csv` and the rows of the summary table, per condition.
@@ -535,12 +542,22 @@ pub fn write_report(
     title: &str,
     png: bool,
 ) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).map_err(io(out))?;
-    let mut written = Vec::new();
+    write_files(out, report_files(runs, out, bin, title, png)?)
+}
+
+/// The files of [`write_report`], rendered, not written.
+fn report_files(
+    runs: &[RunData],
+    out: &Path,
+    bin: u64,
+    title: &str,
+    png: bool,
+) -> Result<Vec<(PathBuf, Vec<u8>)>> {
+    // Everything is rendered first and written as one step (write_atomic_all): a bad
+    // output file or a failed render leaves the previous report whole.
+    let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();
     let mut put_bytes = |name: &str, bytes: &[u8]| -> Result<()> {
-        let p = out.join(name);
-        write_atomic(&p, bytes)?;
-        written.push(p);
+        files.push((out.join(name), bytes.to_vec()));
         Ok(())
     };
     put_bytes("episodes_all.csv", merged_episodes_csv(runs).as_bytes())?;
@@ -610,5 +627,16 @@ pub fn write_report(
             )?;
         }
     }
-    Ok(written)
+    Ok(files)
+}
+
+/// Create `out` and write `files` into it as one step; returns their paths.
+fn write_files(out: &Path, files: Vec<(PathBuf, Vec<u8>)>) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let refs: Vec<(&Path, &[u8])> = files
+        .iter()
+        .map(|(p, b)| (p.as_path(), b.as_slice()))
+        .collect();
+    write_atomic_all(&refs)?;
+    Ok(files.into_iter().map(|(p, _)| p).collect())
 }

@@ -302,3 +302,65 @@ fn subset_counts_past_u128_are_printed_approximately_not_wrapped() {
     let o = mixrl(&["teams"]);
     assert!(stdout(&o).contains("  6 subsets in 4 compositions"));
 }
+
+#[test]
+fn every_output_path_is_checked_before_any_output_is_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("a.csv");
+    std::fs::write(&out, "old").unwrap();
+    let svg = tmp.path().join("ep.svg");
+    let dir = tmp.path().join("a_dir");
+    std::fs::create_dir(&dir).unwrap();
+    let p = |x: &std::path::Path| x.to_str().unwrap().to_string();
+    // simulate: --out and --svg are fine, --record is a directory.
+    let o = mixrl(&[
+        "simulate",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "2",
+        "--format",
+        "csv",
+        "--out",
+        &p(&out),
+        "--svg",
+        &p(&svg),
+        "--record",
+        &p(&dir),
+    ]);
+    assert_error(&o, &["a_dir", "not a regular file"]);
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
+    assert!(!svg.exists());
+    // whatif: the CSV is fine, the plot's directory does not exist.
+    let o = mixrl(&[
+        "whatif",
+        "teams",
+        "--sweep",
+        "iris.v_max=0.5..1:3",
+        "--format",
+        "csv",
+        "--out",
+        &p(&out),
+        "--plot",
+        &p(&tmp.path().join("nowhere/p.svg")),
+    ]);
+    assert_error(&o, &["p.svg", "no directory"]);
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
+    // Both fine: both written.
+    let plot = tmp.path().join("p.svg");
+    let o = mixrl(&[
+        "whatif",
+        "teams",
+        "--sweep",
+        "iris.v_max=0.5..1:3",
+        "--format",
+        "csv",
+        "--out",
+        &p(&out),
+        "--plot",
+        &p(&plot),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ne!(std::fs::read_to_string(&out).unwrap(), "old");
+    assert!(std::fs::read_to_string(&plot).unwrap().contains("<svg"));
+}

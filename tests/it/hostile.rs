@@ -1,6 +1,7 @@
 //! Hostile input: every bundled data file, a run directory's config.toml, meta.toml,
-//! `latest` and CSVs, a replay JSON and a sweep manifest, mutated by proptest (a byte
-//! flipped, the file truncated, a number pushed to an extreme, two fields swapped).
+//! `latest` and CSVs (episodes.csv, progress.csv) through resume, eval and report, a
+//! replay JSON and a sweep manifest, mutated by proptest (a byte flipped, the file
+//! truncated, a number pushed to an extreme, two fields swapped).
 //! Whatever the mutation: exit 0, 1 or 2 only, never a panic or abort; an error is one
 //! line; a refused resume changes no file.
 
@@ -177,7 +178,8 @@ fn small_run() -> &'static Path {
     .1
 }
 
-const RUN_FILES: [&str; 5] = [
+const RUN_FILES: [&str; 6] = [
+    "progress.csv",
     "config.toml",
     "checkpoints/config.toml",
     "checkpoints/ep00000004/meta.toml",
@@ -212,6 +214,11 @@ proptest! {
             prop_assert!(files(&run) == before, "{file} {m:?}: a refused resume changed files");
         }
         sane(&mixrl(&["eval", "--run", r, "--episodes", "2"]), &format!("{file} {m:?} eval"))?;
+        let rep = tmp.path().join("rep");
+        sane(
+            &mixrl(&["report", "--runs", r, "--out", rep.to_str().unwrap()]),
+            &format!("{file} {m:?} report"),
+        )?;
     }
 
     #[test]
@@ -238,4 +245,43 @@ proptest! {
         let argv: Vec<&str> = args.iter().map(String::as_str).collect();
         sane(&mixrl(&argv), &format!("{m:?} {args:?}"))?;
     }
+}
+
+/// `report` renders every file before it writes any: one target that cannot be replaced
+/// (a directory where curves.csv goes) fails with exit 2 and leaves the earlier report's
+/// files as they were.
+#[test]
+fn a_report_with_one_bad_target_changes_none_of_its_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rep");
+    std::fs::create_dir_all(out.join("curves.csv")).unwrap();
+    std::fs::write(out.join("episodes_all.csv"), "old").unwrap();
+    let before = files(&out);
+    let o = mixrl(&[
+        "report",
+        "--runs",
+        small_run().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    crate::util::assert_error(&o, &["curves.csv", "not a regular file"]);
+    assert!(files(&out) == before, "a refused report changed files");
+    std::fs::remove_dir(out.join("curves.csv")).unwrap();
+    let o = mixrl(&[
+        "report",
+        "--runs",
+        small_run().to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_ne!(
+        std::fs::read_to_string(out.join("episodes_all.csv")).unwrap(),
+        "old"
+    );
 }
