@@ -63,7 +63,7 @@ pub(crate) struct TrainArgs {
     /// Named training values to start from: `paper` (the formulas as written, openai/maddpg's hyper-parameters) or `tuned` (chosen by measurement; docs/training.md)
     #[arg(long, value_enum, default_value = "tuned")]
     pub(crate) preset: PresetArg,
-    /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.9 GB on the plaza task)
+    /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.13 GB on the plaza task)
     #[arg(long, default_value_t = DEFAULT_CHECKPOINT_EVERY, value_name = "N")]
     pub(crate) checkpoint_every: u64,
     /// Run directory to create
@@ -75,7 +75,7 @@ pub(crate) struct TrainArgs {
     /// Data directory with capabilities/, maps/, fleets/ [default: ./data, else the source tree's data/]
     #[arg(long, value_name = "DIR")]
     pub(crate) data_dir: Option<PathBuf>,
-    /// Keep the replay buffer in the final checkpoint (up to 1.9 GB on the plaza task), so
+    /// Keep the replay buffer in the final checkpoint (up to 1.13 GB on the plaza task), so
     /// that the run can later be extended exactly; by default a finished run keeps its
     /// weights and counters only
     #[arg(long)]

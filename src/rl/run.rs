@@ -98,7 +98,7 @@ pub struct RunSpec {
     pub preset: Preset,
     /// Keep the replay buffer in the final checkpoint (default false: a finished run
     /// keeps its weights, optimiser state and counters, a few MB, and drops the replay
-    /// buffer, up to 1.9 GB; such a run cannot be extended exactly).
+    /// buffer, up to 1.13 GB; such a run cannot be extended exactly).
     #[serde(default)]
     pub keep_replay: bool,
 }

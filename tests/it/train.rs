@@ -571,6 +571,30 @@ fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
         ],
     );
     assert!(ck(&kept).join("replay.safetensors").exists());
+    // Format 2: no next observation that repeats the following row's. 6 episodes end 6
+    // times, and the newest row has no successor: at most 7 stored next observations,
+    // each row's link flag 0 or 1.
+    let bytes = std::fs::read(ck(&kept).join("replay.safetensors")).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    assert!(
+        st.tensor("replay.next_obs").is_err(),
+        "the redundant tensor is stored"
+    );
+    let rows = st.tensor("replay.obs").unwrap().shape()[0];
+    let link = st.tensor("replay.next_link").unwrap();
+    assert_eq!(link.shape(), [rows]);
+    let rest = st.tensor("replay.next_obs_rest").unwrap().shape()[0];
+    let unlinked = link
+        .data()
+        .chunks_exact(4)
+        .filter(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]) == 0.0)
+        .count();
+    assert_eq!(unlinked, rest);
+    assert!(
+        (1..=7).contains(&rest),
+        "{rest} of {rows} rows store their next observation"
+    );
+    assert!(rows > 100, "{rows}");
     let o = mixrl(&[
         "train",
         "--resume",
