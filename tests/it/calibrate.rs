@@ -136,5 +136,22 @@ fn validate_model_lists_every_composition_with_the_v1_f_p() {
         .unwrap()
         .to_string();
     assert_eq!(fi[4], f_teams);
-    assert!(rows.iter().all(|r| r[6].parse::<u64>().unwrap() <= 3));
+    // Each row's rate is its captures over 3 episodes, and its interval is the Wilson
+    // score interval of that count (z = 1.96), recomputed here.
+    for r in &rows {
+        let k: f64 = r[6].parse().unwrap();
+        let n = 3.0;
+        let (rate, lo, hi): (f64, f64, f64) = (
+            r[7].parse().unwrap(),
+            r[8].parse().unwrap(),
+            r[9].parse().unwrap(),
+        );
+        assert!((rate - k / n).abs() < 1e-6, "{r:?}");
+        let z = 1.959_963_984_540_054_f64;
+        let p = k / n;
+        let c = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+        let h = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+        assert!((lo - (c - h).max(0.0)).abs() < 1e-5, "{r:?} low {}", c - h);
+        assert!((hi - (c + h).min(1.0)).abs() < 1e-5, "{r:?} high {}", c + h);
+    }
 }

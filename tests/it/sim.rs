@@ -41,29 +41,59 @@ fn simulate_writes_svg_and_replay() {
     let dir = tempfile::tempdir().unwrap();
     let svg = dir.path().join("ep.svg");
     let rec = dir.path().join("ep.json");
-    let o = mixrl(&[
-        "simulate",
-        "--map",
-        "library",
-        "--team",
-        "police1,police3",
-        "--episodes",
-        "2",
-        "--svg",
-        svg.to_str().unwrap(),
-        "--record",
-        rec.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let s = std::fs::read_to_string(&svg).unwrap();
-    assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>") && s.contains("police3"));
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
-    assert_eq!(r["agents"].as_array().unwrap().len(), 3);
-    let steps = r["positions"].as_array().unwrap();
-    assert!(steps.len() > 1);
-    assert!(steps.iter().all(|s| s.as_array().unwrap().len() == 3));
-    assert!(["captured", "site_reached", "truncated"].contains(&r["outcome"].as_str().unwrap()));
+    // One episode per team: the replay's outcome must be the one the CSV counts. The
+    // Huskies lose the plaza to the criminal, the two drones capture it (the scripted
+    // baselines of `simulate`, README).
+    for (team, outcome) in [
+        ("police1,police2", "captured"),
+        ("police3,police4", "site_reached"),
+    ] {
+        let o = mixrl(&[
+            "simulate",
+            "--team",
+            team,
+            "--episodes",
+            "1",
+            "--format",
+            "csv",
+            "--svg",
+            svg.to_str().unwrap(),
+            "--record",
+            rec.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let out = stdout(&o);
+        let row: Vec<&str> = out.lines().nth(1).unwrap().split(',').collect();
+        let s = std::fs::read_to_string(&svg).unwrap();
+        let last = team.split(',').last().unwrap();
+        assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>") && s.contains(last));
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+        assert_eq!(r["agents"].as_array().unwrap().len(), 3);
+        let steps = r["positions"].as_array().unwrap();
+        assert!(steps.iter().all(|s| s.as_array().unwrap().len() == 3));
+        assert_eq!(r["outcome"].as_str().unwrap(), outcome, "{team}");
+        // success_rate, site_rate: the one episode's outcome.
+        let (success, site): (f64, f64) = (row[5].parse().unwrap(), row[6].parse().unwrap());
+        assert_eq!(
+            (success, site),
+            if outcome == "captured" {
+                (1.0, 0.0)
+            } else {
+                (0.0, 1.0)
+            }
+        );
+        if outcome == "captured" {
+            // The capture time is the recorded episode's length (one position per dt_s step).
+            let t: f64 = row[8].parse().unwrap();
+            let dt = r["dt_s"].as_f64().unwrap();
+            let frames = steps.len() as f64;
+            assert!(
+                (t - (frames - 1.0) * dt).abs() <= dt + 1e-9,
+                "t {t}, {frames} frames"
+            );
+        }
+    }
 }
 
 #[test]
