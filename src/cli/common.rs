@@ -148,6 +148,25 @@ pub(crate) enum OpponentArg {
     Scripted,
 }
 
+/// `--police`: which scripted police drive the episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub(crate) enum PoliceArg {
+    /// Chase what the team has seen, else guard the sites (every figure before the interceptor)
+    #[default]
+    Chase,
+    /// Predict the criminal's route and meet it there in time, two together; search blind ground
+    Intercept,
+}
+
+impl From<PoliceArg> for crate::sim::PoliceScript {
+    fn from(p: PoliceArg) -> Self {
+        match p {
+            PoliceArg::Chase => crate::sim::PoliceScript::Chase,
+            PoliceArg::Intercept => crate::sim::PoliceScript::Intercept,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub(crate) enum PresetArg {
     Paper,

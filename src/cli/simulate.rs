@@ -8,15 +8,15 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::Args;
 
-use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
+use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format, PoliceArg};
 use super::Outcome;
 use crate::analysis::map_svg;
 
 use crate::experiment::{outcome_stats, OutcomeStats};
 use crate::rl::{eval_episode, eval_seed, evaluate, CriminalKind, EvalEpisode, Policies};
 use crate::sim::{
-    episode_seed, run_many, run_scripted, Arena, EpisodeSummary, Replay, ReplayAgent, SimConfig,
-    Status,
+    episode_seed, run_many_with, run_scripted_with, Arena, EpisodeSummary, Replay, ReplayAgent,
+    SimConfig, Status,
 };
 
 /// An evaluation episode in the simulator's summary form.
@@ -55,6 +55,9 @@ pub(crate) struct SimulateArgs {
     /// Fleet the ids come from: a bundled name or a path
     #[arg(long, default_value = "paper")]
     fleet: String,
+    /// Scripted police (without --policy): `chase` or `intercept` (docs/cli.md)
+    #[arg(long, value_enum, default_value = "chase", conflicts_with = "policy")]
+    police: PoliceArg,
     /// Episodes to run
     #[arg(long, default_value_t = 100)]
     episodes: u64,
@@ -137,8 +140,11 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
                 ..SimConfig::default()
             };
             let arena = Arena::new(db, map, config);
-            let summaries = pool.install(|| run_many(&arena, &team, a.seed, a.episodes, on_done));
-            let ep0 = want_ep0.then(|| run_scripted(&arena, &team, episode_seed(a.seed, 0), true));
+            let police = a.police.into();
+            let summaries =
+                pool.install(|| run_many_with(&arena, &team, a.seed, a.episodes, police, on_done));
+            let ep0 = want_ep0
+                .then(|| run_scripted_with(&arena, &team, episode_seed(a.seed, 0), true, police));
             Simulated {
                 arena,
                 team,
@@ -240,7 +246,11 @@ fn simulate_table(a: &SimulateArgs, sim: &Simulated, st: &OutcomeStats) -> Strin
         "{}: team {}{} vs {}, {} episodes, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), site reached {:.1}%, truncated {:.1}%, mean capture time {}\n",
         sim.arena.map.name,
         sim.ids.join("+"),
-        if a.policy.is_some() { " (learned policies)" } else { "" },
+        match (a.policy.is_some(), a.police) {
+            (true, _) => " (learned policies)",
+            (false, PoliceArg::Intercept) => " (intercept police)",
+            (false, PoliceArg::Chase) => "",
+        },
         sim.opponent,
         a.episodes,
         a.seed,

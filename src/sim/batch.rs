@@ -7,6 +7,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
+use super::intercept::Interceptor;
 use super::scripted::ScriptedPolice;
 use super::world::{Arena, Episode, Status};
 use crate::db::RobotTypeId;
@@ -49,15 +50,74 @@ fn fnv(h: &mut u64, x: f64) {
     }
 }
 
-/// Run one episode with the scripted police and criminal.
+/// Which scripted police drive an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PoliceScript {
+    /// [`ScriptedPolice`]: chase what the team has seen, else guard the sites (the
+    /// policy of every figure before the interceptor; the default).
+    #[default]
+    Chase,
+    /// [`Interceptor`]: predict the route, meet it in time, search blind ground.
+    Intercept,
+}
+
+impl PoliceScript {
+    /// The name used on the command line and in output files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PoliceScript::Chase => "chase",
+            PoliceScript::Intercept => "intercept",
+        }
+    }
+}
+
+/// A scripted police team of either kind, with its state for one episode.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Police {
+    /// The chasing police.
+    Chase(ScriptedPolice),
+    /// The interceptor.
+    Intercept(Interceptor),
+}
+
+impl Police {
+    /// A fresh team of `kind` for a new episode.
+    pub fn new(kind: PoliceScript) -> Self {
+        match kind {
+            PoliceScript::Chase => Police::Chase(ScriptedPolice::default()),
+            PoliceScript::Intercept => Police::Intercept(Interceptor::default()),
+        }
+    }
+
+    /// Actions for every agent: the police and the scripted criminal.
+    pub fn act(&mut self, ep: &Episode) -> Vec<[f64; 2]> {
+        match self {
+            Police::Chase(p) => p.act(ep),
+            Police::Intercept(p) => p.act(ep),
+        }
+    }
+}
+
+/// Run one episode with the scripted (chasing) police and criminal.
 pub fn run_scripted(
     arena: &Arc<Arena>,
     team: &[RobotTypeId],
     seed: u64,
     record: bool,
 ) -> EpisodeSummary {
+    run_scripted_with(arena, team, seed, record, PoliceScript::Chase)
+}
+
+/// Run one episode with the scripted police of kind `police` and the scripted criminal.
+pub fn run_scripted_with(
+    arena: &Arc<Arena>,
+    team: &[RobotTypeId],
+    seed: u64,
+    record: bool,
+    police: PoliceScript,
+) -> EpisodeSummary {
     let mut ep = Episode::new(arena.clone(), team, seed);
-    let mut policy = ScriptedPolice::default();
+    let mut policy = Police::new(police);
     let n = ep.agents().len();
     let mut police_reward = vec![0.0; n - 1];
     let mut criminal_reward = 0.0;
@@ -107,10 +167,22 @@ pub fn run_many(
     n: u64,
     on_done: &(dyn Fn() + Sync),
 ) -> Vec<EpisodeSummary> {
+    run_many_with(arena, team, run_seed, n, PoliceScript::Chase, on_done)
+}
+
+/// [`run_many`] with the scripted police of kind `police`.
+pub fn run_many_with(
+    arena: &Arc<Arena>,
+    team: &[RobotTypeId],
+    run_seed: u64,
+    n: u64,
+    police: PoliceScript,
+    on_done: &(dyn Fn() + Sync),
+) -> Vec<EpisodeSummary> {
     (0..n)
         .into_par_iter()
         .map(|i| {
-            let s = run_scripted(arena, team, episode_seed(run_seed, i), false);
+            let s = run_scripted_with(arena, team, episode_seed(run_seed, i), false, police);
             on_done();
             s
         })

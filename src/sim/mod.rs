@@ -13,14 +13,19 @@
 mod batch;
 mod calibrate;
 mod config;
+mod intercept;
 mod physics;
 mod replay;
 mod scripted;
 mod world;
 
-pub use batch::{episode_seed, run_many, run_scripted, step_scripted, EpisodeSummary};
+pub use batch::{
+    episode_seed, run_many, run_many_with, run_scripted, run_scripted_with, step_scripted,
+    EpisodeSummary, Police, PoliceScript,
+};
 pub use calibrate::{calibrate, team_of, uniform_arena, CalibrationRow, ARENA_CELLS};
 pub use config::SimConfig;
+pub use intercept::{interception_index, predict_site, route, Interceptor};
 pub use physics::Scene;
 pub use replay::{Replay, ReplayAgent};
 pub use scripted::{criminal, criminal_velocity, steer, ScriptedPolice};

@@ -38,6 +38,12 @@ pub struct Arena {
     pub(crate) to_site: Vec<f64>,
     /// Per police robot type index and site: time-to-site field for ground pursuers.
     pub(crate) site_fields: Vec<Vec<Vec<f64>>>,
+    /// Per site: the criminal's time-to-site field (the interceptor's route prediction).
+    pub(crate) crim_site_fields: Vec<Vec<f64>>,
+    /// Per robot type index: its terrain graph (the interceptor's travel times).
+    pub(crate) graphs: Vec<TerrainGraph>,
+    /// Per cell: every drone type senses nothing there (obs_radius 0 on its terrain).
+    pub(crate) drone_blind: Vec<bool>,
     /// Per cell: blocked for ground robots, and for drones.
     blocked_ugv: Vec<bool>,
     blocked_uav: Vec<bool>,
@@ -61,11 +67,30 @@ impl Arena {
         let scene = Scene::new(&map, &db);
         let g = TerrainGraph::new(&map, &db, db.target());
         let mut to_site = vec![f64::INFINITY; (map.width * map.height) as usize];
-        for s in &map.sois {
-            for (t, v) in to_site.iter_mut().zip(g.times_from(s.cell)) {
+        let crim_site_fields: Vec<Vec<f64>> =
+            map.sois.iter().map(|s| g.times_from(s.cell)).collect();
+        for f in &crim_site_fields {
+            for (t, &v) in to_site.iter_mut().zip(f) {
                 *t = t.min(v);
             }
         }
+        let graphs = db
+            .robot_ids()
+            .map(|r| TerrainGraph::new(&map, &db, r))
+            .collect();
+        let drones: Vec<_> = db
+            .robot_ids()
+            .filter(|&r| db.robot(r).kind == RobotKind::Uav)
+            .collect();
+        let drone_blind = (0..map.height)
+            .flat_map(|y| (0..map.width).map(move |x| Cell { x, y }))
+            .map(|c| {
+                !drones.is_empty()
+                    && drones
+                        .iter()
+                        .all(|&r| db.capability(r, map.terrain(c)).obs_radius <= 0.0)
+            })
+            .collect();
         let site_fields = db
             .robot_ids()
             .map(|r| {
@@ -97,6 +122,9 @@ impl Arena {
             scene,
             to_site,
             site_fields,
+            crim_site_fields,
+            graphs,
+            drone_blind,
             blocked_ugv,
             blocked_uav,
             ray_dirs,

@@ -65,7 +65,7 @@ fn simulate_writes_svg_and_replay() {
         let out = stdout(&o);
         let row: Vec<&str> = out.lines().nth(1).unwrap().split(',').collect();
         let s = std::fs::read_to_string(&svg).unwrap();
-        let last = team.split(',').last().unwrap();
+        let last = team.split(',').next_back().unwrap();
         assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>") && s.contains(last));
         let r: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
