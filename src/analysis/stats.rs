@@ -112,6 +112,43 @@ pub fn spearman(x: &[f64], y: &[f64]) -> f64 {
     pearson(&ranks(x), &ranks(y))
 }
 
+/// Kendall's τ-b (the tie-corrected τ, scipy.stats.kendalltau's default): concordant
+/// minus discordant pairs over √((n₀ − n₁)(n₀ − n₂)), n₁ and n₂ the pairs tied in x and
+/// in y. NaN when either column is constant or shorter than 2. O(n²), for the few
+/// dozen compositions of a validation.
+pub fn kendall_tau_b(x: &[f64], y: &[f64]) -> f64 {
+    assert_eq!(x.len(), y.len(), "paired samples");
+    let n = x.len();
+    let (mut conc, mut disc, mut tx, mut ty) = (0i64, 0i64, 0i64, 0i64);
+    for i in 0..n {
+        for j in i + 1..n {
+            let (dx, dy) = (x[i] - x[j], y[i] - y[j]);
+            match (dx == 0.0, dy == 0.0) {
+                (true, true) => {
+                    tx += 1;
+                    ty += 1;
+                }
+                (true, false) => tx += 1,
+                (false, true) => ty += 1,
+                (false, false) => {
+                    if (dx > 0.0) == (dy > 0.0) {
+                        conc += 1;
+                    } else {
+                        disc += 1;
+                    }
+                }
+            }
+        }
+    }
+    let n0 = (n * n.saturating_sub(1) / 2) as i64;
+    let den = (((n0 - tx) * (n0 - ty)) as f64).sqrt();
+    if den == 0.0 {
+        f64::NAN
+    } else {
+        (conc - disc) as f64 / den
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,5 +202,40 @@ mod tests {
                 < 1e-12
         );
         assert!(spearman(&[1.0, 1.0], &[1.0, 2.0]).is_nan());
+    }
+
+    #[test]
+    fn kendall_tau_b_matches_scipy() {
+        // scipy 1.17.1, stats.kendalltau(x, y).statistic (τ-b).
+        let cases: [(&[f64], &[f64], f64); 4] = [
+            (&[1.0, 2.0, 3.0, 4.0, 5.0], &[2.0, 1.0, 4.0, 3.0, 5.0], 0.6),
+            (
+                &[1.0, 2.0, 2.0, 3.0],
+                &[1.0, 2.0, 3.0, 4.0],
+                0.912870929175277,
+            ),
+            (
+                &[0.61, 0.61, 0.39, 0.34, 0.34, 0.23, 0.0],
+                &[1.0, 1.0, 0.0, 0.0, 0.04, 0.0, 1.0],
+                0.2369395511036369,
+            ),
+            (
+                &[3.0, 1.0, 2.0, 2.0, 5.0, 4.0],
+                &[0.5, 0.1, 0.1, 0.3, 0.9, 0.9],
+                0.8894991799933215,
+            ),
+        ];
+        for (x, y, want) in cases {
+            assert!(
+                (kendall_tau_b(x, y) - want).abs() < 1e-12,
+                "{x:?} {y:?}: {}",
+                kendall_tau_b(x, y)
+            );
+        }
+        // The same inputs through Spearman (scipy.stats.spearmanr): 0.27498597046143514, 0.9404032585917881.
+        assert!((spearman(cases[2].0, cases[2].1) - 0.27498597046143514).abs() < 1e-12);
+        assert!((spearman(cases[3].0, cases[3].1) - 0.9404032585917881).abs() < 1e-12);
+        assert!(kendall_tau_b(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]).is_nan());
+        assert!(kendall_tau_b(&[1.0], &[1.0]).is_nan());
     }
 }

@@ -10,11 +10,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use clap::Args;
 
 use super::common::parse_size;
-use super::common::{csv_text, fmt_sig, pool, table, write_output, CommonArgs, Format};
+use super::common::{csv_text, fmt_sig, pool, table, write_output, CommonArgs, Format, PoliceArg};
 use super::Outcome;
 use crate::db::Database;
 use crate::error::Error;
-use crate::experiment::{validate_model, ValidationRow};
+use crate::experiment::{validate_model, validation_stats, ValidationRow, ValidationStats};
 use crate::proficiency::{
     all_compositions, composition_label, wilson, AreaProfile, CalibratedTable, Scorer,
 };
@@ -133,8 +133,20 @@ pub(crate) struct ValidateArgs {
     #[arg(long, default_value = "risman_plaza")]
     map: String,
     /// Task area whose f_p is compared [default: the map's first area]
-    #[arg(long)]
+    #[arg(long, conflicts_with = "all_maps")]
     area: Option<String>,
+    /// Every bundled map and every one of its areas, one after the other (instead of --map)
+    #[arg(long)]
+    all_maps: bool,
+    /// Scripted police: `chase` or `intercept`
+    #[arg(long, value_enum, default_value = "chase")]
+    police: PoliceArg,
+    /// Bootstrap resamples over episodes for the intervals of rho, tau and top-1
+    #[arg(long, default_value_t = 1000)]
+    resamples: usize,
+    /// Also write one CSV row of statistics per area here (rho, tau, top-1, intervals)
+    #[arg(long, value_name = "FILE.csv")]
+    summary: Option<PathBuf>,
     /// Episodes per composition
     #[arg(long, default_value_t = 200)]
     episodes: u64,
@@ -158,42 +170,155 @@ pub(crate) struct ValidateArgs {
 }
 
 pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
-    super::common::preflight(&[a.out.as_deref()])?;
+    super::common::preflight(&[a.out.as_deref(), a.summary.as_deref()])?;
     let (data, db, scenario) = a.common.load()?;
-    let map = data.map(&a.map, &db)?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
+    if a.resamples > 100_000 {
+        return Err(Error::request(format!(
+            "--resamples: {} is more than the limit 100000",
+            a.resamples
+        ))
+        .into());
+    }
     let (lo, hi) = sizes(&a.sizes)?;
-    let area = match &a.area {
-        Some(n) => map.areas[map.area_index(n, "--area")?].clone(),
-        None => map.areas[0].clone(),
+    let maps = if a.all_maps {
+        data.bundled("maps", "toml")
+    } else {
+        vec![a.map.clone()]
     };
-    let scorer = Scorer::new(
-        &db,
-        AreaProfile::new(&map, &area, &db),
-        scenario.model.quorum,
-    );
+    let mut jobs = Vec::new();
+    for m in &maps {
+        let map = data.map(m, &db)?;
+        let areas: Vec<usize> = match (&a.area, a.all_maps) {
+            (Some(n), _) => vec![map.area_index(n, "--area")?],
+            (None, true) => (0..map.areas.len()).collect(),
+            (None, false) => vec![0],
+        };
+        jobs.push((map, areas));
+    }
     let comps = all_compositions(&db, lo, hi)?;
-    let map_name = map.name.clone();
-    let arena = Arena::new(db.clone(), map, sim_config(&scenario));
-    let (rows, rho) =
-        pool(a.threads)?.install(|| validate_model(&arena, &scorer, &comps, a.episodes, a.seed));
-    let text = match a.format {
-        Format::Csv => validate_csv(&a, &db, &map_name, &area.name, &rows)?,
-        Format::Table => validate_table(&a, &db, &map_name, &area.name, &rows, rho),
-    };
+    let workers = pool(a.threads)?;
+    let (mut text, mut csv_rows, mut summary) = (String::new(), Vec::new(), Vec::new());
+    for (map, areas) in jobs {
+        let map_name = map.name.clone();
+        let arena = Arena::new(db.clone(), map.clone(), sim_config(&scenario));
+        for ai in areas {
+            let area = &map.areas[ai];
+            let scorer = Scorer::new(
+                &db,
+                AreaProfile::new(&map, area, &db),
+                scenario.model.quorum,
+            );
+            if a.all_maps {
+                eprintln!("validate-model: {map_name} / {}", area.name);
+            }
+            let (rows, rho) = workers.install(|| {
+                validate_model(&arena, &scorer, &comps, a.episodes, a.seed, a.police.into())
+            });
+            let stats = validation_stats(&rows, a.episodes, a.resamples, a.seed);
+            match a.format {
+                Format::Csv => {
+                    csv_rows.extend(validate_csv_rows(&a, &db, &map_name, &area.name, &rows))
+                }
+                Format::Table => text.push_str(&validate_table(
+                    &a, &db, &map_name, &area.name, &rows, rho, &stats,
+                )),
+            }
+            summary.push(summary_row(&a, &db, &map_name, &area.name, &rows, &stats));
+        }
+    }
+    if a.format == Format::Csv {
+        text = csv_text(&VALIDATE_HEADER, &csv_rows)?;
+    }
+    if let Some(p) = &a.summary {
+        write_output(Some(p), &csv_text(&SUMMARY_HEADER, &summary)?)?;
+    }
     write_output(a.out.as_deref(), &text)?;
     Ok(Outcome::Found)
 }
 
-fn validate_csv(
+const VALIDATE_HEADER: [&str; 10] = [
+    "map",
+    "area",
+    "composition",
+    "size",
+    "f_p",
+    "episodes",
+    "captures",
+    "success_rate",
+    "ci95_low",
+    "ci95_high",
+];
+
+const SUMMARY_HEADER: [&str; 17] = [
+    "map",
+    "area",
+    "police",
+    "compositions",
+    "episodes",
+    "rho",
+    "rho_low",
+    "rho_high",
+    "tau_b",
+    "tau_low",
+    "tau_high",
+    "top1",
+    "top1_share",
+    "model_best",
+    "model_best_success",
+    "sim_best",
+    "sim_best_success",
+];
+
+/// The per-area statistics row of `--summary`.
+fn summary_row(
     a: &ValidateArgs,
     db: &Database,
     map_name: &str,
     area: &str,
     rows: &[ValidationRow],
-) -> anyhow::Result<String> {
-    let body: Vec<Vec<String>> = rows
+    st: &ValidationStats,
+) -> Vec<String> {
+    let rate = |r: &ValidationRow| r.captures as f64 / a.episodes as f64;
+    let best_f = rows
         .iter()
+        .max_by(|x, y| x.f_p.total_cmp(&y.f_p).then(y.captures.cmp(&x.captures)));
+    let best_s = rows
+        .iter()
+        .max_by(|x, y| x.captures.cmp(&y.captures).then(x.f_p.total_cmp(&y.f_p)));
+    let g = |x: f64| fmt_sig(x, 6);
+    let label = |r: Option<&ValidationRow>| {
+        r.map_or(String::new(), |r| composition_label(db, &r.composition))
+    };
+    vec![
+        map_name.to_string(),
+        area.to_string(),
+        a.police.name().to_string(),
+        rows.len().to_string(),
+        a.episodes.to_string(),
+        g(st.rho.value),
+        g(st.rho.low),
+        g(st.rho.high),
+        g(st.tau.value),
+        g(st.tau.low),
+        g(st.tau.high),
+        g(st.top1.value),
+        g(st.top1_share),
+        label(best_f),
+        best_f.map_or(String::new(), |r| g(rate(r))),
+        label(best_s),
+        best_s.map_or(String::new(), |r| g(rate(r))),
+    ]
+}
+
+fn validate_csv_rows(
+    a: &ValidateArgs,
+    db: &Database,
+    map_name: &str,
+    area: &str,
+    rows: &[ValidationRow],
+) -> Vec<Vec<String>> {
+    rows.iter()
         .map(|r| {
             let (c, f, k) = (&r.composition, &r.f_p, &r.captures);
             let (l, h) = wilson(*k, a.episodes);
@@ -210,22 +335,7 @@ fn validate_csv(
                 fmt_sig(h, 6),
             ]
         })
-        .collect();
-    csv_text(
-        &[
-            "map",
-            "area",
-            "composition",
-            "size",
-            "f_p",
-            "episodes",
-            "captures",
-            "success_rate",
-            "ci95_low",
-            "ci95_high",
-        ],
-        &body,
-    )
+        .collect()
 }
 
 fn validate_table(
@@ -235,6 +345,7 @@ fn validate_table(
     area: &str,
     rows: &[ValidationRow],
     rho: f64,
+    st: &ValidationStats,
 ) -> String {
     let mut order: Vec<usize> = (0..rows.len()).collect();
     order.sort_by(|&x, &y| rows[y].f_p.total_cmp(&rows[x].f_p));
@@ -257,5 +368,54 @@ fn validate_table(
         a.episodes,
         table(&["composition", "f_p", "success", "95% CI"], &body, &[false, true, true, true], "  "),
         if rho.is_nan() { "undefined (constant column)".to_string() } else { format!("{rho:.3}") }
+    ) + &stats_lines(db, rows, a.episodes, st)
+}
+
+/// The lines after Spearman's ρ: τ-b, the bootstrap intervals and the top-1 agreement.
+fn stats_lines(
+    db: &Database,
+    rows: &[ValidationRow],
+    episodes: u64,
+    st: &ValidationStats,
+) -> String {
+    let num = |x: f64| {
+        if x.is_nan() {
+            "undefined".to_string()
+        } else {
+            format!("{x:.3}")
+        }
+    };
+    let iv = |i: &crate::experiment::Interval| {
+        if i.defined == 0 {
+            "undefined".to_string()
+        } else {
+            format!("{:.3}..{:.3}", i.low, i.high)
+        }
+    };
+    let rate = |r: &ValidationRow| 100.0 * r.captures as f64 / episodes as f64;
+    let best_f = rows
+        .iter()
+        .max_by(|x, y| x.f_p.total_cmp(&y.f_p).then(y.captures.cmp(&x.captures)));
+    let best_s = rows
+        .iter()
+        .max_by(|x, y| x.captures.cmp(&y.captures).then(x.f_p.total_cmp(&y.f_p)));
+    let top = match (best_f, best_s) {
+        (Some(f), Some(s)) => format!(
+            "{} (the model's best, {}, captures in {:.1}%; the most successful, {}, in {:.1}%); holds in {:.1}% of resamples",
+            if st.top1.value == 1.0 { "yes" } else { "no" },
+            composition_label(db, &f.composition),
+            rate(f),
+            composition_label(db, &s.composition),
+            rate(s),
+            100.0 * st.top1_share
+        ),
+        _ => "undefined".to_string(),
+    };
+    format!(
+        "  Kendall tau-b: {}; bootstrap 95% intervals over episodes ({} resamples): rho {}, tau-b {}\n  top-1 agreement: {top}\n",
+        num(st.tau.value),
+        st.resamples,
+        iv(&st.rho),
+        iv(&st.tau),
     )
 }

@@ -158,6 +158,13 @@ pub(crate) enum PoliceArg {
     Intercept,
 }
 
+impl PoliceArg {
+    /// The name on the command line.
+    pub(crate) fn name(self) -> &'static str {
+        crate::sim::PoliceScript::from(self).name()
+    }
+}
+
 impl From<PoliceArg> for crate::sim::PoliceScript {
     fn from(p: PoliceArg) -> Self {
         match p {

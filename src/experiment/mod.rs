@@ -25,4 +25,6 @@ pub use sweep::{
     collect_results, plan_sweep, read_manifest, run_sweep_entry, shell_line, slurm_script,
     EntryOutcome, SlurmOptions, SweepEntry, SweepPlan, MANIFEST_HEADER, SWEEP_RESULT,
 };
-pub use validate::{validate_model, ValidationRow};
+pub use validate::{
+    top1_agrees, validate_model, validation_stats, Interval, ValidationRow, ValidationStats,
+};

@@ -1,13 +1,17 @@
 //! The model against the simulator: every composition's analytic f_p beside the
-//! scripted police's capture rate, and their rank correlation.
+//! scripted police's capture rate, with Spearman's ρ, Kendall's τ-b and the top-1
+//! agreement, each with a bootstrap interval over episodes.
 
 #![forbid(unsafe_code)]
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Binomial, Distribution};
 use rayon::prelude::*;
 
-use crate::analysis::spearman;
+use crate::analysis::{kendall_tau_b, spearman};
 use crate::proficiency::{Composition, Scorer};
-use crate::sim::{episode_seed, run_scripted, team_of, Arena, Status};
+use crate::sim::{episode_seed, run_scripted_with, team_of, Arena, PoliceScript, Status};
 
 /// One composition's f_p and scripted captures.
 #[derive(Debug, Clone, PartialEq)]
@@ -20,15 +24,17 @@ pub struct ValidationRow {
     pub captures: u64,
 }
 
-/// Run `episodes` scripted episodes per composition (composition k's episodes from
-/// `episode_seed(seed, k)`) on the current rayon pool; the rows in `comps`' order and
-/// Spearman's ρ between f_p and the capture rate (NaN when a column is constant).
+/// Run `episodes` episodes of the scripted police `police` per composition (composition
+/// k's episodes from `episode_seed(seed, k)`) on the current rayon pool; the rows in
+/// `comps`' order and Spearman's ρ between f_p and the capture rate (NaN when a column
+/// is constant).
 pub fn validate_model(
     arena: &std::sync::Arc<Arena>,
     scorer: &Scorer,
     comps: &[Composition],
     episodes: u64,
     seed: u64,
+    police: PoliceScript,
 ) -> (Vec<ValidationRow>, f64) {
     let rows: Vec<ValidationRow> = comps
         .iter()
@@ -39,7 +45,7 @@ pub fn validate_model(
             let captures = (0..episodes)
                 .into_par_iter()
                 .filter(|&i| {
-                    run_scripted(arena, &team, episode_seed(run_seed, i), false).status
+                    run_scripted_with(arena, &team, episode_seed(run_seed, i), false, police).status
                         == Status::Captured
                 })
                 .count() as u64;
@@ -50,11 +56,178 @@ pub fn validate_model(
             }
         })
         .collect();
-    let fps: Vec<f64> = rows.iter().map(|r| r.f_p).collect();
-    let succ: Vec<f64> = rows
-        .iter()
-        .map(|r| r.captures as f64 / episodes as f64)
-        .collect();
+    let (fps, succ) = columns(&rows, episodes);
     let rho = spearman(&fps, &succ);
     (rows, rho)
+}
+
+fn columns(rows: &[ValidationRow], episodes: u64) -> (Vec<f64>, Vec<f64>) {
+    (
+        rows.iter().map(|r| r.f_p).collect(),
+        rows.iter()
+            .map(|r| r.captures as f64 / episodes as f64)
+            .collect(),
+    )
+}
+
+/// Whether a composition of the highest f_p has the highest success rate (ties on
+/// either side count: any best-f_p composition at the top success). `None` for no rows.
+pub fn top1_agrees(f_p: &[f64], success: &[f64]) -> Option<bool> {
+    let best_f = f_p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let best_s = success.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if f_p.is_empty() {
+        return None;
+    }
+    Some(
+        f_p.iter()
+            .zip(success)
+            .any(|(&f, &s)| f == best_f && s == best_s),
+    )
+}
+
+/// A statistic with its bootstrap interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interval {
+    /// The value on the measured outcomes (NaN when undefined: a constant column).
+    pub value: f64,
+    /// 2.5th and 97.5th percentiles over the resamples where it is defined (NaN if none).
+    pub low: f64,
+    /// See `low`.
+    pub high: f64,
+    /// Resamples where it is defined.
+    pub defined: usize,
+}
+
+/// The agreement of the model with the simulator on one area.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ValidationStats {
+    /// Spearman's ρ between f_p and the success rate.
+    pub rho: Interval,
+    /// Kendall's τ-b.
+    pub tau: Interval,
+    /// Top-1 agreement: `value` 1 or 0, `low`..`high` its percentile interval, and
+    /// `share` the fraction of resamples in which it holds.
+    pub top1: Interval,
+    /// Fraction of resamples with top-1 agreement.
+    pub top1_share: f64,
+    /// Resamples drawn.
+    pub resamples: usize,
+}
+
+/// Linear-interpolated percentile `q` in [0, 1] of sorted `v` (numpy's default).
+fn percentile(v: &[f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let h = q * (v.len() - 1) as f64;
+    let (i, f) = (h.floor() as usize, h - h.floor());
+    if i + 1 < v.len() {
+        v[i] + f * (v[i + 1] - v[i])
+    } else {
+        v[i]
+    }
+}
+
+fn interval(value: f64, mut draws: Vec<f64>) -> Interval {
+    draws.retain(|x| x.is_finite());
+    draws.sort_by(f64::total_cmp);
+    Interval {
+        value,
+        low: percentile(&draws, 0.025),
+        high: percentile(&draws, 0.975),
+        defined: draws.len(),
+    }
+}
+
+/// ρ, τ-b and top-1 agreement of `rows` (each composition's captures of `episodes`),
+/// with a parametric bootstrap over episodes: each resample redraws every composition's
+/// captures as Binomial(episodes, captures / episodes), `resamples` times, from `seed`.
+pub fn validation_stats(
+    rows: &[ValidationRow],
+    episodes: u64,
+    resamples: usize,
+    seed: u64,
+) -> ValidationStats {
+    let (fps, succ) = columns(rows, episodes);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut rhos, mut taus, mut tops) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..resamples {
+        let s: Vec<f64> = succ
+            .iter()
+            .map(|&p| {
+                let b = Binomial::new(episodes, p.clamp(0.0, 1.0)).expect("p in [0, 1]");
+                b.sample(&mut rng) as f64 / episodes as f64
+            })
+            .collect();
+        rhos.push(spearman(&fps, &s));
+        taus.push(kendall_tau_b(&fps, &s));
+        tops.push(f64::from(u8::from(top1_agrees(&fps, &s).unwrap_or(false))));
+    }
+    let top = top1_agrees(&fps, &succ).map_or(f64::NAN, |t| f64::from(u8::from(t)));
+    let share = if resamples == 0 {
+        f64::NAN
+    } else {
+        tops.iter().sum::<f64>() / resamples as f64
+    };
+    ValidationStats {
+        rho: interval(spearman(&fps, &succ), rhos),
+        tau: interval(kendall_tau_b(&fps, &succ), taus),
+        top1: interval(top, tops),
+        top1_share: share,
+        resamples,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows(f: &[f64], k: &[u64]) -> Vec<ValidationRow> {
+        f.iter()
+            .zip(k)
+            .map(|(&f_p, &captures)| ValidationRow {
+                composition: Composition::new(vec![1]),
+                f_p,
+                captures,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn top1_agreement_counts_ties_on_either_side() {
+        assert_eq!(top1_agrees(&[0.9, 0.5, 0.1], &[0.8, 0.9, 0.0]), Some(false));
+        assert_eq!(top1_agrees(&[0.9, 0.5, 0.1], &[0.9, 0.9, 0.0]), Some(true));
+        assert_eq!(top1_agrees(&[0.9, 0.9, 0.1], &[0.2, 0.7, 0.7]), Some(true));
+        assert_eq!(top1_agrees(&[], &[]), None);
+    }
+
+    #[test]
+    fn the_bootstrap_is_seeded_and_brackets_the_measured_value() {
+        let r = rows(&[0.1, 0.3, 0.5, 0.7, 0.9], &[10, 30, 45, 70, 95]);
+        let a = validation_stats(&r, 100, 400, 7);
+        assert_eq!(a, validation_stats(&r, 100, 400, 7));
+        assert_ne!(a, validation_stats(&r, 100, 400, 8));
+        assert_eq!(a.rho.value, 1.0);
+        assert_eq!(a.tau.value, 1.0);
+        assert_eq!(a.top1.value, 1.0);
+        assert!(
+            a.rho.low < 1.0 && a.rho.high == 1.0 && a.rho.low > 0.5,
+            "{a:?}"
+        );
+        assert!(a.top1_share > 0.5 && a.top1_share < 1.0, "{a:?}");
+        // Saturated outcomes never vary: 0 % and 100 % resample to themselves.
+        let s = validation_stats(&rows(&[0.2, 0.8], &[0, 100]), 100, 50, 1);
+        assert_eq!((s.rho.low, s.rho.high, s.top1_share), (1.0, 1.0, 1.0));
+        // A constant success column: ρ and τ undefined in every resample.
+        let c = validation_stats(&rows(&[0.2, 0.8], &[0, 0]), 100, 50, 1);
+        assert!(c.rho.value.is_nan() && c.rho.defined == 0 && c.rho.low.is_nan());
+    }
+
+    #[test]
+    fn percentiles_interpolate_like_numpy() {
+        // numpy.percentile([1, 2, 3, 4], [2.5, 97.5]) = [1.075, 3.925].
+        let v = [1.0, 2.0, 3.0, 4.0];
+        assert!((percentile(&v, 0.025) - 1.075).abs() < 1e-12);
+        assert!((percentile(&v, 0.975) - 3.925).abs() < 1e-12);
+    }
 }

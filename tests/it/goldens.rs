@@ -36,12 +36,33 @@ fn mask_solve_time(text: &str) -> String {
     out
 }
 
+/// Deliberate additions since the goldens were made: the command's output is the golden
+/// followed by lines that start with these prefixes, in this order (session 6, issue 15:
+/// validate-model adds Kendall's τ-b, bootstrap intervals and the top-1 agreement after
+/// Spearman's ρ).
+const APPENDED: [(&str, &[&str]); 1] =
+    [("validate", &["  Kendall tau-b: ", "  top-1 agreement: "])];
+
 fn same(name: &str, o: &Output) {
-    assert_eq!(
-        mask_solve_time(&String::from_utf8_lossy(&o.stdout)),
-        mask_solve_time(&read(&format!("{name}.out"))),
-        "{name}: stdout"
-    );
+    let got = mask_solve_time(&String::from_utf8_lossy(&o.stdout));
+    let want = mask_solve_time(&read(&format!("{name}.out")));
+    match APPENDED.iter().find(|(n, _)| *n == name) {
+        Some((_, prefixes)) => {
+            let tail = got
+                .strip_prefix(want.as_str())
+                .unwrap_or_else(|| panic!("{name}: stdout does not start with the golden\n{got}"));
+            let lines: Vec<&str> = tail.lines().collect();
+            assert_eq!(
+                lines.len(),
+                prefixes.len(),
+                "{name}: appended lines {lines:?}"
+            );
+            for (l, p) in lines.iter().zip(prefixes.iter()) {
+                assert!(l.starts_with(p), "{name}: {l:?} does not start with {p:?}");
+            }
+        }
+        None => assert_eq!(got, want, "{name}: stdout"),
+    }
 }
 
 #[test]
