@@ -18,6 +18,10 @@ use super::map::{Cell, Map};
 #[derive(Debug, Clone)]
 pub struct TerrainGraph {
     width: u32,
+    height: u32,
+    cell_size_m: f64,
+    /// v_max per cell, row-major (0 where the robot cannot move).
+    speed: Vec<f64>,
     graph: UnGraph<Cell, f64>,
     /// Node of each cell, row-major; `None` where the robot cannot move.
     node: Vec<Option<NodeIndex>>,
@@ -75,6 +79,9 @@ impl TerrainGraph {
         }
         Self {
             width: w,
+            height: h,
+            cell_size_m: map.cell_size_m,
+            speed,
             graph,
             node,
         }
@@ -99,6 +106,79 @@ impl TerrainGraph {
         for (n, t) in scores {
             let c = self.graph[n];
             out[(c.y * self.width + c.x) as usize] = t;
+        }
+        out
+    }
+
+    /// The same shortest times as [`TerrainGraph::times_from`], by a Dijkstra over the
+    /// grid itself (flat arrays and a binary heap, several times faster than the
+    /// general graph's). Equal paths may be summed in another order, so a time can
+    /// differ in its last bits: used where no earlier figure depends on the exact bits
+    /// (the interceptor's replanning).
+    pub fn times_from_grid(&self, from: Cell) -> Vec<f64> {
+        use std::cmp::Ordering;
+        use std::collections::BinaryHeap;
+        #[derive(PartialEq)]
+        struct Item(f64, usize);
+        impl Eq for Item {}
+        impl PartialOrd for Item {
+            fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+                Some(self.cmp(o))
+            }
+        }
+        impl Ord for Item {
+            fn cmp(&self, o: &Self) -> Ordering {
+                // Smallest time first; ties by cell index for a fixed order.
+                o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
+            }
+        }
+        let (w, h) = (self.width as usize, self.height as usize);
+        let mut out = vec![f64::INFINITY; w * h];
+        let start = from.y as usize * w + from.x as usize;
+        if self.speed[start] <= 0.0 {
+            return out;
+        }
+        let (straight, diagonal) = (
+            self.cell_size_m,
+            std::f64::consts::SQRT_2 * self.cell_size_m,
+        );
+        let mut heap = BinaryHeap::new();
+        out[start] = 0.0;
+        heap.push(Item(0.0, start));
+        while let Some(Item(t, a)) = heap.pop() {
+            if t > out[a] {
+                continue;
+            }
+            let (ax, ay) = ((a % w) as i64, (a / w) as i64);
+            for (dx, dy) in [
+                (-1i64, -1i64),
+                (0, -1),
+                (1, -1),
+                (-1, 0),
+                (1, 0),
+                (-1, 1),
+                (0, 1),
+                (1, 1),
+            ] {
+                let (bx, by) = (ax + dx, ay + dy);
+                if bx < 0 || by < 0 || bx >= w as i64 || by >= h as i64 {
+                    continue;
+                }
+                let b = by as usize * w + bx as usize;
+                if self.speed[b] <= 0.0 {
+                    continue;
+                }
+                let d = if dx != 0 && dy != 0 {
+                    diagonal
+                } else {
+                    straight
+                };
+                let nt = t + d / 2.0 / self.speed[a] + d / 2.0 / self.speed[b];
+                if nt < out[b] {
+                    out[b] = nt;
+                    heap.push(Item(nt, b));
+                }
+            }
         }
         out
     }

@@ -306,7 +306,7 @@ impl Interceptor {
                 .is_none_or(|(t, _)| now - t >= REPLAN_S - 1e-9);
             if stale {
                 let a = &ep.agents()[i];
-                let field = arena.graphs[a.robot.index()].times_from(arena.cell_at(a.pos));
+                let field = arena.graphs[a.robot.index()].times_from_grid(arena.cell_at(a.pos));
                 self.plans[i] = Some((now, field));
             }
         }

@@ -115,3 +115,28 @@ fn simulate_bad_input() {
         &["--map"],
     );
 }
+
+#[test]
+fn the_grid_dijkstra_gives_the_graph_dijkstras_times_on_every_bundled_map() {
+    use mixrl::db::{Cell, DataDir, TerrainGraph};
+    let data = DataDir::resolve(Some(&crate::util::data_dir())).unwrap();
+    let db = data.database().unwrap();
+    let mut compared = 0;
+    for name in data.bundled("maps", "toml") {
+        let map = data.map(&name, &db).unwrap();
+        for r in db.robot_ids() {
+            let g = TerrainGraph::new(&map, &db, r);
+            for from in [map.sois[0].cell, map.police_spawns[0], Cell { x: 0, y: 0 }] {
+                let (a, b) = (g.times_from(from), g.times_from_grid(from));
+                for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+                    assert!(
+                        x == y || (x - y).abs() <= 1e-9 * x.abs(),
+                        "{name} robot {r:?} from {from:?}, cell {i}: {x} vs {y}"
+                    );
+                }
+                compared += a.iter().filter(|t| t.is_finite()).count();
+            }
+        }
+    }
+    assert!(compared > 100_000, "{compared}");
+}
