@@ -116,6 +116,12 @@ impl TerrainGraph {
     /// differ in its last bits: used where no earlier figure depends on the exact bits
     /// (the interceptor's replanning).
     pub fn times_from_grid(&self, from: Cell) -> Vec<f64> {
+        self.times_from_grid_within(from, f64::INFINITY)
+    }
+
+    /// [`TerrainGraph::times_from_grid`] for the cells reached within `limit_s` seconds;
+    /// the search stops there and farther cells stay ∞.
+    pub fn times_from_grid_within(&self, from: Cell, limit_s: f64) -> Vec<f64> {
         use std::cmp::Ordering;
         use std::collections::BinaryHeap;
         #[derive(PartialEq)]
@@ -146,6 +152,16 @@ impl TerrainGraph {
         out[start] = 0.0;
         heap.push(Item(0.0, start));
         while let Some(Item(t, a)) = heap.pop() {
+            if t > limit_s {
+                // Every cell still queued is farther: forget its tentative time (a
+                // stale entry of a settled cell keeps the cell's time).
+                for b in heap.drain().map(|Item(_, b)| b).chain([a]) {
+                    if out[b] > limit_s {
+                        out[b] = f64::INFINITY;
+                    }
+                }
+                break;
+            }
             if t > out[a] {
                 continue;
             }

@@ -250,7 +250,10 @@ impl Interceptor {
         };
         let rest = &b.path[k_now..];
         let crim_s: Vec<f64> = rest.iter().map(|&(_, t)| t - tau_now).collect();
-        self.replan(ep, &arena);
+        // Travel times matter up to the criminal's arrival at its site (the times are
+        // used for up to REPLAN_S after they are computed).
+        let horizon = crim_s.last().copied().unwrap_or(0.0) + MARGIN_S + REPLAN_S;
+        self.replan(ep, &arena, horizon);
         let elapsed = |i: usize| now - self.plans[i].as_ref().map_or(now, |p| p.0);
         // Each pursuer's first route cell reached in time (None: none).
         let firsts: Vec<Option<usize>> = (0..tg)
@@ -295,7 +298,7 @@ impl Interceptor {
     }
 
     /// Replan every pursuer's travel times that are older than [`REPLAN_S`].
-    fn replan(&mut self, ep: &Episode, arena: &Arena) {
+    fn replan(&mut self, ep: &Episode, arena: &Arena, limit_s: f64) {
         let (tg, now) = (ep.target(), ep.time_s());
         if self.plans.len() != tg {
             self.plans = vec![None; tg];
@@ -306,7 +309,8 @@ impl Interceptor {
                 .is_none_or(|(t, _)| now - t >= REPLAN_S - 1e-9);
             if stale {
                 let a = &ep.agents()[i];
-                let field = arena.graphs[a.robot.index()].times_from_grid(arena.cell_at(a.pos));
+                let field = arena.graphs[a.robot.index()]
+                    .times_from_grid_within(arena.cell_at(a.pos), limit_s);
                 self.plans[i] = Some((now, field));
             }
         }
@@ -315,7 +319,6 @@ impl Interceptor {
     /// Velocities while searching (no sighting, or a lost one reckoned out).
     fn searching(&mut self, ep: &Episode, arena: &Arena) -> Vec<[f64; 2]> {
         let tg = ep.target();
-        self.replan(ep, arena);
         let mut search = self.search.take().unwrap_or_else(|| Search::new(arena, tg));
         let mut seen_kind = [0usize; 2];
         let out = (0..tg)
@@ -374,24 +377,46 @@ impl Interceptor {
         let a = &ep.agents()[i];
         let cap = arena.capability_at(a.robot, a.pos);
         let clear = a.kind == RobotKind::Uav || ep.line_clear(i, goal);
-        let dir = if clear {
-            norm([goal[0] - a.pos[0], goal[1] - a.pos[1]])
-        } else {
-            let field = &self.plans[i].as_ref().expect("planned").1;
-            let here = field[idx(arena, arena.cell_at(a.pos))];
-            // Walk back from the goal towards the pursuer; the last cell above `here`
-            // is the next step.
-            let mut c = arena.cell_at(goal);
-            let mut next = c;
-            while let Some(n) = descend(arena, field, c) {
-                if field[idx(arena, n)] <= here {
-                    break;
+        let field = self.plans.get(i).and_then(|p| p.as_ref()).map(|p| &p.1);
+        let goal_c = arena.cell_at(goal);
+        let dir = match field {
+            _ if clear => norm([goal[0] - a.pos[0], goal[1] - a.pos[1]]),
+            Some(field) if field[idx(arena, goal_c)].is_finite() => {
+                let here = field[idx(arena, arena.cell_at(a.pos))];
+                // Walk back from the goal towards the pursuer; the last cell above
+                // `here` is the next step.
+                let mut c = goal_c;
+                let mut next = c;
+                while let Some(n) = descend(arena, field, c) {
+                    if field[idx(arena, n)] <= here {
+                        break;
+                    }
+                    next = n;
+                    c = n;
                 }
-                next = n;
-                c = n;
+                let p = arena.centre(next);
+                norm([p[0] - a.pos[0], p[1] - a.pos[1]])
             }
-            let p = arena.centre(next);
-            norm([p[0] - a.pos[0], p[1] - a.pos[1]])
+            // No plan reaching the goal: down the time field of the site nearest the goal.
+            _ => {
+                let fields = &arena.site_fields[a.robot.index()];
+                let site = (0..arena.map.sois.len())
+                    .min_by(|&x, &y| {
+                        let d = |k: usize| dist(arena.centre(arena.map.sois[k].cell), goal);
+                        d(x).total_cmp(&d(y))
+                    })
+                    .unwrap_or(0);
+                match fields
+                    .get(site)
+                    .and_then(|f| descend(arena, f, arena.cell_at(a.pos)))
+                {
+                    Some(n) => {
+                        let p = arena.centre(n);
+                        norm([p[0] - a.pos[0], p[1] - a.pos[1]])
+                    }
+                    None => norm([goal[0] - a.pos[0], goal[1] - a.pos[1]]),
+                }
+            }
         };
         let d = dist(a.pos, goal);
         let speed = cap.v_max.min((2.0 * cap.accel * d).sqrt());

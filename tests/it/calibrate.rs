@@ -155,3 +155,60 @@ fn validate_model_lists_every_composition_with_the_v1_f_p() {
         assert!((hi - (c + h).min(1.0)).abs() < 1e-5, "{r:?} high {}", c + h);
     }
 }
+
+/// The issue-15 baseline: on student_center no chasing team captures, so ρ is undefined;
+/// the interceptor's run of the model's best composition (iris+iris+husky) captures.
+#[test]
+fn on_student_center_the_models_best_team_captures_only_with_the_interceptor() {
+    let tmp = tempfile::tempdir().unwrap();
+    let summary = |police: &str| {
+        let p = tmp.path().join(format!("{police}.csv"));
+        let o = mixrl(&[
+            "validate-model",
+            "--map",
+            "student_center",
+            "--sizes",
+            "3",
+            "--episodes",
+            "10",
+            "--resamples",
+            "50",
+            "--police",
+            police,
+            "--summary",
+            p.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let text = std::fs::read_to_string(&p).unwrap();
+        let lines: Vec<String> = text.lines().map(String::from).collect();
+        assert_eq!(lines.len(), 2, "{text}");
+        assert!(lines[0].starts_with("map,area,police,compositions,episodes,rho,"));
+        let f: Vec<String> = lines[1].split(',').map(String::from).collect();
+        assert_eq!(
+            (f[0].as_str(), f[2].as_str(), f[3].as_str()),
+            ("student_center", police, "10")
+        );
+        (f, stdout(&o))
+    };
+    let (chase, table) = summary("chase");
+    assert_eq!(chase[13], "iris+iris+husky");
+    assert_eq!(
+        chase[14], "0",
+        "the chasing police capture with the model's best team"
+    );
+    assert_eq!(chase[5], "NaN", "rho is undefined when nothing captures");
+    assert!(
+        table.contains("Spearman rank correlation: undefined (constant column)"),
+        "{table}"
+    );
+    let (icp, table) = summary("intercept");
+    assert_eq!(icp[13], "iris+iris+husky");
+    let best: f64 = icp[14].parse().unwrap();
+    assert!(
+        best > 0.0,
+        "the interceptor's model-best team never captures: {icp:?}"
+    );
+    let rho: f64 = icp[5].parse().unwrap();
+    assert!((-1.0..=1.0).contains(&rho), "{icp:?}");
+    assert!(table.contains("top-1 agreement: "), "{table}");
+}

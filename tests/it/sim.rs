@@ -135,6 +135,15 @@ fn the_grid_dijkstra_gives_the_graph_dijkstras_times_on_every_bundled_map() {
                     );
                 }
                 compared += a.iter().filter(|t| t.is_finite()).count();
+                // Within a limit: the same times up to it, ∞ beyond.
+                let limit = 30.0;
+                for (x, y) in a.iter().zip(g.times_from_grid_within(from, limit)) {
+                    if *x <= limit * (1.0 - 1e-9) {
+                        assert!((x - y).abs() <= 1e-9 * x.abs(), "{name}: {x} vs {y} within");
+                    } else if *x > limit * (1.0 + 1e-9) {
+                        assert!(y.is_infinite(), "{name}: {x} beyond the limit gave {y}");
+                    }
+                }
             }
         }
     }
