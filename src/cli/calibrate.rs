@@ -29,6 +29,9 @@ pub(crate) struct CalibrateArgs {
     /// Team sizes to calibrate, N or MIN..MAX
     #[arg(long, default_value = "2..3", value_name = "N|MIN..MAX")]
     sizes: String,
+    /// Scripted police: `chase` (the bundled table's) or `intercept`
+    #[arg(long, value_enum, default_value = "chase")]
+    police: PoliceArg,
     /// Run seed
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -111,6 +114,7 @@ pub(crate) fn run_calibrate(a: CalibrateArgs) -> anyhow::Result<Outcome> {
             &comps,
             a.episodes,
             a.seed,
+            a.police.into(),
             &on_done,
         )
     })?;

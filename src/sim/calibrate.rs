@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::batch::{episode_seed, run_scripted};
+use super::batch::{episode_seed, run_scripted_with, PoliceScript};
 use super::config::SimConfig;
 use super::world::{Arena, Status};
 use crate::db::{Database, Map, RobotTypeId, TerrainId};
@@ -67,15 +67,16 @@ pub fn team_of(c: &Composition) -> Vec<RobotTypeId> {
         .collect()
 }
 
-/// Run `episodes` scripted episodes for every terrain the target can enter and every
-/// composition in `compositions`, on the current rayon pool. `on_done` is called per
-/// finished (terrain, composition).
+/// Run `episodes` episodes of the scripted police `police` for every terrain the target
+/// can enter and every composition in `compositions`, on the current rayon pool.
+/// `on_done` is called per finished (terrain, composition).
 pub fn calibrate(
     db: &Database,
     config: &SimConfig,
     compositions: &[Composition],
     episodes: u64,
     seed: u64,
+    police: PoliceScript,
     on_done: &(dyn Fn(&CalibrationRow) + Sync),
 ) -> Result<Vec<CalibrationRow>> {
     let mut out = Vec::new();
@@ -90,7 +91,8 @@ pub fn calibrate(
             let captures = (0..episodes)
                 .into_par_iter()
                 .filter(|&i| {
-                    run_scripted(&arena, &team, episode_seed(run_seed, i), false).status
+                    run_scripted_with(&arena, &team, episode_seed(run_seed, i), false, police)
+                        .status
                         == Status::Captured
                 })
                 .count() as u64;
