@@ -274,6 +274,17 @@ const SUMMARY_HEADER: [&str; 17] = [
     "sim_best_success",
 ];
 
+/// The model's best composition (highest f_p; ties to more captures) and the most
+/// successful one (most captures; ties to higher f_p).
+fn bests(rows: &[ValidationRow]) -> (Option<&ValidationRow>, Option<&ValidationRow>) {
+    (
+        rows.iter()
+            .max_by(|x, y| x.f_p.total_cmp(&y.f_p).then(y.captures.cmp(&x.captures))),
+        rows.iter()
+            .max_by(|x, y| x.captures.cmp(&y.captures).then(x.f_p.total_cmp(&y.f_p))),
+    )
+}
+
 /// The per-area statistics row of `--summary`.
 fn summary_row(
     a: &ValidateArgs,
@@ -284,12 +295,7 @@ fn summary_row(
     st: &ValidationStats,
 ) -> Vec<String> {
     let rate = |r: &ValidationRow| r.captures as f64 / a.episodes as f64;
-    let best_f = rows
-        .iter()
-        .max_by(|x, y| x.f_p.total_cmp(&y.f_p).then(y.captures.cmp(&x.captures)));
-    let best_s = rows
-        .iter()
-        .max_by(|x, y| x.captures.cmp(&y.captures).then(x.f_p.total_cmp(&y.f_p)));
+    let (best_f, best_s) = bests(rows);
     let g = |x: f64| fmt_sig(x, 6);
     let label = |r: Option<&ValidationRow>| {
         r.map_or(String::new(), |r| composition_label(db, &r.composition))
@@ -397,12 +403,7 @@ fn stats_lines(
         }
     };
     let rate = |r: &ValidationRow| 100.0 * r.captures as f64 / episodes as f64;
-    let best_f = rows
-        .iter()
-        .max_by(|x, y| x.f_p.total_cmp(&y.f_p).then(y.captures.cmp(&x.captures)));
-    let best_s = rows
-        .iter()
-        .max_by(|x, y| x.captures.cmp(&y.captures).then(x.f_p.total_cmp(&y.f_p)));
+    let (best_f, best_s) = bests(rows);
     let top = match (best_f, best_s) {
         (Some(f), Some(s)) => format!(
             "{} (the model's best, {}, captures in {:.1}%; the most successful, {}, in {:.1}%); holds in {:.1}% of resamples",

@@ -27,7 +27,7 @@
 
 #![forbid(unsafe_code)]
 
-use super::scripted::steer;
+use super::scripted::{dist, norm, steer};
 use super::world::{Arena, Episode};
 use crate::db::{Cell, RobotKind};
 
@@ -41,19 +41,6 @@ pub const CLOSE_M: f64 = 5.0;
 pub const HOLD_CELLS: usize = 3;
 /// Longest dead reckoning after the criminal is lost from sight, seconds.
 pub const LOST_S: f64 = 10.0;
-
-fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
-}
-
-fn norm(v: [f64; 2]) -> [f64; 2] {
-    let s = (v[0] * v[0] + v[1] * v[1]).sqrt();
-    if s > 1e-12 {
-        [v[0] / s, v[1] / s]
-    } else {
-        [0.0; 2]
-    }
-}
 
 fn idx(arena: &Arena, c: Cell) -> usize {
     (c.y * arena.map.width + c.x) as usize

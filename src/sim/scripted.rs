@@ -15,7 +15,7 @@ pub const FLEE_WEIGHT: f64 = 1.5;
 /// Longest lead time of the scripted police's interception, seconds.
 pub const MAX_LEAD_S: f64 = 3.0;
 
-fn norm(v: [f64; 2]) -> [f64; 2] {
+pub(crate) fn norm(v: [f64; 2]) -> [f64; 2] {
     let s = (v[0] * v[0] + v[1] * v[1]).sqrt();
     if s > 1e-12 {
         [v[0] / s, v[1] / s]
@@ -24,7 +24,7 @@ fn norm(v: [f64; 2]) -> [f64; 2] {
     }
 }
 
-fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+pub(crate) fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
