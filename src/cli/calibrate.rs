@@ -407,7 +407,11 @@ fn stats_lines(
     let top = match (best_f, best_s) {
         (Some(f), Some(s)) => format!(
             "{} (the model's best, {}, captures in {:.1}%; the most successful, {}, in {:.1}%); holds in {:.1}% of resamples",
-            if st.top1.value == 1.0 { "yes" } else { "no" },
+            match st.top1.value {
+                v if v.is_nan() => "undefined (constant success)",
+                v if v == 1.0 => "yes",
+                _ => "no",
+            },
             composition_label(db, &f.composition),
             rate(f),
             composition_label(db, &s.composition),

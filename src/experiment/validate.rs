@@ -71,11 +71,13 @@ fn columns(rows: &[ValidationRow], episodes: u64) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// Whether a composition of the highest f_p has the highest success rate (ties on
-/// either side count: any best-f_p composition at the top success). `None` for no rows.
+/// either side count: any best-f_p composition at the top success). `None` for no rows
+/// or a constant success column (every team equally good says nothing).
 pub fn top1_agrees(f_p: &[f64], success: &[f64]) -> Option<bool> {
     let best_f = f_p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let best_s = success.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if f_p.is_empty() {
+    let worst_s = success.iter().copied().fold(f64::INFINITY, f64::min);
+    if f_p.is_empty() || best_s == worst_s {
         return None;
     }
     Some(
@@ -108,7 +110,7 @@ pub struct ValidationStats {
     /// Top-1 agreement: `value` 1 or 0, `low`..`high` its percentile interval, and
     /// `share` the fraction of resamples in which it holds.
     pub top1: Interval,
-    /// Fraction of resamples with top-1 agreement.
+    /// Fraction of resamples with top-1 agreement, among those where it is defined.
     pub top1_share: f64,
     /// Resamples drawn.
     pub resamples: usize,
@@ -161,13 +163,14 @@ pub fn validation_stats(
             .collect();
         rhos.push(spearman(&fps, &s));
         taus.push(kendall_tau_b(&fps, &s));
-        tops.push(f64::from(u8::from(top1_agrees(&fps, &s).unwrap_or(false))));
+        tops.push(top1_agrees(&fps, &s).map_or(f64::NAN, |t| f64::from(u8::from(t))));
     }
     let top = top1_agrees(&fps, &succ).map_or(f64::NAN, |t| f64::from(u8::from(t)));
-    let share = if resamples == 0 {
+    let defined: Vec<f64> = tops.iter().copied().filter(|x| x.is_finite()).collect();
+    let share = if defined.is_empty() {
         f64::NAN
     } else {
-        tops.iter().sum::<f64>() / resamples as f64
+        defined.iter().sum::<f64>() / defined.len() as f64
     };
     ValidationStats {
         rho: interval(spearman(&fps, &succ), rhos),
@@ -199,28 +202,33 @@ mod tests {
         assert_eq!(top1_agrees(&[0.9, 0.5, 0.1], &[0.9, 0.9, 0.0]), Some(true));
         assert_eq!(top1_agrees(&[0.9, 0.9, 0.1], &[0.2, 0.7, 0.7]), Some(true));
         assert_eq!(top1_agrees(&[], &[]), None);
+        assert_eq!(
+            top1_agrees(&[0.9, 0.1], &[0.0, 0.0]),
+            None,
+            "constant success"
+        );
     }
 
     #[test]
     fn the_bootstrap_is_seeded_and_brackets_the_measured_value() {
-        let r = rows(&[0.1, 0.3, 0.5, 0.7, 0.9], &[10, 30, 45, 70, 95]);
+        // Close rates (10 % .. 18 % of 100): resamples often swap neighbours.
+        let r = rows(&[0.1, 0.3, 0.5, 0.7, 0.9], &[10, 12, 14, 16, 18]);
         let a = validation_stats(&r, 100, 400, 7);
         assert_eq!(a, validation_stats(&r, 100, 400, 7));
         assert_ne!(a, validation_stats(&r, 100, 400, 8));
         assert_eq!(a.rho.value, 1.0);
         assert_eq!(a.tau.value, 1.0);
         assert_eq!(a.top1.value, 1.0);
-        assert!(
-            a.rho.low < 1.0 && a.rho.high == 1.0 && a.rho.low > 0.5,
-            "{a:?}"
-        );
-        assert!(a.top1_share > 0.5 && a.top1_share < 1.0, "{a:?}");
+        assert!(a.rho.low < 0.5 && a.rho.high == 1.0, "{a:?}");
+        assert!(a.tau.low < a.tau.high && a.tau.high == 1.0, "{a:?}");
+        assert!(a.top1_share > 0.2 && a.top1_share < 0.9, "{a:?}");
         // Saturated outcomes never vary: 0 % and 100 % resample to themselves.
         let s = validation_stats(&rows(&[0.2, 0.8], &[0, 100]), 100, 50, 1);
         assert_eq!((s.rho.low, s.rho.high, s.top1_share), (1.0, 1.0, 1.0));
         // A constant success column: ρ and τ undefined in every resample.
         let c = validation_stats(&rows(&[0.2, 0.8], &[0, 0]), 100, 50, 1);
         assert!(c.rho.value.is_nan() && c.rho.defined == 0 && c.rho.low.is_nan());
+        assert!(c.top1.value.is_nan() && c.top1_share.is_nan());
     }
 
     #[test]
