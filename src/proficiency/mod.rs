@@ -28,11 +28,15 @@
 #![forbid(unsafe_code)]
 
 mod calibrated;
+mod fitted;
 
 use std::f64::consts::PI;
 use std::sync::Arc;
 
 pub use calibrated::{composition_label, wilson, CalibratedTable, TABLE_HEADER};
+#[cfg(test)]
+pub(crate) use fitted::tests::synthetic as fitted_synthetic;
+pub use fitted::{fit, log_likelihood, FittedParams, Sample};
 
 use crate::db::{Area, Database, Map, RobotTypeId, TerrainId};
 

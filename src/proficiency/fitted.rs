@@ -1,0 +1,221 @@
+//! The fitted model: model v1's free choices as parameters, fitted to simulator
+//! outcomes by maximum likelihood and judged on maps it has not seen.
+//!
+//! f_eta(e, S) = ( s_e^a · (ε + (1 − ε) · o_e)^b )^(w_e^c) and f_p = Π_e f_eta(e, S), with
+//! s_e, o_e and w_e model v1's speed factor, sensing factor and terrain share
+//! ([`crate::proficiency::Scorer::explain`]). a = b = c = 1, ε = 0 is model v1 exactly.
+//! ε > 0 keeps a terrain where the team senses nothing from zeroing f_p (a team may find
+//! the target elsewhere first); a and b weigh speed against sensing; c flattens (c < 1)
+//! or sharpens the terrain shares.
+//!
+//! A fit maximises the binomial log-likelihood of each (area, composition)'s captures
+//! with f_p as the capture probability, by a deterministic coarse-to-fine grid search.
+
+#![forbid(unsafe_code)]
+
+use super::TerrainFactor;
+
+/// The parameters of the fitted model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FittedParams {
+    /// Exponent a of the speed factor.
+    pub speed_exp: f64,
+    /// Exponent b of the sensing factor.
+    pub sense_exp: f64,
+    /// Exponent c of the terrain share.
+    pub share_exp: f64,
+    /// Sensing floor ε in [0, 1).
+    pub sense_floor: f64,
+}
+
+impl Default for FittedParams {
+    /// Model v1.
+    fn default() -> Self {
+        Self {
+            speed_exp: 1.0,
+            sense_exp: 1.0,
+            share_exp: 1.0,
+            sense_floor: 0.0,
+        }
+    }
+}
+
+impl FittedParams {
+    /// f_p of a composition from its per-terrain factors (v1's `explain`).
+    pub fn f_p(&self, factors: &[TerrainFactor]) -> f64 {
+        factors
+            .iter()
+            .filter(|f| f.target_present)
+            .map(|f| {
+                let o = self.sense_floor + (1.0 - self.sense_floor) * f.o;
+                let base = f.s.powf(self.speed_exp) * o.powf(self.sense_exp);
+                base.powf(f.share.weight.powf(self.share_exp))
+            })
+            .product()
+    }
+}
+
+/// One (area, composition) outcome: v1's factors and the simulator's captures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// The map the episodes ran on (the unit of leave-one-map-out).
+    pub map: String,
+    /// Model v1's per-terrain factors for the composition on the area.
+    pub factors: Vec<TerrainFactor>,
+    /// Episodes run.
+    pub episodes: u64,
+    /// Captures.
+    pub captures: u64,
+}
+
+/// The binomial log-likelihood of `samples` under `p` (probabilities clamped to
+/// [1e-6, 1 − 1e-6]; the binomial coefficient omitted).
+pub fn log_likelihood(samples: &[Sample], p: &FittedParams) -> f64 {
+    samples
+        .iter()
+        .map(|s| {
+            let q = p.f_p(&s.factors).clamp(1e-6, 1.0 - 1e-6);
+            let (k, n) = (s.captures as f64, s.episodes as f64);
+            k * q.ln() + (n - k) * (1.0 - q).ln()
+        })
+        .sum()
+}
+
+/// Candidate values of each parameter around `centre` with `step` (multiplicative for
+/// the exponents, additive for ε), clipped to their ranges.
+fn axis(centre: f64, step: f64, log: bool, range: (f64, f64)) -> Vec<f64> {
+    let mut v: Vec<f64> = (-3..=3)
+        .map(|k| {
+            let x = if log {
+                centre * step.powi(k)
+            } else {
+                centre + step * f64::from(k)
+            };
+            x.clamp(range.0, range.1)
+        })
+        .collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
+}
+
+/// Ranges searched: exponents 0.05..20, ε 0..0.95.
+const EXP_RANGE: (f64, f64) = (0.05, 20.0);
+const FLOOR_RANGE: (f64, f64) = (0.0, 0.95);
+
+/// The maximum-likelihood parameters for `samples`: a coarse grid around model v1, then
+/// finer grids around the best point (deterministic; ties keep the earlier candidate).
+pub fn fit(samples: &[Sample]) -> FittedParams {
+    let mut best = FittedParams::default();
+    let mut best_ll = log_likelihood(samples, &best);
+    let (mut exp_step, mut floor_step) = (2.0f64, 0.15f64);
+    for _round in 0..6 {
+        let a_ax = axis(best.speed_exp, exp_step, true, EXP_RANGE);
+        let b_ax = axis(best.sense_exp, exp_step, true, EXP_RANGE);
+        let c_ax = axis(best.share_exp, exp_step, true, EXP_RANGE);
+        let e_ax = axis(best.sense_floor, floor_step, false, FLOOR_RANGE);
+        let centre = best;
+        for &a in &a_ax {
+            for &b in &b_ax {
+                for &c in &c_ax {
+                    for &e in &e_ax {
+                        let p = FittedParams {
+                            speed_exp: a,
+                            sense_exp: b,
+                            share_exp: c,
+                            sense_floor: e,
+                        };
+                        let ll = log_likelihood(samples, &p);
+                        if ll > best_ll + 1e-12 {
+                            (best, best_ll) = (p, ll);
+                        }
+                    }
+                }
+            }
+        }
+        // Shrink the grid once the centre holds.
+        if best == centre {
+            exp_step = exp_step.sqrt();
+            floor_step /= 2.0;
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::db::TerrainId;
+    use crate::proficiency::TerrainShare;
+
+    pub(crate) fn factor(weight: f64, s: f64, o: f64) -> TerrainFactor {
+        TerrainFactor {
+            share: TerrainShare {
+                terrain: TerrainId::from_index(0),
+                cells: 1,
+                area_m2: 1.0,
+                weight,
+            },
+            target_present: true,
+            s,
+            o,
+            rate: f64::NAN,
+            f_eta: (s * o).powf(weight),
+        }
+    }
+
+    /// A spread of synthetic compositions on two terrains, on `maps` maps.
+    pub(crate) fn synthetic(truth: &FittedParams, maps: usize) -> Vec<Sample> {
+        let mut out = Vec::new();
+        for m in 0..maps {
+            for i in 0..12 {
+                let s = 0.2 + 0.06 * i as f64;
+                let o = [0.0, 0.3, 0.9][(i + m) % 3];
+                let w = 0.3 + 0.2 * (m % 3) as f64;
+                let factors = vec![
+                    factor(w, s, o),
+                    factor(1.0 - w, 0.9 - 0.05 * i as f64, 0.95),
+                ];
+                let episodes = 100_000;
+                let p = truth.f_p(&factors);
+                out.push(Sample {
+                    map: format!("m{m}"),
+                    factors,
+                    episodes,
+                    captures: (p * episodes as f64).round() as u64,
+                });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn v1_parameters_give_v1_f_p() {
+        let f = [factor(0.4, 0.5, 0.8), factor(0.6, 0.7, 0.2)];
+        let v1: f64 = f.iter().map(|x| x.f_eta).product();
+        assert!((FittedParams::default().f_p(&f) - v1).abs() < 1e-15);
+        // Terrains the target cannot enter count 1.
+        let mut absent = factor(0.5, f64::NAN, f64::NAN);
+        absent.target_present = false;
+        assert_eq!(FittedParams::default().f_p(&[absent]), 1.0);
+    }
+
+    #[test]
+    fn the_fit_recovers_the_parameters_that_made_the_outcomes() {
+        let truth = FittedParams {
+            speed_exp: 2.0,
+            sense_exp: 0.5,
+            share_exp: 1.0,
+            sense_floor: 0.3,
+        };
+        let samples = synthetic(&truth, 3);
+        let got = fit(&samples);
+        assert!((got.speed_exp - 2.0).abs() < 0.1, "{got:?}");
+        assert!((got.sense_exp - 0.5).abs() < 0.05, "{got:?}");
+        assert!((got.share_exp - 1.0).abs() < 0.1, "{got:?}");
+        assert!((got.sense_floor - 0.3).abs() < 0.03, "{got:?}");
+        assert!(
+            log_likelihood(&samples, &got) > log_likelihood(&samples, &FittedParams::default())
+        );
+    }
+}
