@@ -428,3 +428,99 @@ fn stats_lines(
         iv(&st.tau),
     )
 }
+
+/// Arguments of `mixrl fit-model`.
+#[derive(Debug, Args)]
+pub(crate) struct FitArgs {
+    /// Scripted police whose outcomes the model is fitted to
+    #[arg(long, value_enum, default_value = "intercept")]
+    police: PoliceArg,
+    /// Episodes per composition and map
+    #[arg(long, default_value_t = 200)]
+    episodes: u64,
+    /// Team sizes, N or MIN..MAX
+    #[arg(long, default_value = "2..4", value_name = "N|MIN..MAX")]
+    sizes: String,
+    /// Run seed (as validate-model's: the same seed gives its episodes)
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads [default: all cores]
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Where to write the parameters fitted on every map [default: DATA_DIR/capabilities/fitted_model.toml]
+    #[arg(long, value_name = "PATH")]
+    out: Option<PathBuf>,
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.out.as_deref()])?;
+    let (data, db, scenario) = a.common.load()?;
+    crate::limits::eval_episodes("--episodes", a.episodes)?;
+    let (lo, hi) = sizes(&a.sizes)?;
+    let comps = all_compositions(&db, lo, hi)?;
+    let workers = pool(a.threads)?;
+    let mut samples = Vec::new();
+    for m in data.bundled("maps", "toml") {
+        let map = data.map(&m, &db)?;
+        eprintln!("fit-model: {} ({} compositions)", map.name, comps.len());
+        let arena = Arena::new(db.clone(), map, sim_config(&scenario));
+        samples.extend(workers.install(|| {
+            crate::experiment::map_samples(
+                &arena,
+                scenario.model.quorum,
+                &comps,
+                a.episodes,
+                a.seed,
+                a.police.into(),
+            )
+        }));
+    }
+    let held = crate::experiment::leave_one_map_out(&samples);
+    let all = crate::proficiency::fit(&samples);
+    let p4 = |p: &crate::proficiency::FittedParams| {
+        format!(
+            "a {:.3}, b {:.3}, c {:.3}, eps {:.3}",
+            p.speed_exp, p.sense_exp, p.share_exp, p.sense_floor
+        )
+    };
+    let num = |x: f64| {
+        if x.is_nan() {
+            "undefined".to_string()
+        } else {
+            format!("{x:.3}")
+        }
+    };
+    let rows: Vec<Vec<String>> = held
+        .iter()
+        .map(|h| {
+            vec![
+                h.map.clone(),
+                num(h.rho_v1),
+                num(h.rho_fitted),
+                p4(&h.params),
+            ]
+        })
+        .collect();
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| data.root().join("capabilities").join("fitted_model.toml"));
+    let comment = format!(
+        "The fitted proficiency model (docs/model.md): written by `mixrl fit-model --police {} --episodes {} --sizes {} --seed {}`\non every bundled map ({} samples); leave-one-map-out rho in docs/model.md.",
+        a.police.name(), a.episodes, a.sizes, a.seed, samples.len()
+    );
+    write_output(Some(&out), &all.to_toml(&comment))?;
+    let text = format!(
+        "fit-model: police {}, {} episodes per composition and map, sizes {}; Spearman rho on each map held out of the fit\n{}  fitted on every map: {} (written to {})\n",
+        a.police.name(),
+        a.episodes,
+        a.sizes,
+        table(&["held-out map", "rho v1", "rho fitted", "parameters fitted without it"], &rows, &[false, true, true, false], "  "),
+        p4(&all),
+        out.display()
+    );
+    write_output(None, &text)?;
+    Ok(Outcome::Found)
+}

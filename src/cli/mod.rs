@@ -51,6 +51,8 @@ enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Analytic f_p beside the simulated success rate of every composition on a map, with Spearman's rho.
     ValidateModel(calibrate::ValidateArgs),
+    /// Fit the model's free parameters to scripted outcomes on every bundled map, judged leave-one-map-out; writes the parameter file `--model fitted` reads
+    FitModel(calibrate::FitArgs),
     /// Train police (and criminal) policies with MADDPG / Mix-RL; a run directory with CSVs and checkpoints.
     Train(train::TrainArgs),
     /// Evaluate a run's policies without exploration noise on fresh seeds.
@@ -121,6 +123,7 @@ where
         Command::Simulate(a) => simulate::run(a),
         Command::Calibrate(a) => calibrate::run_calibrate(a),
         Command::ValidateModel(a) => calibrate::run_validate(a),
+        Command::FitModel(a) => calibrate::run_fit(a),
         Command::Train(a) => train::run_train(a),
         Command::Eval(a) => train::run_eval(a),
         Command::Compare(a) => compare::run(a),

@@ -44,10 +44,10 @@ pub(crate) struct TeamsArgs {
     /// Write the output to this file (atomically) instead of stdout; `-` is stdout
     #[arg(long, value_name = "PATH")]
     pub(crate) out: Option<PathBuf>,
-    /// Proficiency model: v1 (analytic) or calibrated (capture rates measured by `mixrl calibrate`)
+    /// Proficiency model: v1 (analytic), calibrated (capture rates measured by `mixrl calibrate`) or fitted (v1's parameters fitted by `mixrl fit-model`)
     #[arg(long, value_enum, default_value = "v1")]
     pub(crate) model: ModelArg,
-    /// Calibrated table [default: DATA_DIR/capabilities/proficiency_table.csv]
+    /// Calibrated table, or with --model fitted the parameter file [default: DATA_DIR/capabilities/proficiency_table.csv, fitted_model.toml]
     #[arg(long, value_name = "PATH")]
     pub(crate) table: Option<PathBuf>,
     /// Show every terrain's w_e, s_e, o_e and f_eta for each listed team
@@ -65,6 +65,8 @@ pub(crate) enum ModelArg {
     V1,
     /// f_eta replaced by scripted capture rates measured on uniform arenas
     Calibrated,
+    /// Model v1 with its free parameters fitted to simulator outcomes (`mixrl fit-model`)
+    Fitted,
 }
 
 pub(crate) struct AreaResult<'a> {
@@ -81,6 +83,7 @@ pub(crate) struct TeamsJob {
     pub req: RankRequest,
     pub q: u32,
     pub calibrated: Option<std::sync::Arc<crate::proficiency::CalibratedTable>>,
+    pub fitted: Option<crate::proficiency::FittedParams>,
 }
 
 impl TeamsArgs {
@@ -123,8 +126,17 @@ impl TeamsArgs {
             xi,
             top: a.top,
         };
+        let fitted = match a.model {
+            ModelArg::Fitted => {
+                let path = a.table.clone().unwrap_or_else(|| {
+                    data.root().join("capabilities").join("fitted_model.toml")
+                });
+                Some(crate::proficiency::FittedParams::load(&path)?)
+            }
+            _ => None,
+        };
         let calibrated = match a.model {
-            ModelArg::V1 => None,
+            ModelArg::V1 | ModelArg::Fitted => None,
             ModelArg::Calibrated => {
                 let path = a.table.clone().unwrap_or_else(|| {
                     data.root()
@@ -161,6 +173,7 @@ impl TeamsArgs {
             req,
             q,
             calibrated,
+            fitted,
         })
     }
 }
@@ -173,6 +186,9 @@ impl TeamsJob {
             .map(|&ai| {
                 let area = &self.map.areas[ai];
                 let mut scorer = Scorer::new(db, AreaProfile::new(&self.map, area, db), self.q);
+                if let Some(p) = self.fitted {
+                    scorer = scorer.fitted(p);
+                }
                 if let Some(t) = &self.calibrated {
                     scorer = scorer.calibrated(t.clone());
                 }

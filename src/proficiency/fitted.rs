@@ -55,6 +55,67 @@ impl FittedParams {
     }
 }
 
+const KEYS: [&str; 4] = ["speed_exp", "sense_exp", "share_exp", "sense_floor"];
+
+impl FittedParams {
+    /// The parameters as a TOML file, with `comment` lines (each prefixed `# `) first.
+    pub fn to_toml(&self, comment: &str) -> String {
+        let mut out: String = comment.lines().map(|l| format!("# {l}\n")).collect();
+        for (k, v) in KEYS.iter().zip(self.values()) {
+            out.push_str(&format!("{k} = {v:?}\n"));
+        }
+        out
+    }
+
+    fn values(&self) -> [f64; 4] {
+        [
+            self.speed_exp,
+            self.sense_exp,
+            self.share_exp,
+            self.sense_floor,
+        ]
+    }
+
+    /// Read a parameter file (as [`FittedParams::to_toml`] writes): every key required,
+    /// exponents in 0.05..=20 and the floor in 0..1; errors name the file, line and key.
+    pub fn load(path: &std::path::Path) -> crate::error::Result<Self> {
+        use crate::error::DataError;
+        let text = std::fs::read_to_string(path).map_err(|source| crate::error::Error::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            let line = e.span().map(|s| crate::error::line_col(&text, s.start).0);
+            DataError::new(path, line, "", e.message().trim().to_string())
+        })?;
+        let mut v = [0.0; 4];
+        for (slot, k) in v.iter_mut().zip(KEYS) {
+            let x = table
+                .get(k)
+                .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
+                .ok_or_else(|| DataError::new(path, None, k, "missing or not a number"))?;
+            let ok = if k == "sense_floor" {
+                (0.0..1.0).contains(&x)
+            } else {
+                (EXP_RANGE.0..=EXP_RANGE.1).contains(&x)
+            };
+            if !ok {
+                return Err(DataError::new(path, None, k, format!("{x} is out of range")).into());
+            }
+            *slot = x;
+        }
+        if let Some(k) = table.keys().find(|k| !KEYS.contains(&k.as_str())) {
+            return Err(DataError::new(path, None, k, "unknown key").into());
+        }
+        Ok(Self {
+            speed_exp: v[0],
+            sense_exp: v[1],
+            share_exp: v[2],
+            sense_floor: v[3],
+        })
+    }
+}
+
 /// One (area, composition) outcome: v1's factors and the simulator's captures.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
@@ -187,6 +248,43 @@ pub(crate) mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn a_parameter_file_round_trips_and_bad_ones_name_the_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f.toml");
+        let x = FittedParams {
+            speed_exp: 1.7,
+            sense_exp: 0.31,
+            share_exp: 1.0,
+            sense_floor: 0.45,
+        };
+        std::fs::write(&p, x.to_toml("made by a test")).unwrap();
+        assert_eq!(FittedParams::load(&p).unwrap(), x);
+        for (text, needle) in [
+            (
+                "speed_exp = 1\nsense_exp = 1\nshare_exp = 1\n",
+                "sense_floor",
+            ),
+            (
+                "speed_exp = 1\nsense_exp = 1\nshare_exp = 1\nsense_floor = 1.5\n",
+                "sense_floor: 1.5 is out of range",
+            ),
+            (
+                "speed_exp = nan\nsense_exp = 1\nshare_exp = 1\nsense_floor = 0\n",
+                "speed_exp",
+            ),
+            (
+                "speed_exp = 1\nsense_exp = 1\nshare_exp = 1\nsense_floor = 0\nwhat = 2\n",
+                "what: unknown key",
+            ),
+            ("speed_exp = [\n", "f.toml:"),
+        ] {
+            std::fs::write(&p, text).unwrap();
+            let e = FittedParams::load(&p).unwrap_err().to_string();
+            assert!(e.contains(needle), "{text:?}: {e}");
+        }
     }
 
     #[test]

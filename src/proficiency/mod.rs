@@ -227,6 +227,7 @@ pub struct Scorer {
     quorum: u32,
     n_types: usize,
     calibrated: Option<Arc<CalibratedTable>>,
+    fitted: Option<FittedParams>,
 }
 
 impl Scorer {
@@ -262,7 +263,15 @@ impl Scorer {
             quorum,
             n_types: db.robots().len(),
             calibrated: None,
+            fitted: None,
         }
+    }
+
+    /// The same area scored with the fitted model ([`FittedParams::f_p`] of v1's factors).
+    pub fn fitted(mut self, params: FittedParams) -> Self {
+        self.fitted = Some(params);
+        self.calibrated = None;
+        self
     }
 
     /// The same area scored with the calibrated model: f_eta(e, S) = rate(e, S)^{w_e}.
@@ -270,6 +279,7 @@ impl Scorer {
     /// ([`CalibratedTable::sizes`]).
     pub fn calibrated(mut self, table: Arc<CalibratedTable>) -> Self {
         self.calibrated = Some(table);
+        self.fitted = None;
         self
     }
 
@@ -334,6 +344,9 @@ impl Scorer {
 
     /// f_p(T, S) for composition `comp`.
     pub fn f_p(&self, comp: &Composition) -> f64 {
+        if let Some(p) = &self.fitted {
+            return p.f_p(&self.explain(comp));
+        }
         let mut speeds = Vec::with_capacity(comp.size() as usize);
         self.terms
             .iter()
