@@ -409,7 +409,7 @@ fn stats_lines(
             "{} (the model's best, {}, captures in {:.1}%; the most successful, {}, in {:.1}%); holds in {:.1}% of resamples",
             match st.top1.value {
                 v if v.is_nan() => "undefined (constant success)",
-                v if v == 1.0 => "yes",
+                1.0 => "yes",
                 _ => "no",
             },
             composition_label(db, &f.composition),

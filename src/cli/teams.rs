@@ -128,9 +128,10 @@ impl TeamsArgs {
         };
         let fitted = match a.model {
             ModelArg::Fitted => {
-                let path = a.table.clone().unwrap_or_else(|| {
-                    data.root().join("capabilities").join("fitted_model.toml")
-                });
+                let path = a
+                    .table
+                    .clone()
+                    .unwrap_or_else(|| data.root().join("capabilities").join("fitted_model.toml"));
                 Some(crate::proficiency::FittedParams::load(&path)?)
             }
             _ => None,

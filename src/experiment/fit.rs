@@ -51,6 +51,35 @@ pub fn leave_one_map_out(samples: &[Sample]) -> Vec<HeldOut> {
         .collect()
 }
 
+/// The simulator outcomes of every composition in `comps` on `map` (episodes on the whole
+/// map, as `validate-model` runs them), as fitting samples for each of the map's areas.
+pub fn map_samples(
+    arena: &std::sync::Arc<crate::sim::Arena>,
+    quorum: u32,
+    comps: &[crate::proficiency::Composition],
+    episodes: u64,
+    seed: u64,
+    police: crate::sim::PoliceScript,
+) -> Vec<Sample> {
+    use crate::proficiency::{AreaProfile, Scorer};
+    let (map, db) = (&arena.map, &arena.db);
+    let first = Scorer::new(db, AreaProfile::new(map, &map.areas[0], db), quorum);
+    let (rows, _) = super::validate_model(arena, &first, comps, episodes, seed, police);
+    let mut out = Vec::new();
+    for area in &map.areas {
+        let scorer = Scorer::new(db, AreaProfile::new(map, area, db), quorum);
+        for r in &rows {
+            out.push(Sample {
+                map: map.name.clone(),
+                factors: scorer.explain(&r.composition),
+                episodes,
+                captures: r.captures,
+            });
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -93,33 +122,4 @@ mod tests {
         // The others did see m2's reversed outcomes and fit worse than the truth.
         assert_ne!(held[0].params, held[2].params);
     }
-}
-
-/// The simulator outcomes of every composition in `comps` on `map` (episodes on the whole
-/// map, as `validate-model` runs them), as fitting samples for each of the map's areas.
-pub fn map_samples(
-    arena: &std::sync::Arc<crate::sim::Arena>,
-    quorum: u32,
-    comps: &[crate::proficiency::Composition],
-    episodes: u64,
-    seed: u64,
-    police: crate::sim::PoliceScript,
-) -> Vec<Sample> {
-    use crate::proficiency::{AreaProfile, Scorer};
-    let (map, db) = (&arena.map, &arena.db);
-    let first = Scorer::new(db, AreaProfile::new(map, &map.areas[0], db), quorum);
-    let (rows, _) = super::validate_model(arena, &first, comps, episodes, seed, police);
-    let mut out = Vec::new();
-    for area in &map.areas {
-        let scorer = Scorer::new(db, AreaProfile::new(map, area, db), quorum);
-        for r in &rows {
-            out.push(Sample {
-                map: map.name.clone(),
-                factors: scorer.explain(&r.composition),
-                episodes,
-                captures: r.captures,
-            });
-        }
-    }
-    out
 }
