@@ -212,3 +212,60 @@ fn on_student_center_the_models_best_team_captures_only_with_the_interceptor() {
     assert!((-1.0..=1.0).contains(&rho), "{icp:?}");
     assert!(table.contains("top-1 agreement: "), "{table}");
 }
+
+#[test]
+fn teams_with_the_fitted_model_reads_its_parameter_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = |name: &str, text: &str| {
+        let p = tmp.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let run = |extra: &[&str]| {
+        let mut a = vec![
+            "teams",
+            "--map",
+            "student_center",
+            "--format",
+            "csv",
+            "--size",
+            "2",
+        ];
+        a.extend_from_slice(extra);
+        mixrl(&a)
+    };
+    // v1's parameters reproduce model v1 exactly.
+    let v1 = file(
+        "v1.toml",
+        "speed_exp = 1.0\nsense_exp = 1.0\nshare_exp = 1.0\nsense_floor = 0.0\n",
+    );
+    let a = run(&[]);
+    let b = run(&["--model", "fitted", "--table", &v1]);
+    assert_eq!(b.status.code(), a.status.code(), "{}", stderr(&b));
+    assert_eq!(stdout(&a), stdout(&b));
+    // A sensing floor lifts the drone pair that v1 zeroes on covered ground.
+    let floor = file(
+        "f.toml",
+        "speed_exp = 1.0\nsense_exp = 1.0\nshare_exp = 1.0\nsense_floor = 0.5\n",
+    );
+    let c = stdout(&run(&[
+        "--model", "fitted", "--table", &floor, "--top", "10",
+    ]));
+    let f_p = |out: &str, types: &str| -> f64 {
+        let l = out
+            .lines()
+            .find(|l| l.contains(&format!(",{types},")))
+            .unwrap();
+        l.split(',').nth(6).unwrap().parse().unwrap()
+    };
+    assert_eq!(f_p(&stdout(&run(&["--top", "10"])), "firefly+iris"), 0.0);
+    assert!(f_p(&c, "firefly+iris") > 0.1, "{c}");
+    let bad = file(
+        "bad.toml",
+        "speed_exp = 1.0\nsense_exp = 1.0\nshare_exp = 1.0\n",
+    );
+    assert_error(
+        &run(&["--model", "fitted", "--table", &bad]),
+        &["bad.toml", "sense_floor"],
+    );
+}
