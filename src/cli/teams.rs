@@ -126,47 +126,7 @@ impl TeamsArgs {
             xi,
             top: a.top,
         };
-        let fitted = match a.model {
-            ModelArg::Fitted => {
-                let path = a
-                    .table
-                    .clone()
-                    .unwrap_or_else(|| data.root().join("capabilities").join("fitted_model.toml"));
-                Some(crate::proficiency::FittedParams::load(&path)?)
-            }
-            _ => None,
-        };
-        let calibrated = match a.model {
-            ModelArg::V1 | ModelArg::Fitted => None,
-            ModelArg::Calibrated => {
-                let path = a.table.clone().unwrap_or_else(|| {
-                    data.root()
-                        .join("capabilities")
-                        .join("proficiency_table.csv")
-                });
-                let tab = crate::proficiency::CalibratedTable::load(&path, db)?;
-                for size in min_size..=max_size {
-                    for c in crate::proficiency::all_compositions(db, size as u32, size as u32)? {
-                        for t in db
-                            .terrain_ids()
-                            .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
-                        {
-                            if tab.rate(t, &c).is_none() {
-                                return Err(Error::request(format!(
-                                    "--model calibrated: {} has no rate for {} on {} (calibrated sizes {:?}; run `mixrl calibrate --sizes {min_size}..{max_size}`)",
-                                    path.display(),
-                                    crate::proficiency::composition_label(db, &c),
-                                    db.terrain(t).name,
-                                    tab.sizes()
-                                ))
-                                .into());
-                            }
-                        }
-                    }
-                }
-                Some(std::sync::Arc::new(tab))
-            }
-        };
+        let (calibrated, fitted) = load_model(a, data, db, min_size, max_size)?;
         Ok(TeamsJob {
             map,
             fleet,
@@ -177,6 +137,62 @@ impl TeamsArgs {
             fitted,
         })
     }
+}
+
+/// The calibrated table or the fitted parameters `--model` asks for (none for v1),
+/// checked against the sizes to rank.
+fn load_model(
+    a: &TeamsArgs,
+    data: &crate::db::DataDir,
+    db: &Database,
+    min_size: usize,
+    max_size: usize,
+) -> anyhow::Result<(
+    Option<std::sync::Arc<crate::proficiency::CalibratedTable>>,
+    Option<crate::proficiency::FittedParams>,
+)> {
+    let fitted = match a.model {
+        ModelArg::Fitted => {
+            let path = a
+                .table
+                .clone()
+                .unwrap_or_else(|| data.root().join("capabilities").join("fitted_model.toml"));
+            Some(crate::proficiency::FittedParams::load(&path)?)
+        }
+        _ => None,
+    };
+    let calibrated = match a.model {
+        ModelArg::V1 | ModelArg::Fitted => None,
+        ModelArg::Calibrated => {
+            let path = a.table.clone().unwrap_or_else(|| {
+                data.root()
+                    .join("capabilities")
+                    .join("proficiency_table.csv")
+            });
+            let tab = crate::proficiency::CalibratedTable::load(&path, db)?;
+            for size in min_size..=max_size {
+                for c in crate::proficiency::all_compositions(db, size as u32, size as u32)? {
+                    for t in db
+                        .terrain_ids()
+                        .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
+                    {
+                        if tab.rate(t, &c).is_none() {
+                            return Err(Error::request(format!(
+                                    "--model calibrated: {} has no rate for {} on {} (calibrated sizes {:?}; run `mixrl calibrate --sizes {min_size}..{max_size}`)",
+                                    path.display(),
+                                    crate::proficiency::composition_label(db, &c),
+                                    db.terrain(t).name,
+                                    tab.sizes()
+                                ))
+                                .into());
+                        }
+                    }
+                }
+            }
+            Some(std::sync::Arc::new(tab))
+        }
+    };
+    Ok((calibrated, fitted))
 }
 
 impl TeamsJob {
