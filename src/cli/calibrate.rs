@@ -32,6 +32,9 @@ pub(crate) struct CalibrateArgs {
     /// Scripted police: `chase` (the bundled table's) or `intercept`
     #[arg(long, value_enum, default_value = "chase")]
     police: PoliceArg,
+    /// Calibration arena: `centre` (one site in the centre; the bundled table's) or `spread` (four sites, entries at every distance)
+    #[arg(long, value_enum, default_value = "centre")]
+    arena: ArenaArg,
     /// Run seed
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -115,6 +118,10 @@ pub(crate) fn run_calibrate(a: CalibrateArgs) -> anyhow::Result<Outcome> {
             a.episodes,
             a.seed,
             a.police.into(),
+            match a.arena {
+                ArenaArg::Centre => crate::sim::ArenaDesign::Centre,
+                ArenaArg::Spread => crate::sim::ArenaDesign::Spread,
+            },
             &on_done,
         )
     })?;
@@ -128,6 +135,15 @@ pub(crate) fn run_calibrate(a: CalibrateArgs) -> anyhow::Result<Outcome> {
     write_output(Some(&out), &tab.to_csv(&db))?;
     eprintln!("calibrate: wrote {} rows to {}", rows.len(), out.display());
     Ok(Outcome::Found)
+}
+
+/// `calibrate --arena`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum ArenaArg {
+    /// One site in the centre, the criminal from the four corners
+    Centre,
+    /// Four sites, the police from the middle, 24 entries at every distance from a site
+    Spread,
 }
 
 /// Arguments of `mixrl validate-model`.

@@ -45,6 +45,71 @@ pub fn uniform_arena(db: &Database, terrain: TerrainId) -> Result<Map> {
     )?)
 }
 
+/// Side of the spread calibration arena in cells (2 m cells: 120 m × 120 m).
+pub const SPREAD_CELLS: u32 = 60;
+
+/// The spread calibration arena of `terrain` (`calibrate --arena spread`): four sites at
+/// the quadrant centres, the police posted beside the sites, and the criminal from 24
+/// entries at many distances from its nearest site (6 m to 33 m), so
+/// that a team's capture rate is the share of entries it gets ahead of, not 0 % or 100 %
+/// for a whole class of teams (the centre arena's one site and four far corners make
+/// outcomes all-or-nothing).
+pub fn spread_arena(db: &Database, terrain: TerrainId) -> Result<Map> {
+    let n = SPREAD_CELLS;
+    let g = db.terrain(terrain).glyph;
+    let row: String = std::iter::repeat_n(g, n as usize).collect();
+    let grid = vec![row; n as usize].join("\n");
+    let mid = n / 2;
+    let (a, b) = (n / 4, 3 * n / 4);
+    let mut text = format!(
+        "name = \"spread_{}\"\ncell_size = 2.0\ngrid = \"\"\"\n{grid}\n\"\"\"\n\
+         [[areas]]\nname = \"arena\"\nx0 = 0\ny0 = 0\nx1 = {}\ny1 = {}\n",
+        db.terrain(terrain).name,
+        n - 1,
+        n - 1,
+    );
+    // The police start beside the sites (robot k beside site k + a random offset), the
+    // way a patrol would be posted: a team covers as many sites as it has robots.
+    for (k, (x, y)) in [(a, a), (b, a), (a, b), (b, b)].iter().enumerate() {
+        text += &format!("[[sois]]\nname = \"site{k}\"\nx = {x}\ny = {y}\n");
+        text += &format!("[[police_spawns]]\nx = {}\ny = {}\n", x + 2, y);
+    }
+    let _ = mid;
+    // Entries: around each site at 3, 6, 9, 12, 15 and 21 cells, alternating directions
+    // (outwards along the diagonal, and along each axis).
+    let dirs: [(i64, i64); 6] = [(-1, 0), (0, -1), (-1, -1), (1, 0), (0, 1), (-1, 1)];
+    let dists: [i64; 6] = [3, 6, 9, 12, 15, 21];
+    for (si, &(sx, sy)) in [(a, a), (b, a), (a, b), (b, b)].iter().enumerate() {
+        let flip = |d: (i64, i64)| match si {
+            0 => d,
+            1 => (-d.0, d.1),
+            2 => (d.0, -d.1),
+            _ => (-d.0, -d.1),
+        };
+        for (k, &dist) in dists.iter().enumerate() {
+            let (dx, dy) = flip(dirs[k]);
+            let x = (i64::from(sx) + dx * dist).clamp(1, i64::from(n) - 2);
+            let y = (i64::from(sy) + dy * dist).clamp(1, i64::from(n) - 2);
+            text += &format!("[[criminal_spawns]]\nx = {x}\ny = {y}\n");
+        }
+    }
+    Ok(Map::parse(
+        Path::new(&format!("<spread {}>", db.terrain(terrain).name)),
+        &text,
+        db,
+    )?)
+}
+
+/// Which calibration arena `calibrate` uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ArenaDesign {
+    /// [`uniform_arena`]: one site in the centre (the bundled table's).
+    #[default]
+    Centre,
+    /// [`spread_arena`]: four sites, entries at every distance.
+    Spread,
+}
+
 /// One calibrated (terrain, composition) cell.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrationRow {
@@ -77,6 +142,7 @@ pub fn calibrate(
     episodes: u64,
     seed: u64,
     police: PoliceScript,
+    design: ArenaDesign,
     on_done: &(dyn Fn(&CalibrationRow) + Sync),
 ) -> Result<Vec<CalibrationRow>> {
     let mut out = Vec::new();
@@ -84,7 +150,11 @@ pub fn calibrate(
         if db.capability(db.target(), t).v_max == 0.0 {
             continue;
         }
-        let arena: Arc<Arena> = Arena::new(db.clone(), uniform_arena(db, t)?, config.clone());
+        let map = match design {
+            ArenaDesign::Centre => uniform_arena(db, t)?,
+            ArenaDesign::Spread => spread_arena(db, t)?,
+        };
+        let arena: Arc<Arena> = Arena::new(db.clone(), map, config.clone());
         for (ci, c) in compositions.iter().enumerate() {
             let team = team_of(c);
             let run_seed = episode_seed(seed, (t.index() as u64) << 32 | ci as u64);

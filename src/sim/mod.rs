@@ -23,7 +23,10 @@ pub use batch::{
     episode_seed, run_many, run_many_with, run_scripted, run_scripted_with, step_scripted,
     EpisodeSummary, Police, PoliceScript,
 };
-pub use calibrate::{calibrate, team_of, uniform_arena, CalibrationRow, ARENA_CELLS};
+pub use calibrate::{
+    calibrate, spread_arena, team_of, uniform_arena, ArenaDesign, CalibrationRow, ARENA_CELLS,
+    SPREAD_CELLS,
+};
 pub use config::SimConfig;
 pub use intercept::{interception_index, predict_site, route, Interceptor};
 pub use physics::Scene;

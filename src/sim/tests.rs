@@ -380,3 +380,47 @@ fn grid_rays_equal_rapier_ray_casts() {
     }
     assert!(compared > 7000);
 }
+
+#[test]
+fn the_spread_arena_has_entries_at_many_distances_from_four_sites() {
+    let data = bundled();
+    let db = data.database().unwrap();
+    let open = db.terrain_ids().next().unwrap();
+    let m = spread_arena(&db, open).unwrap();
+    assert_eq!((m.width, m.height), (SPREAD_CELLS, SPREAD_CELLS));
+    assert_eq!(
+        (m.sois.len(), m.police_spawns.len(), m.criminal_spawns.len()),
+        (4, 4, 24)
+    );
+    let d = |a: crate::db::Cell, b: crate::db::Cell| {
+        2.0 * ((f64::from(a.x) - f64::from(b.x)).powi(2)
+            + (f64::from(a.y) - f64::from(b.y)).powi(2))
+        .sqrt()
+    };
+    // Every police post is beside a site (4 m away).
+    for p in &m.police_spawns {
+        let near = m
+            .sois
+            .iter()
+            .map(|s| d(*p, s.cell))
+            .fold(f64::INFINITY, f64::min);
+        assert!((near - 4.0).abs() < 1e-9, "{p:?}");
+    }
+    let mut dist: Vec<f64> = m
+        .criminal_spawns
+        .iter()
+        .map(|c| {
+            m.sois
+                .iter()
+                .map(|s| d(*c, s.cell))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    dist.sort_by(f64::total_cmp);
+    dist.dedup_by(|a, b| (*a - *b).abs() < 0.5);
+    assert!(
+        dist[0] <= 6.0 + 1e-9 && *dist.last().unwrap() >= 28.0,
+        "{dist:?}"
+    );
+    assert!(dist.len() >= 6, "{dist:?}");
+}

@@ -83,6 +83,14 @@ fn commands_print_what_they_printed_before_the_move() {
         let (name, args) = line.split_once('\t').unwrap();
         let mut argv: Vec<&str> = args.split(' ').collect();
         argv.extend(["--data-dir", "data"]);
+        // The bundled calibrated table was regenerated on the spread arena (session 6,
+        // issue 15); the golden was made with the centre arena's table, kept here.
+        if name == "teams_calibrated" {
+            argv.extend([
+                "--table",
+                "tests/golden/commands/proficiency_table_centre.csv",
+            ]);
+        }
         let o = mixrl(&argv);
         same(name, &o);
         assert_eq!(stderr(&o), read(&format!("{name}.err")), "{name}: stderr");
