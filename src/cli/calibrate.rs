@@ -114,13 +114,15 @@ pub(crate) fn run_calibrate(a: CalibrateArgs) -> anyhow::Result<Outcome> {
         calibrate(
             &db,
             &sim_config(&scenario),
-            &comps,
-            a.episodes,
-            a.seed,
-            a.police.into(),
-            match a.arena {
-                ArenaArg::Centre => crate::sim::ArenaDesign::Centre,
-                ArenaArg::Spread => crate::sim::ArenaDesign::Spread,
+            &crate::sim::CalibrationPlan {
+                compositions: &comps,
+                episodes: a.episodes,
+                seed: a.seed,
+                police: a.police.into(),
+                design: match a.arena {
+                    ArenaArg::Centre => crate::sim::ArenaDesign::Centre,
+                    ArenaArg::Spread => crate::sim::ArenaDesign::Spread,
+                },
             },
             &on_done,
         )

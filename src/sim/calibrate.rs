@@ -100,6 +100,21 @@ pub fn spread_arena(db: &Database, terrain: TerrainId) -> Result<Map> {
     )?)
 }
 
+/// What a calibration runs: every composition on every terrain's arena.
+#[derive(Debug, Clone, Copy)]
+pub struct CalibrationPlan<'a> {
+    /// The compositions.
+    pub compositions: &'a [Composition],
+    /// Episodes per (terrain, composition).
+    pub episodes: u64,
+    /// Run seed.
+    pub seed: u64,
+    /// Scripted police.
+    pub police: PoliceScript,
+    /// Arena design.
+    pub design: ArenaDesign,
+}
+
 /// Which calibration arena `calibrate` uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ArenaDesign {
@@ -138,13 +153,16 @@ pub fn team_of(c: &Composition) -> Vec<RobotTypeId> {
 pub fn calibrate(
     db: &Database,
     config: &SimConfig,
-    compositions: &[Composition],
-    episodes: u64,
-    seed: u64,
-    police: PoliceScript,
-    design: ArenaDesign,
+    plan: &CalibrationPlan,
     on_done: &(dyn Fn(&CalibrationRow) + Sync),
 ) -> Result<Vec<CalibrationRow>> {
+    let CalibrationPlan {
+        compositions,
+        episodes,
+        seed,
+        police,
+        design,
+    } = *plan;
     let mut out = Vec::new();
     for t in db.terrain_ids() {
         if db.capability(db.target(), t).v_max == 0.0 {

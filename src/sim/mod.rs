@@ -24,8 +24,8 @@ pub use batch::{
     EpisodeSummary, Police, PoliceScript,
 };
 pub use calibrate::{
-    calibrate, spread_arena, team_of, uniform_arena, ArenaDesign, CalibrationRow, ARENA_CELLS,
-    SPREAD_CELLS,
+    calibrate, spread_arena, team_of, uniform_arena, ArenaDesign, CalibrationPlan, CalibrationRow,
+    ARENA_CELLS, SPREAD_CELLS,
 };
 pub use config::SimConfig;
 pub use intercept::{interception_index, predict_site, route, Interceptor};
