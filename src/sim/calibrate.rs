@@ -18,13 +18,17 @@ use crate::proficiency::Composition;
 /// Side of the uniform arena in cells (2 m cells: 80 m × 80 m).
 pub const ARENA_CELLS: u32 = 40;
 
+/// An `n` × `n` grid of `terrain`'s glyph, as a map's `grid` text.
+fn uniform_grid(db: &Database, terrain: TerrainId, n: u32) -> String {
+    let row: String = std::iter::repeat_n(db.terrain(terrain).glyph, n as usize).collect();
+    vec![row; n as usize].join("\n")
+}
+
 /// A uniform square arena of `terrain`: one site in the centre, the criminal spawning in
 /// the four corners, the police at the middle of the four edges.
 pub fn uniform_arena(db: &Database, terrain: TerrainId) -> Result<Map> {
     let n = ARENA_CELLS;
-    let g = db.terrain(terrain).glyph;
-    let row: String = std::iter::repeat_n(g, n as usize).collect();
-    let grid = vec![row; n as usize].join("\n");
+    let grid = uniform_grid(db, terrain, n);
     let (lo, mid, hi) = (2, n / 2, n - 3);
     let text = format!(
         "name = \"uniform_{}\"\ncell_size = 2.0\ngrid = \"\"\"\n{grid}\n\"\"\"\n\
@@ -56,10 +60,7 @@ pub const SPREAD_CELLS: u32 = 60;
 /// outcomes all-or-nothing).
 pub fn spread_arena(db: &Database, terrain: TerrainId) -> Result<Map> {
     let n = SPREAD_CELLS;
-    let g = db.terrain(terrain).glyph;
-    let row: String = std::iter::repeat_n(g, n as usize).collect();
-    let grid = vec![row; n as usize].join("\n");
-    let mid = n / 2;
+    let grid = uniform_grid(db, terrain, n);
     let (a, b) = (n / 4, 3 * n / 4);
     let mut text = format!(
         "name = \"spread_{}\"\ncell_size = 2.0\ngrid = \"\"\"\n{grid}\n\"\"\"\n\
@@ -74,7 +75,6 @@ pub fn spread_arena(db: &Database, terrain: TerrainId) -> Result<Map> {
         text += &format!("[[sois]]\nname = \"site{k}\"\nx = {x}\ny = {y}\n");
         text += &format!("[[police_spawns]]\nx = {}\ny = {}\n", x + 2, y);
     }
-    let _ = mid;
     // Entries: around each site at 3, 6, 9, 12, 15 and 21 cells, alternating directions
     // (outwards along the diagonal, and along each axis).
     let dirs: [(i64, i64); 6] = [(-1, 0), (0, -1), (-1, -1), (1, 0), (0, 1), (-1, 1)];
