@@ -8,8 +8,8 @@ use std::time::Instant;
 use clap::{Args, ValueEnum};
 
 use super::common::{
-    csv_text, degraded, fmt_sig, fmt_time, parse_all, table, whatif_label, write_output,
-    write_plot, xi_or, CommonArgs, Format, WhatIf,
+    csv_text, degraded, fmt_sig, fmt_time, load_model, parse_all, table, whatif_label,
+    write_output, write_plot, xi_or, CommonArgs, Format, ModelArg, ModelChoice, WhatIf,
 };
 use super::Outcome;
 use crate::analysis::{Panel, Series};
@@ -60,6 +60,12 @@ pub(crate) struct PlanArgs {
     /// Leave areas that cannot be covered out (as many covered as possible) instead of failing
     #[arg(long)]
     pub allow_uncovered: bool,
+    /// Proficiency model: v1, calibrated or fitted (as `teams --model`)
+    #[arg(long, value_enum, default_value = "v1")]
+    pub model: ModelArg,
+    /// Calibrated table, or with --model fitted the parameter file [default: the data directory's]
+    #[arg(long, value_name = "PATH")]
+    pub table: Option<PathBuf>,
     /// Output format
     #[arg(long, value_enum, default_value = "table")]
     pub format: Format,
@@ -90,9 +96,26 @@ pub(crate) struct Loaded {
     pub request: PlanRequest,
     pub solver: SolverKind,
     pub time_limit_s: Option<f64>,
+    pub model: ModelChoice,
 }
 
 impl PlanArgs {
+    /// The `--areas` as indices into `map.areas` (every area when none is given).
+    fn area_indices(&self, map: &Map) -> anyhow::Result<Vec<usize>> {
+        if self.areas.is_empty() {
+            return Ok((0..map.areas.len()).collect());
+        }
+        let mut v = Vec::new();
+        for name in &self.areas {
+            let i = map.area_index(name, "--areas")?;
+            if v.contains(&i) {
+                return Err(Error::request(format!("--areas: '{name}' is listed twice")).into());
+            }
+            v.push(i);
+        }
+        Ok(v)
+    }
+
     /// Check the arguments against the data and build the request.
     pub fn load(
         &self,
@@ -134,25 +157,22 @@ impl PlanArgs {
                 .into());
             }
         }
-        let areas = if self.areas.is_empty() {
-            (0..map.areas.len()).collect()
-        } else {
-            let mut v = Vec::new();
-            for name in &self.areas {
-                let i = map.area_index(name, "--areas")?;
-                if v.contains(&i) {
-                    return Err(Error::request(format!("--areas: '{name}' is listed twice")).into());
-                }
-                v.push(i);
-            }
-            v
-        };
+        let areas = self.area_indices(&map)?;
         let travel = TravelTable::new(&map, db)?;
         let solver = match self.solver {
             SolverArg::Microlp => SolverKind::Microlp,
             SolverArg::Highs => SolverKind::Highs,
         };
+        let model = load_model(
+            self.model,
+            self.table.as_deref(),
+            data,
+            db,
+            min_size as usize,
+            kmax as usize,
+        )?;
         Ok(Loaded {
+            model,
             request: PlanRequest {
                 areas,
                 min_size,
@@ -175,7 +195,9 @@ pub(crate) fn run(a: PlanCmd) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.plan.out.as_deref()])?;
     let (data, db, scenario) = a.plan.common.load()?;
     let l = a.plan.load(&db, &data, &scenario)?;
-    let problem = PlanProblem::new(&db, &l.map, &l.travel, &l.fleet, l.request.clone())?;
+    let score = |s| l.model.apply(s);
+    let problem =
+        PlanProblem::new_scored(&db, &l.map, &l.travel, &l.fleet, l.request.clone(), &score)?;
     let t0 = Instant::now();
     let outcome = plan(&problem, l.solver, l.time_limit_s)?;
     let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -568,7 +590,8 @@ fn solve_plan(
     scenario: &crate::db::Scenario,
 ) -> anyhow::Result<(Loaded, PlanProblem, PlanOutcome)> {
     let l = a.plan.load(d, data, scenario)?;
-    let p = PlanProblem::new(d, &l.map, &l.travel, &l.fleet, l.request.clone())?;
+    let score = |s| l.model.apply(s);
+    let p = PlanProblem::new_scored(d, &l.map, &l.travel, &l.fleet, l.request.clone(), &score)?;
     let o = plan(&p, l.solver, l.time_limit_s)?;
     Ok((l, p, o))
 }

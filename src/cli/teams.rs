@@ -7,8 +7,8 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::common::{
-    csv_text, degraded, fmt_sig, parse_all, parse_size, table, whatif_label, write_output,
-    write_plot, xi_or, CommonArgs, Format, WhatIf,
+    csv_text, degraded, fmt_sig, load_model, parse_all, parse_size, table, whatif_label,
+    write_output, write_plot, xi_or, CommonArgs, Format, ModelArg, ModelChoice, WhatIf,
 };
 use super::Outcome;
 use crate::analysis::{Panel, Series};
@@ -58,17 +58,6 @@ pub(crate) struct TeamsArgs {
     pub(crate) common: CommonArgs,
 }
 
-/// Which proficiency model scores teams.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub(crate) enum ModelArg {
-    /// The analytic model v1 (docs/model.md)
-    V1,
-    /// f_eta replaced by scripted capture rates measured on uniform arenas
-    Calibrated,
-    /// Model v1 with its free parameters fitted to simulator outcomes (`mixrl fit-model`)
-    Fitted,
-}
-
 pub(crate) struct AreaResult<'a> {
     pub area: &'a Area,
     pub scorer: Scorer,
@@ -82,8 +71,7 @@ pub(crate) struct TeamsJob {
     pub areas: Vec<usize>,
     pub req: RankRequest,
     pub q: u32,
-    pub calibrated: Option<std::sync::Arc<crate::proficiency::CalibratedTable>>,
-    pub fitted: Option<crate::proficiency::FittedParams>,
+    pub model: ModelChoice,
 }
 
 impl TeamsArgs {
@@ -126,73 +114,16 @@ impl TeamsArgs {
             xi,
             top: a.top,
         };
-        let (calibrated, fitted) = load_model(a, data, db, min_size, max_size)?;
+        let model = load_model(a.model, a.table.as_deref(), data, db, min_size, max_size)?;
         Ok(TeamsJob {
             map,
             fleet,
             areas,
             req,
             q,
-            calibrated,
-            fitted,
+            model,
         })
     }
-}
-
-/// The calibrated table or the fitted parameters `--model` asks for (none for v1),
-/// checked against the sizes to rank.
-fn load_model(
-    a: &TeamsArgs,
-    data: &crate::db::DataDir,
-    db: &Database,
-    min_size: usize,
-    max_size: usize,
-) -> anyhow::Result<(
-    Option<std::sync::Arc<crate::proficiency::CalibratedTable>>,
-    Option<crate::proficiency::FittedParams>,
-)> {
-    let fitted = match a.model {
-        ModelArg::Fitted => {
-            let path = a
-                .table
-                .clone()
-                .unwrap_or_else(|| data.root().join("capabilities").join("fitted_model.toml"));
-            Some(crate::proficiency::FittedParams::load(&path)?)
-        }
-        _ => None,
-    };
-    let calibrated = match a.model {
-        ModelArg::V1 | ModelArg::Fitted => None,
-        ModelArg::Calibrated => {
-            let path = a.table.clone().unwrap_or_else(|| {
-                data.root()
-                    .join("capabilities")
-                    .join("proficiency_table.csv")
-            });
-            let tab = crate::proficiency::CalibratedTable::load(&path, db)?;
-            for size in min_size..=max_size {
-                for c in crate::proficiency::all_compositions(db, size as u32, size as u32)? {
-                    for t in db
-                        .terrain_ids()
-                        .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
-                    {
-                        if tab.rate(t, &c).is_none() {
-                            return Err(Error::request(format!(
-                                    "--model calibrated: {} has no rate for {} on {} (calibrated sizes {:?}; run `mixrl calibrate --sizes {min_size}..{max_size}`)",
-                                    path.display(),
-                                    crate::proficiency::composition_label(db, &c),
-                                    db.terrain(t).name,
-                                    tab.sizes()
-                                ))
-                                .into());
-                        }
-                    }
-                }
-            }
-            Some(std::sync::Arc::new(tab))
-        }
-    };
-    Ok((calibrated, fitted))
 }
 
 impl TeamsJob {
@@ -203,12 +134,7 @@ impl TeamsJob {
             .map(|&ai| {
                 let area = &self.map.areas[ai];
                 let mut scorer = Scorer::new(db, AreaProfile::new(&self.map, area, db), self.q);
-                if let Some(p) = self.fitted {
-                    scorer = scorer.fitted(p);
-                }
-                if let Some(t) = &self.calibrated {
-                    scorer = scorer.calibrated(t.clone());
-                }
+                scorer = self.model.apply(scorer);
                 let ranking = rank(&scorer, &self.fleet, &self.req)?;
                 Ok(AreaResult {
                     area,

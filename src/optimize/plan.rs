@@ -113,6 +113,22 @@ impl PlanProblem {
         fleet: &Fleet,
         request: PlanRequest,
     ) -> crate::error::Result<Self> {
+        Self::new_scored(db, map, travel, fleet, request, &|s| s)
+    }
+
+    /// [`PlanProblem::new`] with every area's scorer passed through `score` (to score
+    /// with the calibrated or the fitted model instead of v1).
+    ///
+    /// # Errors
+    /// As [`PlanProblem::new`].
+    pub fn new_scored(
+        db: &Database,
+        map: &Map,
+        travel: &TravelTable,
+        fleet: &Fleet,
+        request: PlanRequest,
+        score: &dyn Fn(Scorer) -> Scorer,
+    ) -> crate::error::Result<Self> {
         let areas = request
             .areas
             .iter()
@@ -121,7 +137,11 @@ impl PlanProblem {
                 PlanArea {
                     map_area: ai,
                     name: a.name.clone(),
-                    scorer: Scorer::new(db, AreaProfile::new(map, a, db), request.quorum),
+                    scorer: score(Scorer::new(
+                        db,
+                        AreaProfile::new(map, a, db),
+                        request.quorum,
+                    )),
                     times: travel.area_times(ai).to_vec(),
                 }
             })

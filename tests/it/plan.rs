@@ -275,3 +275,49 @@ fn travel_cli_lists_every_type_and_area() {
         assert!(t > 0.0 && t.is_finite(), "{l}");
     }
 }
+
+#[test]
+fn plan_and_whatif_plan_take_the_calibrated_and_the_fitted_model() {
+    let tmp = tempfile::tempdir().unwrap();
+    let v1 = tmp.path().join("v1.toml");
+    std::fs::write(
+        &v1,
+        "speed_exp = 1.0\nsense_exp = 1.0\nshare_exp = 1.0\nsense_floor = 0.0\n",
+    )
+    .unwrap();
+    let csv = |extra: &[&str]| {
+        let mut a = vec!["plan", "--format", "csv"];
+        a.extend_from_slice(extra);
+        let o = mixrl(&a);
+        assert_eq!(o.status.code(), Some(0), "{extra:?}: {}", stderr(&o));
+        stdout(&o)
+    };
+    // v1's parameters plan exactly as model v1.
+    assert_eq!(
+        csv(&[]),
+        csv(&["--model", "fitted", "--table", v1.to_str().unwrap()])
+    );
+    // The bundled fitted parameters and the calibrated table change the plan's f_p.
+    assert_ne!(csv(&[]), csv(&["--model", "fitted"]));
+    assert_ne!(
+        csv(&["--kmax", "3"]),
+        csv(&["--kmax", "3", "--model", "calibrated"])
+    );
+    // The calibrated table covers sizes 2 and 3 only: k_max 4 is refused, naming the gap.
+    let o = mixrl(&["plan", "--model", "calibrated"]);
+    crate::util::assert_error(&o, &["--model calibrated", "calibrate --sizes 2..4"]);
+    let o = mixrl(&[
+        "whatif",
+        "plan",
+        "--degrade",
+        "iris.v_max=0.5",
+        "--model",
+        "fitted",
+    ]);
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("objective sum ln f_p: baseline"),
+        "{}",
+        stdout(&o)
+    );
+}
