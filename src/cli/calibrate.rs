@@ -10,7 +10,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use clap::Args;
 
 use super::common::parse_size;
-use super::common::{csv_text, fmt_sig, pool, table, write_output, CommonArgs, Format, PoliceArg};
+use super::common::{
+    csv_text, fmt_sig, load_model, pool, table, write_output, CommonArgs, Format, ModelArg,
+    PoliceArg,
+};
 use super::Outcome;
 use crate::db::Database;
 use crate::error::Error;
@@ -166,6 +169,12 @@ pub(crate) struct ValidateArgs {
     /// Bootstrap resamples over episodes for the intervals of rho, tau and top-1
     #[arg(long, default_value_t = 1000)]
     resamples: usize,
+    /// Proficiency model whose f_p is compared: v1, calibrated or fitted (as `teams --model`)
+    #[arg(long, value_enum, default_value = "v1")]
+    model: ModelArg,
+    /// Calibrated table, or with --model fitted the parameter file [default: the data directory's]
+    #[arg(long, value_name = "PATH")]
+    table: Option<PathBuf>,
     /// Also write one CSV row of statistics per area here (rho, tau, top-1, intervals)
     #[arg(long, value_name = "FILE.csv")]
     summary: Option<PathBuf>,
@@ -219,6 +228,14 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
         jobs.push((map, areas));
     }
     let comps = all_compositions(&db, lo, hi)?;
+    let model = load_model(
+        a.model,
+        a.table.as_deref(),
+        &data,
+        &db,
+        lo as usize,
+        hi as usize,
+    )?;
     let workers = pool(a.threads)?;
     let (mut text, mut csv_rows, mut summary) = (String::new(), Vec::new(), Vec::new());
     for (map, areas) in jobs {
@@ -226,11 +243,11 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
         let arena = Arena::new(db.clone(), map.clone(), sim_config(&scenario));
         for ai in areas {
             let area = &map.areas[ai];
-            let scorer = Scorer::new(
+            let scorer = model.apply(Scorer::new(
                 &db,
                 AreaProfile::new(&map, area, &db),
                 scenario.model.quorum,
-            );
+            ));
             if a.all_maps {
                 eprintln!("validate-model: {map_name} / {}", area.name);
             }
@@ -390,8 +407,13 @@ fn validate_table(
             ]
         })
         .collect();
+    let model = match a.model {
+        ModelArg::V1 => "analytic f_p (model v1)",
+        ModelArg::Calibrated => "f_p of the calibrated model",
+        ModelArg::Fitted => "f_p of the fitted model",
+    };
     format!(
-        "{map_name} / {}: analytic f_p (model v1) beside scripted capture rate, {} episodes per composition\n{}  Spearman rank correlation: {}\n",
+        "{map_name} / {}: {model} beside scripted capture rate, {} episodes per composition\n{}  Spearman rank correlation: {}\n",
         area,
         a.episodes,
         table(&["composition", "f_p", "success", "95% CI"], &body, &[false, true, true, true], "  "),

@@ -269,3 +269,63 @@ fn teams_with_the_fitted_model_reads_its_parameter_file() {
         &["bad.toml", "sense_floor"],
     );
 }
+
+#[test]
+fn validate_model_scores_with_the_model_it_is_given() {
+    let tmp = tempfile::tempdir().unwrap();
+    let v1 = tmp.path().join("v1.toml");
+    std::fs::write(
+        &v1,
+        "speed_exp = 1.0\nsense_exp = 1.0\nshare_exp = 1.0\nsense_floor = 0.0\n",
+    )
+    .unwrap();
+    let run = |extra: &[&str]| {
+        let mut a = vec![
+            "validate-model",
+            "--map",
+            "student_center",
+            "--sizes",
+            "2",
+            "--episodes",
+            "4",
+            "--format",
+            "csv",
+        ];
+        a.extend_from_slice(extra);
+        let o = mixrl(&a);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        stdout(&o)
+    };
+    // The same episodes; v1's parameters give v1's f_p column, the bundled fitted ones another.
+    let base = run(&[]);
+    assert_eq!(
+        base,
+        run(&["--model", "fitted", "--table", v1.to_str().unwrap()])
+    );
+    let fitted = run(&["--model", "fitted"]);
+    assert_ne!(base, fitted);
+    let col = |t: &str, k: usize| -> Vec<String> {
+        t.lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(k).unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(
+        col(&base, 6),
+        col(&fitted, 6),
+        "the captures do not depend on the model"
+    );
+    assert_ne!(col(&base, 4), col(&fitted, 4));
+    let o = mixrl(&[
+        "validate-model",
+        "--map",
+        "student_center",
+        "--episodes",
+        "2",
+        "--model",
+        "calibrated",
+        "--sizes",
+        "4",
+    ]);
+    crate::util::assert_error(&o, &["--model calibrated", "no rate for"]);
+}
