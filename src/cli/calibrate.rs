@@ -241,6 +241,9 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
     for (map, areas) in jobs {
         let map_name = map.name.clone();
         let arena = Arena::new(db.clone(), map.clone(), sim_config(&scenario));
+        // The episodes run on the whole map, so its areas share them: run them once and
+        // score each area's f_p on the same captures.
+        let mut captures: Option<Vec<u64>> = None;
         for ai in areas {
             let area = &map.areas[ai];
             let scorer = model.apply(Scorer::new(
@@ -251,9 +254,13 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
             if a.all_maps {
                 eprintln!("validate-model: {map_name} / {}", area.name);
             }
-            let (rows, rho) = workers.install(|| {
-                validate_model(&arena, &scorer, &comps, a.episodes, a.seed, a.police.into())
-            });
+            let (rows, rho) = match &captures {
+                None => workers.install(|| {
+                    validate_model(&arena, &scorer, &comps, a.episodes, a.seed, a.police.into())
+                }),
+                Some(k) => crate::experiment::rescore(&scorer, &comps, k, a.episodes),
+            };
+            captures.get_or_insert_with(|| rows.iter().map(|r| r.captures).collect());
             let stats = validation_stats(&rows, a.episodes, a.resamples, a.seed);
             match a.format {
                 Format::Csv => {

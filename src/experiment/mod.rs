@@ -28,5 +28,6 @@ pub use sweep::{
     EntryOutcome, SlurmOptions, SweepEntry, SweepPlan, MANIFEST_HEADER, SWEEP_RESULT,
 };
 pub use validate::{
-    top1_agrees, validate_model, validation_stats, Interval, ValidationRow, ValidationStats,
+    rescore, top1_agrees, validate_model, validation_stats, Interval, ValidationRow,
+    ValidationStats,
 };

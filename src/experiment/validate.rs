@@ -61,6 +61,32 @@ pub fn validate_model(
     (rows, rho)
 }
 
+/// Rows of already-run `captures` (one per composition of `comps`, of `episodes`) with
+/// f_p from `scorer`, and Spearman's ρ: another area or model on the same episodes.
+pub fn rescore(
+    scorer: &Scorer,
+    comps: &[Composition],
+    captures: &[u64],
+    episodes: u64,
+) -> (Vec<ValidationRow>, f64) {
+    let rows: Vec<ValidationRow> = comps
+        .iter()
+        .zip(captures)
+        .map(|(c, &k)| ValidationRow {
+            composition: c.clone(),
+            f_p: scorer.f_p(c),
+            captures: k,
+        })
+        .collect();
+    let f: Vec<f64> = rows.iter().map(|r| r.f_p).collect();
+    let s: Vec<f64> = rows
+        .iter()
+        .map(|r| r.captures as f64 / episodes as f64)
+        .collect();
+    let rho = spearman(&f, &s);
+    (rows, rho)
+}
+
 fn columns(rows: &[ValidationRow], episodes: u64) -> (Vec<f64>, Vec<f64>) {
     (
         rows.iter().map(|r| r.f_p).collect(),
