@@ -200,6 +200,31 @@ pub(crate) struct ValidateArgs {
     common: CommonArgs,
 }
 
+/// The maps and areas a `validate-model` runs: `--map`'s first area or `--area`, or with
+/// `--all-maps` every area of every bundled map.
+fn validation_jobs(
+    a: &ValidateArgs,
+    data: &crate::db::DataDir,
+    db: &Database,
+) -> anyhow::Result<Vec<(crate::db::Map, Vec<usize>)>> {
+    let maps = if a.all_maps {
+        data.bundled("maps", "toml")
+    } else {
+        vec![a.map.clone()]
+    };
+    let mut jobs = Vec::new();
+    for m in &maps {
+        let map = data.map(m, db)?;
+        let areas: Vec<usize> = match (&a.area, a.all_maps) {
+            (Some(n), _) => vec![map.area_index(n, "--area")?],
+            (None, true) => (0..map.areas.len()).collect(),
+            (None, false) => vec![0],
+        };
+        jobs.push((map, areas));
+    }
+    Ok(jobs)
+}
+
 pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref(), a.summary.as_deref()])?;
     let (data, db, scenario) = a.common.load()?;
@@ -212,21 +237,7 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
         .into());
     }
     let (lo, hi) = sizes(&a.sizes)?;
-    let maps = if a.all_maps {
-        data.bundled("maps", "toml")
-    } else {
-        vec![a.map.clone()]
-    };
-    let mut jobs = Vec::new();
-    for m in &maps {
-        let map = data.map(m, &db)?;
-        let areas: Vec<usize> = match (&a.area, a.all_maps) {
-            (Some(n), _) => vec![map.area_index(n, "--area")?],
-            (None, true) => (0..map.areas.len()).collect(),
-            (None, false) => vec![0],
-        };
-        jobs.push((map, areas));
-    }
+    let jobs = validation_jobs(&a, &data, &db)?;
     let comps = all_compositions(&db, lo, hi)?;
     let model = load_model(
         a.model,
