@@ -36,29 +36,22 @@ pub fn validate_model(
     seed: u64,
     police: PoliceScript,
 ) -> (Vec<ValidationRow>, f64) {
-    let rows: Vec<ValidationRow> = comps
+    let captures: Vec<u64> = comps
         .iter()
         .enumerate()
         .map(|(ci, c)| {
             let team = team_of(c);
             let run_seed = episode_seed(seed, ci as u64);
-            let captures = (0..episodes)
+            (0..episodes)
                 .into_par_iter()
                 .filter(|&i| {
                     run_scripted_with(arena, &team, episode_seed(run_seed, i), false, police).status
                         == Status::Captured
                 })
-                .count() as u64;
-            ValidationRow {
-                composition: c.clone(),
-                f_p: scorer.f_p(c),
-                captures,
-            }
+                .count() as u64
         })
         .collect();
-    let (fps, succ) = columns(&rows, episodes);
-    let rho = spearman(&fps, &succ);
-    (rows, rho)
+    rescore(scorer, comps, &captures, episodes)
 }
 
 /// Rows of already-run `captures` (one per composition of `comps`, of `episodes`) with
@@ -78,12 +71,8 @@ pub fn rescore(
             captures: k,
         })
         .collect();
-    let f: Vec<f64> = rows.iter().map(|r| r.f_p).collect();
-    let s: Vec<f64> = rows
-        .iter()
-        .map(|r| r.captures as f64 / episodes as f64)
-        .collect();
-    let rho = spearman(&f, &s);
+    let (fps, succ) = columns(&rows, episodes);
+    let rho = spearman(&fps, &succ);
     (rows, rho)
 }
 

@@ -224,7 +224,8 @@ impl Interceptor {
         let tg = ep.target();
         let now = ep.time_s();
         self.update_belief(ep, &arena);
-        let Some(b) = self.belief.clone() else {
+        // Taken out for the step (no copy of the route), put back at the end.
+        let Some(b) = self.belief.take() else {
             return self.searching(ep, &arena);
         };
         // Where the believed criminal is along its route now.
@@ -259,7 +260,7 @@ impl Interceptor {
         order.sort_by_key(|&i| (firsts[i], i));
         let group: Vec<usize> = order.iter().copied().take(q).collect();
         let meet = group.iter().filter_map(|&i| firsts[i]).max();
-        (0..tg)
+        let out = (0..tg)
             .map(|i| {
                 let a = &ep.agents()[i];
                 let goal_cell = match (group.contains(&i), meet, firsts[i]) {
@@ -281,7 +282,9 @@ impl Interceptor {
                 }
                 self.velocity_to(ep, &arena, i, goal, carry)
             })
-            .collect()
+            .collect();
+        self.belief = Some(b);
+        out
     }
 
     /// Replan every pursuer's travel times that are older than [`REPLAN_S`].

@@ -235,10 +235,7 @@ fn teams_with_the_fitted_model_reads_its_parameter_file() {
         mixrl(&a)
     };
     // v1's parameters reproduce model v1 exactly.
-    let v1 = file(
-        "v1.toml",
-        "speed_exp = 1.0\nsense_exp = 1.0\nshare_exp = 1.0\nsense_floor = 0.0\n",
-    );
+    let v1 = crate::util::v1_params_file(tmp.path());
     let a = run(&[]);
     let b = run(&["--model", "fitted", "--table", &v1]);
     assert_eq!(b.status.code(), a.status.code(), "{}", stderr(&b));
@@ -273,12 +270,7 @@ fn teams_with_the_fitted_model_reads_its_parameter_file() {
 #[test]
 fn validate_model_scores_with_the_model_it_is_given() {
     let tmp = tempfile::tempdir().unwrap();
-    let v1 = tmp.path().join("v1.toml");
-    std::fs::write(
-        &v1,
-        "speed_exp = 1.0\nsense_exp = 1.0\nshare_exp = 1.0\nsense_floor = 0.0\n",
-    )
-    .unwrap();
+    let v1 = crate::util::v1_params_file(tmp.path());
     let run = |extra: &[&str]| {
         let mut a = vec![
             "validate-model",
@@ -298,10 +290,7 @@ fn validate_model_scores_with_the_model_it_is_given() {
     };
     // The same episodes; v1's parameters give v1's f_p column, the bundled fitted ones another.
     let base = run(&[]);
-    assert_eq!(
-        base,
-        run(&["--model", "fitted", "--table", v1.to_str().unwrap()])
-    );
+    assert_eq!(base, run(&["--model", "fitted", "--table", &v1]));
     let fitted = run(&["--model", "fitted"]);
     assert_ne!(base, fitted);
     let col = |t: &str, k: usize| -> Vec<String> {

@@ -332,34 +332,28 @@ fn every_output_path_is_checked_before_any_output_is_written() {
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
     assert!(!svg.exists());
     // whatif: the CSV is fine, the plot's directory does not exist.
-    let o = mixrl(&[
-        "whatif",
-        "teams",
-        "--sweep",
-        "iris.v_max=0.5..1:3",
-        "--format",
-        "csv",
-        "--out",
-        &p(&out),
-        "--plot",
-        &p(&tmp.path().join("nowhere/p.svg")),
-    ]);
-    assert_error(&o, &["p.svg", "no directory"]);
+    let whatif = |plot: &std::path::Path| {
+        mixrl(&[
+            "whatif",
+            "teams",
+            "--sweep",
+            "iris.v_max=0.5..1:3",
+            "--format",
+            "csv",
+            "--out",
+            &p(&out),
+            "--plot",
+            &p(plot),
+        ])
+    };
+    assert_error(
+        &whatif(&tmp.path().join("nowhere/p.svg")),
+        &["p.svg", "no directory"],
+    );
     assert_eq!(std::fs::read_to_string(&out).unwrap(), "old");
     // Both fine: both written.
     let plot = tmp.path().join("p.svg");
-    let o = mixrl(&[
-        "whatif",
-        "teams",
-        "--sweep",
-        "iris.v_max=0.5..1:3",
-        "--format",
-        "csv",
-        "--out",
-        &p(&out),
-        "--plot",
-        &p(&plot),
-    ]);
+    let o = whatif(&plot);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_ne!(std::fs::read_to_string(&out).unwrap(), "old");
     assert!(std::fs::read_to_string(&plot).unwrap().contains("<svg"));

@@ -257,23 +257,19 @@ fn a_report_with_one_bad_target_changes_none_of_its_files() {
     std::fs::create_dir_all(out.join("curves.csv")).unwrap();
     std::fs::write(out.join("episodes_all.csv"), "old").unwrap();
     let before = files(&out);
-    let o = mixrl(&[
-        "report",
-        "--runs",
-        small_run().to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    crate::util::assert_error(&o, &["curves.csv", "not a regular file"]);
+    let report = || {
+        mixrl(&[
+            "report",
+            "--runs",
+            small_run().to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    crate::util::assert_error(&report(), &["curves.csv", "not a regular file"]);
     assert!(files(&out) == before, "a refused report changed files");
     std::fs::remove_dir(out.join("curves.csv")).unwrap();
-    let o = mixrl(&[
-        "report",
-        "--runs",
-        small_run().to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = report();
     assert_eq!(
         o.status.code(),
         Some(0),

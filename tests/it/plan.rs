@@ -279,12 +279,7 @@ fn travel_cli_lists_every_type_and_area() {
 #[test]
 fn plan_and_whatif_plan_take_the_calibrated_and_the_fitted_model() {
     let tmp = tempfile::tempdir().unwrap();
-    let v1 = tmp.path().join("v1.toml");
-    std::fs::write(
-        &v1,
-        "speed_exp = 1.0\nsense_exp = 1.0\nshare_exp = 1.0\nsense_floor = 0.0\n",
-    )
-    .unwrap();
+    let v1 = crate::util::v1_params_file(tmp.path());
     let csv = |extra: &[&str]| {
         let mut a = vec!["plan", "--format", "csv"];
         a.extend_from_slice(extra);
@@ -293,10 +288,7 @@ fn plan_and_whatif_plan_take_the_calibrated_and_the_fitted_model() {
         stdout(&o)
     };
     // v1's parameters plan exactly as model v1.
-    assert_eq!(
-        csv(&[]),
-        csv(&["--model", "fitted", "--table", v1.to_str().unwrap()])
-    );
+    assert_eq!(csv(&[]), csv(&["--model", "fitted", "--table", &v1]));
     // The bundled fitted parameters and the calibrated table change the plan's f_p.
     assert_ne!(csv(&[]), csv(&["--model", "fitted"]));
     assert_ne!(

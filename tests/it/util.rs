@@ -87,3 +87,15 @@ pub fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     walk(dir, dir, &mut out);
     out
 }
+
+/// Write model v1's parameters as a fitted-model file `v1.toml` in `dir` (the fitted
+/// model with these scores exactly as v1); returns its path as text.
+pub fn v1_params_file(dir: &Path) -> String {
+    let p = dir.join("v1.toml");
+    std::fs::write(
+        &p,
+        "speed_exp = 1.0\nsense_exp = 1.0\nshare_exp = 1.0\nsense_floor = 0.0\n",
+    )
+    .unwrap();
+    p.to_str().unwrap().to_string()
+}
