@@ -16,6 +16,7 @@
 //! | [`optimize`] | ranking subsets for one area, travel times, the multi-area MILP |
 //! | [`sim`] | the rapier2d pursuit-evasion world, scripted policies, batches, calibration (beside `optimize`, never importing it) |
 //! | [`analysis`] | plots, the map SVG, statistics |
+//! | [`marl`] | the training environment for front ends (the Python package): one world or a parallel batch, flat buffers |
 //! | [`cli`] | the `mixrl` command line |
 //!
 //! ```
@@ -44,6 +45,7 @@ pub mod db;
 pub mod error;
 pub mod experiment;
 pub mod limits;
+pub mod marl;
 pub mod optimize;
 pub mod proficiency;
 pub mod rl;

@@ -203,6 +203,17 @@ pub fn map_png(
     trajectories: &[(String, String, Vec<[f64; 2]>)],
     title: &str,
 ) -> Result<Vec<u8>, String> {
+    let (buf, wi, hi) = map_rgb(map, db, trajectories, title)?;
+    super::plot::encode_png(buf, wi, hi)
+}
+
+/// [`map_png`]'s picture before encoding: RGB bytes row by row, with its width and height.
+pub fn map_rgb(
+    map: &Map,
+    db: &Database,
+    trajectories: &[(String, String, Vec<[f64; 2]>)],
+    title: &str,
+) -> Result<(Vec<u8>, u32, u32), String> {
     use plotters::prelude::*;
     let (px, w, h, legend_h) = layout(map, trajectories.len());
     let (wi, hi) = (w.ceil() as u32, (h + legend_h).ceil() as u32);
@@ -317,7 +328,7 @@ pub fn map_png(
         }
         root.present().map_err(e)?;
     }
-    super::plot::encode_png(buf, wi, hi)
+    Ok((buf, wi, hi))
 }
 
 /// `#rrggbb` as a plotters colour (grey for anything else).

@@ -355,20 +355,14 @@ pub(crate) enum ModelArg {
     Fitted,
 }
 
-/// The scoring model a `--model` asked for, loaded and checked.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct ModelChoice {
-    calibrated: Option<std::sync::Arc<crate::proficiency::CalibratedTable>>,
-    fitted: Option<crate::proficiency::FittedParams>,
-}
+pub(crate) use crate::proficiency::ModelChoice;
 
-impl ModelChoice {
-    /// `scorer` scored with this model (v1 unchanged).
-    pub(crate) fn apply(&self, scorer: crate::proficiency::Scorer) -> crate::proficiency::Scorer {
-        match (&self.calibrated, self.fitted) {
-            (Some(t), _) => scorer.calibrated(t.clone()),
-            (None, Some(p)) => scorer.fitted(p),
-            (None, None) => scorer,
+impl From<ModelArg> for crate::proficiency::ModelKind {
+    fn from(m: ModelArg) -> Self {
+        match m {
+            ModelArg::V1 => Self::V1,
+            ModelArg::Calibrated => Self::Calibrated,
+            ModelArg::Fitted => Self::Fitted,
         }
     }
 }
@@ -384,46 +378,12 @@ pub(crate) fn load_model(
     min_size: usize,
     max_size: usize,
 ) -> anyhow::Result<ModelChoice> {
-    let file = |name: &str| {
-        table.map_or_else(
-            || data.root().join("capabilities").join(name),
-            Path::to_path_buf,
-        )
-    };
-    Ok(match model {
-        ModelArg::V1 => ModelChoice::default(),
-        ModelArg::Fitted => ModelChoice {
-            calibrated: None,
-            fitted: Some(crate::proficiency::FittedParams::load(&file(
-                "fitted_model.toml",
-            ))?),
-        },
-        ModelArg::Calibrated => {
-            let path = file("proficiency_table.csv");
-            let tab = crate::proficiency::CalibratedTable::load(&path, db)?;
-            for size in min_size..=max_size {
-                for c in crate::proficiency::all_compositions(db, size as u32, size as u32)? {
-                    for t in db
-                        .terrain_ids()
-                        .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
-                    {
-                        if tab.rate(t, &c).is_none() {
-                            return Err(Error::request(format!(
-                                "--model calibrated: {} has no rate for {} on {} (calibrated sizes {:?}; run `mixrl calibrate --sizes {min_size}..{max_size}`)",
-                                path.display(),
-                                crate::proficiency::composition_label(db, &c),
-                                db.terrain(t).name,
-                                tab.sizes()
-                            ))
-                            .into());
-                        }
-                    }
-                }
-            }
-            ModelChoice {
-                calibrated: Some(std::sync::Arc::new(tab)),
-                fitted: None,
-            }
-        }
-    })
+    Ok(ModelChoice::load(
+        model.into(),
+        table,
+        data,
+        db,
+        min_size,
+        max_size,
+    )?)
 }

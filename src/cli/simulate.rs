@@ -16,7 +16,7 @@ use crate::experiment::{outcome_stats, OutcomeStats};
 use crate::rl::{eval_episode, eval_seed, evaluate, CriminalKind, EvalEpisode, Policies};
 use crate::sim::{
     episode_seed, run_many_with, run_scripted_with, Arena, EpisodeSummary, Replay, ReplayAgent,
-    SimConfig, Status,
+    ReplayControls, SimConfig, Status,
 };
 
 /// An evaluation episode in the simulator's summary form.
@@ -92,6 +92,29 @@ struct Simulated {
     summaries: Vec<EpisodeSummary>,
     /// Episode 0 with its trajectory, for `--svg` and `--record`.
     ep0: Option<EpisodeSummary>,
+    /// With --policy: episode 0's observations, actions and rewards, for `--record`.
+    controls: Option<ReplayControls>,
+}
+
+/// A learned episode's observations, actions and rewards as a replay file holds them.
+fn replay_controls(p: &Policies, e: &EvalEpisode) -> Option<ReplayControls> {
+    let c = e.controls.as_ref()?;
+    let wide = |v: &Vec<Vec<f32>>| -> Vec<Vec<f64>> {
+        v.iter()
+            .map(|r| r.iter().map(|&x| f64::from(x)).collect())
+            .collect()
+    };
+    let mut agents = p.config.run.team.clone();
+    if p.has_learned_criminal() {
+        agents.push("criminal".into());
+    }
+    Some(ReplayControls {
+        agents,
+        action_repeat: p.config.maddpg.action_repeat,
+        observations: wide(&c.observations),
+        actions: wide(&c.actions),
+        rewards: c.rewards.clone(),
+    })
 }
 
 /// Run the episodes: the learned policies of `--policy`, else the scripted police.
@@ -106,16 +129,18 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
                 .into_iter()
                 .map(eval_summary)
                 .collect();
-            let ep0 = want_ep0.then(|| {
-                eval_summary(eval_episode(
+            let e0 = want_ep0.then(|| {
+                eval_episode(
                     &p.built,
                     &p.actor,
                     p.config.run.criminal.into(),
                     p.config.maddpg.action_repeat,
                     eval_seed(a.seed, 0),
                     true,
-                ))
+                )
             });
+            let controls = e0.as_ref().and_then(|e| replay_controls(&p, e));
+            let ep0 = e0.map(eval_summary);
             let opponent = match p.config.run.criminal {
                 CriminalKind::Learned => "the learned criminal",
                 CriminalKind::Scripted => "the scripted criminal",
@@ -127,6 +152,7 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
                 opponent,
                 summaries,
                 ep0,
+                controls,
             }
         }
         None => {
@@ -152,6 +178,7 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
                 opponent: "the scripted criminal",
                 summaries,
                 ep0,
+                controls: None,
             }
         }
     })
@@ -332,6 +359,7 @@ fn write_episode0(a: &SimulateArgs, sim: &Simulated, ep: &EpisodeSummary) -> any
             agents,
             positions: traj,
             outcome: outcome.into(),
+            controls: sim.controls.clone(),
         };
         write_output(Some(p), &serde_json::to_string(&replay)?)?;
     }

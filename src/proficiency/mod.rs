@@ -28,12 +28,14 @@
 #![forbid(unsafe_code)]
 
 mod calibrated;
+mod choice;
 mod fitted;
 
 use std::f64::consts::PI;
 use std::sync::Arc;
 
 pub use calibrated::{composition_label, wilson, CalibratedTable, TABLE_HEADER};
+pub use choice::{ModelChoice, ModelKind};
 #[cfg(test)]
 pub(crate) use fitted::tests::synthetic as fitted_synthetic;
 pub use fitted::{fit, log_likelihood, FittedParams, Sample};

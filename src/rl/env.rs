@@ -53,6 +53,12 @@ impl RewardSpec {
     /// potential form leaves its term to [`RewardSpec::potential`] (only the objective's
     /// terminal part is paid per step).
     pub fn per_step(&self, learn: &LearnConfig, i: usize, r: &Reward) -> f64 {
+        let [objective, position] = self.per_step_parts(learn, i, r);
+        objective + position
+    }
+
+    /// [`RewardSpec::per_step`] in its two parts: the weighted objective and R_position.
+    pub fn per_step_parts(&self, learn: &LearnConfig, i: usize, r: &Reward) -> [f64; 2] {
         let w = self.weights.get(i).copied().unwrap_or(1.0);
         let objective = match learn.objective {
             Shaping::Paper => r.objective,
@@ -62,7 +68,7 @@ impl RewardSpec {
             (true, Shaping::Paper) => r.position,
             _ => 0.0,
         };
-        w * objective + position
+        [w * objective, position]
     }
 
     /// Agent `i`'s potential Φ in a state whose raw terms are `terms` (every agent's),
@@ -104,6 +110,10 @@ pub struct ControlStep {
     pub terminated: bool,
     /// Step limit reached (bootstrap).
     pub truncated: bool,
+    /// Each agent's reward by part, summed over the period: the weighted objective paid
+    /// per step, R_position paid per step, and the potential-form shaping γΦ(s′) − Φ(s)
+    /// (0 without potential forms). `rewards` is their sum up to rounding.
+    pub parts: Vec<[f64; 3]>,
 }
 
 /// A simulator episode stepped at the control period.
@@ -237,8 +247,8 @@ impl TrainEnv {
         self.arena.obs_len(self.team.len()) + self.learn.extra_obs()
     }
 
-    /// Every agent's observation, concatenated, into `out` (n_agents × obs_len): the
-    /// simulator's, then with shared sightings (police only; zeros for the criminal) the
+    /// Every agent's observation, concatenated, into `out` (n_agents × obs_len; a shorter
+    /// `out` gets the first agents' only): the simulator's, then with shared sightings (police only; zeros for the criminal) the
     /// team's last sighting: known flag, relative position / 50 m, velocity / 10 m/s, age
     /// / 10 s, relative position / 5 m clipped to ±1.
     pub fn observe(&self, out: &mut [f32]) {
@@ -336,6 +346,7 @@ impl TrainEnv {
     /// simulator step; potential-form shaping is paid once per control period.
     pub fn step(&mut self, actions: &[[f64; 2]]) -> ControlStep {
         let mut rewards = vec![0.0; self.n_agents()];
+        let mut parts = vec![[0.0; 3]; self.n_agents()];
         let shaped =
             self.learn.objective == Shaping::Potential || self.learn.position == Shaping::Potential;
         for _ in 0..self.action_repeat {
@@ -351,7 +362,10 @@ impl TrainEnv {
                 }
             };
             for (i, x) in r.iter().enumerate() {
-                rewards[i] += self.spec.per_step(&self.learn, i, x);
+                let [o, p] = self.spec.per_step_parts(&self.learn, i, x);
+                rewards[i] += o + p;
+                parts[i][0] += o;
+                parts[i][1] += p;
             }
             self.note_sighting();
             self.snapshot();
@@ -364,7 +378,9 @@ impl TrainEnv {
                 self.potentials()
             };
             for (i, r) in rewards.iter_mut().enumerate() {
-                *r += self.discount * next[i] - self.phi[i];
+                let f = self.discount * next[i] - self.phi[i];
+                *r += f;
+                parts[i][2] = f;
             }
             self.phi = next;
         }
@@ -372,6 +388,7 @@ impl TrainEnv {
             rewards,
             terminated: s.terminated(),
             truncated: s == Status::Truncated,
+            parts,
         }
     }
 }

@@ -383,6 +383,11 @@ impl RunConfig {
         })
     }
 
+    /// The configuration as `config.toml` holds it.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("config serializes")
+    }
+
     /// Read `config.toml` of a run directory.
     pub fn load(path: &Path) -> Result<Self> {
         let text = crate::error::read_to_string(path)?;
@@ -896,6 +901,20 @@ pub struct EvalEpisode {
     pub engaged: Vec<usize>,
     /// Positions per simulator step, when recorded.
     pub trajectory: Option<Vec<Vec<[f64; 2]>>>,
+    /// What the learned agents saw, did and got per control step, when recorded.
+    pub controls: Option<ControlRecord>,
+}
+
+/// The learned agents' side of an episode, per control step.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ControlRecord {
+    /// Their observations before each control step and once more after the last one
+    /// (agents × obs_len, agent-major).
+    pub observations: Vec<Vec<f32>>,
+    /// Their actions (agents × 2, agent-major), as sent to the environment.
+    pub actions: Vec<Vec<f32>>,
+    /// Their training rewards.
+    pub rewards: Vec<Vec<f64>>,
 }
 
 /// Seed of evaluation episode `k` for seed `seed`: a stream apart from the training
@@ -947,6 +966,7 @@ pub fn eval_episode_noisy(
     let mut act = vec![0f32; actor.agents * 2];
     let mut scratch = vec![0f32; 2 * actor.shape.hidden];
     let (mut police_reward, mut criminal_reward) = (0.0, 0.0);
+    let mut controls = record.then(ControlRecord::default);
     loop {
         env.observe(&mut obs);
         act_with(actor, &obs[..actor.agents * len], &mut act, &mut scratch);
@@ -954,6 +974,10 @@ pub fn eval_episode_noisy(
             for a in act.iter_mut() {
                 *a = (*a + noise.sample(&mut noise_rng) as f32).clamp(-1.0, 1.0);
             }
+        }
+        if let Some(c) = controls.as_mut() {
+            c.observations.push(obs[..actor.agents * len].to_vec());
+            c.actions.push(act.clone());
         }
         let mut actions: Vec<[f64; 2]> = act
             .chunks(2)
@@ -971,9 +995,16 @@ pub fn eval_episode_noisy(
         let out = env.step(&actions);
         police_reward += out.rewards[..n_all - 1].iter().sum::<f64>();
         criminal_reward += out.rewards[n_all - 1];
+        if let Some(c) = controls.as_mut() {
+            c.rewards.push(out.rewards[..actor.agents].to_vec());
+        }
         if out.terminated || out.truncated {
             break;
         }
+    }
+    if let Some(c) = controls.as_mut() {
+        env.observe(&mut obs);
+        c.observations.push(obs[..actor.agents * len].to_vec());
     }
     let ep = env.episode();
     EvalEpisode {
@@ -985,6 +1016,7 @@ pub fn eval_episode_noisy(
         criminal_reward,
         engaged: ep.engaged().to_vec(),
         trajectory: env.trajectory().map(<[_]>::to_vec),
+        controls,
     }
 }
 

@@ -38,4 +38,27 @@ pub struct Replay {
     pub outcome: String,
     /// Ids of the police within the capture radius at the capture.
     pub engaged: Vec<String>,
+    /// With learned policies: what they saw, did and got per control step (written by
+    /// `simulate --policy RUN --record`; absent for scripted police).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controls: Option<ReplayControls>,
+}
+
+/// The learned agents' side of a recorded episode. Observations and actions are the
+/// policies' `f32` values written as `f64` (exact), so a reader can rebuild them bit
+/// for bit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplayControls {
+    /// The agents the policies act for, in action order (police, then `criminal` when it
+    /// learned).
+    pub agents: Vec<String>,
+    /// Simulator steps per control step.
+    pub action_repeat: u32,
+    /// Their observations before each control step and once more after the last one
+    /// (agents × obs_len, agent-major).
+    pub observations: Vec<Vec<f64>>,
+    /// Their actions per control step (agents × 2, agent-major).
+    pub actions: Vec<Vec<f64>>,
+    /// Their training rewards per control step.
+    pub rewards: Vec<Vec<f64>>,
 }

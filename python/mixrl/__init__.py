@@ -1,0 +1,395 @@
+"""mixrl from Python: the pursuit simulator as a PettingZoo ``ParallelEnv`` and a
+vectorised batch stepped in Rust, and the team planner as functions.
+
+The Rust library is the one source of truth: a world here is the environment
+``mixrl train`` learns in (same observations, rewards, action meaning, control period),
+and ``teams``/``plan`` run the command line's own code and return its CSV rows.
+
+    import mixrl
+    env = mixrl.parallel_env(map="risman_plaza", fleet="paper", seed=0)
+    obs, infos = env.reset(seed=1)
+    while env.agents:
+        actions = {a: env.action_space(a).sample() for a in env.agents}
+        obs, rewards, terms, truncs, infos = env.step(actions)
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import io
+import os
+import warnings
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from . import _mixrl
+from ._mixrl import MixrlError, episode_seed
+
+__all__ = [
+    "MixrlError",
+    "PursuitEnv",
+    "VecEnv",
+    "episode_seed",
+    "parallel_env",
+    "plan",
+    "proficiency",
+    "teams",
+]
+
+_PART_NAMES = ("objective", "position", "shaping")
+
+
+def _path(p):
+    return None if p is None else os.fspath(p)
+
+
+def _env_args(map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat):
+    if team is not None and isinstance(team, str):
+        team = [t for t in team.split(",") if t]
+    return dict(
+        map=str(map),
+        fleet=str(fleet),
+        team=None if team is None else [str(t) for t in team],
+        criminal=str(criminal),
+        preset=str(preset),
+        config=_path(config),
+        proficiency=bool(proficiency),
+        prior=str(prior),
+        area=area,
+        data_dir=_path(data_dir),
+        run=_path(run),
+        action_repeat=None if action_repeat is None else int(action_repeat),
+    )
+
+
+class PursuitEnv(ParallelEnv):
+    """One pursuit world as a PettingZoo ``ParallelEnv`` (build it with
+    :func:`parallel_env`).
+
+    Agents are the police robots (fleet ids) and, with ``criminal="agent"``, the
+    ``criminal``. Each acts with a ``Box(-1, 1, (2,), float32)`` (a velocity or
+    acceleration command, as the preset says) held for one control period. ``infos``
+    carry each agent's reward by part, the outcome and the engaged police.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "name": "mixrl_pursuit_v0", "is_parallelizable": True}
+
+    def __init__(self, render_mode=None, seed=0, **options):
+        if render_mode not in (None, "rgb_array"):
+            raise MixrlError(f"render_mode: '{render_mode}' is not one of None, 'rgb_array'")
+        self.render_mode = render_mode
+        self._options = _env_args(**options)
+        self._env = _mixrl.Env(
+            **self._options, seed=int(seed), record=render_mode == "rgb_array"
+        )
+        self._base_seed = int(seed)
+        self._resets = 0
+        self.possible_agents = list(self._env.agents())
+        self.agents = list(self.possible_agents)
+        self.robot_types = dict(zip(self.possible_agents, self._env.robot_types()))
+        self._obs_space = spaces.Box(-np.inf, np.inf, (self._env.obs_len,), np.float32)
+        self._act_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.state_space = spaces.Box(-np.inf, np.inf, (self._env.state_len,), np.float32)
+        self.max_cycles = self._env.max_control_steps
+        self._ended = False
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent):
+        self._known(agent)
+        return self._obs_space
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent):
+        self._known(agent)
+        return self._act_space
+
+    def _known(self, agent):
+        if agent not in self.possible_agents:
+            raise MixrlError(
+                f"agent: '{agent}' is not one of {', '.join(self.possible_agents)}"
+            )
+
+    @property
+    def seed_now(self) -> int:
+        """The current episode's seed."""
+        return self._env.seed
+
+    @property
+    def config_toml(self) -> str:
+        """The run configuration the world follows, as ``config.toml`` holds it."""
+        return self._env.config_toml()
+
+    def _obs_dict(self, arr):
+        return {a: arr[i] for i, a in enumerate(self.possible_agents)}
+
+    def reset(self, seed=None, options=None):
+        """Start an episode: from ``seed``, else the next seed of the stream given at
+        construction (episode k has ``episode_seed(seed, k)``)."""
+        if seed is None:
+            seed = episode_seed(self._base_seed, self._resets)
+        self._resets += 1
+        obs = self._env.reset(int(seed))
+        self.agents = list(self.possible_agents)
+        self._ended = False
+        infos = {a: {"outcome": "running", "seed": int(seed)} for a in self.agents}
+        return self._obs_dict(obs), infos
+
+    def step(self, actions):
+        if self._ended:
+            raise MixrlError("step: the episode has ended; reset first")
+        agents = self.possible_agents
+        try:
+            acts = np.array([actions[a] for a in agents], dtype=np.float32)
+        except KeyError as e:
+            raise MixrlError(f"actions: no action for agent {e.args[0]!r}") from None
+        except (TypeError, ValueError) as e:
+            raise MixrlError(f"actions: {self._action_problem(actions) or e}") from None
+        if acts.shape != (len(agents), 2) or len(actions) != len(agents):
+            raise MixrlError(f"actions: {self._action_problem(actions)}")
+        obs, rewards, parts, term, trunc, outcome, engaged = self._env.step(acts)
+        infos = {
+            a: {"reward_parts": dict(zip(_PART_NAMES, p)), "outcome": outcome, "engaged": engaged}
+            for a, p in zip(agents, parts)
+        }
+        out = (
+            dict(zip(agents, obs)),
+            dict(zip(agents, rewards)),
+            dict.fromkeys(agents, term),
+            dict.fromkeys(agents, trunc),
+            infos,
+        )
+        if term or trunc:
+            self._ended = True
+            self.agents = []
+        return out
+
+    def _action_problem(self, actions):
+        """What is wrong with an action dict, in words."""
+        if not isinstance(actions, dict):
+            return f"a dict of agent -> action, got {type(actions).__name__}"
+        for a in actions:
+            if a not in self.possible_agents:
+                return f"'{a}' is not one of {', '.join(self.possible_agents)}"
+        for a in self.possible_agents:
+            shape = np.shape(actions[a])
+            if shape != (2,):
+                return f"agent '{a}': shape {shape}, expected (2,)"
+        return None
+
+    def state(self):
+        """Every agent's observation, the criminal's last, concatenated (float32)."""
+        return self._env.state()
+
+    def render(self):
+        """The map with the agents and their trails as an RGB array (H x W x 3 uint8)."""
+        if self.render_mode is None:
+            warnings.warn("render() without render_mode='rgb_array' returns None")
+            return None
+        return self._env.render()
+
+    def close(self):
+        pass
+
+
+def parallel_env(
+    map="risman_plaza",
+    fleet="paper",
+    team=None,
+    criminal="scripted",
+    config=None,
+    seed=0,
+    preset="tuned",
+    proficiency=True,
+    prior="none",
+    area=None,
+    data_dir=None,
+    run=None,
+    action_repeat=None,
+    render_mode=None,
+) -> PursuitEnv:
+    """The pursuit world of ``mixrl train`` with the same options.
+
+    map, fleet: bundled names or paths. team: police ids from the fleet (list or
+    comma-separated; default the whole fleet). criminal: ``"scripted"`` (acts inside
+    the world) or ``"agent"`` (an agent you act for). config: a training config file
+    (``mixrl config --training tuned`` shows its keys) over ``preset``
+    (``"tuned"`` or ``"paper"``). proficiency: the Mix-RL reward R_position on.
+    prior: ``"none"`` or ``"optimizer"`` (the optimizer's team for ``area`` gets weight
+    1, the others less). run: a run directory; its ``config.toml`` replaces every
+    option above. action_repeat: simulator steps (0.1 s each) per ``step()``
+    (default the config's, 5 in both presets; 1 makes a step one simulator step, as an
+    MPE step is one of its world's). seed: the stream ``reset()`` without a seed draws
+    from.
+    """
+    return PursuitEnv(
+        render_mode=render_mode,
+        seed=seed,
+        map=map,
+        fleet=fleet,
+        team=team,
+        criminal=criminal,
+        preset=preset,
+        config=config,
+        proficiency=proficiency,
+        prior=prior,
+        area=area,
+        data_dir=data_dir,
+        run=run,
+        action_repeat=action_repeat,
+    )
+
+
+class VecEnv:
+    """``num_envs`` worlds stepped in parallel in Rust with the GIL released: numpy in
+    and out, world-major (observations ``(num_envs, n_agents, obs_len)``, actions
+    ``(num_envs, n_agents, 2)``, rewards ``(num_envs, n_agents)``).
+
+    A world whose episode ends starts its next one in the same step: ``step`` returns
+    the new episode's first observation and ``infos["final_obs"]`` (with the mask
+    ``infos["_final_obs"]``) the last one of the episode that ended. World w's k-th
+    episode has seed ``episode_seed(episode_seed(seed, w), k)``, whatever ``threads``.
+    """
+
+    def __init__(
+        self,
+        num_envs,
+        map="risman_plaza",
+        fleet="paper",
+        team=None,
+        criminal="scripted",
+        config=None,
+        seed=0,
+        preset="tuned",
+        proficiency=True,
+        prior="none",
+        area=None,
+        data_dir=None,
+        run=None,
+        action_repeat=None,
+        threads=0,
+    ):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise MixrlError(f"num_envs: {num_envs!r} is not a whole number of at least 1")
+        opts = _env_args(
+            map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat
+        )
+        self._env = _mixrl.VecEnv(int(num_envs), **opts, seed=int(seed), threads=int(threads))
+        self.num_envs = int(num_envs)
+        self.agents = list(self._env.agents())
+        self.n_agents = len(self.agents)
+        self.obs_len = self._env.obs_len
+        self.threads = self._env.threads
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (self.obs_len,), np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.observation_space = spaces.Box(
+            -np.inf, np.inf, (self.num_envs, self.n_agents, self.obs_len), np.float32
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, self.n_agents, 2), np.float32)
+        self._seed = int(seed)
+
+    def reset(self, seed=None):
+        """Restart every world on episode 0 of stream ``seed`` (default: the one given at
+        construction): ``(obs, infos)``."""
+        if seed is not None:
+            self._seed = int(seed)
+        return self._env.reset(self._seed), {}
+
+    def step(self, actions):
+        """Step every world: ``(obs, rewards, terminated, truncated, infos)``."""
+        a = np.asarray(actions, dtype=np.float32)
+        return self._env.step(a)
+
+    def close(self):
+        pass
+
+
+# Columns of the CLI's CSV that hold names, kept as text even when they look like numbers.
+_NAME_COLUMNS = {"map", "area", "robots", "types", "terrain", "team", "solver", "status"}
+
+
+def _value(column, s):
+    if column in _NAME_COLUMNS:
+        return s
+    if s in ("true", "false"):
+        return s == "true"
+    if s == "":
+        return None
+    try:
+        return int(s)
+    except ValueError:
+        pass
+    try:
+        return float(s)
+    except ValueError:
+        return s
+
+
+def _rows(text):
+    return [
+        {k: _value(k, v) for k, v in row.items()}
+        for row in csv.DictReader(io.StringIO(text))
+    ]
+
+
+def _flags(options):
+    args = []
+    for k, v in options.items():
+        if v is None or v is False:
+            continue
+        flag = "--" + k.replace("_", "-")
+        if v is True:
+            args.append(flag)
+        elif isinstance(v, (list, tuple)):
+            args += [flag, ",".join(str(x) for x in v)]
+        else:
+            args += [flag, os.fspath(v) if isinstance(v, os.PathLike) else str(v)]
+    return args
+
+
+def _cli(command, options):
+    found, text = _mixrl.cli_output(command + _flags(options) + ["--format", "csv"])
+    return _rows(text)
+
+
+def teams(map="risman_plaza", area=None, fleet="paper", size=None, xi=None, top=5, model="v1", **options):
+    """``mixrl teams --format csv``: the best subsets per area, as a list of dicts (one
+    per CSV row; numbers and booleans converted). Any other ``mixrl teams`` option is a
+    keyword (``explain=True``, ``table=PATH``, ``data_dir=DIR``, ``config=FILE``)."""
+    if isinstance(size, tuple):
+        size = f"{size[0]}..{size[1]}"
+    return _cli(
+        ["teams"],
+        dict(map=map, area=area, fleet=fleet, size=size, xi=xi, top=top, model=model, **options),
+    )
+
+
+def plan(map="campus", fleet="campus", areas=None, kmax=None, xi=None, model="v1", **options):
+    """``mixrl plan --format csv``: one team per area, as a list of dicts (one per CSV
+    row). Other ``mixrl plan`` options are keywords (``tau``, ``solver``,
+    ``allow_uncovered=True``, ``time_limit``, ``data_dir``, ``config``)."""
+    return _cli(
+        ["plan"],
+        dict(map=map, fleet=fleet, areas=areas, kmax=kmax, xi=xi, model=model, **options),
+    )
+
+
+def proficiency(map, robots, fleet="paper", area=None, xi=None, model="v1", table=None, data_dir=None, config=None):
+    """f_p of one team (fleet ids, list or ``"a+b"``) for every area of ``map`` (or
+    ``area``), with the columns of ``teams`` but ``rank``."""
+    if isinstance(robots, str):
+        robots = [r for r in robots.replace(",", "+").split("+") if r]
+    return _mixrl.proficiency(
+        str(map),
+        [str(r) for r in robots],
+        str(fleet),
+        area,
+        None if xi is None else float(xi),
+        str(model),
+        _path(table),
+        _path(data_dir),
+        _path(config),
+    )

@@ -1,0 +1,519 @@
+//! `mixrl._mixrl`: the compiled half of the Python package. Thin: argument conversion
+//! and one call into the `mixrl` library each (`mixrl::marl`, `mixrl::cli`); the
+//! PettingZoo and Gymnasium classes are Python (`mixrl/__init__.py`).
+
+#![forbid(unsafe_code)]
+
+use std::path::PathBuf;
+
+use mixrl::experiment::RunRequest;
+use mixrl::marl::planner::{team_proficiency, TeamScoreRequest};
+use mixrl::marl::{outcome_name, EnvTemplate, MultiEnv, VecEnv as RustVecEnv};
+use mixrl::proficiency::ModelKind;
+use mixrl::rl::{CriminalKind, Preset, PriorKind};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+create_exception!(
+    _mixrl,
+    MixrlError,
+    PyValueError,
+    "A request mixrl refuses: the same one-line message the command line prints."
+);
+
+fn err(e: impl std::fmt::Display) -> PyErr {
+    MixrlError::new_err(e.to_string())
+}
+
+/// The environment's options, as the Python keywords give them.
+#[allow(clippy::too_many_arguments)]
+fn template(
+    map: String,
+    fleet: String,
+    team: Option<Vec<String>>,
+    criminal: &str,
+    preset: &str,
+    config: Option<PathBuf>,
+    proficiency: bool,
+    prior: &str,
+    area: Option<String>,
+    data_dir: Option<PathBuf>,
+    run: Option<PathBuf>,
+    action_repeat: Option<u32>,
+) -> PyResult<EnvTemplate> {
+    let t = match run {
+        Some(dir) => EnvTemplate::from_run(&dir).map_err(err)?,
+        None => request_template(
+            map,
+            fleet,
+            team,
+            criminal,
+            preset,
+            config,
+            proficiency,
+            prior,
+            area,
+            data_dir,
+        )?,
+    };
+    match action_repeat {
+        Some(k) => t.with_action_repeat(k).map_err(err),
+        None => Ok(t),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn request_template(
+    map: String,
+    fleet: String,
+    team: Option<Vec<String>>,
+    criminal: &str,
+    preset: &str,
+    config: Option<PathBuf>,
+    proficiency: bool,
+    prior: &str,
+    area: Option<String>,
+    data_dir: Option<PathBuf>,
+) -> PyResult<EnvTemplate> {
+    let criminal = match criminal {
+        "scripted" => CriminalKind::Scripted,
+        "agent" | "learned" => CriminalKind::Learned,
+        other => {
+            return Err(err(format!(
+                "criminal: '{other}' is not one of 'scripted', 'agent'"
+            )))
+        }
+    };
+    let preset = match preset {
+        "tuned" => Preset::Tuned,
+        "paper" => Preset::Paper,
+        other => {
+            return Err(err(format!(
+                "preset: '{other}' is not one of 'tuned', 'paper'"
+            )))
+        }
+    };
+    let prior = match prior {
+        "none" => PriorKind::None,
+        "optimizer" => PriorKind::Optimizer,
+        other => {
+            return Err(err(format!(
+                "prior: '{other}' is not one of 'none', 'optimizer'"
+            )))
+        }
+    };
+    let r = RunRequest {
+        data_dir,
+        map,
+        fleet,
+        team: team.unwrap_or_default(),
+        area,
+        episodes: 1,
+        seed: 0,
+        proficiency,
+        prior,
+        criminal,
+        config,
+        preset,
+        checkpoint_every: 1,
+        keep_replay: false,
+    };
+    EnvTemplate::from_request(&r).map_err(err)
+}
+
+/// A float32 array of exactly `want` values, C-contiguous or not.
+fn actions_of(a: &PyReadonlyArrayDyn<'_, f32>, shape: &[usize]) -> PyResult<Vec<f32>> {
+    if a.shape() != shape {
+        return Err(err(format!(
+            "actions: shape {:?}, expected {:?}",
+            a.shape(),
+            shape
+        )));
+    }
+    Ok(a.as_array().iter().copied().collect())
+}
+
+/// One world (`mixrl.parallel_env` wraps it).
+#[pyclass(module = "mixrl._mixrl")]
+struct Env {
+    template: EnvTemplate,
+    world: MultiEnv,
+}
+
+#[pymethods]
+impl Env {
+    #[new]
+    #[pyo3(signature = (map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat, seed, record))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        map: String,
+        fleet: String,
+        team: Option<Vec<String>>,
+        criminal: &str,
+        preset: &str,
+        config: Option<PathBuf>,
+        proficiency: bool,
+        prior: &str,
+        area: Option<String>,
+        data_dir: Option<PathBuf>,
+        run: Option<PathBuf>,
+        action_repeat: Option<u32>,
+        seed: u64,
+        record: bool,
+    ) -> PyResult<Self> {
+        let template = template(
+            map,
+            fleet,
+            team,
+            criminal,
+            preset,
+            config,
+            proficiency,
+            prior,
+            area,
+            data_dir,
+            run,
+            action_repeat,
+        )?;
+        let mut world = template.make(seed);
+        world.set_recording(record);
+        world.reset(seed);
+        Ok(Self { template, world })
+    }
+
+    /// Agent ids in action order.
+    fn agents(&self) -> Vec<String> {
+        self.template.agents().to_vec()
+    }
+
+    /// Their robot type names.
+    fn robot_types(&self) -> Vec<String> {
+        self.template.robot_types().to_vec()
+    }
+
+    #[getter]
+    fn obs_len(&self) -> usize {
+        self.template.obs_len()
+    }
+
+    #[getter]
+    fn state_len(&self) -> usize {
+        self.template.state_len()
+    }
+
+    #[getter]
+    fn max_control_steps(&self) -> u32 {
+        self.template.max_control_steps()
+    }
+
+    #[getter]
+    fn action_repeat(&self) -> u32 {
+        self.template.action_repeat()
+    }
+
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.world.seed()
+    }
+
+    #[getter]
+    fn map_name(&self) -> String {
+        self.template.config().run.map.clone()
+    }
+
+    /// The environment's run configuration as `config.toml` would hold it.
+    fn config_toml(&self) -> String {
+        self.template.config().to_toml()
+    }
+
+    /// Start episode `seed`; the agents' observations (agents × obs_len, float32).
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyAny>> {
+        self.world.reset(seed);
+        self.obs(py)
+    }
+
+    /// The agents' observations now.
+    fn obs<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (n, l) = (self.template.n_agents(), self.template.obs_len());
+        let mut v = vec![0f32; n * l];
+        self.world.observe(&mut v);
+        Ok(PyArray1::from_vec(py, v).reshape([n, l])?.into_any())
+    }
+
+    /// Every agent's observation, the criminal's last, concatenated (float32).
+    fn state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        let mut v = vec![0f32; self.template.state_len()];
+        self.world.state(&mut v);
+        PyArray1::from_vec(py, v)
+    }
+
+    /// One control step with `actions` (agents × 2 float32): (obs, rewards, parts,
+    /// terminated, truncated, outcome, engaged).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArrayDyn<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyAny>,
+        Vec<f64>,
+        Vec<[f64; 3]>,
+        bool,
+        bool,
+        &'static str,
+        Vec<String>,
+    )> {
+        let a = actions_of(&actions, &[self.template.n_agents(), 2])?;
+        let s = self.world.step(&a).map_err(err)?;
+        Ok((
+            self.obs(py)?,
+            s.rewards,
+            s.parts,
+            s.terminated,
+            s.truncated,
+            outcome_name(self.world.status()),
+            self.world.engaged(),
+        ))
+    }
+
+    /// The map, trails and agents as an RGB array (height × width × 3, uint8).
+    fn render<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (buf, w, h) = self.world.render_rgb().map_err(err)?;
+        Ok(PyArray1::from_vec(py, buf)
+            .reshape([h as usize, w as usize, 3])?
+            .into_any())
+    }
+
+    /// Simulator time of the episode, seconds.
+    #[getter]
+    fn time_s(&self) -> f64 {
+        self.world.time_s()
+    }
+
+    /// Control steps taken in this episode.
+    #[getter]
+    fn control_steps(&self) -> u32 {
+        self.world.control_steps()
+    }
+}
+
+/// Many worlds stepped in parallel with the GIL released (`mixrl.VecEnv` wraps it).
+#[pyclass(module = "mixrl._mixrl")]
+struct VecEnv {
+    inner: RustVecEnv,
+}
+
+type VecOut<'py> = (
+    Bound<'py, PyAny>,
+    Bound<'py, PyAny>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyDict>,
+);
+
+#[pymethods]
+impl VecEnv {
+    #[new]
+    #[pyo3(signature = (num_envs, map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat, seed, threads))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        num_envs: usize,
+        map: String,
+        fleet: String,
+        team: Option<Vec<String>>,
+        criminal: &str,
+        preset: &str,
+        config: Option<PathBuf>,
+        proficiency: bool,
+        prior: &str,
+        area: Option<String>,
+        data_dir: Option<PathBuf>,
+        run: Option<PathBuf>,
+        action_repeat: Option<u32>,
+        seed: u64,
+        threads: usize,
+    ) -> PyResult<Self> {
+        let t = template(
+            map,
+            fleet,
+            team,
+            criminal,
+            preset,
+            config,
+            proficiency,
+            prior,
+            area,
+            data_dir,
+            run,
+            action_repeat,
+        )?;
+        let inner = py
+            .detach(|| RustVecEnv::new(&t, num_envs, seed, threads))
+            .map_err(err)?;
+        Ok(Self { inner })
+    }
+
+    fn agents(&self) -> Vec<String> {
+        self.inner.template().agents().to_vec()
+    }
+
+    fn robot_types(&self) -> Vec<String> {
+        self.inner.template().robot_types().to_vec()
+    }
+
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.len()
+    }
+
+    #[getter]
+    fn threads(&self) -> usize {
+        self.inner.threads()
+    }
+
+    #[getter]
+    fn obs_len(&self) -> usize {
+        self.inner.template().obs_len()
+    }
+
+    /// Restart every world on episode 0 of stream `seed`: observations (worlds × agents ×
+    /// obs_len).
+    fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyAny>> {
+        let inner = &mut self.inner;
+        py.detach(|| inner.reset(seed));
+        self.obs(py)
+    }
+
+    fn obs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let (n, a, l) = self.dims();
+        Ok(PyArray1::from_slice(py, &self.inner.last().obs)
+            .reshape([n, a, l])?
+            .into_any())
+    }
+
+    /// Step every world (actions: worlds × agents × 2 float32): (obs, rewards,
+    /// terminated, truncated, infos) with infos' `final_obs`, `_final_obs`, `outcome`,
+    /// `episode_length`, `episode_seed` arrays.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArrayDyn<'py, f32>,
+    ) -> PyResult<VecOut<'py>> {
+        let (n, a, l) = self.dims();
+        let act = actions_of(&actions, &[n, a, 2])?;
+        let inner = &mut self.inner;
+        py.detach(|| inner.step(&act).map(|_| ())).map_err(err)?;
+        let out = self.inner.last();
+        let ended: Vec<bool> = out
+            .terminated
+            .iter()
+            .zip(&out.truncated)
+            .map(|(a, b)| *a || *b)
+            .collect();
+        let infos = PyDict::new(py);
+        infos.set_item(
+            "final_obs",
+            PyArray1::from_slice(py, &out.final_obs).reshape([n, a, l])?,
+        )?;
+        infos.set_item("_final_obs", PyArray1::from_vec(py, ended))?;
+        infos.set_item("outcome", PyArray1::from_slice(py, &out.outcome))?;
+        infos.set_item(
+            "episode_length",
+            PyArray1::from_slice(py, &out.episode_length),
+        )?;
+        infos.set_item("episode_seed", PyArray1::from_slice(py, &out.episode_seed))?;
+        Ok((
+            self.obs(py)?,
+            PyArray1::from_slice(py, &out.rewards)
+                .reshape([n, a])?
+                .into_any(),
+            PyArray1::from_slice(py, &out.terminated),
+            PyArray1::from_slice(py, &out.truncated),
+            infos,
+        ))
+    }
+}
+
+impl VecEnv {
+    fn dims(&self) -> (usize, usize, usize) {
+        let t = self.inner.template();
+        (self.inner.len(), t.n_agents(), t.obs_len())
+    }
+}
+
+/// Run a `mixrl` command line (without the program name) in this process; returns
+/// (found, text written to --out).
+#[pyfunction]
+fn cli_output(py: Python<'_>, args: Vec<String>) -> PyResult<(bool, String)> {
+    let c = py.detach(|| mixrl::cli::run_captured(&args)).map_err(err)?;
+    Ok((c.found, c.text))
+}
+
+/// One team's f_p per area: a list of dicts.
+#[pyfunction]
+#[pyo3(signature = (map, robots, fleet, area, xi, model, table, data_dir, config))]
+#[allow(clippy::too_many_arguments)]
+fn proficiency<'py>(
+    py: Python<'py>,
+    map: String,
+    robots: Vec<String>,
+    fleet: String,
+    area: Option<String>,
+    xi: Option<f64>,
+    model: &str,
+    table: Option<PathBuf>,
+    data_dir: Option<PathBuf>,
+    config: Option<PathBuf>,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let model = ModelKind::from_name(model).ok_or_else(|| {
+        err(format!(
+            "model: '{model}' is not one of 'v1', 'calibrated', 'fitted'"
+        ))
+    })?;
+    let r = TeamScoreRequest {
+        data_dir,
+        config,
+        map,
+        fleet,
+        robots,
+        area,
+        xi,
+        model,
+        table,
+    };
+    let rows = team_proficiency(&r).map_err(err)?;
+    rows.into_iter()
+        .map(|s| {
+            let d = PyDict::new(py);
+            d.set_item("map", s.map)?;
+            d.set_item("area", s.area)?;
+            d.set_item("size", s.size)?;
+            d.set_item("robots", s.robots.join("+"))?;
+            d.set_item("types", s.types.join("+"))?;
+            d.set_item("f_p", s.f_p)?;
+            d.set_item("proficient", s.proficient)?;
+            Ok(d)
+        })
+        .collect()
+}
+
+/// The seed of episode `k` of stream `seed` (SplitMix64), as the CLI's batches use.
+#[pyfunction]
+fn episode_seed(seed: u64, k: u64) -> u64 {
+    EnvTemplate::episode_seed(seed, k)
+}
+
+#[pymodule]
+fn _mixrl(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Env>()?;
+    m.add_class::<VecEnv>()?;
+    m.add_function(wrap_pyfunction!(cli_output, m)?)?;
+    m.add_function(wrap_pyfunction!(proficiency, m)?)?;
+    m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
+    m.add("MixrlError", m.py().get_type::<MixrlError>())?;
+    Ok(())
+}

@@ -1,0 +1,241 @@
+"""The Python package against the Rust library and the `mixrl` command line."""
+
+import csv
+import io
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+import mixrl
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def mixrl_bin():
+    b = os.environ.get("MIXRL_BIN") or REPO / "target" / "release" / "mixrl"
+    assert Path(b).is_file(), f"build the CLI first (cargo build --release): {b}"
+    return str(b)
+
+
+def cli(*args, check=True):
+    return subprocess.run([mixrl_bin(), *args], capture_output=True, text=True, check=check)
+
+
+@pytest.mark.parametrize("criminal", ["scripted", "agent"])
+def test_parallel_api(criminal):
+    env = mixrl.parallel_env(map="risman_plaza", criminal=criminal, seed=3)
+    parallel_api_test(env, num_cycles=300)
+    want = ["police1", "police2", "police3", "police4"] + (["criminal"] if criminal == "agent" else [])
+    assert env.possible_agents == want
+
+
+def test_seed():
+    parallel_seed_test(lambda: mixrl.parallel_env(map="library", seed=5), num_cycles=200)
+
+
+def test_reset_without_seed_follows_the_stream():
+    env = mixrl.parallel_env(seed=11)
+    a, _ = env.reset()
+    b, _ = env.reset()
+    again = mixrl.parallel_env(seed=0)
+    a2, info = again.reset(seed=mixrl.episode_seed(11, 0))
+    assert info["police1"]["seed"] == mixrl.episode_seed(11, 0)
+    assert all(np.array_equal(a[k], a2[k]) for k in a)
+    assert not all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_state_is_every_observation_with_the_criminal_last():
+    env = mixrl.parallel_env(criminal="scripted", seed=2)
+    obs, _ = env.reset(seed=4)
+    s = env.state()
+    n = env._env.obs_len
+    assert s.shape == env.state_space.shape == (5 * n,)
+    assert env.state_space.contains(s)
+    for i, a in enumerate(env.possible_agents):
+        assert np.array_equal(s[i * n : (i + 1) * n], obs[a])
+    # The criminal's part is its own observation: its absolute position differs from
+    # every police robot's.
+    assert not np.array_equal(s[4 * n : 4 * n + 2], obs["police1"][:2])
+
+
+def test_infos_carry_reward_parts_outcome_and_engagement():
+    env = mixrl.parallel_env(seed=1, preset="paper")
+    env.reset(seed=8)
+    total = {a: 0.0 for a in env.possible_agents}
+    while env.agents:
+        _, rew, term, trunc, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+        for a, r in rew.items():
+            parts = infos[a]["reward_parts"]
+            assert r == pytest.approx(sum(parts.values()), abs=1e-9)
+            total[a] += r
+    out = infos["police1"]["outcome"]
+    assert out in ("captured", "site_reached", "truncated")
+    # Police that stand still do not capture: the criminal gets to a site.
+    assert out == "site_reached" and infos["police1"]["engaged"] == []
+    assert all(t < -5 for t in total.values()), total
+
+
+def record_episode(tmp_path, criminal):
+    run = tmp_path / f"run-{criminal}"
+    cli("train", "--episodes", "2", "--seed", "3", "--criminal", criminal, "--out", str(run))
+    rec = tmp_path / f"rec-{criminal}.json"
+    cli("simulate", "--policy", str(run), "--episodes", "1", "--seed", "9", "--record", str(rec))
+    return run, json.loads(rec.read_text())
+
+
+@pytest.mark.parametrize("criminal", ["scripted", "learned"])
+def test_same_seed_and_actions_give_the_clis_episode_bit_for_bit(tmp_path, criminal):
+    run, rec = record_episode(tmp_path, criminal)
+    c = rec["controls"]
+    env = mixrl.parallel_env(run=run)
+    assert env.possible_agents == c["agents"]
+    assert len(c["agents"]) == (5 if criminal == "learned" else 4)
+    obs, _ = env.reset(seed=rec["seed"])
+    n = len(env.possible_agents)
+
+    def same(o, row):
+        want = np.asarray(row, dtype=np.float64).astype(np.float32).reshape(n, -1)
+        got = np.stack([o[a] for a in env.possible_agents])
+        assert got.tobytes() == want.tobytes()
+
+    same(obs, c["observations"][0])
+    for t, act in enumerate(c["actions"]):
+        a = np.asarray(act, dtype=np.float64).astype(np.float32).reshape(n, 2)
+        obs, rew, term, trunc, infos = env.step({k: a[i] for i, k in enumerate(env.possible_agents)})
+        same(obs, c["observations"][t + 1])
+        assert [rew[k] for k in env.possible_agents] == c["rewards"][t]
+    assert not env.agents, "the episode ends where the record ends"
+    assert infos[env.possible_agents[0]]["outcome"] == rec["outcome"]
+    assert env._env.control_steps * c["action_repeat"] >= len(rec["positions"]) - 1
+
+
+def test_vec_env_matches_single_worlds_and_any_thread_count():
+    kw = dict(map="risman_plaza", seed=21, action_repeat=5)
+    v1 = mixrl.VecEnv(6, threads=1, **kw)
+    v2 = mixrl.VecEnv(6, threads=2, **kw)
+    o1, _ = v1.reset()
+    o2, _ = v2.reset()
+    assert o1.shape == (6, 4, v1.obs_len) and o1.dtype == np.float32
+    world = mixrl.parallel_env(map="risman_plaza", seed=0, action_repeat=5)
+    wobs, _ = world.reset(seed=mixrl.episode_seed(mixrl.episode_seed(21, 3), 0))
+    assert np.array_equal(np.stack([wobs[a] for a in world.possible_agents]), o1[3])
+    rng = np.random.default_rng(0)
+    ended = 0
+    world_alive = True
+    for _ in range(400):
+        act = rng.uniform(-1, 1, (6, 4, 2)).astype(np.float32)
+        a = v1.step(act)
+        b = v2.step(act)
+        for x, y in zip(a[:4], b[:4]):
+            assert np.array_equal(x, y)
+        assert all(np.array_equal(a[4][k], b[4][k]) for k in a[4])
+        if world_alive:
+            wo, wr, wt, wtr, _ = world.step({k: act[3, i] for i, k in enumerate(world.possible_agents)})
+            last = np.stack([wo[k] for k in world.possible_agents])
+            assert np.allclose([wr[k] for k in world.possible_agents], a[1][3], rtol=1e-6)
+            if wt["police1"] or wtr["police1"]:
+                world_alive = False
+                assert a[4]["_final_obs"][3]
+                assert np.array_equal(a[4]["final_obs"][3], last)
+                assert a[4]["episode_seed"][3] == mixrl.episode_seed(mixrl.episode_seed(21, 3), 0)
+            else:
+                assert np.array_equal(a[0][3], last)
+        done = a[2] | a[3]
+        assert np.array_equal(done, a[4]["_final_obs"])
+        assert np.all(a[4]["final_obs"][~done] == 0)
+        ended += int(done.sum())
+    assert not world_alive and ended >= 6
+
+
+def test_render_draws_the_map_and_the_agents():
+    env = mixrl.parallel_env(seed=0, render_mode="rgb_array")
+    env.reset(seed=2)
+    first = env.render()
+    for _ in range(10):
+        env.step({a: np.array([1.0, 0.0], np.float32) for a in env.agents})
+    later = env.render()
+    assert first.shape == later.shape and first.shape[2] == 3 and first.dtype == np.uint8
+    assert len(np.unique(first.reshape(-1, 3), axis=0)) > 5
+    assert not np.array_equal(first, later)
+
+
+def test_bad_arguments_raise_clear_errors():
+    with pytest.raises(mixrl.MixrlError, match="unknown map 'atlantis'"):
+        mixrl.parallel_env(map="atlantis")
+    with pytest.raises(mixrl.MixrlError, match="criminal: 'robot'"):
+        mixrl.parallel_env(criminal="robot")
+    with pytest.raises(mixrl.MixrlError, match="has no robot 'police9'"):
+        mixrl.parallel_env(team=["police1", "police9"])
+    env = mixrl.parallel_env(seed=1)
+    env.reset(seed=1)
+    good = {a: np.zeros(2, np.float32) for a in env.agents}
+    with pytest.raises(mixrl.MixrlError, match="agent 'police2': shape \\(3,\\)"):
+        env.step({**good, "police2": np.zeros(3)})
+    with pytest.raises(mixrl.MixrlError, match="no action for agent 'police4'"):
+        env.step({k: v for k, v in good.items() if k != "police4"})
+    with pytest.raises(mixrl.MixrlError, match="'thief' is not one of"):
+        env.step({**good, "thief": np.zeros(2)})
+    with pytest.raises(mixrl.MixrlError, match="agent 'police3' component 1: NaN is not a finite number"):
+        env.step({**good, "police3": np.array([0.0, np.nan])})
+    while env.agents:
+        env.step(good)
+    with pytest.raises(mixrl.MixrlError, match="the episode has ended"):
+        env.step(good)
+    v = mixrl.VecEnv(3, seed=0)
+    with pytest.raises(mixrl.MixrlError, match="shape \\[3, 4\\], expected \\[3, 4, 2\\]"):
+        v.step(np.zeros((3, 4)))
+    bad = np.zeros((3, 4, 2), np.float32)
+    bad[2, 1, 0] = np.inf
+    with pytest.raises(mixrl.MixrlError, match="world 2, agent 'police2' component 0: inf"):
+        v.step(bad)
+    with pytest.raises(mixrl.MixrlError, match="num_envs"):
+        mixrl.VecEnv(0)
+    with pytest.raises(mixrl.MixrlError, match="action_repeat: 0"):
+        mixrl.parallel_env(action_repeat=0)
+
+
+def csv_rows(text):
+    return mixrl._rows(text)
+
+
+def test_teams_and_plan_return_the_clis_rows():
+    got = mixrl.teams(map="library", size=(2, 3), top=4)
+    want = csv_rows(cli("teams", "--map", "library", "--size", "2..3", "--top", "4", "--format", "csv").stdout)
+    assert got == want and len(got) == 4
+    assert got[0]["rank"] == 1 and isinstance(got[0]["f_p"], float) and got[0]["proficient"] is True
+    got = mixrl.teams(map="student_center", explain=True, top=2)
+    want = csv_rows(cli("teams", "--map", "student_center", "--explain", "--top", "2", "--format", "csv").stdout)
+    assert got == want and "terrain" in got[0]
+    got = mixrl.plan(map="campus", fleet="campus")
+    want = csv_rows(cli("plan", "--map", "campus", "--fleet", "campus", "--format", "csv").stdout)
+    assert got == want and len(got) >= 2
+
+
+def test_proficiency_is_the_f_p_teams_lists():
+    for row in mixrl.teams(map="risman_plaza", size=(2, 4), top=6):
+        p = mixrl.proficiency("risman_plaza", row["robots"], area=row["area"])
+        assert len(p) == 1
+        assert p[0]["robots"] == row["robots"] and p[0]["types"] == row["types"]
+        assert p[0]["f_p"] == pytest.approx(row["f_p"], rel=1e-13)
+        assert p[0]["proficient"] == row["proficient"]
+    fitted = mixrl.proficiency("library", ["police2", "police1"], model="fitted")
+    v1 = mixrl.proficiency("library", ["police1", "police2"])
+    assert fitted[0]["robots"] == "police1+police2" and fitted[0]["f_p"] != v1[0]["f_p"]
+
+
+def test_planner_errors_carry_the_clis_message():
+    r = cli("teams", "--map", "library", "--xi", "2", check=False)
+    assert r.returncode == 2
+    line = r.stderr.strip().splitlines()[-1].removeprefix("mixrl: error: ")
+    with pytest.raises(mixrl.MixrlError) as e:
+        mixrl.teams(map="library", xi=2)
+    assert str(e.value) == line
+    with pytest.raises(mixrl.MixrlError, match="unknown map"):
+        mixrl.plan(map="nowhere")
+    with pytest.raises(mixrl.MixrlError, match="xi: 1.5 is outside"):
+        mixrl.proficiency("library", "police1", xi=1.5)

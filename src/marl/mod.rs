@@ -1,0 +1,369 @@
+//! The training environment for front ends (the Python package, `python/`): a run's
+//! pursuit episodes by names, stepped with flat `f32` buffers, one world ([`MultiEnv`])
+//! or many in parallel ([`VecEnv`]), with the planner's answers as records
+//! ([`planner`]).
+//!
+//! A world is exactly the environment `mixrl train` learns in ([`crate::rl::TrainEnv`]
+//! built from the same [`RunConfig`]): same observations, rewards, action meaning and
+//! control period, so the same seed and actions give the same episode, bit for bit, as
+//! `mixrl simulate --policy RUN --record` (tested from Python against such a record).
+//! Agents are the police robots (fleet ids, in team order) and, when the criminal learns,
+//! `criminal` last; a scripted criminal acts inside the world.
+
+#![forbid(unsafe_code)]
+
+pub mod planner;
+mod vec;
+
+use std::path::Path;
+use std::sync::Arc;
+
+pub use vec::{VecEnv, VecStep};
+
+use crate::analysis::map_rgb;
+use crate::error::{Error, Result};
+use crate::experiment::{run_config, RunRequest};
+use crate::rl::{CriminalKind, RunConfig, RunSetup, TrainEnv};
+use crate::sim::{episode_seed, Status};
+
+/// Name of the criminal agent.
+pub const CRIMINAL: &str = "criminal";
+
+/// The name of an episode's status in outputs: `running`, `captured`, `site_reached`,
+/// `truncated`.
+pub fn outcome_name(s: Status) -> &'static str {
+    match s {
+        Status::Running => "running",
+        Status::Captured => "captured",
+        Status::SiteReached => "site_reached",
+        Status::Truncated => "truncated",
+    }
+}
+
+struct Shared {
+    config: RunConfig,
+    setup: RunSetup,
+    /// Every agent's id: police, then the criminal.
+    ids: Vec<String>,
+    /// Every agent's robot type name.
+    robots: Vec<String>,
+    learned_criminal: bool,
+}
+
+/// What every world of one environment shares: the run configuration it stands for,
+/// the arena and the team. Cheap to clone.
+#[derive(Clone)]
+pub struct EnvTemplate {
+    shared: Arc<Shared>,
+}
+
+impl EnvTemplate {
+    /// The environment `mixrl train` would build for `r` (its episodes, checkpoint and
+    /// prior fields matter only as they shape the rewards: the prior's weights).
+    pub fn from_request(r: &RunRequest) -> Result<Self> {
+        let prepared = run_config(r)?;
+        let at = r
+            .config
+            .clone()
+            .unwrap_or_else(|| "the environment's options".into());
+        Self::from_config(prepared.config, &at)
+    }
+
+    /// The environment of the run in `dir` (its `config.toml`).
+    pub fn from_run(dir: &Path) -> Result<Self> {
+        let path = dir.join("config.toml");
+        let config = RunConfig::load(&path)?;
+        Self::from_config(config, &path)
+    }
+
+    /// The same environment with `k` simulator steps per control step (1: every
+    /// simulator step is a step of the caller's; the presets use 5).
+    pub fn with_action_repeat(self, k: u32) -> Result<Self> {
+        if !(1..=1000).contains(&k) {
+            return Err(Error::request(format!(
+                "action_repeat: {k} is outside 1..=1000"
+            )));
+        }
+        let mut config = self.shared.config.clone();
+        config.maddpg.action_repeat = k;
+        Self::from_config(config, Path::new("action_repeat"))
+    }
+
+    fn from_config(config: RunConfig, path: &Path) -> Result<Self> {
+        let setup = config.build(path)?;
+        let db = &setup.arena.db;
+        let mut ids = config.run.team.clone();
+        ids.push(CRIMINAL.into());
+        let mut robots: Vec<String> = setup
+            .team
+            .iter()
+            .map(|&t| db.robot(t).name.clone())
+            .collect();
+        robots.push(db.robot(db.target()).name.clone());
+        let learned_criminal = config.run.criminal == CriminalKind::Learned;
+        Ok(Self {
+            shared: Arc::new(Shared {
+                config,
+                setup,
+                ids,
+                robots,
+                learned_criminal,
+            }),
+        })
+    }
+
+    /// The run configuration the worlds follow.
+    pub fn config(&self) -> &RunConfig {
+        &self.shared.config
+    }
+
+    /// The agents a caller acts for, in action order: the police, then `criminal` when
+    /// it learns.
+    pub fn agents(&self) -> &[String] {
+        let s = &self.shared;
+        &s.ids[..self.n_agents()]
+    }
+
+    /// Robot type names of [`EnvTemplate::agents`].
+    pub fn robot_types(&self) -> &[String] {
+        &self.shared.robots[..self.n_agents()]
+    }
+
+    /// Number of agents a caller acts for.
+    pub fn n_agents(&self) -> usize {
+        self.shared.setup.team.len() + usize::from(self.shared.learned_criminal)
+    }
+
+    /// Length of one agent's observation.
+    pub fn obs_len(&self) -> usize {
+        self.shared.setup.obs_len()
+    }
+
+    /// Length of the state (every agent's observation, the criminal's included).
+    pub fn state_len(&self) -> usize {
+        (self.shared.setup.team.len() + 1) * self.obs_len()
+    }
+
+    /// Simulator steps per control step.
+    pub fn action_repeat(&self) -> u32 {
+        self.shared.config.maddpg.action_repeat
+    }
+
+    /// The most control steps an episode can take before it is truncated.
+    pub fn max_control_steps(&self) -> u32 {
+        self.shared
+            .config
+            .sim
+            .max_steps
+            .div_ceil(self.action_repeat())
+    }
+
+    /// The seed of episode `k` of a world whose stream is `seed` (SplitMix64, as every
+    /// batch of episodes): what [`MultiEnv::reset_next`] uses.
+    pub fn episode_seed(seed: u64, k: u64) -> u64 {
+        episode_seed(seed, k)
+    }
+
+    /// A world on its first episode from `seed`.
+    pub fn make(&self, seed: u64) -> MultiEnv {
+        let s = &self.shared;
+        let env = s.setup.env(s.config.maddpg.action_repeat, seed);
+        let n_all = s.ids.len();
+        let mut w = MultiEnv {
+            shared: self.shared.clone(),
+            env,
+            seed,
+            control_steps: 0,
+            actions: vec![[0.0; 2]; n_all],
+            record: false,
+        };
+        w.reset(seed);
+        w
+    }
+}
+
+/// What one control step of a world gives, per agent a caller acts for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// Training reward per agent, summed over the control period.
+    pub rewards: Vec<f64>,
+    /// Each agent's reward by part: objective, R_position, potential shaping.
+    pub parts: Vec<[f64; 3]>,
+    /// Captured or site reached.
+    pub terminated: bool,
+    /// The step limit reached.
+    pub truncated: bool,
+}
+
+/// One world: a training environment at its control period.
+pub struct MultiEnv {
+    shared: Arc<Shared>,
+    env: TrainEnv,
+    seed: u64,
+    control_steps: u32,
+    actions: Vec<[f64; 2]>,
+    record: bool,
+}
+
+impl MultiEnv {
+    /// Start a new episode from `seed`.
+    pub fn reset(&mut self, seed: u64) {
+        self.seed = seed;
+        self.control_steps = 0;
+        self.env.record_trajectories(self.record);
+        self.env.reset(seed);
+    }
+
+    /// Keep every agent's positions from the next reset on, for [`MultiEnv::render_rgb`]
+    /// to draw trails.
+    pub fn set_recording(&mut self, on: bool) {
+        self.record = on;
+    }
+
+    /// The current episode's seed.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Control steps taken in this episode.
+    pub fn control_steps(&self) -> u32 {
+        self.control_steps
+    }
+
+    /// How the episode stands.
+    pub fn status(&self) -> Status {
+        self.env.episode().status()
+    }
+
+    /// Whether the episode has ended (captured, site reached or truncated).
+    pub fn ended(&self) -> bool {
+        self.status() != Status::Running
+    }
+
+    /// Ids of the police within the capture radius at the capture.
+    pub fn engaged(&self) -> Vec<String> {
+        self.env
+            .episode()
+            .engaged()
+            .iter()
+            .map(|&i| self.shared.ids[i].clone())
+            .collect()
+    }
+
+    /// Simulator time in seconds.
+    pub fn time_s(&self) -> f64 {
+        self.env.episode().time_s()
+    }
+
+    fn n_agents(&self) -> usize {
+        self.shared.setup.team.len() + usize::from(self.shared.learned_criminal)
+    }
+
+    /// The observations of the agents a caller acts for, concatenated, into `out`
+    /// (n_agents × obs_len).
+    pub fn observe(&self, out: &mut [f32]) {
+        // TrainEnv::observe fills as many agents as `out` holds, in agent order: the
+        // scripted criminal's observation (last) is not computed.
+        let len = self.shared.setup.obs_len();
+        self.env.observe(&mut out[..self.n_agents() * len]);
+    }
+
+    /// The state for centralised critics: every agent's observation, the criminal's last
+    /// (n_police + 1) × obs_len.
+    pub fn state(&self, out: &mut [f32]) {
+        self.env.observe(out);
+    }
+
+    /// Check `actions` (n_agents × 2, in agent order) before a step: the length, and a
+    /// finite number everywhere (values outside [−1, 1] are clipped, as in training).
+    pub fn check_actions(&self, actions: &[f32]) -> Result<()> {
+        check_actions(&self.shared, actions, None)
+    }
+
+    /// Hold `actions` for one control period (the scripted criminal, when it does not
+    /// learn, acts as in training). Refused after the episode's end.
+    pub fn step(&mut self, actions: &[f32]) -> Result<Step> {
+        if self.ended() {
+            return Err(Error::request(format!(
+                "step: the episode has ended ({}); reset first",
+                outcome_name(self.status())
+            )));
+        }
+        self.check_actions(actions)?;
+        Ok(self.step_unchecked(actions))
+    }
+
+    /// [`MultiEnv::step`] on actions already checked, on a running episode.
+    fn step_unchecked(&mut self, actions: &[f32]) -> Step {
+        let n = self.n_agents();
+        for (a, c) in self.actions.iter_mut().zip(actions.chunks_exact(2)) {
+            *a = [
+                f64::from(c[0].clamp(-1.0, 1.0)),
+                f64::from(c[1].clamp(-1.0, 1.0)),
+            ];
+        }
+        if !self.shared.learned_criminal {
+            let last = self.actions.len() - 1;
+            self.actions[last] = self.env.scripted_criminal_action();
+        }
+        let out = self.env.step(&self.actions);
+        self.control_steps += 1;
+        Step {
+            rewards: out.rewards[..n].to_vec(),
+            parts: out.parts[..n].to_vec(),
+            terminated: out.terminated,
+            truncated: out.truncated,
+        }
+    }
+
+    /// The map with every agent's trail (since the last reset, when recording) and
+    /// position as an RGB picture: bytes row by row, width, height.
+    pub fn render_rgb(&self) -> Result<(Vec<u8>, u32, u32)> {
+        let ep = self.env.episode();
+        let s = &self.shared;
+        let trails: Vec<(String, String, Vec<[f64; 2]>)> = (0..s.ids.len())
+            .map(|k| {
+                let mut pts: Vec<[f64; 2]> = self
+                    .env
+                    .trajectory()
+                    .map(|t| t.iter().map(|p| p[k]).collect())
+                    .unwrap_or_default();
+                if pts.last() != Some(&ep.agents()[k].pos) {
+                    pts.push(ep.agents()[k].pos);
+                }
+                (s.ids[k].clone(), s.robots[k].clone(), pts)
+            })
+            .collect();
+        let title = format!(
+            "{}: seed {}, {:.1} s, {}",
+            s.setup.arena.map.name,
+            self.seed,
+            ep.time_s(),
+            outcome_name(ep.status())
+        );
+        map_rgb(&s.setup.arena.map, &s.setup.arena.db, &trails, &title)
+            .map_err(|e| Error::request(format!("render: {e}")))
+    }
+}
+
+/// Check one world's actions; `world` names it in a batch.
+fn check_actions(s: &Shared, actions: &[f32], world: Option<usize>) -> Result<()> {
+    let n = s.setup.team.len() + usize::from(s.learned_criminal);
+    let at = world.map_or(String::new(), |w| format!("world {w}, "));
+    if actions.len() != n * 2 {
+        return Err(Error::request(format!(
+            "actions: {at}{} values, expected {} ({n} agents x 2)",
+            actions.len(),
+            n * 2
+        )));
+    }
+    if let Some(k) = actions.iter().position(|x| !x.is_finite()) {
+        return Err(Error::request(format!(
+            "actions: {at}agent '{}' component {}: {} is not a finite number",
+            s.ids[k / 2],
+            k % 2,
+            actions[k]
+        )));
+    }
+    Ok(())
+}

@@ -1,0 +1,210 @@
+//! Many worlds stepped in parallel on a rayon pool of their own, with automatic reset.
+
+#![forbid(unsafe_code)]
+
+use rayon::prelude::*;
+
+use super::{check_actions, EnvTemplate, MultiEnv};
+use crate::error::{Error, Result};
+use crate::sim::{episode_seed, Status};
+
+/// What a [`VecEnv`] step writes, world-major (world w's agent i at `w * n_agents + i`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct VecStep {
+    /// Observations after the step: worlds × agents × obs_len; a world that ended holds
+    /// its next episode's first observation.
+    pub obs: Vec<f32>,
+    /// Rewards: worlds × agents.
+    pub rewards: Vec<f32>,
+    /// Per world: captured or site reached in this step.
+    pub terminated: Vec<bool>,
+    /// Per world: the step limit reached in this step.
+    pub truncated: Vec<bool>,
+    /// Per world that ended in this step, its last observation (zeros elsewhere).
+    pub final_obs: Vec<f32>,
+    /// Per world: how its episode ended in this step (0 running, 1 captured, 2 site
+    /// reached, 3 truncated).
+    pub outcome: Vec<u8>,
+    /// Per world: the length in control steps of the episode that ended (0 elsewhere).
+    pub episode_length: Vec<u32>,
+    /// Per world: the seed of the episode that ended (0 elsewhere).
+    pub episode_seed: Vec<u64>,
+}
+
+fn outcome_code(s: Status) -> u8 {
+    match s {
+        Status::Running => 0,
+        Status::Captured => 1,
+        Status::SiteReached => 2,
+        Status::Truncated => 3,
+    }
+}
+
+/// `n` worlds of one environment. World w's k-th episode has seed
+/// `episode_seed(episode_seed(seed, w), k)`: the same for any thread count.
+pub struct VecEnv {
+    template: EnvTemplate,
+    worlds: Vec<MultiEnv>,
+    episodes: Vec<u64>,
+    seed: u64,
+    pool: rayon::ThreadPool,
+    out: VecStep,
+}
+
+impl VecEnv {
+    /// `n` worlds (1 ..= 65,536) stepped on `threads` threads (0: one per core).
+    pub fn new(template: &EnvTemplate, n: usize, seed: u64, threads: usize) -> Result<Self> {
+        if !(1..=65_536).contains(&n) {
+            return Err(Error::request(format!(
+                "num_envs: {n} is outside 1..=65536"
+            )));
+        }
+        if threads > 1024 {
+            return Err(Error::request(format!(
+                "threads: {threads} is above the limit 1024"
+            )));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| Error::request(format!("threads: {e}")))?;
+        let worlds = (0..n)
+            .map(|w| template.make(world_seed(seed, w, 0)))
+            .collect();
+        let (a, l) = (template.n_agents(), template.obs_len());
+        let out = VecStep {
+            obs: vec![0.0; n * a * l],
+            rewards: vec![0.0; n * a],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            final_obs: vec![0.0; n * a * l],
+            outcome: vec![0; n],
+            episode_length: vec![0; n],
+            episode_seed: vec![0; n],
+        };
+        let mut v = Self {
+            template: template.clone(),
+            worlds,
+            episodes: vec![0; n],
+            seed,
+            pool,
+            out,
+        };
+        v.reset(seed);
+        Ok(v)
+    }
+
+    /// The environment every world follows.
+    pub fn template(&self) -> &EnvTemplate {
+        &self.template
+    }
+
+    /// Number of worlds.
+    pub fn len(&self) -> usize {
+        self.worlds.len()
+    }
+
+    /// Always false: a batch has at least one world.
+    pub fn is_empty(&self) -> bool {
+        self.worlds.is_empty()
+    }
+
+    /// Threads of the pool.
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    /// Restart every world on episode 0 of stream `seed`; the first observations are in
+    /// [`VecEnv::last`]`.obs`.
+    pub fn reset(&mut self, seed: u64) {
+        self.seed = seed;
+        let len = self.template.n_agents() * self.template.obs_len();
+        let worlds = &mut self.worlds;
+        let obs = &mut self.out.obs;
+        self.pool.install(|| {
+            worlds
+                .par_iter_mut()
+                .zip(obs.par_chunks_mut(len))
+                .enumerate()
+                .for_each(|(w, (world, o))| {
+                    world.reset(world_seed(seed, w, 0));
+                    world.observe(o);
+                });
+        });
+        self.episodes.fill(0);
+        self.out.final_obs.fill(0.0);
+        self.out.rewards.fill(0.0);
+        self.out.terminated.fill(false);
+        self.out.truncated.fill(false);
+        self.out.outcome.fill(0);
+        self.out.episode_length.fill(0);
+        self.out.episode_seed.fill(0);
+    }
+
+    /// What the last step (or reset) wrote.
+    pub fn last(&self) -> &VecStep {
+        &self.out
+    }
+
+    /// Step every world with `actions` (worlds × agents × 2), all checked before any
+    /// world moves; a world whose episode ends starts its next one at once.
+    pub fn step(&mut self, actions: &[f32]) -> Result<&VecStep> {
+        let (a, l) = (self.template.n_agents(), self.template.obs_len());
+        let n = self.worlds.len();
+        if actions.len() != n * a * 2 {
+            return Err(Error::request(format!(
+                "actions: {} values, expected {} ({n} worlds x {a} agents x 2)",
+                actions.len(),
+                n * a * 2
+            )));
+        }
+        for (w, chunk) in actions.chunks_exact(a * 2).enumerate() {
+            check_actions(&self.template.shared, chunk, Some(w))?;
+        }
+        let seed = self.seed;
+        let out = &mut self.out;
+        let worlds = &mut self.worlds;
+        let episodes = &mut self.episodes;
+        self.pool.install(|| {
+            worlds
+                .par_iter_mut()
+                .zip(episodes.par_iter_mut())
+                .zip(actions.par_chunks(a * 2))
+                .zip(out.obs.par_chunks_mut(a * l))
+                .zip(out.final_obs.par_chunks_mut(a * l))
+                .zip(out.rewards.par_chunks_mut(a))
+                .zip(out.terminated.par_iter_mut())
+                .zip(out.truncated.par_iter_mut())
+                .zip(out.outcome.par_iter_mut())
+                .zip(out.episode_length.par_iter_mut())
+                .zip(out.episode_seed.par_iter_mut())
+                .enumerate()
+                .for_each(
+                    |(w, ((((((((((world, k), act), o), fin), r), te), tr), oc), len), sd))| {
+                        let s = world.step_unchecked(act);
+                        for (x, y) in r.iter_mut().zip(&s.rewards) {
+                            *x = *y as f32;
+                        }
+                        (*te, *tr) = (s.terminated, s.truncated);
+                        *oc = outcome_code(world.status());
+                        if s.terminated || s.truncated {
+                            world.observe(fin);
+                            (*len, *sd) = (world.control_steps(), world.seed());
+                            *k += 1;
+                            world.reset(world_seed(seed, w, *k));
+                        } else {
+                            fin.fill(0.0);
+                            (*len, *sd) = (0, 0);
+                        }
+                        world.observe(o);
+                    },
+                );
+        });
+        Ok(&self.out)
+    }
+}
+
+/// The seed of world `w`'s episode `k` in stream `seed`.
+pub fn world_seed(seed: u64, w: usize, k: u64) -> u64 {
+    episode_seed(episode_seed(seed, w as u64), k)
+}

@@ -1,0 +1,110 @@
+//! Which scoring model a request asked for (v1, calibrated, fitted), loaded and checked.
+
+#![forbid(unsafe_code)]
+
+use std::path::Path;
+use std::sync::Arc;
+
+use super::{all_compositions, composition_label, CalibratedTable, FittedParams, Scorer};
+use crate::db::{DataDir, Database};
+use crate::error::{Error, Result};
+
+/// A proficiency model by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ModelKind {
+    /// The analytic model v1 (docs/model.md).
+    #[default]
+    V1,
+    /// f_eta replaced by scripted capture rates measured on uniform arenas.
+    Calibrated,
+    /// Model v1 with its free parameters fitted to simulator outcomes.
+    Fitted,
+}
+
+impl ModelKind {
+    /// The name used on the command line (`v1`, `calibrated`, `fitted`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::V1 => "v1",
+            ModelKind::Calibrated => "calibrated",
+            ModelKind::Fitted => "fitted",
+        }
+    }
+
+    /// The model of `name`, if it is one.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [ModelKind::V1, ModelKind::Calibrated, ModelKind::Fitted]
+            .into_iter()
+            .find(|k| k.name() == name)
+    }
+}
+
+/// The scoring model a request asked for, loaded and checked.
+#[derive(Debug, Clone, Default)]
+pub struct ModelChoice {
+    calibrated: Option<Arc<CalibratedTable>>,
+    fitted: Option<FittedParams>,
+}
+
+impl ModelChoice {
+    /// `scorer` scored with this model (v1 unchanged).
+    pub fn apply(&self, scorer: Scorer) -> Scorer {
+        match (&self.calibrated, self.fitted) {
+            (Some(t), _) => scorer.calibrated(t.clone()),
+            (None, Some(p)) => scorer.fitted(p),
+            (None, None) => scorer,
+        }
+    }
+
+    /// Load the calibrated table or the fitted parameters `kind` asks for (from `table`,
+    /// else the data directory's file), checking a calibrated table covers sizes
+    /// `min_size..=max_size`.
+    pub fn load(
+        kind: ModelKind,
+        table: Option<&Path>,
+        data: &DataDir,
+        db: &Database,
+        min_size: usize,
+        max_size: usize,
+    ) -> Result<Self> {
+        let file = |name: &str| {
+            table.map_or_else(
+                || data.root().join("capabilities").join(name),
+                Path::to_path_buf,
+            )
+        };
+        Ok(match kind {
+            ModelKind::V1 => ModelChoice::default(),
+            ModelKind::Fitted => ModelChoice {
+                calibrated: None,
+                fitted: Some(FittedParams::load(&file("fitted_model.toml"))?),
+            },
+            ModelKind::Calibrated => {
+                let path = file("proficiency_table.csv");
+                let tab = CalibratedTable::load(&path, db)?;
+                for size in min_size..=max_size {
+                    for c in all_compositions(db, size as u32, size as u32)? {
+                        for t in db
+                            .terrain_ids()
+                            .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
+                        {
+                            if tab.rate(t, &c).is_none() {
+                                return Err(Error::request(format!(
+                                    "--model calibrated: {} has no rate for {} on {} (calibrated sizes {:?}; run `mixrl calibrate --sizes {min_size}..{max_size}`)",
+                                    path.display(),
+                                    composition_label(db, &c),
+                                    db.terrain(t).name,
+                                    tab.sizes()
+                                )));
+                            }
+                        }
+                    }
+                }
+                ModelChoice {
+                    calibrated: Some(Arc::new(tab)),
+                    fitted: None,
+                }
+            }
+        })
+    }
+}
