@@ -18,7 +18,7 @@ mod vec;
 use std::path::Path;
 use std::sync::Arc;
 
-pub use vec::{VecEnv, VecStep};
+pub use vec::{world_seed, VecEnv, VecStep};
 
 use crate::analysis::map_rgb;
 use crate::error::{Error, Result};
@@ -366,4 +366,97 @@ fn check_actions(s: &Shared, actions: &[f32], world: Option<usize>) -> Result<()
         )));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rl::{Preset, PriorKind};
+
+    fn request(criminal: CriminalKind) -> RunRequest {
+        RunRequest {
+            data_dir: Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("data")),
+            map: "risman_plaza".into(),
+            fleet: "paper".into(),
+            team: vec!["police1".into(), "police3".into()],
+            area: None,
+            episodes: 1,
+            seed: 0,
+            proficiency: true,
+            prior: PriorKind::None,
+            criminal,
+            config: None,
+            preset: Preset::Tuned,
+            checkpoint_every: 1,
+            keep_replay: false,
+        }
+    }
+
+    #[test]
+    fn a_world_is_the_training_env_and_refuses_bad_actions() {
+        let t = EnvTemplate::from_request(&request(CriminalKind::Scripted)).unwrap();
+        assert_eq!(t.agents(), ["police1", "police3"]);
+        assert_eq!(t.robot_types(), ["firefly", "husky"]);
+        let mut w = t.make(5);
+        let mut env = t.shared.setup.env(t.action_repeat(), 5);
+        let (mut a, mut b) = (vec![0f32; 2 * t.obs_len()], vec![0f32; 2 * t.obs_len()]);
+        for k in 0..30 {
+            let act = [0.3, -0.2 * k as f32 / 30.0, 1.0, 0.5];
+            let s = w.step(&act).unwrap();
+            let mut full = vec![[0.3, f64::from(act[1])], [1.0, 0.5], [0.0; 2]];
+            full[2] = env.scripted_criminal_action();
+            let e = env.step(&full);
+            assert_eq!(s.rewards, e.rewards[..2]);
+            w.observe(&mut a);
+            env.observe(&mut b);
+            assert_eq!(a, b);
+        }
+        let e = w.step(&[0.0, f32::NAN, 0.0, 0.0]).unwrap_err().to_string();
+        assert!(e.contains("agent 'police1' component 1: NaN"), "{e}");
+        let e = w.step(&[0.0; 3]).unwrap_err().to_string();
+        assert!(e.contains("3 values, expected 4"), "{e}");
+        while !w.ended() {
+            w.step(&[0.0; 4]).unwrap();
+        }
+        let e = w.step(&[0.0; 4]).unwrap_err().to_string();
+        assert!(e.contains("the episode has ended"), "{e}");
+    }
+
+    #[test]
+    fn a_batch_is_the_same_at_any_thread_count_and_resets_worlds_that_end() {
+        let t = EnvTemplate::from_request(&request(CriminalKind::Learned))
+            .and_then(|t| t.with_action_repeat(2))
+            .unwrap();
+        assert_eq!(t.agents(), ["police1", "police3", "criminal"]);
+        let mut one = VecEnv::new(&t, 5, 3, 1).unwrap();
+        let mut two = VecEnv::new(&t, 5, 3, 2).unwrap();
+        assert_eq!(one.last().obs, two.last().obs);
+        let mut ended = [0u64; 5];
+        for k in 0..400 {
+            let act: Vec<f32> = (0..30)
+                .map(|i| ((i * 7 + k * 3) % 11) as f32 / 5.0 - 1.0)
+                .collect();
+            let a = one.step(&act).unwrap().clone();
+            assert_eq!(&a, two.step(&act).unwrap());
+            for w in 0..5 {
+                if a.terminated[w] || a.truncated[w] {
+                    assert_eq!(a.episode_seed[w], world_seed(3, w, ended[w]));
+                    ended[w] += 1;
+                    assert!(a.final_obs[w * 3 * t.obs_len()..][..3 * t.obs_len()]
+                        .iter()
+                        .any(|&x| x != 0.0));
+                }
+            }
+        }
+        assert!(
+            ended.iter().all(|&e| e > 0),
+            "criminals that run to a site end episodes"
+        );
+        assert!(VecEnv::new(&t, 0, 0, 1).is_err());
+        let e = one.step(&[0.0; 29]).err().unwrap().to_string();
+        assert!(
+            e.contains("29 values, expected 30 (5 worlds x 3 agents x 2)"),
+            "{e}"
+        );
+    }
 }

@@ -424,3 +424,33 @@ fn the_spread_arena_has_entries_at_many_distances_from_four_sites() {
     );
     assert!(dist.len() >= 6, "{dist:?}");
 }
+
+#[test]
+fn floor_i64_is_floor_then_cast_everywhere() {
+    let mut xs = vec![
+        0.0,
+        -0.0,
+        0.5,
+        -0.5,
+        1.0,
+        -1.0,
+        -1.000_000_1,
+        2.999_999_999,
+        1e18,
+        -1e18,
+        9.3e18,
+        -9.3e18,
+        f64::MAX,
+        f64::MIN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NAN,
+        f64::EPSILON,
+        -f64::EPSILON,
+        f64::MIN_POSITIVE,
+    ];
+    xs.extend((0..2000).map(|i| (f64::from(i) - 1000.0) * 0.137));
+    for x in xs {
+        assert_eq!(super::world::floor_i64(x), x.floor() as i64, "{x}");
+    }
+}

@@ -154,7 +154,7 @@ impl Arena {
         };
         let cs = self.map.cell_size_m;
         let (w, h) = (i64::from(self.map.width), i64::from(self.map.height));
-        let (mut cx, mut cy) = ((from[0] / cs).floor() as i64, (from[1] / cs).floor() as i64);
+        let (mut cx, mut cy) = (floor_i64(from[0] / cs), floor_i64(from[1] / cs));
         let is_blocked =
             |x: i64, y: i64| x < 0 || y < 0 || x >= w || y >= h || blocked[(y * w + x) as usize];
         if is_blocked(cx, cy) {
@@ -205,8 +205,8 @@ impl Arena {
     pub fn cell_at(&self, p: [f64; 2]) -> Cell {
         let cs = self.map.cell_size_m;
         Cell {
-            x: ((p[0] / cs).floor().max(0.0) as u32).min(self.map.width - 1),
-            y: ((p[1] / cs).floor().max(0.0) as u32).min(self.map.height - 1),
+            x: floor_i64(p[0] / cs).clamp(0, i64::from(self.map.width) - 1) as u32,
+            y: floor_i64(p[1] / cs).clamp(0, i64::from(self.map.height) - 1) as u32,
         }
     }
 
@@ -290,6 +290,19 @@ pub struct Episode {
     seen: Vec<Vec<bool>>,
     engaged: Vec<usize>,
     rng: ChaCha8Rng,
+}
+
+/// `x.floor() as i64` for every x (NaN gives 0, out-of-range values saturate) without
+/// the libm call `floor` compiles to on a baseline x86-64 target: the simulator's
+/// sensing walks call it for every ray.
+#[inline]
+pub(super) fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
 }
 
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
