@@ -31,6 +31,14 @@ import mixrl
 VMAS_BEST_CPU = 37_294  # shared/peers/RESULTS.md: VMAS simple_tag, CPU, 2 threads, 4,096 envs
 
 
+def cpu_times():
+    """(busy, steal) seconds of the whole machine from /proc/stat."""
+    with open("/proc/stat") as f:
+        v = [int(x) for x in f.readline().split()[1:9]]
+    hz = os.sysconf("SC_CLK_TCK")
+    return (sum(v) - v[3] - v[4] - v[7]) / hz, v[7] / hz
+
+
 def mpe_env():
     from mpe2 import simple_tag_v4
 
@@ -95,9 +103,11 @@ def main():
     for f in configs.values():  # warm-up
         f()
     runs = {k: [] for k in configs}
+    (busy0, steal0), t0 = cpu_times(), time.perf_counter()
     for _ in range(a.repeats):
         for k, f in configs.items():
             runs[k].append(f())
+    (busy1, steal1), el = cpu_times(), time.perf_counter() - t0
     med = {k: statistics.median(v) for k, v in runs.items()}
     info = {
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -108,7 +118,12 @@ def main():
         "seconds": a.seconds,
         "repeats": a.repeats,
         "loadavg_after": os.getloadavg(),
+        # Cores' worth of time the hypervisor took from this machine while timing:
+        # near 0 on a quiet host; figures from a run with a large value are slow for all.
+        "steal_cores": (steal1 - steal0) / el,
+        "busy_cores": (busy1 - busy0) / el,
     }
+    print(f"steal: {info['steal_cores']:.2f} cores, busy: {info['busy_cores']:.2f} cores over {el:.0f} s")
     print("| config | env-steps/s (median) | min - max | vs MPE | vs VMAS best CPU (37,294) |")
     print("|---|---:|---:|---:|---:|")
     for k, v in runs.items():

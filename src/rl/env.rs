@@ -320,25 +320,22 @@ impl TrainEnv {
             .collect()
     }
 
-    /// The simulator's acceleration commands for velocity actions `actions`.
-    fn velocity_commands(&self, actions: &[[f64; 2]]) -> Vec<[f64; 2]> {
-        actions
-            .iter()
-            .enumerate()
-            .map(|(i, a)| {
-                let ag = &self.episode.agents()[i];
-                let vmax = self.arena.capability_at(ag.robot, ag.pos).v_max;
-                let a = a.map(|x| {
-                    if x.is_finite() {
-                        x.clamp(-1.0, 1.0)
-                    } else {
-                        0.0
-                    }
-                });
-                let n = (a[0] * a[0] + a[1] * a[1]).sqrt().max(1.0);
-                steer(&self.episode, i, [a[0] / n * vmax, a[1] / n * vmax])
-            })
-            .collect()
+    /// The simulator's acceleration commands for velocity actions `actions`, into `out`.
+    fn velocity_commands(&self, actions: &[[f64; 2]], out: &mut Vec<[f64; 2]>) {
+        out.clear();
+        out.extend(actions.iter().enumerate().map(|(i, a)| {
+            let ag = &self.episode.agents()[i];
+            let vmax = self.arena.capability_at(ag.robot, ag.pos).v_max;
+            let a = a.map(|x| {
+                if x.is_finite() {
+                    x.clamp(-1.0, 1.0)
+                } else {
+                    0.0
+                }
+            });
+            let n = (a[0] * a[0] + a[1] * a[1]).sqrt().max(1.0);
+            steer(&self.episode, i, [a[0] / n * vmax, a[1] / n * vmax])
+        }));
     }
 
     /// Hold `actions` for one control period (`action_repeat` simulator steps, fewer if
@@ -349,6 +346,7 @@ impl TrainEnv {
         let mut parts = vec![[0.0; 3]; self.n_agents()];
         let shaped =
             self.learn.objective == Shaping::Potential || self.learn.position == Shaping::Potential;
+        let mut cmd = Vec::new();
         for _ in 0..self.action_repeat {
             if self.episode.status() != Status::Running {
                 break;
@@ -357,7 +355,7 @@ impl TrainEnv {
                 // Acceleration commands go to the simulator as they are (no copy per step).
                 ActionMode::Acceleration => self.episode.step(actions),
                 ActionMode::Velocity => {
-                    let cmd = self.velocity_commands(actions);
+                    self.velocity_commands(actions, &mut cmd);
                     self.episode.step(&cmd)
                 }
             };

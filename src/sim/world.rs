@@ -544,13 +544,12 @@ impl Episode {
         let cfg = &self.arena.config;
         let t = self.target();
         let tpos = self.agents[t].pos;
-        let close: Vec<usize> = (0..t)
-            .filter(|&i| dist(self.agents[i].pos, tpos) <= cfg.capture_radius_m)
-            .collect();
+        let is_close = |a: &Agent| dist(a.pos, tpos) <= cfg.capture_radius_m;
+        let n_close = self.agents[..t].iter().filter(|a| is_close(a)).count();
         let site_d = self.site_distance();
-        if close.len() >= cfg.quorum as usize {
+        if n_close >= cfg.quorum as usize {
             self.status = Status::Captured;
-            self.engaged = close;
+            self.engaged = (0..t).filter(|&i| is_close(&self.agents[i])).collect();
         } else if site_d <= cfg.soi_radius_m {
             self.status = Status::SiteReached;
         } else if self.step >= cfg.max_steps {
@@ -569,25 +568,23 @@ impl Episode {
             Status::SiteReached => -cfg.terminal_bonus,
             _ => 0.0,
         };
-        let mut out: Vec<Reward> = (0..t)
-            .map(|i| {
-                let a = &self.agents[i];
-                let vi = self.arena.capability_at(a.robot, a.pos).v_max;
-                let m = vi.max(vc);
-                let velocity_term = if m > 0.0 { (vi - vc) / m } else { 0.0 };
-                let observation_term = if self.seen[i][t] { 1.0 } else { 0.0 };
-                let d = dist(a.pos, tpos);
-                Reward {
-                    objective: -cfg.distance_scale * d + bonus,
-                    position: cfg.position_beta * velocity_term
-                        + cfg.position_gamma * observation_term,
-                    velocity_term,
-                    observation_term,
-                    terminal: bonus,
-                    distance_m: d,
-                }
-            })
-            .collect();
+        let mut out: Vec<Reward> = Vec::with_capacity(t + 1);
+        out.extend((0..t).map(|i| {
+            let a = &self.agents[i];
+            let vi = self.arena.capability_at(a.robot, a.pos).v_max;
+            let m = vi.max(vc);
+            let velocity_term = if m > 0.0 { (vi - vc) / m } else { 0.0 };
+            let observation_term = if self.seen[i][t] { 1.0 } else { 0.0 };
+            let d = dist(a.pos, tpos);
+            Reward {
+                objective: -cfg.distance_scale * d + bonus,
+                position: cfg.position_beta * velocity_term + cfg.position_gamma * observation_term,
+                velocity_term,
+                observation_term,
+                terminal: bonus,
+                distance_m: d,
+            }
+        }));
         out.push(Reward {
             objective: -cfg.distance_scale * site_d - bonus,
             terminal: -bonus,
