@@ -438,10 +438,10 @@ mod tests {
                 .collect();
             let a = one.step(&act).unwrap().clone();
             assert_eq!(&a, two.step(&act).unwrap());
-            for w in 0..5 {
+            for (w, count) in ended.iter_mut().enumerate() {
                 if a.terminated[w] || a.truncated[w] {
-                    assert_eq!(a.episode_seed[w], world_seed(3, w, ended[w]));
-                    ended[w] += 1;
+                    assert_eq!(a.episode_seed[w], world_seed(3, w, *count));
+                    *count += 1;
                     assert!(a.final_obs[w * 3 * t.obs_len()..][..3 * t.obs_len()]
                         .iter()
                         .any(|&x| x != 0.0));
