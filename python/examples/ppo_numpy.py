@@ -5,7 +5,7 @@ from its own observation with one shared Gaussian policy and one shared value ne
 Prints a learning curve: per iteration the env-steps so far, the police's mean episode
 return and the capture rate of the episodes that ended in it.
 
-    python python/examples/ppo_numpy.py --iterations 40          # a few minutes on 2 cores
+    python python/examples/ppo_numpy.py        # 150 iterations, about 5-10 minutes on 2 cores
 
 Not part of the test suite (its budget is minutes); the numbers it prints are what this
 run saw, nothing tuned toward the paper.
@@ -78,7 +78,7 @@ def main():
     ap.add_argument("--map", default="risman_plaza")
     ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--steps", type=int, default=64, help="control steps per rollout")
-    ap.add_argument("--iterations", type=int, default=40)
+    ap.add_argument("--iterations", type=int, default=150)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
