@@ -83,9 +83,7 @@ class PursuitEnv(ParallelEnv):
             raise MixrlError(f"render_mode: '{render_mode}' is not one of None, 'rgb_array'")
         self.render_mode = render_mode
         self._options = _env_args(**options)
-        self._env = _mixrl.Env(
-            **self._options, seed=int(seed), record=render_mode == "rgb_array"
-        )
+        self._env = _mixrl.Env(self._options, int(seed), render_mode == "rgb_array")
         self._base_seed = int(seed)
         self._resets = 0
         self.possible_agents = list(self._env.agents())
@@ -277,7 +275,7 @@ class VecEnv:
         opts = _env_args(
             map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat
         )
-        self._env = _mixrl.VecEnv(int(num_envs), **opts, seed=int(seed), threads=int(threads))
+        self._env = _mixrl.VecEnv(int(num_envs), opts, int(seed), int(threads))
         self.num_envs = int(num_envs)
         self.agents = list(self._env.agents())
         self.n_agents = len(self.agents)

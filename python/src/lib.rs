@@ -28,57 +28,37 @@ fn err(e: impl std::fmt::Display) -> PyErr {
     MixrlError::new_err(e.to_string())
 }
 
-/// The environment's options, as the Python keywords give them.
-#[allow(clippy::too_many_arguments)]
-fn template(
+/// The environment's options: the dict `mixrl._env_args` builds from the keywords.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct EnvOptions {
     map: String,
     fleet: String,
     team: Option<Vec<String>>,
-    criminal: &str,
-    preset: &str,
+    criminal: String,
+    preset: String,
     config: Option<PathBuf>,
     proficiency: bool,
-    prior: &str,
+    prior: String,
     area: Option<String>,
     data_dir: Option<PathBuf>,
     run: Option<PathBuf>,
     action_repeat: Option<u32>,
-) -> PyResult<EnvTemplate> {
-    let t = match run {
-        Some(dir) => EnvTemplate::from_run(&dir).map_err(err)?,
-        None => request_template(
-            map,
-            fleet,
-            team,
-            criminal,
-            preset,
-            config,
-            proficiency,
-            prior,
-            area,
-            data_dir,
-        )?,
+}
+
+fn template(o: EnvOptions) -> PyResult<EnvTemplate> {
+    let t = match &o.run {
+        Some(dir) => EnvTemplate::from_run(dir).map_err(err)?,
+        None => request_template(&o)?,
     };
-    match action_repeat {
+    match o.action_repeat {
         Some(k) => t.with_action_repeat(k).map_err(err),
         None => Ok(t),
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn request_template(
-    map: String,
-    fleet: String,
-    team: Option<Vec<String>>,
-    criminal: &str,
-    preset: &str,
-    config: Option<PathBuf>,
-    proficiency: bool,
-    prior: &str,
-    area: Option<String>,
-    data_dir: Option<PathBuf>,
-) -> PyResult<EnvTemplate> {
-    let criminal = match criminal {
+fn request_template(o: &EnvOptions) -> PyResult<EnvTemplate> {
+    let criminal = match o.criminal.as_str() {
         "scripted" => CriminalKind::Scripted,
         "agent" | "learned" => CriminalKind::Learned,
         other => {
@@ -87,7 +67,7 @@ fn request_template(
             )))
         }
     };
-    let preset = match preset {
+    let preset = match o.preset.as_str() {
         "tuned" => Preset::Tuned,
         "paper" => Preset::Paper,
         other => {
@@ -96,7 +76,7 @@ fn request_template(
             )))
         }
     };
-    let prior = match prior {
+    let prior = match o.prior.as_str() {
         "none" => PriorKind::None,
         "optimizer" => PriorKind::Optimizer,
         other => {
@@ -106,17 +86,17 @@ fn request_template(
         }
     };
     let r = RunRequest {
-        data_dir,
-        map,
-        fleet,
-        team: team.unwrap_or_default(),
-        area,
+        data_dir: o.data_dir.clone(),
+        map: o.map.clone(),
+        fleet: o.fleet.clone(),
+        team: o.team.clone().unwrap_or_default(),
+        area: o.area.clone(),
         episodes: 1,
         seed: 0,
-        proficiency,
+        proficiency: o.proficiency,
         prior,
         criminal,
-        config,
+        config: o.config.clone(),
         preset,
         checkpoint_every: 1,
         keep_replay: false,
@@ -146,38 +126,8 @@ struct Env {
 #[pymethods]
 impl Env {
     #[new]
-    #[pyo3(signature = (map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat, seed, record))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        map: String,
-        fleet: String,
-        team: Option<Vec<String>>,
-        criminal: &str,
-        preset: &str,
-        config: Option<PathBuf>,
-        proficiency: bool,
-        prior: &str,
-        area: Option<String>,
-        data_dir: Option<PathBuf>,
-        run: Option<PathBuf>,
-        action_repeat: Option<u32>,
-        seed: u64,
-        record: bool,
-    ) -> PyResult<Self> {
-        let template = template(
-            map,
-            fleet,
-            team,
-            criminal,
-            preset,
-            config,
-            proficiency,
-            prior,
-            area,
-            data_dir,
-            run,
-            action_repeat,
-        )?;
+    fn new(options: EnvOptions, seed: u64, record: bool) -> PyResult<Self> {
+        let template = template(options)?;
         let mut world = template.make(seed);
         world.set_recording(record);
         world.reset(seed);
@@ -317,40 +267,14 @@ type VecOut<'py> = (
 #[pymethods]
 impl VecEnv {
     #[new]
-    #[pyo3(signature = (num_envs, map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat, seed, threads))]
-    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         num_envs: usize,
-        map: String,
-        fleet: String,
-        team: Option<Vec<String>>,
-        criminal: &str,
-        preset: &str,
-        config: Option<PathBuf>,
-        proficiency: bool,
-        prior: &str,
-        area: Option<String>,
-        data_dir: Option<PathBuf>,
-        run: Option<PathBuf>,
-        action_repeat: Option<u32>,
+        options: EnvOptions,
         seed: u64,
         threads: usize,
     ) -> PyResult<Self> {
-        let t = template(
-            map,
-            fleet,
-            team,
-            criminal,
-            preset,
-            config,
-            proficiency,
-            prior,
-            area,
-            data_dir,
-            run,
-            action_repeat,
-        )?;
+        let t = template(options)?;
         let inner = py
             .detach(|| RustVecEnv::new(&t, num_envs, seed, threads))
             .map_err(err)?;
