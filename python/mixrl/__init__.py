@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
+from pettingzoo.utils import parallel_to_aec
 
 from . import _mixrl
 from ._mixrl import MixrlError, episode_seed
@@ -33,6 +34,7 @@ __all__ = [
     "MixrlError",
     "PursuitEnv",
     "VecEnv",
+    "env",
     "episode_seed",
     "parallel_env",
     "plan",
@@ -239,6 +241,12 @@ def parallel_env(
         run=run,
         action_repeat=action_repeat,
     )
+
+
+def env(**options):
+    """The same world as :func:`parallel_env` (same keywords) as a PettingZoo AEC
+    environment (agents act in turn; the world steps once all have acted)."""
+    return parallel_to_aec(parallel_env(**options))
 
 
 class VecEnv:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test, parallel_seed_test
+from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, state_test
 
 import mixrl
 
@@ -32,6 +32,11 @@ def test_parallel_api(criminal):
     parallel_api_test(env, num_cycles=300)
     want = ["police1", "police2", "police3", "police4"] + (["criminal"] if criminal == "agent" else [])
     assert env.possible_agents == want
+
+
+def test_aec_api_and_state():
+    api_test(mixrl.env(map="library", seed=2), num_cycles=200)
+    state_test(mixrl.env(seed=1), mixrl.parallel_env(seed=1))
 
 
 def test_seed():
