@@ -242,5 +242,7 @@ def test_planner_errors_carry_the_clis_message():
     assert str(e.value) == line
     with pytest.raises(mixrl.MixrlError, match="unknown map"):
         mixrl.plan(map="nowhere")
+    with pytest.raises(mixrl.MixrlError, match="cannot cover every area \\(library"):
+        mixrl.plan(map="campus", fleet="campus", xi=0.5)
     with pytest.raises(mixrl.MixrlError, match="xi: 1.5 is outside"):
         mixrl.proficiency("library", "police1", xi=1.5)

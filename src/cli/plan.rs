@@ -202,9 +202,9 @@ pub(crate) fn run(a: PlanCmd) -> anyhow::Result<Outcome> {
     let outcome = plan(&problem, l.solver, l.time_limit_s)?;
     let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
     match outcome {
+        // An infeasible request is an error (exit 2), on one line with every reason.
         PlanOutcome::Infeasible(why) => {
-            report_infeasible(&l.map, &problem, &why);
-            Ok(Outcome::NotFound)
+            Err(Error::request(infeasible_line(&l.map, &problem, &why)).into())
         }
         PlanOutcome::Planned(p) => {
             let text = if a.marginal {
@@ -268,6 +268,28 @@ pub(crate) fn why_text(problem: &PlanProblem, u: &crate::optimize::Uncovered) ->
         "proficient alone (best f_p {}), but the covered areas' teams leave {}: {then}",
         fmt_sig(u.best_alone, 6),
         left.join(", ")
+    )
+}
+
+/// Why `plan` cannot cover every area, as one line: the areas, then each one's reason.
+pub(crate) fn infeasible_line(
+    map: &Map,
+    problem: &PlanProblem,
+    why: &[crate::optimize::Uncovered],
+) -> String {
+    let names: Vec<&str> = why
+        .iter()
+        .map(|u| problem.areas[u.area].name.as_str())
+        .collect();
+    let reasons: Vec<String> = why
+        .iter()
+        .map(|u| format!("{}: {}", problem.areas[u.area].name, why_text(problem, u)))
+        .collect();
+    format!(
+        "{}: cannot cover every area ({} cannot be covered; --allow-uncovered leaves them out): {}",
+        map.name,
+        names.join(", "),
+        reasons.join("; ")
     )
 }
 

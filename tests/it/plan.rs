@@ -207,12 +207,27 @@ fn plan_cli_csv_rows_and_verification() {
 }
 
 #[test]
-fn plan_infeasible_exits_one_naming_areas() {
-    let o = mixrl(&["plan", "--xi", "0.5"]);
-    assert_eq!(o.status.code(), Some(1));
+fn plan_infeasible_is_a_one_line_error_naming_areas() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("plan.csv");
+    std::fs::write(&out, "kept\n").unwrap();
+    let o = mixrl(&["plan", "--xi", "0.5", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
-    assert!(err.contains("campus/library"), "{err}");
-    assert!(err.contains("<= xi 0.5"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.starts_with("mixrl: error: campus: cannot cover every area (library cannot be covered"),
+        "{err}"
+    );
+    assert!(
+        err.contains("library: proficient alone") && err.contains("<= xi 0.5"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        "kept\n",
+        "the user's file is untouched"
+    );
     let o = mixrl(&[
         "plan",
         "--xi",
