@@ -45,6 +45,13 @@ __all__ = [
 _PART_NAMES = ("objective", "position", "shaping")
 
 
+def _seed(x, what="seed"):
+    """A seed as the Rust side takes it: a whole number in 0..2**64."""
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or not 0 <= int(x) < 2**64:
+        raise MixrlError(f"{what}: {x!r} is not a whole number in 0..2**64")
+    return int(x)
+
+
 def _path(p):
     return None if p is None else os.fspath(p)
 
@@ -85,8 +92,8 @@ class PursuitEnv(ParallelEnv):
             raise MixrlError(f"render_mode: '{render_mode}' is not one of None, 'rgb_array'")
         self.render_mode = render_mode
         self._options = _env_args(**options)
-        self._env = _mixrl.Env(self._options, int(seed), render_mode == "rgb_array")
-        self._base_seed = int(seed)
+        self._base_seed = _seed(seed)
+        self._env = _mixrl.Env(self._options, self._base_seed, render_mode == "rgb_array")
         self._resets = 0
         self.possible_agents = list(self._env.agents())
         self.agents = list(self.possible_agents)
@@ -129,10 +136,9 @@ class PursuitEnv(ParallelEnv):
     def reset(self, seed=None, options=None):
         """Start an episode: from ``seed``, else the next seed of the stream given at
         construction (episode k has ``episode_seed(seed, k)``)."""
-        if seed is None:
-            seed = episode_seed(self._base_seed, self._resets)
+        seed = episode_seed(self._base_seed, self._resets) if seed is None else _seed(seed)
         self._resets += 1
-        obs = self._env.reset(int(seed))
+        obs = self._env.reset(seed)
         self.agents = list(self.possible_agents)
         self._ended = False
         infos = {a: {"outcome": "running", "seed": int(seed)} for a in self.agents}
@@ -283,7 +289,7 @@ class VecEnv:
         opts = _env_args(
             map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat
         )
-        self._env = _mixrl.VecEnv(int(num_envs), opts, int(seed), int(threads))
+        self._env = _mixrl.VecEnv(int(num_envs), opts, _seed(seed), int(threads))
         self.num_envs = int(num_envs)
         self.agents = list(self._env.agents())
         self.n_agents = len(self.agents)
@@ -301,7 +307,7 @@ class VecEnv:
         """Restart every world on episode 0 of stream ``seed`` (default: the one given at
         construction): ``(obs, infos)``."""
         if seed is not None:
-            self._seed = int(seed)
+            self._seed = _seed(seed)
         return self._env.reset(self._seed), {}
 
     def step(self, actions):

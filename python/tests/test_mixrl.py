@@ -200,6 +200,10 @@ def test_bad_arguments_raise_clear_errors():
         v.step(bad)
     with pytest.raises(mixrl.MixrlError, match="num_envs"):
         mixrl.VecEnv(0)
+    with pytest.raises(mixrl.MixrlError, match="seed: -1 is not a whole number"):
+        env.reset(seed=-1)
+    with pytest.raises(mixrl.MixrlError, match="seed: 1.5 is not a whole number"):
+        mixrl.VecEnv(2, seed=1.5)
     with pytest.raises(mixrl.MixrlError, match="action_repeat: 0"):
         mixrl.parallel_env(action_repeat=0)
 
