@@ -308,13 +308,7 @@ pub(crate) fn write_plot(
 
 /// `--xi` if given (checked to lie in [0, 1)), else the config's.
 pub(crate) fn xi_or(xi: Option<f64>, default: f64) -> Result<f64, Error> {
-    match xi {
-        Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
-            Err(Error::request(format!("--xi: {x} is outside [0, 1)")))
-        }
-        Some(x) => Ok(x),
-        None => Ok(default),
-    }
+    xi.map_or(Ok(default), |x| crate::proficiency::check_xi(x, "--xi"))
 }
 
 #[cfg(test)]

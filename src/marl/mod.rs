@@ -50,6 +50,13 @@ struct Shared {
     learned_criminal: bool,
 }
 
+impl Shared {
+    /// Agents a caller acts for: the police, and the criminal when it learns.
+    fn n_agents(&self) -> usize {
+        self.setup.team.len() + usize::from(self.learned_criminal)
+    }
+}
+
 /// What every world of one environment shares: the run configuration it stands for,
 /// the arena and the team. Cheap to clone.
 #[derive(Clone)]
@@ -120,8 +127,7 @@ impl EnvTemplate {
     /// The agents a caller acts for, in action order: the police, then `criminal` when
     /// it learns.
     pub fn agents(&self) -> &[String] {
-        let s = &self.shared;
-        &s.ids[..self.n_agents()]
+        &self.shared.ids[..self.n_agents()]
     }
 
     /// Robot type names of [`EnvTemplate::agents`].
@@ -131,7 +137,7 @@ impl EnvTemplate {
 
     /// Number of agents a caller acts for.
     pub fn n_agents(&self) -> usize {
-        self.shared.setup.team.len() + usize::from(self.shared.learned_criminal)
+        self.shared.n_agents()
     }
 
     /// Length of one agent's observation.
@@ -169,16 +175,14 @@ impl EnvTemplate {
         let s = &self.shared;
         let env = s.setup.env(s.config.maddpg.action_repeat, seed);
         let n_all = s.ids.len();
-        let mut w = MultiEnv {
+        MultiEnv {
             shared: self.shared.clone(),
             env,
             seed,
             control_steps: 0,
             actions: vec![[0.0; 2]; n_all],
             record: false,
-        };
-        w.reset(seed);
-        w
+        }
     }
 }
 
@@ -256,7 +260,7 @@ impl MultiEnv {
     }
 
     fn n_agents(&self) -> usize {
-        self.shared.setup.team.len() + usize::from(self.shared.learned_criminal)
+        self.shared.n_agents()
     }
 
     /// The observations of the agents a caller acts for, concatenated, into `out`
@@ -348,7 +352,7 @@ impl MultiEnv {
 
 /// Check one world's actions; `world` names it in a batch.
 fn check_actions(s: &Shared, actions: &[f32], world: Option<usize>) -> Result<()> {
-    let n = s.setup.team.len() + usize::from(s.learned_criminal);
+    let n = s.n_agents();
     let at = world.map_or(String::new(), |w| format!("world {w}, "));
     if actions.len() != n * 2 {
         return Err(Error::request(format!(

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use crate::db::{DataDir, Scenario};
 use crate::error::{Error, Result};
-use crate::proficiency::{AreaProfile, Composition, ModelChoice, ModelKind, Scorer};
+use crate::proficiency::{check_xi, AreaProfile, Composition, ModelChoice, ModelKind, Scorer};
 
 /// Which team to score where.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -59,13 +59,7 @@ pub fn team_proficiency(r: &TeamScoreRequest) -> Result<Vec<TeamScore>> {
         Some(p) => Scenario::load(p)?,
         None => Scenario::default(),
     };
-    let xi = match r.xi {
-        Some(x) if !x.is_finite() || !(0.0..1.0).contains(&x) => {
-            return Err(Error::request(format!("xi: {x} is outside [0, 1)")));
-        }
-        Some(x) => x,
-        None => scenario.model.xi,
-    };
+    let xi = r.xi.map_or(Ok(scenario.model.xi), |x| check_xi(x, "xi"))?;
     let map = data.map(&r.map, &db)?;
     let fleet = data.fleet(&r.fleet, &db)?;
     if r.robots.is_empty() {

@@ -90,7 +90,10 @@ impl VecEnv {
             pool,
             out,
         };
-        v.reset(seed);
+        // The worlds start on episode 0 already: only their first observations are due.
+        for (w, o) in v.worlds.iter().zip(v.out.obs.chunks_mut(a * l)) {
+            w.observe(o);
+        }
         Ok(v)
     }
 

@@ -108,3 +108,12 @@ impl ModelChoice {
         })
     }
 }
+
+/// `xi` if it is a usable threshold ξ (finite, in [0, 1)), else an error naming `option`.
+pub fn check_xi(xi: f64, option: &str) -> Result<f64> {
+    if xi.is_finite() && (0.0..1.0).contains(&xi) {
+        Ok(xi)
+    } else {
+        Err(Error::request(format!("{option}: {xi} is outside [0, 1)")))
+    }
+}

@@ -35,7 +35,7 @@ use std::f64::consts::PI;
 use std::sync::Arc;
 
 pub use calibrated::{composition_label, wilson, CalibratedTable, TABLE_HEADER};
-pub use choice::{ModelChoice, ModelKind};
+pub use choice::{check_xi, ModelChoice, ModelKind};
 #[cfg(test)]
 pub(crate) use fitted::tests::synthetic as fitted_synthetic;
 pub use fitted::{fit, log_likelihood, FittedParams, Sample};
