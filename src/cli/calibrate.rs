@@ -539,8 +539,8 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
     let all = crate::proficiency::fit(&samples);
     let p4 = |p: &crate::proficiency::FittedParams| {
         format!(
-            "a {:.3}, b {:.3}, c {:.3}, eps {:.3}",
-            p.speed_exp, p.sense_exp, p.share_exp, p.sense_floor
+            "a {:.3}, b {:.3}, c {:.3}, eps {:.3}, kappa {:.3}",
+            p.speed_exp, p.sense_exp, p.share_exp, p.sense_floor, p.saturation
         )
     };
     let num = |x: f64| {

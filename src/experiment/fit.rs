@@ -92,6 +92,7 @@ mod tests {
             sense_exp: 0.5,
             share_exp: 1.0,
             sense_floor: 0.3,
+            saturation: 1.0,
         };
         let mut samples = synthetic(&truth, 3);
         // Map m2's outcomes are reversed: a fit that saw them would move away from the truth.

@@ -1,12 +1,15 @@
 //! The fitted model: model v1's free choices as parameters, fitted to simulator
 //! outcomes by maximum likelihood and judged on maps it has not seen.
 //!
-//! f_eta(e, S) = ( s_e^a · (ε + (1 − ε) · o_e)^b )^(w_e^c) and f_p = Π_e f_eta(e, S), with
-//! s_e, o_e and w_e model v1's speed factor, sensing factor and terrain share
-//! ([`crate::proficiency::Scorer::explain`]). a = b = c = 1, ε = 0 is model v1 exactly.
+//! f_eta(e, S) = ( s_e^a · (ε + (1 − ε) · o_e)^b )^(w_e^c) and
+//! f_p = min(1, Π_e f_eta(e, S) / κ), with s_e, o_e and w_e model v1's speed factor,
+//! sensing factor and terrain share ([`crate::proficiency::Scorer::explain`]).
+//! a = b = c = κ = 1, ε = 0 is model v1 exactly.
 //! ε > 0 keeps a terrain where the team senses nothing from zeroing f_p (a team may find
 //! the target elsewhere first); a and b weigh speed against sensing; c flattens (c < 1)
-//! or sharpens the terrain shares.
+//! or sharpens the terrain shares; κ < 1 lets the capture probability saturate (every
+//! team whose product reaches κ captures for sure, and ranks level with the others that
+//! do, as the simulator's 100 % teams do).
 //!
 //! A fit maximises the binomial log-likelihood of each (area, composition)'s captures
 //! with f_p as the capture probability, by a deterministic coarse-to-fine grid search.
@@ -26,6 +29,8 @@ pub struct FittedParams {
     pub share_exp: f64,
     /// Sensing floor ε in [0, 1).
     pub sense_floor: f64,
+    /// Saturation κ in [0.05, 1]: f_p = min(1, product / κ).
+    pub saturation: f64,
 }
 
 impl Default for FittedParams {
@@ -36,6 +41,7 @@ impl Default for FittedParams {
             sense_exp: 1.0,
             share_exp: 1.0,
             sense_floor: 0.0,
+            saturation: 1.0,
         }
     }
 }
@@ -43,7 +49,7 @@ impl Default for FittedParams {
 impl FittedParams {
     /// f_p of a composition from its per-terrain factors (v1's `explain`).
     pub fn f_p(&self, factors: &[TerrainFactor]) -> f64 {
-        factors
+        let product: f64 = factors
             .iter()
             .filter(|f| f.target_present)
             .map(|f| {
@@ -51,11 +57,22 @@ impl FittedParams {
                 let base = f.s.powf(self.speed_exp) * o.powf(self.sense_exp);
                 base.powf(f.share.weight.powf(self.share_exp))
             })
-            .product()
+            .product();
+        if self.saturation < 1.0 {
+            (product / self.saturation).min(1.0)
+        } else {
+            product
+        }
     }
 }
 
-const KEYS: [&str; 4] = ["speed_exp", "sense_exp", "share_exp", "sense_floor"];
+const KEYS: [&str; 5] = [
+    "speed_exp",
+    "sense_exp",
+    "share_exp",
+    "sense_floor",
+    "saturation",
+];
 
 impl FittedParams {
     /// The parameters as a TOML file, with `comment` lines (each prefixed `# `) first.
@@ -67,17 +84,19 @@ impl FittedParams {
         out
     }
 
-    fn values(&self) -> [f64; 4] {
+    fn values(&self) -> [f64; 5] {
         [
             self.speed_exp,
             self.sense_exp,
             self.share_exp,
             self.sense_floor,
+            self.saturation,
         ]
     }
 
     /// Read a parameter file (as [`FittedParams::to_toml`] writes): every key required,
-    /// exponents in 0.05..=20 and the floor in 0..1; errors name the file, line and key.
+    /// exponents in 0.05..=20, the floor in 0..1 and the saturation in 0.05..=1 (optional,
+    /// default 1: files written before it existed); errors name the file, line and key.
     pub fn load(path: &std::path::Path) -> crate::error::Result<Self> {
         use crate::error::DataError;
         let text = std::fs::read_to_string(path).map_err(|source| crate::error::Error::Read {
@@ -88,16 +107,18 @@ impl FittedParams {
             let line = e.span().map(|s| crate::error::line_col(&text, s.start).0);
             DataError::new(path, line, "", e.message().trim().to_string())
         })?;
-        let mut v = [0.0; 4];
+        let mut v = [0.0; 5];
         for (slot, k) in v.iter_mut().zip(KEYS) {
-            let x = table
-                .get(k)
-                .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
-                .ok_or_else(|| DataError::new(path, None, k, "missing or not a number"))?;
-            let ok = if k == "sense_floor" {
-                (0.0..1.0).contains(&x)
-            } else {
-                (EXP_RANGE.0..=EXP_RANGE.1).contains(&x)
+            let x = match table.get(k) {
+                None if k == "saturation" => 1.0,
+                x => x
+                    .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
+                    .ok_or_else(|| DataError::new(path, None, k, "missing or not a number"))?,
+            };
+            let ok = match k {
+                "sense_floor" => (0.0..1.0).contains(&x),
+                "saturation" => (SATURATION_RANGE.0..=SATURATION_RANGE.1).contains(&x),
+                _ => (EXP_RANGE.0..=EXP_RANGE.1).contains(&x),
             };
             if !ok {
                 return Err(DataError::new(path, None, k, format!("{x} is out of range")).into());
@@ -112,6 +133,7 @@ impl FittedParams {
             sense_exp: v[1],
             share_exp: v[2],
             sense_floor: v[3],
+            saturation: v[4],
         })
     }
 }
@@ -160,35 +182,40 @@ fn axis(centre: f64, step: f64, log: bool, range: (f64, f64)) -> Vec<f64> {
     v
 }
 
-/// Ranges searched: exponents 0.05..20, ε 0..0.95.
+/// Ranges searched: exponents 0.05..20, ε 0..0.95, κ 0.05..1.
 const EXP_RANGE: (f64, f64) = (0.05, 20.0);
 const FLOOR_RANGE: (f64, f64) = (0.0, 0.95);
+const SATURATION_RANGE: (f64, f64) = (0.05, 1.0);
 
 /// The maximum-likelihood parameters for `samples`: a coarse grid around model v1, then
 /// finer grids around the best point (deterministic; ties keep the earlier candidate).
 pub fn fit(samples: &[Sample]) -> FittedParams {
     let mut best = FittedParams::default();
     let mut best_ll = log_likelihood(samples, &best);
-    let (mut exp_step, mut floor_step) = (2.0f64, 0.15f64);
+    let (mut exp_step, mut floor_step, mut sat_step) = (2.0f64, 0.15f64, 0.1f64);
     for _round in 0..6 {
         let a_ax = axis(best.speed_exp, exp_step, true, EXP_RANGE);
         let b_ax = axis(best.sense_exp, exp_step, true, EXP_RANGE);
         let c_ax = axis(best.share_exp, exp_step, true, EXP_RANGE);
         let e_ax = axis(best.sense_floor, floor_step, false, FLOOR_RANGE);
+        let k_ax = axis(best.saturation, sat_step, false, SATURATION_RANGE);
         let centre = best;
         for &a in &a_ax {
             for &b in &b_ax {
                 for &c in &c_ax {
                     for &e in &e_ax {
-                        let p = FittedParams {
-                            speed_exp: a,
-                            sense_exp: b,
-                            share_exp: c,
-                            sense_floor: e,
-                        };
-                        let ll = log_likelihood(samples, &p);
-                        if ll > best_ll + 1e-12 {
-                            (best, best_ll) = (p, ll);
+                        for &k in &k_ax {
+                            let p = FittedParams {
+                                speed_exp: a,
+                                sense_exp: b,
+                                share_exp: c,
+                                sense_floor: e,
+                                saturation: k,
+                            };
+                            let ll = log_likelihood(samples, &p);
+                            if ll > best_ll + 1e-12 {
+                                (best, best_ll) = (p, ll);
+                            }
                         }
                     }
                 }
@@ -198,6 +225,7 @@ pub fn fit(samples: &[Sample]) -> FittedParams {
         if best == centre {
             exp_step = exp_step.sqrt();
             floor_step /= 2.0;
+            sat_step /= 2.0;
         }
     }
     best
@@ -259,9 +287,23 @@ pub(crate) mod tests {
             sense_exp: 0.31,
             share_exp: 1.0,
             sense_floor: 0.45,
+            saturation: 0.8,
         };
         std::fs::write(&p, x.to_toml("made by a test")).unwrap();
         assert_eq!(FittedParams::load(&p).unwrap(), x);
+        // A file from before the saturation existed loads as κ = 1 (no saturation).
+        std::fs::write(
+            &p,
+            "speed_exp = 1.7\nsense_exp = 0.31\nshare_exp = 1\nsense_floor = 0.45\n",
+        )
+        .unwrap();
+        assert_eq!(
+            FittedParams::load(&p).unwrap(),
+            FittedParams {
+                saturation: 1.0,
+                ..x
+            }
+        );
         for (text, needle) in [
             (
                 "speed_exp = 1\nsense_exp = 1\nshare_exp = 1\n",
@@ -274,6 +316,10 @@ pub(crate) mod tests {
             (
                 "speed_exp = nan\nsense_exp = 1\nshare_exp = 1\nsense_floor = 0\n",
                 "speed_exp",
+            ),
+            (
+                "speed_exp = 1\nsense_exp = 1\nshare_exp = 1\nsense_floor = 0\nsaturation = 0\n",
+                "saturation: 0 is out of range",
             ),
             (
                 "speed_exp = 1\nsense_exp = 1\nshare_exp = 1\nsense_floor = 0\nwhat = 2\n",
@@ -300,20 +346,42 @@ pub(crate) mod tests {
 
     #[test]
     fn the_fit_recovers_the_parameters_that_made_the_outcomes() {
-        let truth = FittedParams {
-            speed_exp: 2.0,
-            sense_exp: 0.5,
-            share_exp: 1.0,
-            sense_floor: 0.3,
+        for saturation in [1.0, 0.3] {
+            let truth = FittedParams {
+                speed_exp: 2.0,
+                sense_exp: 0.5,
+                share_exp: 1.0,
+                sense_floor: 0.3,
+                saturation,
+            };
+            let samples = synthetic(&truth, 3);
+            let capped = samples.iter().filter(|s| s.captures == s.episodes).count();
+            assert_eq!(capped > 0, saturation < 1.0, "some outcomes saturate");
+            let got = fit(&samples);
+            assert!((got.speed_exp - 2.0).abs() < 0.1, "{got:?}");
+            assert!((got.sense_exp - 0.5).abs() < 0.05, "{got:?}");
+            assert!((got.share_exp - 1.0).abs() < 0.1, "{got:?}");
+            assert!((got.sense_floor - 0.3).abs() < 0.03, "{got:?}");
+            assert!((got.saturation - saturation).abs() < 0.02, "{got:?}");
+            assert!(
+                log_likelihood(&samples, &got) > log_likelihood(&samples, &FittedParams::default())
+            );
+        }
+    }
+
+    #[test]
+    fn saturation_caps_f_p_at_one_and_levels_the_teams_above_it() {
+        let f = [factor(0.4, 0.5, 0.8), factor(0.6, 0.7, 0.2)];
+        let v1 = FittedParams::default().f_p(&f);
+        let half = FittedParams {
+            saturation: 0.5,
+            ..FittedParams::default()
         };
-        let samples = synthetic(&truth, 3);
-        let got = fit(&samples);
-        assert!((got.speed_exp - 2.0).abs() < 0.1, "{got:?}");
-        assert!((got.sense_exp - 0.5).abs() < 0.05, "{got:?}");
-        assert!((got.share_exp - 1.0).abs() < 0.1, "{got:?}");
-        assert!((got.sense_floor - 0.3).abs() < 0.03, "{got:?}");
-        assert!(
-            log_likelihood(&samples, &got) > log_likelihood(&samples, &FittedParams::default())
-        );
+        assert!((half.f_p(&f) - (v1 / 0.5).min(1.0)).abs() < 1e-15);
+        let strong = [factor(1.0, 0.9, 0.9)];
+        let stronger = [factor(1.0, 0.95, 0.95)];
+        assert_eq!(half.f_p(&strong), 1.0);
+        assert_eq!(half.f_p(&stronger), 1.0);
+        assert!(FittedParams::default().f_p(&strong) < FittedParams::default().f_p(&stronger));
     }
 }

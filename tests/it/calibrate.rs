@@ -314,7 +314,10 @@ fn validate_model_scores_with_the_model_it_is_given() {
         "--model",
         "calibrated",
         "--sizes",
-        "4",
+        "5",
     ]);
-    crate::util::assert_error(&o, &["--model calibrated", "no rate for"]);
+    crate::util::assert_error(
+        &o,
+        &["--model calibrated", "no rate for", "sizes [2, 3, 4]"],
+    );
 }

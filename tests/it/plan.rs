@@ -310,8 +310,29 @@ fn plan_and_whatif_plan_take_the_calibrated_and_the_fitted_model() {
         csv(&["--kmax", "3"]),
         csv(&["--kmax", "3", "--model", "calibrated"])
     );
-    // The calibrated table covers sizes 2 and 3 only: k_max 4 is refused, naming the gap.
-    let o = mixrl(&["plan", "--model", "calibrated"]);
+    // The bundled table covers sizes 2 to 4, the default k_max.
+    assert_ne!(csv(&[]), csv(&["--model", "calibrated"]));
+    // A table of sizes 2 and 3 only: k_max 4 is refused, naming the gap.
+    let bundled = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("data/capabilities/proficiency_table.csv"),
+    )
+    .unwrap();
+    let small: String = bundled
+        .lines()
+        .filter(|l| l.split(',').nth(2) != Some("4"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(small.len() < bundled.len(), "the bundled table has size 4");
+    let table = tmp.path().join("sizes23.csv");
+    std::fs::write(&table, small).unwrap();
+    let o = mixrl(&[
+        "plan",
+        "--model",
+        "calibrated",
+        "--table",
+        table.to_str().unwrap(),
+    ]);
     crate::util::assert_error(&o, &["--model calibrated", "calibrate --sizes 2..4"]);
     let o = mixrl(&[
         "whatif",
