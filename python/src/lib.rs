@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use mixrl::experiment::RunRequest;
 use mixrl::marl::planner::{team_proficiency, TeamScoreRequest};
-use mixrl::marl::{outcome_name, EnvTemplate, MultiEnv, VecEnv as RustVecEnv};
+use mixrl::marl::{outcome_name, EnvTemplate, MultiEnv, StepBuffers, VecEnv as RustVecEnv};
 use mixrl::proficiency::ModelKind;
 use mixrl::rl::{CriminalKind, Preset, PriorKind};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -309,10 +309,6 @@ impl VecEnv {
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyAny>> {
         let inner = &mut self.inner;
         py.detach(|| inner.reset(seed));
-        self.obs(py)
-    }
-
-    fn obs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let (n, a, l) = self.dims();
         Ok(PyArray1::from_slice(py, &self.inner.last().obs)
             .reshape([n, a, l])?
@@ -321,7 +317,9 @@ impl VecEnv {
 
     /// Step every world (actions: worlds × agents × 2 float32): (obs, rewards,
     /// terminated, truncated, infos) with infos' `final_obs`, `_final_obs`, `outcome`,
-    /// `episode_length`, `episode_seed` arrays.
+    /// `episode_length`, `episode_seed` arrays. The worlds write straight into the
+    /// returned arrays on the pool's threads (no copy after the step); `final_obs` starts
+    /// as zeros and only the worlds that ended write theirs.
     fn step<'py>(
         &mut self,
         py: Python<'py>,
@@ -329,34 +327,49 @@ impl VecEnv {
     ) -> PyResult<VecOut<'py>> {
         let (n, a, l) = self.dims();
         let act = actions_of(&actions, &[n, a, 2])?;
-        let inner = &mut self.inner;
-        py.detach(|| inner.step(&act).map(|_| ())).map_err(err)?;
-        let out = self.inner.last();
-        let ended: Vec<bool> = out
-            .terminated
-            .iter()
-            .zip(&out.truncated)
-            .map(|(a, b)| *a || *b)
-            .collect();
+        let obs = PyArray1::<f32>::zeros(py, n * a * l, false);
+        let final_obs = PyArray1::<f32>::zeros(py, n * a * l, false);
+        let rewards = PyArray1::<f32>::zeros(py, n * a, false);
+        let terminated = PyArray1::<bool>::zeros(py, n, false);
+        let truncated = PyArray1::<bool>::zeros(py, n, false);
+        let outcome = PyArray1::<u8>::zeros(py, n, false);
+        let length = PyArray1::<u32>::zeros(py, n, false);
+        let seed = PyArray1::<u64>::zeros(py, n, false);
+        {
+            let (mut o, mut f, mut r) =
+                (obs.readwrite(), final_obs.readwrite(), rewards.readwrite());
+            let (mut te, mut tr) = (terminated.readwrite(), truncated.readwrite());
+            let (mut oc, mut len, mut sd) =
+                (outcome.readwrite(), length.readwrite(), seed.readwrite());
+            let bufs = StepBuffers {
+                obs: o.as_slice_mut().map_err(err)?,
+                rewards: r.as_slice_mut().map_err(err)?,
+                terminated: te.as_slice_mut().map_err(err)?,
+                truncated: tr.as_slice_mut().map_err(err)?,
+                final_obs: f.as_slice_mut().map_err(err)?,
+                outcome: oc.as_slice_mut().map_err(err)?,
+                episode_length: len.as_slice_mut().map_err(err)?,
+                episode_seed: sd.as_slice_mut().map_err(err)?,
+            };
+            let inner = &mut self.inner;
+            py.detach(|| inner.step_into(&act, bufs)).map_err(err)?;
+        }
+        let ended: Vec<bool> = {
+            let (te, tr) = (terminated.readonly(), truncated.readonly());
+            let (te, tr) = (te.as_slice().map_err(err)?, tr.as_slice().map_err(err)?);
+            te.iter().zip(tr).map(|(a, b)| *a || *b).collect()
+        };
         let infos = PyDict::new(py);
-        infos.set_item(
-            "final_obs",
-            PyArray1::from_slice(py, &out.final_obs).reshape([n, a, l])?,
-        )?;
+        infos.set_item("final_obs", final_obs.reshape([n, a, l])?)?;
         infos.set_item("_final_obs", PyArray1::from_vec(py, ended))?;
-        infos.set_item("outcome", PyArray1::from_slice(py, &out.outcome))?;
-        infos.set_item(
-            "episode_length",
-            PyArray1::from_slice(py, &out.episode_length),
-        )?;
-        infos.set_item("episode_seed", PyArray1::from_slice(py, &out.episode_seed))?;
+        infos.set_item("outcome", outcome)?;
+        infos.set_item("episode_length", length)?;
+        infos.set_item("episode_seed", seed)?;
         Ok((
-            self.obs(py)?,
-            PyArray1::from_slice(py, &out.rewards)
-                .reshape([n, a])?
-                .into_any(),
-            PyArray1::from_slice(py, &out.terminated),
-            PyArray1::from_slice(py, &out.truncated),
+            obs.reshape([n, a, l])?.into_any(),
+            rewards.reshape([n, a])?.into_any(),
+            terminated,
+            truncated,
             infos,
         ))
     }

@@ -18,7 +18,7 @@ mod vec;
 use std::path::Path;
 use std::sync::Arc;
 
-pub use vec::{world_seed, VecEnv, VecStep};
+pub use vec::{world_seed, StepBuffers, VecEnv, VecStep};
 
 use crate::analysis::map_rgb;
 use crate::error::{Error, Result};
@@ -310,11 +310,13 @@ impl MultiEnv {
             let last = self.actions.len() - 1;
             self.actions[last] = self.env.scripted_criminal_action();
         }
-        let out = self.env.step(&self.actions);
+        let mut out = self.env.step(&self.actions);
         self.control_steps += 1;
+        out.rewards.truncate(n);
+        out.parts.truncate(n);
         Step {
-            rewards: out.rewards[..n].to_vec(),
-            parts: out.parts[..n].to_vec(),
+            rewards: out.rewards,
+            parts: out.parts,
             terminated: out.terminated,
             truncated: out.truncated,
         }
@@ -434,6 +436,7 @@ mod tests {
         assert_eq!(t.agents(), ["police1", "police3", "criminal"]);
         let mut one = VecEnv::new(&t, 5, 3, 1).unwrap();
         let mut two = VecEnv::new(&t, 5, 3, 2).unwrap();
+        let mut into = VecEnv::new(&t, 5, 3, 2).unwrap();
         assert_eq!(one.last().obs, two.last().obs);
         let mut ended = [0u64; 5];
         for k in 0..400 {
@@ -442,6 +445,32 @@ mod tests {
                 .collect();
             let a = one.step(&act).unwrap().clone();
             assert_eq!(&a, two.step(&act).unwrap());
+            // Into fresh zeroed buffers (as the binding's numpy arrays): the same values.
+            let mut b = VecStep {
+                obs: vec![0.0; a.obs.len()],
+                rewards: vec![0.0; a.rewards.len()],
+                terminated: vec![false; 5],
+                truncated: vec![false; 5],
+                final_obs: vec![0.0; a.final_obs.len()],
+                outcome: vec![0; 5],
+                episode_length: vec![0; 5],
+                episode_seed: vec![0; 5],
+            };
+            into.step_into(
+                &act,
+                StepBuffers {
+                    obs: &mut b.obs,
+                    rewards: &mut b.rewards,
+                    terminated: &mut b.terminated,
+                    truncated: &mut b.truncated,
+                    final_obs: &mut b.final_obs,
+                    outcome: &mut b.outcome,
+                    episode_length: &mut b.episode_length,
+                    episode_seed: &mut b.episode_seed,
+                },
+            )
+            .unwrap();
+            assert_eq!(a, b, "step_into = step at control step {k}");
             for (w, count) in ended.iter_mut().enumerate() {
                 if a.terminated[w] || a.truncated[w] {
                     assert_eq!(a.episode_seed[w], world_seed(3, w, *count));
@@ -457,6 +486,33 @@ mod tests {
             "criminals that run to a site end episodes"
         );
         assert!(VecEnv::new(&t, 0, 0, 1).is_err());
+        let mut short = vec![0.0; 3];
+        let (mut r, mut f) = (vec![0.0; 15], vec![0.0; 15 * t.obs_len()]);
+        let (mut te, mut tr, mut oc) = ([false; 5], [false; 5], [0u8; 5]);
+        let (mut len, mut sd) = ([0u32; 5], [0u64; 5]);
+        let e = into
+            .step_into(
+                &[0.0; 30],
+                StepBuffers {
+                    obs: &mut short,
+                    rewards: &mut r,
+                    terminated: &mut te,
+                    truncated: &mut tr,
+                    final_obs: &mut f,
+                    outcome: &mut oc,
+                    episode_length: &mut len,
+                    episode_seed: &mut sd,
+                },
+            )
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&format!(
+                "obs: a buffer of 3 values, expected {}",
+                15 * t.obs_len()
+            )),
+            "{e}"
+        );
         let e = one.step(&[0.0; 29]).err().unwrap().to_string();
         assert!(
             e.contains("29 values, expected 30 (5 worlds x 3 agents x 2)"),

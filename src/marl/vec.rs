@@ -31,6 +31,29 @@ pub struct VecStep {
     pub episode_seed: Vec<u64>,
 }
 
+/// Caller-owned buffers a [`VecEnv::step_into`] writes, world-major as in [`VecStep`]
+/// (the Python binding passes the numpy arrays it returns, so nothing is copied after the
+/// step and every world writes its own rows on the pool's threads).
+pub struct StepBuffers<'a> {
+    /// Worlds × agents × obs_len.
+    pub obs: &'a mut [f32],
+    /// Worlds × agents.
+    pub rewards: &'a mut [f32],
+    /// Per world.
+    pub terminated: &'a mut [bool],
+    /// Per world.
+    pub truncated: &'a mut [bool],
+    /// Worlds × agents × obs_len: only the rows of worlds that ended are written, the
+    /// others are left as they are (pass zeros).
+    pub final_obs: &'a mut [f32],
+    /// Per world.
+    pub outcome: &'a mut [u8],
+    /// Per world.
+    pub episode_length: &'a mut [u32],
+    /// Per world.
+    pub episode_seed: &'a mut [u64],
+}
+
 fn outcome_code(s: Status) -> u8 {
     match s {
         Status::Running => 0,
@@ -152,7 +175,70 @@ impl VecEnv {
     /// Step every world with `actions` (worlds × agents × 2), all checked before any
     /// world moves; a world whose episode ends starts its next one at once.
     pub fn step(&mut self, actions: &[f32]) -> Result<&VecStep> {
-        let (a, l) = (self.template.n_agents(), self.template.obs_len());
+        self.check(actions)?;
+        let o = &mut self.out;
+        let bufs = StepBuffers {
+            obs: &mut o.obs,
+            rewards: &mut o.rewards,
+            terminated: &mut o.terminated,
+            truncated: &mut o.truncated,
+            final_obs: &mut o.final_obs,
+            outcome: &mut o.outcome,
+            episode_length: &mut o.episode_length,
+            episode_seed: &mut o.episode_seed,
+        };
+        step_worlds(
+            &self.pool,
+            &mut self.worlds,
+            &mut self.episodes,
+            self.seed,
+            actions,
+            bufs,
+            true,
+        );
+        Ok(&self.out)
+    }
+
+    /// [`VecEnv::step`] writing into the caller's buffers instead of [`VecEnv::last`]
+    /// (which keeps what the last `step` or `reset` wrote); `final_obs` rows of worlds
+    /// that did not end are not touched. The same worlds, episodes and values as `step`.
+    pub fn step_into(&mut self, actions: &[f32], bufs: StepBuffers<'_>) -> Result<()> {
+        self.check(actions)?;
+        let (n, a, l) = (
+            self.worlds.len(),
+            self.template.n_agents(),
+            self.template.obs_len(),
+        );
+        for (name, len, want) in [
+            ("obs", bufs.obs.len(), n * a * l),
+            ("rewards", bufs.rewards.len(), n * a),
+            ("terminated", bufs.terminated.len(), n),
+            ("truncated", bufs.truncated.len(), n),
+            ("final_obs", bufs.final_obs.len(), n * a * l),
+            ("outcome", bufs.outcome.len(), n),
+            ("episode_length", bufs.episode_length.len(), n),
+            ("episode_seed", bufs.episode_seed.len(), n),
+        ] {
+            if len != want {
+                return Err(Error::request(format!(
+                    "{name}: a buffer of {len} values, expected {want}"
+                )));
+            }
+        }
+        step_worlds(
+            &self.pool,
+            &mut self.worlds,
+            &mut self.episodes,
+            self.seed,
+            actions,
+            bufs,
+            false,
+        );
+        Ok(())
+    }
+
+    fn check(&self, actions: &[f32]) -> Result<()> {
+        let a = self.template.n_agents();
         let n = self.worlds.len();
         if actions.len() != n * a * 2 {
             return Err(Error::request(format!(
@@ -164,47 +250,60 @@ impl VecEnv {
         for (w, chunk) in actions.chunks_exact(a * 2).enumerate() {
             check_actions(&self.template.shared, chunk, Some(w))?;
         }
-        let seed = self.seed;
-        let out = &mut self.out;
-        let worlds = &mut self.worlds;
-        let episodes = &mut self.episodes;
-        self.pool.install(|| {
-            worlds
-                .par_iter_mut()
-                .zip(episodes.par_iter_mut())
-                .zip(actions.par_chunks(a * 2))
-                .zip(out.obs.par_chunks_mut(a * l))
-                .zip(out.final_obs.par_chunks_mut(a * l))
-                .zip(out.rewards.par_chunks_mut(a))
-                .zip(out.terminated.par_iter_mut())
-                .zip(out.truncated.par_iter_mut())
-                .zip(out.outcome.par_iter_mut())
-                .zip(out.episode_length.par_iter_mut())
-                .zip(out.episode_seed.par_iter_mut())
-                .enumerate()
-                .for_each(
-                    |(w, ((((((((((world, k), act), o), fin), r), te), tr), oc), len), sd))| {
-                        let s = world.step_unchecked(act);
-                        for (x, y) in r.iter_mut().zip(&s.rewards) {
-                            *x = *y as f32;
-                        }
-                        (*te, *tr) = (s.terminated, s.truncated);
-                        *oc = outcome_code(world.status());
-                        if s.terminated || s.truncated {
-                            world.observe(fin);
-                            (*len, *sd) = (world.control_steps(), world.seed());
-                            *k += 1;
-                            world.reset(world_seed(seed, w, *k));
-                        } else {
-                            fin.fill(0.0);
-                            (*len, *sd) = (0, 0);
-                        }
-                        world.observe(o);
-                    },
-                );
-        });
-        Ok(&self.out)
+        Ok(())
     }
+}
+
+/// One step of every world on `pool` (actions checked), results into `out`; the
+/// `final_obs` rows of worlds that did not end are zeroed when `zero_final` is set.
+fn step_worlds(
+    pool: &rayon::ThreadPool,
+    worlds: &mut [MultiEnv],
+    episodes: &mut [u64],
+    seed: u64,
+    actions: &[f32],
+    out: StepBuffers<'_>,
+    zero_final: bool,
+) {
+    let a = actions.len() / (2 * worlds.len());
+    let l = out.obs.len() / (a * worlds.len());
+    pool.install(|| {
+        worlds
+            .par_iter_mut()
+            .zip(episodes.par_iter_mut())
+            .zip(actions.par_chunks(a * 2))
+            .zip(out.obs.par_chunks_mut(a * l))
+            .zip(out.final_obs.par_chunks_mut(a * l))
+            .zip(out.rewards.par_chunks_mut(a))
+            .zip(out.terminated.par_iter_mut())
+            .zip(out.truncated.par_iter_mut())
+            .zip(out.outcome.par_iter_mut())
+            .zip(out.episode_length.par_iter_mut())
+            .zip(out.episode_seed.par_iter_mut())
+            .enumerate()
+            .for_each(
+                |(w, ((((((((((world, k), act), o), fin), r), te), tr), oc), len), sd))| {
+                    let s = world.step_unchecked(act);
+                    for (x, y) in r.iter_mut().zip(&s.rewards) {
+                        *x = *y as f32;
+                    }
+                    (*te, *tr) = (s.terminated, s.truncated);
+                    *oc = outcome_code(world.status());
+                    if s.terminated || s.truncated {
+                        world.observe(fin);
+                        (*len, *sd) = (world.control_steps(), world.seed());
+                        *k += 1;
+                        world.reset(world_seed(seed, w, *k));
+                    } else {
+                        if zero_final {
+                            fin.fill(0.0);
+                        }
+                        (*len, *sd) = (0, 0);
+                    }
+                    world.observe(o);
+                },
+            );
+    });
 }
 
 /// The seed of world `w`'s episode `k` in stream `seed`.

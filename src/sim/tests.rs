@@ -454,3 +454,22 @@ fn floor_i64_is_floor_then_cast_everywhere() {
         assert_eq!(super::world::floor_i64(x), x.floor() as i64, "{x}");
     }
 }
+
+#[test]
+fn nearest_first_is_a_stable_sort_by_distance_cut_to_the_observed_sites() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for case in 0..2000 {
+        let n = rng.random_range(0..7);
+        // Few distinct distances, so that ties are common.
+        let items: Vec<(f64, [f64; 2])> = (0..n)
+            .map(|k| (f64::from(rng.random_range(0..4u8)), [f64::from(k), 0.0]))
+            .collect();
+        let mut sorted = items.clone();
+        sorted.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let want: Vec<Option<(f64, [f64; 2])>> =
+            (0..OBS_SITES).map(|i| sorted.get(i).copied()).collect();
+        let got = super::world::nearest_first(items.iter().copied());
+        assert_eq!(got.to_vec(), want, "case {case}: {items:?}");
+    }
+}

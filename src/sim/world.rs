@@ -305,6 +305,24 @@ pub(super) fn floor_i64(x: f64) -> i64 {
     }
 }
 
+/// The [`OBS_SITES`] items of smallest key, smallest first, ties in input order: the first
+/// entries of a stable sort by key, without sorting or allocating.
+pub(super) fn nearest_first(
+    items: impl Iterator<Item = (f64, [f64; 2])>,
+) -> [Option<(f64, [f64; 2])>; OBS_SITES] {
+    let mut near = [None; OBS_SITES];
+    for x in items {
+        let before = |y: &Option<(f64, [f64; 2])>| {
+            y.is_none_or(|y| x.0.total_cmp(&y.0) == std::cmp::Ordering::Less)
+        };
+        if let Some(p) = near.iter().position(before) {
+            near[p..].rotate_right(1);
+            near[p] = Some(x);
+        }
+    }
+    near
+}
+
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
@@ -641,14 +659,7 @@ impl Episode {
             put(if t == here { 1.0 } else { 0.0 }, out);
         }
         let t = self.target();
-        let others: Vec<usize> = if i == t {
-            (0..t).collect()
-        } else {
-            std::iter::once(t)
-                .chain((0..t).filter(|&j| j != i))
-                .collect()
-        };
-        for j in others {
+        let mut other = |j: usize, out: &mut [f32]| {
             let b = &self.agents[j];
             if self.seen[i][j] {
                 put(1.0, out);
@@ -661,19 +672,19 @@ impl Episode {
                     put(0.0, out);
                 }
             }
+        };
+        if i == t {
+            (0..t).for_each(|j| other(j, out));
+        } else {
+            other(t, out);
+            (0..t).filter(|&j| j != i).for_each(|j| other(j, out));
         }
-        let mut sites: Vec<(f64, [f64; 2])> = ar
-            .map
-            .sois
-            .iter()
-            .map(|s| {
-                let c = ar.centre(s.cell);
-                (dist(c, a.pos), [c[0] - a.pos[0], c[1] - a.pos[1]])
-            })
-            .collect();
-        sites.sort_by(|x, y| x.0.total_cmp(&y.0));
-        for s in 0..OBS_SITES {
-            let d = sites.get(s).map_or([0.0; 2], |x| x.1);
+        let near = nearest_first(ar.map.sois.iter().map(|s| {
+            let c = ar.centre(s.cell);
+            (dist(c, a.pos), [c[0] - a.pos[0], c[1] - a.pos[1]])
+        }));
+        for s in near {
+            let d = s.map_or([0.0; 2], |x| x.1);
             put(d[0] / POS_SCALE_M, out);
             put(d[1] / POS_SCALE_M, out);
         }
