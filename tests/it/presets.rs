@@ -1,6 +1,7 @@
 //! Presets: `--preset paper` gives the runs of the binary before presets existed, value
-//! for value (goldens made by that binary, commit 1fb8c36, on the bundled plaza), and
-//! every preset round-trips through `config.toml`.
+//! for value (goldens made by that binary, commit 1fb8c36, on the bundled plaza; remade
+//! 2026-12-18 with gemm's AVX2 kernels everywhere, see tests/golden/commands/README.md),
+//! and every preset round-trips through `config.toml`.
 
 use std::path::{Path, PathBuf};
 
