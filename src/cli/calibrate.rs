@@ -508,24 +508,43 @@ pub(crate) struct FitArgs {
     /// Where to write the parameters fitted on every map [default: DATA_DIR/capabilities/fitted_model.toml]
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
+    /// Also write the simulator outcomes (map,composition,episodes,captures) to PATH
+    #[arg(long, value_name = "PATH")]
+    save_outcomes: Option<PathBuf>,
+    /// Fit to the outcomes in PATH (as --save-outcomes writes them) instead of running episodes
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["police", "episodes", "sizes", "seed", "save_outcomes"])]
+    from_outcomes: Option<PathBuf>,
+    /// Score a map's outcomes on the whole map, where its episodes run (`map`), or on each of its task areas, as validate-model does (`areas`)
+    #[arg(long, value_enum, default_value = "map")]
+    score_on: ScoreOn,
     #[command(flatten)]
     common: CommonArgs,
 }
 
-pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
-    super::common::preflight(&[a.out.as_deref()])?;
-    let (data, db, scenario) = a.common.load()?;
+/// Where `fit-model` scores a map's outcomes.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum ScoreOn {
+    Map,
+    Areas,
+}
+
+/// Every bundled map's outcomes, simulated as `validate-model --all-maps` runs them.
+fn simulate_outcomes(
+    a: &FitArgs,
+    db: &Database,
+    maps: &[crate::db::Map],
+    scenario: &crate::db::Scenario,
+    workers: &rayon::ThreadPool,
+) -> anyhow::Result<Vec<crate::experiment::MapOutcome>> {
     crate::limits::eval_episodes("--episodes", a.episodes)?;
     let (lo, hi) = sizes(&a.sizes)?;
-    let comps = all_compositions(&db, lo, hi)?;
-    let workers = pool(a.threads)?;
-    let mut samples = Vec::new();
-    for m in data.bundled("maps", "toml") {
-        let map = data.map(&m, &db)?;
+    let comps = all_compositions(db, lo, hi)?;
+    let mut out = Vec::new();
+    for map in maps {
         eprintln!("fit-model: {} ({} compositions)", map.name, comps.len());
-        let arena = Arena::new(db.clone(), map, sim_config(&scenario));
-        samples.extend(workers.install(|| {
-            crate::experiment::map_samples(
+        let arena = Arena::new(db.clone(), map.clone(), sim_config(scenario));
+        out.extend(workers.install(|| {
+            crate::experiment::map_outcomes(
                 &arena,
                 scenario.model.quorum,
                 &comps,
@@ -535,29 +554,71 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
             )
         }));
     }
-    let held = crate::experiment::leave_one_map_out(&samples);
-    let all = crate::proficiency::fit(&samples);
-    let p4 = |p: &crate::proficiency::FittedParams| {
-        format!(
-            "a {:.3}, b {:.3}, c {:.3}, eps {:.3}, kappa {:.3}",
-            p.speed_exp, p.sense_exp, p.share_exp, p.sense_floor, p.saturation
-        )
-    };
-    let num = |x: f64| {
-        if x.is_nan() {
-            "undefined".to_string()
-        } else {
-            format!("{x:.3}")
+    Ok(out)
+}
+
+pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
+    use crate::experiment::{map_samples, outcomes_to_csv, parse_outcomes};
+    super::common::preflight(&[a.out.as_deref(), a.save_outcomes.as_deref()])?;
+    let (data, db, scenario) = a.common.load()?;
+    let workers = pool(a.threads)?;
+    let maps = data
+        .bundled("maps", "toml")
+        .iter()
+        .map(|m| data.map(m, &db))
+        .collect::<crate::error::Result<Vec<_>>>()?;
+    let (outcomes, source) = match &a.from_outcomes {
+        Some(p) => {
+            let text = crate::error::read_to_string(p)?;
+            let names: Vec<&str> = maps.iter().map(|m| m.name.as_str()).collect();
+            let o = parse_outcomes(p, &text, &db, &names).map_err(Error::from)?;
+            (o, format!("fitted to the outcomes in {}", p.display()))
         }
+        None => (
+            simulate_outcomes(&a, &db, &maps, &scenario, &workers)?,
+            format!(
+                "written by `mixrl fit-model --police {} --episodes {} --sizes {} --seed {}`",
+                a.police.name(),
+                a.episodes,
+                a.sizes,
+                a.seed
+            ),
+        ),
     };
+    if let Some(p) = &a.save_outcomes {
+        write_output(Some(p), &outcomes_to_csv(&db, &outcomes))?;
+    }
+    let samples: Vec<_> = maps
+        .iter()
+        .flat_map(|m| {
+            let unit = match a.score_on {
+                ScoreOn::Map => crate::experiment::SampleArea::WholeMap,
+                ScoreOn::Areas => crate::experiment::SampleArea::EachArea,
+            };
+            map_samples(m, &db, scenario.model.quorum, &outcomes, unit)
+        })
+        .collect();
+    let (held, all) = workers.install(|| {
+        (
+            crate::experiment::leave_one_map_out(&samples),
+            crate::proficiency::fit(&samples),
+        )
+    });
     let rows: Vec<Vec<String>> = held
         .iter()
         .map(|h| {
+            let num = |x: f64| {
+                if x.is_nan() {
+                    "undefined".into()
+                } else {
+                    format!("{x:.3}")
+                }
+            };
             vec![
                 h.map.clone(),
                 num(h.rho_v1),
                 num(h.rho_fitted),
-                p4(&h.params),
+                fitted_params(&h.params),
             ]
         })
         .collect();
@@ -566,19 +627,24 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
         .clone()
         .unwrap_or_else(|| data.root().join("capabilities").join("fitted_model.toml"));
     let comment = format!(
-        "The fitted proficiency model (docs/model.md): written by `mixrl fit-model --police {} --episodes {} --sizes {} --seed {}`\non every bundled map ({} samples); leave-one-map-out rho in docs/model.md.",
-        a.police.name(), a.episodes, a.sizes, a.seed, samples.len()
+        "The fitted proficiency model (docs/model.md): {source}\non every bundled map ({} samples); leave-one-map-out rho in docs/model.md.",
+        samples.len()
     );
     write_output(Some(&out), &all.to_toml(&comment))?;
     let text = format!(
-        "fit-model: police {}, {} episodes per composition and map, sizes {}; Spearman rho on each map held out of the fit\n{}  fitted on every map: {} (written to {})\n",
-        a.police.name(),
-        a.episodes,
-        a.sizes,
+        "fit-model: {source}; Spearman rho on each map held out of the fit\n{}  fitted on every map: {} (written to {})\n",
         table(&["held-out map", "rho v1", "rho fitted", "parameters fitted without it"], &rows, &[false, true, true, false], "  "),
-        p4(&all),
+        fitted_params(&all),
         out.display()
     );
     write_output(None, &text)?;
     Ok(Outcome::Found)
+}
+
+/// `a 0.841, b 0.841, ...`: the fitted parameters in one line.
+fn fitted_params(p: &crate::proficiency::FittedParams) -> String {
+    format!(
+        "a {:.3}, b {:.3}, c {:.3}, eps {:.3}, kappa {:.3}, omega {:.3}",
+        p.speed_exp, p.sense_exp, p.share_exp, p.sense_floor, p.saturation, p.quorum_weight
+    )
 }

@@ -51,33 +51,167 @@ pub fn leave_one_map_out(samples: &[Sample]) -> Vec<HeldOut> {
         .collect()
 }
 
-/// The simulator outcomes of every composition in `comps` on `map` (episodes on the whole
-/// map, as `validate-model` runs them), as fitting samples for each of the map's areas.
-pub fn map_samples(
+/// One map's simulator outcome for one composition (episodes on the whole map, as
+/// `validate-model` runs them): a row of the outcomes file `fit-model` writes and reads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapOutcome {
+    /// The map's name.
+    pub map: String,
+    /// The police composition.
+    pub composition: crate::proficiency::Composition,
+    /// Episodes run.
+    pub episodes: u64,
+    /// Captures.
+    pub captures: u64,
+}
+
+/// Header of the outcomes file.
+pub const OUTCOMES_HEADER: [&str; 4] = ["map", "composition", "episodes", "captures"];
+
+/// Run every composition in `comps` on `arena`'s map with the scripted `police` (the
+/// episodes `validate-model --seed seed` runs), on the current rayon pool.
+pub fn map_outcomes(
     arena: &std::sync::Arc<crate::sim::Arena>,
     quorum: u32,
     comps: &[crate::proficiency::Composition],
     episodes: u64,
     seed: u64,
     police: crate::sim::PoliceScript,
-) -> Vec<Sample> {
+) -> Vec<MapOutcome> {
     use crate::proficiency::{AreaProfile, Scorer};
     let (map, db) = (&arena.map, &arena.db);
     let first = Scorer::new(db, AreaProfile::new(map, &map.areas[0], db), quorum);
     let (rows, _) = super::validate_model(arena, &first, comps, episodes, seed, police);
+    rows.into_iter()
+        .map(|r| MapOutcome {
+            map: map.name.clone(),
+            composition: r.composition,
+            episodes,
+            captures: r.captures,
+        })
+        .collect()
+}
+
+/// Which area a map's outcomes are scored on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SampleArea {
+    /// The whole map, where the episodes run: one sample per outcome.
+    WholeMap,
+    /// Each of the map's task areas, as `validate-model --all-maps` scores them: one
+    /// sample per area and outcome, the areas sharing the map's captures.
+    EachArea,
+}
+
+/// Fitting samples of `outcomes` on `map` (the outcomes of other maps are skipped).
+pub fn map_samples(
+    map: &crate::db::Map,
+    db: &crate::db::Database,
+    quorum: u32,
+    outcomes: &[MapOutcome],
+    unit: SampleArea,
+) -> Vec<Sample> {
+    use crate::proficiency::{AreaProfile, Scorer};
+    let whole = [crate::db::Area {
+        name: map.name.clone(),
+        x0: 0,
+        y0: 0,
+        x1: map.width - 1,
+        y1: map.height - 1,
+        entry: crate::db::Cell {
+            x: (map.width - 1) / 2,
+            y: (map.height - 1) / 2,
+        },
+    }];
+    let areas = match unit {
+        SampleArea::WholeMap => &whole[..],
+        SampleArea::EachArea => &map.areas[..],
+    };
     let mut out = Vec::new();
-    for area in &map.areas {
+    for area in areas {
         let scorer = Scorer::new(db, AreaProfile::new(map, area, db), quorum);
-        for r in &rows {
+        for o in outcomes.iter().filter(|o| o.map == map.name) {
             out.push(Sample {
                 map: map.name.clone(),
-                factors: scorer.explain(&r.composition),
-                episodes,
-                captures: r.captures,
+                factors: scorer.explain(&o.composition),
+                episodes: o.episodes,
+                captures: o.captures,
             });
         }
     }
     out
+}
+
+/// The outcomes as CSV text (the header, then one row per outcome in order).
+pub fn outcomes_to_csv(db: &crate::db::Database, outcomes: &[MapOutcome]) -> String {
+    let mut out = OUTCOMES_HEADER.join(",") + "\n";
+    for o in outcomes {
+        out.push_str(&format!(
+            "{},{},{},{}\n",
+            o.map,
+            crate::proficiency::composition_label(db, &o.composition),
+            o.episodes,
+            o.captures
+        ));
+    }
+    out
+}
+
+/// Parse an outcomes file (as [`outcomes_to_csv`] writes) whose maps are among `maps`;
+/// errors name the file, line and field (an unknown map or robot type, captures above
+/// episodes, a repeated row).
+pub fn parse_outcomes(
+    path: &std::path::Path,
+    text: &str,
+    db: &crate::db::Database,
+    maps: &[&str],
+) -> Result<Vec<MapOutcome>, crate::error::DataError> {
+    use crate::error::DataError;
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Row {
+        map: String,
+        composition: String,
+        episodes: u64,
+        captures: u64,
+    }
+    let rows: Vec<(usize, Row)> = crate::db::read_csv_table(path, text, &OUTCOMES_HEADER)?;
+    let mut out: Vec<MapOutcome> = Vec::with_capacity(rows.len());
+    for (line, r) in rows {
+        let err = |field: &str, msg: String| DataError::new(path, Some(line), field, msg);
+        if !maps.contains(&r.map.as_str()) {
+            return Err(err(
+                "map",
+                format!("unknown map '{}' (known: {})", r.map, maps.join(", ")),
+            ));
+        }
+        let composition = crate::proficiency::composition_from_label(db, &r.composition)
+            .map_err(|m| err("composition", m))?;
+        if r.episodes == 0 || r.captures > r.episodes {
+            return Err(err(
+                "captures",
+                format!("{} captures of {} episodes", r.captures, r.episodes),
+            ));
+        }
+        if out
+            .iter()
+            .any(|o| o.map == r.map && o.composition == composition)
+        {
+            return Err(err(
+                "composition",
+                format!("a second row for {} on {}", r.composition, r.map),
+            ));
+        }
+        out.push(MapOutcome {
+            map: r.map,
+            composition,
+            episodes: r.episodes,
+            captures: r.captures,
+        });
+    }
+    if out.is_empty() {
+        return Err(DataError::new(path, None, "", "no outcomes"));
+    }
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -93,6 +227,7 @@ mod tests {
             share_exp: 1.0,
             sense_floor: 0.3,
             saturation: 1.0,
+            quorum_weight: 1.0,
         };
         let mut samples = synthetic(&truth, 3);
         // Map m2's outcomes are reversed: a fit that saw them would move away from the truth.

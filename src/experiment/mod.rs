@@ -14,7 +14,10 @@ mod sweep;
 mod validate;
 
 pub use compare::{compare_run, CompareRequest, RunComparison};
-pub use fit::{leave_one_map_out, map_samples, HeldOut};
+pub use fit::{
+    leave_one_map_out, map_outcomes, map_samples, outcomes_to_csv, parse_outcomes, HeldOut,
+    MapOutcome, SampleArea, OUTCOMES_HEADER,
+};
 pub use reproduce::{
     report_results, reproduce, results_metrics, seed_metrics, select_conditions, training_metrics,
     write_report, ReproduceRequest, PAPER, QUICK_CONFIG, QUICK_TUNED_CONFIG,

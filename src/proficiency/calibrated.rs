@@ -58,6 +58,23 @@ pub fn wilson(k: u64, n: u64) -> (f64, f64) {
     ((c - h).max(0.0), (c + h).min(1.0))
 }
 
+/// The composition of a `firefly+iris` style label (any order, repeats count); the
+/// message names the first word that is not a police robot type.
+pub fn composition_from_label(
+    db: &Database,
+    label: &str,
+) -> std::result::Result<Composition, String> {
+    let mut counts = vec![0u32; db.robots().len()];
+    for name in label.split('+') {
+        let ty = db
+            .robot_by_name(name)
+            .filter(|&ty| ty != db.target())
+            .ok_or_else(|| format!("'{name}' is not a police robot type"))?;
+        counts[ty.index()] += 1;
+    }
+    Ok(Composition::new(counts))
+}
+
 /// `firefly+iris` style label of a composition (types in database order).
 pub fn composition_label(db: &Database, c: &Composition) -> String {
     let mut parts = Vec::new();
@@ -124,20 +141,8 @@ impl CalibratedTable {
             let t = db
                 .terrain_by_name(&r.terrain)
                 .ok_or_else(|| err("terrain", format!("unknown terrain '{}'", r.terrain)))?;
-            let mut counts = vec![0u32; db.robots().len()];
-            for name in r.composition.split('+') {
-                let ty = db
-                    .robot_by_name(name)
-                    .filter(|&ty| ty != db.target())
-                    .ok_or_else(|| {
-                        err(
-                            "composition",
-                            format!("'{name}' is not a police robot type"),
-                        )
-                    })?;
-                counts[ty.index()] += 1;
-            }
-            let c = Composition::new(counts);
+            let c =
+                composition_from_label(db, &r.composition).map_err(|m| err("composition", m))?;
             if c.size() != r.size {
                 return Err(err(
                     "size",

@@ -1,15 +1,19 @@
 //! The fitted model: model v1's free choices as parameters, fitted to simulator
 //! outcomes by maximum likelihood and judged on maps it has not seen.
 //!
-//! f_eta(e, S) = ( s_e^a · (ε + (1 − ε) · o_e)^b )^(w_e^c) and
-//! f_p = min(1, Π_e f_eta(e, S) / κ), with s_e, o_e and w_e model v1's speed factor,
-//! sensing factor and terrain share ([`crate::proficiency::Scorer::explain`]).
-//! a = b = c = κ = 1, ε = 0 is model v1 exactly.
+//! f_eta(e, S) = ( σ_e^a · (ε + (1 − ε) · o_e)^b )^(w_e^c) and
+//! f_p = min(1, Π_e f_eta(e, S) / κ), with o_e and w_e model v1's sensing factor and
+//! terrain share ([`crate::proficiency::Scorer::explain`]) and
+//! σ_e = s_(1)^(1 − ω) · s_e^ω, s_e v1's speed factor of the q-th fastest robot and s_(1)
+//! the same ratio for the fastest (σ_e = 0 when s_e = 0: fewer than q robots move there).
+//! a = b = c = κ = ω = 1, ε = 0 is model v1 exactly.
 //! ε > 0 keeps a terrain where the team senses nothing from zeroing f_p (a team may find
 //! the target elsewhere first); a and b weigh speed against sensing; c flattens (c < 1)
 //! or sharpens the terrain shares; κ < 1 lets the capture probability saturate (every
 //! team whose product reaches κ captures for sure, and ranks level with the others that
-//! do, as the simulator's 100 % teams do).
+//! do, as the simulator's 100 % teams do); ω < 1 lets the fastest robot count beside the
+//! q-th fastest (v1 says a quorum closes only as fast as its q-th member; the simulator's
+//! police let one fast drone herd the target towards slower ones).
 //!
 //! A fit maximises the binomial log-likelihood of each (area, composition)'s captures
 //! with f_p as the capture probability, by a deterministic coarse-to-fine grid search.
@@ -31,6 +35,8 @@ pub struct FittedParams {
     pub sense_floor: f64,
     /// Saturation κ in [0.05, 1]: f_p = min(1, product / κ).
     pub saturation: f64,
+    /// Quorum weight ω in [0, 1]: the q-th fastest robot's share of the speed term.
+    pub quorum_weight: f64,
 }
 
 impl Default for FittedParams {
@@ -42,6 +48,7 @@ impl Default for FittedParams {
             share_exp: 1.0,
             sense_floor: 0.0,
             saturation: 1.0,
+            quorum_weight: 1.0,
         }
     }
 }
@@ -54,7 +61,12 @@ impl FittedParams {
             .filter(|f| f.target_present)
             .map(|f| {
                 let o = self.sense_floor + (1.0 - self.sense_floor) * f.o;
-                let base = f.s.powf(self.speed_exp) * o.powf(self.sense_exp);
+                let s = if self.quorum_weight < 1.0 && f.s > 0.0 {
+                    f.s_lead.powf(1.0 - self.quorum_weight) * f.s.powf(self.quorum_weight)
+                } else {
+                    f.s
+                };
+                let base = s.powf(self.speed_exp) * o.powf(self.sense_exp);
                 base.powf(f.share.weight.powf(self.share_exp))
             })
             .product();
@@ -66,12 +78,13 @@ impl FittedParams {
     }
 }
 
-const KEYS: [&str; 5] = [
+const KEYS: [&str; 6] = [
     "speed_exp",
     "sense_exp",
     "share_exp",
     "sense_floor",
     "saturation",
+    "quorum_weight",
 ];
 
 impl FittedParams {
@@ -84,19 +97,21 @@ impl FittedParams {
         out
     }
 
-    fn values(&self) -> [f64; 5] {
+    fn values(&self) -> [f64; 6] {
         [
             self.speed_exp,
             self.sense_exp,
             self.share_exp,
             self.sense_floor,
             self.saturation,
+            self.quorum_weight,
         ]
     }
 
     /// Read a parameter file (as [`FittedParams::to_toml`] writes): every key required,
-    /// exponents in 0.05..=20, the floor in 0..1 and the saturation in 0.05..=1 (optional,
-    /// default 1: files written before it existed); errors name the file, line and key.
+    /// exponents in 0.05..=20, the floor in 0..1, the saturation in 0.05..=1 and the quorum
+    /// weight in 0..=1 (these two optional, default 1: files written before they existed);
+    /// errors name the file, line and key.
     pub fn load(path: &std::path::Path) -> crate::error::Result<Self> {
         use crate::error::DataError;
         let text = std::fs::read_to_string(path).map_err(|source| crate::error::Error::Read {
@@ -107,10 +122,10 @@ impl FittedParams {
             let line = e.span().map(|s| crate::error::line_col(&text, s.start).0);
             DataError::new(path, line, "", e.message().trim().to_string())
         })?;
-        let mut v = [0.0; 5];
+        let mut v = [0.0; 6];
         for (slot, k) in v.iter_mut().zip(KEYS) {
             let x = match table.get(k) {
-                None if k == "saturation" => 1.0,
+                None if k == "saturation" || k == "quorum_weight" => 1.0,
                 x => x
                     .and_then(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64)))
                     .ok_or_else(|| DataError::new(path, None, k, "missing or not a number"))?,
@@ -118,6 +133,7 @@ impl FittedParams {
             let ok = match k {
                 "sense_floor" => (0.0..1.0).contains(&x),
                 "saturation" => (SATURATION_RANGE.0..=SATURATION_RANGE.1).contains(&x),
+                "quorum_weight" => (0.0..=1.0).contains(&x),
                 _ => (EXP_RANGE.0..=EXP_RANGE.1).contains(&x),
             };
             if !ok {
@@ -134,6 +150,7 @@ impl FittedParams {
             share_exp: v[2],
             sense_floor: v[3],
             saturation: v[4],
+            quorum_weight: v[5],
         })
     }
 }
@@ -188,37 +205,47 @@ const FLOOR_RANGE: (f64, f64) = (0.0, 0.95);
 const SATURATION_RANGE: (f64, f64) = (0.05, 1.0);
 
 /// The maximum-likelihood parameters for `samples`: a coarse grid around model v1, then
-/// finer grids around the best point (deterministic; ties keep the earlier candidate).
+/// finer grids around the best point (deterministic whatever the thread count: every
+/// candidate is scored, on rayon's pool, then the best is taken in grid order, ties
+/// keeping the earlier candidate).
 pub fn fit(samples: &[Sample]) -> FittedParams {
+    use rayon::prelude::*;
     let mut best = FittedParams::default();
     let mut best_ll = log_likelihood(samples, &best);
     let (mut exp_step, mut floor_step, mut sat_step) = (2.0f64, 0.15f64, 0.1f64);
     for _round in 0..6 {
-        let a_ax = axis(best.speed_exp, exp_step, true, EXP_RANGE);
-        let b_ax = axis(best.sense_exp, exp_step, true, EXP_RANGE);
-        let c_ax = axis(best.share_exp, exp_step, true, EXP_RANGE);
-        let e_ax = axis(best.sense_floor, floor_step, false, FLOOR_RANGE);
-        let k_ax = axis(best.saturation, sat_step, false, SATURATION_RANGE);
+        let axes = [
+            axis(best.speed_exp, exp_step, true, EXP_RANGE),
+            axis(best.sense_exp, exp_step, true, EXP_RANGE),
+            axis(best.share_exp, exp_step, true, EXP_RANGE),
+            axis(best.sense_floor, floor_step, false, FLOOR_RANGE),
+            axis(best.saturation, sat_step, false, SATURATION_RANGE),
+            axis(best.quorum_weight, floor_step, false, (0.0, 1.0)),
+        ];
+        let total: usize = axes.iter().map(Vec::len).product();
+        let candidate = |mut i: usize| {
+            let mut v = [0.0; 6];
+            for (slot, ax) in v.iter_mut().zip(&axes).rev() {
+                *slot = ax[i % ax.len()];
+                i /= ax.len();
+            }
+            FittedParams {
+                speed_exp: v[0],
+                sense_exp: v[1],
+                share_exp: v[2],
+                sense_floor: v[3],
+                saturation: v[4],
+                quorum_weight: v[5],
+            }
+        };
+        let scores: Vec<f64> = (0..total)
+            .into_par_iter()
+            .map(|i| log_likelihood(samples, &candidate(i)))
+            .collect();
         let centre = best;
-        for &a in &a_ax {
-            for &b in &b_ax {
-                for &c in &c_ax {
-                    for &e in &e_ax {
-                        for &k in &k_ax {
-                            let p = FittedParams {
-                                speed_exp: a,
-                                sense_exp: b,
-                                share_exp: c,
-                                sense_floor: e,
-                                saturation: k,
-                            };
-                            let ll = log_likelihood(samples, &p);
-                            if ll > best_ll + 1e-12 {
-                                (best, best_ll) = (p, ll);
-                            }
-                        }
-                    }
-                }
+        for (i, &ll) in scores.iter().enumerate() {
+            if ll > best_ll + 1e-12 {
+                (best, best_ll) = (candidate(i), ll);
             }
         }
         // Shrink the grid once the centre holds.
@@ -247,6 +274,7 @@ pub(crate) mod tests {
             },
             target_present: true,
             s,
+            s_lead: s,
             o,
             rate: f64::NAN,
             f_eta: (s * o).powf(weight),
@@ -261,10 +289,10 @@ pub(crate) mod tests {
                 let s = 0.2 + 0.06 * i as f64;
                 let o = [0.0, 0.3, 0.9][(i + m) % 3];
                 let w = 0.3 + 0.2 * (m % 3) as f64;
-                let factors = vec![
-                    factor(w, s, o),
-                    factor(1.0 - w, 0.9 - 0.05 * i as f64, 0.95),
-                ];
+                // The fastest robot is faster than the q-th by a varying margin.
+                let mut first = factor(w, s, o);
+                first.s_lead = (s + 0.1 + 0.05 * ((i * 7 + m) % 5) as f64).min(0.97);
+                let factors = vec![first, factor(1.0 - w, 0.9 - 0.05 * i as f64, 0.95)];
                 let episodes = 100_000;
                 let p = truth.f_p(&factors);
                 out.push(Sample {
@@ -288,10 +316,12 @@ pub(crate) mod tests {
             share_exp: 1.0,
             sense_floor: 0.45,
             saturation: 0.8,
+            quorum_weight: 0.6,
         };
         std::fs::write(&p, x.to_toml("made by a test")).unwrap();
         assert_eq!(FittedParams::load(&p).unwrap(), x);
-        // A file from before the saturation existed loads as κ = 1 (no saturation).
+        // A file from before the saturation and the quorum weight existed loads as
+        // κ = ω = 1 (model v1's saturation and speed term).
         std::fs::write(
             &p,
             "speed_exp = 1.7\nsense_exp = 0.31\nshare_exp = 1\nsense_floor = 0.45\n",
@@ -301,6 +331,7 @@ pub(crate) mod tests {
             FittedParams::load(&p).unwrap(),
             FittedParams {
                 saturation: 1.0,
+                quorum_weight: 1.0,
                 ..x
             }
         );
@@ -320,6 +351,10 @@ pub(crate) mod tests {
             (
                 "speed_exp = 1\nsense_exp = 1\nshare_exp = 1\nsense_floor = 0\nsaturation = 0\n",
                 "saturation: 0 is out of range",
+            ),
+            (
+                "speed_exp = 1\nsense_exp = 1\nshare_exp = 1\nsense_floor = 0\nquorum_weight = 1.5\n",
+                "quorum_weight: 1.5 is out of range",
             ),
             (
                 "speed_exp = 1\nsense_exp = 1\nshare_exp = 1\nsense_floor = 0\nwhat = 2\n",
@@ -346,13 +381,14 @@ pub(crate) mod tests {
 
     #[test]
     fn the_fit_recovers_the_parameters_that_made_the_outcomes() {
-        for saturation in [1.0, 0.3] {
+        for (saturation, quorum_weight) in [(1.0, 1.0), (0.3, 0.4)] {
             let truth = FittedParams {
                 speed_exp: 2.0,
                 sense_exp: 0.5,
                 share_exp: 1.0,
                 sense_floor: 0.3,
                 saturation,
+                quorum_weight,
             };
             let samples = synthetic(&truth, 3);
             let capped = samples.iter().filter(|s| s.captures == s.episodes).count();
@@ -363,6 +399,7 @@ pub(crate) mod tests {
             assert!((got.share_exp - 1.0).abs() < 0.1, "{got:?}");
             assert!((got.sense_floor - 0.3).abs() < 0.03, "{got:?}");
             assert!((got.saturation - saturation).abs() < 0.02, "{got:?}");
+            assert!((got.quorum_weight - quorum_weight).abs() < 0.03, "{got:?}");
             assert!(
                 log_likelihood(&samples, &got) > log_likelihood(&samples, &FittedParams::default())
             );
@@ -383,5 +420,25 @@ pub(crate) mod tests {
         assert_eq!(half.f_p(&strong), 1.0);
         assert_eq!(half.f_p(&stronger), 1.0);
         assert!(FittedParams::default().f_p(&strong) < FittedParams::default().f_p(&stronger));
+    }
+
+    #[test]
+    fn the_quorum_weight_blends_the_fastest_robot_into_the_speed_term() {
+        let mut f = factor(1.0, 0.4, 1.0);
+        f.s_lead = 0.9;
+        let with = |w: f64| FittedParams {
+            quorum_weight: w,
+            ..FittedParams::default()
+        };
+        assert_eq!(with(1.0).f_p(&[f]), 0.4, "ω = 1: v1's q-th fastest");
+        assert!(
+            (with(0.0).f_p(&[f]) - 0.9).abs() < 1e-15,
+            "ω = 0: the fastest"
+        );
+        assert!((with(0.5).f_p(&[f]) - (0.4f64 * 0.9).sqrt()).abs() < 1e-15);
+        // Fewer than q robots can move there: no capture, whatever the fastest does.
+        let mut alone = factor(1.0, 0.0, 1.0);
+        alone.s_lead = 0.9;
+        assert_eq!(with(0.0).f_p(&[alone]), 0.0);
     }
 }

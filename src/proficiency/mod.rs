@@ -34,7 +34,9 @@ mod fitted;
 use std::f64::consts::PI;
 use std::sync::Arc;
 
-pub use calibrated::{composition_label, wilson, CalibratedTable, TABLE_HEADER};
+pub use calibrated::{
+    composition_from_label, composition_label, wilson, CalibratedTable, TABLE_HEADER,
+};
 pub use choice::{check_xi, ModelChoice, ModelKind};
 #[cfg(test)]
 pub(crate) use fitted::tests::synthetic as fitted_synthetic;
@@ -202,6 +204,9 @@ pub struct TerrainFactor {
     pub target_present: bool,
     /// Speed factor s_e (NaN when the target is absent).
     pub s: f64,
+    /// The same ratio for the team's fastest robot on e, v_(1) / (v_(1) + v_max(c, e))
+    /// (NaN when the target is absent; the fitted model's quorum weight blends it in).
+    pub s_lead: f64,
     /// Sensing factor o_e (NaN when the target is absent or with the calibrated model).
     pub o: f64,
     /// The measured capture rate (calibrated model only; NaN with v1).
@@ -306,6 +311,7 @@ impl Scorer {
                 share: t.share,
                 target_present: false,
                 s: f64::NAN,
+                s_lead: f64::NAN,
                 o: f64::NAN,
                 rate: f64::NAN,
                 f_eta: 1.0,
@@ -317,6 +323,7 @@ impl Scorer {
                 share: t.share,
                 target_present: true,
                 s: f64::NAN,
+                s_lead: f64::NAN,
                 o: f64::NAN,
                 rate,
                 f_eta: rate.powf(t.share.weight),
@@ -333,11 +340,14 @@ impl Scorer {
         speeds.sort_by(|a, b| b.total_cmp(a));
         let vq = speeds.get(self.quorum as usize - 1).copied().unwrap_or(0.0);
         let s = vq / (vq + t.v_target);
+        let v1 = speeds.first().copied().unwrap_or(0.0);
+        let s_lead = v1 / (v1 + t.v_target);
         let o = 1.0 - miss;
         TerrainFactor {
             share: t.share,
             target_present: true,
             s,
+            s_lead,
             o,
             rate: f64::NAN,
             f_eta: (s * o).powf(t.share.weight),

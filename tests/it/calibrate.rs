@@ -321,3 +321,146 @@ fn validate_model_scores_with_the_model_it_is_given() {
         &["--model calibrated", "no rate for", "sizes [2, 3, 4]"],
     );
 }
+
+#[test]
+fn fit_model_refits_from_the_outcomes_it_saved() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
+    let (outcomes, first, again) = (p("outcomes.csv"), p("first.toml"), p("again.toml"));
+    let o = mixrl(&[
+        "fit-model",
+        "--episodes",
+        "3",
+        "--sizes",
+        "2",
+        "--save-outcomes",
+        &outcomes,
+        "--out",
+        &first,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&outcomes).unwrap();
+    let rows = crate::util::csv_rows(&text);
+    // Every bundled map × the 6 pairs of the three police types, 3 episodes each.
+    assert_eq!(
+        text.lines().next(),
+        Some("map,composition,episodes,captures")
+    );
+    assert_eq!(rows.len(), 4 * 6, "{text}");
+    assert!(rows
+        .iter()
+        .all(|r| r[2] == "3" && r[3].parse::<u64>().unwrap() <= 3));
+    assert!(stdout(&o).contains("held-out map"), "{}", stdout(&o));
+    // Fitting the saved outcomes gives the same parameters as fitting the episodes.
+    let o = mixrl(&["fit-model", "--from-outcomes", &outcomes, "--out", &again]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let params = |f: &str| -> Vec<String> {
+        std::fs::read_to_string(f)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(params(&first), params(&again));
+    assert_eq!(params(&first).len(), 6, "{:?}", params(&first));
+    // Reversed outcomes fit other parameters.
+    let reversed: String = std::iter::once("map,composition,episodes,captures\n".to_string())
+        .chain(rows.iter().map(|r| {
+            let k: u64 = r[3].parse().unwrap();
+            format!("{},{},3,{}\n", r[0], r[1], 3 - k)
+        }))
+        .collect();
+    std::fs::write(p("rev.csv"), reversed).unwrap();
+    let o = mixrl(&[
+        "fit-model",
+        "--from-outcomes",
+        &p("rev.csv"),
+        "--out",
+        &again,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ne!(params(&first), params(&again));
+    // Bad rows name the file, line and field; the parameter file is left as it was.
+    let before = std::fs::read(&again).unwrap();
+    for (body, needles) in [
+        (
+            "moon,firefly+iris,3,1\n",
+            ["bad.csv:2", "map", "unknown map 'moon'"],
+        ),
+        (
+            "library,firefly+criminal,3,1\n",
+            ["bad.csv:2", "composition", "'criminal'"],
+        ),
+        (
+            "library,firefly+iris,3,4\n",
+            ["bad.csv:2", "captures", "4 captures of 3"],
+        ),
+        (
+            "library,iris+firefly,3,1\nlibrary,firefly+iris,3,1\n",
+            ["bad.csv:3", "composition", "second row"],
+        ),
+    ] {
+        std::fs::write(
+            p("bad.csv"),
+            format!("map,composition,episodes,captures\n{body}"),
+        )
+        .unwrap();
+        let o = mixrl(&[
+            "fit-model",
+            "--from-outcomes",
+            &p("bad.csv"),
+            "--out",
+            &again,
+        ]);
+        assert_error(&o, &needles);
+    }
+    assert_eq!(std::fs::read(&again).unwrap(), before);
+}
+
+#[test]
+fn fit_samples_score_a_map_on_the_whole_map_or_on_each_area() {
+    use mixrl::experiment::{map_samples, MapOutcome, SampleArea};
+    use mixrl::proficiency::{AreaProfile, Composition, Scorer};
+    let data = DataDir::resolve(Some(&crate::util::data_dir())).unwrap();
+    let db = data.database().unwrap();
+    let campus = data.map("campus", &db).unwrap();
+    let library = data.map("library", &db).unwrap();
+    let pair = Composition::from_names(&db, &["iris", "husky"]).unwrap();
+    let outcomes: Vec<MapOutcome> = ["campus", "library"]
+        .iter()
+        .map(|m| MapOutcome {
+            map: m.to_string(),
+            composition: pair.clone(),
+            episodes: 10,
+            captures: 7,
+        })
+        .collect();
+    let whole = map_samples(&campus, &db, 2, &outcomes, SampleArea::WholeMap);
+    let areas = map_samples(&campus, &db, 2, &outcomes, SampleArea::EachArea);
+    assert_eq!((whole.len(), areas.len()), (1, 3), "campus has three areas");
+    assert!(areas
+        .iter()
+        .chain(&whole)
+        .all(|s| s.map == "campus" && s.captures == 7));
+    // The whole campus holds its areas' cells and more: its terrain shares are none of theirs.
+    let shares = |s: &mixrl::proficiency::Sample| -> Vec<f64> {
+        s.factors.iter().map(|f| f.share.weight).collect()
+    };
+    assert!(areas.iter().all(|a| shares(a) != shares(&whole[0])));
+    let cells: u64 = whole[0].factors.iter().map(|f| f.share.cells).sum();
+    assert_eq!(
+        cells,
+        u64::from(campus.width * campus.height),
+        "every cell, every terrain"
+    );
+    // The library's one area is the whole map: both ways give v1's factors for it.
+    let lib = map_samples(&library, &db, 2, &outcomes, SampleArea::WholeMap);
+    let scorer = Scorer::new(&db, AreaProfile::new(&library, &library.areas[0], &db), 2);
+    assert_eq!(lib.len(), 1);
+    // (Compared as text: the factors hold NaN where a model leaves a term out.)
+    let text = |x: &dyn std::fmt::Debug| format!("{x:?}");
+    assert_eq!(text(&lib[0].factors), text(&scorer.explain(&pair)));
+    let each = map_samples(&library, &db, 2, &outcomes, SampleArea::EachArea);
+    assert_eq!(text(&lib), text(&each));
+}
