@@ -557,25 +557,24 @@ fn simulate_outcomes(
     Ok(out)
 }
 
-pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
-    use crate::experiment::{map_samples, outcomes_to_csv, parse_outcomes};
-    super::common::preflight(&[a.out.as_deref(), a.save_outcomes.as_deref()])?;
-    let (data, db, scenario) = a.common.load()?;
-    let workers = pool(a.threads)?;
-    let maps = data
-        .bundled("maps", "toml")
-        .iter()
-        .map(|m| data.map(m, &db))
-        .collect::<crate::error::Result<Vec<_>>>()?;
-    let (outcomes, source) = match &a.from_outcomes {
+/// The outcomes `fit-model` fits (read from `--from-outcomes` or simulated) and a line
+/// saying where they came from.
+fn outcomes(
+    a: &FitArgs,
+    db: &Database,
+    maps: &[crate::db::Map],
+    scenario: &crate::db::Scenario,
+    workers: &rayon::ThreadPool,
+) -> anyhow::Result<(Vec<crate::experiment::MapOutcome>, String)> {
+    Ok(match &a.from_outcomes {
         Some(p) => {
             let text = crate::error::read_to_string(p)?;
             let names: Vec<&str> = maps.iter().map(|m| m.name.as_str()).collect();
-            let o = parse_outcomes(p, &text, &db, &names).map_err(Error::from)?;
+            let o = crate::experiment::parse_outcomes(p, &text, db, &names).map_err(Error::from)?;
             (o, format!("fitted to the outcomes in {}", p.display()))
         }
         None => (
-            simulate_outcomes(&a, &db, &maps, &scenario, &workers)?,
+            simulate_outcomes(a, db, maps, scenario, workers)?,
             format!(
                 "written by `mixrl fit-model --police {} --episodes {} --sizes {} --seed {}`",
                 a.police.name(),
@@ -584,7 +583,20 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
                 a.seed
             ),
         ),
-    };
+    })
+}
+
+pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
+    use crate::experiment::{map_samples, outcomes_to_csv};
+    super::common::preflight(&[a.out.as_deref(), a.save_outcomes.as_deref()])?;
+    let (data, db, scenario) = a.common.load()?;
+    let workers = pool(a.threads)?;
+    let maps = data
+        .bundled("maps", "toml")
+        .iter()
+        .map(|m| data.map(m, &db))
+        .collect::<crate::error::Result<Vec<_>>>()?;
+    let (outcomes, source) = outcomes(&a, &db, &maps, &scenario, &workers)?;
     if let Some(p) = &a.save_outcomes {
         write_output(Some(p), &outcomes_to_csv(&db, &outcomes))?;
     }
