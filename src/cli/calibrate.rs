@@ -616,24 +616,7 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
             crate::proficiency::fit(&samples),
         )
     });
-    let rows: Vec<Vec<String>> = held
-        .iter()
-        .map(|h| {
-            let num = |x: f64| {
-                if x.is_nan() {
-                    "undefined".into()
-                } else {
-                    format!("{x:.3}")
-                }
-            };
-            vec![
-                h.map.clone(),
-                num(h.rho_v1),
-                num(h.rho_fitted),
-                fitted_params(&h.params),
-            ]
-        })
-        .collect();
+    let rows: Vec<Vec<String>> = held.iter().map(held_out_row).collect();
     let out = a
         .out
         .clone()
@@ -644,13 +627,33 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
     );
     write_output(Some(&out), &all.to_toml(&comment))?;
     let text = format!(
-        "fit-model: {source}; Spearman rho on each map held out of the fit\n{}  fitted on every map: {} (written to {})\n",
-        table(&["held-out map", "rho v1", "rho fitted", "parameters fitted without it"], &rows, &[false, true, true, false], "  "),
+        "fit-model: {source}; Spearman rho on each map held out of the fit, its bootstrap 95% interval over episodes, and the noise ceiling (the measured rates against redrawn episodes: median and 95% interval)\n{}  fitted on every map: {} (written to {})\n",
+        table(&["held-out map", "rho v1", "rho fitted", "95% CI", "noise ceiling", "parameters fitted without it"], &rows, &[false, true, true, true, true, false], "  "),
         fitted_params(&all),
         out.display()
     );
     write_output(None, &text)?;
     Ok(Outcome::Found)
+}
+
+/// One held-out map's row of the `fit-model` table.
+fn held_out_row(h: &crate::experiment::HeldOut) -> Vec<String> {
+    let num = |x: f64| {
+        if x.is_nan() {
+            "undefined".into()
+        } else {
+            format!("{x:.3}")
+        }
+    };
+    let iv = |i: &crate::experiment::Interval| format!("{}..{}", num(i.low), num(i.high));
+    vec![
+        h.map.clone(),
+        num(h.rho_v1),
+        num(h.rho_fitted),
+        iv(&h.rho_fitted_interval),
+        format!("{} ({})", num(h.ceiling.value), iv(&h.ceiling)),
+        fitted_params(&h.params),
+    ]
 }
 
 /// `a 0.841, b 0.841, ...`: the fitted parameters in one line.

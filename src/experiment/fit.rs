@@ -17,7 +17,16 @@ pub struct HeldOut {
     pub rho_fitted: f64,
     /// The same for model v1.
     pub rho_v1: f64,
+    /// `rho_fitted` with its bootstrap interval over the held-out map's episodes (each
+    /// sample's captures redrawn as Binomial(episodes, rate), 1,000 times, seeded);
+    /// NaN bounds when the map's samples differ in episodes.
+    pub rho_fitted_interval: super::Interval,
+    /// The noise ceiling of ρ on the held-out map ([`super::noise_ceiling`]).
+    pub ceiling: super::Interval,
 }
+
+/// Resamples of the held-out intervals.
+const RESAMPLES: usize = 1000;
 
 /// Leave-one-map-out: for each map in `samples` (in first-appearance order), fit on the
 /// samples of every other map and score Spearman's ρ on that map's samples.
@@ -29,10 +38,12 @@ pub fn leave_one_map_out(samples: &[Sample]) -> Vec<HeldOut> {
         }
     }
     maps.iter()
-        .map(|&m| {
+        .enumerate()
+        .map(|(mi, &m)| {
             let train: Vec<Sample> = samples.iter().filter(|s| s.map != m).cloned().collect();
             let test: Vec<&Sample> = samples.iter().filter(|s| s.map == m).collect();
             let params = fit(&train);
+            let (rho_fitted_interval, ceiling) = held_out_intervals(&test, &params, mi as u64);
             let succ: Vec<f64> = test
                 .iter()
                 .map(|s| s.captures as f64 / s.episodes as f64)
@@ -46,9 +57,41 @@ pub fn leave_one_map_out(samples: &[Sample]) -> Vec<HeldOut> {
                 params,
                 rho_fitted: score(&params),
                 rho_v1: score(&FittedParams::default()),
+                rho_fitted_interval,
+                ceiling,
             }
         })
         .collect()
+}
+
+/// The bootstrap interval of the fitted ρ on `test` and its noise ceiling, from `seed`.
+fn held_out_intervals(
+    test: &[&Sample],
+    params: &FittedParams,
+    seed: u64,
+) -> (super::Interval, super::Interval) {
+    let episodes = test.first().map_or(0, |s| s.episodes);
+    let rows: Vec<super::ValidationRow> = test
+        .iter()
+        .map(|s| super::ValidationRow {
+            composition: crate::proficiency::Composition::new(Vec::new()),
+            f_p: params.f_p(&s.factors),
+            captures: s.captures,
+        })
+        .collect();
+    if episodes == 0 || test.iter().any(|s| s.episodes != episodes) {
+        let none = super::Interval {
+            value: f64::NAN,
+            low: f64::NAN,
+            high: f64::NAN,
+            defined: 0,
+        };
+        return (none, none);
+    }
+    (
+        super::validation_stats(&rows, episodes, RESAMPLES, seed).rho,
+        super::noise_ceiling(&rows, episodes, RESAMPLES, seed),
+    )
 }
 
 /// One map's simulator outcome for one composition (episodes on the whole map, as

@@ -31,6 +31,6 @@ pub use sweep::{
     EntryOutcome, SlurmOptions, SweepEntry, SweepPlan, MANIFEST_HEADER, SWEEP_RESULT,
 };
 pub use validate::{
-    rescore, top1_agrees, validate_model, validation_stats, Interval, ValidationRow,
+    noise_ceiling, rescore, top1_agrees, validate_model, validation_stats, Interval, ValidationRow,
     ValidationStats,
 };

@@ -196,6 +196,38 @@ pub fn validation_stats(
     }
 }
 
+/// The noise ceiling of Spearman's ρ for `rows`: ρ between the measured success rates
+/// and the rates of `resamples` redraws of every composition's captures as
+/// Binomial(episodes, captures / episodes), from `seed` — what a model that knew the
+/// measured rates exactly would score against episodes run again. `value` is the
+/// median over the redraws where ρ is defined (1 when no rate can move: all at 0 or 1).
+pub fn noise_ceiling(
+    rows: &[ValidationRow],
+    episodes: u64,
+    resamples: usize,
+    seed: u64,
+) -> Interval {
+    let (_, succ) = columns(rows, episodes);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let draws: Vec<f64> = (0..resamples)
+        .map(|_| {
+            let s: Vec<f64> = succ
+                .iter()
+                .map(|&p| {
+                    let b = Binomial::new(episodes, p.clamp(0.0, 1.0)).expect("p in [0, 1]");
+                    b.sample(&mut rng) as f64 / episodes as f64
+                })
+                .collect();
+            spearman(&succ, &s)
+        })
+        .collect();
+    let mut iv = interval(f64::NAN, draws.clone());
+    let mut defined: Vec<f64> = draws.into_iter().filter(|x| x.is_finite()).collect();
+    defined.sort_by(f64::total_cmp);
+    iv.value = percentile(&defined, 0.5);
+    iv
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -222,6 +254,33 @@ mod tests {
             None,
             "constant success"
         );
+    }
+
+    #[test]
+    fn the_noise_ceiling_is_one_for_certain_outcomes_and_falls_with_close_rates() {
+        // Rates at 0 or 1 never move: every redraw ranks them as measured.
+        let certain = rows(&[0.0; 4], &[0, 0, 100, 100]);
+        let c = noise_ceiling(&certain, 100, 200, 1);
+        assert_eq!(c.defined, 200);
+        assert!(
+            [c.value, c.low, c.high]
+                .iter()
+                .all(|x| (x - 1.0).abs() < 1e-12),
+            "{c:?}"
+        );
+        // Far-apart rates keep their order; close ones swap often.
+        let far = noise_ceiling(&rows(&[0.0; 4], &[5, 35, 65, 95]), 100, 200, 1);
+        let close = noise_ceiling(&rows(&[0.0; 4], &[48, 50, 52, 54]), 100, 200, 1);
+        assert!((far.value - 1.0).abs() < 1e-12, "{far:?}");
+        assert!(close.value < 0.9 && close.low < 0.0, "{close:?}");
+        assert_eq!(
+            close,
+            noise_ceiling(&rows(&[0.0; 4], &[48, 50, 52, 54]), 100, 200, 1)
+        );
+        // A constant rate column has no ρ in any redraw that stays constant.
+        let flat = noise_ceiling(&rows(&[0.0; 3], &[0, 0, 0]), 100, 50, 1);
+        assert_eq!(flat.defined, 0);
+        assert!(flat.value.is_nan());
     }
 
     #[test]
