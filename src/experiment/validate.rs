@@ -156,6 +156,16 @@ fn interval(value: f64, mut draws: Vec<f64>) -> Interval {
     }
 }
 
+/// Every rate of `succ` redrawn as Binomial(episodes, rate) / episodes.
+fn redraw(succ: &[f64], episodes: u64, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    succ.iter()
+        .map(|&p| {
+            let b = Binomial::new(episodes, p.clamp(0.0, 1.0)).expect("p in [0, 1]");
+            b.sample(rng) as f64 / episodes as f64
+        })
+        .collect()
+}
+
 /// ρ, τ-b and top-1 agreement of `rows` (each composition's captures of `episodes`),
 /// with a parametric bootstrap over episodes: each resample redraws every composition's
 /// captures as Binomial(episodes, captures / episodes), `resamples` times, from `seed`.
@@ -169,13 +179,7 @@ pub fn validation_stats(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut rhos, mut taus, mut tops) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..resamples {
-        let s: Vec<f64> = succ
-            .iter()
-            .map(|&p| {
-                let b = Binomial::new(episodes, p.clamp(0.0, 1.0)).expect("p in [0, 1]");
-                b.sample(&mut rng) as f64 / episodes as f64
-            })
-            .collect();
+        let s = redraw(&succ, episodes, &mut rng);
         rhos.push(spearman(&fps, &s));
         taus.push(kendall_tau_b(&fps, &s));
         tops.push(top1_agrees(&fps, &s).map_or(f64::NAN, |t| f64::from(u8::from(t))));
@@ -210,16 +214,7 @@ pub fn noise_ceiling(
     let (_, succ) = columns(rows, episodes);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let draws: Vec<f64> = (0..resamples)
-        .map(|_| {
-            let s: Vec<f64> = succ
-                .iter()
-                .map(|&p| {
-                    let b = Binomial::new(episodes, p.clamp(0.0, 1.0)).expect("p in [0, 1]");
-                    b.sample(&mut rng) as f64 / episodes as f64
-                })
-                .collect();
-            spearman(&succ, &s)
-        })
+        .map(|_| spearman(&succ, &redraw(&succ, episodes, &mut rng)))
         .collect();
     let mut iv = interval(f64::NAN, draws.clone());
     let mut defined: Vec<f64> = draws.into_iter().filter(|x| x.is_finite()).collect();

@@ -144,14 +144,19 @@ impl FittedParams {
         if let Some(k) = table.keys().find(|k| !KEYS.contains(&k.as_str())) {
             return Err(DataError::new(path, None, k, "unknown key").into());
         }
-        Ok(Self {
+        Ok(Self::from_values(v))
+    }
+
+    /// The parameters from their values in file order ([`KEYS`]).
+    fn from_values(v: [f64; 6]) -> Self {
+        Self {
             speed_exp: v[0],
             sense_exp: v[1],
             share_exp: v[2],
             sense_floor: v[3],
             saturation: v[4],
             quorum_weight: v[5],
-        })
+        }
     }
 }
 
@@ -229,14 +234,7 @@ pub fn fit(samples: &[Sample]) -> FittedParams {
                 *slot = ax[i % ax.len()];
                 i /= ax.len();
             }
-            FittedParams {
-                speed_exp: v[0],
-                sense_exp: v[1],
-                share_exp: v[2],
-                sense_floor: v[3],
-                saturation: v[4],
-                quorum_weight: v[5],
-            }
+            FittedParams::from_values(v)
         };
         let scores: Vec<f64> = (0..total)
             .into_par_iter()
