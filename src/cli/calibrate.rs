@@ -600,15 +600,13 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
     if let Some(p) = &a.save_outcomes {
         write_output(Some(p), &outcomes_to_csv(&db, &outcomes))?;
     }
+    let unit = match a.score_on {
+        ScoreOn::Map => crate::experiment::SampleArea::WholeMap,
+        ScoreOn::Areas => crate::experiment::SampleArea::EachArea,
+    };
     let samples: Vec<_> = maps
         .iter()
-        .flat_map(|m| {
-            let unit = match a.score_on {
-                ScoreOn::Map => crate::experiment::SampleArea::WholeMap,
-                ScoreOn::Areas => crate::experiment::SampleArea::EachArea,
-            };
-            map_samples(m, &db, scenario.model.quorum, &outcomes, unit)
-        })
+        .flat_map(|m| map_samples(m, &db, scenario.model.quorum, &outcomes, unit))
         .collect();
     let (held, all) = workers.install(|| {
         (

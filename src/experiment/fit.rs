@@ -71,14 +71,6 @@ fn held_out_intervals(
     seed: u64,
 ) -> (super::Interval, super::Interval) {
     let episodes = test.first().map_or(0, |s| s.episodes);
-    let rows: Vec<super::ValidationRow> = test
-        .iter()
-        .map(|s| super::ValidationRow {
-            composition: crate::proficiency::Composition::new(Vec::new()),
-            f_p: params.f_p(&s.factors),
-            captures: s.captures,
-        })
-        .collect();
     if episodes == 0 || test.iter().any(|s| s.episodes != episodes) {
         let none = super::Interval {
             value: f64::NAN,
@@ -88,6 +80,14 @@ fn held_out_intervals(
         };
         return (none, none);
     }
+    let rows: Vec<super::ValidationRow> = test
+        .iter()
+        .map(|s| super::ValidationRow {
+            composition: crate::proficiency::Composition::new(Vec::new()),
+            f_p: params.f_p(&s.factors),
+            captures: s.captures,
+        })
+        .collect();
     (
         super::validation_stats(&rows, episodes, RESAMPLES, seed).rho,
         super::noise_ceiling(&rows, episodes, RESAMPLES, seed),
@@ -219,6 +219,7 @@ pub fn parse_outcomes(
     }
     let rows: Vec<(usize, Row)> = crate::db::read_csv_table(path, text, &OUTCOMES_HEADER)?;
     let mut out: Vec<MapOutcome> = Vec::with_capacity(rows.len());
+    let mut seen = std::collections::HashSet::new();
     for (line, r) in rows {
         let err = |field: &str, msg: String| DataError::new(path, Some(line), field, msg);
         if !maps.contains(&r.map.as_str()) {
@@ -235,10 +236,7 @@ pub fn parse_outcomes(
                 format!("{} captures of {} episodes", r.captures, r.episodes),
             ));
         }
-        if out
-            .iter()
-            .any(|o| o.map == r.map && o.composition == composition)
-        {
+        if !seen.insert((r.map.clone(), composition.clone())) {
             return Err(err(
                 "composition",
                 format!("a second row for {} on {}", r.composition, r.map),

@@ -216,11 +216,12 @@ pub fn noise_ceiling(
     let draws: Vec<f64> = (0..resamples)
         .map(|_| spearman(&succ, &redraw(&succ, episodes, &mut rng)))
         .collect();
-    let mut iv = interval(f64::NAN, draws.clone());
     let mut defined: Vec<f64> = draws.into_iter().filter(|x| x.is_finite()).collect();
     defined.sort_by(f64::total_cmp);
-    iv.value = percentile(&defined, 0.5);
-    iv
+    Interval {
+        value: percentile(&defined, 0.5),
+        ..interval(f64::NAN, defined)
+    }
 }
 
 #[cfg(test)]

@@ -133,7 +133,7 @@ impl FittedParams {
             let ok = match k {
                 "sense_floor" => (0.0..1.0).contains(&x),
                 "saturation" => (SATURATION_RANGE.0..=SATURATION_RANGE.1).contains(&x),
-                "quorum_weight" => (0.0..=1.0).contains(&x),
+                "quorum_weight" => (QUORUM_WEIGHT_RANGE.0..=QUORUM_WEIGHT_RANGE.1).contains(&x),
                 _ => (EXP_RANGE.0..=EXP_RANGE.1).contains(&x),
             };
             if !ok {
@@ -204,10 +204,11 @@ fn axis(centre: f64, step: f64, log: bool, range: (f64, f64)) -> Vec<f64> {
     v
 }
 
-/// Ranges searched: exponents 0.05..20, ε 0..0.95, κ 0.05..1.
+/// Ranges searched: exponents 0.05..20, ε 0..0.95, κ 0.05..1, ω 0..1.
 const EXP_RANGE: (f64, f64) = (0.05, 20.0);
 const FLOOR_RANGE: (f64, f64) = (0.0, 0.95);
 const SATURATION_RANGE: (f64, f64) = (0.05, 1.0);
+const QUORUM_WEIGHT_RANGE: (f64, f64) = (0.0, 1.0);
 
 /// The maximum-likelihood parameters for `samples`: a coarse grid around model v1, then
 /// finer grids around the best point (deterministic whatever the thread count: every
@@ -225,7 +226,7 @@ pub fn fit(samples: &[Sample]) -> FittedParams {
             axis(best.share_exp, exp_step, true, EXP_RANGE),
             axis(best.sense_floor, floor_step, false, FLOOR_RANGE),
             axis(best.saturation, sat_step, false, SATURATION_RANGE),
-            axis(best.quorum_weight, floor_step, false, (0.0, 1.0)),
+            axis(best.quorum_weight, floor_step, false, QUORUM_WEIGHT_RANGE),
         ];
         let total: usize = axes.iter().map(Vec::len).product();
         let candidate = |mut i: usize| {
