@@ -1,0 +1,382 @@
+//! A run's configuration: `config.toml`'s schema (`[run]`, `[sim]`, `[maddpg]`,
+//! `[learn]`, and `[ppo]` for MAPPO runs), the optional `--config FILE` of `mixrl train`,
+//! their validation, and the environment pieces a configuration stands for.
+
+#![forbid(unsafe_code)]
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::db::{DataDir, RobotTypeId};
+use crate::error::{line_col, DataError, Error, Result};
+use crate::rl::config::MaddpgConfig;
+use crate::rl::env::{RewardSpec, TrainEnv};
+use crate::rl::learn::LearnConfig;
+use crate::rl::preset::Preset;
+use crate::rl::train::CriminalMode;
+use crate::sim::{Arena, SimConfig};
+
+/// Where the assignment prior comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PriorKind {
+    /// Every police robot's engagement reward has weight 1.
+    None,
+    /// The optimizer's best team for the map's area has weight 1, the others
+    /// `maddpg.prior_other_weight`.
+    Optimizer,
+}
+
+/// Who controls the criminal, as written in `config.toml`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CriminalKind {
+    /// Learns with MADDPG.
+    Learned,
+    /// The simulator's scripted criminal.
+    Scripted,
+}
+
+impl From<CriminalKind> for CriminalMode {
+    fn from(k: CriminalKind) -> Self {
+        match k {
+            CriminalKind::Learned => CriminalMode::Learned,
+            CriminalKind::Scripted => CriminalMode::Scripted,
+        }
+    }
+}
+
+/// The `[run]` section: what is trained where.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    /// Data directory (absolute).
+    pub data_dir: PathBuf,
+    /// Map: bundled name or path, as given.
+    pub map: String,
+    /// Fleet: bundled name or path, as given.
+    pub fleet: String,
+    /// Police robot ids (from the fleet), in agent order.
+    pub team: Vec<String>,
+    /// Their robot types (a check on resume).
+    pub robot_types: Vec<String>,
+    /// Episodes of the whole run.
+    pub episodes: u64,
+    /// Run seed.
+    pub seed: u64,
+    /// Proficiency reward R_position on (Mix-RL) or off (plain MADDPG).
+    pub proficiency: bool,
+    /// Assignment prior.
+    pub prior: PriorKind,
+    /// With `prior = "optimizer"`: the optimizer's team (ids), with weight 1.
+    pub prior_team: Vec<String>,
+    /// Its f_p for the map's area (model v1), when there is a prior.
+    pub prior_f_p: Option<f64>,
+    /// Who controls the criminal.
+    pub criminal: CriminalKind,
+    /// Checkpoint every this many episodes (and at the end).
+    pub checkpoint_every: u64,
+    /// The preset the `[sim]`, `[maddpg]` and `[learn]` values started from (they are
+    /// written in full below; a `--config` file may have changed some).
+    #[serde(default)]
+    pub preset: Preset,
+    /// Keep the replay buffer in the final checkpoint (default false: a finished run
+    /// keeps its weights, optimiser state and counters, a few MB, and drops the replay
+    /// buffer, up to 1.13 GB; such a run cannot be extended exactly).
+    #[serde(default)]
+    pub keep_replay: bool,
+}
+
+/// A run's whole configuration: `config.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// What and where.
+    pub run: RunSpec,
+    /// Simulator and reward parameters (β, γ of R_position among them).
+    pub sim: SimConfig,
+    /// MADDPG hyper-parameters.
+    pub maddpg: MaddpgConfig,
+    /// Reward forms, observations, schedules (absent in runs made before it existed:
+    /// the paper preset's defaults).
+    #[serde(default)]
+    pub learn: LearnConfig,
+}
+
+/// The optional `--config FILE` of `mixrl train`: any of `[sim]` and `[maddpg]`'s keys.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainFile {
+    /// Simulator overrides.
+    pub sim: SimConfig,
+    /// MADDPG overrides.
+    pub maddpg: MaddpgConfig,
+    /// Learning overrides.
+    pub learn: LearnConfig,
+    /// Whether the file set `sim.max_steps` (otherwise it follows the map).
+    #[serde(skip)]
+    pub sets_max_steps: bool,
+}
+
+fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error {
+    let line = e.span().map(|s| line_col(text, s.start).0);
+    DataError::new(path, line, "", e.message().trim().to_string()).into()
+}
+
+impl TrainFile {
+    /// A preset's values, as if from a file that sets them.
+    pub fn preset(p: Preset) -> Self {
+        let (sim, maddpg, learn) = p.values();
+        Self {
+            sim,
+            maddpg,
+            learn,
+            sets_max_steps: false,
+        }
+    }
+
+    /// Read and validate a training config file (keys it does not set: the paper preset).
+    pub fn load(path: &Path) -> Result<Self> {
+        Self::load_over(path, Preset::Paper)
+    }
+
+    /// Read and validate a training config file whose keys override preset `p`'s.
+    pub fn load_over(path: &Path, p: Preset) -> Result<Self> {
+        let text = crate::error::read_to_string(path)?;
+        let raw: toml::Table = toml::from_str(&text).map_err(|e| toml_error(path, &text, &e))?;
+        let base = toml::Table::try_from(Self::preset(p)).expect("presets serialize");
+        let mut merged = base;
+        for (section, v) in &raw {
+            match (merged.get_mut(section), v) {
+                (Some(toml::Value::Table(dst)), toml::Value::Table(src)) => {
+                    for (k, x) in src {
+                        // The old names of R_position's weights.
+                        let k = match (section.as_str(), k.as_str()) {
+                            ("sim", "beta") => "position_beta",
+                            ("sim", "gamma") => "position_gamma",
+                            _ => k.as_str(),
+                        };
+                        dst.insert(k.to_string(), x.clone());
+                    }
+                }
+                _ => {
+                    merged.insert(section.clone(), v.clone());
+                }
+            }
+        }
+        // Parse the file alone first so that its own errors keep their line numbers.
+        toml::from_str::<TrainFile>(&text).map_err(|e| toml_error(path, &text, &e))?;
+        let mut f: TrainFile = merged.try_into().map_err(|e: toml::de::Error| {
+            DataError::new(path, None, "", e.message().trim().to_string())
+        })?;
+        f.sets_max_steps = raw
+            .get("sim")
+            .and_then(|s| s.as_table())
+            .is_some_and(|s| s.contains_key("max_steps"));
+        f.maddpg
+            .validate()
+            .map_err(|(k, m)| DataError::new(path, None, format!("maddpg.{k}"), m))?;
+        validate_sim(&f.sim).map_err(|(k, m)| DataError::new(path, None, format!("sim.{k}"), m))?;
+        f.learn
+            .validate()
+            .map_err(|(k, m)| DataError::new(path, None, format!("learn.{k}"), m))?;
+        Ok(f)
+    }
+}
+
+fn validate_sim(s: &SimConfig) -> std::result::Result<(), (&'static str, String)> {
+    for (k, v) in [
+        ("dt_s", s.dt_s),
+        ("capture_radius_m", s.capture_radius_m),
+        ("soi_radius_m", s.soi_radius_m),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err((k, format!("{v} must be a finite number greater than 0")));
+        }
+    }
+    for (k, v) in [
+        ("ray_range_m", s.ray_range_m),
+        ("spawn_jitter_m", s.spawn_jitter_m),
+        ("position_beta", s.position_beta),
+        ("position_gamma", s.position_gamma),
+        ("distance_scale", s.distance_scale),
+        ("terminal_bonus", s.terminal_bonus),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err((k, format!("{v} must be finite and at least 0")));
+        }
+    }
+    if s.max_steps == 0 {
+        return Err(("max_steps", "must be at least 1".into()));
+    }
+    // Bounds that keep an episode and an observation a size the machine can hold.
+    if s.n_rays > 360 {
+        return Err(("n_rays", format!("{} is above the limit 360", s.n_rays)));
+    }
+    if !(1e-4..=1.0).contains(&s.dt_s) {
+        return Err(("dt_s", format!("{:?} is outside [0.0001, 1] s", s.dt_s)));
+    }
+    if s.max_steps > 10_000_000 {
+        return Err((
+            "max_steps",
+            format!("{} is above the limit 10000000", s.max_steps),
+        ));
+    }
+    if s.quorum == 0 {
+        return Err(("quorum", "must be at least 1".into()));
+    }
+    Ok(())
+}
+
+/// Default checkpoint interval of `mixrl train`, episodes (each checkpoint holds the
+/// replay buffer).
+pub const DEFAULT_CHECKPOINT_EVERY: u64 = 5000;
+/// `reproduce` checkpoints each run this many times (and at the end).
+pub const REPRODUCE_CHECKPOINTS: u64 = 4;
+/// `sweep run` checkpoints each run this many times (and at the end): often enough that
+/// a requeued cluster task loses little.
+pub const SWEEP_CHECKPOINTS: u64 = 10;
+
+/// The checkpoint interval that gives `n` checkpoints over a run of `episodes`.
+pub fn checkpoint_every_for(episodes: u64, n: u64) -> u64 {
+    (episodes / n.max(1)).max(1)
+}
+
+/// The default episode cap for `arena`: 1.25 × the scripted criminal's longest unopposed
+/// time to a site, rounded up to whole control periods, so an unopposed criminal always
+/// has time to get there (the margin of the simulator's own test of its step limit).
+pub fn default_max_steps(arena: &Arena, action_repeat: u32) -> u32 {
+    let t = arena.unopposed_time_s();
+    let steps = (1.25 * t / arena.config.dt_s).ceil();
+    let steps = if steps.is_finite() {
+        steps as u32
+    } else {
+        arena.config.max_steps
+    };
+    steps.div_ceil(action_repeat) * action_repeat
+}
+
+/// The environment pieces a config stands for.
+pub struct RunSetup {
+    /// The arena.
+    pub arena: Arc<Arena>,
+    /// Police robot types in agent order.
+    pub team: Vec<RobotTypeId>,
+    /// Reward composition (proficiency switch, prior weights).
+    pub spec: RewardSpec,
+    /// Reward forms, observations, schedules.
+    pub learn: LearnConfig,
+    /// The discount per control step.
+    pub discount: f64,
+}
+
+impl RunSetup {
+    /// A training environment for this run, first episode from `seed`.
+    pub fn env(&self, action_repeat: u32, seed: u64) -> TrainEnv {
+        TrainEnv::new(
+            self.arena.clone(),
+            self.team.clone(),
+            self.spec.clone(),
+            action_repeat,
+            seed,
+        )
+        .with_learn(self.learn.clone(), self.discount)
+    }
+
+    /// Length of each agent's observation.
+    pub fn obs_len(&self) -> usize {
+        self.arena.obs_len(self.team.len()) + self.learn.extra_obs()
+    }
+}
+
+impl RunConfig {
+    /// Rebuild the arena, team and reward spec, checking the config against the data.
+    pub fn build(&self, config_path: &Path) -> Result<RunSetup> {
+        let bad = |field: &str, m: String| Error::from(DataError::new(config_path, None, field, m));
+        self.maddpg
+            .validate()
+            .map_err(|(k, m)| bad(&format!("maddpg.{k}"), m))?;
+        validate_sim(&self.sim).map_err(|(k, m)| bad(&format!("sim.{k}"), m))?;
+        self.learn
+            .validate()
+            .map_err(|(k, m)| bad(&format!("learn.{k}"), m))?;
+        if self.run.episodes == 0 {
+            return Err(bad("run.episodes", "must be at least 1".into()));
+        }
+        if self.run.checkpoint_every == 0 {
+            return Err(bad("run.checkpoint_every", "must be at least 1".into()));
+        }
+        let data = DataDir::resolve(Some(&self.run.data_dir))?;
+        let db = data.database()?;
+        let map = data.map(&self.run.map, &db)?;
+        let fleet = data.fleet(&self.run.fleet, &db)?;
+        let mut team = Vec::new();
+        for (k, id) in self.run.team.iter().enumerate() {
+            let r = fleet.robots().iter().find(|r| &r.id == id).ok_or_else(|| {
+                bad(
+                    "run.team",
+                    format!("fleet '{}' has no robot '{id}'", fleet.name),
+                )
+            })?;
+            let name = &db.robot(r.robot).name;
+            if self.run.robot_types.get(k) != Some(name) {
+                return Err(bad(
+                    "run.robot_types",
+                    format!("robot '{id}' is a {name} in the fleet now"),
+                ));
+            }
+            team.push(r.robot);
+        }
+        if team.is_empty() || self.run.robot_types.len() != team.len() {
+            return Err(bad(
+                "run.team",
+                "give one robot type per police robot".into(),
+            ));
+        }
+        let spec = match self.run.prior {
+            PriorKind::None => RewardSpec::plain(team.len(), self.run.proficiency),
+            PriorKind::Optimizer => {
+                if let Some(id) = self
+                    .run
+                    .prior_team
+                    .iter()
+                    .find(|id| !self.run.team.contains(id))
+                {
+                    return Err(bad("run.prior_team", format!("'{id}' is not in run.team")));
+                }
+                let chosen: Vec<bool> = self
+                    .run
+                    .team
+                    .iter()
+                    .map(|id| self.run.prior_team.contains(id))
+                    .collect();
+                RewardSpec::with_prior(
+                    &chosen,
+                    self.maddpg.prior_other_weight,
+                    self.run.proficiency,
+                )
+            }
+        };
+        let arena = Arena::new(db, map, self.sim.clone());
+        Ok(RunSetup {
+            arena,
+            team,
+            spec,
+            learn: self.learn.clone(),
+            discount: self.maddpg.gamma,
+        })
+    }
+
+    /// The configuration as `config.toml` holds it.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("config serializes")
+    }
+
+    /// Read `config.toml` of a run directory.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = crate::error::read_to_string(path)?;
+        toml::from_str(&text).map_err(|e| toml_error(path, &text, &e))
+    }
+}

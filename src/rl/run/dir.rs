@@ -1,0 +1,159 @@
+//! A run directory's files: the lock, the CSV files appended as the run goes, the copy of
+//! the original config a resume compares with, and the temporaries a killed writer left.
+
+#![forbid(unsafe_code)]
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use crate::error::{DataError, Error, Result};
+use crate::rl::checkpoint;
+use crate::sim::Status;
+
+pub(super) const EPISODES_CSV: &str = "episodes.csv";
+pub(super) const PROGRESS_CSV: &str = "progress.csv";
+pub(super) const EPISODES_HEADER: &str =
+    "episode,seed,steps,sim_steps,outcome,success,capture_time_s,police_reward,criminal_reward,engaged,phase\n";
+pub(super) const PROGRESS_HEADER: &str =
+    "update,episode,step,agent,critic_loss,actor_loss,mean_q\n";
+
+/// The lock file of a run directory.
+pub const LOCK_FILE: &str = "lock";
+
+/// The run's `config.toml` as it was created (or last extended), under `checkpoints/`:
+/// a resume compares the two.
+pub const ORIGINAL_CONFIG: &str = "config.toml";
+
+/// Refuse a `config.toml` that differs from the copy the run wrote at its creation,
+/// naming the first changed key (a run made before the copy existed is not checked).
+pub(super) fn check_unchanged(original: &Path, current: &Path) -> Result<()> {
+    let Ok(orig) = std::fs::read_to_string(original) else {
+        return Ok(());
+    };
+    let now = std::fs::read_to_string(current).map_err(|source| Error::Read {
+        path: current.to_path_buf(),
+        source,
+    })?;
+    if orig == now {
+        return Ok(());
+    }
+    let parse = |t: &str| t.parse::<toml::Table>().unwrap_or_default();
+    let (a, b) = (parse(&orig), parse(&now));
+    let key = first_difference(&a, &b, "").unwrap_or_else(|| "(formatting)".into());
+    Err(DataError::new(
+        current,
+        None,
+        &key,
+        "changed since the run was created (checkpoints/config.toml has the original); a resumed run must keep its config, except the episode target: `mixrl train --resume DIR --extend-to N`",
+    )
+    .into())
+}
+
+/// The first key (dotted) whose value differs between two TOML tables.
+fn first_difference(a: &toml::Table, b: &toml::Table, prefix: &str) -> Option<String> {
+    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    for k in keys {
+        let name = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (a.get(k), b.get(k)) {
+            (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                if let Some(d) = first_difference(x, y, &name) {
+                    return Some(d);
+                }
+            }
+            (x, y) if x != y => return Some(name),
+            _ => {}
+        }
+    }
+    None
+}
+
+/// Remove the temporary files (`.mixrl-*`) a killed writer left in a run directory and
+/// its checkpoints; only names of that pattern are touched.
+pub(super) fn remove_stray_temporaries(dir: &Path) {
+    let root = dir.join("checkpoints");
+    let mut dirs = vec![dir.to_path_buf(), root.clone()];
+    dirs.extend(
+        checkpoint::checkpoint_names(&root)
+            .into_iter()
+            .map(|n| root.join(n)),
+    );
+    for d in dirs {
+        if let Ok(entries) = std::fs::read_dir(&d) {
+            for e in entries.flatten() {
+                let is_temp = e
+                    .file_name()
+                    .to_str()
+                    .is_some_and(|n| n.starts_with(".mixrl-"));
+                if is_temp && e.path().is_file() {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
+}
+
+/// Take `dir`'s exclusive writer lock (creating `dir/lock`), or fail at once naming the
+/// process that holds it. The lock file holds the holder's process id.
+pub fn lock_run_dir(dir: &Path) -> Result<File> {
+    let path = dir.join(LOCK_FILE);
+    let mut f = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(io_write(&path))?;
+    match f.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            let holder = holder.trim();
+            return Err(Error::request(format!(
+                "{}: another mixrl process is writing this run{} (it holds {}); wait for it or stop it",
+                dir.display(),
+                if holder.is_empty() {
+                    String::new()
+                } else {
+                    format!(", pid {holder}")
+                },
+                path.display()
+            )));
+        }
+        Err(std::fs::TryLockError::Error(e)) => return Err(io_write(&path)(e)),
+    }
+    f.set_len(0).map_err(io_write(&path))?;
+    writeln!(f, "{}", std::process::id()).map_err(io_write(&path))?;
+    f.flush().map_err(io_write(&path))?;
+    Ok(f)
+}
+
+pub(super) fn io_write(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Write {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+pub(super) fn open_append(path: &Path) -> Result<BufWriter<File>> {
+    let f = OpenOptions::new()
+        .append(true)
+        .open(path)
+        .map_err(io_write(path))?;
+    Ok(BufWriter::new(f))
+}
+
+pub(super) fn outcome(s: Status) -> &'static str {
+    match s {
+        Status::Captured => "captured",
+        Status::SiteReached => "site_reached",
+        Status::Truncated => "truncated",
+        Status::Running => "running",
+    }
+}

@@ -1,0 +1,327 @@
+//! Training runs on disk: the effective configuration, the per-episode and per-update
+//! CSV files, checkpoints, resuming a killed run, and evaluating a run's policies.
+//!
+//! A run directory holds `config.toml` (everything needed to rebuild the run),
+//! `episodes.csv`, `progress.csv` and `checkpoints/`. Rows are appended as the run goes;
+//! each checkpoint records the CSV files' byte lengths, and `resume` cuts them back to
+//! those lengths so no episode is lost or written twice.
+//!
+//! The schema lives in `config.rs`, the directory's files in `dir.rs`, evaluation in
+//! `eval.rs`; this file drives a run: create, resume, train, checkpoint.
+
+#![forbid(unsafe_code)]
+
+mod config;
+mod dir;
+mod eval;
+
+use std::collections::BTreeMap;
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use super::checkpoint;
+use super::train::{EpisodeRecord, Trainer};
+use crate::db::write_atomic;
+use crate::error::{DataError, Error, Result};
+use crate::sim::Status;
+
+pub use config::{
+    checkpoint_every_for, default_max_steps, CriminalKind, PriorKind, RunConfig, RunSetup, RunSpec,
+    TrainFile, DEFAULT_CHECKPOINT_EVERY, REPRODUCE_CHECKPOINTS, SWEEP_CHECKPOINTS,
+};
+use dir::*;
+pub use dir::{lock_run_dir, LOCK_FILE, ORIGINAL_CONFIG};
+pub use eval::{
+    eval_episode, eval_episode_noisy, eval_seed, evaluate, evaluate_against, evaluate_noisy,
+    ControlRecord, EvalEpisode, Policies,
+};
+
+/// A training run bound to its directory.
+pub struct Run {
+    /// The run directory.
+    pub dir: PathBuf,
+    /// Its configuration.
+    pub config: RunConfig,
+    /// The trainer.
+    pub trainer: Trainer,
+    episodes_csv: BufWriter<File>,
+    progress_csv: BufWriter<File>,
+    /// The run directory's exclusive lock, held for the run's life (the kernel releases
+    /// it when the process ends, even on SIGKILL).
+    _lock: File,
+}
+
+impl Run {
+    fn new_trainer(config: &RunConfig, built: RunSetup) -> Trainer {
+        Trainer::new(
+            built.arena,
+            built.team,
+            built.spec,
+            config.run.criminal.into(),
+            config.maddpg.clone(),
+            config.learn.clone(),
+            config.run.seed,
+        )
+    }
+
+    /// Start a new run in `dir` (created if needed; refused if it already holds a run).
+    pub fn create(dir: &Path, config: RunConfig) -> Result<Self> {
+        let cfg_path = dir.join("config.toml");
+        if cfg_path.exists() {
+            return Err(Error::request(format!(
+                "{}: already holds a run; continue it with `mixrl train --resume {}` or choose another --out",
+                dir.display(),
+                dir.display()
+            )));
+        }
+        std::fs::create_dir_all(dir.join("checkpoints")).map_err(io_write(dir))?;
+        let lock = lock_run_dir(dir)?;
+        if cfg_path.exists() {
+            return Err(Error::request(format!(
+                "{}: another process created a run here just now",
+                dir.display()
+            )));
+        }
+        let built = config.build(&cfg_path)?;
+        let trainer = Self::new_trainer(&config, built);
+        write_atomic(&dir.join(EPISODES_CSV), EPISODES_HEADER.as_bytes())?;
+        write_atomic(&dir.join(PROGRESS_CSV), PROGRESS_HEADER.as_bytes())?;
+        let text = toml::to_string(&config).expect("config serializes");
+        write_atomic(
+            &dir.join("checkpoints").join(ORIGINAL_CONFIG),
+            text.as_bytes(),
+        )?;
+        write_atomic(&cfg_path, text.as_bytes())?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            episodes_csv: open_append(&dir.join(EPISODES_CSV))?,
+            progress_csv: open_append(&dir.join(PROGRESS_CSV))?,
+            config,
+            trainer,
+            _lock: lock,
+        })
+    }
+
+    /// Reopen the run in `dir` at its last checkpoint (or at the start if it was killed
+    /// before its first one), cutting the CSV files back to that point. Nothing on disk
+    /// changes if the checkpoint is damaged.
+    pub fn resume(dir: &Path) -> Result<Self> {
+        Self::resume_to(dir, None)
+    }
+
+    /// As [`Run::resume`]; with `extend_to`, the run's episode target becomes that many
+    /// (at least the episodes done), written into `config.toml` once every check passed.
+    /// A `config.toml` edited since the run was created is refused, naming the key.
+    pub fn resume_to(dir: &Path, extend_to: Option<u64>) -> Result<Self> {
+        let cfg_path = dir.join("config.toml");
+        // A directory with neither a config nor a lock holds no run: the config's read
+        // error says so, and no lock file is left there. Otherwise the lock first (a run
+        // being created holds it before its config.toml exists).
+        if !cfg_path.exists() && !dir.join(LOCK_FILE).exists() {
+            RunConfig::load(&cfg_path)?;
+        }
+        let lock = lock_run_dir(dir)?;
+        let mut config = RunConfig::load(&cfg_path)?;
+        let root = dir.join("checkpoints");
+        check_unchanged(&root.join(ORIGINAL_CONFIG), &cfg_path)?;
+        let built = config.build(&cfg_path)?;
+        let mut trainer = Self::new_trainer(&config, built);
+        let newest = checkpoint::load_newest(&root)?;
+        if let Some(n) = extend_to {
+            let done = newest.as_ref().map_or(0, |l| l.meta.episodes);
+            if n < done {
+                return Err(Error::request(format!(
+                    "--extend-to: {n} is below the {done} episodes the run has done"
+                )));
+            }
+            config.run.episodes = n;
+        }
+        let cut: BTreeMap<String, u64> = if let Some(loaded) = newest {
+            if !loaded.has_replay() && loaded.meta.episodes < config.run.episodes {
+                return Err(Error::request(format!(
+                    "{}: its last checkpoint (episode {}) kept no replay buffer (the run finished without keep_replay), so it cannot continue exactly to episode {}; start a new run (train --keep-replay keeps the buffer for runs you mean to extend)",
+                    dir.display(),
+                    loaded.meta.episodes,
+                    config.run.episodes
+                )));
+            }
+            loaded.restore(&mut trainer)?;
+            loaded.meta.csv_bytes.clone()
+        } else {
+            BTreeMap::from([
+                (EPISODES_CSV.to_string(), EPISODES_HEADER.len() as u64),
+                (PROGRESS_CSV.to_string(), PROGRESS_HEADER.len() as u64),
+            ])
+        };
+        for name in [EPISODES_CSV, PROGRESS_CSV] {
+            let path = dir.join(name);
+            let want = *cut.get(name).ok_or_else(|| {
+                Error::from(DataError::new(
+                    root.join("latest"),
+                    None,
+                    "csv_bytes",
+                    format!("no length for {name}"),
+                ))
+            })?;
+            let have = std::fs::metadata(&path)
+                .map_err(|source| Error::Read {
+                    path: path.clone(),
+                    source,
+                })?
+                .len();
+            if have < want {
+                return Err(DataError::new(
+                    &path,
+                    None,
+                    "",
+                    format!("{have} bytes, shorter than the {want} the checkpoint recorded"),
+                )
+                .into());
+            }
+        }
+        // Every check passed: from here on files change.
+        remove_stray_temporaries(dir);
+        if extend_to.is_some() {
+            let text = toml::to_string(&config).expect("config serializes");
+            write_atomic(&cfg_path, text.as_bytes())?;
+            write_atomic(&root.join(ORIGINAL_CONFIG), text.as_bytes())?;
+        }
+        for name in [EPISODES_CSV, PROGRESS_CSV] {
+            let path = dir.join(name);
+            let f = OpenOptions::new()
+                .write(true)
+                .open(&path)
+                .map_err(io_write(&path))?;
+            f.set_len(cut[name]).map_err(io_write(&path))?;
+            f.sync_all().map_err(io_write(&path))?;
+        }
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            episodes_csv: open_append(&dir.join(EPISODES_CSV))?,
+            progress_csv: open_append(&dir.join(PROGRESS_CSV))?,
+            config,
+            trainer,
+            _lock: lock,
+        })
+    }
+
+    /// Whether every episode of the run is done.
+    pub fn finished(&self) -> bool {
+        self.trainer.episodes >= self.config.run.episodes
+    }
+
+    fn agent_name(&self, i: usize) -> &str {
+        self.config
+            .run
+            .team
+            .get(i)
+            .map_or("criminal", |s| s.as_str())
+    }
+
+    fn write_rows(&mut self, rec: &EpisodeRecord) -> Result<()> {
+        let engaged: Vec<&str> = rec.engaged.iter().map(|&i| self.agent_name(i)).collect();
+        let line = format!(
+            "{},{},{},{},{},{},{},{},{},{},{}\n",
+            rec.index,
+            rec.seed,
+            rec.steps,
+            rec.sim_steps,
+            outcome(rec.status),
+            u8::from(rec.status == Status::Captured),
+            rec.capture_time_s.map_or(String::new(), |t| format!("{t}")),
+            rec.police_reward,
+            rec.criminal_reward,
+            engaged.join("+"),
+            rec.phase,
+        );
+        let epath = self.dir.join(EPISODES_CSV);
+        self.episodes_csv
+            .write_all(line.as_bytes())
+            .map_err(io_write(&epath))?;
+        let pending = std::mem::take(&mut self.trainer.pending_updates);
+        let first = self.trainer.updates_done - pending.len() as u64;
+        let mut text = String::new();
+        for (k, (step, s)) in pending.iter().enumerate() {
+            for i in 0..s.critic_loss.len() {
+                text.push_str(&format!(
+                    "{},{},{},{},{},{},{}\n",
+                    first + k as u64 + 1,
+                    rec.index,
+                    step,
+                    self.agent_name(i),
+                    s.critic_loss[i],
+                    s.actor_loss[i],
+                    s.mean_q[i]
+                ));
+            }
+        }
+        let ppath = self.dir.join(PROGRESS_CSV);
+        self.progress_csv
+            .write_all(text.as_bytes())
+            .map_err(io_write(&ppath))?;
+        Ok(())
+    }
+
+    /// Flush the CSV files and write a checkpoint.
+    pub fn checkpoint(&mut self) -> Result<PathBuf> {
+        let mut lens = BTreeMap::new();
+        for (name, w) in [
+            (EPISODES_CSV, &mut self.episodes_csv),
+            (PROGRESS_CSV, &mut self.progress_csv),
+        ] {
+            let path = self.dir.join(name);
+            w.flush().map_err(io_write(&path))?;
+            w.get_ref().sync_data().map_err(io_write(&path))?;
+            let len = w.get_ref().metadata().map_err(io_write(&path))?.len();
+            lens.insert(name.to_string(), len);
+        }
+        let with_replay = self.config.run.keep_replay || !self.finished();
+        checkpoint::save(
+            &self.trainer,
+            &self.dir.join("checkpoints"),
+            lens,
+            with_replay,
+        )
+    }
+
+    /// Train until the run's episode count, or until `stop_after` episodes of the whole
+    /// run are done (for tests that cut a run as a kill would). `on_episode` sees every
+    /// finished episode.
+    pub fn train(
+        &mut self,
+        stop_after: Option<u64>,
+        on_episode: &mut dyn FnMut(&EpisodeRecord),
+    ) -> Result<()> {
+        let end = self.config.run.episodes.min(stop_after.unwrap_or(u64::MAX));
+        let every = self.config.run.checkpoint_every;
+        while self.trainer.episodes < end {
+            let rec = self.trainer.episode();
+            if let Some(why) = self.trainer.diverged.take() {
+                let last = checkpoint::load_newest(&self.dir.join("checkpoints"))
+                    .ok()
+                    .flatten()
+                    .map_or("none yet".to_string(), |l| {
+                        format!("episode {}", l.meta.episodes)
+                    });
+                return Err(Error::request(format!(
+                    "{}: training diverged at {why}; the run stops here (no checkpoint written; checkpoints/latest still names the last good one: {last}); a smaller maddpg.lr or grad_clip may help",
+                    self.dir.display()
+                )));
+            }
+            self.write_rows(&rec)?;
+            on_episode(&rec);
+            let done = self.trainer.episodes;
+            if done.is_multiple_of(every) || done == self.config.run.episodes {
+                self.checkpoint()?;
+            }
+        }
+        for (name, w) in [
+            (EPISODES_CSV, &mut self.episodes_csv),
+            (PROGRESS_CSV, &mut self.progress_csv),
+        ] {
+            w.flush().map_err(io_write(&self.dir.join(name)))?;
+        }
+        Ok(())
+    }
+}
