@@ -125,7 +125,7 @@ pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
         }
     };
     let total = run.config.run.episodes;
-    let start = run.trainer.episodes;
+    let start = run.trainer.episodes();
     if run.finished() {
         eprintln!(
             "mixrl: {}: all {total} episodes are done",
@@ -180,10 +180,10 @@ pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
     eprintln!(
         "mixrl: {}: {} episodes ({} this session) in {:.1} s, {} updates; {}",
         run.dir.display(),
-        run.trainer.episodes,
-        run.trainer.episodes - start,
+        run.trainer.episodes(),
+        run.trainer.episodes() - start,
         secs,
-        run.trainer.updates_done,
+        run.trainer.updates_done(),
         if run.finished() {
             "done".to_string()
         } else {

@@ -10,8 +10,8 @@ use crate::db::{DataDir, Scenario};
 use crate::error::{Error, Result};
 use crate::proficiency::wilson;
 use crate::rl::{
-    default_max_steps, evaluate, evaluate_against, CriminalKind, CriminalMode, EpisodeRecord,
-    EvalEpisode, Policies, Preset, PriorKind, Run, RunConfig, RunSpec, TrainFile,
+    default_max_steps, evaluate, evaluate_against, Algorithm, CriminalKind, CriminalMode,
+    EpisodeRecord, EvalEpisode, Policies, Preset, PriorKind, Run, RunConfig, RunSpec, TrainFile,
 };
 use crate::sim::{Arena, Status};
 
@@ -159,6 +159,10 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
                 keep_replay: r.keep_replay,
             },
             sim,
+            ppo: match file.maddpg.algorithm {
+                Algorithm::Mappo => Some(file.ppo.clone().unwrap_or_default()),
+                _ => None,
+            },
             maddpg: file.maddpg,
             learn: file.learn,
         },
@@ -265,9 +269,9 @@ pub fn train_run(
         Some(c) => Run::create(dir, c)?,
         None => Run::resume(dir)?,
     };
-    let start = run.trainer.episodes;
+    let start = run.trainer.episodes();
     run.train(None, on_episode)?;
-    Ok(run.trainer.episodes - start)
+    Ok(run.trainer.episodes() - start)
 }
 
 /// A finished run's figures.

@@ -22,7 +22,9 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
+use super::mappo::{MappoNets, MappoTrainer};
 use super::mlp::{Mlp, MlpShape};
+use super::ppo::ValueNorm;
 use super::train::Trainer;
 use crate::db::write_atomic;
 use crate::error::{DataError, Error, Result};
@@ -96,6 +98,10 @@ pub struct CheckpointMeta {
     pub csv_bytes: BTreeMap<String, u64>,
     /// SHA-256 of each file of the checkpoint (by file name).
     pub sha256: BTreeMap<String, String>,
+    /// MAPPO runs: each network's value normaliser (count, mean, sum of squared
+    /// deviations); absent for MADDPG runs.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub value_norm: Vec<[f64; 3]>,
 }
 
 fn hex(bytes: &[u8]) -> String {
@@ -200,13 +206,8 @@ pub fn save(
     } else {
         None
     };
-    let mut sha256 = BTreeMap::new();
-    for (file, bytes) in [(MODEL, Some(&model)), (REPLAY, replay.as_ref())] {
-        if let Some(bytes) = bytes {
-            sha256.insert(file.to_string(), sha256_hex(bytes));
-            write_atomic(&dir.join(file), bytes)?;
-        }
-    }
+    let mut files = vec![(MODEL, &model[..])];
+    files.extend(replay.as_deref().map(|r| (REPLAY, r)));
     let meta = CheckpointMeta {
         format: FORMAT,
         episodes: t.episodes,
@@ -217,8 +218,25 @@ pub fn save(
         noise_rng: RngState::of(&t.noise_rng),
         sample_rng: RngState::of(&t.sample_rng),
         csv_bytes,
-        sha256,
+        sha256: BTreeMap::new(),
+        value_norm: Vec::new(),
     };
+    commit(root, &name, &files, meta)
+}
+
+/// Write `files` into checkpoint `name` under `root` (created before), then its
+/// meta.toml with their hashes, then `latest`; remove the older checkpoints.
+fn commit(
+    root: &Path,
+    name: &str,
+    files: &[(&str, &[u8])],
+    mut meta: CheckpointMeta,
+) -> Result<PathBuf> {
+    let dir = root.join(name);
+    for (file, bytes) in files {
+        meta.sha256.insert(file.to_string(), sha256_hex(bytes));
+        write_atomic(&dir.join(file), bytes)?;
+    }
     let text = toml::to_string(&meta).expect("meta serializes");
     write_atomic(&dir.join(META), text.as_bytes())?;
     // `latest` names the checkpoint and holds meta.toml's SHA-256, so an edited
@@ -511,6 +529,150 @@ impl Loaded {
         m.actor_opt.t = self.meta.adam_t[0];
         m.critic_opt.t = self.meta.adam_t[1];
         t.replay = replay;
+        t.noise_rng = noise;
+        t.sample_rng = sample;
+        t.episodes = self.meta.episodes;
+        t.steps = self.meta.steps;
+        t.updates_done = self.meta.updates;
+        t.pending_updates.clear();
+        Ok(())
+    }
+}
+
+fn mappo_tensors(n: &MappoNets) -> Vec<(&'static str, &[f32], Vec<usize>)> {
+    let k = n.nets();
+    let (pa, pc) = (n.actor.shape.len(), n.critic.shape.len());
+    let l = n.log_std.len() / k.max(1);
+    vec![
+        ("actor", &n.actor.params[..], vec![k, pa]),
+        ("critic", &n.critic.params[..], vec![k, pc]),
+        ("log_std", &n.log_std[..], vec![k, l]),
+        ("actor.adam_m", &n.actor_opt.m[..], vec![k, pa]),
+        ("actor.adam_v", &n.actor_opt.v[..], vec![k, pa]),
+        ("critic.adam_m", &n.critic_opt.m[..], vec![k, pc]),
+        ("critic.adam_v", &n.critic_opt.v[..], vec![k, pc]),
+        ("log_std.adam_m", &n.log_std_opt.m[..], vec![k, l]),
+        ("log_std.adam_v", &n.log_std_opt.v[..], vec![k, l]),
+    ]
+}
+
+fn mappo_info(n: &MappoNets) -> String {
+    format!(
+        "mappo nets={} obs_len={} hidden={} learned={}",
+        n.nets(),
+        n.obs_len,
+        n.actor.shape.hidden,
+        n.learned()
+    )
+}
+
+/// Write a checkpoint of the MAPPO run `t` under `root`: its networks, optimiser moments
+/// and value normalisers (MAPPO keeps no replay buffer and, between iterations, no world
+/// state); returns its directory.
+pub fn save_mappo(
+    t: &MappoTrainer,
+    root: &Path,
+    csv_bytes: BTreeMap<String, u64>,
+) -> Result<PathBuf> {
+    let name = format!("ep{:08}", t.episodes);
+    let dir = root.join(&name);
+    std::fs::create_dir_all(&dir).map_err(|source| Error::Write {
+        path: dir.clone(),
+        source,
+    })?;
+    let model = serialize(mappo_tensors(&t.nets), &mappo_info(&t.nets))?;
+    let meta = CheckpointMeta {
+        format: FORMAT,
+        episodes: t.episodes,
+        steps: t.steps,
+        updates: t.updates_done,
+        adam_t: [t.nets.actor_opt.t, t.nets.critic_opt.t],
+        replay: [0, 0],
+        noise_rng: RngState::of(&t.noise_rng),
+        sample_rng: RngState::of(&t.sample_rng),
+        csv_bytes,
+        sha256: BTreeMap::new(),
+        value_norm: t.nets.norms.iter().map(|n| n.to_array()).collect(),
+    };
+    commit(root, &name, &[(MODEL, &model[..])], meta)
+}
+
+impl Loaded {
+    /// A MAPPO checkpoint's networks and optimiser state, checked against `template`'s
+    /// shapes (built from the same run config).
+    pub fn mappo_nets(&self, template: &MappoNets) -> Result<MappoNets> {
+        let path = self.dir.join(MODEL);
+        let meta_path = self.dir.join(META);
+        let st = parse(&self.model, &path)?;
+        let mut n = template.clone();
+        let shapes: Vec<(&str, Vec<usize>)> = mappo_tensors(template)
+            .into_iter()
+            .map(|(name, _, shape)| (name, shape))
+            .collect();
+        let mut got = Vec::new();
+        for (name, shape) in &shapes {
+            got.push(tensor(&st, &path, name, shape)?);
+        }
+        if self.meta.value_norm.len() != n.nets() {
+            return Err(bad(
+                &meta_path,
+                "value_norm",
+                format!(
+                    "{} normalisers for {} networks (not a MAPPO checkpoint of this run?)",
+                    self.meta.value_norm.len(),
+                    n.nets()
+                ),
+            ));
+        }
+        if let Some(k) = self
+            .meta
+            .value_norm
+            .iter()
+            .position(|v| !v.iter().all(|x| x.is_finite()) || v[0] < 0.0 || v[2] < 0.0)
+        {
+            return Err(bad(
+                &meta_path,
+                "value_norm",
+                format!("entry {k} is out of range"),
+            ));
+        }
+        let mut it = got.into_iter();
+        let mut next = || it.next().expect("one tensor per name");
+        n.actor.params = next();
+        n.critic.params = next();
+        n.log_std = next();
+        n.actor_opt.m = next();
+        n.actor_opt.v = next();
+        n.critic_opt.m = next();
+        n.critic_opt.v = next();
+        n.log_std_opt.m = next();
+        n.log_std_opt.v = next();
+        n.actor_opt.t = self.meta.adam_t[0];
+        n.critic_opt.t = self.meta.adam_t[1];
+        n.log_std_opt.t = self.meta.adam_t[0];
+        n.norms = self
+            .meta
+            .value_norm
+            .iter()
+            .map(|&a| ValueNorm::from_array(a))
+            .collect();
+        Ok(n)
+    }
+
+    /// Put the whole MAPPO training state into `t` (built from the same run config).
+    /// Nothing in `t` changes unless every file, hash and shape checks out.
+    pub fn restore_mappo(&self, t: &mut MappoTrainer) -> Result<()> {
+        let meta_path = self.dir.join(META);
+        let nets = self.mappo_nets(&t.nets)?;
+        let mut noise = t.noise_rng.clone();
+        let mut sample = t.sample_rng.clone();
+        self.meta
+            .noise_rng
+            .apply(&mut noise, &meta_path, "noise_rng")?;
+        self.meta
+            .sample_rng
+            .apply(&mut sample, &meta_path, "sample_rng")?;
+        t.nets = nets;
         t.noise_rng = noise;
         t.sample_rng = sample;
         t.episodes = self.meta.episodes;

@@ -14,6 +14,9 @@ pub enum Algorithm {
     /// MATD3 (Ackermann et al. 2019): twin critics with the smaller in the target, target
     /// policy smoothing, delayed actor and target updates.
     Matd3,
+    /// MAPPO (Yu et al. 2022) on batched worlds, its hyper-parameters in `[ppo]`; of
+    /// this section only `gamma`, `hidden` and `action_repeat` apply.
+    Mappo,
 }
 
 /// Hyper-parameters of MADDPG training. Defaults are openai/maddpg's where it has one.
@@ -45,7 +48,7 @@ pub struct MaddpgConfig {
     /// Weight of the engagement (objective) reward of police robots outside the prior's
     /// team, with `--prior optimizer`; robots in the team have weight 1. Default 0.5.
     pub prior_other_weight: f64,
-    /// Update rule: `maddpg` (default) or `matd3`.
+    /// Update rule: `maddpg` (default), `matd3` or `mappo`.
     pub algorithm: Algorithm,
     /// MATD3: actor and target updates every this many critic updates. Default 2.
     pub policy_delay: u64,

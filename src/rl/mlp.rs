@@ -43,7 +43,7 @@ impl MlpShape {
     }
 
     /// Offsets of W1, b1, W2, b2, W3, b3 in an agent's vector.
-    fn offsets(&self) -> [usize; 6] {
+    pub(crate) fn offsets(&self) -> [usize; 6] {
         let (i, h, o) = (self.inp, self.hidden, self.out);
         let w1 = 0;
         let b1 = w1 + i * h;

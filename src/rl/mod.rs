@@ -19,9 +19,11 @@ mod env;
 mod kernel;
 mod learn;
 mod maddpg;
+mod mappo;
 mod mlp;
 #[cfg(feature = "candle-ref")]
 mod nets;
+mod ppo;
 mod preset;
 mod replay;
 mod run;
@@ -37,14 +39,16 @@ pub use config::{Algorithm, MaddpgConfig};
 pub use env::{ControlStep, RewardSpec, TrainEnv};
 pub use learn::{ActionMode, LearnConfig, Shaping, SIGHTING_OBS};
 pub use maddpg::{act_with, Maddpg, UpdateStats};
+pub use mappo::{networks, MappoNets, MappoTrainer};
 pub use mlp::{Adam, Mlp, MlpShape, ADAM_BETAS};
 #[cfg(feature = "candle-ref")]
 pub use nets::{BatchedLinear, BatchedMlp, CandleAdam};
+pub use ppo::{PpoConfig, Share, ValueNorm};
 pub use preset::Preset;
 pub use replay::{Batch, ReplayBuffer, Transition};
 pub use run::{
     checkpoint_every_for, default_max_steps, eval_episode, eval_episode_noisy, eval_seed, evaluate,
-    evaluate_against, evaluate_noisy, ControlRecord, CriminalKind, EvalEpisode, Policies,
+    evaluate_against, evaluate_noisy, ControlRecord, CriminalKind, EvalEpisode, Learner, Policies,
     PriorKind, Run, RunConfig, RunSetup, RunSpec, TrainFile, DEFAULT_CHECKPOINT_EVERY,
     REPRODUCE_CHECKPOINTS, SWEEP_CHECKPOINTS,
 };

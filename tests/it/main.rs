@@ -8,6 +8,7 @@ mod gen;
 mod goldens;
 mod hostile;
 mod layering;
+mod mappo;
 mod plan;
 mod presets;
 mod props;

@@ -9,7 +9,7 @@ use crate::util::{assert_error, csv_rows, files, mixrl, stderr, stdout};
 /// A data directory with the bundled capabilities, a 14 × 10 walled yard (criminal spawn
 /// on the left, the site on the right, police spawns above and below the middle) and a
 /// fleet of two Iris drones.
-fn tiny_data() -> tempfile::TempDir {
+pub(crate) fn tiny_data() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().join("data");
     for sub in ["capabilities", "maps", "fleets"] {
@@ -54,7 +54,7 @@ fn tiny_data() -> tempfile::TempDir {
     dir
 }
 
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+pub(crate) fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     p
@@ -66,7 +66,7 @@ const SMALL: &str =
     "[maddpg]\nbatch_size = 64\nwarmup = 200\nupdate_every = 5\nbuffer_size = 500\nhidden = 16\n";
 
 /// `train` on the tiny yard with the pair fleet against the scripted criminal.
-fn train_args(data: &Path, cfg: &Path, out: &Path) -> Vec<String> {
+pub(crate) fn train_args(data: &Path, cfg: &Path, out: &Path) -> Vec<String> {
     let data_dir = data.join("data");
     [
         "train",
@@ -88,14 +88,19 @@ fn train_args(data: &Path, cfg: &Path, out: &Path) -> Vec<String> {
 }
 
 /// [`train`] that must succeed.
-fn train_ok(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+pub(crate) fn train_ok(
+    data: &Path,
+    cfg: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> std::process::Output {
     let o = train(data, cfg, out, extra);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     o
 }
 
 /// `mixrl train` on the tiny yard under the paper preset, unless `extra` names another.
-fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+pub(crate) fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     let mut args = train_args(data, cfg, out);
     if !extra.contains(&"--preset") {
         args.extend(["--preset", "paper"].map(String::from));
@@ -104,7 +109,7 @@ fn train(data: &Path, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::O
     mixrl(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
 
-fn assert_same_files(a: &Path, b: &Path) {
+pub(crate) fn assert_same_files(a: &Path, b: &Path) {
     let (fa, fb) = (files(a), files(b));
     assert_eq!(
         fa.keys().collect::<Vec<_>>(),
@@ -136,7 +141,7 @@ fn success_rate(csv: &str) -> f64 {
 }
 
 /// Success rate of `run`'s deterministic police over 100 evaluation episodes of seed 7.
-fn eval_success(run: &Path) -> f64 {
+pub(crate) fn eval_success(run: &Path) -> f64 {
     let o = mixrl(&[
         "eval",
         "--run",

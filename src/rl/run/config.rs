@@ -11,9 +11,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::db::{DataDir, RobotTypeId};
 use crate::error::{line_col, DataError, Error, Result};
-use crate::rl::config::MaddpgConfig;
+use crate::rl::config::{Algorithm, MaddpgConfig};
 use crate::rl::env::{RewardSpec, TrainEnv};
 use crate::rl::learn::LearnConfig;
+use crate::rl::ppo::PpoConfig;
 use crate::rl::preset::Preset;
 use crate::rl::train::CriminalMode;
 use crate::sim::{Arena, SimConfig};
@@ -103,6 +104,10 @@ pub struct RunConfig {
     /// the paper preset's defaults).
     #[serde(default)]
     pub learn: LearnConfig,
+    /// MAPPO's hyper-parameters (runs with `maddpg.algorithm = "mappo"` only; absent
+    /// from other runs' files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ppo: Option<PpoConfig>,
 }
 
 /// The optional `--config FILE` of `mixrl train`: any of `[sim]` and `[maddpg]`'s keys.
@@ -115,6 +120,9 @@ pub struct TrainFile {
     pub maddpg: MaddpgConfig,
     /// Learning overrides.
     pub learn: LearnConfig,
+    /// MAPPO overrides (a `[ppo]` section; its defaults where the file has none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ppo: Option<PpoConfig>,
     /// Whether the file set `sim.max_steps` (otherwise it follows the map).
     #[serde(skip)]
     pub sets_max_steps: bool,
@@ -133,6 +141,7 @@ impl TrainFile {
             sim,
             maddpg,
             learn,
+            ppo: None,
             sets_max_steps: false,
         }
     }
@@ -182,6 +191,19 @@ impl TrainFile {
         f.learn
             .validate()
             .map_err(|(k, m)| DataError::new(path, None, format!("learn.{k}"), m))?;
+        if f.ppo.is_some() && f.maddpg.algorithm != Algorithm::Mappo {
+            return Err(DataError::new(
+                path,
+                None,
+                "ppo",
+                "a [ppo] section is for maddpg.algorithm = \"mappo\" only",
+            )
+            .into());
+        }
+        if let Some(p) = &f.ppo {
+            p.validate()
+                .map_err(|(k, m)| DataError::new(path, None, format!("ppo.{k}"), m))?;
+        }
         Ok(f)
     }
 }
@@ -302,6 +324,21 @@ impl RunConfig {
         self.learn
             .validate()
             .map_err(|(k, m)| bad(&format!("learn.{k}"), m))?;
+        match (&self.ppo, self.maddpg.algorithm) {
+            (Some(p), Algorithm::Mappo) => {
+                p.validate().map_err(|(k, m)| bad(&format!("ppo.{k}"), m))?
+            }
+            (None, Algorithm::Mappo) => {
+                return Err(bad("ppo", "a MAPPO run needs its [ppo] section".into()))
+            }
+            (Some(_), _) => {
+                return Err(bad(
+                    "ppo",
+                    "a [ppo] section is for maddpg.algorithm = \"mappo\" only".into(),
+                ))
+            }
+            (None, _) => {}
+        }
         if self.run.episodes == 0 {
             return Err(bad("run.episodes", "must be at least 1".into()));
         }

@@ -13,7 +13,9 @@ use rayon::prelude::*;
 use super::config::{CriminalKind, RunConfig, RunSetup};
 use crate::error::{Error, Result};
 use crate::rl::checkpoint;
+use crate::rl::config::Algorithm;
 use crate::rl::maddpg::act_with;
+use crate::rl::mappo::MappoNets;
 use crate::rl::mlp::{Mlp, MlpShape};
 use crate::rl::train::CriminalMode;
 use crate::sim::{episode_seed, Status};
@@ -53,7 +55,23 @@ impl Policies {
             hidden: config.maddpg.hidden,
             out: 2,
         };
-        let actor = loaded.actor(agents, shape)?;
+        let actor = match (&config.ppo, config.maddpg.algorithm) {
+            (Some(ppo), Algorithm::Mappo) => {
+                let db = &built.arena.db;
+                let template = MappoNets::new(
+                    &built.team,
+                    db.target(),
+                    config.run.criminal == CriminalKind::Learned,
+                    db.robots().len(),
+                    built.obs_len(),
+                    config.maddpg.hidden,
+                    ppo,
+                    &mut ChaCha8Rng::seed_from_u64(0),
+                );
+                loaded.mappo_nets(&template)?.expanded_actor()
+            }
+            _ => loaded.actor(agents, shape)?,
+        };
         Ok(Self {
             config,
             built,

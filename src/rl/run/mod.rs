@@ -21,6 +21,9 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use super::checkpoint;
+use super::config::Algorithm;
+use super::maddpg::UpdateStats;
+use super::mappo::MappoTrainer;
 use super::train::{EpisodeRecord, Trainer};
 use crate::db::write_atomic;
 use crate::error::{DataError, Error, Result};
@@ -43,8 +46,8 @@ pub struct Run {
     pub dir: PathBuf,
     /// Its configuration.
     pub config: RunConfig,
-    /// The trainer.
-    pub trainer: Trainer,
+    /// The learner.
+    pub trainer: Learner,
     episodes_csv: BufWriter<File>,
     progress_csv: BufWriter<File>,
     /// The run directory's exclusive lock, held for the run's life (the kernel releases
@@ -52,19 +55,83 @@ pub struct Run {
     _lock: File,
 }
 
-impl Run {
-    fn new_trainer(config: &RunConfig, built: RunSetup) -> Trainer {
-        Trainer::new(
-            built.arena,
-            built.team,
-            built.spec,
-            config.run.criminal.into(),
-            config.maddpg.clone(),
-            config.learn.clone(),
-            config.run.seed,
-        )
+/// A run's learner in memory: MADDPG/MATD3 one episode at a time, or MAPPO on batched
+/// worlds.
+pub enum Learner {
+    /// MADDPG or MATD3.
+    Maddpg(Box<Trainer>),
+    /// MAPPO.
+    Mappo(Box<MappoTrainer>),
+}
+
+impl Learner {
+    fn new(config: &RunConfig, built: RunSetup) -> Self {
+        let (a, t, s) = (built.arena, built.team, built.spec);
+        let (mode, seed) = (config.run.criminal.into(), config.run.seed);
+        let (m, l) = (config.maddpg.clone(), config.learn.clone());
+        match (&config.ppo, config.maddpg.algorithm) {
+            (Some(p), Algorithm::Mappo) => Self::Mappo(Box::new(MappoTrainer::new(
+                a,
+                t,
+                s,
+                mode,
+                m,
+                p.clone(),
+                l,
+                seed,
+            ))),
+            _ => Self::Maddpg(Box::new(Trainer::new(a, t, s, mode, m, l, seed))),
+        }
     }
 
+    /// Episodes finished.
+    pub fn episodes(&self) -> u64 {
+        match self {
+            Self::Maddpg(t) => t.episodes,
+            Self::Mappo(t) => t.episodes,
+        }
+    }
+
+    /// Control steps taken.
+    pub fn steps(&self) -> u64 {
+        match self {
+            Self::Maddpg(t) => t.steps,
+            Self::Mappo(t) => t.steps,
+        }
+    }
+
+    /// Updates done.
+    pub fn updates_done(&self) -> u64 {
+        match self {
+            Self::Maddpg(t) => t.updates_done,
+            Self::Mappo(t) => t.updates_done,
+        }
+    }
+
+    /// The next episodes (one for MADDPG, an iteration's for MAPPO) of a run of `total`.
+    fn play(&mut self, total: u64) -> Vec<EpisodeRecord> {
+        match self {
+            Self::Maddpg(t) => vec![t.episode()],
+            Self::Mappo(t) => t.iteration(total),
+        }
+    }
+
+    fn take_diverged(&mut self) -> Option<String> {
+        match self {
+            Self::Maddpg(t) => t.diverged.take(),
+            Self::Mappo(t) => t.diverged.take(),
+        }
+    }
+
+    fn take_pending(&mut self) -> Vec<(u64, UpdateStats)> {
+        match self {
+            Self::Maddpg(t) => std::mem::take(&mut t.pending_updates),
+            Self::Mappo(t) => std::mem::take(&mut t.pending_updates),
+        }
+    }
+}
+
+impl Run {
     /// Start a new run in `dir` (created if needed; refused if it already holds a run).
     pub fn create(dir: &Path, config: RunConfig) -> Result<Self> {
         let cfg_path = dir.join("config.toml");
@@ -84,7 +151,7 @@ impl Run {
             )));
         }
         let built = config.build(&cfg_path)?;
-        let trainer = Self::new_trainer(&config, built);
+        let trainer = Learner::new(&config, built);
         write_atomic(&dir.join(EPISODES_CSV), EPISODES_HEADER.as_bytes())?;
         write_atomic(&dir.join(PROGRESS_CSV), PROGRESS_HEADER.as_bytes())?;
         let text = toml::to_string(&config).expect("config serializes");
@@ -126,7 +193,7 @@ impl Run {
         let root = dir.join("checkpoints");
         check_unchanged(&root.join(ORIGINAL_CONFIG), &cfg_path)?;
         let built = config.build(&cfg_path)?;
-        let mut trainer = Self::new_trainer(&config, built);
+        let mut trainer = Learner::new(&config, built);
         let newest = checkpoint::load_newest(&root)?;
         if let Some(n) = extend_to {
             let done = newest.as_ref().map_or(0, |l| l.meta.episodes);
@@ -138,7 +205,8 @@ impl Run {
             config.run.episodes = n;
         }
         let cut: BTreeMap<String, u64> = if let Some(loaded) = newest {
-            if !loaded.has_replay() && loaded.meta.episodes < config.run.episodes {
+            let maddpg = matches!(trainer, Learner::Maddpg(_));
+            if maddpg && !loaded.has_replay() && loaded.meta.episodes < config.run.episodes {
                 return Err(Error::request(format!(
                     "{}: its last checkpoint (episode {}) kept no replay buffer (the run finished without keep_replay), so it cannot continue exactly to episode {}; start a new run (train --keep-replay keeps the buffer for runs you mean to extend)",
                     dir.display(),
@@ -146,7 +214,10 @@ impl Run {
                     config.run.episodes
                 )));
             }
-            loaded.restore(&mut trainer)?;
+            match &mut trainer {
+                Learner::Maddpg(t) => loaded.restore(t)?,
+                Learner::Mappo(t) => loaded.restore_mappo(t)?,
+            }
             loaded.meta.csv_bytes.clone()
         } else {
             BTreeMap::from([
@@ -208,7 +279,7 @@ impl Run {
 
     /// Whether every episode of the run is done.
     pub fn finished(&self) -> bool {
-        self.trainer.episodes >= self.config.run.episodes
+        self.trainer.episodes() >= self.config.run.episodes
     }
 
     fn agent_name(&self, i: usize) -> &str {
@@ -219,7 +290,7 @@ impl Run {
             .map_or("criminal", |s| s.as_str())
     }
 
-    fn write_rows(&mut self, rec: &EpisodeRecord) -> Result<()> {
+    fn write_episode(&mut self, rec: &EpisodeRecord) -> Result<()> {
         let engaged: Vec<&str> = rec.engaged.iter().map(|&i| self.agent_name(i)).collect();
         let line = format!(
             "{},{},{},{},{},{},{},{},{},{},{}\n",
@@ -238,16 +309,20 @@ impl Run {
         let epath = self.dir.join(EPISODES_CSV);
         self.episodes_csv
             .write_all(line.as_bytes())
-            .map_err(io_write(&epath))?;
-        let pending = std::mem::take(&mut self.trainer.pending_updates);
-        let first = self.trainer.updates_done - pending.len() as u64;
+            .map_err(io_write(&epath))
+    }
+
+    /// The updates since the last call, as progress.csv rows, after episode `episode`.
+    fn write_updates(&mut self, episode: u64) -> Result<()> {
+        let pending = self.trainer.take_pending();
+        let first = self.trainer.updates_done() - pending.len() as u64;
         let mut text = String::new();
         for (k, (step, s)) in pending.iter().enumerate() {
             for i in 0..s.critic_loss.len() {
                 text.push_str(&format!(
                     "{},{},{},{},{},{},{}\n",
                     first + k as u64 + 1,
-                    rec.index,
+                    episode,
                     step,
                     self.agent_name(i),
                     s.critic_loss[i],
@@ -277,16 +352,16 @@ impl Run {
             lens.insert(name.to_string(), len);
         }
         let with_replay = self.config.run.keep_replay || !self.finished();
-        checkpoint::save(
-            &self.trainer,
-            &self.dir.join("checkpoints"),
-            lens,
-            with_replay,
-        )
+        let root = self.dir.join("checkpoints");
+        match &self.trainer {
+            Learner::Maddpg(t) => checkpoint::save(t, &root, lens, with_replay),
+            Learner::Mappo(t) => checkpoint::save_mappo(t, &root, lens),
+        }
     }
 
     /// Train until the run's episode count, or until `stop_after` episodes of the whole
-    /// run are done (for tests that cut a run as a kill would). `on_episode` sees every
+    /// run are done (for tests that cut a run as a kill would; a MAPPO run stops at the
+    /// end of the iteration that reaches it). `on_episode` sees every
     /// finished episode.
     pub fn train(
         &mut self,
@@ -295,9 +370,15 @@ impl Run {
     ) -> Result<()> {
         let end = self.config.run.episodes.min(stop_after.unwrap_or(u64::MAX));
         let every = self.config.run.checkpoint_every;
-        while self.trainer.episodes < end {
-            let rec = self.trainer.episode();
-            if let Some(why) = self.trainer.diverged.take() {
+        let total = self.config.run.episodes;
+        while self.trainer.episodes() < end {
+            let before = self.trainer.episodes();
+            let recs = self.trainer.play(total);
+            if let Some(why) = self.trainer.take_diverged() {
+                let hint = match self.trainer {
+                    Learner::Maddpg(_) => "a smaller maddpg.lr or grad_clip",
+                    Learner::Mappo(_) => "a smaller ppo.lr or grad_clip",
+                };
                 let last = checkpoint::load_newest(&self.dir.join("checkpoints"))
                     .ok()
                     .flatten()
@@ -305,14 +386,19 @@ impl Run {
                         format!("episode {}", l.meta.episodes)
                     });
                 return Err(Error::request(format!(
-                    "{}: training diverged at {why}; the run stops here (no checkpoint written; checkpoints/latest still names the last good one: {last}); a smaller maddpg.lr or grad_clip may help",
+                    "{}: training diverged at {why}; the run stops here (no checkpoint written; checkpoints/latest still names the last good one: {last}); {hint} may help",
                     self.dir.display()
                 )));
             }
-            self.write_rows(&rec)?;
-            on_episode(&rec);
-            let done = self.trainer.episodes;
-            if done.is_multiple_of(every) || done == self.config.run.episodes {
+            for rec in &recs {
+                self.write_episode(rec)?;
+                on_episode(rec);
+            }
+            if let Some(last) = recs.last() {
+                self.write_updates(last.index)?;
+            }
+            let done = self.trainer.episodes();
+            if done / every != before / every || done == total {
                 self.checkpoint()?;
             }
         }
