@@ -178,6 +178,7 @@ impl From<PoliceArg> for crate::sim::PoliceScript {
 pub(crate) enum PresetArg {
     Paper,
     Tuned,
+    Mappo,
 }
 
 impl From<PresetArg> for Preset {
@@ -185,6 +186,7 @@ impl From<PresetArg> for Preset {
         match p {
             PresetArg::Paper => Preset::Paper,
             PresetArg::Tuned => Preset::Tuned,
+            PresetArg::Mappo => Preset::Mappo,
         }
     }
 }

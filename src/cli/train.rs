@@ -57,10 +57,10 @@ pub(crate) struct TrainArgs {
     /// Who controls the criminal
     #[arg(long, value_enum, default_value = "learned")]
     pub(crate) criminal: CriminalArg,
-    /// Training config (TOML with optional [sim], [maddpg] and [learn] tables; its keys override the preset's)
+    /// Training config (TOML with optional [sim], [maddpg], [learn] and, for MAPPO, [ppo] tables; its keys override the preset's)
     #[arg(long, value_name = "FILE")]
     pub(crate) config: Option<PathBuf>,
-    /// Named training values to start from: `paper` (the formulas as written, openai/maddpg's hyper-parameters) or `tuned` (chosen by measurement; docs/training.md)
+    /// Named training values to start from: `paper` (the formulas as written, openai/maddpg's hyper-parameters), `tuned` (MATD3, chosen by measurement; docs/training.md) or `mappo` (MAPPO on batched worlds, the tuned rewards and observations)
     #[arg(long, value_enum, default_value = "tuned")]
     pub(crate) preset: PresetArg,
     /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.13 GB on the plaza task)

@@ -35,6 +35,9 @@ pub const QUICK_CONFIG: &str = "# mixrl reproduce --quick: a first look, not the
 /// shrunk to the 300-episode budget (demonstrations, the scripted-criminal phase and the
 /// noise schedule at a tenth and a fiftieth of the tuned preset's).
 pub const QUICK_TUNED_CONFIG: &str = "# mixrl reproduce --quick --preset tuned: a first look, not the tuned settings\n[maddpg]\nbatch_size = 256\nwarmup = 2048\nupdate_every = 20\nhidden = 32\nbuffer_size = 100000\n[learn]\ndemo_episodes = 100\nscripted_criminal_episodes = 200\nnoise_decay_episodes = 100\n";
+/// `reproduce --quick --preset mappo`'s config: small networks, 16 worlds an iteration,
+/// a short scripted-criminal phase.
+pub const QUICK_MAPPO_CONFIG: &str = "# mixrl reproduce --quick --preset mappo: a first look, not the preset's settings\n[maddpg]\nhidden = 32\n[learn]\nscripted_criminal_episodes = 200\n[ppo]\nworlds = 16\n";
 
 /// The options of `mixrl reproduce`.
 #[derive(Debug, Clone, PartialEq)]
@@ -121,6 +124,7 @@ pub fn reproduce(
             let text = match r.preset {
                 Preset::Paper => QUICK_CONFIG,
                 Preset::Tuned => QUICK_TUNED_CONFIG,
+                Preset::Mappo => QUICK_MAPPO_CONFIG,
             };
             write_atomic(&p, text.as_bytes())?;
             Some(p)

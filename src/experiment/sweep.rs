@@ -115,7 +115,8 @@ pub fn read_manifest(path: &Path) -> Result<Vec<SweepEntry>> {
         let preset = match f.get(11) {
             None | Some("paper") => Preset::Paper,
             Some("tuned") => Preset::Tuned,
-            Some(_) => return Err(bad("preset", "unknown preset (paper, tuned)")),
+            Some("mappo") => Preset::Mappo,
+            Some(_) => return Err(bad("preset", "unknown preset (paper, tuned, mappo)")),
         };
         let num = |i: usize, name: &str| f[i].parse::<u64>().map_err(|_| bad(name, "not a number"));
         let path_or_none = |s: &str| (!s.is_empty()).then(|| PathBuf::from(s));

@@ -897,6 +897,94 @@ mod tests {
         assert_ne!(a0, a1);
     }
 
+    /// The actor loss of [`actor_loss_grad`] written with candle's tensors, and its
+    /// gradients by autograd (f64): rows with the ratio clipped, inside the band, with a
+    /// negative advantage, and a demonstrated row.
+    #[cfg(feature = "candle-ref")]
+    #[test]
+    fn the_clipped_objectives_gradient_equals_candles_autograd() -> candle_core::Result<()> {
+        use candle_core::{Device, Tensor, Var};
+        let dev = Device::Cpu;
+        let ppo = PpoConfig::default();
+        let y = [0.3f32, -0.4, 1.2, 0.1, -0.7, 0.5, 0.05, -0.9];
+        let ls = [-0.5f32, -0.2];
+        let act = [0.4f32, -0.1, 0.9, 0.3, -0.2, 0.6, 0.1, -0.5];
+        let adv = [0.8f32, -1.1, 0.4, 1.3];
+        let demo = [false, false, false, true];
+        // Old log-probabilities 0.5 below the current one (ratio e^0.5: clipped for A > 0,
+        // not for A < 0) and 0.05 above (inside the band).
+        let now: Vec<f64> = (0..4)
+            .map(|r| {
+                let mu: Vec<f32> = y[2 * r..2 * r + 2].iter().map(|v| v.tanh()).collect();
+                ppo::log_prob(&act[2 * r..2 * r + 2], &mu, &ls)
+            })
+            .collect();
+        let logp_old: Vec<f32> = now
+            .iter()
+            .zip([-0.5, -0.5, 0.05, 0.0])
+            .map(|(l, d)| (l + d) as f32)
+            .collect();
+        let (_, dy, dls) = actor_loss_grad(&y, &ls, &act, &logp_old, &adv, &demo, &ppo);
+
+        let f64s = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();
+        let yv = Var::from_tensor(&Tensor::from_vec(f64s(&y), (4, 2), &dev)?)?;
+        let lsv = Var::from_tensor(&Tensor::from_vec(f64s(&ls), (1, 2), &dev)?)?;
+        let a = Tensor::from_vec(f64s(&act), (4, 2), &dev)?;
+        let mu = yv.as_tensor().tanh()?;
+        let z = a.sub(&mu)?.broadcast_div(&lsv.as_tensor().exp()?)?;
+        let logp = z
+            .sqr()?
+            .affine(-0.5, -HALF_LN_2PI_TEST)?
+            .broadcast_sub(lsv.as_tensor())?
+            .sum(1)?;
+        let old = Tensor::from_vec(f64s(&logp_old), 4, &dev)?;
+        let advt = Tensor::from_vec(f64s(&adv), 4, &dev)?;
+        let r = logp.sub(&old)?.exp()?;
+        let s1 = r.mul(&advt)?;
+        let s2 = r.clamp(1.0 - ppo.clip, 1.0 + ppo.clip)?.mul(&advt)?;
+        let surr = s1.minimum(&s2)?.neg()?;
+        let own = Tensor::from_vec(demo.map(|d| if d { 0.0 } else { 1.0 }).to_vec(), 4, &dev)?;
+        let cloned = own.affine(-1.0, 1.0)?;
+        let per = surr
+            .mul(&own)?
+            .add(&logp.affine(-ppo.bc_coef, 0.0)?.mul(&cloned)?)?;
+        let ent = lsv
+            .as_tensor()
+            .affine(1.0, HALF_LN_2PI_TEST + 0.5)?
+            .sum_all()?;
+        let loss = per.mean_all()?.sub(&ent.affine(ppo.entropy, 0.0)?)?;
+        let grads = loss.backward()?;
+        let gy = grads
+            .get(yv.as_tensor())
+            .unwrap()
+            .flatten_all()?
+            .to_vec1::<f64>()?;
+        let gls = grads
+            .get(lsv.as_tensor())
+            .unwrap()
+            .flatten_all()?
+            .to_vec1::<f64>()?;
+        for (k, (mine, theirs)) in dy.iter().zip(&gy).enumerate() {
+            assert!(
+                (f64::from(*mine) - theirs).abs() < 1e-6,
+                "y[{k}]: {mine} vs {theirs}"
+            );
+        }
+        for (k, (mine, theirs)) in dls.iter().zip(&gls).enumerate() {
+            assert!(
+                (f64::from(*mine) - theirs).abs() < 1e-6,
+                "ls[{k}]: {mine} vs {theirs}"
+            );
+        }
+        // The clipped row (0) has no surrogate gradient, the unclipped ones do.
+        assert!(gy[0] == 0.0 && gy[1] == 0.0 && gy[2] != 0.0 && gy[4] != 0.0);
+        Ok(())
+    }
+
+    /// ln √(2π), for the candle test.
+    #[cfg(feature = "candle-ref")]
+    const HALF_LN_2PI_TEST: f64 = 0.918_938_533_204_672_8;
+
     #[test]
     fn the_actor_gradient_matches_finite_differences() {
         let ppo = PpoConfig::default();

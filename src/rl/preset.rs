@@ -24,6 +24,10 @@ pub enum Preset {
     /// updates, an annealed noise, and 10,000 episodes against the scripted criminal
     /// before co-training, which meets the scripted criminal in every other episode.
     Tuned,
+    /// MAPPO on batched worlds (`[ppo]` at its defaults) with the tuned preset's rewards
+    /// and observations, no demonstrations, 4,000 episodes against the scripted criminal
+    /// before co-training (docs/training.md, "MAPPO").
+    Mappo,
 }
 
 impl Preset {
@@ -32,6 +36,7 @@ impl Preset {
         match self {
             Preset::Paper => "paper",
             Preset::Tuned => "tuned",
+            Preset::Mappo => "mappo",
         }
     }
 
@@ -39,6 +44,21 @@ impl Preset {
     pub fn values(self) -> (SimConfig, MaddpgConfig, LearnConfig) {
         match self {
             Preset::Paper => Default::default(),
+            Preset::Mappo => {
+                let (sim, maddpg, learn) = Preset::Tuned.values();
+                (
+                    sim,
+                    MaddpgConfig {
+                        algorithm: Algorithm::Mappo,
+                        ..maddpg
+                    },
+                    LearnConfig {
+                        demo_episodes: 0,
+                        scripted_criminal_episodes: 4000,
+                        ..learn
+                    },
+                )
+            }
             Preset::Tuned => (
                 SimConfig {
                     distance_scale: 0.001,

@@ -138,10 +138,10 @@ impl TrainFile {
     pub fn preset(p: Preset) -> Self {
         let (sim, maddpg, learn) = p.values();
         Self {
+            ppo: (maddpg.algorithm == Algorithm::Mappo).then(PpoConfig::default),
             sim,
             maddpg,
             learn,
-            ppo: None,
             sets_max_steps: false,
         }
     }
@@ -191,6 +191,10 @@ impl TrainFile {
         f.learn
             .validate()
             .map_err(|(k, m)| DataError::new(path, None, format!("learn.{k}"), m))?;
+        if f.maddpg.algorithm != Algorithm::Mappo && !raw.contains_key("ppo") {
+            // The preset's [ppo], under a file that chose another algorithm.
+            f.ppo = None;
+        }
         if f.ppo.is_some() && f.maddpg.algorithm != Algorithm::Mappo {
             return Err(DataError::new(
                 path,

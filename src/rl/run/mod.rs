@@ -204,27 +204,7 @@ impl Run {
             }
             config.run.episodes = n;
         }
-        let cut: BTreeMap<String, u64> = if let Some(loaded) = newest {
-            let maddpg = matches!(trainer, Learner::Maddpg(_));
-            if maddpg && !loaded.has_replay() && loaded.meta.episodes < config.run.episodes {
-                return Err(Error::request(format!(
-                    "{}: its last checkpoint (episode {}) kept no replay buffer (the run finished without keep_replay), so it cannot continue exactly to episode {}; start a new run (train --keep-replay keeps the buffer for runs you mean to extend)",
-                    dir.display(),
-                    loaded.meta.episodes,
-                    config.run.episodes
-                )));
-            }
-            match &mut trainer {
-                Learner::Maddpg(t) => loaded.restore(t)?,
-                Learner::Mappo(t) => loaded.restore_mappo(t)?,
-            }
-            loaded.meta.csv_bytes.clone()
-        } else {
-            BTreeMap::from([
-                (EPISODES_CSV.to_string(), EPISODES_HEADER.len() as u64),
-                (PROGRESS_CSV.to_string(), PROGRESS_HEADER.len() as u64),
-            ])
-        };
+        let cut = restore_from(newest, &mut trainer, dir, config.run.episodes)?;
         for name in [EPISODES_CSV, PROGRESS_CSV] {
             let path = dir.join(name);
             let want = *cut.get(name).ok_or_else(|| {
@@ -410,4 +390,34 @@ impl Run {
         }
         Ok(())
     }
+}
+
+/// Put checkpoint `newest` (if any) into `trainer` of the run in `dir` (its target
+/// `episodes`); the CSV lengths the run's files are cut back to.
+fn restore_from(
+    newest: Option<checkpoint::Loaded>,
+    trainer: &mut Learner,
+    dir: &Path,
+    episodes: u64,
+) -> Result<BTreeMap<String, u64>> {
+    let Some(loaded) = newest else {
+        return Ok(BTreeMap::from([
+            (EPISODES_CSV.to_string(), EPISODES_HEADER.len() as u64),
+            (PROGRESS_CSV.to_string(), PROGRESS_HEADER.len() as u64),
+        ]));
+    };
+    let maddpg = matches!(trainer, Learner::Maddpg(_));
+    if maddpg && !loaded.has_replay() && loaded.meta.episodes < episodes {
+        return Err(Error::request(format!(
+            "{}: its last checkpoint (episode {}) kept no replay buffer (the run finished without keep_replay), so it cannot continue exactly to episode {}; start a new run (train --keep-replay keeps the buffer for runs you mean to extend)",
+            dir.display(),
+            loaded.meta.episodes,
+            episodes
+        )));
+    }
+    match trainer {
+        Learner::Maddpg(t) => loaded.restore(t)?,
+        Learner::Mappo(t) => loaded.restore_mappo(t)?,
+    }
+    Ok(loaded.meta.csv_bytes.clone())
 }
