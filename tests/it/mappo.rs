@@ -164,3 +164,27 @@ fn ppo_settings_are_checked_and_refused_outside_mappo_runs() {
         &["stray.toml", "is for maddpg.algorithm = \"mappo\" only"],
     );
 }
+
+#[test]
+fn the_mappo_preset_writes_a_mappo_run_with_its_ppo_section() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "none.toml", "");
+    let run = tmp.join("p");
+    train_ok(tmp, &cfg, &run, &["--preset", "mappo", "--episodes", "8"]);
+    let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    let t: toml::Table = config.parse().unwrap();
+    assert_eq!(t["run"]["preset"].as_str(), Some("mappo"));
+    assert_eq!(t["maddpg"]["algorithm"].as_str(), Some("mappo"));
+    assert_eq!(t["learn"]["demo_episodes"].as_integer(), Some(0));
+    assert_eq!(
+        t["learn"]["scripted_criminal_episodes"].as_integer(),
+        Some(4000)
+    );
+    assert_eq!(t["ppo"]["worlds"].as_integer(), Some(32));
+    // The tuned preset's files keep no [ppo] section.
+    let tuned = tmp.join("t");
+    train_ok(tmp, &cfg, &tuned, &["--preset", "tuned", "--episodes", "1"]);
+    let config = std::fs::read_to_string(tuned.join("config.toml")).unwrap();
+    assert!(!config.contains("[ppo]"), "{config}");
+}
