@@ -179,12 +179,7 @@ pub fn save(
     csv_bytes: BTreeMap<String, u64>,
     with_replay: bool,
 ) -> Result<PathBuf> {
-    let name = format!("ep{:08}", t.episodes);
-    let dir = root.join(&name);
-    std::fs::create_dir_all(&dir).map_err(|source| Error::Write {
-        path: dir.clone(),
-        source,
-    })?;
+    let name = checkpoint_dir(root, t.episodes)?;
     let info = shape_info(t);
     let model = serialize(model_tensors(t), &info)?;
     let len = t.replay.len();
@@ -222,6 +217,14 @@ pub fn save(
         value_norm: Vec::new(),
     };
     commit(root, &name, &files, meta)
+}
+
+/// Create the directory of the checkpoint after `episodes` episodes under `root`; its name.
+fn checkpoint_dir(root: &Path, episodes: u64) -> Result<String> {
+    let name = format!("ep{episodes:08}");
+    let dir = root.join(&name);
+    std::fs::create_dir_all(&dir).map_err(|source| Error::Write { path: dir, source })?;
+    Ok(name)
 }
 
 /// Write `files` into checkpoint `name` under `root` (created before), then its
@@ -574,12 +577,7 @@ pub fn save_mappo(
     root: &Path,
     csv_bytes: BTreeMap<String, u64>,
 ) -> Result<PathBuf> {
-    let name = format!("ep{:08}", t.episodes);
-    let dir = root.join(&name);
-    std::fs::create_dir_all(&dir).map_err(|source| Error::Write {
-        path: dir.clone(),
-        source,
-    })?;
+    let name = checkpoint_dir(root, t.episodes)?;
     let model = serialize(mappo_tensors(&t.nets), &mappo_info(&t.nets))?;
     let meta = CheckpointMeta {
         format: FORMAT,

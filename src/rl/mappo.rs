@@ -12,8 +12,10 @@
 //! - Sharing (`ppo.share`): one network for all police, one per robot type, or one per
 //!   robot; a learned criminal has its own pair (self-play with the same algorithm).
 //! - Demonstrated actions (the scripted police of `learn.demo_episodes`, the scripted
-//!   criminal standing in for a learned one) are cloned (−log π(a_demo)), not treated
-//!   as the policy's own.
+//!   criminal standing in for a learned one in the opening `scripted_criminal_episodes`)
+//!   are cloned (−log π(a_demo)), not treated as the policy's own; in the later
+//!   episodes where the scripted criminal stands in (`scripted_criminal_every`) the
+//!   learned criminal's rows are left out, so that it does not learn to imitate it.
 //!
 //! Episodes are whole inside an iteration, so a checkpoint between iterations holds no
 //! world state, and each episode draws its actions from a stream of its own seed: the
@@ -37,7 +39,7 @@ use super::mlp::{self, Activations, Adam, BackwardWants, Mlp, MlpShape, View};
 use super::ppo::{self, PpoConfig, Share, ValueNorm};
 use super::train::{CriminalMode, EpisodeRecord};
 use crate::db::RobotTypeId;
-use crate::sim::{episode_seed, Arena, ScriptedPolice, Status};
+use crate::sim::{episode_seed, Arena, ScriptedPolice};
 
 /// Action dimensions.
 const ACT: usize = 2;
@@ -225,6 +227,10 @@ struct Traj {
     last_value: Vec<f32>,
     /// Captured or a site reached (no bootstrap).
     terminated: bool,
+    /// Per learned agent: left out of the update (a learned criminal whose place the
+    /// scripted one took after the opening scripted phase: neither its own actions nor
+    /// ones to clone).
+    skip: Vec<bool>,
 }
 
 /// What the rollout's worlds share: the frozen policy.
@@ -245,13 +251,16 @@ impl Frozen<'_> {
         y[0]
     }
 
-    /// Play episode `index` (seed `seed`, curriculum phase `phase`) in `env`.
+    /// Play episode `index` (seed `seed`, curriculum phase `phase`) in `env`; a scripted
+    /// criminal standing in for the learned one is cloned if `clone_criminal`, else its
+    /// rows are left out.
     fn play(
         &self,
         env: &mut TrainEnv,
         index: u64,
         seed: u64,
         phase: &'static str,
+        clone_criminal: bool,
     ) -> (Traj, EpisodeRecord) {
         env.reset(seed);
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ACTION_STREAM);
@@ -299,6 +308,9 @@ impl Frozen<'_> {
                 break;
             }
         }
+        t.skip = (0..l)
+            .map(|i| i + 1 == n_all && scripted_criminal && !clone_criminal)
+            .collect();
         env.observe(&mut obs);
         t.last_value = (0..l)
             .map(|i| {
@@ -309,19 +321,8 @@ impl Frozen<'_> {
                 }
             })
             .collect();
-        let ep = env.episode();
-        let rec = EpisodeRecord {
-            index,
-            seed,
-            steps,
-            sim_steps: ep.steps(),
-            status: ep.status(),
-            capture_time_s: (ep.status() == Status::Captured).then(|| ep.time_s()),
-            police_reward,
-            criminal_reward,
-            engaged: ep.engaged().to_vec(),
-            phase,
-        };
+        let rewards = [police_reward, criminal_reward];
+        let rec = EpisodeRecord::of(index, seed, steps, env.episode(), rewards, phase);
         (t, rec)
     }
 
@@ -478,6 +479,9 @@ impl MappoTrainer {
             mode: self.criminal_mode,
         };
         let (run_seed, learn) = (self.run_seed, &self.learn);
+        // The scripted criminal is cloned in the opening phases only: later it meets the
+        // police in every k-th episode while the learned criminal learns on its own.
+        let opening = learn.scripted_criminal_episodes.max(learn.demo_episodes);
         let played: Vec<(Traj, EpisodeRecord)> = self.envs[..n]
             .par_iter_mut()
             .enumerate()
@@ -488,6 +492,7 @@ impl MappoTrainer {
                     index,
                     episode_seed(run_seed, index),
                     learn.phase(index),
+                    index < opening,
                 )
             })
             .collect();
@@ -613,6 +618,10 @@ impl MappoTrainer {
         for t in trajs {
             let steps = t.reward.len() / l;
             for i in 0..l {
+                if t.skip[i] {
+                    per.push(Default::default());
+                    continue;
+                }
                 let norm = nets.norms[nets.net_of[i]];
                 let r: Vec<f64> = (0..steps).map(|k| t.reward[k * l + i]).collect();
                 let v: Vec<f64> = (0..steps)
@@ -639,6 +648,9 @@ impl MappoTrainer {
             for i in 0..l {
                 let (adv, ret, v) = &per[k];
                 k += 1;
+                if t.skip[i] {
+                    continue;
+                }
                 let (net, norm) = (nets.net_of[i], nets.norms[nets.net_of[i]]);
                 for step in 0..steps {
                     let row = step * l + i;

@@ -67,7 +67,8 @@ pub struct PpoConfig {
     pub share: Share,
     /// Weight of the behaviour-cloning loss −log π(a_demo) on demonstrated actions (the
     /// scripted police in `learn.demo_episodes`, the scripted criminal standing in for a
-    /// learned one): PPO cannot learn from another policy's actions, cloning can.
+    /// learned one in the opening `learn.scripted_criminal_episodes`): PPO cannot learn
+    /// from another policy's actions, cloning can.
     /// Default 1.
     pub bc_coef: f64,
 }

@@ -16,7 +16,7 @@ use super::learn::LearnConfig;
 use super::maddpg::{Maddpg, UpdateStats};
 use super::replay::{Batch, ReplayBuffer, Transition};
 use crate::db::RobotTypeId;
-use crate::sim::{episode_seed, Arena, ScriptedPolice, Status};
+use crate::sim::{episode_seed, Arena, Episode, ScriptedPolice, Status};
 
 /// Who controls the criminal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,6 +50,32 @@ pub struct EpisodeRecord {
     pub engaged: Vec<usize>,
     /// Curriculum phase of the episode (`main` without a curriculum).
     pub phase: &'static str,
+}
+
+impl EpisodeRecord {
+    /// The record of episode `index` (seed `seed`, `steps` control steps, curriculum
+    /// `phase`) that ended as `ep`, with the police's and the criminal's reward sums.
+    pub(crate) fn of(
+        index: u64,
+        seed: u64,
+        steps: u32,
+        ep: &Episode,
+        [police_reward, criminal_reward]: [f64; 2],
+        phase: &'static str,
+    ) -> Self {
+        Self {
+            index,
+            seed,
+            steps,
+            sim_steps: ep.steps(),
+            status: ep.status(),
+            capture_time_s: (ep.status() == Status::Captured).then(|| ep.time_s()),
+            police_reward,
+            criminal_reward,
+            engaged: ep.engaged().to_vec(),
+            phase,
+        }
+    }
 }
 
 /// A training run in memory.
@@ -263,19 +289,8 @@ impl Trainer {
             }
         }
         self.episodes += 1;
-        let ep = self.env.episode();
-        EpisodeRecord {
-            index,
-            seed,
-            steps,
-            sim_steps: ep.steps(),
-            status: ep.status(),
-            capture_time_s: (ep.status() == Status::Captured).then(|| ep.time_s()),
-            police_reward,
-            criminal_reward,
-            engaged: ep.engaged().to_vec(),
-            phase,
-        }
+        let rewards = [police_reward, criminal_reward];
+        EpisodeRecord::of(index, seed, steps, self.env.episode(), rewards, phase)
     }
 }
 
