@@ -428,6 +428,35 @@ mod tests {
         assert!(e.contains("the episode has ended"), "{e}");
     }
 
+    /// A step result of zeros: `worlds` worlds, the given lengths of observations,
+    /// rewards and final observations.
+    fn zeroed(worlds: usize, obs: usize, rewards: usize, final_obs: usize) -> VecStep {
+        VecStep {
+            obs: vec![0.0; obs],
+            rewards: vec![0.0; rewards],
+            terminated: vec![false; worlds],
+            truncated: vec![false; worlds],
+            final_obs: vec![0.0; final_obs],
+            outcome: vec![0; worlds],
+            episode_length: vec![0; worlds],
+            episode_seed: vec![0; worlds],
+        }
+    }
+
+    /// `b`'s vectors as the buffers `step_into` writes.
+    fn buffers(b: &mut VecStep) -> StepBuffers<'_> {
+        StepBuffers {
+            obs: &mut b.obs,
+            rewards: &mut b.rewards,
+            terminated: &mut b.terminated,
+            truncated: &mut b.truncated,
+            final_obs: &mut b.final_obs,
+            outcome: &mut b.outcome,
+            episode_length: &mut b.episode_length,
+            episode_seed: &mut b.episode_seed,
+        }
+    }
+
     #[test]
     fn a_batch_is_the_same_at_any_thread_count_and_resets_worlds_that_end() {
         let t = EnvTemplate::from_request(&request(CriminalKind::Learned))
@@ -446,30 +475,8 @@ mod tests {
             let a = one.step(&act).unwrap().clone();
             assert_eq!(&a, two.step(&act).unwrap());
             // Into fresh zeroed buffers (as the binding's numpy arrays): the same values.
-            let mut b = VecStep {
-                obs: vec![0.0; a.obs.len()],
-                rewards: vec![0.0; a.rewards.len()],
-                terminated: vec![false; 5],
-                truncated: vec![false; 5],
-                final_obs: vec![0.0; a.final_obs.len()],
-                outcome: vec![0; 5],
-                episode_length: vec![0; 5],
-                episode_seed: vec![0; 5],
-            };
-            into.step_into(
-                &act,
-                StepBuffers {
-                    obs: &mut b.obs,
-                    rewards: &mut b.rewards,
-                    terminated: &mut b.terminated,
-                    truncated: &mut b.truncated,
-                    final_obs: &mut b.final_obs,
-                    outcome: &mut b.outcome,
-                    episode_length: &mut b.episode_length,
-                    episode_seed: &mut b.episode_seed,
-                },
-            )
-            .unwrap();
+            let mut b = zeroed(5, a.obs.len(), a.rewards.len(), a.final_obs.len());
+            into.step_into(&act, buffers(&mut b)).unwrap();
             assert_eq!(a, b, "step_into = step at control step {k}");
             for (w, count) in ended.iter_mut().enumerate() {
                 if a.terminated[w] || a.truncated[w] {
@@ -486,24 +493,9 @@ mod tests {
             "criminals that run to a site end episodes"
         );
         assert!(VecEnv::new(&t, 0, 0, 1).is_err());
-        let mut short = vec![0.0; 3];
-        let (mut r, mut f) = (vec![0.0; 15], vec![0.0; 15 * t.obs_len()]);
-        let (mut te, mut tr, mut oc) = ([false; 5], [false; 5], [0u8; 5]);
-        let (mut len, mut sd) = ([0u32; 5], [0u64; 5]);
+        let mut short = zeroed(5, 3, 15, 15 * t.obs_len());
         let e = into
-            .step_into(
-                &[0.0; 30],
-                StepBuffers {
-                    obs: &mut short,
-                    rewards: &mut r,
-                    terminated: &mut te,
-                    truncated: &mut tr,
-                    final_obs: &mut f,
-                    outcome: &mut oc,
-                    episode_length: &mut len,
-                    episode_seed: &mut sd,
-                },
-            )
+            .step_into(&[0.0; 30], buffers(&mut short))
             .unwrap_err()
             .to_string();
         assert!(

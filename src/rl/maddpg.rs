@@ -50,6 +50,171 @@ struct Work {
     mu: Vec<f32>,
 }
 
+/// What every agent's part of one update reads: the batch, the joint inputs, the
+/// shapes, hyper-parameters and each optimiser's (lr, clip, step).
+struct StepContext<'a> {
+    b: &'a Batch,
+    /// Joint (observations, actions) rows of the batch.
+    s: &'a [f32],
+    sv: View<'a>,
+    /// The same on next observations and the target actors' actions.
+    snv: View<'a>,
+    agents: usize,
+    obs_len: usize,
+    act_len: usize,
+    obs_row: usize,
+    critic_shape: MlpShape,
+    actor_shape: MlpShape,
+    gamma: f32,
+    tau: f32,
+    actor_reg: f32,
+    critic_adam: (f64, f64, u64),
+    actor_adam: (f64, f64, u64),
+    actor_step: bool,
+}
+
+impl StepContext<'_> {
+    /// Agent `ag.i`'s update: TD targets, a step of its critic (and twin), then, on an
+    /// actor step, its actor and the soft updates of its targets; (critic loss, actor
+    /// loss or NaN, mean Q).
+    fn agent_update(&self, ag: AgentSlices) -> (f32, f32, f32) {
+        let AgentSlices {
+            i,
+            mut twin,
+            critic,
+            cm,
+            cv,
+            target_critic,
+            actor,
+            am,
+            av,
+            target_actor,
+            work: w,
+        } = ag;
+        self.td_targets(
+            i,
+            target_critic,
+            twin.as_ref().map(|t| &*t.target_critic),
+            w,
+        );
+        if let Some(tw) = twin.as_mut() {
+            self.critic_step(tw.critic, tw.cm, tw.cv, w);
+        }
+        let (closs, mean_q) = self.critic_step(critic, cm, cv, w);
+        if !self.actor_step {
+            return (closs, f32::NAN, mean_q);
+        }
+        let aloss = self.actor_update(i, critic, actor, am, av, w);
+        soft_update(target_actor, actor, self.tau);
+        soft_update(target_critic, critic, self.tau);
+        if let Some(tw) = twin {
+            soft_update(tw.target_critic, tw.critic, self.tau);
+        }
+        (closs, aloss, mean_q)
+    }
+
+    /// y = r_i + γ·(1 − terminated)·Q′_i(s′, μ′(o′)) into `w.y`, with the smaller of the
+    /// twin target critics under MATD3.
+    fn td_targets(&self, i: usize, target: &[f32], twin_target: Option<&[f32]>, w: &mut Work) {
+        let (cs, n) = (self.critic_shape, self.b.len);
+        forward(target, cs, self.snv, &mut w.critic);
+        if let Some(t2) = twin_target {
+            w.mu.clear();
+            w.mu.extend_from_slice(&w.critic.y);
+            forward(t2, cs, self.snv, &mut w.critic);
+            for (q2, q1) in w.critic.y.iter_mut().zip(&w.mu) {
+                *q2 = q2.min(*q1);
+            }
+        }
+        let (a, b, gamma) = (self.agents, self.b, self.gamma);
+        w.y.clear();
+        w.y.extend((0..n).map(|r| b.rew[r * a + i] + gamma * b.not_done[r] * w.critic.y[r]));
+    }
+
+    /// One Adam step of critic `p` on the mean squared error against `w.y`; its loss
+    /// before the step and mean Q.
+    fn critic_step(&self, p: &mut [f32], m: &mut [f32], v: &mut [f32], w: &mut Work) -> (f32, f32) {
+        let (cs, n) = (self.critic_shape, self.b.len);
+        forward(p, cs, self.sv, &mut w.critic);
+        let q = &w.critic.y;
+        let mean_q = q.iter().sum::<f32>() / n as f32;
+        let closs = q
+            .iter()
+            .zip(&w.y)
+            .map(|(q, y)| (q - y) * (q - y))
+            .sum::<f32>()
+            / n as f32;
+        w.dy.clear();
+        w.dy.extend(q.iter().zip(&w.y).map(|(q, y)| 2.0 * (q - y) / n as f32));
+        w.cgrad.resize(cs.len(), 0.0);
+        backward(
+            p,
+            cs,
+            self.sv,
+            &mut w.critic,
+            &w.dy,
+            BackwardWants {
+                grad: Some(&mut w.cgrad),
+                input: None,
+            },
+        );
+        let (lr, clip, t) = self.critic_adam;
+        Adam::step_agent(lr, clip, t, p, &w.cgrad, m, v);
+        (closs, mean_q)
+    }
+
+    /// One Adam step of agent `i`'s actor on −Q_i(s, a_1, …, μ_i(o_i), …, a_N) plus the
+    /// pre-tanh penalty (its own action from the policy, the others' from the batch);
+    /// the loss before the step.
+    fn actor_update(
+        &self,
+        i: usize,
+        critic: &[f32],
+        actor: &mut [f32],
+        am: &mut [f32],
+        av: &mut [f32],
+        w: &mut Work,
+    ) -> f32 {
+        let (cs, ash, n) = (self.critic_shape, self.actor_shape, self.b.len);
+        let (o, u, ao) = (self.obs_len, self.act_len, self.obs_row);
+        let jl = self.sv.cols;
+        let ov = View::rows(&self.b.obs[i * o..], n, o, ao);
+        forward(actor, ash, ov, &mut w.actor);
+        w.mu.clear();
+        w.mu.extend(w.actor.y.iter().map(|p| p.tanh()));
+        w.joint.clear();
+        w.joint.extend_from_slice(self.s);
+        let c0 = ao + i * u;
+        for r in 0..n {
+            w.joint[r * jl + c0..r * jl + c0 + u].copy_from_slice(&w.mu[r * u..(r + 1) * u]);
+        }
+        let jv = View::rows(&w.joint, n, jl, jl);
+        forward(critic, cs, jv, &mut w.critic);
+        let pre = &w.actor.y;
+        let reg = pre.iter().map(|p| p * p).sum::<f32>() / (n * u) as f32;
+        let aloss = -w.critic.y.iter().sum::<f32>() / n as f32 + self.actor_reg * reg;
+        w.dy.clear();
+        w.dy.resize(n, -1.0 / n as f32);
+        w.dmu.resize(n * u, 0.0);
+        let input = Some((&mut w.dmu[..], (c0, u)));
+        let want = BackwardWants { grad: None, input };
+        backward(critic, cs, jv, &mut w.critic, &w.dy, want);
+        let scale = 2.0 * self.actor_reg / (n * u) as f32;
+        for ((d, m), p) in w.dmu.iter_mut().zip(&w.mu).zip(pre) {
+            *d = *d * (1.0 - m * m) + scale * p;
+        }
+        w.agrad.resize(ash.len(), 0.0);
+        let want = BackwardWants {
+            grad: Some(&mut w.agrad),
+            input: None,
+        };
+        backward(actor, ash, ov, &mut w.actor, &w.dmu, want);
+        let (lr, clip, t) = self.actor_adam;
+        Adam::step_agent(lr, clip, t, actor, &w.agrad, am, av);
+        aloss
+    }
+}
+
 /// Actors, critics, their targets and optimisers for `agents` agents.
 #[derive(Debug, Clone)]
 pub struct Maddpg {
@@ -317,8 +482,7 @@ impl Maddpg {
         actor_step: bool,
     ) -> UpdateStats {
         let n = b.len;
-        let (a, o, u) = (self.agents, self.obs_len, self.act_len);
-        let (ao, au, jl) = (self.obs_row(), a * u, self.joint_len());
+        let (ao, au) = (self.obs_row(), self.agents * self.act_len);
         let na = self.smoothed_target_actions(&b.next_obs, n, noise);
         let mut s = std::mem::take(&mut self.s);
         let mut s_next = std::mem::take(&mut self.s_next);
@@ -328,11 +492,44 @@ impl Maddpg {
         if actor_step {
             self.actor_opt.t += 1;
         }
-        let (cs, ash) = (self.critic.shape, self.actor.shape);
-        let (pc, pa) = (cs.len(), ash.len());
-        let (gamma, tau, reg_w) = (self.gamma, self.tau, self.actor_reg);
-        let (clr, cclip, ct) = (self.critic_opt.lr, self.critic_opt.clip, self.critic_opt.t);
-        let (alr, aclip, at) = (self.actor_opt.lr, self.actor_opt.clip, self.actor_opt.t);
+        let jl = self.joint_len();
+        let ctx = StepContext {
+            b,
+            s: &s,
+            sv: View::rows(&s, n, jl, jl),
+            snv: View::rows(&s_next, n, jl, jl),
+            agents: self.agents,
+            obs_len: self.obs_len,
+            act_len: self.act_len,
+            obs_row: ao,
+            critic_shape: self.critic.shape,
+            actor_shape: self.actor.shape,
+            gamma: self.gamma,
+            tau: self.tau,
+            actor_reg: self.actor_reg,
+            critic_adam: (self.critic_opt.lr, self.critic_opt.clip, self.critic_opt.t),
+            actor_adam: (self.actor_opt.lr, self.actor_opt.clip, self.actor_opt.t),
+            actor_step,
+        };
+        let stats: Vec<(f32, f32, f32)> = self
+            .agent_slices()
+            .into_par_iter()
+            .map(|ag| ctx.agent_update(ag))
+            .collect();
+        self.s = s;
+        self.s_next = s_next;
+        UpdateStats {
+            critic_loss: stats.iter().map(|s| s.0).collect(),
+            actor_loss: stats.iter().map(|s| s.1).collect(),
+            mean_q: stats.iter().map(|s| s.2).collect(),
+        }
+    }
+
+    /// Every agent's share of the parameters, moments, targets and scratch buffers, as
+    /// disjoint slices (its twin critic's too under MATD3).
+    fn agent_slices(&mut self) -> Vec<AgentSlices<'_>> {
+        let a = self.agents;
+        let (pc, pa) = (self.critic.shape.len(), self.actor.shape.len());
         let split = a * pc;
         let (c1, c2) = self.critic.params.split_at_mut(split);
         let (m1, m2) = self.critic_opt.m.split_at_mut(split);
@@ -355,8 +552,7 @@ impl Maddpg {
         } else {
             (0..a).map(|_| None).collect()
         };
-        let slices: Vec<AgentSlices> = c1
-            .chunks_mut(pc)
+        c1.chunks_mut(pc)
             .zip(m1.chunks_mut(pc))
             .zip(v1.chunks_mut(pc))
             .zip(t1.chunks_mut(pc))
@@ -373,31 +569,9 @@ impl Maddpg {
                         (((((((critic, cm), cv), target_critic), actor), am), av), target_actor),
                         work,
                     ),
-                )| {
-                    AgentSlices {
-                        i,
-                        twin: twins[i].take(),
-                        critic,
-                        cm,
-                        cv,
-                        target_critic,
-                        actor,
-                        am,
-                        av,
-                        target_actor,
-                        work,
-                    }
-                },
-            )
-            .collect();
-        let sv = View::rows(&s, n, jl, jl);
-        let snv = View::rows(&s_next, n, jl, jl);
-        let stats: Vec<(f32, f32, f32)> = slices
-            .into_par_iter()
-            .map(|ag| {
-                let AgentSlices {
+                )| AgentSlices {
                     i,
-                    twin,
+                    twin: twins[i].take(),
                     critic,
                     cm,
                     cv,
@@ -406,139 +580,10 @@ impl Maddpg {
                     am,
                     av,
                     target_actor,
-                    work: w,
-                } = ag;
-                // Critic: TD target from the target critic (the smaller twin), then one
-                // step on the MSE.
-                forward(target_critic, cs, snv, &mut w.critic);
-                let mut twin = twin;
-                if let Some(tw) = twin.as_mut() {
-                    w.mu.clear();
-                    w.mu.extend_from_slice(&w.critic.y);
-                    forward(tw.target_critic, cs, snv, &mut w.critic);
-                    for (q2, q1) in w.critic.y.iter_mut().zip(&w.mu) {
-                        *q2 = q2.min(*q1);
-                    }
-                }
-                w.y.clear();
-                w.y.extend(
-                    (0..n).map(|r| b.rew[r * a + i] + gamma * b.not_done[r] * w.critic.y[r]),
-                );
-                if let Some(tw) = twin.as_mut() {
-                    forward(tw.critic, cs, sv, &mut w.critic);
-                    w.dy.clear();
-                    w.dy.extend(
-                        w.critic
-                            .y
-                            .iter()
-                            .zip(&w.y)
-                            .map(|(q, y)| 2.0 * (q - y) / n as f32),
-                    );
-                    w.cgrad.resize(pc, 0.0);
-                    backward(
-                        tw.critic,
-                        cs,
-                        sv,
-                        &mut w.critic,
-                        &w.dy,
-                        BackwardWants {
-                            grad: Some(&mut w.cgrad),
-                            input: None,
-                        },
-                    );
-                    Adam::step_agent(clr, cclip, ct, tw.critic, &w.cgrad, tw.cm, tw.cv);
-                }
-                forward(critic, cs, sv, &mut w.critic);
-                let q = &w.critic.y;
-                let mean_q = q.iter().sum::<f32>() / n as f32;
-                let closs = q
-                    .iter()
-                    .zip(&w.y)
-                    .map(|(q, y)| (q - y) * (q - y))
-                    .sum::<f32>()
-                    / n as f32;
-                w.dy.clear();
-                w.dy.extend(q.iter().zip(&w.y).map(|(q, y)| 2.0 * (q - y) / n as f32));
-                w.cgrad.resize(pc, 0.0);
-                backward(
-                    critic,
-                    cs,
-                    sv,
-                    &mut w.critic,
-                    &w.dy,
-                    BackwardWants {
-                        grad: Some(&mut w.cgrad),
-                        input: None,
-                    },
-                );
-                Adam::step_agent(clr, cclip, ct, critic, &w.cgrad, cm, cv);
-                if !actor_step {
-                    return (closs, f32::NAN, mean_q);
-                }
-
-                // Actor: own action from the policy, the others' from the batch.
-                let ov = View::rows(&b.obs[i * o..], n, o, ao);
-                forward(actor, ash, ov, &mut w.actor);
-                w.mu.clear();
-                w.mu.extend(w.actor.y.iter().map(|p| p.tanh()));
-                w.joint.clear();
-                w.joint.extend_from_slice(&s);
-                let c0 = ao + i * u;
-                for r in 0..n {
-                    w.joint[r * jl + c0..r * jl + c0 + u]
-                        .copy_from_slice(&w.mu[r * u..(r + 1) * u]);
-                }
-                let jv = View::rows(&w.joint, n, jl, jl);
-                forward(critic, cs, jv, &mut w.critic);
-                let pre = &w.actor.y;
-                let reg = pre.iter().map(|p| p * p).sum::<f32>() / (n * u) as f32;
-                let aloss = -w.critic.y.iter().sum::<f32>() / n as f32 + reg_w * reg;
-                w.dy.clear();
-                w.dy.resize(n, -1.0 / n as f32);
-                w.dmu.resize(n * u, 0.0);
-                backward(
-                    critic,
-                    cs,
-                    jv,
-                    &mut w.critic,
-                    &w.dy,
-                    BackwardWants {
-                        grad: None,
-                        input: Some((&mut w.dmu, (c0, u))),
-                    },
-                );
-                let scale = 2.0 * reg_w / (n * u) as f32;
-                for ((d, m), p) in w.dmu.iter_mut().zip(&w.mu).zip(pre) {
-                    *d = *d * (1.0 - m * m) + scale * p;
-                }
-                w.agrad.resize(pa, 0.0);
-                backward(
-                    actor,
-                    ash,
-                    ov,
-                    &mut w.actor,
-                    &w.dmu,
-                    BackwardWants {
-                        grad: Some(&mut w.agrad),
-                        input: None,
-                    },
-                );
-                Adam::step_agent(alr, aclip, at, actor, &w.agrad, am, av);
-                soft_update(target_actor, actor, tau);
-                soft_update(target_critic, critic, tau);
-                if let Some(tw) = twin {
-                    soft_update(tw.target_critic, tw.critic, tau);
-                }
-                (closs, aloss, mean_q)
-            })
-            .collect();
-        self.s = s;
-        self.s_next = s_next;
-        UpdateStats {
-            critic_loss: stats.iter().map(|s| s.0).collect(),
-            actor_loss: stats.iter().map(|s| s.1).collect(),
-            mean_q: stats.iter().map(|s| s.2).collect(),
-        }
+                    work,
+                },
+            )
+            .collect()
     }
 
     /// The actors' deterministic actions for one observation per agent ([agents × obs_len]

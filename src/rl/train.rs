@@ -204,41 +204,13 @@ impl Trainer {
         let mut demo = (phase == "demo").then(ScriptedPolice::default);
         let (mut police_reward, mut criminal_reward, mut steps) = (0.0, 0.0, 0u32);
         loop {
-            let mut mu = self.model.act(&obs[..learned * len]);
-            if let Some(d) = demo.as_mut() {
-                for (i, a) in self.env.scripted_police_actions(d).iter().enumerate() {
-                    mu[2 * i] = a[0].clamp(-1.0, 1.0) as f32;
-                    mu[2 * i + 1] = a[1].clamp(-1.0, 1.0) as f32;
-                }
-            }
-            let mut act: Vec<f32> = mu
-                .iter()
-                .map(|&a| {
-                    let e = if sigma > 0.0 {
-                        noise.sample(&mut self.noise_rng) as f32
-                    } else {
-                        0.0
-                    };
-                    (a + e).clamp(-1.0, 1.0)
-                })
-                .collect();
-            let mut actions: Vec<[f64; 2]> = act
-                .chunks(2)
-                .map(|c| [f64::from(c[0]), f64::from(c[1])])
-                .collect();
-            if self.criminal_mode == CriminalMode::Scripted {
-                actions.push(self.env.scripted_criminal_action());
-            } else if scripted_criminal {
-                // Curriculum: the scripted criminal acts; the replay records its action.
-                let c = self
-                    .env
-                    .scripted_criminal_action()
-                    .map(|x| x.clamp(-1.0, 1.0));
-                let last = actions.len() - 1;
-                actions[last] = c;
-                act[2 * last] = c[0] as f32;
-                act[2 * last + 1] = c[1] as f32;
-            }
+            let (mut act, actions) = self.actions(
+                &obs[..learned * len],
+                demo.as_mut(),
+                &noise,
+                sigma,
+                scripted_criminal,
+            );
             let out = self.env.step(&actions);
             steps += 1;
             self.steps += 1;
@@ -254,34 +226,8 @@ impl Trainer {
                 next_obs: &next[..observed * len],
                 terminated: out.terminated,
             });
-            if self.steps.is_multiple_of(self.cfg.update_every as u64)
-                && self.replay.len() >= self.cfg.warmup.max(self.cfg.batch_size)
-            {
-                self.replay
-                    .sample(self.cfg.batch_size, &mut self.sample_rng, &mut self.batch);
-                let s = if self.model.twin {
-                    let k = self.batch.len * self.model.agents * self.model.act_len;
-                    let z: Vec<f32> = (0..k)
-                        .map(|_| StandardNormal.sample(&mut self.sample_rng))
-                        .collect();
-                    let actor_step = self.updates_done.is_multiple_of(self.cfg.policy_delay);
-                    self.model.update_with(&self.batch, Some(&z), actor_step)
-                } else {
-                    self.model.update(&self.batch)
-                };
-                let actor_step =
-                    !self.model.twin || self.updates_done.is_multiple_of(self.cfg.policy_delay);
-                if let Some(bad) = non_finite(&s, actor_step) {
-                    self.diverged = Some(format!(
-                        "update {} (control step {}, episode {}): {bad}",
-                        self.updates_done, self.steps, index
-                    ));
-                }
-                self.updates_done += 1;
-                self.pending_updates.push((self.steps, s));
-                if self.diverged.is_some() {
-                    break;
-                }
+            if self.update_due() && self.update(index) {
+                break;
             }
             std::mem::swap(&mut obs, &mut next);
             if out.terminated || out.truncated {
@@ -291,6 +237,91 @@ impl Trainer {
         self.episodes += 1;
         let rewards = [police_reward, criminal_reward];
         EpisodeRecord::of(index, seed, steps, self.env.episode(), rewards, phase)
+    }
+
+    /// The actions of one control step: the actors' (or the demonstrating scripted
+    /// police's) plus exploration noise, clipped, and the criminal's (scripted when the
+    /// run or the curriculum says so); the learned agents' as the replay records them,
+    /// and every agent's as the environment takes them.
+    fn actions(
+        &mut self,
+        obs: &[f32],
+        demo: Option<&mut ScriptedPolice>,
+        noise: &Normal<f64>,
+        sigma: f64,
+        scripted_criminal: bool,
+    ) -> (Vec<f32>, Vec<[f64; 2]>) {
+        let mut mu = self.model.act(obs);
+        if let Some(d) = demo {
+            for (i, a) in self.env.scripted_police_actions(d).iter().enumerate() {
+                mu[2 * i] = a[0].clamp(-1.0, 1.0) as f32;
+                mu[2 * i + 1] = a[1].clamp(-1.0, 1.0) as f32;
+            }
+        }
+        let mut act: Vec<f32> = mu
+            .iter()
+            .map(|&a| {
+                let e = if sigma > 0.0 {
+                    noise.sample(&mut self.noise_rng) as f32
+                } else {
+                    0.0
+                };
+                (a + e).clamp(-1.0, 1.0)
+            })
+            .collect();
+        let mut actions: Vec<[f64; 2]> = act
+            .chunks(2)
+            .map(|c| [f64::from(c[0]), f64::from(c[1])])
+            .collect();
+        if self.criminal_mode == CriminalMode::Scripted {
+            actions.push(self.env.scripted_criminal_action());
+        } else if scripted_criminal {
+            // Curriculum: the scripted criminal acts; the replay records its action.
+            let c = self
+                .env
+                .scripted_criminal_action()
+                .map(|x| x.clamp(-1.0, 1.0));
+            let last = actions.len() - 1;
+            actions[last] = c;
+            act[2 * last] = c[0] as f32;
+            act[2 * last + 1] = c[1] as f32;
+        }
+        (act, actions)
+    }
+
+    /// Whether an update is due after this control step (every `update_every` steps once
+    /// the replay holds the warm-up).
+    fn update_due(&self) -> bool {
+        self.steps.is_multiple_of(self.cfg.update_every as u64)
+            && self.replay.len() >= self.cfg.warmup.max(self.cfg.batch_size)
+    }
+
+    /// One update on a sampled minibatch during episode `index`, its statistics queued;
+    /// whether it diverged (the episode stops there).
+    fn update(&mut self, index: u64) -> bool {
+        self.replay
+            .sample(self.cfg.batch_size, &mut self.sample_rng, &mut self.batch);
+        let s = if self.model.twin {
+            let k = self.batch.len * self.model.agents * self.model.act_len;
+            let z: Vec<f32> = (0..k)
+                .map(|_| StandardNormal.sample(&mut self.sample_rng))
+                .collect();
+            let actor_step = self.updates_done.is_multiple_of(self.cfg.policy_delay);
+            self.model.update_with(&self.batch, Some(&z), actor_step)
+        } else {
+            self.model.update(&self.batch)
+        };
+        let actor_step =
+            !self.model.twin || self.updates_done.is_multiple_of(self.cfg.policy_delay);
+        if let Some(bad) = non_finite(&s, actor_step) {
+            self.diverged = Some(format!(
+                "update {} (control step {}, episode {}): {bad}",
+                self.updates_done, self.steps, index
+            ));
+        }
+        self.updates_done += 1;
+        self.pending_updates.push((self.steps, s));
+        self.diverged.is_some()
     }
 }
 

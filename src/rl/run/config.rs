@@ -318,8 +318,8 @@ impl RunSetup {
 }
 
 impl RunConfig {
-    /// Rebuild the arena, team and reward spec, checking the config against the data.
-    pub fn build(&self, config_path: &Path) -> Result<RunSetup> {
+    /// Every section's value ranges, and the `[ppo]` section present exactly for MAPPO.
+    fn check_values(&self, config_path: &Path) -> Result<()> {
         let bad = |field: &str, m: String| Error::from(DataError::new(config_path, None, field, m));
         self.maddpg
             .validate()
@@ -349,6 +349,13 @@ impl RunConfig {
         if self.run.checkpoint_every == 0 {
             return Err(bad("run.checkpoint_every", "must be at least 1".into()));
         }
+        Ok(())
+    }
+
+    /// Rebuild the arena, team and reward spec, checking the config against the data.
+    pub fn build(&self, config_path: &Path) -> Result<RunSetup> {
+        let bad = |field: &str, m: String| Error::from(DataError::new(config_path, None, field, m));
+        self.check_values(config_path)?;
         let data = DataDir::resolve(Some(&self.run.data_dir))?;
         let db = data.database()?;
         let map = data.map(&self.run.map, &db)?;
