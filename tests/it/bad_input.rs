@@ -4,7 +4,7 @@ use std::path::Path;
 
 use mixrl::db::{Database, Fleet, Map};
 
-use crate::util::{assert_error, data_dir, mixrl, scratch_data};
+use crate::util::{assert_error, csv_rows, data_dir, mixrl, scratch_data};
 
 const T: &str = "terrain,glyph,solid_for,description\nopen,.,none,x\nwall,#,ground,y\n";
 const R: &str =
@@ -385,12 +385,11 @@ fn many_robot_types_are_refused_past_the_composition_limit_not_run_out_of_memory
     let d = scratch_data();
     let data = d.path().join("data");
     let caps = data.join("capabilities");
-    let terrains: Vec<String> = std::fs::read_to_string(caps.join("terrains.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().to_string())
-        .collect();
+    let terrains: Vec<String> =
+        csv_rows(&std::fs::read_to_string(caps.join("terrains.csv")).unwrap())
+            .iter()
+            .map(|r| r["terrain"].clone())
+            .collect();
     let (mut robots, mut cap, mut fleet) = (String::new(), String::new(), "id,robot\n".to_string());
     for i in 0..60 {
         robots += &format!("r{i},uav,0.3,x\n");

@@ -5,7 +5,7 @@ use std::path::Path;
 use mixrl::db::DataDir;
 use mixrl::proficiency::CalibratedTable;
 
-use crate::util::{assert_error, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
 
 #[test]
 fn calibrate_writes_a_complete_deterministic_table_used_by_teams() {
@@ -118,33 +118,25 @@ fn validate_model_lists_every_composition_with_the_v1_f_p() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    let rows: Vec<Vec<String>> = out
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
+    let rows = csv_rows(&out);
     assert_eq!(rows.len(), 6);
-    let fi = rows.iter().find(|r| r[2] == "firefly+iris").unwrap();
+    let fi = rows
+        .iter()
+        .find(|r| r["composition"] == "firefly+iris")
+        .unwrap();
     // The same f_p `mixrl teams` prints for police1+police2 (firefly+iris) on the plaza.
     let teams = stdout(&mixrl(&["teams", "--format", "csv", "--top", "1"]));
-    let f_teams = teams
-        .lines()
-        .nth(1)
-        .unwrap()
-        .split(',')
-        .nth(6)
-        .unwrap()
-        .to_string();
-    assert_eq!(fi[4], f_teams);
+    let f_teams = csv_rows(&teams)[0]["f_p"].clone();
+    assert_eq!(fi["f_p"], f_teams);
     // Each row's rate is its captures over 3 episodes, and its interval is the Wilson
     // score interval of that count (z = 1.96), recomputed here.
     for r in &rows {
-        let k: f64 = r[6].parse().unwrap();
+        let k: f64 = r["captures"].parse().unwrap();
         let n = 3.0;
         let (rate, lo, hi): (f64, f64, f64) = (
-            r[7].parse().unwrap(),
-            r[8].parse().unwrap(),
-            r[9].parse().unwrap(),
+            r["success_rate"].parse().unwrap(),
+            r["ci95_low"].parse().unwrap(),
+            r["ci95_high"].parse().unwrap(),
         );
         assert!((rate - k / n).abs() < 1e-6, "{r:?}");
         let z = 1.959_963_984_540_054_f64;
@@ -183,32 +175,39 @@ fn on_student_center_the_models_best_team_captures_only_with_the_interceptor() {
         let lines: Vec<String> = text.lines().map(String::from).collect();
         assert_eq!(lines.len(), 2, "{text}");
         assert!(lines[0].starts_with("map,area,police,compositions,episodes,rho,"));
-        let f: Vec<String> = lines[1].split(',').map(String::from).collect();
+        let f = csv_rows(&text).remove(0);
         assert_eq!(
-            (f[0].as_str(), f[2].as_str(), f[3].as_str()),
+            (
+                f["map"].as_str(),
+                f["police"].as_str(),
+                f["episodes"].as_str()
+            ),
             ("student_center", police, "10")
         );
         (f, stdout(&o))
     };
     let (chase, table) = summary("chase");
-    assert_eq!(chase[13], "iris+iris+husky");
+    assert_eq!(chase["model_best"], "iris+iris+husky");
     assert_eq!(
-        chase[14], "0",
+        chase["model_best_success"], "0",
         "the chasing police capture with the model's best team"
     );
-    assert_eq!(chase[5], "NaN", "rho is undefined when nothing captures");
+    assert_eq!(
+        chase["rho"], "NaN",
+        "rho is undefined when nothing captures"
+    );
     assert!(
         table.contains("Spearman rank correlation: undefined (constant column)"),
         "{table}"
     );
     let (icp, table) = summary("intercept");
-    assert_eq!(icp[13], "iris+iris+husky");
-    let best: f64 = icp[14].parse().unwrap();
+    assert_eq!(icp["model_best"], "iris+iris+husky");
+    let best: f64 = icp["model_best_success"].parse().unwrap();
     assert!(
         best > 0.0,
         "the interceptor's model-best team never captures: {icp:?}"
     );
-    let rho: f64 = icp[5].parse().unwrap();
+    let rho: f64 = icp["rho"].parse().unwrap();
     assert!((-1.0..=1.0).contains(&rho), "{icp:?}");
     assert!(table.contains("top-1 agreement: "), "{table}");
 }
@@ -249,11 +248,9 @@ fn teams_with_the_fitted_model_reads_its_parameter_file() {
         "--model", "fitted", "--table", &floor, "--top", "10",
     ]));
     let f_p = |out: &str, types: &str| -> f64 {
-        let l = out
-            .lines()
-            .find(|l| l.contains(&format!(",{types},")))
-            .unwrap();
-        l.split(',').nth(6).unwrap().parse().unwrap()
+        let rows = csv_rows(out);
+        let r = rows.iter().find(|r| r["types"] == types).unwrap();
+        r["f_p"].parse().unwrap()
     };
     assert_eq!(f_p(&stdout(&run(&["--top", "10"])), "firefly+iris"), 0.0);
     assert!(f_p(&c, "firefly+iris") > 0.1, "{c}");
@@ -293,18 +290,15 @@ fn validate_model_scores_with_the_model_it_is_given() {
     assert_eq!(base, run(&["--model", "fitted", "--table", &v1]));
     let fitted = run(&["--model", "fitted"]);
     assert_ne!(base, fitted);
-    let col = |t: &str, k: usize| -> Vec<String> {
-        t.lines()
-            .skip(1)
-            .map(|l| l.split(',').nth(k).unwrap().to_string())
-            .collect()
+    let col = |t: &str, name: &str| -> Vec<String> {
+        csv_rows(t).iter().map(|r| r[name].clone()).collect()
     };
     assert_eq!(
-        col(&base, 6),
-        col(&fitted, 6),
+        col(&base, "captures"),
+        col(&fitted, "captures"),
         "the captures do not depend on the model"
     );
-    assert_ne!(col(&base, 4), col(&fitted, 4));
+    assert_ne!(col(&base, "f_p"), col(&fitted, "f_p"));
     let o = mixrl(&[
         "validate-model",
         "--map",
@@ -340,7 +334,7 @@ fn fit_model_refits_from_the_outcomes_it_saved() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let text = std::fs::read_to_string(&outcomes).unwrap();
-    let rows = crate::util::csv_rows(&text);
+    let rows = csv_rows(&text);
     // Every bundled map × the 6 pairs of the three police types, 3 episodes each.
     assert_eq!(
         text.lines().next(),
@@ -349,7 +343,7 @@ fn fit_model_refits_from_the_outcomes_it_saved() {
     assert_eq!(rows.len(), 4 * 6, "{text}");
     assert!(rows
         .iter()
-        .all(|r| r[2] == "3" && r[3].parse::<u64>().unwrap() <= 3));
+        .all(|r| r["episodes"] == "3" && r["captures"].parse::<u64>().unwrap() <= 3));
     assert!(stdout(&o).contains("held-out map"), "{}", stdout(&o));
     // Fitting the saved outcomes gives the same parameters as fitting the episodes.
     let o = mixrl(&["fit-model", "--from-outcomes", &outcomes, "--out", &again]);
@@ -367,8 +361,8 @@ fn fit_model_refits_from_the_outcomes_it_saved() {
     // Reversed outcomes fit other parameters.
     let reversed: String = std::iter::once("map,composition,episodes,captures\n".to_string())
         .chain(rows.iter().map(|r| {
-            let k: u64 = r[3].parse().unwrap();
-            format!("{},{},3,{}\n", r[0], r[1], 3 - k)
+            let k: u64 = r["captures"].parse().unwrap();
+            format!("{},{},3,{}\n", r["map"], r["composition"], 3 - k)
         }))
         .collect();
     std::fs::write(p("rev.csv"), reversed).unwrap();

@@ -1,22 +1,21 @@
 //! The built binary: exit codes, CSV output, files.
 
-use crate::util::{assert_error, mixrl, scratch_data, stderr, stdout};
+use crate::util::{assert_error, csv_rows, mixrl, scratch_data, stderr, stdout};
 
 #[test]
 fn teams_default_is_plaza_paper_fleet_size_two() {
     let o = mixrl(&["teams", "--format", "csv"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    let mut lines = out.lines();
     assert_eq!(
-        lines.next(),
+        out.lines().next(),
         Some("map,area,rank,size,robots,types,f_p,proficient")
     );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let rows = csv_rows(&out);
     // 4 robots, pairs: C(4,2) = 6 subsets, top 5 listed.
     assert_eq!(rows.len(), 5);
     assert_eq!(
-        rows[0][..6],
+        ["map", "area", "rank", "size", "robots", "types"].map(|c| rows[0][c].as_str()),
         [
             "risman_plaza",
             "plaza",
@@ -26,18 +25,18 @@ fn teams_default_is_plaza_paper_fleet_size_two() {
             "firefly+iris"
         ]
     );
-    assert_eq!(rows[0][7], "true");
+    assert_eq!(rows[0]["proficient"], "true");
     for (i, r) in rows.iter().enumerate() {
-        assert_eq!(r[2], (i + 1).to_string());
+        assert_eq!(r["rank"], (i + 1).to_string());
         // At least 12 significant digits.
-        let digits = r[6]
+        let digits = r["f_p"]
             .chars()
             .filter(|c| c.is_ascii_digit())
             .skip_while(|&c| c == '0')
             .count();
-        assert!(digits >= 12, "{}", r[6]);
+        assert!(digits >= 12, "{}", r["f_p"]);
     }
-    let fps: Vec<f64> = rows.iter().map(|r| r[6].parse().unwrap()).collect();
+    let fps: Vec<f64> = rows.iter().map(|r| r["f_p"].parse().unwrap()).collect();
     assert!(fps.windows(2).all(|w| w[0] >= w[1]), "{fps:?}");
 }
 
@@ -61,11 +60,7 @@ fn campus_every_area_and_size_range() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    let areas: Vec<&str> = out
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(1).unwrap())
-        .collect();
+    let areas: Vec<String> = csv_rows(&out).iter().map(|r| r["area"].clone()).collect();
     assert_eq!(
         areas,
         [

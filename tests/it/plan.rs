@@ -9,7 +9,7 @@ use mixrl::optimize::{
     plan, relax, Goal, PlanOutcome, PlanProblem, PlanRequest, SolverKind, TravelTable,
 };
 
-use crate::util::{assert_error, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
 
 /// Database, map, fleet rows, quorum, k_max, ξ, τ, allow_uncovered.
 type Instance = (
@@ -185,24 +185,21 @@ fn plan_cli_csv_rows_and_verification() {
     let o = mixrl(&["plan", "--format", "csv"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    let mut lines = out.lines();
     assert_eq!(
-        lines.next(),
+        out.lines().next(),
         Some("map,area,size,robots,types,f_p,log_f_p,t_q_s")
     );
-    let rows: Vec<Vec<String>> = lines
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect();
+    let rows = csv_rows(&out);
     assert_eq!(rows.len(), 3);
     let mut seen = std::collections::BTreeSet::new();
     for r in &rows {
-        let f: f64 = r[5].parse().unwrap();
-        let lf: f64 = r[6].parse().unwrap();
+        let f: f64 = r["f_p"].parse().unwrap();
+        let lf: f64 = r["log_f_p"].parse().unwrap();
         assert!(f > 0.25 && (f.ln() - lf).abs() < 1e-12, "{r:?}");
-        for id in r[3].split('+') {
+        for id in r["robots"].split('+') {
             assert!(seen.insert(id.to_string()), "{id} in two teams");
         }
-        assert_eq!(r[3].split('+').count().to_string(), r[2]);
+        assert_eq!(r["robots"].split('+').count().to_string(), r["size"]);
     }
 }
 
@@ -265,16 +262,13 @@ fn plan_marginal_reports_every_police_type() {
     let o = mixrl(&["plan", "--marginal", "--format", "csv"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    let types: Vec<&str> = out
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap())
-        .collect();
+    let rows = csv_rows(&out);
+    let types: Vec<&str> = rows.iter().map(|r| r["robot_type"].as_str()).collect();
     assert_eq!(types, ["firefly", "iris", "husky"]);
     // One more robot never lowers the optimum.
-    for l in out.lines().skip(1) {
-        let plus: f64 = l.split(',').nth(2).unwrap().parse().unwrap();
-        assert!(plus >= -1e-9, "{l}");
+    for r in &rows {
+        let plus: f64 = r["delta_objective_plus_one"].parse().unwrap();
+        assert!(plus >= -1e-9, "{r:?}");
     }
 }
 
@@ -285,9 +279,9 @@ fn travel_cli_lists_every_type_and_area() {
     let out = stdout(&o);
     assert_eq!(out.lines().next(), Some("map,area,robot_type,travel_s"));
     assert_eq!(out.lines().count(), 1 + 3 * 3);
-    for l in out.lines().skip(1) {
-        let t: f64 = l.rsplit(',').next().unwrap().parse().unwrap();
-        assert!(t > 0.0 && t.is_finite(), "{l}");
+    for r in csv_rows(&out) {
+        let t: f64 = r["travel_s"].parse().unwrap();
+        assert!(t > 0.0 && t.is_finite(), "{r:?}");
     }
 }
 
@@ -318,9 +312,21 @@ fn plan_and_whatif_plan_take_the_calibrated_and_the_fitted_model() {
             .join("data/capabilities/proficiency_table.csv"),
     )
     .unwrap();
+    // The header and every line whose size column is not 4 (a line per row: no quoted
+    // line breaks in the table).
+    let rows = csv_rows(&bundled);
+    assert_eq!(bundled.lines().count(), 1 + rows.len());
     let small: String = bundled
         .lines()
-        .filter(|l| l.split(',').nth(2) != Some("4"))
+        .take(1)
+        .chain(
+            bundled
+                .lines()
+                .skip(1)
+                .zip(&rows)
+                .filter(|(_, r)| r["size"] != "4")
+                .map(|(l, _)| l),
+        )
         .map(|l| format!("{l}\n"))
         .collect();
     assert!(small.len() < bundled.len(), "the bundled table has size 4");

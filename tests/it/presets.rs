@@ -5,16 +5,17 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::util::{data_dir, mixrl, stderr, stdout};
+use crate::util::{csv_rows, data_dir, mixrl, stderr, stdout};
 
 fn golden() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/paper_preset")
 }
 
-/// The first `n` comma-separated columns of every line.
-fn columns(text: &str, n: usize) -> Vec<String> {
-    text.lines()
-        .map(|l| l.split(',').take(n).collect::<Vec<_>>().join(","))
+/// Every row of the CSV `text`: its fields of the columns `names`, by name.
+fn columns(text: &str, names: &[&str]) -> Vec<Vec<String>> {
+    csv_rows(text)
+        .iter()
+        .map(|r| names.iter().map(|&n| r[n].clone()).collect())
         .collect()
 }
 
@@ -45,9 +46,13 @@ fn check(out: &Path, name: &str) {
     for (file, cols) in [("episodes", 10), ("progress", 7)] {
         let want = std::fs::read_to_string(golden().join(format!("{name}_{file}.csv"))).unwrap();
         let got = std::fs::read_to_string(out.join(format!("{file}.csv"))).unwrap();
+        // Every column of the golden file, compared by name.
+        let want_rows = csv_rows(&want);
+        let names: Vec<&str> = want_rows[0].keys().map(String::as_str).collect();
+        assert_eq!(names.len(), cols, "{name}_{file}.csv: {names:?}");
         assert_eq!(
-            columns(&got, cols),
-            columns(&want, cols),
+            columns(&got, &names),
+            columns(&want, &names),
             "{name}: {file}.csv differs from the pre-preset binary's"
         );
     }
@@ -164,11 +169,7 @@ fn presets_round_trip_through_config_toml_and_a_file_overrides_them() {
     assert_eq!(cfg["sim"]["position_beta"].as_float(), Some(0.02));
     // The phases as configured: 2 demonstration episodes, then the scripted-criminal phase.
     let eps = std::fs::read_to_string(t.join("episodes.csv")).unwrap();
-    let phases: Vec<&str> = eps
-        .lines()
-        .skip(1)
-        .map(|l| l.rsplit(',').next().unwrap())
-        .collect();
+    let phases: Vec<String> = csv_rows(&eps).iter().map(|r| r["phase"].clone()).collect();
     assert_eq!(phases, ["demo", "demo", "scripted"]);
     // The written config.toml rebuilds the same run: resuming the finished run is a no-op.
     let o = mixrl(&["train", "--resume", t.to_str().unwrap()]);

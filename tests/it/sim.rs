@@ -1,6 +1,6 @@
 //! `mixrl simulate` on the built binary.
 
-use crate::util::{assert_error, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
 
 #[test]
 fn simulate_csv_is_deterministic_across_thread_counts() {
@@ -23,15 +23,17 @@ fn simulate_csv_is_deterministic_across_thread_counts() {
     };
     let one = run("1");
     assert_eq!(one, run("2"));
-    let mut lines = one.lines();
     assert_eq!(
-        lines.next(),
+        one.lines().next(),
         Some("map,team,robot,robot_type,episodes,success_rate,site_rate,truncated_rate,mean_capture_time_s,capture_share")
     );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let rows = csv_rows(&one);
     assert_eq!(rows.len(), 2);
     for r in &rows {
-        let rates: Vec<f64> = r[5..8].iter().map(|x| x.parse().unwrap()).collect();
+        let rates: Vec<f64> = ["success_rate", "site_rate", "truncated_rate"]
+            .iter()
+            .map(|&c| r[c].parse().unwrap())
+            .collect();
         assert!((rates.iter().sum::<f64>() - 1.0).abs() < 1e-5, "{r:?}");
     }
 }
@@ -63,8 +65,9 @@ fn simulate_writes_svg_and_replay() {
         ]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         let out = stdout(&o);
-        let row: Vec<&str> = out.lines().nth(1).unwrap().split(',').collect();
+        let row = csv_rows(&out).remove(0);
         let s = std::fs::read_to_string(&svg).unwrap();
+        // The last robot id of the --team value given above (not CLI output).
         let last = team.split(',').next_back().unwrap();
         assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>") && s.contains(last));
         let r: serde_json::Value =
@@ -74,7 +77,10 @@ fn simulate_writes_svg_and_replay() {
         assert!(steps.iter().all(|s| s.as_array().unwrap().len() == 3));
         assert_eq!(r["outcome"].as_str().unwrap(), outcome, "{team}");
         // success_rate, site_rate: the one episode's outcome.
-        let (success, site): (f64, f64) = (row[5].parse().unwrap(), row[6].parse().unwrap());
+        let (success, site): (f64, f64) = (
+            row["success_rate"].parse().unwrap(),
+            row["site_rate"].parse().unwrap(),
+        );
         assert_eq!(
             (success, site),
             if outcome == "captured" {
@@ -85,7 +91,7 @@ fn simulate_writes_svg_and_replay() {
         );
         if outcome == "captured" {
             // The capture time is the recorded episode's length (one position per dt_s step).
-            let t: f64 = row[8].parse().unwrap();
+            let t: f64 = row["mean_capture_time_s"].parse().unwrap();
             let dt = r["dt_s"].as_f64().unwrap();
             let frames = steps.len() as f64;
             assert!(

@@ -1,6 +1,7 @@
 //! `mixrl train` / `eval` on the built binary: learning on a tiny map, determinism,
 //! resume after a cut or a real kill, damaged checkpoints, bad configs.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -127,17 +128,7 @@ pub(crate) fn assert_same_files(a: &Path, b: &Path) {
 }
 
 fn success_rate(csv: &str) -> f64 {
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = header.iter().position(|h| *h == "success_rate").unwrap();
-    lines
-        .next()
-        .unwrap()
-        .split(',')
-        .nth(col)
-        .unwrap()
-        .parse()
-        .unwrap()
+    csv_rows(csv)[0]["success_rate"].parse().unwrap()
 }
 
 /// Success rate of `run`'s deterministic police over 100 evaluation episodes of seed 7.
@@ -814,14 +805,14 @@ fn compare_over_several_runs_gives_each_runs_share_and_their_summary() {
     let o = args("csv");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let csv = stdout(&o);
-    let rows: Vec<Vec<&str>> = csv_rows(&csv);
+    let rows = csv_rows(&csv);
     assert_eq!(rows.len(), 1, "{csv}");
     assert_eq!(
-        &rows[0][..4],
+        ["metric", "condition", "seeds", "per_seed"].map(|c| rows[0][c].as_str()),
         ["p_sum_r_star", "mixrl_vs_scripted", "2", "1:1;2:1"],
         "{csv}"
     );
-    assert_eq!(rows[0][9], "1", "IQM: {csv}");
+    assert_eq!(rows[0]["iqm"], "1", "IQM: {csv}");
     let o = args("table");
     let text = stdout(&o);
     assert!(
@@ -872,10 +863,8 @@ fn compare_finds_the_optimizers_team_when_it_alone_pursues_and_not_otherwise() {
         ]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         let text = stdout(&o);
-        let mut lines = text.lines();
-        let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-        let row: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-        let get = |k: &str| row[header.iter().position(|h| h == k).unwrap()].clone();
+        let row = csv_rows(&text).remove(0);
+        let get = |k: &str| row[k].clone();
         (get("optimum"), get("captures"), get("exact_share"))
     };
     // On open ground two Iris (7 m/s) beat an Iris and a Firefly (5 m/s) in model v1.
@@ -951,23 +940,25 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     let results = std::fs::read_to_string(out.join("results.csv")).unwrap();
     assert_eq!(results.lines().count(), 1 + 3 * 2, "{results}");
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    let rows: Vec<Vec<&str>> = csv_rows(&summary);
+    let rows = csv_rows(&summary);
     assert_eq!(
-        rows.iter().map(|r| r[0]).collect::<Vec<_>>(),
+        rows.iter()
+            .map(|r| r["condition"].as_str())
+            .collect::<Vec<_>>(),
         ["mixrl", "maddpg", "mixrl_prior"]
     );
     for r in &rows {
-        assert_eq!(r[1], "2");
+        assert_eq!(r["seeds"], "2");
         let (m, lo, hi): (f64, f64, f64) = (
-            r[2].parse().unwrap(),
-            r[3].parse().unwrap(),
-            r[4].parse().unwrap(),
+            r["success_mean"].parse().unwrap(),
+            r["success_t95_low"].parse().unwrap(),
+            r["success_t95_high"].parse().unwrap(),
         );
         assert!((0.0..=1.0).contains(&m) && lo <= m && m <= hi, "{r:?}");
-        // Training capture rate over seeds: columns 8..=10, a share as well; success
-        // against the scripted criminal: columns 13..=15.
+        // Training capture rate over seeds (train_success_*), a share as well; success
+        // against the scripted criminal (success_vs_scripted_*).
         assert_eq!(r.len(), 16, "{r:?}");
-        for k in [8, 13] {
+        for k in ["train_success_mean", "success_vs_scripted_mean"] {
             let x: f64 = r[k].parse().unwrap();
             assert!((0.0..=1.0).contains(&x), "{r:?}");
         }
@@ -975,43 +966,69 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     // The robust tables: per metric and condition the per-seed values (as in
     // results.csv), IQM and bootstrap intervals inside [0, 1] for rates.
     let robust = std::fs::read_to_string(out.join("robust.csv")).unwrap();
-    let res: Vec<Vec<&str>> = csv_rows(&results);
-    let rrows: Vec<Vec<&str>> = csv_rows(&robust);
+    let res = csv_rows(&results);
+    let rrows = csv_rows(&robust);
     assert_eq!(rrows.len(), 3 * 3, "{robust}");
     for r in &rrows {
         assert_eq!(r.len(), 12, "{r:?}");
-        let col = match r[0] {
-            "eval_success" => 4,
-            "eval_success_vs_scripted" => 7,
-            "mean_train_reward" => 5,
+        let col = match r["metric"].as_str() {
+            "eval_success" => "eval_success_rate",
+            "eval_success_vs_scripted" => "eval_success_rate_vs_scripted",
+            "mean_train_reward" => "mean_train_episode_reward",
             m => panic!("metric {m}"),
         };
         let want: Vec<String> = res
             .iter()
-            .filter(|x| x[0] == r[1])
-            .map(|x| format!("{}:{}", x[1], x[col]))
+            .filter(|x| x["condition"] == r["condition"])
+            .map(|x| format!("{}:{}", x["seed"], x[col]))
             .collect();
-        assert_eq!(r[3], want.join(";"), "{r:?}");
-        let v: Vec<f64> = r[4..].iter().map(|x| x.parse().unwrap()).collect();
-        if r[0] != "mean_train_reward" {
-            for x in [v[3], v[4], v[5], v[6], v[7]] {
-                assert!((0.0..=1.0).contains(&x), "{r:?}");
+        assert_eq!(r["per_seed"], want.join(";"), "{r:?}");
+        // Every statistic is a number.
+        let v: BTreeMap<&str, f64> = [
+            "mean",
+            "mean_t95_low",
+            "mean_t95_high",
+            "mean_boot95_low",
+            "mean_boot95_high",
+            "iqm",
+            "iqm_boot95_low",
+            "iqm_boot95_high",
+        ]
+        .into_iter()
+        .map(|c| (c, r[c].parse().unwrap()))
+        .collect();
+        if r["metric"] != "mean_train_reward" {
+            for c in [
+                "mean_boot95_low",
+                "mean_boot95_high",
+                "iqm",
+                "iqm_boot95_low",
+                "iqm_boot95_high",
+            ] {
+                assert!((0.0..=1.0).contains(&v[c]), "{r:?}");
             }
             assert!(
-                v[6] <= v[5] && v[5] <= v[7],
+                v["iqm_boot95_low"] <= v["iqm"] && v["iqm"] <= v["iqm_boot95_high"],
                 "IQM inside its interval: {r:?}"
             );
         }
     }
     let imp = std::fs::read_to_string(out.join("improvement.csv")).unwrap();
-    let pairs: Vec<Vec<&str>> = csv_rows(&imp);
+    let pairs = csv_rows(&imp);
     assert_eq!(pairs.len(), 3 * 6, "{imp}");
     for p in &pairs {
         let back = pairs
             .iter()
-            .find(|q| q[0] == p[0] && q[1] == p[2] && q[2] == p[1])
+            .find(|q| {
+                q["metric"] == p["metric"]
+                    && q["condition_a"] == p["condition_b"]
+                    && q["condition_b"] == p["condition_a"]
+            })
             .unwrap();
-        let (a, b): (f64, f64) = (p[3].parse().unwrap(), back[3].parse().unwrap());
+        let (a, b): (f64, f64) = (
+            p["p_a_beats_b"].parse().unwrap(),
+            back["p_a_beats_b"].parse().unwrap(),
+        );
         assert!((a + b - 1.0).abs() < 1e-12, "{p:?} {back:?}");
     }
     assert!(
@@ -1087,10 +1104,9 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     let timing = std::fs::read_to_string(out.join("timing.csv")).unwrap();
     assert_eq!(timing.lines().count(), 7, "{timing}");
     assert!(
-        timing
-            .lines()
-            .skip(1)
-            .all(|l| l.split(',').nth(1) == Some("300")),
+        csv_rows(&timing)
+            .iter()
+            .all(|r| r["episodes_this_session"] == "300"),
         "{timing}"
     );
     assert!(
@@ -1118,12 +1134,15 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     assert!(curves.contains("\nmixrl,") && curves.contains("\nmaddpg,"));
     // Training metrics over the given runs: one seed per condition here.
     let robust = std::fs::read_to_string(rep.join("training_robust.csv")).unwrap();
-    let conds: Vec<(&str, &str, &str)> = robust
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            (f[0], f[1], f[2])
+    let rows = csv_rows(&robust);
+    let conds: Vec<(&str, &str, &str)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["metric"].as_str(),
+                r["condition"].as_str(),
+                r["seeds"].as_str(),
+            )
         })
         .collect();
     assert_eq!(
@@ -1163,10 +1182,9 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
     let o = tiny(&[]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    let names: Vec<&str> = summary
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap())
+    let names: Vec<String> = csv_rows(&summary)
+        .iter()
+        .map(|r| r["condition"].clone())
         .collect();
     assert_eq!(names, ["maddpg", "mixrl_paper", "mixrl", "mixrl_prior"]);
     // Each condition's R_position form and switch as stated.
@@ -1201,7 +1219,10 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
     let timing = std::fs::read_to_string(out.join("timing.csv")).unwrap();
     let rows = csv_rows(&timing);
     assert_eq!(rows.len(), 4, "{timing}");
-    assert!(rows.iter().all(|r| r[1] == "12"), "{timing}");
+    assert!(
+        rows.iter().all(|r| r["episodes_this_session"] == "12"),
+        "{timing}"
+    );
     let o = mixrl(&[
         "reproduce",
         "--preset",
@@ -1448,9 +1469,18 @@ fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let manifest = std::fs::read_to_string(sweep.join("manifest.csv")).unwrap();
-    let rows: Vec<Vec<&str>> = csv_rows(&manifest);
+    let rows = csv_rows(&manifest);
     assert!(manifest.lines().next().unwrap().ends_with(",preset"));
-    let seeds: Vec<(&str, &str, &str)> = rows.iter().map(|r| (r[1], r[2], r[11])).collect();
+    let seeds: Vec<(&str, &str, &str)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["condition"].as_str(),
+                r["seed"].as_str(),
+                r["preset"].as_str(),
+            )
+        })
+        .collect();
     assert_eq!(
         seeds,
         [

@@ -1,4 +1,4 @@
-//! Helpers: run the built binary, make scratch data directories.
+//! Helpers: run the built binary, make scratch data directories, read CSV by column name.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -61,11 +61,46 @@ pub fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
-/// The data rows of a CSV text (after its header), split at commas.
-pub fn csv_rows(text: &str) -> Vec<Vec<&str>> {
-    text.lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
+/// One data row of a CSV text: its fields by column name, so tests name the column they
+/// read and a reordered column cannot shift them. `row["f_p"]` is the field (a `String`);
+/// it panics naming the column and the header's columns when there is no such column.
+/// Derefs to the map from column name to field (`len`, `keys`, ...).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row(BTreeMap<String, String>);
+
+impl std::ops::Index<&str> for Row {
+    type Output = String;
+    fn index(&self, name: &str) -> &String {
+        self.0
+            .get(name)
+            .unwrap_or_else(|| panic!("no column {name:?} among {:?}", self.0.keys()))
+    }
+}
+
+impl std::ops::Deref for Row {
+    type Target = BTreeMap<String, String>;
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
+/// The data rows of a CSV text whose first line is its header, read with the `csv` crate
+/// (quoted fields included), each by column name. Panics on malformed CSV, a row whose
+/// field count differs from the header's, or a column name given twice.
+pub fn csv_rows(text: &str) -> Vec<Row> {
+    let mut r = csv::Reader::from_reader(text.as_bytes());
+    let header: Vec<String> = r.headers().unwrap().iter().map(String::from).collect();
+    let names: std::collections::BTreeSet<&String> = header.iter().collect();
+    assert_eq!(names.len(), header.len(), "a repeated column in {header:?}");
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap_or_else(|e| panic!("bad CSV: {e}\n{text}"));
+            Row(header
+                .iter()
+                .cloned()
+                .zip(rec.iter().map(String::from))
+                .collect())
+        })
         .collect()
 }
 

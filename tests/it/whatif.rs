@@ -1,6 +1,6 @@
 //! `mixrl whatif`: degradations, sweeps, plots and their bad input.
 
-use crate::util::{assert_error, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
 
 #[test]
 fn husky_sensor_failure_leaves_student_center_without_a_proficient_pair() {
@@ -45,12 +45,9 @@ fn per_terrain_degradation_only_touches_that_terrain() {
         ]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         let out = stdout(&o);
-        let l = out
-            .lines()
-            .find(|l| l.starts_with("degraded,"))
-            .unwrap()
-            .to_string();
-        l.split(',').nth(7).unwrap().parse().unwrap()
+        let rows = csv_rows(&out);
+        let r = rows.iter().find(|r| r["scenario"] == "degraded").unwrap();
+        r["f_p"].parse().unwrap()
     };
     let forest = f("iris.forest.v_max=0.2");
     let all = f("iris.v_max=0.2");
@@ -78,16 +75,15 @@ fn sweep_writes_one_row_per_step_and_area_and_a_plot() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let text = std::fs::read_to_string(&csv).unwrap();
-    let mut lines = text.lines();
     assert_eq!(
-        lines.next(),
+        text.lines().next(),
         Some("factor,map,area,robots,types,f_p,proficient")
     );
-    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let rows = csv_rows(&text);
     assert_eq!(rows.len(), 10);
-    let factors: Vec<f64> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+    let factors: Vec<f64> = rows.iter().map(|r| r["factor"].parse().unwrap()).collect();
     assert!((factors[0] - 0.1).abs() < 1e-12 && (factors[9] - 1.0).abs() < 1e-12);
-    let fps: Vec<f64> = rows.iter().map(|r| r[5].parse().unwrap()).collect();
+    let fps: Vec<f64> = rows.iter().map(|r| r["f_p"].parse().unwrap()).collect();
     assert!(
         fps.windows(2).all(|w| w[1] >= w[0]),
         "best f_p falls as the iris speeds up: {fps:?}"
