@@ -100,6 +100,22 @@ struct Planned {
     config: Option<RunConfig>,
 }
 
+/// The run counts of a request: seeds per condition, training and evaluation episodes
+/// per run.
+#[derive(Debug, Clone, Copy)]
+struct Counts {
+    seeds: u64,
+    episodes: u64,
+    eval_n: u64,
+}
+
+/// What training the plan left: each run's name, episodes trained by this invocation
+/// and wall seconds, and the wall time of the whole training.
+struct Trained {
+    timings: Vec<(String, u64, f64)>,
+    wall: f64,
+}
+
 /// Run the experiment on `workers` (runs in parallel; the updates of a run share the
 /// pool) and write `results.csv`, `summary.csv`, `summary.txt`, `timing.csv` and the
 /// report files into `r.out`. `progress` gets one line at a time. Returns the summary
@@ -109,15 +125,45 @@ pub fn reproduce(
     workers: &rayon::ThreadPool,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<String> {
+    let counts = checked_counts(r)?;
+    let conditions = select_conditions(r.preset, &r.conditions)?;
+    std::fs::create_dir_all(r.out.join("runs")).map_err(io(&r.out))?;
+    let config = training_config(r)?;
+    let plan = plan_runs(r, &conditions, counts, config.as_deref(), progress)?;
+    progress(&format!(
+        "reproduce: {} runs ({} conditions × {} seeds × {} episodes) into {}",
+        plan.len(),
+        conditions.len(),
+        counts.seeds,
+        counts.episodes,
+        r.out.display()
+    ));
+    let trained = train_planned(&plan, counts.episodes, workers, progress)?;
+    let (rows, runs) = evaluate_planned(&plan, counts.eval_n, workers)?;
+    let (files, text) = render_outputs(r, &conditions, counts, &rows, &runs, trained)?;
+    write_files(&r.out, files)?;
+    Ok(text)
+}
+
+/// The request's counts with their defaults, each checked against its limit.
+fn checked_counts(r: &ReproduceRequest) -> Result<Counts> {
     let seeds = r.seeds.unwrap_or(if r.quick { 2 } else { 5 });
     let episodes = r.episodes.unwrap_or(if r.quick { 300 } else { 20_000 });
     let eval_n = r.eval_episodes.unwrap_or(if r.quick { 100 } else { 500 });
     crate::limits::count("--seeds", seeds, crate::limits::MAX_SEEDS)?;
     crate::limits::count("--episodes", episodes, u64::MAX)?;
     crate::limits::eval_episodes("--eval-episodes", eval_n)?;
-    let conditions = select_conditions(r.preset, &r.conditions)?;
-    std::fs::create_dir_all(r.out.join("runs")).map_err(io(&r.out))?;
-    let config = match (&r.config, r.quick) {
+    Ok(Counts {
+        seeds,
+        episodes,
+        eval_n,
+    })
+}
+
+/// The training config file of every run: the request's, else (with `--quick`) the
+/// preset's quick config written to `quick.toml`, else none.
+fn training_config(r: &ReproduceRequest) -> Result<Option<PathBuf>> {
+    Ok(match (&r.config, r.quick) {
         (Some(p), _) => Some(p.clone()),
         (None, true) => {
             let p = r.out.join("quick.toml");
@@ -130,10 +176,22 @@ pub fn reproduce(
             Some(p)
         }
         (None, false) => None,
-    };
+    })
+}
+
+/// Every condition × seed run, with the config of each run not yet created (built
+/// first, so a bad request fails before any training).
+fn plan_runs(
+    r: &ReproduceRequest,
+    conditions: &[&'static Condition],
+    counts: Counts,
+    config: Option<&Path>,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<Planned>> {
+    let episodes = counts.episodes;
     let mut plan = Vec::new();
-    for &c in &conditions {
-        for seed in 1..=seeds {
+    for &c in conditions {
+        for seed in 1..=counts.seeds {
             let dir = r.out.join("runs").join(format!("{}-s{seed}", c.name));
             // Build every config first, so a bad request fails before any training.
             let config = if dir.join("config.toml").exists() {
@@ -150,7 +208,7 @@ pub fn reproduce(
                     proficiency: c.proficiency,
                     prior: c.prior,
                     criminal: CriminalKind::Learned,
-                    config: config.clone(),
+                    config: config.map(Path::to_path_buf),
                     preset: r.preset,
                     checkpoint_every: checkpoint_every_for(episodes, REPRODUCE_CHECKPOINTS),
                     keep_replay: false,
@@ -171,12 +229,18 @@ pub fn reproduce(
             });
         }
     }
+    Ok(plan)
+}
+
+/// Train (or resume, or skip) every planned run on `workers`, reporting progress; the
+/// first failed run's error, in plan order, if any failed.
+fn train_planned(
+    plan: &[Planned],
+    episodes: u64,
+    workers: &rayon::ThreadPool,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<Trained> {
     let total = plan.len();
-    progress(&format!(
-        "reproduce: {total} runs ({} conditions × {seeds} seeds × {episodes} episodes) into {}",
-        conditions.len(),
-        r.out.display()
-    ));
     let t0 = std::time::Instant::now();
     let finished = Mutex::new(0usize);
     let timings = Mutex::new(Vec::new());
@@ -210,33 +274,87 @@ pub fn reproduce(
     for x in results {
         x?;
     }
-    let train_wall = t0.elapsed().as_secs_f64();
+    let wall = t0.elapsed().as_secs_f64();
+    Ok(Trained {
+        timings: timings.into_inner().expect("no panic holds it"),
+        wall,
+    })
+}
 
-    // Evaluate every run and read its training episodes.
+/// Evaluate every planned run and read its training episodes.
+fn evaluate_planned(
+    plan: &[Planned],
+    eval_n: u64,
+    workers: &rayon::ThreadPool,
+) -> Result<(Vec<RunResult>, Vec<RunData>)> {
     let mut rows = Vec::new();
     let mut runs: Vec<RunData> = Vec::new();
-    for p in &plan {
+    for p in plan {
         let (row, data) = workers.install(|| evaluate_run(&p.dir, p.name, eval_n, p.seed))?;
         rows.push(row);
         runs.push(data);
     }
-    // Every table and figure is rendered first and written as one step at the end.
+    Ok((rows, runs))
+}
+
+/// Files rendered, to be written as one step: each path and its bytes.
+type Rendered = Vec<(PathBuf, Vec<u8>)>;
+
+/// Every table and figure of the experiment, rendered (written as one step by the
+/// caller), and the summary text.
+fn render_outputs(
+    r: &ReproduceRequest,
+    conditions: &[&'static Condition],
+    counts: Counts,
+    rows: &[RunResult],
+    runs: &[RunData],
+    trained: Trained,
+) -> Result<(Rendered, String)> {
+    let episodes = counts.episodes;
     let mut files: Vec<(PathBuf, Vec<u8>)> = vec![(
         r.out.join("results.csv"),
-        results_csv(&rows, episodes, eval_n).into_bytes(),
+        results_csv(rows, episodes, counts.eval_n).into_bytes(),
     )];
-    let (summary, text_rows) = summary_tables(&conditions, &rows);
+    let (summary, text_rows) = summary_tables(conditions, rows);
     files.push((r.out.join("summary.csv"), summary.into_bytes()));
     let names: Vec<&str> = conditions.iter().map(|c| c.name).collect();
-    let metrics = seed_metrics(&names, &rows);
+    let metrics = seed_metrics(&names, rows);
     let boot = Bootstrap::default();
     for (name, bytes) in robust_files(&metrics, &boot, r.png, "")? {
         files.push((r.out.join(name), bytes));
     }
+    let mut text = summary_table_text(r, conditions.len(), counts, &text_rows);
+    text.push_str(&wall_time_line(&trained, rows.len(), episodes));
+    text.push_str(&robust_text(&metrics, &boot));
+    files.push((r.out.join("summary.txt"), text.clone().into_bytes()));
+    let timing = timing_csv(&r.out, trained.timings);
+    files.push((r.out.join("timing.csv"), timing.into_bytes()));
+    files.extend(report_files(
+        runs,
+        &r.out,
+        (episodes / 20).max(1),
+        &r.map,
+        r.png,
+    )?);
+    Ok((files, text))
+}
+
+/// The summary text's heading line and its table, per condition.
+fn summary_table_text(
+    r: &ReproduceRequest,
+    n_conditions: usize,
+    counts: Counts,
+    text_rows: &[Vec<String>],
+) -> String {
+    let Counts {
+        seeds,
+        episodes,
+        eval_n,
+    } = counts;
     let mut text = format!(
         "{}: {} conditions × {seeds} seeds × {episodes} episodes ({} preset), {eval_n} evaluation episodes per run against the co-trained criminal and as many against the scripted one; mean and t-based 95% CI over seeds\n",
         r.map,
-        conditions.len(),
+        n_conditions,
         r.preset.name()
     );
     text.push_str(&table(
@@ -249,35 +367,43 @@ pub fn reproduce(
             "training captures (ours)",
             "success vs scripted criminal (ours)",
         ],
-        &text_rows,
+        text_rows,
         &[false, true, true, true, true, true, true],
         "  ",
     ));
-    let t = timings.into_inner().expect("no panic holds it");
-    let trained_now: u64 = t.iter().map(|x| x.1).sum();
+    text
+}
+
+/// The summary text's training wall time line, over the `total` runs of `episodes`
+/// episodes each.
+fn wall_time_line(trained: &Trained, total: usize, episodes: u64) -> String {
+    let train_wall = trained.wall;
+    let trained_now: u64 = trained.timings.iter().map(|x| x.1).sum();
     let all = total as u64 * episodes;
     if trained_now == all {
-        text.push_str(&format!(
+        format!(
             "  training wall time {train_wall:.1} s for {total} runs; the paper's figures are its reported numbers, for reference only\n"
-        ));
+        )
     } else {
         // Resumed or skipped runs: the wall time covers only what this invocation trained.
-        text.push_str(&format!(
+        format!(
             "  training wall time {train_wall:.1} s for the {trained_now} of {all} episodes trained by this invocation (the rest by earlier ones; timing.csv per run); the paper's figures are its reported numbers, for reference only\n"
-        ));
+        )
     }
-    text.push_str(&robust_text(&metrics, &boot));
-    files.push((r.out.join("summary.txt"), text.clone().into_bytes()));
+}
+
+/// `timing.csv`: this invocation's rows merged into the earlier one in `out`.
+fn timing_csv(out: &Path, timings: Vec<(String, u64, f64)>) -> String {
     // A run this invocation found finished keeps the row of the invocation that trained it.
     // Rows of runs this invocation did not train (finished earlier, or of conditions it
     // did not run) keep the row of the invocation that trained them.
-    let earlier = std::fs::read_to_string(r.out.join("timing.csv")).unwrap_or_default();
+    let earlier = std::fs::read_to_string(out.join("timing.csv")).unwrap_or_default();
     let mut rows: std::collections::BTreeMap<String, String> = earlier
         .lines()
         .skip(1)
         .filter_map(|l| Some((l.split(',').next()?.to_string(), l.to_string())))
         .collect();
-    for (run, n, s) in t {
+    for (run, n, s) in timings {
         if n > 0 || !rows.contains_key(&run) {
             rows.insert(run.clone(), format!("{run},{n},{s:.1}"));
         }
@@ -287,16 +413,7 @@ pub fn reproduce(
         timing.push_str(line);
         timing.push('\n');
     }
-    files.push((r.out.join("timing.csv"), timing.into_bytes()));
-    files.extend(report_files(
-        &runs,
-        &r.out,
-        (episodes / 20).max(1),
-        &r.map,
-        r.png,
-    )?);
-    write_files(&r.out, files)?;
-    Ok(text)
+    timing
 }
 
 fn results_csv(rows: &[RunResult], episodes: u64, eval_n: u64) -> String {
@@ -375,6 +492,32 @@ pub fn results_metrics(path: &Path) -> Result<Vec<Metric>> {
         source,
     })?;
     let mut rdr = csv::Reader::from_reader(text.as_bytes());
+    let cols = results_columns(path, &mut rdr)?;
+    let mut rows: Vec<RunResult> = Vec::new();
+    for (i, rec) in rdr.records().enumerate() {
+        let line = i + 2;
+        let rec = rec.map_err(|e| DataError::new(path, Some(line), "", e.to_string()))?;
+        rows.push(results_row(path, line, &rec, &cols)?);
+    }
+    if rows.is_empty() {
+        return Err(DataError::new(path, None, "", "no rows").into());
+    }
+    Ok(metrics_of_results(&rows, cols.vs_scripted.is_some()))
+}
+
+/// The columns of a `results.csv` that [`results_metrics`] reads.
+struct ResultsColumns {
+    condition: usize,
+    seed: usize,
+    success: usize,
+    reward: usize,
+    /// Absent in a `results.csv` written before the scripted-criminal evaluation.
+    vs_scripted: Option<usize>,
+}
+
+/// The columns of the header of `rdr` (the file `path`); an error names the first
+/// required one missing.
+fn results_columns(path: &Path, rdr: &mut csv::Reader<&[u8]>) -> Result<ResultsColumns> {
     let head = rdr
         .headers()
         .map_err(|e| DataError::new(path, Some(1), "", e.to_string()))?
@@ -390,65 +533,75 @@ pub fn results_metrics(path: &Path) -> Result<Vec<Metric>> {
             ))
         })
     };
-    let (kc, ks, ke, kr) = (
+    let (condition, seed, success, reward) = (
         need("condition")?,
         need("seed")?,
         need("eval_success_rate")?,
         need("mean_train_episode_reward")?,
     );
-    let kv = col("eval_success_rate_vs_scripted");
-    let mut rows: Vec<RunResult> = Vec::new();
-    for (i, rec) in rdr.records().enumerate() {
-        let line = i + 2;
-        let rec = rec.map_err(|e| DataError::new(path, Some(line), "", e.to_string()))?;
-        let num = |k: usize, field: &'static str, rate: bool| -> Result<f64> {
-            let s = rec.get(k).unwrap_or("");
-            let v: f64 = s.trim().parse().map_err(|_| {
-                DataError::new(path, Some(line), field, format!("'{s}' is not a number"))
-            })?;
-            if !v.is_finite() || (rate && !(0.0..=1.0).contains(&v)) {
-                return Err(DataError::new(
-                    path,
-                    Some(line),
-                    field,
-                    format!("{v} is out of range"),
-                )
-                .into());
-            }
-            Ok(v)
-        };
-        let seed: u64 =
-            rec.get(ks).unwrap_or("").trim().parse().map_err(|_| {
-                DataError::new(path, Some(line), "seed", "not a non-negative integer")
-            })?;
-        rows.push(RunResult {
-            condition: rec.get(kc).unwrap_or("").to_string(),
-            seed,
-            train_episodes: 0,
-            success: num(ke, "eval_success_rate", true)?,
-            success_vs_scripted: match kv {
-                Some(k) => num(k, "eval_success_rate_vs_scripted", true)?,
-                None => f64::NAN,
-            },
-            train_reward: num(kr, "mean_train_episode_reward", false)?,
-            train_success: f64::NAN,
-        });
-    }
-    if rows.is_empty() {
-        return Err(DataError::new(path, None, "", "no rows").into());
-    }
+    Ok(ResultsColumns {
+        condition,
+        seed,
+        success,
+        reward,
+        vs_scripted: col("eval_success_rate_vs_scripted"),
+    })
+}
+
+/// One row of a `results.csv` (line `line` of `path`), its numbers checked.
+fn results_row(
+    path: &Path,
+    line: usize,
+    rec: &csv::StringRecord,
+    cols: &ResultsColumns,
+) -> Result<RunResult> {
+    let num = |k: usize, field: &'static str, rate: bool| -> Result<f64> {
+        let s = rec.get(k).unwrap_or("");
+        let v: f64 = s.trim().parse().map_err(|_| {
+            DataError::new(path, Some(line), field, format!("'{s}' is not a number"))
+        })?;
+        if !v.is_finite() || (rate && !(0.0..=1.0).contains(&v)) {
+            return Err(
+                DataError::new(path, Some(line), field, format!("{v} is out of range")).into(),
+            );
+        }
+        Ok(v)
+    };
+    let seed: u64 = rec
+        .get(cols.seed)
+        .unwrap_or("")
+        .trim()
+        .parse()
+        .map_err(|_| DataError::new(path, Some(line), "seed", "not a non-negative integer"))?;
+    Ok(RunResult {
+        condition: rec.get(cols.condition).unwrap_or("").to_string(),
+        seed,
+        train_episodes: 0,
+        success: num(cols.success, "eval_success_rate", true)?,
+        success_vs_scripted: match cols.vs_scripted {
+            Some(k) => num(k, "eval_success_rate_vs_scripted", true)?,
+            None => f64::NAN,
+        },
+        train_reward: num(cols.reward, "mean_train_episode_reward", false)?,
+        train_success: f64::NAN,
+    })
+}
+
+/// The per-seed metrics of `rows`, by condition in order of first appearance; without
+/// the scripted-criminal one unless `vs_scripted`.
+fn metrics_of_results(rows: &[RunResult], vs_scripted: bool) -> Vec<Metric> {
     let mut names: Vec<String> = Vec::new();
-    for r in &rows {
+    for r in rows {
         if !names.contains(&r.condition) {
             names.push(r.condition.clone());
         }
     }
     let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-    let mut metrics = seed_metrics(&refs, &rows);
-    if kv.is_none() {
+    let mut metrics = seed_metrics(&refs, rows);
+    if !vs_scripted {
         metrics.retain(|m| m.name != "eval_success_vs_scripted");
     }
-    Ok(metrics)
+    metrics
 }
 
 /// Write the robust tables of `results` (a `reproduce` results.csv) into `out`:
@@ -587,49 +740,58 @@ fn report_files(
     put_bytes("engagement.csv", csv.as_bytes())?;
     put_bytes("engagement.svg", svg.as_bytes())?;
     if let Some(first) = runs.first() {
-        let p = Policies::load(&first.dir)?;
-        let e = eval_episode(
-            &p.built,
-            &p.actor,
-            p.config.run.criminal.into(),
-            p.config.maddpg.action_repeat,
-            eval_seed(p.config.run.seed, 0),
-            true,
-        );
-        let traj = e.trajectory.unwrap_or_default();
-        let db = &p.built.arena.db;
-        let mut agents: Vec<(String, String)> = p
-            .config
-            .run
-            .team
-            .iter()
-            .zip(&p.config.run.robot_types)
-            .map(|(i, t)| (i.clone(), t.clone()))
-            .collect();
-        agents.push(("criminal".into(), db.robot(db.target()).name.clone()));
-        let per: Vec<(String, String, Vec<[f64; 2]>)> = agents
-            .into_iter()
-            .enumerate()
-            .map(|(k, (id, ty))| (id, ty, traj.iter().map(|s| s[k]).collect()))
-            .collect();
-        let title = format!(
-            "{}: {} evaluation episode 0, {:?} after {:.1} s",
-            p.built.arena.map.name,
-            first.condition,
-            e.status,
-            f64::from(e.sim_steps) * p.built.arena.config.dt_s
-        );
-        put_bytes(
-            "trajectory.svg",
-            map_svg(&p.built.arena.map, db, &per, &title).as_bytes(),
-        )?;
-        if png {
-            put_bytes(
-                "trajectory.png",
-                &map_png(&p.built.arena.map, db, &per, &title)
-                    .map_err(|e| Error::request(format!("plot: {e}")))?,
-            )?;
+        for (name, bytes) in trajectory_files(first, png)? {
+            put_bytes(name, &bytes)?;
         }
+    }
+    Ok(files)
+}
+
+/// `trajectory.svg` (and `trajectory.png` when `png`): evaluation episode 0 of the run
+/// `first`, every agent's track on its map.
+fn trajectory_files(first: &RunData, png: bool) -> Result<Vec<(&'static str, Vec<u8>)>> {
+    let p = Policies::load(&first.dir)?;
+    let e = eval_episode(
+        &p.built,
+        &p.actor,
+        p.config.run.criminal.into(),
+        p.config.maddpg.action_repeat,
+        eval_seed(p.config.run.seed, 0),
+        true,
+    );
+    let traj = e.trajectory.unwrap_or_default();
+    let db = &p.built.arena.db;
+    let mut agents: Vec<(String, String)> = p
+        .config
+        .run
+        .team
+        .iter()
+        .zip(&p.config.run.robot_types)
+        .map(|(i, t)| (i.clone(), t.clone()))
+        .collect();
+    agents.push(("criminal".into(), db.robot(db.target()).name.clone()));
+    let per: Vec<(String, String, Vec<[f64; 2]>)> = agents
+        .into_iter()
+        .enumerate()
+        .map(|(k, (id, ty))| (id, ty, traj.iter().map(|s| s[k]).collect()))
+        .collect();
+    let title = format!(
+        "{}: {} evaluation episode 0, {:?} after {:.1} s",
+        p.built.arena.map.name,
+        first.condition,
+        e.status,
+        f64::from(e.sim_steps) * p.built.arena.config.dt_s
+    );
+    let mut files = vec![(
+        "trajectory.svg",
+        map_svg(&p.built.arena.map, db, &per, &title).into_bytes(),
+    )];
+    if png {
+        files.push((
+            "trajectory.png",
+            map_png(&p.built.arena.map, db, &per, &title)
+                .map_err(|e| Error::request(format!("plot: {e}")))?,
+        ));
     }
     Ok(files)
 }

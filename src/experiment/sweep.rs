@@ -79,7 +79,23 @@ pub fn read_manifest(path: &Path) -> Result<Vec<SweepEntry>> {
         .flexible(true)
         .from_reader(text.as_bytes());
     let mut records = rdr.records();
-    let header = match records.next() {
+    let fields = manifest_fields(path, records.next())?;
+    let mut out = Vec::new();
+    for (k, rec) in records.enumerate() {
+        let n = k + 2;
+        let bad = |field: &str, m: &str| Error::from(DataError::new(path, Some(n), field, m));
+        let f = rec.map_err(|e| bad("", &e.to_string()))?;
+        let e = manifest_entry(&f, fields, &bad)?;
+        check_entry(&e, k, &bad)?;
+        out.push(e);
+    }
+    Ok(out)
+}
+
+/// The number of fields per line the manifest's header line `header` announces: 12, or
+/// 11 for a manifest written before presets.
+fn manifest_fields(path: &Path, header: Option<csv::Result<csv::StringRecord>>) -> Result<usize> {
+    let header = match header {
         Some(Ok(h)) => h,
         _ => {
             return Err(DataError::new(
@@ -91,75 +107,82 @@ pub fn read_manifest(path: &Path) -> Result<Vec<SweepEntry>> {
             .into())
         }
     };
-    let fields = if header.iter().eq(MANIFEST_HEADER) {
-        12
+    if header.iter().eq(MANIFEST_HEADER) {
+        Ok(12)
     } else if header.iter().eq(MANIFEST_HEADER[..11].iter().copied()) {
-        11
+        Ok(11)
     } else {
-        return Err(DataError::new(
+        Err(DataError::new(
             path,
             Some(1),
             "",
             format!("expected the header {}", MANIFEST_HEADER.join(",")),
         )
-        .into());
-    };
-    let mut out = Vec::new();
-    for (k, rec) in records.enumerate() {
-        let n = k + 2;
-        let bad = |field: &str, m: &str| Error::from(DataError::new(path, Some(n), field, m));
-        let f = rec.map_err(|e| bad("", &e.to_string()))?;
-        if f.len() != fields {
-            return Err(bad("", &format!("expected {fields} fields")));
-        }
-        let preset = match f.get(11) {
-            None | Some("paper") => Preset::Paper,
-            Some("tuned") => Preset::Tuned,
-            Some("mappo") => Preset::Mappo,
-            Some(_) => return Err(bad("preset", "unknown preset (paper, tuned, mappo)")),
-        };
-        let num = |i: usize, name: &str| f[i].parse::<u64>().map_err(|_| bad(name, "not a number"));
-        let path_or_none = |s: &str| (!s.is_empty()).then(|| PathBuf::from(s));
-        let criminal = match &f[7] {
-            "learned" => CriminalKind::Learned,
-            "scripted" => CriminalKind::Scripted,
-            _ => return Err(bad("criminal", "must be learned or scripted")),
-        };
-        let e = SweepEntry {
-            index: num(0, "index")? as usize,
-            condition: f[1].to_string(),
-            seed: num(2, "seed")?,
-            episodes: num(3, "episodes")?,
-            eval_episodes: num(4, "eval_episodes")?,
-            map: f[5].to_string(),
-            fleet: f[6].to_string(),
-            criminal,
-            config: path_or_none(&f[8]),
-            data_dir: path_or_none(&f[9]),
-            run_dir: PathBuf::from(&f[10]),
-            preset,
-        };
-        if e.episodes == 0 {
-            return Err(bad("episodes", "must be at least 1"));
-        }
-        if e.eval_episodes == 0 || e.eval_episodes > crate::limits::MAX_EVAL_EPISODES {
-            return Err(bad(
-                "eval_episodes",
-                &format!("must lie in 1..={}", crate::limits::MAX_EVAL_EPISODES),
-            ));
-        }
-        if e.index != k {
-            return Err(bad(
-                "index",
-                &format!("{} is out of order (expected {k})", e.index),
-            ));
-        }
-        if find_condition(e.preset, &e.condition).is_none() {
-            return Err(bad("condition", "unknown condition"));
-        }
-        out.push(e);
+        .into())
     }
-    Ok(out)
+}
+
+/// One manifest line's entry, its fields parsed (`bad` makes the line's error for a
+/// field).
+fn manifest_entry(
+    f: &csv::StringRecord,
+    fields: usize,
+    bad: &dyn Fn(&str, &str) -> Error,
+) -> Result<SweepEntry> {
+    if f.len() != fields {
+        return Err(bad("", &format!("expected {fields} fields")));
+    }
+    let preset = match f.get(11) {
+        None | Some("paper") => Preset::Paper,
+        Some("tuned") => Preset::Tuned,
+        Some("mappo") => Preset::Mappo,
+        Some(_) => return Err(bad("preset", "unknown preset (paper, tuned, mappo)")),
+    };
+    let num = |i: usize, name: &str| f[i].parse::<u64>().map_err(|_| bad(name, "not a number"));
+    let path_or_none = |s: &str| (!s.is_empty()).then(|| PathBuf::from(s));
+    let criminal = match &f[7] {
+        "learned" => CriminalKind::Learned,
+        "scripted" => CriminalKind::Scripted,
+        _ => return Err(bad("criminal", "must be learned or scripted")),
+    };
+    Ok(SweepEntry {
+        index: num(0, "index")? as usize,
+        condition: f[1].to_string(),
+        seed: num(2, "seed")?,
+        episodes: num(3, "episodes")?,
+        eval_episodes: num(4, "eval_episodes")?,
+        map: f[5].to_string(),
+        fleet: f[6].to_string(),
+        criminal,
+        config: path_or_none(&f[8]),
+        data_dir: path_or_none(&f[9]),
+        run_dir: PathBuf::from(&f[10]),
+        preset,
+    })
+}
+
+/// Check the entry of the `k`-th manifest line: its counts in range, its index `k`, its
+/// condition one of its preset's (`bad` makes the line's error for a field).
+fn check_entry(e: &SweepEntry, k: usize, bad: &dyn Fn(&str, &str) -> Error) -> Result<()> {
+    if e.episodes == 0 {
+        return Err(bad("episodes", "must be at least 1"));
+    }
+    if e.eval_episodes == 0 || e.eval_episodes > crate::limits::MAX_EVAL_EPISODES {
+        return Err(bad(
+            "eval_episodes",
+            &format!("must lie in 1..={}", crate::limits::MAX_EVAL_EPISODES),
+        ));
+    }
+    if e.index != k {
+        return Err(bad(
+            "index",
+            &format!("{} is out of order (expected {k})", e.index),
+        ));
+    }
+    if find_condition(e.preset, &e.condition).is_none() {
+        return Err(bad("condition", "unknown condition"));
+    }
+    Ok(())
 }
 
 /// What `sweep plan` asks for.
