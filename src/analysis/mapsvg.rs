@@ -5,6 +5,9 @@
 
 use std::fmt::Write;
 
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
 use crate::db::{Database, Map};
 
 /// Fill colour of a terrain by name (unknown terrains get a neutral grey).
@@ -214,121 +217,176 @@ pub fn map_rgb(
     trajectories: &[(String, String, Vec<[f64; 2]>)],
     title: &str,
 ) -> Result<(Vec<u8>, u32, u32), String> {
-    use plotters::prelude::*;
     let (px, w, h, legend_h) = layout(map, trajectories.len());
     let (wi, hi) = (w.ceil() as u32, (h + legend_h).ceil() as u32);
     let mut buf = vec![0u8; (wi * hi * 3) as usize];
     super::plot::register_font()?;
-    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
     {
         let root = BitMapBackend::with_buffer(&mut buf, (wi, hi)).into_drawing_area();
-        root.fill(&WHITE).map_err(e)?;
-        let p = |x: f64, y: f64| (x.round() as i32, y.round() as i32);
-        for y in 0..map.height {
-            for x in 0..map.width {
-                let t = map.terrain(crate::db::Cell { x, y });
-                let (x0, y0) = (f64::from(x) * px, f64::from(y) * px);
-                root.draw(&Rectangle::new(
-                    [p(x0, y0), p(x0 + px, y0 + px)],
-                    rgb(terrain_colour(&db.terrain(t).name)).filled(),
-                ))
-                .map_err(e)?;
-            }
-        }
-        for a in &map.areas {
-            let (x0, y0) = (f64::from(a.x0) * px, f64::from(a.y0) * px);
-            let (x1, y1) = (f64::from(a.x1 + 1) * px, f64::from(a.y1 + 1) * px);
-            let corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)];
-            for side in corners.windows(2) {
-                // Dashes 6 on, 4 off, as in the SVG.
-                let (a0, a1) = (side[0], side[1]);
-                let len = (a1.0 - a0.0).hypot(a1.1 - a0.1);
-                let mut d = 0.0;
-                while d < len {
-                    let f0 = d / len;
-                    let f1 = ((d + 6.0) / len).min(1.0);
-                    let at = |f: f64| p(a0.0 + f * (a1.0 - a0.0), a0.1 + f * (a1.1 - a0.1));
-                    root.draw(&PathElement::new(vec![at(f0), at(f1)], rgb("#333333")))
-                        .map_err(e)?;
-                    d += 10.0;
-                }
-            }
-        }
-        let cell_c =
-            |c: crate::db::Cell| ((f64::from(c.x) + 0.5) * px, (f64::from(c.y) + 0.5) * px);
-        for site in &map.sois {
-            let (cx, cy) = cell_c(site.cell);
-            let r = px.max(4.0).round() as i32;
-            root.draw(&Circle::new(p(cx, cy), r, rgb("#ffd700").filled()))
-                .map_err(e)?;
-            root.draw(&Circle::new(p(cx, cy), r, BLACK)).map_err(e)?;
-        }
-        for (cells, colour) in [
-            (&map.police_spawns, rgb("#1f77b4")),
-            (&map.criminal_spawns, BLACK),
-        ] {
-            for c in cells {
-                let (cx, cy) = cell_c(*c);
-                root.draw(&Rectangle::new(
-                    [
-                        p(cx - px / 2.0, cy - px / 2.0),
-                        p(cx + px / 2.0, cy + px / 2.0),
-                    ],
-                    colour.mix(0.7).filled(),
-                ))
-                .map_err(e)?;
-            }
-        }
-        if let Some(d) = map.depot {
-            let (cx, cy) = cell_c(d);
-            root.draw(&Rectangle::new(
-                [p(cx - px, cy - px), p(cx + px, cy + px)],
-                rgb("#1f77b4").stroke_width(2),
-            ))
-            .map_err(e)?;
-        }
-        let scale = px / map.cell_size_m;
-        for (_, robot, pts) in trajectories {
-            let Some(last) = pts.last() else { continue };
-            let colour = rgb(robot_colour(robot));
-            root.draw(&PathElement::new(
-                pts.iter()
-                    .map(|q| p(q[0] * scale, q[1] * scale))
-                    .collect::<Vec<_>>(),
-                colour.mix(0.85).stroke_width(2),
-            ))
-            .map_err(e)?;
-            root.draw(&Circle::new(
-                p(last[0] * scale, last[1] * scale),
-                4,
-                colour.filled(),
-            ))
-            .map_err(e)?;
-        }
-        root.draw(&Text::new(
-            title.to_string(),
-            p(6.0, h + 4.0),
-            ("sans-serif", 14).into_font().color(&BLACK),
-        ))
-        .map_err(e)?;
-        for (k, (label, robot, _)) in trajectories.iter().enumerate() {
-            let x = 6.0 + (k % 3) as f64 * (w / 3.0);
-            let y = h + 36.0 + (k / 3) as f64 * 16.0;
-            root.draw(&PathElement::new(
-                vec![p(x, y - 4.0), p(x + 18.0, y - 4.0)],
-                rgb(robot_colour(robot)).stroke_width(3),
-            ))
-            .map_err(e)?;
-            root.draw(&Text::new(
-                format!("{label} ({robot})"),
-                p(x + 22.0, y - 12.0),
-                ("sans-serif", 12).into_font().color(&BLACK),
-            ))
-            .map_err(e)?;
-        }
-        root.present().map_err(e)?;
+        root.fill(&WHITE).map_err(draw_err)?;
+        draw_terrain(&root, map, db, px)?;
+        draw_areas(&root, map, px)?;
+        draw_markers(&root, map, px)?;
+        draw_trajectories(&root, map, trajectories, px)?;
+        draw_legend(&root, trajectories, title, w, h)?;
+        root.present().map_err(draw_err)?;
     }
     Ok((buf, wi, hi))
+}
+
+/// The bitmap [`map_rgb`] draws on.
+type Canvas<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+/// A drawing error as text.
+fn draw_err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> String {
+    e.to_string()
+}
+
+/// A point in pixels, rounded to the bitmap's integer coordinates.
+fn pixel(x: f64, y: f64) -> (i32, i32) {
+    (x.round() as i32, y.round() as i32)
+}
+
+/// The centre of cell `c` in pixels, at `px` pixels per cell.
+fn cell_centre(c: crate::db::Cell, px: f64) -> (f64, f64) {
+    ((f64::from(c.x) + 0.5) * px, (f64::from(c.y) + 0.5) * px)
+}
+
+/// Every cell filled with its terrain's colour.
+fn draw_terrain(root: &Canvas, map: &Map, db: &Database, px: f64) -> Result<(), String> {
+    for y in 0..map.height {
+        for x in 0..map.width {
+            let t = map.terrain(crate::db::Cell { x, y });
+            let (x0, y0) = (f64::from(x) * px, f64::from(y) * px);
+            root.draw(&Rectangle::new(
+                [pixel(x0, y0), pixel(x0 + px, y0 + px)],
+                rgb(terrain_colour(&db.terrain(t).name)).filled(),
+            ))
+            .map_err(draw_err)?;
+        }
+    }
+    Ok(())
+}
+
+/// Each task area's outline, dashed.
+fn draw_areas(root: &Canvas, map: &Map, px: f64) -> Result<(), String> {
+    for a in &map.areas {
+        let (x0, y0) = (f64::from(a.x0) * px, f64::from(a.y0) * px);
+        let (x1, y1) = (f64::from(a.x1 + 1) * px, f64::from(a.y1 + 1) * px);
+        let corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)];
+        for side in corners.windows(2) {
+            // Dashes 6 on, 4 off, as in the SVG.
+            let (a0, a1) = (side[0], side[1]);
+            let len = (a1.0 - a0.0).hypot(a1.1 - a0.1);
+            let mut d = 0.0;
+            while d < len {
+                let f0 = d / len;
+                let f1 = ((d + 6.0) / len).min(1.0);
+                let at = |f: f64| pixel(a0.0 + f * (a1.0 - a0.0), a0.1 + f * (a1.1 - a0.1));
+                root.draw(&PathElement::new(vec![at(f0), at(f1)], rgb("#333333")))
+                    .map_err(draw_err)?;
+                d += 10.0;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The sites, the spawns of both sides and the depot.
+fn draw_markers(root: &Canvas, map: &Map, px: f64) -> Result<(), String> {
+    for site in &map.sois {
+        let (cx, cy) = cell_centre(site.cell, px);
+        let r = px.max(4.0).round() as i32;
+        root.draw(&Circle::new(pixel(cx, cy), r, rgb("#ffd700").filled()))
+            .map_err(draw_err)?;
+        root.draw(&Circle::new(pixel(cx, cy), r, BLACK))
+            .map_err(draw_err)?;
+    }
+    for (cells, colour) in [
+        (&map.police_spawns, rgb("#1f77b4")),
+        (&map.criminal_spawns, BLACK),
+    ] {
+        for c in cells {
+            let (cx, cy) = cell_centre(*c, px);
+            root.draw(&Rectangle::new(
+                [
+                    pixel(cx - px / 2.0, cy - px / 2.0),
+                    pixel(cx + px / 2.0, cy + px / 2.0),
+                ],
+                colour.mix(0.7).filled(),
+            ))
+            .map_err(draw_err)?;
+        }
+    }
+    if let Some(d) = map.depot {
+        let (cx, cy) = cell_centre(d, px);
+        root.draw(&Rectangle::new(
+            [pixel(cx - px, cy - px), pixel(cx + px, cy + px)],
+            rgb("#1f77b4").stroke_width(2),
+        ))
+        .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// Each trajectory's path and a dot where it ends.
+fn draw_trajectories(
+    root: &Canvas,
+    map: &Map,
+    trajectories: &[(String, String, Vec<[f64; 2]>)],
+    px: f64,
+) -> Result<(), String> {
+    let scale = px / map.cell_size_m;
+    for (_, robot, pts) in trajectories {
+        let Some(last) = pts.last() else { continue };
+        let colour = rgb(robot_colour(robot));
+        root.draw(&PathElement::new(
+            pts.iter()
+                .map(|q| pixel(q[0] * scale, q[1] * scale))
+                .collect::<Vec<_>>(),
+            colour.mix(0.85).stroke_width(2),
+        ))
+        .map_err(draw_err)?;
+        root.draw(&Circle::new(
+            pixel(last[0] * scale, last[1] * scale),
+            4,
+            colour.filled(),
+        ))
+        .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// The title and one swatch per trajectory, three to a row, below the map (`w` by `h` pixels).
+fn draw_legend(
+    root: &Canvas,
+    trajectories: &[(String, String, Vec<[f64; 2]>)],
+    title: &str,
+    w: f64,
+    h: f64,
+) -> Result<(), String> {
+    root.draw(&Text::new(
+        title.to_string(),
+        pixel(6.0, h + 4.0),
+        ("sans-serif", 14).into_font().color(&BLACK),
+    ))
+    .map_err(draw_err)?;
+    for (k, (label, robot, _)) in trajectories.iter().enumerate() {
+        let x = 6.0 + (k % 3) as f64 * (w / 3.0);
+        let y = h + 36.0 + (k / 3) as f64 * 16.0;
+        root.draw(&PathElement::new(
+            vec![pixel(x, y - 4.0), pixel(x + 18.0, y - 4.0)],
+            rgb(robot_colour(robot)).stroke_width(3),
+        ))
+        .map_err(draw_err)?;
+        root.draw(&Text::new(
+            format!("{label} ({robot})"),
+            pixel(x + 22.0, y - 12.0),
+            ("sans-serif", 12).into_font().color(&BLACK),
+        ))
+        .map_err(draw_err)?;
+    }
+    Ok(())
 }
 
 /// `#rrggbb` as a plotters colour (grey for anything else).

@@ -159,12 +159,34 @@ pub fn replay_svg(map: &Map, db: &Database, r: &Replay, speed: f64) -> String {
     s
 }
 
+/// The page [`replay_html`] fills in: each `{{name}}` is replaced by that value.
+const PAGE_TEMPLATE: &str = include_str!("replay_template.html");
+
 /// A self-contained HTML page playing `r` on `map`: play/pause, a time slider, the clock,
 /// and the outcome at the end. No external file or network access.
 pub fn replay_html(map: &Map, db: &Database, r: &Replay) -> String {
     let f = frames(map, db, r);
     let mut layers = String::new();
     map_layers(&mut layers, map, db, f.px);
+    let json = page_data(r, &f);
+    let title = xml(&format!("{} seed {}: {}", r.map, r.seed, outcome_text(r)));
+    let last = f.xyr.len().saturating_sub(1).to_string();
+    let (w, h) = (format!("{:.0}", f.width), format!("{:.0}", f.height));
+    fill_template(
+        PAGE_TEMPLATE,
+        &[
+            ("title", &title),
+            ("last", &last),
+            ("w", &w),
+            ("h", &h),
+            ("layers", &layers),
+            ("json", &json),
+        ],
+    )
+}
+
+/// The replay as the page's script reads it, as JSON safe inside a `<script>` element.
+fn page_data(r: &Replay, f: &Frames) -> String {
     let agents: Vec<serde_json::Value> = r
         .agents
         .iter()
@@ -174,8 +196,17 @@ pub fn replay_html(map: &Map, db: &Database, r: &Replay) -> String {
             })
         })
         .collect();
-    let frames: Vec<Vec<[f64; 3]>> = f
-        .xyr
+    let data = serde_json::json!({
+        "map": r.map, "seed": r.seed, "dt": r.dt_s, "steps": f.steps, "frames": rounded_frames(f),
+        "agents": agents, "outcome": outcome_text(r), "body": (f.px * 0.6).max(3.0),
+    });
+    // `</` cannot appear in the JSON's strings after this, so it cannot close the script.
+    data.to_string().replace("</", "<\\/")
+}
+
+/// The frames' positions and radii rounded to a tenth of a pixel.
+fn rounded_frames(f: &Frames) -> Vec<Vec<[f64; 3]>> {
+    f.xyr
         .iter()
         .map(|fr| {
             fr.iter()
@@ -188,84 +219,29 @@ pub fn replay_html(map: &Map, db: &Database, r: &Replay) -> String {
                 })
                 .collect()
         })
-        .collect();
-    let data = serde_json::json!({
-        "map": r.map, "seed": r.seed, "dt": r.dt_s, "steps": f.steps, "frames": frames,
-        "agents": agents, "outcome": outcome_text(r), "body": (f.px * 0.6).max(3.0),
-    });
-    // `</` cannot appear in the JSON's strings after this, so it cannot close the script.
-    let json = data.to_string().replace("</", "<\\/");
-    format!(
-        r##"<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
-<style>
-body {{ font-family: sans-serif; margin: 12px; }}
-#controls {{ display: flex; gap: 12px; align-items: center; margin-bottom: 8px; }}
-#t {{ width: 420px; }}
-#outcome {{ font-weight: bold; visibility: hidden; }}
-.legend span {{ display: inline-block; margin-right: 14px; }}
-.legend i {{ display: inline-block; width: 10px; height: 10px; border-radius: 5px; margin-right: 4px; }}
-</style></head>
-<body>
-<script>window.onerror = function (m) {{ document.body.dataset.error = String(m); }};</script>
-<h3>{title}</h3>
-<div id="controls"><button id="play">pause</button><input id="t" type="range" min="0" max="{last}" value="0"><span id="clock">0.0 s</span><span id="outcome"></span></div>
-<svg id="map" xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.0} {h:.0}">{layers}<g id="agents"></g></svg>
-<div class="legend" id="legend"></div>
-<script>
-const R = {json};
-const NS = "http://www.w3.org/2000/svg";
-const g = document.getElementById("agents");
-const sense = [], dots = [];
-for (const a of R.agents) {{
-  const c = document.createElementNS(NS, "circle");
-  c.setAttribute("fill", a.colour); c.setAttribute("fill-opacity", "0.12");
-  c.setAttribute("stroke", a.colour); c.setAttribute("stroke-opacity", "0.5");
-  g.appendChild(c); sense.push(c);
-}}
-for (const a of R.agents) {{
-  const c = document.createElementNS(NS, "circle");
-  c.setAttribute("fill", a.colour); c.setAttribute("stroke", "#000"); c.setAttribute("r", R.body);
-  const t = document.createElementNS(NS, "title"); t.textContent = a.id + " (" + a.robot + ")";
-  c.appendChild(t); g.appendChild(c); dots.push(c);
-  const l = document.createElement("span");
-  const swatch = document.createElement("i"); swatch.style.background = a.colour;
-  l.appendChild(swatch); l.appendChild(document.createTextNode(a.id + " " + a.robot));
-  document.getElementById("legend").appendChild(l);
-}}
-const slider = document.getElementById("t"), clock = document.getElementById("clock");
-const outcome = document.getElementById("outcome"), button = document.getElementById("play");
-function show(k) {{
-  const fr = R.frames[k];
-  for (let j = 0; j < fr.length; j++) {{
-    sense[j].setAttribute("cx", fr[j][0]); sense[j].setAttribute("cy", fr[j][1]); sense[j].setAttribute("r", fr[j][2]);
-    dots[j].setAttribute("cx", fr[j][0]); dots[j].setAttribute("cy", fr[j][1]);
-  }}
-  clock.textContent = (R.steps[k] * R.dt).toFixed(1) + " s";
-  outcome.textContent = R.outcome;
-  outcome.style.visibility = k === R.frames.length - 1 ? "visible" : "hidden";
-  slider.value = k;
-}}
-let k = 0, playing = true, last = null;
-function tick(ts) {{
-  if (playing) {{
-    if (last === null || ts - last > 1000 * R.dt * (R.steps[1] || 1) / 4) {{
-      last = ts; k = (k + 1) % R.frames.length; show(k);
-    }}
-  }}
-  requestAnimationFrame(tick);
-}}
-button.onclick = function () {{ playing = !playing; button.textContent = playing ? "pause" : "play"; }};
-slider.oninput = function () {{ playing = false; button.textContent = "play"; k = Number(slider.value); show(k); }};
-show(0);
-requestAnimationFrame(tick);
-document.body.dataset.ready = "1";
-</script>
-</body></html>
-"##,
-        title = xml(&format!("{} seed {}: {}", r.map, r.seed, outcome_text(r))),
-        last = f.xyr.len().saturating_sub(1),
-        w = f.width,
-        h = f.height,
-    )
+        .collect()
+}
+
+/// `template` with each `{{name}}` replaced by its value in `values`, in one pass (a value
+/// is never searched for placeholders).
+fn fill_template(template: &str, values: &[(&str, &str)]) -> String {
+    let mut out =
+        String::with_capacity(template.len() + values.iter().map(|v| v.1.len()).sum::<usize>());
+    let mut rest = template;
+    while let Some(open) = rest.find("{{") {
+        out.push_str(&rest[..open]);
+        let after = &rest[open + 2..];
+        let close = after
+            .find("}}")
+            .expect("a placeholder in the template is closed");
+        let name = &after[..close];
+        let value = values
+            .iter()
+            .find(|(k, _)| *k == name)
+            .unwrap_or_else(|| panic!("no value for the template's placeholder '{name}'"));
+        out.push_str(value.1);
+        rest = &after[close + 2..];
+    }
+    out.push_str(rest);
+    out
 }

@@ -508,44 +508,8 @@ fn parse_capabilities(
     let n = terrains.len();
     let mut caps: Vec<Option<(usize, Capability)>> = vec![None; robots.len() * n];
     for (line, r) in rows {
-        let ri = robots
-            .iter()
-            .position(|x| x.name == r.robot)
-            .ok_or_else(|| {
-                DataError::new(
-                    path,
-                    Some(line),
-                    "robot",
-                    format!("unknown robot type '{}' (not in robots.csv)", r.robot),
-                )
-            })?;
-        let ti = terrains
-            .iter()
-            .position(|x| x.name == r.terrain)
-            .ok_or_else(|| {
-                DataError::new(
-                    path,
-                    Some(line),
-                    "terrain",
-                    format!("unknown terrain '{}' (not in terrains.csv)", r.terrain),
-                )
-            })?;
-        let v_max = non_negative(path, line, "v_max", r.v_max)?;
-        let accel = non_negative(path, line, "accel", r.accel)?;
-        let obs_radius = non_negative(path, line, "obs_radius", r.obs_radius)?;
-        let cap = Capability {
-            v_max,
-            accel,
-            obs_radius,
-        };
-        if let Err(msg) = check_capability(&robots[ri], &terrains[ti], &cap) {
-            let field = if msg.starts_with("accel") {
-                "accel"
-            } else {
-                "v_max"
-            };
-            return Err(DataError::new(path, Some(line), field, msg));
-        }
+        let (ri, ti) = capability_indices(path, line, &r, terrains, robots)?;
+        let cap = capability_values(path, line, &r, &terrains[ti], &robots[ri])?;
         let slot = &mut caps[ri * n + ti];
         if let Some((first, _)) = slot {
             return Err(DataError::new(
@@ -560,6 +524,77 @@ fn parse_capabilities(
         }
         *slot = Some((line, cap));
     }
+    complete_capabilities(path, caps, terrains, robots)
+}
+
+/// The positions of row `r`'s robot type and terrain in `robots` and `terrains`.
+fn capability_indices(
+    path: &Path,
+    line: usize,
+    r: &RawCapability,
+    terrains: &[Terrain],
+    robots: &[RobotType],
+) -> Result<(usize, usize), DataError> {
+    let ri = robots
+        .iter()
+        .position(|x| x.name == r.robot)
+        .ok_or_else(|| {
+            DataError::new(
+                path,
+                Some(line),
+                "robot",
+                format!("unknown robot type '{}' (not in robots.csv)", r.robot),
+            )
+        })?;
+    let ti = terrains
+        .iter()
+        .position(|x| x.name == r.terrain)
+        .ok_or_else(|| {
+            DataError::new(
+                path,
+                Some(line),
+                "terrain",
+                format!("unknown terrain '{}' (not in terrains.csv)", r.terrain),
+            )
+        })?;
+    Ok((ri, ti))
+}
+
+/// Row `r`'s capability: each value non-negative, and consistent with `robot` on `terrain`.
+fn capability_values(
+    path: &Path,
+    line: usize,
+    r: &RawCapability,
+    terrain: &Terrain,
+    robot: &RobotType,
+) -> Result<Capability, DataError> {
+    let v_max = non_negative(path, line, "v_max", r.v_max)?;
+    let accel = non_negative(path, line, "accel", r.accel)?;
+    let obs_radius = non_negative(path, line, "obs_radius", r.obs_radius)?;
+    let cap = Capability {
+        v_max,
+        accel,
+        obs_radius,
+    };
+    if let Err(msg) = check_capability(robot, terrain, &cap) {
+        let field = if msg.starts_with("accel") {
+            "accel"
+        } else {
+            "v_max"
+        };
+        return Err(DataError::new(path, Some(line), field, msg));
+    }
+    Ok(cap)
+}
+
+/// The table robot-major, or an error naming the first robot type and terrain without a row.
+fn complete_capabilities(
+    path: &Path,
+    caps: Vec<Option<(usize, Capability)>>,
+    terrains: &[Terrain],
+    robots: &[RobotType],
+) -> Result<Vec<Capability>, DataError> {
+    let n = terrains.len();
     caps.into_iter()
         .enumerate()
         .map(|(i, c)| {

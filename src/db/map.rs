@@ -152,28 +152,8 @@ impl Map {
     /// Parse and validate map text; `path` is used in messages.
     pub fn parse(path: &Path, text: &str, db: &Database) -> Result<Self, DataError> {
         let ctx = Ctx { path, text };
-        let raw: RawMap = toml::from_str(text).map_err(|e| {
-            let (line, col) = e.span().map_or((1, 1), |s| line_col(text, s.start));
-            let msg = e.message().replace('\n', " ");
-            DataError::new(path, Some(line), "", msg.trim().to_string()).at_col(col)
-        })?;
-
-        let name = raw.name.get_ref().clone();
-        if name.is_empty() {
-            return Err(ctx.err(raw.name.span(), "name", "empty"));
-        }
-        let cell_size_m = *raw.cell_size.get_ref();
-        if !(CELL_SIZE_M.0..=CELL_SIZE_M.1).contains(&cell_size_m) {
-            return Err(ctx.err(
-                raw.cell_size.span(),
-                "cell_size",
-                format!(
-                    "{cell_size_m} must be a number of metres in {}..={}",
-                    CELL_SIZE_M.0, CELL_SIZE_M.1
-                ),
-            ));
-        }
-
+        let raw = deserialize(path, text)?;
+        let (name, cell_size_m) = check_header(&ctx, &raw)?;
         let (width, height, cells) = parse_grid(&ctx, &raw.grid, db)?;
         let mut map = Map {
             name,
@@ -188,101 +168,11 @@ impl Map {
             criminal_spawns: Vec::new(),
             depot: None,
         };
-
-        if raw.areas.get_ref().is_empty() {
-            return Err(ctx.err(
-                raw.areas.span(),
-                "areas",
-                "a map needs at least one task area",
-            ));
-        }
-        let mut names = std::collections::HashSet::new();
-        for (i, a) in raw.areas.get_ref().iter().enumerate() {
-            let span = a.span();
-            let a = a.get_ref();
-            let f = |k: &str| format!("areas[{i}].{k}");
-            if a.name.is_empty() {
-                return Err(ctx.err(span, &f("name"), "empty"));
-            }
-            if !names.insert(a.name.as_str()) {
-                return Err(ctx.err(span, &f("name"), format!("duplicate area '{}'", a.name)));
-            }
-            let x0 = map.coord(&ctx, span.clone(), &f("x0"), a.x0, true)?;
-            let y0 = map.coord(&ctx, span.clone(), &f("y0"), a.y0, false)?;
-            let x1 = map.coord(&ctx, span.clone(), &f("x1"), a.x1, true)?;
-            let y1 = map.coord(&ctx, span.clone(), &f("y1"), a.y1, false)?;
-            if x1 < x0 || y1 < y0 {
-                return Err(ctx.err(
-                    span,
-                    &f(if x1 < x0 { "x1" } else { "y1" }),
-                    format!("area '{}' is empty: x {x0}..={x1}, y {y0}..={y1}", a.name),
-                ));
-            }
-            let entry = match a.entry {
-                Some([x, y]) => Cell {
-                    x: map.coord(&ctx, span.clone(), &f("entry"), x, true)?,
-                    y: map.coord(&ctx, span.clone(), &f("entry"), y, false)?,
-                },
-                None => Cell {
-                    x: (x0 + x1) / 2,
-                    y: (y0 + y1) / 2,
-                },
-            };
-            let area = Area {
-                name: a.name.clone(),
-                x0,
-                y0,
-                x1,
-                y1,
-                entry,
-            };
-            if !area.contains(entry) {
-                return Err(ctx.err(
-                    span,
-                    &f("entry"),
-                    format!("entry [{}, {}] is outside the area", entry.x, entry.y),
-                ));
-            }
-            map.check_ground(&ctx, span, &f("entry"), entry, db, a.entry.is_none())?;
-            map.areas.push(area);
-        }
-
-        if raw.sois.get_ref().is_empty() {
-            return Err(ctx.err(
-                raw.sois.span(),
-                "sois",
-                "a map needs at least one site of interest",
-            ));
-        }
-        let mut names = std::collections::HashSet::new();
-        for (i, s) in raw.sois.get_ref().iter().enumerate() {
-            let span = s.span();
-            let s = s.get_ref();
-            let field = format!("sois[{i}]");
-            if s.name.is_empty() {
-                return Err(ctx.err(span, &format!("{field}.name"), "empty"));
-            }
-            if !names.insert(s.name.as_str()) {
-                return Err(ctx.err(
-                    span,
-                    &format!("{field}.name"),
-                    format!("duplicate site '{}'", s.name),
-                ));
-            }
-            let cell = map.point(&ctx, span.clone(), &field, s.x, s.y)?;
-            map.check_ground(&ctx, span, &field, cell, db, false)?;
-            map.sois.push(Site {
-                name: s.name.clone(),
-                cell,
-            });
-        }
+        map.areas = map.parse_areas(&ctx, &raw.areas, db)?;
+        map.sois = map.parse_sois(&ctx, &raw.sois, db)?;
         map.police_spawns = map.spawns(&ctx, "police_spawns", &raw.police_spawns, db)?;
         map.criminal_spawns = map.spawns(&ctx, "criminal_spawns", &raw.criminal_spawns, db)?;
-        if let Some(d) = &raw.depot {
-            let cell = map.point(&ctx, d.span(), "depot", d.get_ref().x, d.get_ref().y)?;
-            map.check_ground(&ctx, d.span(), "depot", cell, db, false)?;
-            map.depot = Some(cell);
-        }
+        map.depot = map.parse_depot(&ctx, &raw.depot, db)?;
         Ok(map)
     }
 
@@ -419,6 +309,167 @@ impl Map {
         }
         Ok(out)
     }
+
+    /// The task areas: at least one, names unique and non-empty, each rectangle inside the
+    /// grid and non-empty, its entry inside it and on ground a UGV can stand on.
+    fn parse_areas(
+        &self,
+        ctx: &Ctx,
+        raw: &Spanned<Vec<Spanned<RawArea>>>,
+        db: &Database,
+    ) -> Result<Vec<Area>, DataError> {
+        if raw.get_ref().is_empty() {
+            return Err(ctx.err(raw.span(), "areas", "a map needs at least one task area"));
+        }
+        let mut names = std::collections::HashSet::new();
+        let mut out = Vec::new();
+        for (i, a) in raw.get_ref().iter().enumerate() {
+            let span = a.span();
+            let a = a.get_ref();
+            let f = |k: &str| format!("areas[{i}].{k}");
+            if a.name.is_empty() {
+                return Err(ctx.err(span, &f("name"), "empty"));
+            }
+            if !names.insert(a.name.as_str()) {
+                return Err(ctx.err(span, &f("name"), format!("duplicate area '{}'", a.name)));
+            }
+            out.push(self.parse_area(ctx, span, i, a, db)?);
+        }
+        Ok(out)
+    }
+
+    /// Task area `i`'s rectangle and entry.
+    fn parse_area(
+        &self,
+        ctx: &Ctx,
+        span: Range<usize>,
+        i: usize,
+        a: &RawArea,
+        db: &Database,
+    ) -> Result<Area, DataError> {
+        let f = |k: &str| format!("areas[{i}].{k}");
+        let x0 = self.coord(ctx, span.clone(), &f("x0"), a.x0, true)?;
+        let y0 = self.coord(ctx, span.clone(), &f("y0"), a.y0, false)?;
+        let x1 = self.coord(ctx, span.clone(), &f("x1"), a.x1, true)?;
+        let y1 = self.coord(ctx, span.clone(), &f("y1"), a.y1, false)?;
+        if x1 < x0 || y1 < y0 {
+            return Err(ctx.err(
+                span,
+                &f(if x1 < x0 { "x1" } else { "y1" }),
+                format!("area '{}' is empty: x {x0}..={x1}, y {y0}..={y1}", a.name),
+            ));
+        }
+        let entry = match a.entry {
+            Some([x, y]) => Cell {
+                x: self.coord(ctx, span.clone(), &f("entry"), x, true)?,
+                y: self.coord(ctx, span.clone(), &f("entry"), y, false)?,
+            },
+            None => Cell {
+                x: (x0 + x1) / 2,
+                y: (y0 + y1) / 2,
+            },
+        };
+        let area = Area {
+            name: a.name.clone(),
+            x0,
+            y0,
+            x1,
+            y1,
+            entry,
+        };
+        if !area.contains(entry) {
+            return Err(ctx.err(
+                span,
+                &f("entry"),
+                format!("entry [{}, {}] is outside the area", entry.x, entry.y),
+            ));
+        }
+        self.check_ground(ctx, span, &f("entry"), entry, db, a.entry.is_none())?;
+        Ok(area)
+    }
+
+    /// The sites of interest: at least one, names unique and non-empty, each on ground
+    /// inside the grid.
+    fn parse_sois(
+        &self,
+        ctx: &Ctx,
+        raw: &Spanned<Vec<Spanned<RawSite>>>,
+        db: &Database,
+    ) -> Result<Vec<Site>, DataError> {
+        if raw.get_ref().is_empty() {
+            return Err(ctx.err(
+                raw.span(),
+                "sois",
+                "a map needs at least one site of interest",
+            ));
+        }
+        let mut names = std::collections::HashSet::new();
+        let mut out = Vec::new();
+        for (i, s) in raw.get_ref().iter().enumerate() {
+            let span = s.span();
+            let s = s.get_ref();
+            let field = format!("sois[{i}]");
+            if s.name.is_empty() {
+                return Err(ctx.err(span, &format!("{field}.name"), "empty"));
+            }
+            if !names.insert(s.name.as_str()) {
+                return Err(ctx.err(
+                    span,
+                    &format!("{field}.name"),
+                    format!("duplicate site '{}'", s.name),
+                ));
+            }
+            let cell = self.point(ctx, span.clone(), &field, s.x, s.y)?;
+            self.check_ground(ctx, span, &field, cell, db, false)?;
+            out.push(Site {
+                name: s.name.clone(),
+                cell,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The optional depot, on ground inside the grid.
+    fn parse_depot(
+        &self,
+        ctx: &Ctx,
+        raw: &Option<Spanned<RawPoint>>,
+        db: &Database,
+    ) -> Result<Option<Cell>, DataError> {
+        let Some(d) = raw else { return Ok(None) };
+        let cell = self.point(ctx, d.span(), "depot", d.get_ref().x, d.get_ref().y)?;
+        self.check_ground(ctx, d.span(), "depot", cell, db, false)?;
+        Ok(Some(cell))
+    }
+}
+
+/// The file as TOML, a syntax or schema error naming its line and column.
+fn deserialize(path: &Path, text: &str) -> Result<RawMap, DataError> {
+    toml::from_str(text).map_err(|e| {
+        let (line, col) = e.span().map_or((1, 1), |s| line_col(text, s.start));
+        let msg = e.message().replace('\n', " ");
+        DataError::new(path, Some(line), "", msg.trim().to_string()).at_col(col)
+    })
+}
+
+/// The map's name (non-empty) and cell size (within [`CELL_SIZE_M`]).
+fn check_header(ctx: &Ctx, raw: &RawMap) -> Result<(String, f64), DataError> {
+    let name = raw.name.get_ref().clone();
+    if name.is_empty() {
+        return Err(ctx.err(raw.name.span(), "name", "empty"));
+    }
+    let cell_size_m = *raw.cell_size.get_ref();
+    if !(CELL_SIZE_M.0..=CELL_SIZE_M.1).contains(&cell_size_m) {
+        return Err(ctx.err(
+            raw.cell_size.span(),
+            "cell_size",
+            format!(
+                "{cell_size_m} must be a number of metres in {}..={}",
+                CELL_SIZE_M.0, CELL_SIZE_M.1
+            ),
+        ));
+    }
+    Ok((name, cell_size_m))
 }
 
 fn parse_grid(
