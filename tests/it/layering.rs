@@ -309,8 +309,8 @@ fn function_lengths(text: &str) -> Vec<(String, usize)> {
 }
 
 #[test]
-fn no_function_in_the_cli_is_over_80_lines() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/cli");
+fn no_function_in_src_is_over_80_lines() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut files = Vec::new();
     rust_files(&dir, &mut files);
     let mut long = Vec::new();
@@ -323,7 +323,7 @@ fn no_function_in_the_cli_is_over_80_lines() {
             }
         }
     }
-    assert!(seen > 50, "the scan found only {seen} functions");
+    assert!(seen > 500, "the scan found only {seen} functions");
     assert!(long.is_empty(), "{}", long.join("\n"));
     let sample =
         "fn a() {\n    x();\n}\n\npub(crate) fn b(\n    y: u8,\n) {\n    if y {\n    }\n}\n";
