@@ -276,11 +276,12 @@ impl Frozen<'_> {
             env.observe(&mut obs);
             t.obs.extend_from_slice(&obs);
             let demo = demo_police.as_mut().map(|d| env.scripted_police_actions(d));
-            let crim = env.scripted_criminal_action();
+            // The scripted criminal's action only where it acts (its route search is not free).
+            let crim = scripted_criminal.then(|| env.scripted_criminal_action());
             let mut actions: Vec<[f64; 2]> = Vec::with_capacity(n_all);
             for i in 0..l {
                 let shown = match (i + 1 == n_all, &demo) {
-                    (true, _) if scripted_criminal => Some(crim.map(|x| x.clamp(-1.0, 1.0))),
+                    (true, _) => crim.map(|c| c.map(|x| x.clamp(-1.0, 1.0))),
                     (false, Some(d)) => Some(d[i].map(|x| x.clamp(-1.0, 1.0))),
                     _ => None,
                 };
@@ -295,8 +296,8 @@ impl Frozen<'_> {
                 actions.push(a.map(|x| f64::from(x).clamp(-1.0, 1.0)));
                 t.value.push(self.value(i, &obs, &mut buf, &mut scratch));
             }
-            if self.mode == CriminalMode::Scripted {
-                actions.push(crim);
+            if let (CriminalMode::Scripted, Some(c)) = (self.mode, crim) {
+                actions.push(c);
             }
             let out = env.step(&actions);
             steps += 1;
