@@ -29,14 +29,14 @@ pub(crate) struct CalibrateArgs {
     /// Episodes per terrain and composition (1,100 gives a 95% interval of at most ±3%)
     #[arg(long, default_value_t = 1100)]
     episodes: u64,
-    /// Team sizes to calibrate, N or MIN..MAX
-    #[arg(long, default_value = "2..3", value_name = "N|MIN..MAX")]
+    /// Team sizes to calibrate, N or MIN..MAX (2..4: the bundled table's)
+    #[arg(long, default_value = "2..4", value_name = "N|MIN..MAX")]
     sizes: String,
-    /// Scripted police: `chase` (the bundled table's) or `intercept`
-    #[arg(long, value_enum, default_value = "chase")]
+    /// Scripted police: `intercept` (the bundled table's) or `chase`
+    #[arg(long, value_enum, default_value = "intercept")]
     police: PoliceArg,
-    /// Calibration arena: `centre` (one site in the centre; the bundled table's) or `spread` (four sites, entries at every distance)
-    #[arg(long, value_enum, default_value = "centre")]
+    /// Calibration arena: `spread` (four sites, entries at every distance; the bundled table's) or `centre` (one site in the centre)
+    #[arg(long, value_enum, default_value = "spread")]
     arena: ArenaArg,
     /// Run seed
     #[arg(long, default_value_t = 0)]
@@ -44,9 +44,12 @@ pub(crate) struct CalibrateArgs {
     /// Worker threads [default: all cores]
     #[arg(long)]
     threads: Option<usize>,
-    /// Where to write the table [default: DATA_DIR/capabilities/proficiency_table.csv]
+    /// Where to write the table [default: DATA_DIR/capabilities/proficiency_table.csv, only with --replace if it exists]
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
+    /// Replace the data directory's table when --out is not given
+    #[arg(long)]
+    replace: bool,
     #[command(flatten)]
     common: CommonArgs,
 }
@@ -79,11 +82,14 @@ pub(crate) fn run_calibrate(a: CalibrateArgs) -> anyhow::Result<Outcome> {
         .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
         .count()
         * comps.len();
-    let out = a.out.clone().unwrap_or_else(|| {
+    let out = super::common::data_file_output(
+        "calibrate",
+        a.out.as_deref(),
         data.root()
             .join("capabilities")
-            .join("proficiency_table.csv")
-    });
+            .join("proficiency_table.csv"),
+        a.replace,
+    )?;
     let done = AtomicU64::new(0);
     let tty = std::io::stderr().is_terminal();
     let bar = tty.then(|| {
@@ -505,9 +511,12 @@ pub(crate) struct FitArgs {
     /// Worker threads [default: all cores]
     #[arg(long)]
     threads: Option<usize>,
-    /// Where to write the parameters fitted on every map [default: DATA_DIR/capabilities/fitted_model.toml]
+    /// Where to write the parameters fitted on every map [default: DATA_DIR/capabilities/fitted_model.toml, only with --replace if it exists]
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
+    /// Replace the data directory's fitted model when --out is not given
+    #[arg(long)]
+    replace: bool,
     /// Also write the simulator outcomes (map,composition,episodes,captures) to PATH
     #[arg(long, value_name = "PATH")]
     save_outcomes: Option<PathBuf>,
@@ -590,6 +599,12 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
     use crate::experiment::{map_samples, outcomes_to_csv};
     super::common::preflight(&[a.out.as_deref(), a.save_outcomes.as_deref()])?;
     let (data, db, scenario) = a.common.load()?;
+    let out = super::common::data_file_output(
+        "fit-model",
+        a.out.as_deref(),
+        data.root().join("capabilities").join("fitted_model.toml"),
+        a.replace,
+    )?;
     let workers = pool(a.threads)?;
     let maps = data
         .bundled("maps", "toml")
@@ -615,10 +630,6 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
         )
     });
     let rows: Vec<Vec<String>> = held.iter().map(held_out_row).collect();
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| data.root().join("capabilities").join("fitted_model.toml"));
     let comment = format!(
         "The fitted proficiency model (docs/model.md): {source}\non every bundled map ({} samples); leave-one-map-out rho in docs/model.md.",
         samples.len()

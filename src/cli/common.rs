@@ -70,6 +70,34 @@ pub(crate) fn preflight(paths: &[Option<&Path>]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Where a command that can rewrite a data file writes: `out` when given; otherwise
+/// `default` (a file in the data directory), which is refused if it exists unless
+/// `replace`, before any work, so that a run with other settings never replaces a
+/// bundled file unasked. A replacement says what it replaces.
+pub(crate) fn data_file_output(
+    command: &str,
+    out: Option<&Path>,
+    default: PathBuf,
+    replace: bool,
+) -> anyhow::Result<PathBuf> {
+    if let Some(p) = out {
+        return Ok(p.to_path_buf());
+    }
+    if let Ok(text) = std::fs::read_to_string(&default) {
+        let lines = text.lines().count();
+        if !replace {
+            return Err(Error::request(format!(
+                "{}: already holds a {lines}-line file that {command} would replace; pass --out PATH to write elsewhere, or --replace to replace it",
+                default.display()
+            ))
+            .into());
+        }
+        eprintln!("{command}: replacing {} ({lines} lines)", default.display());
+    }
+    crate::db::check_output_path(&default)?;
+    Ok(default)
+}
+
 fn write_stdout(text: &str) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
     out.write_all(text.as_bytes())

@@ -458,3 +458,59 @@ fn fit_samples_score_a_map_on_the_whole_map_or_on_each_area() {
     let each = map_samples(&library, &db, 2, &outcomes, SampleArea::EachArea);
     assert_eq!(text(&lib), text(&each));
 }
+
+#[test]
+fn calibrate_and_fit_model_replace_a_data_file_only_when_asked() {
+    // A user following the calibrated model's advice with other settings once replaced
+    // the bundled 124-row table with a 40-row one without a word.
+    let tmp = crate::util::scratch_data();
+    let data = tmp.path().join("data");
+    let table = data.join("capabilities/proficiency_table.csv");
+    let fitted = data.join("capabilities/fitted_model.toml");
+    let (table0, fitted0) = (
+        std::fs::read(&table).unwrap(),
+        std::fs::read(&fitted).unwrap(),
+    );
+    let d = data.to_str().unwrap();
+    let calibrate = [
+        "calibrate",
+        "--data-dir",
+        d,
+        "--sizes",
+        "2..2",
+        "--episodes",
+        "3",
+    ];
+    let o = mixrl(&calibrate);
+    assert_error(
+        &o,
+        &["proficiency_table.csv", "already holds a", "--replace"],
+    );
+    let o = mixrl(&["fit-model", "--data-dir", d, "--episodes", "3"]);
+    assert_error(&o, &["fitted_model.toml", "already holds a", "--replace"]);
+    assert_eq!(std::fs::read(&table).unwrap(), table0);
+    assert_eq!(std::fs::read(&fitted).unwrap(), fitted0);
+    // Asked: the table is replaced, and the command says what it replaced.
+    let o = mixrl(&[&calibrate[..], &["--replace"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let lines = String::from_utf8(table0).unwrap().lines().count();
+    assert!(
+        stderr(&o).contains(&format!("replacing {} ({lines} lines)", table.display())),
+        "{}",
+        stderr(&o)
+    );
+    assert_ne!(std::fs::read(&table).unwrap().len(), 0);
+}
+
+#[test]
+fn calibrate_defaults_are_the_bundled_tables_settings() {
+    let o = mixrl(&["calibrate", "--help"]);
+    let help = stdout(&o);
+    for d in [
+        "[default: 2..4]",
+        "[default: intercept]",
+        "[default: spread]",
+    ] {
+        assert!(help.contains(d), "{d} not in {help}");
+    }
+}
