@@ -19,7 +19,6 @@ use crate::rl::{
     evaluate_noisy, CriminalKind, CriminalMode, Policies, PriorKind, Run, RunConfig,
     DEFAULT_CHECKPOINT_EVERY,
 };
-use crate::sim::Status;
 
 /// Arguments of `mixrl train`.
 #[derive(Debug, Args)]
@@ -145,28 +144,24 @@ pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
         );
         b
     });
-    let mut recent: std::collections::VecDeque<bool> = std::collections::VecDeque::new();
+    let mut progress = crate::experiment::TrainingProgress::new(100);
     let every = (total / 20).max(1);
     let t0 = std::time::Instant::now();
     let pool = pool(a.threads)?;
     let mut on_episode = |rec: &crate::rl::EpisodeRecord| {
-        recent.push_back(rec.status == Status::Captured);
-        if recent.len() > 100 {
-            recent.pop_front();
-        }
-        let rate = 100.0 * recent.iter().filter(|&&c| c).count() as f64 / recent.len() as f64;
+        progress.record(rec);
         let done = rec.index + 1;
         match &bar {
             Some(b) => {
                 b.set_position(done);
-                b.set_message(format!("success (last {}) {rate:.0}%", recent.len()));
+                b.set_message(progress.summary().text());
             }
             None if done.is_multiple_of(every) || done == total => {
                 let el = t0.elapsed().as_secs_f64();
                 eprintln!(
-                    "train: {done}/{total} episodes, {:.1} episodes/s, success (last {}) {rate:.0}%",
+                    "train: {done}/{total} episodes, {:.1} episodes/s, {}",
                     (done - start) as f64 / el.max(1e-9),
-                    recent.len()
+                    progress.summary().text()
                 );
             }
             None => {}
@@ -176,7 +171,17 @@ pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let secs = t0.elapsed().as_secs_f64();
+    report_end(&run, start, t0.elapsed().as_secs_f64(), &progress.summary());
+    Ok(Outcome::Found)
+}
+
+/// The end of a `train` session: a note when the learners never acted, then the totals.
+fn report_end(run: &Run, start: u64, secs: f64, s: &crate::experiment::ProgressSummary) {
+    if s.episodes > 0 && s.demonstrations == s.episodes {
+        eprintln!(
+            "mixrl: note: every episode of this session was a scripted demonstration (learn.demo_episodes); the learned police have not acted yet, so `mixrl eval` measures untrained actors"
+        );
+    }
     eprintln!(
         "mixrl: {}: {} episodes ({} this session) in {:.1} s, {} updates; {}",
         run.dir.display(),
@@ -193,7 +198,6 @@ pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
             )
         }
     );
-    Ok(Outcome::Found)
 }
 
 /// Arguments of `mixrl eval`.

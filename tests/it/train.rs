@@ -1528,3 +1528,35 @@ fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
         assert_error(&emit_old(row), &["old.csv:2", field]);
     }
 }
+
+#[test]
+fn the_progress_line_counts_the_learners_captures_not_the_demonstrations() {
+    // Under the tuned preset the first 1,000 episodes are scripted demonstrations, whose
+    // captures the progress line used to report as the run's success.
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "none.toml", "");
+    let run = tmp.join("demo");
+    let o = train_ok(tmp, &cfg, &run, &["--preset", "tuned", "--episodes", "20"]);
+    let err = stderr(&o);
+    assert!(
+        err.contains("demonstrations (scripted police act); the learners have not acted yet"),
+        "{err}"
+    );
+    assert!(
+        err.contains("every episode of this session was a scripted demonstration"),
+        "{err}"
+    );
+    assert!(!err.contains("success (last"), "{err}");
+    // The learners' own episodes: a rate with a Wilson interval inside [0, 100] %.
+    let run = tmp.join("own");
+    let o = train_ok(tmp, &cfg, &run, &["--episodes", "20"]);
+    let err = stderr(&o);
+    let line = err.lines().find(|l| l.starts_with("train: 20/20")).unwrap();
+    assert!(line.contains("learners' captures (last 20) "), "{line}");
+    let interval = line.rsplit('[').next().unwrap().trim_end_matches("%]");
+    let (lo, hi) = interval.split_once('-').unwrap();
+    let (lo, hi): (f64, f64) = (lo.parse().unwrap(), hi.parse().unwrap());
+    assert!((0.0..=hi).contains(&lo) && hi <= 100.0, "{line}");
+    assert!(!err.contains("scripted demonstration"), "{err}");
+}
