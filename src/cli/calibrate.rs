@@ -333,17 +333,6 @@ const SUMMARY_HEADER: [&str; 17] = [
     "sim_best_success",
 ];
 
-/// The model's best composition (highest f_p; ties to more captures) and the most
-/// successful one (most captures; ties to higher f_p).
-fn bests(rows: &[ValidationRow]) -> (Option<&ValidationRow>, Option<&ValidationRow>) {
-    (
-        rows.iter()
-            .max_by(|x, y| x.f_p.total_cmp(&y.f_p).then(y.captures.cmp(&x.captures))),
-        rows.iter()
-            .max_by(|x, y| x.captures.cmp(&y.captures).then(x.f_p.total_cmp(&y.f_p))),
-    )
-}
-
 /// The per-area statistics row of `--summary`.
 fn summary_row(
     a: &ValidateArgs,
@@ -354,7 +343,7 @@ fn summary_row(
     st: &ValidationStats,
 ) -> Vec<String> {
     let rate = |r: &ValidationRow| r.captures as f64 / a.episodes as f64;
-    let (best_f, best_s) = bests(rows);
+    let (best_f, best_s) = crate::experiment::best_compositions(rows);
     let g = |x: f64| fmt_sig(x, 6);
     let label = |r: Option<&ValidationRow>| {
         r.map_or(String::new(), |r| composition_label(db, &r.composition))
@@ -467,7 +456,7 @@ fn stats_lines(
         }
     };
     let rate = |r: &ValidationRow| 100.0 * r.captures as f64 / episodes as f64;
-    let (best_f, best_s) = bests(rows);
+    let (best_f, best_s) = crate::experiment::best_compositions(rows);
     let top = match (best_f, best_s) {
         (Some(f), Some(s)) => format!(
             "{} (the model's best, {}, captures in {:.1}%; the most successful, {}, in {:.1}%); holds in {:.1}% of resamples",

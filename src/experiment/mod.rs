@@ -33,6 +33,6 @@ pub use sweep::{
     EntryOutcome, SlurmOptions, SweepEntry, SweepPlan, MANIFEST_HEADER, SWEEP_RESULT,
 };
 pub use validate::{
-    noise_ceiling, rescore, top1_agrees, validate_model, validation_stats, Interval, ValidationRow,
-    ValidationStats,
+    best_compositions, noise_ceiling, rescore, top1_agrees, validate_model, validation_stats,
+    Interval, ValidationRow, ValidationStats,
 };

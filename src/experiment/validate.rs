@@ -85,6 +85,20 @@ fn columns(rows: &[ValidationRow], episodes: u64) -> (Vec<f64>, Vec<f64>) {
     )
 }
 
+/// The model's best composition (highest f_p; among ties, the most captures, so that
+/// it is the most successful one whenever [`top1_agrees`] says yes) and the most
+/// successful one (most captures; among ties, the higher f_p). `None` for no rows.
+pub fn best_compositions(
+    rows: &[ValidationRow],
+) -> (Option<&ValidationRow>, Option<&ValidationRow>) {
+    (
+        rows.iter()
+            .max_by(|x, y| x.f_p.total_cmp(&y.f_p).then(x.captures.cmp(&y.captures))),
+        rows.iter()
+            .max_by(|x, y| x.captures.cmp(&y.captures).then(x.f_p.total_cmp(&y.f_p))),
+    )
+}
+
 /// Whether a composition of the highest f_p has the highest success rate (ties on
 /// either side count: any best-f_p composition at the top success). `None` for no rows
 /// or a constant success column (every team equally good says nothing).
@@ -237,6 +251,21 @@ mod tests {
                 captures,
             })
             .collect()
+    }
+
+    #[test]
+    fn the_models_best_among_tied_f_p_is_the_one_with_more_captures() {
+        // validate-model once printed "the model's best ... captures in 80.0%; the most
+        // successful ... in 90.0%" for two compositions of equal f_p.
+        let r = rows(&[0.7, 0.9, 0.9, 0.2], &[5, 8, 9, 9]);
+        let (best_f, best_s) = best_compositions(&r);
+        assert_eq!(best_f.map(|x| (x.f_p, x.captures)), Some((0.9, 9)));
+        // Most captures, ties to the higher f_p: the same row, as top1_agrees says.
+        assert_eq!(best_s.map(|x| (x.f_p, x.captures)), Some((0.9, 9)));
+        let f: Vec<f64> = r.iter().map(|x| x.f_p).collect();
+        let k: Vec<f64> = r.iter().map(|x| x.captures as f64).collect();
+        assert_eq!(top1_agrees(&f, &k), Some(true));
+        assert_eq!(best_compositions(&[]), (None, None));
     }
 
     #[test]
