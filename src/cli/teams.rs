@@ -337,6 +337,12 @@ fn render_table(
             }
         }
     }
+    if let Some(r) = results.first() {
+        s.push_str(&format!(
+            "scored by model {}\n",
+            r.scorer.model().description()
+        ));
+    }
     s
 }
 
@@ -344,11 +350,12 @@ fn render_table(
 fn explain_team(db: &Database, fleet: &Fleet, r: &AreaResult, t: &RankedTeam) -> String {
     let mut s = String::new();
     s.push_str(&format!(
-        "\n  #{} {} ({}): f_p = {:.6} = product of f_eta = (s_e * o_e)^w_e\n",
+        "\n  #{} {} ({}): f_p = {:.6} = {}\n",
         t.rank,
         t.ids(fleet).join("+"),
         t.types(fleet, db).join("+"),
-        t.f_p
+        t.f_p,
+        r.scorer.model().formula()
     ));
     let rows: Vec<Vec<String>> = r
         .scorer

@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use super::{all_compositions, composition_label, CalibratedTable, FittedParams, Scorer};
+use super::{all_compositions, composition_label, CalibratedTable, FittedParams, Model, Scorer};
 use crate::db::{DataDir, Database};
 use crate::error::{Error, Result};
 
@@ -42,18 +42,18 @@ impl ModelKind {
 /// The scoring model a request asked for, loaded and checked.
 #[derive(Debug, Clone, Default)]
 pub struct ModelChoice {
-    calibrated: Option<Arc<CalibratedTable>>,
-    fitted: Option<FittedParams>,
+    model: Model,
 }
 
 impl ModelChoice {
     /// `scorer` scored with this model (v1 unchanged).
     pub fn apply(&self, scorer: Scorer) -> Scorer {
-        match (&self.calibrated, self.fitted) {
-            (Some(t), _) => scorer.calibrated(t.clone()),
-            (None, Some(p)) => scorer.fitted(p),
-            (None, None) => scorer,
-        }
+        scorer.with_model(self.model.clone())
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
     }
 
     /// Load the calibrated table or the fitted parameters `kind` asks for (from `table`,
@@ -76,8 +76,7 @@ impl ModelChoice {
         Ok(match kind {
             ModelKind::V1 => ModelChoice::default(),
             ModelKind::Fitted => ModelChoice {
-                calibrated: None,
-                fitted: Some(FittedParams::load(&file("fitted_model.toml"))?),
+                model: Model::Fitted(FittedParams::load(&file("fitted_model.toml"))?),
             },
             ModelKind::Calibrated => {
                 let path = file("proficiency_table.csv");
@@ -101,8 +100,7 @@ impl ModelChoice {
                     }
                 }
                 ModelChoice {
-                    calibrated: Some(Arc::new(tab)),
-                    fitted: None,
+                    model: Model::Calibrated(Arc::new(tab)),
                 }
             }
         })

@@ -54,21 +54,27 @@ impl Default for FittedParams {
 }
 
 impl FittedParams {
+    /// The fitted f_eta of one terrain from v1's factors (1 where the target cannot go).
+    pub fn f_eta(&self, f: &TerrainFactor) -> f64 {
+        if !f.target_present {
+            return 1.0;
+        }
+        let o = self.sense_floor + (1.0 - self.sense_floor) * f.o;
+        let s = if self.quorum_weight < 1.0 && f.s > 0.0 {
+            f.s_lead.powf(1.0 - self.quorum_weight) * f.s.powf(self.quorum_weight)
+        } else {
+            f.s
+        };
+        let base = s.powf(self.speed_exp) * o.powf(self.sense_exp);
+        base.powf(f.share.weight.powf(self.share_exp))
+    }
+
     /// f_p of a composition from its per-terrain factors (v1's `explain`).
     pub fn f_p(&self, factors: &[TerrainFactor]) -> f64 {
         let product: f64 = factors
             .iter()
             .filter(|f| f.target_present)
-            .map(|f| {
-                let o = self.sense_floor + (1.0 - self.sense_floor) * f.o;
-                let s = if self.quorum_weight < 1.0 && f.s > 0.0 {
-                    f.s_lead.powf(1.0 - self.quorum_weight) * f.s.powf(self.quorum_weight)
-                } else {
-                    f.s
-                };
-                let base = s.powf(self.speed_exp) * o.powf(self.sense_exp);
-                base.powf(f.share.weight.powf(self.share_exp))
-            })
+            .map(|f| self.f_eta(f))
             .product();
         if self.saturation < 1.0 {
             (product / self.saturation).min(1.0)

@@ -233,8 +233,56 @@ pub struct Scorer {
     terms: Vec<TerrainTerms>,
     quorum: u32,
     n_types: usize,
-    calibrated: Option<Arc<CalibratedTable>>,
-    fitted: Option<FittedParams>,
+    model: Model,
+}
+
+/// The model a [`Scorer`] scores with.
+#[derive(Debug, Clone, Default)]
+pub enum Model {
+    /// The analytic model v1.
+    #[default]
+    V1,
+    /// f_eta(e, S) = rate(e, S)^{w_e}, the rates measured by `mixrl calibrate`.
+    Calibrated(Arc<CalibratedTable>),
+    /// v1's factors with fitted parameters ([`FittedParams::f_p`]).
+    Fitted(FittedParams),
+}
+
+impl Model {
+    /// Which model it is.
+    pub fn kind(&self) -> ModelKind {
+        match self {
+            Model::V1 => ModelKind::V1,
+            Model::Calibrated(_) => ModelKind::Calibrated,
+            Model::Fitted(_) => ModelKind::Fitted,
+        }
+    }
+
+    /// Its name and where its numbers come from, for the outputs it scored.
+    pub fn description(&self) -> String {
+        match self {
+            Model::V1 => "v1 (analytic, docs/model.md)".into(),
+            Model::Calibrated(_) => "calibrated (capture rates measured by `mixrl calibrate`)".into(),
+            Model::Fitted(p) => format!(
+                "fitted (v1 with a {:.3}, b {:.3}, c {:.3}, eps {:.3}, kappa {:.3}, omega {:.3}, from `mixrl fit-model`)",
+                p.speed_exp, p.sense_exp, p.share_exp, p.sense_floor, p.saturation, p.quorum_weight
+            ),
+        }
+    }
+
+    /// Its formula for f_p, as `--explain` prints it.
+    pub fn formula(&self) -> String {
+        match self {
+            Model::V1 => "product of f_eta = (s_e * o_e)^w_e".into(),
+            Model::Calibrated(_) => {
+                "product of f_eta = (measured capture rate on e)^w_e (calibrated)".into()
+            }
+            Model::Fitted(p) => format!(
+                "min(1, product of f_eta / kappa), f_eta = (sigma_e^a * (eps + (1 - eps) * o_e)^b)^(w_e^c), sigma_e = s_(1)^(1 - omega) * s_e^omega (fitted: a {:.3}, b {:.3}, c {:.3}, eps {:.3}, kappa {:.3}, omega {:.3})",
+                p.speed_exp, p.sense_exp, p.share_exp, p.sense_floor, p.saturation, p.quorum_weight
+            ),
+        }
+    }
 }
 
 impl Scorer {
@@ -269,25 +317,31 @@ impl Scorer {
             terms,
             quorum,
             n_types: db.robots().len(),
-            calibrated: None,
-            fitted: None,
+            model: Model::V1,
         }
     }
 
-    /// The same area scored with the fitted model ([`FittedParams::f_p`] of v1's factors).
-    pub fn fitted(mut self, params: FittedParams) -> Self {
-        self.fitted = Some(params);
-        self.calibrated = None;
+    /// The same area scored with `model`.
+    pub fn with_model(mut self, model: Model) -> Self {
+        self.model = model;
         self
+    }
+
+    /// The same area scored with the fitted model ([`FittedParams::f_p`] of v1's factors).
+    pub fn fitted(self, params: FittedParams) -> Self {
+        self.with_model(Model::Fitted(params))
     }
 
     /// The same area scored with the calibrated model: f_eta(e, S) = rate(e, S)^{w_e}.
     /// A composition missing from the table scores NaN; check coverage first
     /// ([`CalibratedTable::sizes`]).
-    pub fn calibrated(mut self, table: Arc<CalibratedTable>) -> Self {
-        self.calibrated = Some(table);
-        self.fitted = None;
-        self
+    pub fn calibrated(self, table: Arc<CalibratedTable>) -> Self {
+        self.with_model(Model::Calibrated(table))
+    }
+
+    /// The model it scores with.
+    pub fn model(&self) -> &Model {
+        &self.model
     }
 
     /// The area profile.
@@ -317,7 +371,7 @@ impl Scorer {
                 f_eta: 1.0,
             };
         }
-        if let Some(tab) = &self.calibrated {
+        if let Model::Calibrated(tab) = &self.model {
             let rate = tab.rate(t.share.terrain, comp).unwrap_or(f64::NAN);
             return TerrainFactor {
                 share: t.share,
@@ -356,8 +410,14 @@ impl Scorer {
 
     /// f_p(T, S) for composition `comp`.
     pub fn f_p(&self, comp: &Composition) -> f64 {
-        if let Some(p) = &self.fitted {
-            return p.f_p(&self.explain(comp));
+        if let Model::Fitted(p) = &self.model {
+            let mut speeds = Vec::new();
+            let v1: Vec<TerrainFactor> = self
+                .terms
+                .iter()
+                .map(|t| self.factor(t, comp, &mut speeds))
+                .collect();
+            return p.f_p(&v1);
         }
         let mut speeds = Vec::with_capacity(comp.size() as usize);
         self.terms
@@ -366,13 +426,22 @@ impl Scorer {
             .product()
     }
 
-    /// Every terrain's factors for `comp`; their f_eta multiply, in order, to [`Scorer::f_p`].
+    /// Every terrain's factors for `comp`: v1's s_e, o_e and w_e, and the model's f_eta,
+    /// which multiply, in order, to [`Scorer::f_p`] (for the fitted model, to the product
+    /// before its saturation κ: f_p = min(1, product / κ)).
     pub fn explain(&self, comp: &Composition) -> Vec<TerrainFactor> {
         let mut speeds = Vec::new();
-        self.terms
+        let mut out: Vec<TerrainFactor> = self
+            .terms
             .iter()
             .map(|t| self.factor(t, comp, &mut speeds))
-            .collect()
+            .collect();
+        if let Model::Fitted(p) = &self.model {
+            for f in out.iter_mut() {
+                f.f_eta = p.f_eta(f);
+            }
+        }
+        out
     }
 }
 

@@ -514,3 +514,65 @@ fn calibrate_defaults_are_the_bundled_tables_settings() {
         assert!(help.contains(d), "{d} not in {help}");
     }
 }
+
+#[test]
+fn explain_shows_the_formula_and_factors_of_the_model_in_use_and_outputs_name_it() {
+    // `--model fitted --explain` once printed v1's formula beside factors whose product
+    // was not the f_p shown, and no output said which model scored it.
+    let text = |args: &[&str]| {
+        let o = mixrl(args);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        stdout(&o)
+    };
+    let fitted = text(&["teams", "--model", "fitted", "--top", "1", "--explain"]);
+    assert!(
+        fitted.contains("= min(1, product of f_eta / kappa)"),
+        "{fitted}"
+    );
+    assert!(
+        fitted.contains("scored by model fitted (v1 with a "),
+        "{fitted}"
+    );
+    assert!(!fitted.contains("(s_e * o_e)^w_e"), "{fitted}");
+    let calibrated = text(&["teams", "--model", "calibrated", "--top", "1", "--explain"]);
+    assert!(
+        calibrated.contains("(measured capture rate on e)^w_e"),
+        "{calibrated}"
+    );
+    assert!(
+        calibrated.contains("scored by model calibrated"),
+        "{calibrated}"
+    );
+    let v1 = text(&["teams", "--top", "1", "--explain"]);
+    assert!(v1.contains("= product of f_eta = (s_e * o_e)^w_e"), "{v1}");
+    assert!(v1.contains("scored by model v1"), "{v1}");
+    // The f_eta column multiplies to f_p: v1 as it is, the fitted model through κ.
+    let kappa: f64 = {
+        let t: toml::Table =
+            std::fs::read_to_string(crate::util::data_dir().join("capabilities/fitted_model.toml"))
+                .unwrap()
+                .parse()
+                .unwrap();
+        t["saturation"].as_float().unwrap()
+    };
+    for (model, through) in [("v1", None), ("fitted", Some(kappa))] {
+        let csv = text(&["teams", "--model", model, "--explain", "--format", "csv"]);
+        let rows = csv_rows(&csv);
+        let mut below_one = 0;
+        for rank in ["1", "2", "4"] {
+            let team: Vec<_> = rows.iter().filter(|r| r["rank"] == rank).collect();
+            let product: f64 = team
+                .iter()
+                .map(|r| r["f_eta"].parse::<f64>().unwrap())
+                .product();
+            let f_p: f64 = team[0]["f_p"].parse().unwrap();
+            let want = through.map_or(product, |k| (product / k).min(1.0));
+            assert!(
+                (want - f_p).abs() < 1e-9,
+                "{model} rank {rank}: {want} vs f_p {f_p}"
+            );
+            below_one += usize::from(f_p < 0.999);
+        }
+        assert!(below_one > 0, "{model}: every team at f_p 1 checks nothing");
+    }
+}

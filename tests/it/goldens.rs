@@ -40,8 +40,13 @@ fn mask_solve_time(text: &str) -> String {
 /// followed by lines that start with these prefixes, in this order (session 6, issue 15:
 /// validate-model adds Kendall's τ-b, bootstrap intervals and the top-1 agreement after
 /// Spearman's ρ).
-const APPENDED: [(&str, &[&str]); 1] =
-    [("validate", &["  Kendall tau-b: ", "  top-1 agreement: "])];
+const APPENDED: [(&str, &[&str]); 4] = [
+    ("validate", &["  Kendall tau-b: ", "  top-1 agreement: "]),
+    // The model that scored a ranking, named since issue 23.
+    ("teams", &["scored by model v1 (analytic"]),
+    ("teams_campus_size3", &["scored by model v1 (analytic"]),
+    ("teams_calibrated", &["scored by model calibrated ("]),
+];
 
 fn same(name: &str, o: &Output) {
     let got = mask_solve_time(&String::from_utf8_lossy(&o.stdout));
