@@ -223,7 +223,7 @@ def parallel_env(
     comma-separated; default the whole fleet). criminal: ``"scripted"`` (acts inside
     the world) or ``"agent"`` (an agent you act for). config: a training config file
     (``mixrl config --training tuned`` shows its keys) over ``preset``
-    (``"tuned"`` or ``"paper"``). proficiency: the Mix-RL reward R_position on.
+    (``"tuned"``, ``"paper"`` or ``"mappo"``, whose worlds are the tuned preset's). proficiency: the Mix-RL reward R_position on.
     prior: ``"none"`` or ``"optimizer"`` (the optimizer's team for ``area`` gets weight
     1, the others less). run: a run directory; its ``config.toml`` replaces every
     option above. action_repeat: simulator steps (0.1 s each) per ``step()``

@@ -70,9 +70,10 @@ fn request_template(o: &EnvOptions) -> PyResult<EnvTemplate> {
     let preset = match o.preset.as_str() {
         "tuned" => Preset::Tuned,
         "paper" => Preset::Paper,
+        "mappo" => Preset::Mappo,
         other => {
             return Err(err(format!(
-                "preset: '{other}' is not one of 'tuned', 'paper'"
+                "preset: '{other}' is not one of 'tuned', 'paper', 'mappo'"
             )))
         }
     };
