@@ -1560,3 +1560,49 @@ fn the_progress_line_counts_the_learners_captures_not_the_demonstrations() {
     assert!((0.0..=hi).contains(&lo) && hi <= 100.0, "{line}");
     assert!(!err.contains("scripted demonstration"), "{err}");
 }
+
+#[test]
+fn a_resume_writes_through_no_symbolic_link_planted_in_the_run() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let run = tmp.join("r");
+    let common = ["--episodes", "6", "--checkpoint-every", "2", "--seed", "4"];
+    train_ok(
+        tmp,
+        &cfg,
+        &run,
+        &[&common[..], &["--stop-after", "3"]].concat(),
+    );
+    let victim = write(tmp, "victim.txt", "precious\n");
+    let resume = || mixrl(&["train", "--resume", run.to_str().unwrap()]);
+    for name in ["lock", "episodes.csv", "progress.csv"] {
+        let path = run.join(name);
+        let saved = tmp.join(format!("{name}.saved"));
+        std::fs::rename(&path, &saved).unwrap();
+        std::os::unix::fs::symlink(&victim, &path).unwrap();
+        let o = resume();
+        assert_error(&o, &[name, "is a symbolic link"]);
+        assert_eq!(
+            std::fs::read_to_string(&victim).unwrap(),
+            "precious\n",
+            "{name}"
+        );
+        std::fs::remove_file(&path).unwrap();
+        std::fs::rename(&saved, &path).unwrap();
+    }
+    // A dangling link creates nothing.
+    let missing = tmp.join("nowhere.txt");
+    std::fs::remove_file(run.join("lock")).unwrap();
+    std::os::unix::fs::symlink(&missing, run.join("lock")).unwrap();
+    assert_error(&resume(), &["lock", "is a symbolic link"]);
+    assert!(!missing.exists());
+    // Without links the run resumes and finishes.
+    std::fs::remove_file(run.join("lock")).unwrap();
+    let o = resume();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(
+        csv_rows(&std::fs::read_to_string(run.join("episodes.csv")).unwrap()).len(),
+        6
+    );
+}

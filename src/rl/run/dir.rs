@@ -103,6 +103,7 @@ pub(super) fn remove_stray_temporaries(dir: &Path) {
 /// process that holds it. The lock file holds the holder's process id.
 pub fn lock_run_dir(dir: &Path) -> Result<File> {
     let path = dir.join(LOCK_FILE);
+    refuse_link(&path)?;
     let mut f = OpenOptions::new()
         .read(true)
         .write(true)
@@ -141,7 +142,23 @@ pub(super) fn io_write(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_
     }
 }
 
+/// Refuse `path` if it is a symbolic link: a run's files are opened for writing, and a
+/// link planted in a run directory would make the run write (or truncate) its target.
+pub(super) fn refuse_link(path: &Path) -> Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => Err(DataError::new(
+            path,
+            None,
+            "",
+            "is a symbolic link; a run's files are never written through one",
+        )
+        .into()),
+        _ => Ok(()),
+    }
+}
+
 pub(super) fn open_append(path: &Path) -> Result<BufWriter<File>> {
+    refuse_link(path)?;
     let f = OpenOptions::new()
         .append(true)
         .open(path)

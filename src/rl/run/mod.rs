@@ -207,6 +207,7 @@ impl Run {
         let cut = restore_from(newest, &mut trainer, dir, config.run.episodes)?;
         for name in [EPISODES_CSV, PROGRESS_CSV] {
             let path = dir.join(name);
+            refuse_link(&path)?;
             let want = *cut.get(name).ok_or_else(|| {
                 Error::from(DataError::new(
                     root.join("latest"),
