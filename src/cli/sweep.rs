@@ -206,7 +206,7 @@ fn emit(a: EmitArgs) -> anyhow::Result<Outcome> {
                 time: a.time.clone(),
                 partition: a.partition.clone(),
             };
-            slurm_script(&exe, &manifest, entries.len(), &o, &logs)
+            slurm_script(&exe, &manifest, entries.len(), &o, &logs)?
         }
         Engine::Shell => shell_line(&exe, &manifest, entries.len(), a.cpus),
     };

@@ -361,9 +361,53 @@ pub struct SlurmOptions {
     pub partition: Option<String>,
 }
 
+/// Refuse any value that would be more than data on an `#SBATCH` line (which Slurm reads
+/// unquoted, and where a newline would start a shell command): the time limit in
+/// Slurm's formats, the partition as a name, the log directory without white space or
+/// control characters.
+fn check_slurm_values(o: &SlurmOptions, logs: &Path) -> Result<()> {
+    let time_ok = !o.time.is_empty()
+        && o.time.len() <= 32
+        && o.time
+            .chars()
+            .all(|c| c.is_ascii_digit() || c == ':' || c == '-');
+    if !time_ok {
+        return Err(Error::request(format!(
+            "--time: {:?} is not a Slurm time limit (digits, ':' and '-' only, e.g. 02:00:00 or 1-12:00:00)",
+            o.time
+        )));
+    }
+    if let Some(p) = &o.partition {
+        let ok = !p.is_empty()
+            && p.len() <= 64
+            && p.chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | ','));
+        if !ok {
+            return Err(Error::request(format!(
+                "--partition: {p:?} may hold only letters, digits, '_', '-', '.' and ','"
+            )));
+        }
+    }
+    let text = logs.display().to_string();
+    if text.chars().any(|c| c.is_control() || c.is_whitespace()) {
+        return Err(Error::request(format!(
+            "{text:?}: the sweep's log directory goes on an #SBATCH line, which cannot hold white space or control characters; plan the sweep into another directory"
+        )));
+    }
+    Ok(())
+}
+
 /// A Slurm job-array script that runs every entry of `manifest` (`n` entries) with the
-/// binary `exe`, logs appended under `logs`.
-pub fn slurm_script(exe: &str, manifest: &Path, n: usize, o: &SlurmOptions, logs: &Path) -> String {
+/// binary `exe`, logs appended under `logs`; refused when a value would be more than
+/// data in it.
+pub fn slurm_script(
+    exe: &str,
+    manifest: &Path,
+    n: usize,
+    o: &SlurmOptions,
+    logs: &Path,
+) -> Result<String> {
+    check_slurm_values(o, logs)?;
     let mut s = String::from("#!/bin/bash\n");
     s.push_str("#SBATCH --job-name=mixrl-sweep\n");
     s.push_str(&format!("#SBATCH --array=0-{}\n", n.saturating_sub(1)));
@@ -384,7 +428,7 @@ pub fn slurm_script(exe: &str, manifest: &Path, n: usize, o: &SlurmOptions, logs
         sh_quote(exe),
         sh_quote(&manifest.display().to_string())
     ));
-    s
+    Ok(s)
 }
 
 /// An `xargs -P` line that runs every entry on this machine, `cpus` at a time.

@@ -1606,3 +1606,104 @@ fn a_resume_writes_through_no_symbolic_link_planted_in_the_run() {
         6
     );
 }
+
+/// Plans a one-entry sweep into `out` (any bytes in its name); its manifest.
+fn plan_sweep_into(tmp: &Path, out: &Path) -> PathBuf {
+    let cfg = write(tmp, "small.toml", SMALL);
+    let data_dir = tmp.join("data");
+    let o = mixrl(&[
+        "sweep",
+        "plan",
+        "--preset",
+        "paper",
+        "--out",
+        out.to_str().unwrap(),
+        "--seeds",
+        "1",
+        "--conditions",
+        "maddpg",
+        "--episodes",
+        "2",
+        "--eval-episodes",
+        "2",
+        "--map",
+        "tiny",
+        "--fleet",
+        "pair",
+        "--criminal",
+        "scripted",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--data-dir",
+        data_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    out.join("manifest.csv")
+}
+
+#[test]
+fn no_value_of_a_sweep_becomes_a_command_in_its_slurm_script() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let marker = tmp.join("X");
+    let emit = |manifest: &Path, extra: &[&str]| {
+        let script = tmp.join("job.sh");
+        let _ = std::fs::remove_file(&script);
+        let mut args = vec![
+            "sweep",
+            "emit",
+            "slurm",
+            "--manifest",
+            manifest.to_str().unwrap(),
+        ];
+        args.extend(["--out", script.to_str().unwrap()]);
+        args.extend(extra);
+        (mixrl(&args), script)
+    };
+    // A newline in the sweep's directory, --time or --partition once ran `touch X`.
+    let hostile = tmp.join(format!("sw\ntouch {}\n#", marker.display()));
+    let m = plan_sweep_into(tmp, &hostile);
+    let (o, script) = emit(&m, &[]);
+    assert_error(&o, &["#SBATCH line", "control characters"]);
+    assert!(!script.exists());
+    let m = plan_sweep_into(tmp, &tmp.join("plain"));
+    let touch = format!("1:00:00\ntouch {}", marker.display());
+    for extra in [["--time", touch.as_str()], ["--partition", "p\ntouch X"]] {
+        let (o, script) = emit(&m, &extra);
+        assert_error(&o, &[extra[0]]);
+        assert!(!script.exists(), "{extra:?}");
+    }
+    // Quotes and `$(...)` in a path stay data: the script runs (with a stand-in srun
+    // that records its arguments) and nothing else happens.
+    let odd = tmp.join(format!("it's $(touch {})", marker.display()).replace(' ', "_"));
+    let m = plan_sweep_into(tmp, &odd);
+    let (o, script) = emit(&m, &["--time", "0-01:00:00", "--partition", "gpu.a-1"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let bin = tmp.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let args_file = tmp.join("srun.args");
+    write(
+        &bin,
+        "srun",
+        &format!(
+            "#!/bin/sh\nprintf '%s\\n' \"$@\" > '{}'\n",
+            args_file.display()
+        ),
+    );
+    Command::new("chmod")
+        .arg("+x")
+        .arg(bin.join("srun"))
+        .status()
+        .unwrap();
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap());
+    let st = Command::new("bash")
+        .arg(&script)
+        .env("PATH", path)
+        .env("SLURM_ARRAY_TASK_ID", "0")
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let args = std::fs::read_to_string(&args_file).unwrap();
+    assert!(args.lines().any(|l| l == m.to_str().unwrap()), "{args}");
+    assert!(!marker.exists(), "a value of the sweep ran as a command");
+}
