@@ -68,7 +68,7 @@ fn simulate_writes_svg_and_replay() {
         let row = csv_rows(&out).remove(0);
         let s = std::fs::read_to_string(&svg).unwrap();
         // The last robot id of the --team value given above (not CLI output).
-        let last = team.split(',').next_back().unwrap();
+        let last = team.rsplit_once(',').map_or(team, |(_, id)| id);
         assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>") && s.contains(last));
         let r: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
