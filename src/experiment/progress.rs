@@ -89,7 +89,7 @@ impl ProgressSummary {
         let phase = match self.phase {
             "demo" => "demonstrations (scripted police act)",
             "scripted" => "vs the scripted criminal",
-            _ => "co-training",
+            _ => "main phase",
         };
         match self.rate {
             Some((r, lo, hi)) => format!(

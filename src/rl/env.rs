@@ -8,8 +8,8 @@ use std::sync::Arc;
 use super::learn::{ActionMode, LearnConfig, Shaping};
 use crate::db::RobotTypeId;
 use crate::sim::{
-    criminal, criminal_velocity, steer, Arena, Episode, Reward, ScriptedPolice, Status,
-    POS_SCALE_M, VEL_SCALE,
+    criminal, criminal_velocity, steer, Arena, Episode, Police, Reward, Status, POS_SCALE_M,
+    VEL_SCALE,
 };
 
 /// Scale of a sighting's age in observations, seconds.
@@ -301,7 +301,7 @@ impl TrainEnv {
 
     /// The scripted police's actions now (one per police robot), in the learner's action
     /// space: for demonstrations.
-    pub fn scripted_police_actions(&self, police: &mut ScriptedPolice) -> Vec<[f64; 2]> {
+    pub fn scripted_police_actions(&self, police: &mut Police) -> Vec<[f64; 2]> {
         let want = police.wanted_velocities(&self.episode);
         want.iter()
             .enumerate()

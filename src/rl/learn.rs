@@ -78,6 +78,36 @@ pub struct LearnConfig {
     /// (episode index divisible by it) the scripted criminal acts instead, so the police
     /// keep meeting both opponents; 0: never. Default 0.
     pub scripted_criminal_every: u64,
+    /// Who demonstrates in `demo_episodes`: `chase` (default; the chasing scripted
+    /// police) or `intercept` (the interceptor). Written only when not the default, so
+    /// older runs' files are unchanged.
+    #[serde(skip_serializing_if = "Demonstrator::is_chase")]
+    pub demonstrator: Demonstrator,
+}
+
+/// The scripted police whose actions the demonstrations show.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Demonstrator {
+    /// The chasing police.
+    #[default]
+    Chase,
+    /// The interceptor.
+    Intercept,
+}
+
+impl Demonstrator {
+    fn is_chase(&self) -> bool {
+        *self == Demonstrator::Chase
+    }
+
+    /// A fresh team of these police for one episode.
+    pub fn police(self) -> crate::sim::Police {
+        crate::sim::Police::new(match self {
+            Demonstrator::Chase => crate::sim::PoliceScript::Chase,
+            Demonstrator::Intercept => crate::sim::PoliceScript::Intercept,
+        })
+    }
 }
 
 impl Default for LearnConfig {
@@ -95,6 +125,7 @@ impl Default for LearnConfig {
             demo_episodes: 0,
             scripted_criminal_episodes: 0,
             scripted_criminal_every: 0,
+            demonstrator: Demonstrator::Chase,
         }
     }
 }
@@ -206,5 +237,23 @@ mod tests {
         assert!(text.contains("objective = \"potential\""));
         assert_eq!(toml::from_str::<LearnConfig>(&text).unwrap(), c);
         assert!(toml::from_str::<LearnConfig>("gamma = 0.1\n").is_err());
+    }
+
+    #[test]
+    fn the_demonstrator_is_written_only_when_it_is_not_the_chasing_police() {
+        let text = toml::to_string(&LearnConfig::default()).unwrap();
+        assert!(!text.contains("demonstrator"), "{text}");
+        let c = LearnConfig {
+            demonstrator: Demonstrator::Intercept,
+            ..LearnConfig::default()
+        };
+        let text = toml::to_string(&c).unwrap();
+        assert!(text.contains("demonstrator = \"intercept\""), "{text}");
+        assert_eq!(toml::from_str::<LearnConfig>(&text).unwrap(), c);
+        assert!(matches!(
+            Demonstrator::Intercept.police(),
+            crate::sim::Police::Intercept(_)
+        ));
+        assert!(toml::from_str::<LearnConfig>("demonstrator = \"nobody\"\n").is_err());
     }
 }

@@ -33,13 +33,13 @@ use rayon::prelude::*;
 
 use super::config::MaddpgConfig;
 use super::env::{RewardSpec, TrainEnv};
-use super::learn::LearnConfig;
+use super::learn::{Demonstrator, LearnConfig};
 use super::maddpg::UpdateStats;
 use super::mlp::{self, Activations, Adam, BackwardWants, Mlp, MlpShape, View};
 use super::ppo::{self, PpoConfig, Share, ValueNorm};
 use super::train::{CriminalMode, EpisodeRecord};
 use crate::db::RobotTypeId;
-use crate::sim::{episode_seed, Arena, ScriptedPolice};
+use crate::sim::{episode_seed, Arena};
 
 /// Action dimensions.
 const ACT: usize = 2;
@@ -238,6 +238,7 @@ struct Frozen<'a> {
     nets: &'a MappoNets,
     actor: Mlp,
     mode: CriminalMode,
+    demonstrator: Demonstrator,
 }
 
 impl Frozen<'_> {
@@ -265,7 +266,7 @@ impl Frozen<'_> {
         env.reset(seed);
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ACTION_STREAM);
         let (n_all, len, l) = (env.n_agents(), env.obs_len(), self.nets.learned());
-        let mut demo_police = (phase == "demo").then(ScriptedPolice::default);
+        let mut demo_police = (phase == "demo").then(|| self.demonstrator.police());
         let scripted_criminal = self.mode == CriminalMode::Scripted || phase != "main";
         let h = self.actor.shape.hidden.max(self.nets.critic.shape.hidden);
         let (mut scratch, mut buf) = (vec![0f32; 2 * h], Vec::new());
@@ -478,6 +479,7 @@ impl MappoTrainer {
             nets: &self.nets,
             actor: self.nets.expanded_actor(),
             mode: self.criminal_mode,
+            demonstrator: self.learn.demonstrator,
         };
         let (run_seed, learn) = (self.run_seed, &self.learn);
         // The scripted criminal is cloned in the opening phases only: later it meets the

@@ -37,7 +37,7 @@ pub use condition::{
 };
 pub use config::{Algorithm, MaddpgConfig};
 pub use env::{ControlStep, RewardSpec, TrainEnv};
-pub use learn::{ActionMode, LearnConfig, Shaping, SIGHTING_OBS};
+pub use learn::{ActionMode, Demonstrator, LearnConfig, Shaping, SIGHTING_OBS};
 pub use maddpg::{act_with, Maddpg, UpdateStats};
 pub use mappo::{networks, MappoNets, MappoTrainer};
 pub use mlp::{Adam, Mlp, MlpShape, ADAM_BETAS};

@@ -16,7 +16,7 @@ use super::learn::LearnConfig;
 use super::maddpg::{Maddpg, UpdateStats};
 use super::replay::{Batch, ReplayBuffer, Transition};
 use crate::db::RobotTypeId;
-use crate::sim::{episode_seed, Arena, Episode, ScriptedPolice, Status};
+use crate::sim::{episode_seed, Arena, Episode, Police, Status};
 
 /// Who controls the criminal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -201,7 +201,7 @@ impl Trainer {
         let noise = Normal::new(0.0, sigma.max(1e-12)).expect("finite std");
         let phase = self.learn.phase(index);
         let scripted_criminal = self.criminal_mode == CriminalMode::Scripted || phase != "main";
-        let mut demo = (phase == "demo").then(ScriptedPolice::default);
+        let mut demo = (phase == "demo").then(|| self.learn.demonstrator.police());
         let (mut police_reward, mut criminal_reward, mut steps) = (0.0, 0.0, 0u32);
         loop {
             let (mut act, actions) = self.actions(
@@ -246,7 +246,7 @@ impl Trainer {
     fn actions(
         &mut self,
         obs: &[f32],
-        demo: Option<&mut ScriptedPolice>,
+        demo: Option<&mut Police>,
         noise: &Normal<f64>,
         sigma: f64,
         scripted_criminal: bool,

@@ -96,6 +96,14 @@ impl Police {
             Police::Intercept(p) => p.act(ep),
         }
     }
+
+    /// The velocity each police robot wants now (before steering).
+    pub fn wanted_velocities(&mut self, ep: &Episode) -> Vec<[f64; 2]> {
+        match self {
+            Police::Chase(p) => p.wanted_velocities(ep),
+            Police::Intercept(p) => p.wanted_velocities(ep),
+        }
+    }
 }
 
 /// Run one episode with the scripted (chasing) police and criminal.
