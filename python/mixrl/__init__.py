@@ -30,7 +30,15 @@ from pettingzoo.utils import parallel_to_aec
 from . import _mixrl
 from ._mixrl import MixrlError, episode_seed
 
+try:
+    from importlib.metadata import version as _version
+
+    __version__ = _version("mixrl")
+except Exception:  # not installed as a distribution (a source checkout on sys.path)
+    __version__ = "0.0.0+unknown"
+
 __all__ = [
+    "__version__",
     "MixrlError",
     "PursuitEnv",
     "VecEnv",

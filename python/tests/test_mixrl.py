@@ -250,3 +250,12 @@ def test_planner_errors_carry_the_clis_message():
         mixrl.plan(map="campus", fleet="campus", xi=0.5)
     with pytest.raises(mixrl.MixrlError, match="xi: 1.5 is outside"):
         mixrl.proficiency("library", "police1", xi=1.5)
+
+
+def test_version_and_type_marker():
+    # The installed package says which version it is and that it ships type information.
+    import importlib.metadata
+    import importlib.resources
+
+    assert mixrl.__version__ == importlib.metadata.version("mixrl") == "0.1.0"
+    assert importlib.resources.files("mixrl").joinpath("py.typed").is_file()
