@@ -29,9 +29,17 @@ pub(crate) struct ReproduceArgs {
     /// Evaluation episodes per run [default: 500; 100 with --quick]
     #[arg(long)]
     eval_episodes: Option<u64>,
-    /// Map
-    #[arg(long, default_value = "risman_plaza")]
-    map: String,
+    /// Maps, comma-separated (each map's files in OUT/MAP/, the pooled tables in OUT); one map writes its files straight into OUT
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "MAP,..",
+        default_value = "risman_plaza,library,student_center"
+    )]
+    maps: Vec<String>,
+    /// One map (a bundled name or a path; the same as --maps MAP)
+    #[arg(long, conflicts_with = "maps", value_name = "MAP")]
+    map: Option<String>,
     /// Fleet (all of it is the police team)
     #[arg(long, default_value = "paper")]
     fleet: String,
@@ -65,7 +73,10 @@ impl ReproduceArgs {
             seeds: self.seeds,
             episodes: self.episodes,
             eval_episodes: self.eval_episodes,
-            map: self.map.clone(),
+            maps: match &self.map {
+                Some(m) => vec![m.clone()],
+                None => self.maps.clone(),
+            },
             fleet: self.fleet.clone(),
             config: self.config.clone(),
             preset: self.preset.into(),

@@ -8,6 +8,7 @@
 
 mod compare;
 mod fit;
+mod maps;
 mod progress;
 mod reproduce;
 mod runs;
@@ -19,6 +20,7 @@ pub use fit::{
     leave_one_map_out, map_outcomes, map_samples, outcomes_to_csv, parse_outcomes, HeldOut,
     MapOutcome, SampleArea, OUTCOMES_HEADER,
 };
+pub use maps::{pooled, pooled_improvements, Pooled, PooledImprovement, POOLED_PAIRS};
 pub use progress::{ProgressSummary, TrainingProgress};
 pub use reproduce::{
     report_results, reproduce, results_metrics, seed_metrics, select_conditions, training_metrics,

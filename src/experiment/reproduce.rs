@@ -50,8 +50,9 @@ pub struct ReproduceRequest {
     pub episodes: Option<u64>,
     /// Evaluation episodes per run (`None`: 500, or 100 with `quick`).
     pub eval_episodes: Option<u64>,
-    /// Map.
-    pub map: String,
+    /// Maps, each a single-area task (one map: its files straight in `out`; several:
+    /// each map's in `out/MAP/` and the pooled tables in `out`).
+    pub maps: Vec<String>,
     /// Fleet (all of it is the police team).
     pub fleet: String,
     /// Training config for every run.
@@ -96,8 +97,47 @@ pub fn select_conditions(preset: Preset, names: &[String]) -> Result<Vec<&'stati
 struct Planned {
     name: &'static str,
     seed: u64,
+    /// Index of its map in the request's.
+    site: usize,
+    /// Its name in progress lines and `timing.csv` (`mixrl-s1`).
+    label: String,
     dir: PathBuf,
     config: Option<RunConfig>,
+}
+
+/// One map of a request and the directory its files go to.
+struct Site {
+    map: String,
+    out: PathBuf,
+}
+
+/// The request's maps, each with its output directory; an empty or repeated list refused.
+fn sites(r: &ReproduceRequest) -> Result<Vec<Site>> {
+    if r.maps.is_empty() {
+        return Err(Error::request("--maps: name at least one map"));
+    }
+    for (i, m) in r.maps.iter().enumerate() {
+        if r.maps[..i].contains(m) {
+            return Err(Error::request(format!("--maps: '{m}' is listed twice")));
+        }
+        let plain = !m.is_empty() && m.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if r.maps.len() > 1 && !plain {
+            return Err(Error::request(format!(
+                "--maps: '{m}' is not a bundled map's name; with several maps each gets a directory named after it (a path works alone, or as --map)"
+            )));
+        }
+    }
+    Ok(r.maps
+        .iter()
+        .map(|m| Site {
+            map: m.clone(),
+            out: if r.maps.len() == 1 {
+                r.out.clone()
+            } else {
+                r.out.join(m)
+            },
+        })
+        .collect())
 }
 
 /// The run counts of a request: seeds per condition, training and evaluation episodes
@@ -114,12 +154,15 @@ struct Counts {
 struct Trained {
     timings: Vec<(String, u64, f64)>,
     wall: f64,
+    /// Runs trained together in `wall` (every map's).
+    together: usize,
 }
 
-/// Run the experiment on `workers` (runs in parallel; the updates of a run share the
-/// pool) and write `results.csv`, `summary.csv`, `summary.txt`, `timing.csv` and the
-/// report files into `r.out`. `progress` gets one line at a time. Returns the summary
-/// text (as `summary.txt` holds it).
+/// Run the experiment on `workers` (runs in parallel, every map's at once; the updates
+/// of a run share the pool) and write, per map, `results.csv`, `summary.csv`,
+/// `summary.txt`, `timing.csv` and the report files, and with several maps the pooled
+/// tables (`super::maps`). `progress` gets one line at a time. Returns the summary text
+/// (as the top `summary.txt` holds it).
 pub fn reproduce(
     r: &ReproduceRequest,
     workers: &rayon::ThreadPool,
@@ -127,22 +170,64 @@ pub fn reproduce(
 ) -> Result<String> {
     let counts = checked_counts(r)?;
     let conditions = select_conditions(r.preset, &r.conditions)?;
-    std::fs::create_dir_all(r.out.join("runs")).map_err(io(&r.out))?;
+    let sites = sites(r)?;
+    std::fs::create_dir_all(&r.out).map_err(io(&r.out))?;
     let config = training_config(r)?;
-    let plan = plan_runs(r, &conditions, counts, config.as_deref(), progress)?;
+    let mut plan = Vec::new();
+    for (k, site) in sites.iter().enumerate() {
+        std::fs::create_dir_all(site.out.join("runs")).map_err(io(&site.out))?;
+        plan.extend(plan_runs(
+            r,
+            (k, site),
+            &conditions,
+            counts,
+            config.as_deref(),
+            progress,
+        )?);
+    }
     progress(&format!(
-        "reproduce: {} runs ({} conditions × {} seeds × {} episodes) into {}",
+        "reproduce: {} runs ({} maps × {} conditions × {} seeds × {} episodes) into {}",
         plan.len(),
+        sites.len(),
         conditions.len(),
         counts.seeds,
         counts.episodes,
         r.out.display()
     ));
     let trained = train_planned(&plan, counts.episodes, workers, progress)?;
-    let (rows, runs) = evaluate_planned(&plan, counts.eval_n, workers)?;
-    let (files, text) = render_outputs(r, &conditions, counts, &rows, &runs, trained)?;
+    let mut texts = Vec::new();
+    let mut per_map = Vec::new();
+    for (k, site) in sites.iter().enumerate() {
+        let mine: Vec<&Planned> = plan.iter().filter(|p| p.site == k).collect();
+        let (rows, runs) = evaluate_planned(&mine, counts.eval_n, workers)?;
+        let own = trained.of_site(&mine);
+        let (files, text) = render_outputs(r, site, &conditions, counts, &rows, &runs, own)?;
+        write_files(&site.out, files)?;
+        texts.push(text);
+        per_map.push((site.map.clone(), rows));
+    }
+    if sites.len() == 1 {
+        return Ok(texts.remove(0));
+    }
+    let (files, text) = super::maps::pooled_files(&r.out, &conditions, &per_map, &texts);
     write_files(&r.out, files)?;
     Ok(text)
+}
+
+impl Trained {
+    /// The timings of the runs in `mine` (named as their directories), with the wall
+    /// time of the whole training.
+    fn of_site(&self, mine: &[&Planned]) -> Trained {
+        let short = |t: &(String, u64, f64)| {
+            let p = mine.iter().find(|p| p.label == t.0)?;
+            Some((format!("{}-s{}", p.name, p.seed), t.1, t.2))
+        };
+        Trained {
+            timings: self.timings.iter().filter_map(short).collect(),
+            wall: self.wall,
+            together: self.together,
+        }
+    }
 }
 
 /// The request's counts with their defaults, each checked against its limit.
@@ -183,6 +268,7 @@ fn training_config(r: &ReproduceRequest) -> Result<Option<PathBuf>> {
 /// first, so a bad request fails before any training).
 fn plan_runs(
     r: &ReproduceRequest,
+    (k, site): (usize, &Site),
     conditions: &[&'static Condition],
     counts: Counts,
     config: Option<&Path>,
@@ -192,14 +278,14 @@ fn plan_runs(
     let mut plan = Vec::new();
     for &c in conditions {
         for seed in 1..=counts.seeds {
-            let dir = r.out.join("runs").join(format!("{}-s{seed}", c.name));
+            let dir = site.out.join("runs").join(format!("{}-s{seed}", c.name));
             // Build every config first, so a bad request fails before any training.
             let config = if dir.join("config.toml").exists() {
                 None
             } else {
                 let mut prepared = run_config(&RunRequest {
                     data_dir: r.data_dir.clone(),
-                    map: r.map.clone(),
+                    map: site.map.clone(),
                     fleet: r.fleet.clone(),
                     team: Vec::new(),
                     area: None,
@@ -221,9 +307,16 @@ fn plan_runs(
                 }
                 Some(prepared.config)
             };
+            let label = if r.maps.len() == 1 {
+                format!("{}-s{seed}", c.name)
+            } else {
+                format!("{}/{}-s{seed}", site.map, c.name)
+            };
             plan.push(Planned {
                 name: c.name,
                 seed,
+                site: k,
+                label,
                 dir,
                 config,
             });
@@ -249,24 +342,24 @@ fn train_planned(
             .map(|p| -> Result<()> {
                 let t = std::time::Instant::now();
                 let every = (episodes / 5).max(1);
-                let (name, seed) = (p.name, p.seed);
+                let label = &p.label;
                 let trained = train_run(&p.dir, p.config.clone(), &mut |rec| {
                     let done = rec.index + 1;
                     if done.is_multiple_of(every) && done < episodes {
-                        progress(&format!("reproduce: {name}-s{seed}: {done}/{episodes} episodes"));
+                        progress(&format!("reproduce: {label}: {done}/{episodes} episodes"));
                     }
                 })?;
                 let secs = t.elapsed().as_secs_f64();
                 let mut f = finished.lock().expect("no panic holds it");
                 *f += 1;
                 progress(&format!(
-                    "reproduce: {name}-s{seed} done ({trained} episodes this session, {secs:.1} s) [{}/{total}]",
+                    "reproduce: {label} done ({trained} episodes this session, {secs:.1} s) [{}/{total}]",
                     *f
                 ));
                 timings
                     .lock()
                     .expect("no panic holds it")
-                    .push((format!("{name}-s{seed}"), trained, secs));
+                    .push((label.clone(), trained, secs));
                 Ok(())
             })
             .collect()
@@ -278,12 +371,13 @@ fn train_planned(
     Ok(Trained {
         timings: timings.into_inner().expect("no panic holds it"),
         wall,
+        together: total,
     })
 }
 
 /// Evaluate every planned run and read its training episodes.
 fn evaluate_planned(
-    plan: &[Planned],
+    plan: &[&Planned],
     eval_n: u64,
     workers: &rayon::ThreadPool,
 ) -> Result<(Vec<RunResult>, Vec<RunData>)> {
@@ -304,6 +398,7 @@ type Rendered = Vec<(PathBuf, Vec<u8>)>;
 /// caller), and the summary text.
 fn render_outputs(
     r: &ReproduceRequest,
+    site: &Site,
     conditions: &[&'static Condition],
     counts: Counts,
     rows: &[RunResult],
@@ -312,28 +407,28 @@ fn render_outputs(
 ) -> Result<(Rendered, String)> {
     let episodes = counts.episodes;
     let mut files: Vec<(PathBuf, Vec<u8>)> = vec![(
-        r.out.join("results.csv"),
+        site.out.join("results.csv"),
         results_csv(rows, episodes, counts.eval_n).into_bytes(),
     )];
     let (summary, text_rows) = summary_tables(conditions, rows);
-    files.push((r.out.join("summary.csv"), summary.into_bytes()));
+    files.push((site.out.join("summary.csv"), summary.into_bytes()));
     let names: Vec<&str> = conditions.iter().map(|c| c.name).collect();
     let metrics = seed_metrics(&names, rows);
     let boot = Bootstrap::default();
     for (name, bytes) in robust_files(&metrics, &boot, r.png, "")? {
-        files.push((r.out.join(name), bytes));
+        files.push((site.out.join(name), bytes));
     }
-    let mut text = summary_table_text(r, conditions.len(), counts, &text_rows);
+    let mut text = summary_table_text(r, &site.map, conditions.len(), counts, &text_rows);
     text.push_str(&wall_time_line(&trained, rows.len(), episodes));
     text.push_str(&robust_text(&metrics, &boot));
-    files.push((r.out.join("summary.txt"), text.clone().into_bytes()));
-    let timing = timing_csv(&r.out, trained.timings);
-    files.push((r.out.join("timing.csv"), timing.into_bytes()));
+    files.push((site.out.join("summary.txt"), text.clone().into_bytes()));
+    let timing = timing_csv(&site.out, trained.timings);
+    files.push((site.out.join("timing.csv"), timing.into_bytes()));
     files.extend(report_files(
         runs,
-        &r.out,
+        &site.out,
         (episodes / 20).max(1),
-        &r.map,
+        &site.map,
         r.png,
     )?);
     Ok((files, text))
@@ -342,6 +437,7 @@ fn render_outputs(
 /// The summary text's heading line and its table, per condition.
 fn summary_table_text(
     r: &ReproduceRequest,
+    map: &str,
     n_conditions: usize,
     counts: Counts,
     text_rows: &[Vec<String>],
@@ -353,7 +449,7 @@ fn summary_table_text(
     } = counts;
     let mut text = format!(
         "{}: {} conditions × {seeds} seeds × {episodes} episodes ({} preset), {eval_n} evaluation episodes per run against the co-trained criminal and as many against the scripted one; mean and t-based 95% CI over seeds\n",
-        r.map,
+        map,
         n_conditions,
         r.preset.name()
     );
@@ -380,7 +476,12 @@ fn wall_time_line(trained: &Trained, total: usize, episodes: u64) -> String {
     let train_wall = trained.wall;
     let trained_now: u64 = trained.timings.iter().map(|x| x.1).sum();
     let all = total as u64 * episodes;
-    if trained_now == all {
+    if trained.together > total {
+        let n = trained.together;
+        format!(
+            "  training wall time {train_wall:.1} s for the {n} runs of every map, trained together ({trained_now} of this map's {all} episodes by this invocation; timing.csv per run); the paper's figures are its reported numbers, for reference only\n"
+        )
+    } else if trained_now == all {
         format!(
             "  training wall time {train_wall:.1} s for {total} runs; the paper's figures are its reported numbers, for reference only\n"
         )

@@ -896,6 +896,8 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         "--quick",
         "--preset",
         "paper",
+        "--map",
+        "risman_plaza",
         "--png",
         "--out",
         out.to_str().unwrap(),
@@ -1090,6 +1092,8 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         "--quick",
         "--preset",
         "paper",
+        "--maps",
+        "risman_plaza",
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -1173,6 +1177,8 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
             "12",
             "--eval-episodes",
             "4",
+            "--map",
+            "risman_plaza",
             "--out",
             out.to_str().unwrap(),
         ];
@@ -1233,6 +1239,92 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
         out.to_str().unwrap(),
     ]);
     assert_error(&o, &["--conditions", "'nope'", "mixrl_paper"]);
+}
+
+/// `reproduce --maps`: each map's runs and tables in its own directory, the pooled
+/// tables over the maps at the top with one P(mixrl > maddpg) per map and one pooled;
+/// a repeated map, or a path among several maps, refused before anything is written.
+#[test]
+fn reproduce_over_two_maps_pools_them_as_strata() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rm");
+    let run = |maps: &str, out: &Path| {
+        mixrl(&[
+            "reproduce",
+            "--quick",
+            "--preset",
+            "mappo",
+            "--maps",
+            maps,
+            "--seeds",
+            "2",
+            "--episodes",
+            "16",
+            "--eval-episodes",
+            "4",
+            "--conditions",
+            "maddpg,mixrl",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let o = run("risman_plaza,library", &out);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let mut per_map = Vec::new();
+    for map in ["risman_plaza", "library"] {
+        let cfg: toml::Table =
+            std::fs::read_to_string(out.join(map).join("runs/mixrl-s2/config.toml"))
+                .unwrap()
+                .parse()
+                .unwrap();
+        assert_eq!(cfg["run"]["map"].as_str(), Some(map));
+        let rows = csv_rows(&std::fs::read_to_string(out.join(map).join("results.csv")).unwrap());
+        assert_eq!(rows.len(), 4);
+        per_map.push(rows);
+    }
+    // The top results.csv is every map's rows, map first, in map order.
+    let all = csv_rows(&std::fs::read_to_string(out.join("results.csv")).unwrap());
+    assert_eq!(all.len(), 8);
+    for (k, map) in ["risman_plaza", "library"].iter().enumerate() {
+        for (a, b) in all[4 * k..4 * k + 4].iter().zip(&per_map[k]) {
+            assert_eq!(a["map"], *map);
+            assert_eq!(a["eval_success_rate"], b["eval_success_rate"]);
+            assert_eq!(a["seed"], b["seed"]);
+        }
+    }
+    // Per-map means in pooled.csv are those of the map's seeds.
+    let pooled = csv_rows(&std::fs::read_to_string(out.join("pooled.csv")).unwrap());
+    let mixrl_row = pooled
+        .iter()
+        .find(|r| r["metric"] == "eval_success" && r["condition"] == "mixrl")
+        .unwrap();
+    for (k, map) in ["risman_plaza", "library"].iter().enumerate() {
+        let seeds: Vec<f64> = per_map[k]
+            .iter()
+            .filter(|r| r["condition"] == "mixrl")
+            .map(|r| r["eval_success_rate"].parse().unwrap())
+            .collect();
+        let want = (seeds[0] + seeds[1]) / 2.0;
+        let got: f64 = mixrl_row[format!("mean_{map}").as_str()].parse().unwrap();
+        assert!((got - want).abs() < 1e-12, "{map}: {got} vs {want}");
+    }
+    assert_eq!(mixrl_row["runs"], "4");
+    let imp = csv_rows(&std::fs::read_to_string(out.join("pooled_improvement.csv")).unwrap());
+    let scopes: Vec<&str> = imp
+        .iter()
+        .filter(|r| r["metric"] == "eval_success")
+        .map(|r| r["scope"].as_str())
+        .collect();
+    assert_eq!(scopes, ["risman_plaza", "library", "pooled"]);
+    assert!(stdout(&o).contains("P(mixrl > maddpg) on eval_success, pooled: "));
+    // Bad lists: refused, nothing written.
+    let bad = tmp.path().join("bad");
+    assert_error(
+        &run("library,library", &bad),
+        &["--maps", "'library' is listed twice"],
+    );
+    assert_error(&run("library,./x.toml", &bad), &["--maps", "'./x.toml'"]);
+    assert!(!bad.exists());
 }
 
 /// Plans a 4-entry sweep (2 conditions × 2 seeds, 3 episodes each) on the tiny yard and
