@@ -48,6 +48,7 @@ pub mod limits;
 pub mod marl;
 pub mod optimize;
 pub mod proficiency;
+pub mod query;
 pub mod rl;
 pub mod sim;
 

@@ -375,16 +375,35 @@ def _cli(command, options):
     return _rows(text)
 
 
-def teams(map="risman_plaza", area=None, fleet="paper", size=None, xi=None, top=5, model="v1", **options):
-    """``mixrl teams --format csv``: the best subsets per area, as a list of dicts (one
-    per CSV row; numbers and booleans converted). Any other ``mixrl teams`` option is a
-    keyword (``explain=True``, ``table=PATH``, ``data_dir=DIR``, ``config=FILE``)."""
-    if isinstance(size, tuple):
-        size = f"{size[0]}..{size[1]}"
-    return _cli(
-        ["teams"],
-        dict(map=map, area=area, fleet=fleet, size=size, xi=xi, top=top, model=model, **options),
+def _size(size):
+    """A subset size as ``(min, max)``: ``N``, ``(MIN, MAX)`` or ``"MIN..MAX"``."""
+    if size is None:
+        return None
+    if isinstance(size, str):
+        lo, sep, hi = size.partition("..")
+        try:
+            return (int(lo), int(hi.lstrip("=") if sep else lo))
+        except ValueError:
+            raise MixrlError(f"--size: '{size}' is not N or MIN..MAX") from None
+    if isinstance(size, (tuple, list)) and len(size) == 2:
+        return (int(size[0]), int(size[1]))
+    return (int(size), int(size))
+
+
+def teams(map="risman_plaza", area=None, fleet="paper", size=None, xi=None, top=5, model="v1",
+          table=None, explain=False, data_dir=None, config=None):
+    """The best subsets per area (``mixrl teams``), from the library: a list of dicts
+    with the CSV's columns (``map``, ``area``, ``rank``, ``size``, ``robots``, ``types``,
+    ``f_p``, ``proficient``) and ``model``, the model that scored them; with
+    ``explain=True`` one dict per team and terrain, with the terrain's columns too
+    (``s_e``, ``o_e`` and ``capture_rate`` are None where the CSV leaves them empty).
+    ``size`` is N, (MIN, MAX) or "MIN..MAX"."""
+    options = dict(
+        map=str(map), area=area, fleet=str(fleet), size=_size(size),
+        xi=None if xi is None else float(xi), top=int(top), model=str(model),
+        table=_path(table), data_dir=_path(data_dir), config=_path(config),
     )
+    return _mixrl.teams(options, bool(explain))
 
 
 def plan(map="campus", fleet="campus", areas=None, kmax=None, xi=None, model="v1", **options):

@@ -7,9 +7,11 @@
 use std::path::PathBuf;
 
 use mixrl::experiment::RunRequest;
-use mixrl::marl::planner::{team_proficiency, TeamScoreRequest};
 use mixrl::marl::{outcome_name, EnvTemplate, MultiEnv, StepBuffers, VecEnv as RustVecEnv};
 use mixrl::proficiency::ModelKind;
+use mixrl::query::{
+    team_proficiency, teams as rank_teams, TeamRow, TeamScoreRequest, TeamsRequest, TermRow,
+};
 use mixrl::rl::{CriminalKind, Preset, PriorKind};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::create_exception;
@@ -407,11 +409,7 @@ fn proficiency<'py>(
     data_dir: Option<PathBuf>,
     config: Option<PathBuf>,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
-    let model = ModelKind::from_name(model).ok_or_else(|| {
-        err(format!(
-            "model: '{model}' is not one of 'v1', 'calibrated', 'fitted'"
-        ))
-    })?;
+    let model = model_kind(model)?;
     let r = TeamScoreRequest {
         data_dir,
         config,
@@ -434,9 +432,98 @@ fn proficiency<'py>(
             d.set_item("types", s.types.join("+"))?;
             d.set_item("f_p", s.f_p)?;
             d.set_item("proficient", s.proficient)?;
+            d.set_item("model", s.model)?;
             Ok(d)
         })
         .collect()
+}
+
+/// The model named as the CLI does (`v1`, `calibrated`, `fitted`).
+fn model_kind(model: &str) -> PyResult<ModelKind> {
+    ModelKind::from_name(model).ok_or_else(|| {
+        err(format!(
+            "model: '{model}' is not one of 'v1', 'calibrated', 'fitted'"
+        ))
+    })
+}
+
+/// The options of `mixrl.teams`: the dict the Python wrapper builds from its keywords.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct TeamsOptions {
+    map: String,
+    area: Option<String>,
+    fleet: String,
+    size: Option<(usize, usize)>,
+    xi: Option<f64>,
+    top: usize,
+    model: String,
+    table: Option<PathBuf>,
+    data_dir: Option<PathBuf>,
+    config: Option<PathBuf>,
+}
+
+fn team_dict<'py>(py: Python<'py>, t: &TeamRow, model: &str) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("map", &t.map)?;
+    d.set_item("area", &t.area)?;
+    d.set_item("rank", t.rank)?;
+    d.set_item("size", t.size)?;
+    d.set_item("robots", t.robots.join("+"))?;
+    d.set_item("types", t.types.join("+"))?;
+    d.set_item("f_p", t.f_p)?;
+    d.set_item("proficient", t.proficient)?;
+    d.set_item("model", model)?;
+    Ok(d)
+}
+
+fn add_term(d: &Bound<'_, PyDict>, f: &TermRow) -> PyResult<()> {
+    d.set_item("terrain", &f.terrain)?;
+    d.set_item("cells", f.cells)?;
+    d.set_item("a_e_m2", f.a_e_m2)?;
+    d.set_item("w_e", f.w_e)?;
+    d.set_item("s_e", f.s_e)?;
+    d.set_item("o_e", f.o_e)?;
+    d.set_item("f_eta", f.f_eta)?;
+    d.set_item("capture_rate", f.capture_rate)?;
+    Ok(())
+}
+
+/// `mixrl teams` from the library: one dict per ranked team, or with `explain` one per
+/// team and terrain; every dict names the model that scored it.
+#[pyfunction]
+fn teams<'py>(
+    py: Python<'py>,
+    options: TeamsOptions,
+    explain: bool,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let o = options;
+    let r = TeamsRequest {
+        data_dir: o.data_dir,
+        config: o.config,
+        map: o.map,
+        area: o.area,
+        fleet: o.fleet,
+        size: o.size,
+        xi: o.xi,
+        top: o.top,
+        model: model_kind(&o.model)?,
+        table: o.table,
+    };
+    let answer = py.detach(|| rank_teams(&r)).map_err(err)?;
+    let mut out = Vec::new();
+    for (t, terms) in answer.rows.iter().zip(&answer.explain) {
+        if !explain {
+            out.push(team_dict(py, t, &answer.model)?);
+            continue;
+        }
+        for f in terms {
+            let d = team_dict(py, t, &answer.model)?;
+            add_term(&d, f)?;
+            out.push(d);
+        }
+    }
+    Ok(out)
 }
 
 /// The seed of episode `k` of stream `seed` (SplitMix64), as the CLI's batches use.
@@ -451,6 +538,7 @@ fn _mixrl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecEnv>()?;
     m.add_function(wrap_pyfunction!(cli_output, m)?)?;
     m.add_function(wrap_pyfunction!(proficiency, m)?)?;
+    m.add_function(wrap_pyfunction!(teams, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add("MixrlError", m.py().get_type::<MixrlError>())?;
     Ok(())

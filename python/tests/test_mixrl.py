@@ -212,26 +212,47 @@ def csv_rows(text):
     return mixrl._rows(text)
 
 
+def same_as_csv(got, want):
+    """Library rows against the CLI's CSV rows: the same keys but ``model``, names and
+    flags equal, numbers equal to the CSV's 15 significant digits."""
+    assert len(got) == len(want)
+    for g, w in zip(got, want):
+        assert set(g) - {"model"} == set(w)
+        for k, v in w.items():
+            if isinstance(v, float):
+                assert g[k] == pytest.approx(v, rel=1e-14, abs=0), k
+            else:
+                assert g[k] == v, k
+
+
 def test_teams_and_plan_return_the_clis_rows():
     got = mixrl.teams(map="library", size=(2, 3), top=4)
     want = csv_rows(cli("teams", "--map", "library", "--size", "2..3", "--top", "4", "--format", "csv").stdout)
-    assert got == want and len(got) == 4
+    same_as_csv(got, want)
+    assert len(got) == 4 and mixrl.teams(map="library", size="2..3", top=4) == got
     assert got[0]["rank"] == 1 and isinstance(got[0]["f_p"], float) and got[0]["proficient"] is True
+    # Every row names its model as the CLI's table does.
+    table = cli("teams", "--map", "library", "--model", "fitted").stdout
+    fitted = mixrl.teams(map="library", model="fitted")
+    assert table.strip().splitlines()[-1] == "scored by model " + fitted[0]["model"]
+    assert fitted[0]["model"].startswith("fitted") and got[0]["model"].startswith("v1")
     got = mixrl.teams(map="student_center", explain=True, top=2)
     want = csv_rows(cli("teams", "--map", "student_center", "--explain", "--top", "2", "--format", "csv").stdout)
-    assert got == want and "terrain" in got[0]
+    same_as_csv(got, want)
+    assert "terrain" in got[0]
     got = mixrl.plan(map="campus", fleet="campus")
     want = csv_rows(cli("plan", "--map", "campus", "--fleet", "campus", "--format", "csv").stdout)
     assert got == want and len(got) >= 2
 
 
 def test_proficiency_is_the_f_p_teams_lists():
+    # Both from the library: exactly the same numbers, no tolerance.
     for row in mixrl.teams(map="risman_plaza", size=(2, 4), top=6):
         p = mixrl.proficiency("risman_plaza", row["robots"], area=row["area"])
         assert len(p) == 1
         assert p[0]["robots"] == row["robots"] and p[0]["types"] == row["types"]
-        assert p[0]["f_p"] == pytest.approx(row["f_p"], rel=1e-13)
-        assert p[0]["proficient"] == row["proficient"]
+        assert p[0]["f_p"] == row["f_p"]
+        assert p[0]["proficient"] == row["proficient"] and p[0]["model"] == row["model"]
     fitted = mixrl.proficiency("library", ["police2", "police1"], model="fitted")
     v1 = mixrl.proficiency("library", ["police1", "police2"])
     assert fitted[0]["robots"] == "police1+police2" and fitted[0]["f_p"] != v1[0]["f_p"]

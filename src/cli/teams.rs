@@ -7,15 +7,15 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::common::{
-    csv_text, degraded, fmt_sig, load_model, parse_all, parse_size, table, whatif_label,
-    write_output, write_plot, xi_or, CommonArgs, Format, ModelArg, ModelChoice, WhatIf,
+    csv_text, degraded, fmt_sig, parse_all, parse_size, table, whatif_label, write_output,
+    write_plot, CommonArgs, Format, ModelArg, WhatIf,
 };
 use super::Outcome;
 use crate::analysis::{Panel, Series};
-use crate::db::{Area, Database, Fleet, Map, Sweep};
-use crate::error::Error;
-use crate::optimize::{rank, RankRequest, RankedTeam, Ranking};
-use crate::proficiency::{composition_label, AreaProfile, Composition, Scorer};
+use crate::db::{Database, Fleet, Map, Sweep};
+use crate::optimize::{RankRequest, RankedTeam};
+use crate::proficiency::{composition_label, Composition};
+use crate::query::{size_label, term_rows, AreaResult, TeamRow, TeamsJob, TeamsRequest, TermRow};
 
 /// Arguments of `mixrl teams`.
 #[derive(Debug, Args)]
@@ -58,91 +58,31 @@ pub(crate) struct TeamsArgs {
     pub(crate) common: CommonArgs,
 }
 
-pub(crate) struct AreaResult<'a> {
-    pub area: &'a Area,
-    pub scorer: Scorer,
-    pub ranking: Ranking,
-}
-
-/// A validated `teams` request with its map and fleet loaded.
-pub(crate) struct TeamsJob {
-    pub map: Map,
-    pub fleet: Fleet,
-    pub areas: Vec<usize>,
-    pub req: RankRequest,
-    pub q: u32,
-    pub model: ModelChoice,
-}
-
 impl TeamsArgs {
-    /// Check the arguments against the data.
+    /// The library's request.
+    pub(crate) fn request(&self) -> anyhow::Result<TeamsRequest> {
+        Ok(TeamsRequest {
+            data_dir: self.common.data_dir.clone(),
+            config: self.common.config.clone(),
+            map: self.map.clone(),
+            area: self.area.clone(),
+            fleet: self.fleet.clone(),
+            size: self.size.as_deref().map(parse_size).transpose()?,
+            xi: self.xi,
+            top: self.top,
+            model: self.model.into(),
+            table: self.table.clone(),
+        })
+    }
+
+    /// The request checked against the data.
     pub(crate) fn load(
         &self,
         data: &crate::db::DataDir,
         db: &Database,
         scenario: &crate::db::Scenario,
     ) -> anyhow::Result<TeamsJob> {
-        let a = self;
-        let map = data.map(&a.map, db)?;
-        let fleet = data.fleet(&a.fleet, db)?;
-        let q = scenario.model.quorum;
-        let xi = xi_or(a.xi, scenario.model.xi)?;
-        let (min_size, max_size) = match &a.size {
-            Some(s) => parse_size(s)?,
-            None => (q as usize, q as usize),
-        };
-        if min_size < 1 || max_size > fleet.len() {
-            return Err(Error::request(format!(
-                "--size: {} is outside 1..={} (fleet '{}' has {} robots)",
-                a.size.as_deref().unwrap_or(&q.to_string()),
-                fleet.len(),
-                fleet.name,
-                fleet.len()
-            ))
-            .into());
-        }
-        if a.top == 0 {
-            return Err(Error::request("--top: must be at least 1").into());
-        }
-        let areas: Vec<usize> = match &a.area {
-            Some(name) => vec![map.area_index(name, "--area")?],
-            None => (0..map.areas.len()).collect(),
-        };
-        let req = RankRequest {
-            min_size,
-            max_size,
-            xi,
-            top: a.top,
-        };
-        let model = load_model(a.model, a.table.as_deref(), data, db, min_size, max_size)?;
-        Ok(TeamsJob {
-            map,
-            fleet,
-            areas,
-            req,
-            q,
-            model,
-        })
-    }
-}
-
-impl TeamsJob {
-    /// Rank every requested area with database `db`.
-    pub(crate) fn rank_all(&self, db: &Database) -> crate::error::Result<Vec<AreaResult<'_>>> {
-        self.areas
-            .iter()
-            .map(|&ai| {
-                let area = &self.map.areas[ai];
-                let mut scorer = Scorer::new(db, AreaProfile::new(&self.map, area, db), self.q);
-                scorer = self.model.apply(scorer);
-                let ranking = rank(&scorer, &self.fleet, &self.req)?;
-                Ok(AreaResult {
-                    area,
-                    scorer,
-                    ranking,
-                })
-            })
-            .collect()
+        Ok(TeamsJob::load(&self.request()?, data, db, scenario)?)
     }
 }
 
@@ -155,8 +95,20 @@ pub(crate) fn run(a: TeamsArgs) -> anyhow::Result<Outcome> {
     let results = job.rank_all(&db)?;
 
     let text = match (a.format, a.explain) {
-        (Format::Csv, false) => ranking_csv(&db, map, fleet, &results)?,
-        (Format::Csv, true) => explain_csv(&db, map, fleet, &results)?,
+        (Format::Csv, false) => ranking_csv(&job.rows(&db, &results))?,
+        (Format::Csv, true) => {
+            let explain: Vec<Vec<TermRow>> = results
+                .iter()
+                .flat_map(|r| {
+                    r.ranking
+                        .teams
+                        .iter()
+                        .map(|t| term_rows(&db, r, t))
+                        .collect::<Vec<_>>()
+                })
+                .collect();
+            explain_csv(&job.rows(&db, &results), &explain)?
+        }
         (Format::Table, explain) => render_table(&db, map, fleet, &results, req, q, explain),
     };
     write_output(a.out.as_deref(), &text)?;
@@ -178,14 +130,6 @@ pub(crate) fn run(a: TeamsArgs) -> anyhow::Result<Outcome> {
     Ok(outcome)
 }
 
-pub(crate) fn size_label(min: usize, max: usize) -> String {
-    if min == max {
-        min.to_string()
-    } else {
-        format!("{min}..{max}")
-    }
-}
-
 pub(crate) const RANK_HEADER: [&str; 8] = [
     "map",
     "area",
@@ -197,49 +141,26 @@ pub(crate) const RANK_HEADER: [&str; 8] = [
     "proficient",
 ];
 
-pub(crate) fn team_cells(
-    db: &Database,
-    map: &Map,
-    fleet: &Fleet,
-    r: &AreaResult,
-    t: &crate::optimize::RankedTeam,
-) -> Vec<String> {
+/// A row's CSV cells, in [`RANK_HEADER`]'s order.
+pub(crate) fn team_cells(t: &TeamRow) -> Vec<String> {
     vec![
-        map.name.clone(),
-        r.area.name.clone(),
+        t.map.clone(),
+        t.area.clone(),
         t.rank.to_string(),
-        t.members.len().to_string(),
-        t.ids(fleet).join("+"),
-        t.types(fleet, db).join("+"),
+        t.size.to_string(),
+        t.robots.join("+"),
+        t.types.join("+"),
         fmt_sig(t.f_p, 15),
         t.proficient.to_string(),
     ]
 }
 
-fn ranking_csv(
-    db: &Database,
-    map: &Map,
-    fleet: &Fleet,
-    results: &[AreaResult],
-) -> anyhow::Result<String> {
-    let rows: Vec<Vec<String>> = results
-        .iter()
-        .flat_map(|r| {
-            r.ranking
-                .teams
-                .iter()
-                .map(move |t| team_cells(db, map, fleet, r, t))
-        })
-        .collect();
-    csv_text(&RANK_HEADER, &rows)
+fn ranking_csv(rows: &[TeamRow]) -> anyhow::Result<String> {
+    let cells: Vec<Vec<String>> = rows.iter().map(team_cells).collect();
+    csv_text(&RANK_HEADER, &cells)
 }
 
-fn explain_csv(
-    db: &Database,
-    map: &Map,
-    fleet: &Fleet,
-    results: &[AreaResult],
-) -> anyhow::Result<String> {
+fn explain_csv(rows: &[TeamRow], explain: &[Vec<TermRow>]) -> anyhow::Result<String> {
     let mut header: Vec<&str> = RANK_HEADER.to_vec();
     header.extend([
         "terrain",
@@ -251,33 +172,25 @@ fn explain_csv(
         "f_eta",
         "capture_rate",
     ]);
-    let mut rows = Vec::new();
-    for r in results {
-        for t in &r.ranking.teams {
-            for f in r.scorer.explain(&t.composition) {
-                let mut row = team_cells(db, map, fleet, r, t);
-                let opt = |x: f64| {
-                    if f.target_present && !x.is_nan() {
-                        fmt_sig(x, 15)
-                    } else {
-                        String::new()
-                    }
-                };
-                row.extend([
-                    db.terrain(f.share.terrain).name.clone(),
-                    f.share.cells.to_string(),
-                    fmt_sig(f.share.area_m2, 15),
-                    fmt_sig(f.share.weight, 15),
-                    opt(f.s),
-                    opt(f.o),
-                    fmt_sig(f.f_eta, 15),
-                    opt(f.rate),
-                ]);
-                rows.push(row);
-            }
+    let opt = |x: Option<f64>| x.map_or(String::new(), |x| fmt_sig(x, 15));
+    let mut cells = Vec::new();
+    for (t, terms) in rows.iter().zip(explain) {
+        for f in terms {
+            let mut row = team_cells(t);
+            row.extend([
+                f.terrain.clone(),
+                f.cells.to_string(),
+                fmt_sig(f.a_e_m2, 15),
+                fmt_sig(f.w_e, 15),
+                opt(f.s_e),
+                opt(f.o_e),
+                fmt_sig(f.f_eta, 15),
+                opt(f.capture_rate),
+            ]);
+            cells.push(row);
         }
     }
-    csv_text(&header, &rows)
+    csv_text(&header, &cells)
 }
 
 fn render_table(
@@ -430,7 +343,7 @@ pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
                 for r in rs.iter() {
                     for t in &r.ranking.teams {
                         let mut row = vec![name.to_string()];
-                        row.extend(team_cells(d, &job.map, &job.fleet, r, t));
+                        row.extend(team_cells(&job.row(d, r, t)));
                         rows.push(row);
                     }
                 }
@@ -479,7 +392,7 @@ fn teams_sweep(
             let f = fmt_sig(sw.factors[i], 6);
             match r.ranking.teams.first() {
                 Some(t) => {
-                    let c = team_cells(&d, &job.map, &job.fleet, r, t);
+                    let c = team_cells(&job.row(&d, r, t));
                     rows.push(vec![
                         f,
                         c[0].clone(),

@@ -1,7 +1,7 @@
 //! The training environment for front ends (the Python package, `python/`): a run's
 //! pursuit episodes by names, stepped with flat `f32` buffers, one world ([`MultiEnv`])
-//! or many in parallel ([`VecEnv`]), with the planner's answers as records
-//! ([`planner`]).
+//! or many in parallel ([`VecEnv`]); the planner's answers as records are in
+//! [`crate::query`].
 //!
 //! A world is exactly the environment `mixrl train` learns in ([`crate::rl::TrainEnv`]
 //! built from the same [`RunConfig`]): same observations, rewards, action meaning and
@@ -12,7 +12,6 @@
 
 #![forbid(unsafe_code)]
 
-pub mod planner;
 mod vec;
 
 use std::path::Path;

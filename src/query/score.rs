@@ -1,5 +1,5 @@
-//! One team's proficiency per task area, for front ends (`mixrl.proficiency` in
-//! Python): the f_p `mixrl teams` would list for that team, from the same scorer.
+//! One team's proficiency per task area (`mixrl.proficiency` in Python): the f_p
+//! `mixrl teams` would list for that team, from the same scorer.
 
 #![forbid(unsafe_code)]
 
@@ -49,6 +49,8 @@ pub struct TeamScore {
     pub f_p: f64,
     /// f_p > ξ.
     pub proficient: bool,
+    /// The model that scored it, and where its parameters came from.
+    pub model: String,
 }
 
 /// Score `r.robots` for every requested area.
@@ -104,6 +106,7 @@ pub fn team_proficiency(r: &TeamScoreRequest) -> Result<Vec<TeamScore>> {
                 types: members.iter().map(|m| m.1.clone()).collect(),
                 f_p,
                 proficient: f_p > xi,
+                model: model.model().description(),
             }
         })
         .collect())

@@ -1,0 +1,13 @@
+//! The planner's answers as typed values, for every front end (the CLI formats them, the
+//! Python package returns them): one team's proficiency per area ([`team_proficiency`]),
+//! the ranking of a fleet's subsets ([`teams`]).
+
+#![forbid(unsafe_code)]
+
+mod score;
+mod teams;
+
+pub use score::{team_proficiency, TeamScore, TeamScoreRequest};
+pub use teams::{
+    size_label, teams, term_rows, AreaResult, TeamRow, TeamsAnswer, TeamsJob, TeamsRequest, TermRow,
+};
