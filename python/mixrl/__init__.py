@@ -15,9 +15,7 @@ and ``teams``/``plan`` run the command line's own code and return its CSV rows.
 
 from __future__ import annotations
 
-import csv
 import functools
-import io
 import os
 import warnings
 from typing import Any
@@ -327,54 +325,6 @@ class VecEnv:
         pass
 
 
-# Columns of the CLI's CSV that hold names, kept as text even when they look like numbers.
-_NAME_COLUMNS = {"map", "area", "robots", "types", "terrain", "team", "solver", "status"}
-
-
-def _value(column, s):
-    if column in _NAME_COLUMNS:
-        return s
-    if s in ("true", "false"):
-        return s == "true"
-    if s == "":
-        return None
-    try:
-        return int(s)
-    except ValueError:
-        pass
-    try:
-        return float(s)
-    except ValueError:
-        return s
-
-
-def _rows(text):
-    return [
-        {k: _value(k, v) for k, v in row.items()}
-        for row in csv.DictReader(io.StringIO(text))
-    ]
-
-
-def _flags(options):
-    args = []
-    for k, v in options.items():
-        if v is None or v is False:
-            continue
-        flag = "--" + k.replace("_", "-")
-        if v is True:
-            args.append(flag)
-        elif isinstance(v, (list, tuple)):
-            args += [flag, ",".join(str(x) for x in v)]
-        else:
-            args += [flag, os.fspath(v) if isinstance(v, os.PathLike) else str(v)]
-    return args
-
-
-def _cli(command, options):
-    found, text = _mixrl.cli_output(command + _flags(options) + ["--format", "csv"])
-    return _rows(text)
-
-
 def _size(size):
     """A subset size as ``(min, max)``: ``N``, ``(MIN, MAX)`` or ``"MIN..MAX"``."""
     if size is None:
@@ -406,14 +356,25 @@ def teams(map="risman_plaza", area=None, fleet="paper", size=None, xi=None, top=
     return _mixrl.teams(options, bool(explain))
 
 
-def plan(map="campus", fleet="campus", areas=None, kmax=None, xi=None, model="v1", **options):
-    """``mixrl plan --format csv``: one team per area, as a list of dicts (one per CSV
-    row). Other ``mixrl plan`` options are keywords (``tau``, ``solver``,
-    ``allow_uncovered=True``, ``time_limit``, ``data_dir``, ``config``)."""
-    return _cli(
-        ["plan"],
-        dict(map=map, fleet=fleet, areas=areas, kmax=kmax, xi=xi, model=model, **options),
+def plan(map="campus", fleet="campus", areas=None, kmax=None, xi=None, model="v1", tau=None,
+         solver="microlp", time_limit=None, allow_uncovered=False, table=None, data_dir=None,
+         config=None):
+    """One team per area (``mixrl plan``), from the library: a list of dicts, one per
+    area, with the CSV's columns (``map``, ``area``, ``size``, ``robots``, ``types``,
+    ``f_p``, ``log_f_p``, ``t_q_s``), ``f_p_area`` (f_p before the response factor; None
+    when uncovered) and ``model``. A request that cannot cover every area raises
+    MixrlError with the CLI's message (``allow_uncovered=True`` leaves such areas out)."""
+    if isinstance(areas, str):
+        areas = [a for a in areas.split(",") if a]
+    options = dict(
+        map=str(map), fleet=str(fleet), areas=[str(a) for a in (areas or [])],
+        kmax=None if kmax is None else int(kmax), xi=None if xi is None else float(xi),
+        tau=None if tau is None else float(tau), solver=str(solver),
+        time_limit=None if time_limit is None else float(time_limit),
+        allow_uncovered=bool(allow_uncovered), model=str(model), table=_path(table),
+        data_dir=_path(data_dir), config=_path(config),
     )
+    return _mixrl.plan(options)
 
 
 def proficiency(map, robots, fleet="paper", area=None, xi=None, model="v1", table=None, data_dir=None, config=None):

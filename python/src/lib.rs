@@ -1,5 +1,5 @@
 //! `mixrl._mixrl`: the compiled half of the Python package. Thin: argument conversion
-//! and one call into the `mixrl` library each (`mixrl::marl`, `mixrl::cli`); the
+//! and one call into the `mixrl` library each (`mixrl::marl`, `mixrl::query`); the
 //! PettingZoo and Gymnasium classes are Python (`mixrl/__init__.py`).
 
 #![forbid(unsafe_code)]
@@ -8,9 +8,11 @@ use std::path::PathBuf;
 
 use mixrl::experiment::RunRequest;
 use mixrl::marl::{outcome_name, EnvTemplate, MultiEnv, StepBuffers, VecEnv as RustVecEnv};
+use mixrl::optimize::SolverKind;
 use mixrl::proficiency::ModelKind;
 use mixrl::query::{
-    team_proficiency, teams as rank_teams, TeamRow, TeamScoreRequest, TeamsRequest, TermRow,
+    plan_areas, team_proficiency, teams as rank_teams, PlanQuery, TeamRow, TeamScoreRequest,
+    TeamsRequest, TermRow,
 };
 use mixrl::rl::{CriminalKind, Preset, PriorKind};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -385,14 +387,6 @@ impl VecEnv {
     }
 }
 
-/// Run a `mixrl` command line (without the program name) in this process; returns
-/// (found, text written to --out).
-#[pyfunction]
-fn cli_output(py: Python<'_>, args: Vec<String>) -> PyResult<(bool, String)> {
-    let c = py.detach(|| mixrl::cli::run_captured(&args)).map_err(err)?;
-    Ok((c.found, c.text))
-}
-
 /// One team's f_p per area: a list of dicts.
 #[pyfunction]
 #[pyo3(signature = (map, robots, fleet, area, xi, model, table, data_dir, config))]
@@ -526,6 +520,75 @@ fn teams<'py>(
     Ok(out)
 }
 
+/// The options of `mixrl.plan`: the dict the Python wrapper builds from its keywords.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct PlanOptions {
+    map: String,
+    fleet: String,
+    areas: Vec<String>,
+    kmax: Option<u32>,
+    xi: Option<f64>,
+    tau: Option<f64>,
+    solver: String,
+    time_limit: Option<f64>,
+    allow_uncovered: bool,
+    model: String,
+    table: Option<PathBuf>,
+    data_dir: Option<PathBuf>,
+    config: Option<PathBuf>,
+}
+
+/// `mixrl plan` from the library: one dict per area (the CSV's columns, `f_p_area`
+/// and `model` too); an infeasible request raises with the CLI's message.
+#[pyfunction]
+fn plan<'py>(py: Python<'py>, options: PlanOptions) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let o = options;
+    let solver = match o.solver.as_str() {
+        "microlp" => SolverKind::Microlp,
+        "highs" => SolverKind::Highs,
+        other => {
+            return Err(err(format!(
+                "solver: '{other}' is not one of 'microlp', 'highs'"
+            )))
+        }
+    };
+    let q = PlanQuery {
+        data_dir: o.data_dir,
+        config: o.config,
+        map: o.map,
+        fleet: o.fleet,
+        areas: o.areas,
+        kmax: o.kmax,
+        xi: o.xi,
+        tau: o.tau,
+        solver,
+        time_limit: o.time_limit,
+        allow_uncovered: o.allow_uncovered,
+        model: model_kind(&o.model)?,
+        table: o.table,
+    };
+    let answer = py.detach(|| plan_areas(&q)).map_err(err)?;
+    answer
+        .rows
+        .iter()
+        .map(|r| {
+            let d = PyDict::new(py);
+            d.set_item("map", &r.map)?;
+            d.set_item("area", &r.area)?;
+            d.set_item("size", r.size)?;
+            d.set_item("robots", r.robots.join("+"))?;
+            d.set_item("types", r.types.join("+"))?;
+            d.set_item("f_p", r.f_p)?;
+            d.set_item("log_f_p", r.log_f_p)?;
+            d.set_item("t_q_s", r.t_q_s)?;
+            d.set_item("f_p_area", r.f_p_area)?;
+            d.set_item("model", &answer.model)?;
+            Ok(d)
+        })
+        .collect()
+}
+
 /// The seed of episode `k` of stream `seed` (SplitMix64), as the CLI's batches use.
 #[pyfunction]
 fn episode_seed(seed: u64, k: u64) -> u64 {
@@ -536,9 +599,9 @@ fn episode_seed(seed: u64, k: u64) -> u64 {
 fn _mixrl(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
-    m.add_function(wrap_pyfunction!(cli_output, m)?)?;
     m.add_function(wrap_pyfunction!(proficiency, m)?)?;
     m.add_function(wrap_pyfunction!(teams, m)?)?;
+    m.add_function(wrap_pyfunction!(plan, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
     m.add("MixrlError", m.py().get_type::<MixrlError>())?;
     Ok(())

@@ -3,6 +3,7 @@
 import csv
 import io
 import json
+import math
 import os
 import subprocess
 from pathlib import Path
@@ -208,8 +209,29 @@ def test_bad_arguments_raise_clear_errors():
         mixrl.parallel_env(action_repeat=0)
 
 
+# Columns of the CLI's CSV that hold names, kept as text even when they look like numbers.
+NAME_COLUMNS = {"map", "area", "robots", "types", "terrain", "team", "solver", "status"}
+
+
+def csv_value(column, s):
+    if column in NAME_COLUMNS:
+        return s
+    if s in ("true", "false"):
+        return s == "true"
+    if s == "":
+        return None
+    for kind in (int, float):
+        try:
+            return kind(s)
+        except ValueError:
+            pass
+    return s
+
+
 def csv_rows(text):
-    return mixrl._rows(text)
+    """The CLI's CSV as dicts, numbers and booleans converted (to compare with the
+    library's rows)."""
+    return [{k: csv_value(k, v) for k, v in row.items()} for row in csv.DictReader(io.StringIO(text))]
 
 
 def same_as_csv(got, want):
@@ -242,7 +264,19 @@ def test_teams_and_plan_return_the_clis_rows():
     assert "terrain" in got[0]
     got = mixrl.plan(map="campus", fleet="campus")
     want = csv_rows(cli("plan", "--map", "campus", "--fleet", "campus", "--format", "csv").stdout)
-    assert got == want and len(got) >= 2
+    for g in got:
+        assert 0 < g["f_p"] <= g.pop("f_p_area") and g["model"].startswith("v1")
+    same_as_csv(got, want)
+    assert len(got) >= 2
+    # An area left uncovered: size 0, no robots, ln f_p -inf, t_q inf, as the CSV has them.
+    args = dict(map="campus", fleet="campus", xi=0.5, allow_uncovered=True)
+    got = mixrl.plan(**args)
+    want = csv_rows(cli("plan", "--map", "campus", "--fleet", "campus", "--xi", "0.5", "--allow-uncovered", "--format", "csv").stdout)
+    left = [g for g in got if g["size"] == 0]
+    assert left and all(g["f_p_area"] is None and g["log_f_p"] == -math.inf and g["t_q_s"] == math.inf for g in left)
+    for g in got:
+        g.pop("f_p_area")
+    same_as_csv(got, want)
 
 
 def test_proficiency_is_the_f_p_teams_lists():

@@ -11,8 +11,7 @@ use clap::Args;
 
 use super::common::parse_size;
 use super::common::{
-    csv_text, fmt_sig, load_model, pool, table, write_output, CommonArgs, Format, ModelArg,
-    PoliceArg,
+    csv_text, fmt_sig, load_model, pool, table, write_output, CommonArgs, Format, ModelKind,
 };
 use super::Outcome;
 use crate::db::Database;
@@ -21,6 +20,7 @@ use crate::experiment::{validate_model, validation_stats, ValidationRow, Validat
 use crate::proficiency::{
     all_compositions, composition_label, wilson, AreaProfile, CalibratedTable, Scorer,
 };
+use crate::sim::PoliceScript;
 use crate::sim::{calibrate, Arena, SimConfig};
 
 /// Arguments of `mixrl calibrate`.
@@ -34,7 +34,7 @@ pub(crate) struct CalibrateArgs {
     sizes: String,
     /// Scripted police: `intercept` (the bundled table's) or `chase`
     #[arg(long, value_enum, default_value = "intercept")]
-    police: PoliceArg,
+    police: PoliceScript,
     /// Calibration arena: `spread` (four sites, entries at every distance; the bundled table's) or `centre` (one site in the centre)
     #[arg(long, value_enum, default_value = "spread")]
     arena: ArenaArg,
@@ -127,7 +127,7 @@ pub(crate) fn run_calibrate(a: CalibrateArgs) -> anyhow::Result<Outcome> {
                 compositions: &comps,
                 episodes: a.episodes,
                 seed: a.seed,
-                police: a.police.into(),
+                police: a.police,
                 design: match a.arena {
                     ArenaArg::Centre => crate::sim::ArenaDesign::Centre,
                     ArenaArg::Spread => crate::sim::ArenaDesign::Spread,
@@ -171,13 +171,13 @@ pub(crate) struct ValidateArgs {
     all_maps: bool,
     /// Scripted police: `chase` or `intercept`
     #[arg(long, value_enum, default_value = "chase")]
-    police: PoliceArg,
+    police: PoliceScript,
     /// Bootstrap resamples over episodes for the intervals of rho, tau and top-1
     #[arg(long, default_value_t = 1000)]
     resamples: usize,
     /// Proficiency model whose f_p is compared: v1, calibrated or fitted (as `teams --model`)
     #[arg(long, value_enum, default_value = "v1")]
-    model: ModelArg,
+    model: ModelKind,
     /// Calibrated table, or with --model fitted the parameter file [default: the data directory's]
     #[arg(long, value_name = "PATH")]
     table: Option<PathBuf>,
@@ -273,7 +273,7 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
             }
             let (rows, rho) = match &captures {
                 None => workers.install(|| {
-                    validate_model(&arena, &scorer, &comps, a.episodes, a.seed, a.police.into())
+                    validate_model(&arena, &scorer, &comps, a.episodes, a.seed, a.police)
                 }),
                 Some(k) => crate::experiment::rescore(&scorer, &comps, k, a.episodes),
             };
@@ -421,9 +421,9 @@ fn validate_table(
         })
         .collect();
     let model = match a.model {
-        ModelArg::V1 => "analytic f_p (model v1)",
-        ModelArg::Calibrated => "f_p of the calibrated model",
-        ModelArg::Fitted => "f_p of the fitted model",
+        ModelKind::V1 => "analytic f_p (model v1)",
+        ModelKind::Calibrated => "f_p of the calibrated model",
+        ModelKind::Fitted => "f_p of the fitted model",
     };
     format!(
         "{map_name} / {}: {model} beside scripted capture rate, {} episodes per composition\n{}  Spearman rank correlation: {}\n",
@@ -487,7 +487,7 @@ fn stats_lines(
 pub(crate) struct FitArgs {
     /// Scripted police whose outcomes the model is fitted to
     #[arg(long, value_enum, default_value = "intercept")]
-    police: PoliceArg,
+    police: PoliceScript,
     /// Episodes per composition and map
     #[arg(long, default_value_t = 200)]
     episodes: u64,
@@ -548,7 +548,7 @@ fn simulate_outcomes(
                 &comps,
                 a.episodes,
                 a.seed,
-                a.police.into(),
+                a.police,
             )
         }));
     }

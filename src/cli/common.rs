@@ -12,7 +12,6 @@ pub use crate::analysis::{fmt_sig, table};
 use crate::analysis::{line_chart_svg, Panel};
 use crate::db::{DataDir, Database, Degradation, Scenario, Sweep};
 use crate::error::Error;
-use crate::rl::{CriminalKind, Preset, PriorKind};
 
 /// `--data-dir` and `--config`.
 #[derive(Debug, Clone, Args)]
@@ -176,79 +175,6 @@ pub(crate) enum OpponentArg {
     Scripted,
 }
 
-/// `--police`: which scripted police drive the episodes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
-pub(crate) enum PoliceArg {
-    /// Chase what the team has seen, else guard the sites (every figure before the interceptor)
-    #[default]
-    Chase,
-    /// Predict the criminal's route and meet it there in time, two together; search blind ground
-    Intercept,
-}
-
-impl PoliceArg {
-    /// The name on the command line.
-    pub(crate) fn name(self) -> &'static str {
-        crate::sim::PoliceScript::from(self).name()
-    }
-}
-
-impl From<PoliceArg> for crate::sim::PoliceScript {
-    fn from(p: PoliceArg) -> Self {
-        match p {
-            PoliceArg::Chase => crate::sim::PoliceScript::Chase,
-            PoliceArg::Intercept => crate::sim::PoliceScript::Intercept,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum PresetArg {
-    Paper,
-    Tuned,
-    Mappo,
-}
-
-impl From<PresetArg> for Preset {
-    fn from(p: PresetArg) -> Self {
-        match p {
-            PresetArg::Paper => Preset::Paper,
-            PresetArg::Tuned => Preset::Tuned,
-            PresetArg::Mappo => Preset::Mappo,
-        }
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum PriorArg {
-    None,
-    Optimizer,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum CriminalArg {
-    Learned,
-    Scripted,
-}
-
-impl From<PriorArg> for PriorKind {
-    fn from(p: PriorArg) -> Self {
-        match p {
-            PriorArg::None => PriorKind::None,
-            PriorArg::Optimizer => PriorKind::Optimizer,
-        }
-    }
-}
-
-impl From<CriminalArg> for CriminalKind {
-    fn from(c: CriminalArg) -> Self {
-        match c {
-            CriminalArg::Learned => CriminalKind::Learned,
-            CriminalArg::Scripted => CriminalKind::Scripted,
-        }
-    }
-}
-
 /// The criminal an `--opponent` names for the run `p` (in directory `dir`).
 pub(crate) fn opponent_mode(
     o: OpponentArg,
@@ -336,9 +262,22 @@ pub(crate) fn write_plot(
     write_output(Some(path), &svg)
 }
 
-/// `--xi` if given (checked to lie in [0, 1)), else the config's.
-pub(crate) fn xi_or(xi: Option<f64>, default: f64) -> Result<f64, Error> {
-    xi.map_or(Ok(default), |x| crate::proficiency::check_xi(x, "--xi"))
+pub(crate) use crate::proficiency::{ModelChoice, ModelKind};
+
+/// Load the calibrated table or the fitted parameters `model` asks for (from `table`,
+/// else the data directory's file), checking a calibrated table covers sizes
+/// `min_size..=max_size`.
+pub(crate) fn load_model(
+    model: ModelKind,
+    table: Option<&Path>,
+    data: &crate::db::DataDir,
+    db: &crate::db::Database,
+    min_size: usize,
+    max_size: usize,
+) -> anyhow::Result<ModelChoice> {
+    Ok(ModelChoice::load(
+        model, table, data, db, min_size, max_size,
+    )?)
 }
 
 #[cfg(test)]
@@ -366,48 +305,4 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "new\n");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
-}
-
-/// Which proficiency model scores teams.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub(crate) enum ModelArg {
-    /// The analytic model v1 (docs/model.md)
-    V1,
-    /// f_eta replaced by scripted capture rates measured on uniform arenas
-    Calibrated,
-    /// Model v1 with its free parameters fitted to simulator outcomes (`mixrl fit-model`)
-    Fitted,
-}
-
-pub(crate) use crate::proficiency::ModelChoice;
-
-impl From<ModelArg> for crate::proficiency::ModelKind {
-    fn from(m: ModelArg) -> Self {
-        match m {
-            ModelArg::V1 => Self::V1,
-            ModelArg::Calibrated => Self::Calibrated,
-            ModelArg::Fitted => Self::Fitted,
-        }
-    }
-}
-
-/// Load the calibrated table or the fitted parameters `model` asks for (from `table`,
-/// else the data directory's file), checking a calibrated table covers sizes
-/// `min_size..=max_size`.
-pub(crate) fn load_model(
-    model: ModelArg,
-    table: Option<&Path>,
-    data: &crate::db::DataDir,
-    db: &crate::db::Database,
-    min_size: usize,
-    max_size: usize,
-) -> anyhow::Result<ModelChoice> {
-    Ok(ModelChoice::load(
-        model.into(),
-        table,
-        data,
-        db,
-        min_size,
-        max_size,
-    )?)
 }

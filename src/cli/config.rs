@@ -4,7 +4,7 @@
 
 use clap::Args;
 
-use super::common::{write_output, PresetArg};
+use super::common::write_output;
 use super::Outcome;
 use crate::db::Scenario;
 use crate::rl::{Preset, TrainFile};
@@ -17,12 +17,11 @@ pub(crate) struct ConfigArgs {
     config: Option<std::path::PathBuf>,
     /// Print instead the training config ([sim], [maddpg], [learn]) of this preset: every key `train --config` takes, with its value
     #[arg(long, value_enum, value_name = "PRESET", conflicts_with = "config")]
-    training: Option<PresetArg>,
+    training: Option<Preset>,
 }
 
 pub(crate) fn run(a: ConfigArgs) -> anyhow::Result<Outcome> {
     if let Some(p) = a.training {
-        let p = Preset::from(p);
         let text = format!(
             "# The training config of the `{}` preset: every key `mixrl train --config FILE` takes\n# (a file sets only the keys it changes). sim.max_steps follows the map (1.25 x the\n# scripted criminal's longest unopposed time) unless a file sets it.\n{}",
             p.name(),

@@ -151,42 +151,6 @@ fn dispatch(command: Command) -> anyhow::Result<Outcome> {
     }
 }
 
-/// What [`run_captured`] gives: whether the command found a result (exit 0, not 1) and
-/// the text it wrote.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Captured {
-    /// Exit status 0 (a result) rather than 1 (none).
-    pub found: bool,
-    /// What the command wrote to `--out`.
-    pub text: String,
-}
-
-/// Run the command line `args` (without the program name) in this process with `--out`
-/// set to a temporary file, and return what it wrote: for front ends that want exactly
-/// the CLI's output (`mixrl.teams` in Python). The error is the line `mixrl` prints
-/// after `mixrl: error: ` (exit status 2); clap's usage errors give their first line.
-pub fn run_captured(args: &[String]) -> Result<Captured, String> {
-    let dir =
-        tempfile::tempdir().map_err(|e| format!("cannot create a temporary directory: {e}"))?;
-    let out = dir.path().join("out");
-    let mut argv: Vec<OsString> = vec!["mixrl".into()];
-    argv.extend(args.iter().map(OsString::from));
-    argv.push("--out".into());
-    argv.push(out.clone().into());
-    let cli = Cli::try_parse_from(argv).map_err(|e| {
-        let text = e.to_string();
-        let first = text.lines().next().unwrap_or("invalid arguments");
-        first.trim_start_matches("error: ").to_string()
-    })?;
-    let found = match dispatch(cli.command) {
-        Ok(o) => o == Outcome::Found,
-        Err(e) => return Err(error_line(&e)),
-    };
-    let text = std::fs::read_to_string(&out)
-        .map_err(|e| format!("{}: cannot read the command's output: {e}", out.display()))?;
-    Ok(Captured { found, text })
-}
-
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
         c.downcast_ref::<std::io::Error>()

@@ -5,30 +5,19 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use clap::{Args, ValueEnum};
+use clap::Args;
 
 use super::common::{
-    csv_text, degraded, fmt_sig, fmt_time, load_model, parse_all, table, whatif_label,
-    write_output, write_plot, xi_or, CommonArgs, Format, ModelArg, ModelChoice, WhatIf,
+    csv_text, degraded, fmt_sig, fmt_time, parse_all, table, whatif_label, write_output,
+    write_plot, CommonArgs, Format, ModelKind, WhatIf,
 };
 use super::Outcome;
 use crate::analysis::{Panel, Series};
-use crate::db::{Database, Fleet, Map, Scenario, Sweep};
+use crate::db::{Database, Map, Scenario, Sweep};
 use crate::error::Error;
-use crate::optimize::{
-    assign_ids, marginals, plan, Marginal, Plan, PlanOutcome, PlanProblem, PlanRequest, SolverKind,
-    TravelTable,
-};
+use crate::optimize::{marginals, plan, Marginal, Plan, PlanOutcome, PlanProblem, SolverKind};
 use crate::proficiency::composition_label;
-
-/// MILP solver on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub(crate) enum SolverArg {
-    /// microlp (pure Rust, default)
-    Microlp,
-    /// HiGHS (needs the `highs` cargo feature)
-    Highs,
-}
+use crate::query::{infeasible_line, why_text, PlanJob, PlanQuery, PlanRow};
 
 /// Arguments shared by `plan` and `whatif plan`.
 #[derive(Debug, Clone, Args)]
@@ -53,7 +42,7 @@ pub(crate) struct PlanArgs {
     pub tau: Option<f64>,
     /// MILP solver
     #[arg(long, value_enum, default_value = "microlp")]
-    pub solver: SolverArg,
+    pub solver: SolverKind,
     /// Stop the MILP after this many seconds (the status then says so)
     #[arg(long, value_name = "S")]
     pub time_limit: Option<f64>,
@@ -62,7 +51,7 @@ pub(crate) struct PlanArgs {
     pub allow_uncovered: bool,
     /// Proficiency model: v1, calibrated or fitted (as `teams --model`)
     #[arg(long, value_enum, default_value = "v1")]
-    pub model: ModelArg,
+    pub model: ModelKind,
     /// Calibrated table, or with --model fitted the parameter file [default: the data directory's]
     #[arg(long, value_name = "PATH")]
     pub table: Option<PathBuf>,
@@ -88,32 +77,24 @@ pub(crate) struct PlanCmd {
     marginal: bool,
 }
 
-/// A validated planning request with everything loaded.
-pub(crate) struct Loaded {
-    pub map: Map,
-    pub fleet: Fleet,
-    pub travel: TravelTable,
-    pub request: PlanRequest,
-    pub solver: SolverKind,
-    pub time_limit_s: Option<f64>,
-    pub model: ModelChoice,
-}
-
 impl PlanArgs {
-    /// The `--areas` as indices into `map.areas` (every area when none is given).
-    fn area_indices(&self, map: &Map) -> anyhow::Result<Vec<usize>> {
-        if self.areas.is_empty() {
-            return Ok((0..map.areas.len()).collect());
+    /// The library's request.
+    pub(crate) fn query(&self) -> PlanQuery {
+        PlanQuery {
+            data_dir: self.common.data_dir.clone(),
+            config: self.common.config.clone(),
+            map: self.map.clone(),
+            fleet: self.fleet.clone(),
+            areas: self.areas.clone(),
+            kmax: self.kmax,
+            xi: self.xi,
+            tau: self.tau,
+            solver: self.solver,
+            time_limit: self.time_limit,
+            allow_uncovered: self.allow_uncovered,
+            model: self.model,
+            table: self.table.clone(),
         }
-        let mut v = Vec::new();
-        for name in &self.areas {
-            let i = map.area_index(name, "--areas")?;
-            if v.contains(&i) {
-                return Err(Error::request(format!("--areas: '{name}' is listed twice")).into());
-            }
-            v.push(i);
-        }
-        Ok(v)
     }
 
     /// Check the arguments against the data and build the request.
@@ -122,72 +103,8 @@ impl PlanArgs {
         db: &Database,
         data: &crate::db::DataDir,
         scenario: &Scenario,
-    ) -> anyhow::Result<Loaded> {
-        let map = data.map(&self.map, db)?;
-        let fleet = data.fleet(&self.fleet, db)?;
-        let q = scenario.model.quorum;
-        let xi = xi_or(self.xi, scenario.model.xi)?;
-        let tau_s = match self.tau {
-            Some(t) if t.is_nan() || t <= 0.0 => {
-                return Err(Error::request(format!("--tau: {t} must be greater than 0")).into())
-            }
-            Some(t) => t,
-            None => scenario.model.tau_s,
-        };
-        let kmax = self.kmax.unwrap_or(scenario.team.max_size);
-        if kmax < q {
-            return Err(Error::request(format!(
-                "--kmax: {kmax} is smaller than the quorum q = {q}"
-            ))
-            .into());
-        }
-        let min_size = scenario.team.min_size.max(q);
-        if kmax < min_size {
-            return Err(Error::request(format!(
-                "--kmax: {kmax} is smaller than team.min_size {min_size}"
-            ))
-            .into());
-        }
-        if let Some(t) = self.time_limit {
-            if !t.is_finite() || t <= 0.0 || t > crate::limits::MAX_TIME_LIMIT_S {
-                return Err(Error::request(format!(
-                    "--time-limit: {t} must be a positive number of seconds up to {}",
-                    crate::limits::MAX_TIME_LIMIT_S
-                ))
-                .into());
-            }
-        }
-        let areas = self.area_indices(&map)?;
-        let travel = TravelTable::new(&map, db)?;
-        let solver = match self.solver {
-            SolverArg::Microlp => SolverKind::Microlp,
-            SolverArg::Highs => SolverKind::Highs,
-        };
-        let model = load_model(
-            self.model,
-            self.table.as_deref(),
-            data,
-            db,
-            min_size as usize,
-            kmax as usize,
-        )?;
-        Ok(Loaded {
-            model,
-            request: PlanRequest {
-                areas,
-                min_size,
-                max_size: kmax,
-                xi,
-                quorum: q,
-                tau_s,
-                allow_uncovered: self.allow_uncovered,
-            },
-            map,
-            fleet,
-            travel,
-            solver,
-            time_limit_s: self.time_limit,
-        })
+    ) -> anyhow::Result<PlanJob> {
+        Ok(PlanJob::load(&self.query(), db, data, scenario)?)
     }
 }
 
@@ -195,9 +112,7 @@ pub(crate) fn run(a: PlanCmd) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.plan.out.as_deref()])?;
     let (data, db, scenario) = a.plan.common.load()?;
     let l = a.plan.load(&db, &data, &scenario)?;
-    let score = |s| l.model.apply(s);
-    let problem =
-        PlanProblem::new_scored(&db, &l.map, &l.travel, &l.fleet, l.request.clone(), &score)?;
+    let problem = l.problem(&db)?;
     let t0 = Instant::now();
     let outcome = plan(&problem, l.solver, l.time_limit_s)?;
     let solve_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -242,57 +157,6 @@ pub(crate) fn run(a: PlanCmd) -> anyhow::Result<Outcome> {
     }
 }
 
-pub(crate) fn why_text(problem: &PlanProblem, u: &crate::optimize::Uncovered) -> String {
-    let xi = problem.request.xi;
-    if !u.proficient_alone {
-        return format!(
-            "best f_p {} <= xi {xi} even with the whole fleet",
-            fmt_sig(u.best_alone, 6)
-        );
-    }
-    let left: Vec<String> = u
-        .left
-        .iter()
-        .enumerate()
-        .filter(|&(t, &n)| n > 0 || problem.avail[t] > 0)
-        .map(|(t, &n)| format!("{n} {}", problem.type_name(t)))
-        .collect();
-    let then = match u.best_left {
-        Some(f) => format!("best f_p {} <= xi {xi} with the robots left", fmt_sig(f, 6)),
-        None => format!(
-            "no team of {}..{} can be formed from the robots left",
-            problem.request.min_size, problem.request.max_size
-        ),
-    };
-    format!(
-        "proficient alone (best f_p {}), but the covered areas' teams leave {}: {then}",
-        fmt_sig(u.best_alone, 6),
-        left.join(", ")
-    )
-}
-
-/// Why `plan` cannot cover every area, as one line: the areas, then each one's reason.
-pub(crate) fn infeasible_line(
-    map: &Map,
-    problem: &PlanProblem,
-    why: &[crate::optimize::Uncovered],
-) -> String {
-    let names: Vec<&str> = why
-        .iter()
-        .map(|u| problem.areas[u.area].name.as_str())
-        .collect();
-    let reasons: Vec<String> = why
-        .iter()
-        .map(|u| format!("{}: {}", problem.areas[u.area].name, why_text(problem, u)))
-        .collect();
-    format!(
-        "{}: cannot cover every area ({} cannot be covered; --allow-uncovered leaves them out): {}",
-        map.name,
-        names.join(", "),
-        reasons.join("; ")
-    )
-}
-
 pub(crate) fn report_infeasible(
     map: &Map,
     problem: &PlanProblem,
@@ -317,54 +181,51 @@ pub(crate) fn report_infeasible(
     }
 }
 
-/// One row per area: map, area, size, robots, types, f_p, log_f_p, t_q_s.
+/// One row per area as text: map, area, size, robots, types, f_p, log_f_p, t_q_s, the
+/// numbers to `sig` significant digits.
 pub(crate) fn plan_rows(
     db: &Database,
-    l: &Loaded,
+    l: &PlanJob,
     problem: &PlanProblem,
     p: &Plan,
     sig: usize,
 ) -> Vec<Vec<String>> {
-    let members = assign_ids(problem, &l.fleet, &p.chosen);
-    problem
-        .areas
+    l.rows(db, problem, p)
         .iter()
-        .enumerate()
-        .map(|(ai, area)| match p.chosen[ai] {
-            Some(ci) => {
-                let c = &problem.columns[ci];
-                let ids: Vec<&str> = members[ai]
-                    .iter()
-                    .map(|&i| l.fleet.robots()[i].id.as_str())
-                    .collect();
-                let types: Vec<&str> = members[ai]
-                    .iter()
-                    .map(|&i| db.robot(l.fleet.robots()[i].robot).name.as_str())
-                    .collect();
-                vec![
-                    l.map.name.clone(),
-                    area.name.clone(),
-                    c.composition.size().to_string(),
-                    ids.join("+"),
-                    types.join("+"),
-                    fmt_sig(c.f_p, sig),
-                    fmt_sig(c.log_f_p, sig),
-                    fmt_time(c.t_q_s, sig),
-                ]
-            }
-            None => uncovered_row(&l.map.name, &area.name),
-        })
+        .map(|r| plan_cells(r, sig))
         .collect()
+}
+
+/// A plan row's cells, the numbers to `sig` significant digits.
+pub(crate) fn plan_cells(r: &PlanRow, sig: usize) -> Vec<String> {
+    let log = if r.log_f_p == f64::NEG_INFINITY {
+        "-inf".to_string()
+    } else {
+        fmt_sig(r.log_f_p, sig)
+    };
+    let f_p = if r.size == 0 {
+        "0".to_string()
+    } else {
+        fmt_sig(r.f_p, sig)
+    };
+    vec![
+        r.map.clone(),
+        r.area.clone(),
+        r.size.to_string(),
+        r.robots.join("+"),
+        r.types.join("+"),
+        f_p,
+        log,
+        fmt_time(r.t_q_s, sig),
+    ]
 }
 
 /// The CSV row of an area without a team.
 pub(crate) fn uncovered_row(map: &str, area: &str) -> Vec<String> {
-    [map, area, "0", "", "", "0", "-inf", "inf"]
-        .map(String::from)
-        .to_vec()
+    plan_cells(&PlanRow::uncovered(map, area), 15)
 }
 
-fn plan_csv(db: &Database, l: &Loaded, problem: &PlanProblem, p: &Plan) -> anyhow::Result<String> {
+fn plan_csv(db: &Database, l: &PlanJob, problem: &PlanProblem, p: &Plan) -> anyhow::Result<String> {
     csv_text(
         &[
             "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
@@ -374,7 +235,7 @@ fn plan_csv(db: &Database, l: &Loaded, problem: &PlanProblem, p: &Plan) -> anyho
 }
 
 /// The first line of `plan`'s table: the problem and the fleet.
-fn plan_header(db: &Database, l: &Loaded, problem: &PlanProblem) -> String {
+fn plan_header(db: &Database, l: &PlanJob, problem: &PlanProblem) -> String {
     let r = &problem.request;
     let counts = l.fleet.type_counts(db);
     let fleet_summary: Vec<String> = db
@@ -400,7 +261,7 @@ fn plan_header(db: &Database, l: &Loaded, problem: &PlanProblem) -> String {
 
 pub(crate) fn plan_table(
     db: &Database,
-    l: &Loaded,
+    l: &PlanJob,
     problem: &PlanProblem,
     p: &Plan,
     solve_ms: f64,
@@ -566,7 +427,7 @@ pub(crate) fn run_whatif(a: WhatifPlan) -> anyhow::Result<Outcome> {
     let (lb, pb, ob) = solve(&db)?;
     let (lw, pw, ow) = solve(&deg)?;
     let rows_of =
-        |d: &Database, l: &Loaded, p: &PlanProblem, o: &PlanOutcome| -> Vec<Vec<String>> {
+        |d: &Database, l: &PlanJob, p: &PlanProblem, o: &PlanOutcome| -> Vec<Vec<String>> {
             match o {
                 PlanOutcome::Planned(pl) => plan_rows(d, l, p, pl, 15),
                 PlanOutcome::Infeasible(_) => Vec::new(),
@@ -610,15 +471,13 @@ fn solve_plan(
     d: &Database,
     data: &crate::db::DataDir,
     scenario: &crate::db::Scenario,
-) -> anyhow::Result<(Loaded, PlanProblem, PlanOutcome)> {
+) -> anyhow::Result<(PlanJob, PlanProblem, PlanOutcome)> {
     let l = a.plan.load(d, data, scenario)?;
-    let score = |s| l.model.apply(s);
-    let p = PlanProblem::new_scored(d, &l.map, &l.travel, &l.fleet, l.request.clone(), &score)?;
-    let o = plan(&p, l.solver, l.time_limit_s)?;
+    let (p, o) = l.solve(d)?;
     Ok((l, p, o))
 }
 
-type Solved = (Loaded, PlanProblem, PlanOutcome);
+type Solved = (PlanJob, PlanProblem, PlanOutcome);
 
 /// `whatif plan --sweep`: every area's team at every step, as CSV, and the plot.
 fn plan_sweep(

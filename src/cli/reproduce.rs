@@ -7,12 +7,12 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::common::PresetArg;
 use super::common::{pool, write_output};
 use super::Outcome;
 use crate::analysis::{read_run, RunData};
 use crate::error::Error;
 use crate::experiment::{report_results, reproduce, write_report, ReproduceRequest};
+use crate::rl::Preset;
 
 /// Arguments of `mixrl reproduce`.
 #[derive(Debug, Args)]
@@ -48,7 +48,7 @@ pub(crate) struct ReproduceArgs {
     config: Option<PathBuf>,
     /// Training preset of every run (as `train --preset`)
     #[arg(long, value_enum, default_value = "tuned")]
-    preset: PresetArg,
+    preset: Preset,
     /// Only these of the preset's conditions (comma-separated) [default: all]; to run the experiment in parts
     #[arg(long, value_delimiter = ',', value_name = "NAME,..")]
     conditions: Vec<String>,
@@ -79,7 +79,7 @@ impl ReproduceArgs {
             },
             fleet: self.fleet.clone(),
             config: self.config.clone(),
-            preset: self.preset.into(),
+            preset: self.preset,
             conditions: self.conditions.clone(),
             out: self.out.clone(),
             data_dir: self.data_dir.clone(),

@@ -8,9 +8,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::Args;
 
-use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format, PoliceArg};
+use super::common::{csv_text, fmt_sig, table, write_output, CommonArgs, Format};
 use super::Outcome;
 use crate::analysis::map_svg;
+use crate::sim::PoliceScript;
 
 use crate::experiment::{outcome_stats, OutcomeStats};
 use crate::rl::{eval_episode, eval_seed, evaluate, CriminalKind, EvalEpisode, Policies};
@@ -57,7 +58,7 @@ pub(crate) struct SimulateArgs {
     fleet: String,
     /// Scripted police (without --policy): `chase` or `intercept` (docs/cli.md)
     #[arg(long, value_enum, default_value = "chase", conflicts_with = "policy")]
-    police: PoliceArg,
+    police: PoliceScript,
     /// Episodes to run
     #[arg(long, default_value_t = 100)]
     episodes: u64,
@@ -166,7 +167,7 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
                 ..SimConfig::default()
             };
             let arena = Arena::new(db, map, config);
-            let police = a.police.into();
+            let police = a.police;
             let summaries =
                 pool.install(|| run_many_with(&arena, &team, a.seed, a.episodes, police, on_done));
             let ep0 = want_ep0
@@ -275,8 +276,8 @@ fn simulate_table(a: &SimulateArgs, sim: &Simulated, st: &OutcomeStats) -> Strin
         sim.ids.join("+"),
         match (a.policy.is_some(), a.police) {
             (true, _) => " (learned policies)",
-            (false, PoliceArg::Intercept) => " (intercept police)",
-            (false, PoliceArg::Chase) => "",
+            (false, PoliceScript::Intercept) => " (intercept police)",
+            (false, PoliceScript::Chase) => "",
         },
         sim.opponent,
         a.episodes,

@@ -10,13 +10,13 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Subcommand, ValueEnum};
 
 use super::common::{pool, write_output};
-use super::common::{CriminalArg, PresetArg};
 use super::Outcome;
 use crate::error::Error;
 use crate::experiment::{
     collect_results, plan_sweep, read_manifest, run_sweep_entry, shell_line, slurm_script,
     EntryOutcome, SlurmOptions, SweepPlan,
 };
+use crate::rl::{CriminalKind, Preset};
 
 /// `mixrl sweep ...`.
 #[derive(Debug, Args)]
@@ -50,7 +50,7 @@ struct PlanArgs {
     first_seed: u64,
     /// Training preset of every run (as `train --preset`)
     #[arg(long, value_enum, default_value = "tuned")]
-    preset: PresetArg,
+    preset: Preset,
     /// Conditions: mixrl (proficiency on), maddpg (off), mixrl_prior (on, optimizer prior)
     #[arg(
         long,
@@ -72,7 +72,7 @@ struct PlanArgs {
     fleet: String,
     /// Who controls the criminal
     #[arg(long, value_enum, default_value = "learned")]
-    criminal: CriminalArg,
+    criminal: CriminalKind,
     /// Training config for every run (TOML, as `train --config`)
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
@@ -136,13 +136,13 @@ fn plan(a: PlanArgs) -> anyhow::Result<Outcome> {
         out: a.out.clone(),
         seeds: a.seeds,
         first_seed: a.first_seed,
-        preset: a.preset.into(),
+        preset: a.preset,
         conditions: a.conditions.clone(),
         episodes: a.episodes,
         eval_episodes: a.eval_episodes,
         map: a.map.clone(),
         fleet: a.fleet.clone(),
-        criminal: a.criminal.into(),
+        criminal: a.criminal,
         config: a.config.clone(),
         data_dir: a.data_dir.clone(),
     })?;

@@ -8,7 +8,7 @@ use clap::Args;
 
 use super::common::{
     csv_text, degraded, fmt_sig, parse_all, parse_size, table, whatif_label, write_output,
-    write_plot, CommonArgs, Format, ModelArg, WhatIf,
+    write_plot, CommonArgs, Format, ModelKind, WhatIf,
 };
 use super::Outcome;
 use crate::analysis::{Panel, Series};
@@ -46,7 +46,7 @@ pub(crate) struct TeamsArgs {
     pub(crate) out: Option<PathBuf>,
     /// Proficiency model: v1 (analytic), calibrated (capture rates measured by `mixrl calibrate`) or fitted (v1's parameters fitted by `mixrl fit-model`)
     #[arg(long, value_enum, default_value = "v1")]
-    pub(crate) model: ModelArg,
+    pub(crate) model: ModelKind,
     /// Calibrated table, or with --model fitted the parameter file [default: DATA_DIR/capabilities/proficiency_table.csv, fitted_model.toml]
     #[arg(long, value_name = "PATH")]
     pub(crate) table: Option<PathBuf>,
@@ -70,7 +70,7 @@ impl TeamsArgs {
             size: self.size.as_deref().map(parse_size).transpose()?,
             xi: self.xi,
             top: self.top,
-            model: self.model.into(),
+            model: self.model,
             table: self.table.clone(),
         })
     }

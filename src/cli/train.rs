@@ -9,14 +9,13 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::common::{
-    csv_text, fmt_sig, opponent_mode, pool, table, write_output, CriminalArg, Format, OpponentArg,
-    PresetArg, PriorArg, Switch,
+    csv_text, fmt_sig, opponent_mode, pool, table, write_output, Format, OpponentArg, Switch,
 };
 use super::Outcome;
 use crate::error::Error;
 use crate::experiment::{run_config, summarize, EvalSummary, RunRequest};
 use crate::rl::{
-    evaluate_noisy, CriminalKind, CriminalMode, Policies, PriorKind, Run, RunConfig,
+    evaluate_noisy, CriminalKind, CriminalMode, Policies, Preset, PriorKind, Run, RunConfig,
     DEFAULT_CHECKPOINT_EVERY,
 };
 
@@ -49,19 +48,19 @@ pub(crate) struct TrainArgs {
     pub(crate) proficiency: Switch,
     /// Assignment prior: `optimizer` gives the best team of `mixrl teams` for the area full engagement weight, the others maddpg.prior_other_weight
     #[arg(long, value_enum, default_value = "none")]
-    pub(crate) prior: PriorArg,
+    pub(crate) prior: PriorKind,
     /// Task area for the prior [default: the map's only area]
     #[arg(long)]
     pub(crate) area: Option<String>,
     /// Who controls the criminal
     #[arg(long, value_enum, default_value = "learned")]
-    pub(crate) criminal: CriminalArg,
+    pub(crate) criminal: CriminalKind,
     /// Training config (TOML with optional [sim], [maddpg], [learn] and, for MAPPO, [ppo] tables; its keys override the preset's)
     #[arg(long, value_name = "FILE")]
     pub(crate) config: Option<PathBuf>,
     /// Named training values to start from: `paper` (the formulas as written, openai/maddpg's hyper-parameters), `tuned` (MATD3, chosen by measurement; docs/training.md) or `mappo` (MAPPO on batched worlds, the tuned rewards and observations)
     #[arg(long, value_enum, default_value = "tuned")]
-    pub(crate) preset: PresetArg,
+    pub(crate) preset: Preset,
     /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.13 GB on the plaza task)
     #[arg(long, default_value_t = DEFAULT_CHECKPOINT_EVERY, value_name = "N")]
     pub(crate) checkpoint_every: u64,
@@ -96,10 +95,10 @@ impl TrainArgs {
             episodes: self.episodes,
             seed: self.seed,
             proficiency: self.proficiency == Switch::On,
-            prior: self.prior.into(),
-            criminal: self.criminal.into(),
+            prior: self.prior,
+            criminal: self.criminal,
             config: self.config.clone(),
-            preset: self.preset.into(),
+            preset: self.preset,
             checkpoint_every: self.checkpoint_every,
             keep_replay: self.keep_replay,
         }

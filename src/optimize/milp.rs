@@ -49,7 +49,7 @@ impl ColumnModel {
 }
 
 /// MILP solver backend.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum SolverKind {
     /// microlp: pure Rust, the default.
     Microlp,

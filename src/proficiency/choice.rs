@@ -10,7 +10,7 @@ use crate::db::{DataDir, Database};
 use crate::error::{Error, Result};
 
 /// A proficiency model by name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum ModelKind {
     /// The analytic model v1 (docs/model.md).
     #[default]

@@ -1,11 +1,14 @@
 //! The planner's answers as typed values, for every front end (the CLI formats them, the
 //! Python package returns them): one team's proficiency per area ([`team_proficiency`]),
-//! the ranking of a fleet's subsets ([`teams`]).
+//! the ranking of a fleet's subsets ([`teams`]), one team per area ([`plan_areas`]).
 
 #![forbid(unsafe_code)]
 
+mod plan;
 mod score;
 mod teams;
+
+pub use plan::{infeasible_line, plan_areas, why_text, PlanAnswer, PlanJob, PlanQuery, PlanRow};
 
 pub use score::{team_proficiency, TeamScore, TeamScoreRequest};
 pub use teams::{

@@ -10,7 +10,7 @@ use super::learn::{ActionMode, LearnConfig, Shaping};
 use crate::sim::SimConfig;
 
 /// A named set of training values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Preset {
     /// The paper's formulas as written and openai/maddpg's hyper-parameters: the runs of

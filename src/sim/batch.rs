@@ -51,13 +51,14 @@ fn fnv(h: &mut u64, x: f64) {
 }
 
 /// Which scripted police drive an episode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum PoliceScript {
-    /// [`ScriptedPolice`]: chase what the team has seen, else guard the sites (the
-    /// policy of every figure before the interceptor; the default).
+    /// Chase what the team has seen, else guard the sites (every figure before the
+    /// interceptor)
     #[default]
     Chase,
-    /// [`Interceptor`]: predict the route, meet it in time, search blind ground.
+    /// Predict the criminal's route and meet it there in time, two together; search blind
+    /// ground
     Intercept,
 }
 

@@ -20,7 +20,7 @@ use crate::rl::train::CriminalMode;
 use crate::sim::{Arena, SimConfig};
 
 /// Where the assignment prior comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum PriorKind {
     /// Every police robot's engagement reward has weight 1.
@@ -31,10 +31,10 @@ pub enum PriorKind {
 }
 
 /// Who controls the criminal, as written in `config.toml`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum CriminalKind {
-    /// Learns with MADDPG.
+    /// Learns, with the run's algorithm (MADDPG, MATD3 or MAPPO).
     Learned,
     /// The simulator's scripted criminal.
     Scripted,
