@@ -38,6 +38,7 @@ except Exception:  # not installed as a distribution (a source checkout on sys.p
 __all__ = [
     "__version__",
     "MixrlError",
+    "OUTCOMES",
     "PursuitEnv",
     "VecEnv",
     "env",
@@ -49,6 +50,21 @@ __all__ = [
 ]
 
 _PART_NAMES = ("objective", "position", "shaping")
+
+#: Outcome codes in ``infos[agent]["outcome"]`` (and ``VecEnv``'s ``infos["outcome"]``).
+OUTCOMES = ("running", "captured", "site_reached", "truncated")
+_OUTCOME_CODE = {name: k for k, name in enumerate(OUTCOMES)}
+
+
+def _info(seed, outcome="running", parts=(0.0, 0.0, 0.0), engaged=False, step=0):
+    """One agent's infos: numbers only, the same keys at reset and step (so TorchRL and
+    SuperSuit can batch them); the names are in :data:`OUTCOMES` and on the env."""
+    info = {"outcome": _OUTCOME_CODE[outcome], "engaged": int(engaged), "step": int(step)}
+    for name, v in zip(_PART_NAMES, parts):
+        info["reward_" + name] = float(v)
+    info["episode_seed_lo"] = int(seed) & 0xFFFFFFFF
+    info["episode_seed_hi"] = int(seed) >> 32
+    return info
 
 
 def _seed(x, what="seed"):
@@ -88,17 +104,23 @@ class PursuitEnv(ParallelEnv):
     Agents are the police robots (fleet ids) and, with ``criminal="agent"``, the
     ``criminal``. Each acts with a ``Box(-1, 1, (2,), float32)`` (a velocity or
     acceleration command, as the preset says) held for one control period. ``infos``
-    carry each agent's reward by part, the outcome and the engaged police.
+    hold numbers only, with the same keys at reset and step: ``outcome`` (an index
+    into :data:`OUTCOMES`), ``engaged`` (1 when the robot is within the capture radius),
+    ``step``, ``reward_objective``/``reward_position``/``reward_shaping`` (the step's
+    reward by part) and the episode seed as ``episode_seed_lo``/``episode_seed_hi``
+    (its low and high 32 bits); :meth:`last_outcome` and :meth:`last_engaged` give the
+    names. Pickles and deep-copies (rebuilt from its options and seed stream).
     """
 
     metadata = {"render_modes": ["rgb_array"], "name": "mixrl_pursuit_v0", "is_parallelizable": True}
 
-    def __init__(self, render_mode=None, seed=0, **options):
+    def __init__(self, render_mode=None, seed=0, max_cycles=None, **options):
         if render_mode not in (None, "rgb_array"):
             raise MixrlError(f"render_mode: '{render_mode}' is not one of None, 'rgb_array'")
         self.render_mode = render_mode
         self._options = _env_args(**options)
-        self._base_seed = _seed(seed)
+        self._init_seed = _seed(seed)
+        self._base_seed = self._init_seed
         self._env = _mixrl.Env(self._options, self._base_seed, render_mode == "rgb_array")
         self._resets = 0
         self.possible_agents = list(self._env.agents())
@@ -107,8 +129,37 @@ class PursuitEnv(ParallelEnv):
         self._obs_space = spaces.Box(-np.inf, np.inf, (self._env.obs_len,), np.float32)
         self._act_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.state_space = spaces.Box(-np.inf, np.inf, (self._env.state_len,), np.float32)
-        self.max_cycles = self._env.max_control_steps
+        limit = self._env.max_control_steps
+        if max_cycles is not None:
+            if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
+                raise MixrlError(f"max_cycles: {max_cycles!r} is not a whole number of at least 1")
+            limit = min(limit, int(max_cycles))
+        self.max_cycles = limit
         self._ended = False
+        self._steps = 0
+        self._last_outcome = "running"
+        self._last_engaged = []
+
+    def __reduce__(self):
+        # Rebuilt from the constructor's options and the seed stream where it stands, so
+        # a copy (pickle, deepcopy, a worker process) plays the same next episodes; give
+        # each copy its own stream with reset(seed=...) to make them differ.
+        state = (self._base_seed, self._resets)
+        return (_rebuild_env, (self.render_mode, self._init_seed, self._max_cycles_arg(), self._options_kw(), state))
+
+    def _max_cycles_arg(self):
+        return None if self.max_cycles == self._env.max_control_steps else self.max_cycles
+
+    def _options_kw(self):
+        return dict(self._options)
+
+    def last_outcome(self) -> str:
+        """The last step's outcome by name (one of :data:`OUTCOMES`)."""
+        return self._last_outcome
+
+    def last_engaged(self) -> list:
+        """The police within the capture radius at the last step, by id."""
+        return list(self._last_engaged)
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent):
@@ -140,14 +191,28 @@ class PursuitEnv(ParallelEnv):
         return {a: arr[i] for i, a in enumerate(self.possible_agents)}
 
     def reset(self, seed=None, options=None):
-        """Start an episode: from ``seed``, else the next seed of the stream given at
-        construction (episode k has ``episode_seed(seed, k)``)."""
-        seed = episode_seed(self._base_seed, self._resets) if seed is None else _seed(seed)
-        self._resets += 1
-        obs = self._env.reset(seed)
+        """Start an episode. Gymnasium's seeding: ``reset(seed=s)`` restarts the
+        environment's stream at ``s`` (this episode has seed ``episode_seed(s, 0)``, the
+        next ``reset()`` ``episode_seed(s, 1)``, ...); ``reset()`` continues the stream
+        (from the constructor's ``seed`` at first). ``options={"episode_seed": k}``
+        plays the episode of seed ``k`` exactly, as ``mixrl simulate --seed``'s
+        episodes are numbered, without touching the stream."""
+        exact = (options or {}).get("episode_seed")
+        if exact is not None:
+            episode = _seed(exact, "options['episode_seed']")
+        else:
+            if seed is not None:
+                self._base_seed = _seed(seed)
+                self._resets = 0
+            episode = episode_seed(self._base_seed, self._resets)
+            self._resets += 1
+        obs = self._env.reset(episode)
         self.agents = list(self.possible_agents)
         self._ended = False
-        infos = {a: {"outcome": "running", "seed": int(seed)} for a in self.agents}
+        self._steps = 0
+        self._last_outcome = "running"
+        self._last_engaged = []
+        infos = {a: _info(episode) for a in self.agents}
         return self._obs_dict(obs), infos
 
     def step(self, actions):
@@ -163,8 +228,13 @@ class PursuitEnv(ParallelEnv):
         if acts.shape != (len(agents), 2) or len(actions) != len(agents):
             raise MixrlError(f"actions: {self._action_problem(actions)}")
         obs, rewards, parts, term, trunc, outcome, engaged = self._env.step(acts)
+        self._steps += 1
+        if not term and not trunc and self._steps >= self.max_cycles:
+            trunc, outcome = True, "truncated"
+        self._last_outcome, self._last_engaged = outcome, list(engaged)
+        seed = self._env.seed
         infos = {
-            a: {"reward_parts": dict(zip(_PART_NAMES, p)), "outcome": outcome, "engaged": engaged}
+            a: _info(seed, outcome, p, a in engaged, self._steps)
             for a, p in zip(agents, parts)
         }
         out = (
@@ -207,6 +277,12 @@ class PursuitEnv(ParallelEnv):
         pass
 
 
+def _rebuild_env(render_mode, seed, max_cycles, options, state):
+    env = PursuitEnv(render_mode=render_mode, seed=seed, max_cycles=max_cycles, **options)
+    env._base_seed, env._resets = state
+    return env
+
+
 def parallel_env(
     map="risman_plaza",
     fleet="paper",
@@ -222,6 +298,7 @@ def parallel_env(
     run=None,
     action_repeat=None,
     render_mode=None,
+    max_cycles=None,
 ) -> PursuitEnv:
     """The pursuit world of ``mixrl train`` with the same options.
 
@@ -235,11 +312,13 @@ def parallel_env(
     option above. action_repeat: simulator steps (0.1 s each) per ``step()``
     (default the config's, 5 in both presets; 1 makes a step one simulator step, as an
     MPE step is one of its world's). seed: the stream ``reset()`` without a seed draws
-    from.
+    from. max_cycles: truncate an episode after this many ``step()`` calls (default and
+    at most the config's step limit).
     """
     return PursuitEnv(
         render_mode=render_mode,
         seed=seed,
+        max_cycles=max_cycles,
         map=map,
         fleet=fleet,
         team=team,

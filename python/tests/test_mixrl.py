@@ -44,15 +44,66 @@ def test_seed():
     parallel_seed_test(lambda: mixrl.parallel_env(map="library", seed=5), num_cycles=200)
 
 
+def seed_of(info):
+    return info["episode_seed_lo"] | (info["episode_seed_hi"] << 32)
+
+
 def test_reset_without_seed_follows_the_stream():
     env = mixrl.parallel_env(seed=11)
-    a, _ = env.reset()
+    a, info_a = env.reset()
     b, _ = env.reset()
+    assert seed_of(info_a["police1"]) == mixrl.episode_seed(11, 0)
+    # The project's own numbering: one episode of an exact seed, the stream untouched.
     again = mixrl.parallel_env(seed=0)
-    a2, info = again.reset(seed=mixrl.episode_seed(11, 0))
-    assert info["police1"]["seed"] == mixrl.episode_seed(11, 0)
+    a2, info = again.reset(options={"episode_seed": mixrl.episode_seed(11, 0)})
+    assert seed_of(info["police1"]) == mixrl.episode_seed(11, 0) and info["police1"]["outcome"] == 0
     assert all(np.array_equal(a[k], a2[k]) for k in a)
     assert not all(np.array_equal(a[k], b[k]) for k in a)
+    assert seed_of(again.reset()[1]["police1"]) == mixrl.episode_seed(0, 0)
+
+
+def test_reset_with_a_seed_restarts_the_stream_as_gymnasium_defines():
+    env = mixrl.parallel_env(seed=3)
+    env.reset()
+    first, _ = env.reset(seed=42)
+    second, info2 = env.reset()
+    assert seed_of(info2["police1"]) == mixrl.episode_seed(42, 1)
+    again, _ = env.reset(seed=42)
+    assert all(np.array_equal(first[k], again[k]) for k in first)
+    assert not all(np.array_equal(first[k], second[k]) for k in first)
+    # Two copies seeded differently play different episodes; seeded alike, the same.
+    x, y = mixrl.parallel_env(seed=0), mixrl.parallel_env(seed=0)
+    ox, _ = x.reset(seed=1)
+    oy, _ = y.reset(seed=2)
+    assert not all(np.array_equal(ox[k], oy[k]) for k in ox)
+
+
+def test_envs_pickle_and_deepcopy_with_their_seed_stream():
+    import copy
+    import pickle
+
+    env = mixrl.parallel_env(map="library", seed=5, max_cycles=30)
+    env.reset()
+    for clone in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
+        assert clone.max_cycles == 30 and clone.possible_agents == env.possible_agents
+        got, gi = clone.reset()
+        want, wi = copy.deepcopy(env).reset()
+        assert seed_of(gi["police1"]) == seed_of(wi["police1"]) == mixrl.episode_seed(5, 1)
+        assert all(np.array_equal(got[k], want[k]) for k in got)
+
+
+def test_max_cycles_is_pettingzoos():
+    from pettingzoo.test import max_cycles_test
+
+    max_cycles_test(mixrl)
+    env = mixrl.parallel_env(max_cycles=3)
+    env.reset(seed=1)
+    for _ in range(3):
+        *_, trunc, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    assert all(trunc.values()) and not env.agents
+    assert infos["police1"]["outcome"] == mixrl.OUTCOMES.index("truncated") and env.last_outcome() == "truncated"
+    with pytest.raises(mixrl.MixrlError, match="max_cycles: 0"):
+        mixrl.parallel_env(max_cycles=0)
 
 
 def test_state_is_every_observation_with_the_criminal_last():
@@ -71,18 +122,22 @@ def test_state_is_every_observation_with_the_criminal_last():
 
 def test_infos_carry_reward_parts_outcome_and_engagement():
     env = mixrl.parallel_env(seed=1, preset="paper")
-    env.reset(seed=8)
+    _, first = env.reset(seed=8)
+    keys = set(first["police1"])
     total = {a: 0.0 for a in env.possible_agents}
     while env.agents:
         _, rew, term, trunc, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
         for a, r in rew.items():
-            parts = infos[a]["reward_parts"]
-            assert r == pytest.approx(sum(parts.values()), abs=1e-9)
+            # Numbers only, the same keys as at reset (what TorchRL and SuperSuit batch).
+            assert set(infos[a]) == keys and all(isinstance(v, (int, float)) for v in infos[a].values())
+            parts = [infos[a]["reward_" + p] for p in ("objective", "position", "shaping")]
+            assert r == pytest.approx(sum(parts), abs=1e-9)
             total[a] += r
     out = infos["police1"]["outcome"]
-    assert out in ("captured", "site_reached", "truncated")
+    assert mixrl.OUTCOMES[out] == env.last_outcome()
     # Police that stand still do not capture: the criminal gets to a site.
-    assert out == "site_reached" and infos["police1"]["engaged"] == []
+    assert env.last_outcome() == "site_reached" and env.last_engaged() == []
+    assert all(infos[a]["engaged"] == 0 for a in env.possible_agents)
     assert all(t < -5 for t in total.values()), total
 
 
@@ -101,7 +156,7 @@ def test_same_seed_and_actions_give_the_clis_episode_bit_for_bit(tmp_path, crimi
     env = mixrl.parallel_env(run=run)
     assert env.possible_agents == c["agents"]
     assert len(c["agents"]) == (5 if criminal == "learned" else 4)
-    obs, _ = env.reset(seed=rec["seed"])
+    obs, _ = env.reset(options={"episode_seed": rec["seed"]})
     n = len(env.possible_agents)
 
     def same(o, row):
@@ -116,7 +171,8 @@ def test_same_seed_and_actions_give_the_clis_episode_bit_for_bit(tmp_path, crimi
         same(obs, c["observations"][t + 1])
         assert [rew[k] for k in env.possible_agents] == c["rewards"][t]
     assert not env.agents, "the episode ends where the record ends"
-    assert infos[env.possible_agents[0]]["outcome"] == rec["outcome"]
+    assert env.last_outcome() == rec["outcome"]
+    assert mixrl.OUTCOMES[infos[env.possible_agents[0]]["outcome"]] == rec["outcome"]
     assert env._env.control_steps * c["action_repeat"] >= len(rec["positions"]) - 1
 
 
@@ -128,7 +184,7 @@ def test_vec_env_matches_single_worlds_and_any_thread_count():
     o2, _ = v2.reset()
     assert o1.shape == (6, 4, v1.obs_len) and o1.dtype == np.float32
     world = mixrl.parallel_env(map="risman_plaza", seed=0, action_repeat=5)
-    wobs, _ = world.reset(seed=mixrl.episode_seed(mixrl.episode_seed(21, 3), 0))
+    wobs, _ = world.reset(options={"episode_seed": mixrl.episode_seed(mixrl.episode_seed(21, 3), 0)})
     assert np.array_equal(np.stack([wobs[a] for a in world.possible_agents]), o1[3])
     rng = np.random.default_rng(0)
     ended = 0

@@ -24,9 +24,10 @@ pub enum Preset {
     /// updates, an annealed noise, and 10,000 episodes against the scripted criminal
     /// before co-training, which meets the scripted criminal in every other episode.
     Tuned,
-    /// MAPPO on batched worlds (`[ppo]` at its defaults) with the tuned preset's rewards
-    /// and observations, no demonstrations, 4,000 episodes against the scripted criminal
-    /// before co-training (docs/training.md, "MAPPO").
+    /// MAPPO on batched worlds (`[ppo]` at its defaults) with the tuned preset's
+    /// observations and R_position, the engagement reward in potential form (each robot's
+    /// and the q-th nearest robot's distance), no demonstrations, 8,000 episodes against
+    /// the scripted criminal before co-training (docs/training.md, "MAPPO").
     Mappo,
 }
 
@@ -53,8 +54,9 @@ impl Preset {
                         ..maddpg
                     },
                     LearnConfig {
+                        objective: Shaping::Potential,
                         demo_episodes: 0,
-                        scripted_criminal_episodes: 4000,
+                        scripted_criminal_episodes: 8000,
                         ..learn
                     },
                 )

@@ -179,8 +179,11 @@ fn the_mappo_preset_writes_a_mappo_run_with_its_ppo_section() {
     assert_eq!(t["learn"]["demo_episodes"].as_integer(), Some(0));
     assert_eq!(
         t["learn"]["scripted_criminal_episodes"].as_integer(),
-        Some(4000)
+        Some(8000)
     );
+    // The engagement reward in potential form, R_position too (the tuned preset's).
+    assert_eq!(t["learn"]["objective"].as_str(), Some("potential"));
+    assert_eq!(t["learn"]["position"].as_str(), Some("potential"));
     assert_eq!(t["ppo"]["worlds"].as_integer(), Some(32));
     // The tuned preset's files keep no [ppo] section.
     let tuned = tmp.join("t");
