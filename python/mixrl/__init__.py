@@ -109,7 +109,8 @@ class PursuitEnv(ParallelEnv):
     ``step``, ``reward_objective``/``reward_position``/``reward_shaping`` (the step's
     reward by part) and the episode seed as ``episode_seed_lo``/``episode_seed_hi``
     (its low and high 32 bits); :meth:`last_outcome` and :meth:`last_engaged` give the
-    names. Pickles and deep-copies (rebuilt from its options and seed stream).
+    names. Pickles and deep-copies: each copy is rebuilt from the options on a stream of
+    its own (see ``__reduce__``), so copies in worker processes play different episodes.
     """
 
     metadata = {"render_modes": ["rgb_array"], "name": "mixrl_pursuit_v0", "is_parallelizable": True}
@@ -139,19 +140,25 @@ class PursuitEnv(ParallelEnv):
         self._steps = 0
         self._last_outcome = "running"
         self._last_engaged = []
+        self._copies = 0
+        self._salt = 0
 
     def __reduce__(self):
-        # Rebuilt from the constructor's options and the seed stream where it stands, so
-        # a copy (pickle, deepcopy, a worker process) plays the same next episodes; give
-        # each copy its own stream with reset(seed=...) to make them differ.
-        state = (self._base_seed, self._resets)
-        return (_rebuild_env, (self.render_mode, self._init_seed, self._max_cycles_arg(), self._options_kw(), state))
+        # A copy (pickle, deepcopy, a worker process) is rebuilt from the constructor's
+        # options as a worker of its own: copy k of this env (k = 1, 2, ... in the order
+        # the copies are made) gets the salt episode_seed(salt, k) (an env built by the
+        # constructor has salt 0) and continues from the stream
+        # episode_seed(episode_seed(s, r), k), s this env's stream and r its resets so
+        # far. A salted env's reset(seed=x) restarts at stream episode_seed(x, salt).
+        # Workers seeded x, x+1, ... by a vector wrapper (SuperSuit gives worker (i, j)
+        # seed x+i+j) therefore play different episodes, the same ones on every run.
+        self._copies += 1
+        fork = episode_seed(episode_seed(self._base_seed, self._resets), self._copies)
+        salt = episode_seed(self._salt, self._copies)
+        return (_rebuild_env, (self.render_mode, fork, self._max_cycles_arg(), dict(self._options), salt))
 
     def _max_cycles_arg(self):
         return None if self.max_cycles == self._env.max_control_steps else self.max_cycles
-
-    def _options_kw(self):
-        return dict(self._options)
 
     def last_outcome(self) -> str:
         """The last step's outcome by name (one of :data:`OUTCOMES`)."""
@@ -193,8 +200,9 @@ class PursuitEnv(ParallelEnv):
     def reset(self, seed=None, options=None):
         """Start an episode. Gymnasium's seeding: ``reset(seed=s)`` restarts the
         environment's stream at ``s`` (this episode has seed ``episode_seed(s, 0)``, the
-        next ``reset()`` ``episode_seed(s, 1)``, ...); ``reset()`` continues the stream
-        (from the constructor's ``seed`` at first). ``options={"episode_seed": k}``
+        next ``reset()`` ``episode_seed(s, 1)``, ...; a copy's stream is salted, see
+        ``__reduce__``); ``reset()`` continues the stream (from the constructor's
+        ``seed`` at first). ``options={"episode_seed": k}``
         plays the episode of seed ``k`` exactly, as ``mixrl simulate --seed``'s
         episodes are numbered, without touching the stream."""
         exact = (options or {}).get("episode_seed")
@@ -202,7 +210,7 @@ class PursuitEnv(ParallelEnv):
             episode = _seed(exact, "options['episode_seed']")
         else:
             if seed is not None:
-                self._base_seed = _seed(seed)
+                self._base_seed = _seed(seed) if self._salt == 0 else episode_seed(_seed(seed), self._salt)
                 self._resets = 0
             episode = episode_seed(self._base_seed, self._resets)
             self._resets += 1
@@ -277,9 +285,9 @@ class PursuitEnv(ParallelEnv):
         pass
 
 
-def _rebuild_env(render_mode, seed, max_cycles, options, state):
+def _rebuild_env(render_mode, seed, max_cycles, options, salt):
     env = PursuitEnv(render_mode=render_mode, seed=seed, max_cycles=max_cycles, **options)
-    env._base_seed, env._resets = state
+    env._salt = salt
     return env
 
 

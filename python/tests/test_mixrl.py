@@ -78,18 +78,48 @@ def test_reset_with_a_seed_restarts_the_stream_as_gymnasium_defines():
     assert not all(np.array_equal(ox[k], oy[k]) for k in ox)
 
 
-def test_envs_pickle_and_deepcopy_with_their_seed_stream():
+def test_copies_pickle_and_play_their_own_reproducible_episodes():
     import copy
     import pickle
 
-    env = mixrl.parallel_env(map="library", seed=5, max_cycles=30)
-    env.reset()
-    for clone in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
-        assert clone.max_cycles == 30 and clone.possible_agents == env.possible_agents
-        got, gi = clone.reset()
-        want, wi = copy.deepcopy(env).reset()
-        assert seed_of(gi["police1"]) == seed_of(wi["police1"]) == mixrl.episode_seed(5, 1)
-        assert all(np.array_equal(got[k], want[k]) for k in got)
+    def firsts():
+        env = mixrl.parallel_env(map="library", seed=5, max_cycles=30)
+        env.reset()
+        copies = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env), copy.deepcopy(env)]
+        assert all(c.max_cycles == 30 and c.possible_agents == env.possible_agents for c in copies)
+        return [seed_of(c.reset()[1]["police1"]) for c in copies]
+
+    got = firsts()
+    # Copy k continues from stream episode_seed(episode_seed(5, 1), k).
+    assert got == [mixrl.episode_seed(mixrl.episode_seed(mixrl.episode_seed(5, 1), k), 0) for k in (1, 2, 3)]
+    assert len(set(got)) == 3 and firsts() == got
+    # A copy's reset(seed=x) is salted: not the original's episode, but the same for
+    # every copy k of the same original.
+    env = mixrl.parallel_env(seed=0)
+    a, b = copy.deepcopy(env), copy.deepcopy(env)
+    x = seed_of(env.reset(seed=8)[1]["police1"])
+    ya, yb = seed_of(a.reset(seed=8)[1]["police1"]), seed_of(b.reset(seed=8)[1]["police1"])
+    assert len({x, ya, yb}) == 3
+    assert ya == mixrl.episode_seed(mixrl.episode_seed(8, mixrl.episode_seed(0, 1)), 0)
+
+
+def test_supersuit_workers_play_different_episodes():
+    import supersuit as ss  # python/tests/requirements.txt
+
+    def first_obs():
+        v = ss.pettingzoo_env_to_vec_env_v1(mixrl.parallel_env(seed=0))
+        c = ss.concat_vec_envs_v1(v, 4, num_cpus=2, base_class="gymnasium")
+        try:
+            obs, _ = c.reset(seed=7)  # worker (i, j) gets seed 7 + i + j from SuperSuit
+            for _ in range(3):
+                obs, *_ = c.step(np.zeros((16, 2), np.float32))
+            return obs.reshape(4, 4, -1)
+        finally:
+            c.close()
+
+    obs = first_obs()
+    assert len({obs[w].tobytes() for w in range(4)}) == 4, "4 workers, 4 different episodes"
+    assert first_obs().tobytes() == obs.tobytes(), "and the same ones on every run"
 
 
 def test_max_cycles_is_pettingzoos():
