@@ -20,6 +20,9 @@ import os
 import warnings
 from typing import Any
 
+import gymnasium
+import gymnasium.vector
+import gymnasium.vector.utils
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
@@ -37,6 +40,7 @@ except Exception:  # not installed as a distribution (a source checkout on sys.p
 
 __all__ = [
     "__version__",
+    "GymVectorEnv",
     "MixrlError",
     "OUTCOMES",
     "PursuitEnv",
@@ -396,9 +400,17 @@ class VecEnv:
         self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, self.n_agents, 2), np.float32)
         self._seed = int(seed)
 
-    def reset(self, seed=None):
-        """Restart every world on episode 0 of stream ``seed`` (default: the one given at
-        construction): ``(obs, infos)``."""
+    def reset(self, seed=None, options=None):
+        """Restart the worlds: ``(obs, infos)``. ``seed`` a whole number: world w on
+        episode 0 of stream ``episode_seed(seed, w)``; a list of ``num_envs`` whole
+        numbers: world w on episode 0 of its own stream ``seed[w]`` (its k-th episode
+        then has seed ``episode_seed(seed[w], k)``); None: the constructor's seed again.
+        ``options`` is accepted for Gymnasium's signature and must be empty."""
+        if options:
+            raise MixrlError(f"options: VecEnv.reset takes none, got {sorted(options)}")
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            streams = [_seed(x, f"seed[{w}]") for w, x in enumerate(seed)]
+            return self._env.reset_streams(streams), {}
         if seed is not None:
             self._seed = _seed(seed)
         return self._env.reset(self._seed), {}
@@ -410,6 +422,67 @@ class VecEnv:
 
     def close(self):
         pass
+
+
+class GymVectorEnv(gymnasium.vector.VectorEnv):
+    """:class:`VecEnv` as a ``gymnasium.vector.VectorEnv``, for Gymnasium's vector
+    wrappers (``RecordEpisodeStatistics``, ``NormalizeObservation``, ...) and the
+    libraries built on them.
+
+    One sub-environment is one world with its whole team: its observation is the
+    ``(n_agents, obs_len)`` array of every agent's observation, its action the
+    ``(n_agents, 2)`` array of every agent's action (so ``batch_space`` of the single
+    spaces is the batch's), and its reward the police team's mean reward (Gymnasium's
+    vector API has one reward per sub-environment; the police are one cooperating
+    team). Every agent's own reward is in ``infos["agent_rewards"]`` (num_envs ×
+    n_agents; a learned criminal's is the last column and is not in the mean).
+    Autoreset is ``SAME_STEP``: a world that ends starts its next episode in that step,
+    its last observation in ``infos["final_obs"]`` and its outcome, length and seed in
+    ``infos["final_info"]``, each with its ``_`` mask. Keywords as :class:`VecEnv`.
+    """
+
+    metadata = {"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs, **options):
+        self.vec = VecEnv(num_envs, **options)
+        self.num_envs = self.vec.num_envs
+        self.agents = self.vec.agents
+        n, a, l = self.num_envs, self.vec.n_agents, self.vec.obs_len
+        self._police = [i for i, name in enumerate(self.agents) if name != "criminal"]
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (a, l), np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (a, 2), np.float32)
+        self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, n)
+        self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, n)
+
+    def reset(self, *, seed=None, options=None):
+        """As :meth:`VecEnv.reset` (a whole number, a list of ``num_envs``, or None)."""
+        obs, _ = self.vec.reset(seed=seed, options=options)
+        return obs, {}
+
+    def step(self, actions):
+        obs, rewards, terminated, truncated, raw = self.vec.step(actions)
+        every = np.ones(self.num_envs, bool)
+        ended = raw["_final_obs"]
+        team = rewards[:, self._police].mean(axis=1).astype(np.float64)
+        infos = {
+            "agent_rewards": rewards,
+            "_agent_rewards": every,
+            "final_obs": raw["final_obs"],
+            "_final_obs": ended,
+            "final_info": {
+                "outcome": raw["outcome"],
+                "_outcome": ended,
+                "episode_length": raw["episode_length"],
+                "_episode_length": ended,
+                "episode_seed": raw["episode_seed"],
+                "_episode_seed": ended,
+            },
+            "_final_info": ended,
+        }
+        return obs, team, terminated, truncated, infos
+
+    def close_extras(self, **kwargs):
+        self.vec.close()
 
 
 def _size(size):

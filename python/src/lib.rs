@@ -320,6 +320,20 @@ impl VecEnv {
             .into_any())
     }
 
+    /// Restart world w on episode 0 of its own stream `streams[w]`: observations.
+    fn reset_streams<'py>(
+        &mut self,
+        py: Python<'py>,
+        streams: Vec<u64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let inner = &mut self.inner;
+        py.detach(|| inner.reset_streams(&streams)).map_err(err)?;
+        let (n, a, l) = self.dims();
+        Ok(PyArray1::from_slice(py, &self.inner.last().obs)
+            .reshape([n, a, l])?
+            .into_any())
+    }
+
     /// Step every world (actions: worlds × agents × 2 float32): (obs, rewards,
     /// terminated, truncated, infos) with infos' `final_obs`, `_final_obs`, `outcome`,
     /// `episode_length`, `episode_seed` arrays. The worlds write straight into the

@@ -400,3 +400,41 @@ def test_version_and_type_marker():
 
     assert mixrl.__version__ == importlib.metadata.version("mixrl") == "0.1.0"
     assert importlib.resources.files("mixrl").joinpath("py.typed").is_file()
+
+
+def test_gym_vector_env_is_gymnasiums_and_its_wrappers_run():
+    import gymnasium
+    from gymnasium.wrappers.vector import ClipAction, RecordEpisodeStatistics
+
+    g = mixrl.GymVectorEnv(4, map="risman_plaza", seed=3, action_repeat=5)
+    assert isinstance(g, gymnasium.vector.VectorEnv)
+    assert g.observation_space.shape == (4, 4, g.vec.obs_len) and g.action_space.shape == (4, 4, 2)
+    w = RecordEpisodeStatistics(ClipAction(g))
+    obs, _ = w.reset(seed=[5, 6, 7, 8])
+    assert g.observation_space.contains(obs)
+    # World 0's stream is 5: the same first observation as a VecEnv given stream 5 first.
+    alone = mixrl.VecEnv(4, map="risman_plaza", seed=0, action_repeat=5)
+    assert np.array_equal(alone.reset(seed=[5, 0, 0, 0])[0][0], obs[0])
+    returns = np.zeros(4)
+    lengths = np.zeros(4, int)
+    seen = 0
+    for _ in range(400):
+        obs, team, term, trunc, infos = w.step(np.full((4, 4, 2), 2.0, np.float32))  # clipped to 1
+        assert team.shape == (4,) and np.allclose(team, infos["agent_rewards"].mean(axis=1))
+        returns += team
+        lengths += 1
+        done = term | trunc
+        if done.any():
+            fi = infos["final_info"]
+            assert np.array_equal(infos["_final_obs"], done) and np.array_equal(fi["_outcome"], done)
+            assert np.array_equal(infos["_episode"], done)
+            assert np.array_equal(infos["episode"]["l"][done], lengths[done])
+            assert np.allclose(infos["episode"]["r"][done], returns[done])
+            assert np.array_equal(fi["episode_length"][done], lengths[done])
+            assert all(1 <= fi["outcome"][i] <= 3 for i in np.flatnonzero(done))
+            seen += int(done.sum())
+            returns[done] = 0
+            lengths[done] = 0
+    assert seen > 0
+    with pytest.raises(mixrl.MixrlError, match="3 seeds for 4 worlds"):
+        g.reset(seed=[1, 2, 3])

@@ -456,6 +456,37 @@ mod tests {
         }
     }
 
+    /// Streams given per world: world w plays episode k of its own stream, so a world
+    /// given world 2's default stream plays world 2's episodes; a wrong count refused.
+    #[test]
+    fn worlds_reset_on_streams_of_their_own() {
+        let t = EnvTemplate::from_request(&request(CriminalKind::Scripted)).unwrap();
+        let mut v = VecEnv::new(&t, 3, 9, 1).unwrap();
+        let default = v.last().obs.clone();
+        let s2 = episode_seed(9, 2);
+        v.reset_streams(&[s2, episode_seed(9, 1), 77]).unwrap();
+        let l = t.n_agents() * t.obs_len();
+        let obs = v.last().obs.clone();
+        assert_eq!(obs[..l], default[2 * l..]);
+        assert_eq!(obs[l..2 * l], default[l..2 * l]);
+        assert_ne!(obs[2 * l..], default[2 * l..]);
+        // Episodes after the first follow the given stream.
+        let zero = vec![0.0f32; 3 * t.n_agents() * 2];
+        let mut seen = None;
+        for _ in 0..2000 {
+            let s = v.step(&zero).unwrap();
+            if s.terminated[2] || s.truncated[2] {
+                seen = Some(s.episode_seed[2]);
+                break;
+            }
+        }
+        assert_eq!(seen, Some(episode_seed(77, 0)));
+        let e = v.reset_streams(&[1, 2]).unwrap_err().to_string();
+        assert!(e.contains("2 seeds for 3 worlds"), "{e}");
+        v.reset(9);
+        assert_eq!(v.last().obs, default);
+    }
+
     #[test]
     fn a_batch_is_the_same_at_any_thread_count_and_resets_worlds_that_end() {
         let t = EnvTemplate::from_request(&request(CriminalKind::Learned))

@@ -64,12 +64,14 @@ fn outcome_code(s: Status) -> u8 {
 }
 
 /// `n` worlds of one environment. World w's k-th episode has seed
-/// `episode_seed(episode_seed(seed, w), k)`: the same for any thread count.
+/// `episode_seed(stream_w, k)`, the same for any thread count, where stream_w is
+/// `episode_seed(seed, w)` for a batch made or reset from one seed, or the stream
+/// [`VecEnv::reset_streams`] gave it.
 pub struct VecEnv {
     template: EnvTemplate,
     worlds: Vec<MultiEnv>,
     episodes: Vec<u64>,
-    seed: u64,
+    streams: Vec<u64>,
     pool: rayon::ThreadPool,
     out: VecStep,
 }
@@ -109,7 +111,7 @@ impl VecEnv {
             template: template.clone(),
             worlds,
             episodes: vec![0; n],
-            seed,
+            streams: (0..n).map(|w| episode_seed(seed, w as u64)).collect(),
             pool,
             out,
         };
@@ -140,10 +142,29 @@ impl VecEnv {
         self.pool.current_num_threads()
     }
 
-    /// Restart every world on episode 0 of stream `seed`; the first observations are in
-    /// [`VecEnv::last`]`.obs`.
+    /// Restart every world on episode 0 of stream `seed` (world w's stream is
+    /// `episode_seed(seed, w)`); the first observations are in [`VecEnv::last`]`.obs`.
     pub fn reset(&mut self, seed: u64) {
-        self.seed = seed;
+        let streams: Vec<u64> = (0..self.worlds.len())
+            .map(|w| episode_seed(seed, w as u64))
+            .collect();
+        self.restart(streams);
+    }
+
+    /// Restart world w on episode 0 of stream `streams[w]` (one per world).
+    pub fn reset_streams(&mut self, streams: &[u64]) -> Result<()> {
+        if streams.len() != self.worlds.len() {
+            return Err(Error::request(format!(
+                "seed: {} seeds for {} worlds",
+                streams.len(),
+                self.worlds.len()
+            )));
+        }
+        self.restart(streams.to_vec());
+        Ok(())
+    }
+
+    fn restart(&mut self, streams: Vec<u64>) {
         let len = self.template.n_agents() * self.template.obs_len();
         let worlds = &mut self.worlds;
         let obs = &mut self.out.obs;
@@ -151,12 +172,13 @@ impl VecEnv {
             worlds
                 .par_iter_mut()
                 .zip(obs.par_chunks_mut(len))
-                .enumerate()
-                .for_each(|(w, (world, o))| {
-                    world.reset(world_seed(seed, w, 0));
+                .zip(&streams)
+                .for_each(|((world, o), &stream)| {
+                    world.reset(episode_seed(stream, 0));
                     world.observe(o);
                 });
         });
+        self.streams = streams;
         self.episodes.fill(0);
         self.out.final_obs.fill(0.0);
         self.out.rewards.fill(0.0);
@@ -191,7 +213,7 @@ impl VecEnv {
             &self.pool,
             &mut self.worlds,
             &mut self.episodes,
-            self.seed,
+            &self.streams,
             actions,
             bufs,
             true,
@@ -229,7 +251,7 @@ impl VecEnv {
             &self.pool,
             &mut self.worlds,
             &mut self.episodes,
-            self.seed,
+            &self.streams,
             actions,
             bufs,
             false,
@@ -260,7 +282,7 @@ fn step_worlds(
     pool: &rayon::ThreadPool,
     worlds: &mut [MultiEnv],
     episodes: &mut [u64],
-    seed: u64,
+    streams: &[u64],
     actions: &[f32],
     out: StepBuffers<'_>,
     zero_final: bool,
@@ -293,7 +315,7 @@ fn step_worlds(
                         world.observe(fin);
                         (*len, *sd) = (world.control_steps(), world.seed());
                         *k += 1;
-                        world.reset(world_seed(seed, w, *k));
+                        world.reset(episode_seed(streams[w], *k));
                     } else {
                         if zero_final {
                             fin.fill(0.0);
