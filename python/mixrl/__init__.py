@@ -274,6 +274,15 @@ class PursuitEnv(ParallelEnv):
                 return f"agent '{a}': shape {shape}, expected (2,)"
         return None
 
+    def scripted_actions(self, police="intercept"):
+        """What the scripted police would do now, as an action dict for the police
+        agents (``"intercept"``: the interceptor, which captures in 100 % of plaza
+        episodes under ``mixrl simulate``; ``"chase"``: the chasing police). They keep
+        their state over the episode and decide once per ``step()``. A baseline is
+        ``env.step(env.scripted_actions())`` (with a learned criminal, add its action)."""
+        acts = self._env.scripted_actions(str(police))
+        return {a: acts[i] for i, a in enumerate(self.possible_agents[: len(acts)])}
+
     def state(self):
         """Every agent's observation, the criminal's last, concatenated (float32)."""
         return self._env.state()

@@ -15,6 +15,7 @@ use mixrl::query::{
     TeamsRequest, TermRow,
 };
 use mixrl::rl::{CriminalKind, Preset, PriorKind};
+use mixrl::sim::PoliceScript;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
@@ -203,6 +204,26 @@ impl Env {
         let mut v = vec![0f32; self.template.state_len()];
         self.world.state(&mut v);
         PyArray1::from_vec(py, v)
+    }
+
+    /// The scripted police's actions now (`"chase"` or `"intercept"`): police × 2 float32.
+    fn scripted_actions<'py>(
+        &mut self,
+        py: Python<'py>,
+        police: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let kind = match police {
+            "chase" => PoliceScript::Chase,
+            "intercept" => PoliceScript::Intercept,
+            other => {
+                return Err(err(format!(
+                    "police: '{other}' is not one of 'chase', 'intercept'"
+                )))
+            }
+        };
+        let v = self.world.scripted_actions(kind);
+        let n = v.len() / 2;
+        Ok(PyArray1::from_vec(py, v).reshape([n, 2])?.into_any())
     }
 
     /// One control step with `actions` (agents × 2 float32): (obs, rewards, parts,

@@ -438,3 +438,19 @@ def test_gym_vector_env_is_gymnasiums_and_its_wrappers_run():
     assert seen > 0
     with pytest.raises(mixrl.MixrlError, match="3 seeds for 4 worlds"):
         g.reset(seed=[1, 2, 3])
+
+
+def test_the_scripted_police_are_a_one_line_baseline():
+    env = mixrl.parallel_env(map="risman_plaza", seed=0)
+    captures = 0
+    for _ in range(10):
+        env.reset()
+        while env.agents:
+            env.step(env.scripted_actions("intercept"))
+        captures += env.last_outcome() == "captured"
+    # 20 of 20 when measured (docs/python.md); standing still captures none.
+    assert captures >= 9
+    acts = env.scripted_actions("chase")
+    assert list(acts) == env.possible_agents and all(a.shape == (2,) and np.all(np.abs(a) <= 1) for a in acts.values())
+    with pytest.raises(mixrl.MixrlError, match="police: 'nobody'"):
+        env.scripted_actions("nobody")

@@ -23,7 +23,7 @@ use crate::analysis::map_rgb;
 use crate::error::{Error, Result};
 use crate::experiment::{run_config, RunRequest};
 use crate::rl::{CriminalKind, RunConfig, RunSetup, TrainEnv};
-use crate::sim::{episode_seed, Status};
+use crate::sim::{episode_seed, Police, PoliceScript, Status};
 
 /// Name of the criminal agent.
 pub const CRIMINAL: &str = "criminal";
@@ -181,6 +181,7 @@ impl EnvTemplate {
             control_steps: 0,
             actions: vec![[0.0; 2]; n_all],
             record: false,
+            scripted: None,
         }
     }
 }
@@ -206,6 +207,9 @@ pub struct MultiEnv {
     control_steps: u32,
     actions: Vec<[f64; 2]>,
     record: bool,
+    /// The scripted police [`MultiEnv::scripted_actions`] asks, with their state in
+    /// this episode.
+    scripted: Option<(PoliceScript, Police)>,
 }
 
 impl MultiEnv {
@@ -213,6 +217,7 @@ impl MultiEnv {
     pub fn reset(&mut self, seed: u64) {
         self.seed = seed;
         self.control_steps = 0;
+        self.scripted = None;
         self.env.record_trajectories(self.record);
         self.env.reset(seed);
     }
@@ -250,6 +255,25 @@ impl MultiEnv {
             .engaged()
             .iter()
             .map(|&i| self.shared.ids[i].clone())
+            .collect()
+    }
+
+    /// What the scripted police of `kind` would do now, in the learners' action space
+    /// (n_police × 2, police order): the actions demonstrations use (`learn.demonstrator`).
+    /// The police keep their state (the interceptor's belief) over the episode's calls;
+    /// they decide once per control period, where `mixrl simulate` has them decide every
+    /// simulator step.
+    pub fn scripted_actions(&mut self, kind: PoliceScript) -> Vec<f32> {
+        if !matches!(&self.scripted, Some((k, _)) if *k == kind) {
+            self.scripted = Some((kind, Police::new(kind)));
+        }
+        let Some((_, police)) = self.scripted.as_mut() else {
+            return Vec::new();
+        };
+        self.env
+            .scripted_police_actions(police)
+            .iter()
+            .flat_map(|a| a.map(|x| x as f32))
             .collect()
     }
 
