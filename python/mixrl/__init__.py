@@ -274,6 +274,29 @@ class PursuitEnv(ParallelEnv):
                 return f"agent '{a}': shape {shape}, expected (2,)"
         return None
 
+    @functools.cached_property
+    def observation_layout(self):
+        """Each agent's observation as named fields: ``{agent: {name: (slice, unit)}}``,
+        in the order of the vector (``own.pos``, ``own.vel``, ``own.v_max``, ...,
+        ``criminal.rel_pos``, ``teammate_1.seen``, ..., ``site_1.rel_pos``, ``rays``, and
+        with shared sightings ``sighting.*``); ``unit`` says the quantity, its unit and
+        the scale it is divided by. ``obs[agent][layout[agent]["criminal.rel_pos"][0]]``
+        is the criminal's relative position / 50 m (0 when not seen)."""
+        return {
+            a: {name: (slice(start, start + n), unit) for name, start, n, unit in self._env.obs_layout(i)}
+            for i, a in enumerate(self.possible_agents)
+        }
+
+    @property
+    def map_extent_m(self):
+        """The map's extent (x, y) in metres (``own.pos`` is the position over it)."""
+        return self._env.map_geometry()[0]
+
+    @property
+    def cell_size_m(self):
+        """The map's cell size in metres."""
+        return self._env.map_geometry()[1]
+
     def scripted_actions(self, police="intercept"):
         """What the scripted police would do now, as an action dict for the police
         agents (``"intercept"``: the interceptor, which captures in 100 % of plaza

@@ -206,6 +206,21 @@ impl Env {
         PyArray1::from_vec(py, v)
     }
 
+    /// Agent `i`'s observation layout: (name, start, len, unit) per field.
+    fn obs_layout(&self, i: usize) -> Vec<(String, usize, usize, String)> {
+        self.world
+            .obs_layout(i)
+            .into_iter()
+            .map(|f| (f.name, f.start, f.len, f.unit))
+            .collect()
+    }
+
+    /// The map's extent (x, y) and cell size, metres.
+    fn map_geometry(&self) -> ((f64, f64), f64) {
+        let (e, c) = self.world.map_geometry();
+        ((e[0], e[1]), c)
+    }
+
     /// The scripted police's actions now (`"chase"` or `"intercept"`): police × 2 float32.
     fn scripted_actions<'py>(
         &mut self,

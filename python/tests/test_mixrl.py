@@ -454,3 +454,21 @@ def test_the_scripted_police_are_a_one_line_baseline():
     assert list(acts) == env.possible_agents and all(a.shape == (2,) and np.all(np.abs(a) <= 1) for a in acts.values())
     with pytest.raises(mixrl.MixrlError, match="police: 'nobody'"):
         env.scripted_actions("nobody")
+
+
+def test_the_observation_layout_is_data():
+    env = mixrl.parallel_env(map="library", seed=2)
+    obs, _ = env.reset()
+    layout = env.observation_layout
+    assert set(layout) == set(env.possible_agents)
+    for a, fields in layout.items():
+        # Field after field, covering the whole vector.
+        ends = [sl.stop for sl, _ in fields.values()]
+        starts = [sl.start for sl, _ in fields.values()]
+        assert starts[0] == 0 and starts[1:] == ends[:-1] and ends[-1] == obs[a].shape[0]
+    f = layout["police1"]
+    pos = obs["police1"][f["own.pos"][0]] * np.array(env.map_extent_m)
+    assert np.all((pos >= 0) & (pos <= np.array(env.map_extent_m)))
+    assert obs["police1"][f["own.terrain"][0]].sum() == 1.0
+    assert "m / 50" in f["criminal.rel_pos"][1] and "sighting.age" in f and "teammate_3.seen" in f
+    assert env.cell_size_m > 0

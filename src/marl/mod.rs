@@ -23,7 +23,7 @@ use crate::analysis::map_rgb;
 use crate::error::{Error, Result};
 use crate::experiment::{run_config, RunRequest};
 use crate::rl::{CriminalKind, RunConfig, RunSetup, TrainEnv};
-use crate::sim::{episode_seed, Police, PoliceScript, Status};
+use crate::sim::{episode_seed, ObsField, Police, PoliceScript, Status};
 
 /// Name of the criminal agent.
 pub const CRIMINAL: &str = "criminal";
@@ -275,6 +275,17 @@ impl MultiEnv {
             .iter()
             .flat_map(|a| a.map(|x| x as f32))
             .collect()
+    }
+
+    /// The layout of agent `i`'s observation (`i` in agent order).
+    pub fn obs_layout(&self, i: usize) -> Vec<ObsField> {
+        self.env.obs_layout(i)
+    }
+
+    /// The map's extent (x, y) in metres and its cell size in metres.
+    pub fn map_geometry(&self) -> ([f64; 2], f64) {
+        let arena = self.env.episode().arena();
+        (arena.extent_m(), arena.map.cell_size_m)
     }
 
     /// Simulator time in seconds.

@@ -8,8 +8,8 @@ use std::sync::Arc;
 use super::learn::{ActionMode, LearnConfig, Shaping};
 use crate::db::RobotTypeId;
 use crate::sim::{
-    criminal, criminal_velocity, steer, Arena, Episode, Police, Reward, Status, POS_SCALE_M,
-    VEL_SCALE,
+    criminal, criminal_velocity, steer, Arena, Episode, ObsField, Police, Reward, Status,
+    POS_SCALE_M, VEL_SCALE,
 };
 
 /// Scale of a sighting's age in observations, seconds.
@@ -245,6 +245,45 @@ impl TrainEnv {
     /// Length of one agent's observation.
     pub fn obs_len(&self) -> usize {
         self.arena.obs_len(self.team.len()) + self.learn.extra_obs()
+    }
+
+    /// The layout of agent `i`'s observation ([`TrainEnv::obs_len`] values): the
+    /// simulator's fields, then with shared sightings the team's last sighting (police;
+    /// zeros for the criminal).
+    pub fn obs_layout(&self, i: usize) -> Vec<ObsField> {
+        let n = self.team.len();
+        let mut f = self.arena.obs_layout(n, i == n);
+        if self.learn.share_sightings {
+            let mut at = self.arena.obs_len(n);
+            let mut put = |name: &str, len: usize, unit: String| {
+                f.push(ObsField {
+                    name: name.into(),
+                    start: at,
+                    len,
+                    unit,
+                });
+                at += len;
+            };
+            let of = "of the team's last sighting of the criminal";
+            put("sighting.known", 1, "1 once the team has seen the criminal (0 for the criminal; the next 7 are 0 until then)".to_string());
+            put(
+                "sighting.rel_pos",
+                2,
+                format!("position {of} minus the robot's, m / {POS_SCALE_M}"),
+            );
+            put(
+                "sighting.vel",
+                2,
+                format!("velocity {of}, m/s / {VEL_SCALE}"),
+            );
+            put("sighting.age", 1, format!("age {of}, s / {AGE_SCALE_S}"));
+            put(
+                "sighting.near_rel_pos",
+                2,
+                format!("position {of} minus the robot's, m / {NEAR_SCALE_M}, clipped to ±1"),
+            );
+        }
+        f
     }
 
     /// Every agent's observation, concatenated, into `out` (n_agents × obs_len; a shorter
@@ -552,6 +591,65 @@ mod tests {
         assert_eq!(
             env.obs_len(),
             env.arena.obs_len(2) + super::super::learn::SIGHTING_OBS
+        );
+    }
+
+    /// The layout covers the observation field after field, and its named fields hold
+    /// what they say: the own position, the speed cap, the terrain one-hot, a seen agent.
+    #[test]
+    fn the_observation_layout_names_every_value() {
+        let data = crate::db::DataDir::resolve(Some(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data"),
+        ))
+        .unwrap();
+        let db = data.database().unwrap();
+        let map = data.map("risman_plaza", &db).unwrap();
+        let team = vec![
+            db.robot_by_name("iris").unwrap(),
+            db.robot_by_name("husky").unwrap(),
+        ];
+        let arena = Arena::new(db, map, crate::sim::SimConfig::default());
+        let learn = LearnConfig {
+            share_sightings: true,
+            ..LearnConfig::default()
+        };
+        let env = TrainEnv::new(arena.clone(), team, RewardSpec::plain(2, true), 5, 3)
+            .with_learn(learn, 0.99);
+        let mut obs = vec![0.0; env.n_agents() * env.obs_len()];
+        env.observe(&mut obs);
+        for i in 0..env.n_agents() {
+            let layout = env.obs_layout(i);
+            let mut at = 0;
+            for f in &layout {
+                assert_eq!(f.start, at, "{}", f.name);
+                at += f.len;
+            }
+            assert_eq!(at, env.obs_len());
+            let o = &obs[i * env.obs_len()..][..env.obs_len()];
+            let field = |name: &str| {
+                let f = layout
+                    .iter()
+                    .find(|f| f.name == name)
+                    .unwrap_or_else(|| panic!("{name}"));
+                &o[f.start..f.start + f.len]
+            };
+            let a = &env.episode().agents()[i];
+            let ext = arena.extent_m();
+            assert!((f64::from(field("own.pos")[0]) * ext[0] - a.pos[0]).abs() < 1e-3);
+            let cap = arena.capability_at(a.robot, a.pos);
+            assert!((f64::from(field("own.v_max")[0]) * 10.0 - cap.v_max).abs() < 1e-5);
+            assert_eq!(field("own.terrain").iter().sum::<f32>(), 1.0);
+        }
+        let names: Vec<String> = env.obs_layout(0).into_iter().map(|f| f.name).collect();
+        assert!(
+            names.contains(&"criminal.seen".to_string())
+                && names.contains(&"teammate_1.rel_pos".to_string())
+        );
+        assert!(names.contains(&"sighting.age".to_string()));
+        let crim: Vec<String> = env.obs_layout(2).into_iter().map(|f| f.name).collect();
+        assert!(
+            crim.contains(&"police_2.rel_vel".to_string())
+                && !crim.contains(&"criminal.seen".to_string())
         );
     }
 

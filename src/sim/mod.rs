@@ -14,6 +14,7 @@ mod batch;
 mod calibrate;
 mod config;
 mod intercept;
+mod layout;
 mod physics;
 mod replay;
 mod scripted;
@@ -29,6 +30,7 @@ pub use calibrate::{
 };
 pub use config::SimConfig;
 pub use intercept::{interception_index, predict_site, route, Interceptor};
+pub use layout::ObsField;
 pub use physics::Scene;
 pub use replay::{Replay, ReplayAgent, ReplayControls};
 pub use scripted::{criminal, criminal_velocity, steer, ScriptedPolice};
