@@ -493,7 +493,7 @@ fn plan_sweep(
         let mut d = deg.clone();
         sw.at(i).apply(&mut d)?;
         let (l, p, o) = solve(&d)?;
-        let f = fmt_sig(sw.factors[i], 6);
+        let f = sw.factors[i].to_string();
         if per_area.is_empty() {
             per_area = p
                 .areas
@@ -524,12 +524,22 @@ fn plan_sweep(
             }
         }
     }
-    let text = csv_text(
-        &[
-            "factor", "status", "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
-        ],
-        &rows,
-    )?;
+    let header = [
+        "factor", "status", "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
+    ];
+    let text = match a.plan.format {
+        Format::Csv => csv_text(&header, &rows)?,
+        Format::Table => format!(
+            "what if: {}, every area's team at each factor\n{}",
+            sw.label,
+            table(
+                &header,
+                &rows,
+                &[true, false, false, false, true, false, false, true, true, true],
+                "  "
+            )
+        ),
+    };
     write_output(a.plan.out.as_deref(), &text)?;
     if let Some(path) = &a.whatif.plot {
         let xi = a.plan.xi.unwrap_or(default_xi);

@@ -389,7 +389,7 @@ fn teams_sweep(
         sw.at(i).apply(&mut d)?;
         let results = job.rank_all(&d)?;
         for (ai, r) in results.iter().enumerate() {
-            let f = fmt_sig(sw.factors[i], 6);
+            let f = sw.factors[i].to_string();
             match r.ranking.teams.first() {
                 Some(t) => {
                     let c = team_cells(&job.row(&d, r, t));
@@ -419,18 +419,28 @@ fn teams_sweep(
         }
         scorers.push(results.iter().map(|r| r.scorer.clone()).collect());
     }
-    let text = csv_text(
-        &[
-            "factor",
-            "map",
-            "area",
-            "robots",
-            "types",
-            "f_p",
-            "proficient",
-        ],
-        &rows,
-    )?;
+    let header = [
+        "factor",
+        "map",
+        "area",
+        "robots",
+        "types",
+        "f_p",
+        "proficient",
+    ];
+    let text = match a.teams.format {
+        Format::Csv => csv_text(&header, &rows)?,
+        Format::Table => format!(
+            "what if: {}, the best team per area at each factor\n{}",
+            sw.label,
+            table(
+                &header,
+                &rows,
+                &[true, false, false, false, false, true, false],
+                "  "
+            )
+        ),
+    };
     write_output(a.teams.out.as_deref(), &text)?;
     if let Some(p) = &a.whatif.plot {
         teams_sweep_plot(p, job, db, sw, &best_by_area, &scorers)?;
@@ -505,7 +515,11 @@ fn teams_table(
                 .get(i)
                 .map_or([String::new(), String::new(), String::new()], |t| {
                     [
-                        t.types(&job.fleet, db).join("+"),
+                        format!(
+                            "{} ({})",
+                            t.ids(&job.fleet).join("+"),
+                            t.types(&job.fleet, db).join("+")
+                        ),
                         format!("{:.6}", t.f_p),
                         if t.proficient {
                             "yes".into()

@@ -68,6 +68,8 @@ fn sweep_writes_one_row_per_step_and_area_and_a_plot() {
         "teams",
         "--sweep",
         "iris.v_max=0.1..1.0:10",
+        "--format",
+        "csv",
         "--plot",
         svg.to_str().unwrap(),
         "--out",
@@ -91,6 +93,48 @@ fn sweep_writes_one_row_per_step_and_area_and_a_plot() {
     let s = std::fs::read_to_string(&svg).unwrap();
     assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>"));
     assert!(s.contains("firefly+iris"));
+    // Factors as written (0, 0.5, 1; not 0.500000 / 1.00000), and a table by default.
+    let o = mixrl(&[
+        "whatif",
+        "teams",
+        "--sweep",
+        "iris.v_max=0..1:3",
+        "--format",
+        "csv",
+    ]);
+    let f: Vec<String> = csv_rows(&stdout(&o))
+        .iter()
+        .map(|r| r["factor"].clone())
+        .collect();
+    assert_eq!(f, ["0", "0.5", "1"]);
+    let o = mixrl(&[
+        "whatif",
+        "plan",
+        "--sweep",
+        "iris.v_max=0..1:3",
+        "--format",
+        "csv",
+    ]);
+    let f: Vec<String> = csv_rows(&stdout(&o))
+        .iter()
+        .map(|r| r["factor"].clone())
+        .collect();
+    assert_eq!(f[0], "0");
+    assert!(f.contains(&"0.5".to_string()) && f.contains(&"1".to_string()));
+    for cmd in ["teams", "plan"] {
+        let t = stdout(&mixrl(&["whatif", cmd, "--sweep", "iris.v_max=0..1:3"]));
+        assert!(t.starts_with("what if: iris.v_max, "), "{t}");
+        assert!(!t.contains("\nfactor,"), "a table, not CSV: {t}");
+    }
+}
+
+/// The what-if table names the robots, not only their types: two firefly+husky pairs
+/// are two different teams.
+#[test]
+fn whatif_teams_names_the_robots() {
+    let t = stdout(&mixrl(&["whatif", "teams", "--degrade", "husky.v_max=0.5"]));
+    assert!(t.contains("police1+police3 (firefly+husky)"), "{t}");
+    assert!(t.contains("police1+police4 (firefly+husky)"), "{t}");
 }
 
 #[test]
