@@ -349,7 +349,7 @@ def parallel_env(
     map, fleet: bundled names or paths. team: police ids from the fleet (list or
     comma-separated; default the whole fleet). criminal: ``"scripted"`` (acts inside
     the world) or ``"agent"`` (an agent you act for). config: a training config file
-    (``mixrl config --training tuned`` shows its keys) over ``preset``
+    (``mixrl config --preset tuned`` shows its keys) over ``preset``
     (``"tuned"``, ``"paper"`` or ``"mappo"``, whose worlds are the tuned preset's). proficiency: the Mix-RL reward R_position on.
     prior: ``"none"`` or ``"optimizer"`` (the optimizer's team for ``area`` gets weight
     1, the others less). run: a run directory; its ``config.toml`` replaces every

@@ -13,15 +13,32 @@ use crate::analysis::{line_chart_svg, Panel};
 use crate::db::{DataDir, Database, Degradation, Scenario, Sweep};
 use crate::error::Error;
 
-/// `--data-dir` and `--config`.
+/// `--data-dir` and `--scenario`.
 #[derive(Debug, Clone, Args)]
 pub(crate) struct CommonArgs {
     /// Data directory with capabilities/, maps/, fleets/ [default: ./data, else the source tree's data/]
     #[arg(long, value_name = "DIR")]
     pub data_dir: Option<PathBuf>,
-    /// Scenario config (TOML; see `mixrl config`) [default: built-in defaults]
-    #[arg(long, value_name = "FILE")]
+    /// Scenario config (TOML: ξ, q, τ, team sizes; see `mixrl config`) [default: built-in defaults]
+    #[arg(long = "scenario", alias = "config", value_name = "FILE")]
     pub config: Option<PathBuf>,
+}
+
+/// `--data-dir` alone, for commands that use no scenario.
+#[derive(Debug, Clone, Args)]
+pub(crate) struct DataArgs {
+    /// Data directory with capabilities/, maps/, fleets/ [default: ./data, else the source tree's data/]
+    #[arg(long, value_name = "DIR")]
+    pub data_dir: Option<PathBuf>,
+}
+
+impl DataArgs {
+    /// The data dir and the database.
+    pub fn load(&self) -> anyhow::Result<(DataDir, Database)> {
+        let data = DataDir::resolve(self.data_dir.as_deref())?;
+        let db = data.database()?;
+        Ok((data, db))
+    }
 }
 
 impl CommonArgs {

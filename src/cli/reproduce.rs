@@ -43,8 +43,8 @@ pub(crate) struct ReproduceArgs {
     /// Fleet (all of it is the police team)
     #[arg(long, default_value = "paper")]
     fleet: String,
-    /// Training config for every run (TOML, as `train --config`) [default: the built-in defaults; the quick config with --quick]
-    #[arg(long, value_name = "FILE")]
+    /// Training config for every run (TOML, as `train --training`) [default: the built-in defaults; the quick config with --quick]
+    #[arg(long = "training", alias = "config", value_name = "FILE")]
     config: Option<PathBuf>,
     /// Training preset of every run (as `train --preset`)
     #[arg(long, value_enum, default_value = "tuned")]

@@ -4,7 +4,7 @@
 
 use clap::Args;
 
-use super::common::{table, write_output, CommonArgs};
+use super::common::{table, write_output, DataArgs};
 use super::Outcome;
 use crate::db::{Database, Fleet, Map};
 use crate::proficiency::AreaProfile;
@@ -19,11 +19,11 @@ pub(crate) struct ShowArgs {
     #[arg(long)]
     fleet: Vec<String>,
     #[command(flatten)]
-    common: CommonArgs,
+    common: DataArgs,
 }
 
 pub(crate) fn run(a: ShowArgs) -> anyhow::Result<Outcome> {
-    let (data, db, _) = a.common.load()?;
+    let (data, db) = a.common.load()?;
     let maps = if a.map.is_empty() {
         data.bundled("maps", "toml")
     } else {

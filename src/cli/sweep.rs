@@ -73,8 +73,8 @@ struct PlanArgs {
     /// Who controls the criminal
     #[arg(long, value_enum, default_value = "learned")]
     criminal: CriminalKind,
-    /// Training config for every run (TOML, as `train --config`)
-    #[arg(long, value_name = "FILE")]
+    /// Training config for every run (TOML, as `train --training`)
+    #[arg(long = "training", alias = "config", value_name = "FILE")]
     config: Option<PathBuf>,
     /// Data directory
     #[arg(long, value_name = "DIR")]

@@ -56,7 +56,7 @@ pub(crate) struct TrainArgs {
     #[arg(long, value_enum, default_value = "learned")]
     pub(crate) criminal: CriminalKind,
     /// Training config (TOML with optional [sim], [maddpg], [learn] and, for MAPPO, [ppo] tables; its keys override the preset's)
-    #[arg(long, value_name = "FILE")]
+    #[arg(long = "training", alias = "config", value_name = "FILE")]
     pub(crate) config: Option<PathBuf>,
     /// Named training values to start from: `paper` (the formulas as written, openai/maddpg's hyper-parameters), `tuned` (MATD3, chosen by measurement; docs/training.md) or `mappo` (MAPPO on batched worlds, the tuned rewards and observations)
     #[arg(long, value_enum, default_value = "tuned")]

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::common::{csv_text, fmt_time, table, write_output, CommonArgs, Format};
+use super::common::{csv_text, fmt_time, table, write_output, DataArgs, Format};
 use super::Outcome;
 use crate::optimize::TravelTable;
 
@@ -23,12 +23,12 @@ pub(crate) struct TravelArgs {
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
     #[command(flatten)]
-    common: CommonArgs,
+    common: DataArgs,
 }
 
 pub(crate) fn run(a: TravelArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref()])?;
-    let (data, db, _) = a.common.load()?;
+    let (data, db) = a.common.load()?;
     let map = data.map(&a.map, &db)?;
     let travel = TravelTable::new(&map, &db)?;
     let text = match a.format {

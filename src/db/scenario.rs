@@ -145,7 +145,7 @@ impl Scenario {
         let d = Scenario::default();
         format!(
             "# mixrl scenario config. Every key is optional; a missing key takes the default shown\n\
-             # in its comment. Use with `--config FILE.toml`.\n\
+             # in its comment. Use with `--scenario FILE.toml`.\n\
              \n\
              [model]\n\
              # Proficiency threshold xi: a team is proficient for an area when f_p > xi. Range [0, 1). Default {}.\n\

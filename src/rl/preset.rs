@@ -1,5 +1,5 @@
 //! Presets: named sets of `[sim]`, `[maddpg]` and `[learn]` values a training config
-//! starts from; any key of a `--config` file still overrides them.
+//! starts from; any key of a `--training` file still overrides them.
 
 #![forbid(unsafe_code)]
 

@@ -353,3 +353,36 @@ fn every_output_path_is_checked_before_any_output_is_written() {
     assert_ne!(std::fs::read_to_string(&out).unwrap(), "old");
     assert!(std::fs::read_to_string(&plot).unwrap().contains("<svg"));
 }
+
+/// One schema per flag name: `--scenario` (the scenario config) where a command uses
+/// one, `--training` for train/reproduce/sweep, `--config` an alias of either for a
+/// release; commands that use neither refuse it.
+#[test]
+fn config_flags_name_their_schema() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = dir.path().join("s.toml");
+    std::fs::write(&scenario, "[model]\nxi = 0.5\n").unwrap();
+    let s = scenario.to_str().unwrap();
+    let with_scenario = stdout(&mixrl(&["teams", "--scenario", s]));
+    assert!(with_scenario.contains("xi = 0.5"), "{with_scenario}");
+    assert_eq!(stdout(&mixrl(&["teams", "--config", s])), with_scenario);
+    for cmd in [&["show"][..], &["travel", "--map", "campus"][..]] {
+        let mut args = cmd.to_vec();
+        args.extend(["--config", s]);
+        let o = mixrl(&args);
+        assert_eq!(o.status.code(), Some(2), "{cmd:?}");
+        assert!(stderr(&o).contains("--config"), "{cmd:?}");
+    }
+    // A scenario file given to train under the training flag's name: refused by name.
+    let o = mixrl(&[
+        "train",
+        "--scenario",
+        s,
+        "--episodes",
+        "1",
+        "--out",
+        dir.path().join("r").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--scenario"));
+}

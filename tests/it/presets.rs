@@ -179,7 +179,7 @@ fn presets_round_trip_through_config_toml_and_a_file_overrides_them() {
 #[test]
 fn config_prints_every_training_key_of_a_preset_and_the_file_rebuilds_it() {
     let dir = tempfile::tempdir().unwrap();
-    let o = mixrl(&["config", "--training", "tuned"]);
+    let o = mixrl(&["config", "--preset", "tuned"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let printed = dir.path().join("tuned.toml");
     std::fs::write(&printed, stdout(&o)).unwrap();

@@ -1,5 +1,5 @@
 //! A run's configuration: `config.toml`'s schema (`[run]`, `[sim]`, `[maddpg]`,
-//! `[learn]`, and `[ppo]` for MAPPO runs), the optional `--config FILE` of `mixrl train`,
+//! `[learn]`, and `[ppo]` for MAPPO runs), the optional `--training FILE` of `mixrl train`,
 //! their validation, and the environment pieces a configuration stands for.
 
 #![forbid(unsafe_code)]
@@ -80,7 +80,7 @@ pub struct RunSpec {
     /// Checkpoint every this many episodes (and at the end).
     pub checkpoint_every: u64,
     /// The preset the `[sim]`, `[maddpg]` and `[learn]` values started from (they are
-    /// written in full below; a `--config` file may have changed some).
+    /// written in full below; a `--training` file may have changed some).
     #[serde(default)]
     pub preset: Preset,
     /// Keep the replay buffer in the final checkpoint (default false: a finished run
