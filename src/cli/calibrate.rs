@@ -255,6 +255,8 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
     )?;
     let workers = pool(a.threads)?;
     let (mut text, mut csv_rows, mut summary) = (String::new(), Vec::new(), Vec::new());
+    let n_areas = jobs.iter().map(|j| j.1.len() as u64).sum();
+    let progress = super::progress::Progress::new("validate-model", n_areas, "areas");
     for (map, areas) in jobs {
         let map_name = map.name.clone();
         let arena = Arena::new(db.clone(), map.clone(), sim_config(&scenario));
@@ -268,9 +270,7 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
                 AreaProfile::new(&map, area, &db),
                 scenario.model.quorum,
             ));
-            if a.all_maps {
-                eprintln!("validate-model: {map_name} / {}", area.name);
-            }
+            progress.note(&format!("{map_name} / {}", area.name));
             let (rows, rho) = match &captures {
                 None => workers.install(|| {
                     validate_model(&arena, &scorer, &comps, a.episodes, a.seed, a.police)
@@ -288,8 +288,10 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
                 )),
             }
             summary.push(summary_row(&a, &db, &map_name, &area.name, &rows, &stats));
+            progress.inc();
         }
     }
+    progress.finish();
     if a.format == Format::Csv {
         text = csv_text(&VALIDATE_HEADER, &csv_rows)?;
     }
@@ -612,12 +614,18 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
         .iter()
         .flat_map(|m| map_samples(m, &db, scenario.model.quorum, &outcomes, unit))
         .collect();
+    let progress = super::progress::Progress::new("fit-model", maps.len() as u64 + 1, "fits");
     let (held, all) = workers.install(|| {
-        (
-            crate::experiment::leave_one_map_out(&samples),
-            crate::proficiency::fit(&samples),
-        )
+        let held = crate::experiment::leave_one_map_out_with(&samples, &|m| {
+            progress.note(&format!("{m} held out and scored"));
+            progress.inc();
+        });
+        progress.note("fitting on every map");
+        let all = crate::proficiency::fit(&samples);
+        progress.inc();
+        (held, all)
     });
+    progress.finish();
     let rows: Vec<Vec<String>> = held.iter().map(held_out_row).collect();
     let comment = format!(
         "The fitted proficiency model (docs/model.md): {source}\non every bundled map ({} samples); leave-one-map-out rho in docs/model.md.",

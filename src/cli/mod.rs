@@ -11,6 +11,7 @@ mod common;
 mod compare;
 mod config;
 mod plan;
+mod progress;
 mod replay;
 mod reproduce;
 mod show;

@@ -2,9 +2,7 @@
 
 #![forbid(unsafe_code)]
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::Args;
 
@@ -188,33 +186,10 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
 pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref(), a.svg.as_deref(), a.record.as_deref()])?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
-    let done = AtomicU64::new(0);
-    let tty = std::io::stderr().is_terminal();
-    let bar = (tty && a.episodes >= 50).then(|| {
-        let b = indicatif::ProgressBar::new(a.episodes);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} episodes {per_sec} eta {eta}",
-            )
-            .expect("valid template"),
-        );
-        b
-    });
-    let step = (a.episodes / 10).max(1);
-    let on_done = || {
-        let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-        match &bar {
-            Some(b) => b.inc(1),
-            None if !tty && a.episodes >= 1000 && k.is_multiple_of(step) => {
-                eprintln!("simulate: {k}/{} episodes", a.episodes)
-            }
-            None => {}
-        }
-    };
+    let progress = super::progress::Progress::new("simulate", a.episodes, "episodes");
+    let on_done = || progress.inc();
     let sim = simulate(&a, &on_done)?;
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
+    progress.finish();
     let stats = outcome_stats(
         sim.summaries
             .iter()

@@ -233,13 +233,8 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     crate::limits::eval_episodes("--episodes", a.episodes)?;
     let p = Policies::load(&a.run)?;
     let seed = a.seed.unwrap_or(p.config.run.seed);
-    let tty = std::io::stderr().is_terminal();
-    let bar = (tty && a.episodes >= 50).then(|| indicatif::ProgressBar::new(a.episodes));
-    let on_done = || {
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-    };
+    let progress = super::progress::Progress::new("eval", a.episodes, "episodes");
+    let on_done = || progress.inc();
     let opponent = opponent_mode(a.opponent, &p, &a.run)?;
     if !(a.noise.is_finite() && a.noise >= 0.0) {
         return Err(Error::request(format!(
@@ -250,9 +245,7 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     }
     let eps = pool(a.threads)?
         .install(|| evaluate_noisy(&p, opponent, a.episodes, seed, a.noise, &on_done));
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
+    progress.finish();
     let s = summarize(&eps, p.config.run.team.len());
     let text = match a.format {
         Format::Csv => eval_csv(&a, &p, seed, &s)?,

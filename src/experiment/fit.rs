@@ -31,6 +31,12 @@ const RESAMPLES: usize = 1000;
 /// Leave-one-map-out: for each map in `samples` (in first-appearance order), fit on the
 /// samples of every other map and score Spearman's ρ on that map's samples.
 pub fn leave_one_map_out(samples: &[Sample]) -> Vec<HeldOut> {
+    leave_one_map_out_with(samples, &|_| {})
+}
+
+/// [`leave_one_map_out`], calling `on_map` with each map's name once it is held out
+/// and scored (for progress).
+pub fn leave_one_map_out_with(samples: &[Sample], on_map: &dyn Fn(&str)) -> Vec<HeldOut> {
     let mut maps: Vec<&str> = Vec::new();
     for s in samples {
         if !maps.contains(&s.map.as_str()) {
@@ -52,6 +58,7 @@ pub fn leave_one_map_out(samples: &[Sample]) -> Vec<HeldOut> {
                 let f: Vec<f64> = test.iter().map(|s| p.f_p(&s.factors)).collect();
                 spearman(&f, &succ)
             };
+            on_map(m);
             HeldOut {
                 map: m.to_string(),
                 params,

@@ -17,8 +17,8 @@ mod validate;
 
 pub use compare::{compare_run, CompareRequest, RunComparison};
 pub use fit::{
-    leave_one_map_out, map_outcomes, map_samples, outcomes_to_csv, parse_outcomes, HeldOut,
-    MapOutcome, SampleArea, OUTCOMES_HEADER,
+    leave_one_map_out, leave_one_map_out_with, map_outcomes, map_samples, outcomes_to_csv,
+    parse_outcomes, HeldOut, MapOutcome, SampleArea, OUTCOMES_HEADER,
 };
 pub use maps::{pooled, pooled_improvements, Pooled, PooledImprovement, POOLED_PAIRS};
 pub use progress::{ProgressSummary, TrainingProgress};

@@ -386,3 +386,54 @@ fn config_flags_name_their_schema() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--scenario"));
 }
+
+/// Long commands report progress off a terminal through one helper: a line every tenth
+/// of the work once the job has run `MIXRL_PROGRESS_AFTER_S` seconds (2 by default, so
+/// short jobs stay quiet); validate-model names each area and fit-model each held-out map.
+#[test]
+fn long_commands_report_progress_through_one_helper() {
+    let run = |args: &[&str], after: Option<&str>| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_mixrl"));
+        c.args(args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .env_remove("MIXRL_DATA_DIR");
+        match after {
+            Some(v) => c.env("MIXRL_PROGRESS_AFTER_S", v),
+            None => c.env_remove("MIXRL_PROGRESS_AFTER_S"),
+        };
+        let o = c.output().unwrap();
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        stderr(&o)
+    };
+    let sim = [
+        "simulate",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "20",
+        "--seed",
+        "1",
+    ];
+    let lines = run(&sim, Some("0"));
+    let want: Vec<String> = (1..=10)
+        .map(|k| format!("simulate: {}/20 episodes", 2 * k))
+        .collect();
+    assert_eq!(lines.lines().collect::<Vec<_>>(), want);
+    assert_eq!(run(&sim, None), "", "a short job is quiet");
+    let v = run(
+        &[
+            "validate-model",
+            "--map",
+            "risman_plaza",
+            "--episodes",
+            "2",
+            "--sizes",
+            "2..2",
+        ],
+        Some("0"),
+    );
+    assert!(
+        v.contains("validate-model: risman_plaza / plaza\nvalidate-model: 1/1 areas"),
+        "{v}"
+    );
+}
