@@ -133,23 +133,25 @@ impl DataDir {
     /// `./data` when it holds `capabilities/terrains.csv`, else the `data/` directory
     /// of the source tree this binary was built from.
     pub fn resolve(explicit: Option<&Path>) -> Result<Self> {
-        let root = match explicit {
-            Some(p) => p.to_path_buf(),
+        // Where the path came from, for the error: the option or the variable.
+        let (root, from) = match explicit {
+            Some(p) => (p.to_path_buf(), "--data-dir"),
             None => match std::env::var_os("MIXRL_DATA_DIR") {
-                Some(p) => PathBuf::from(p),
+                Some(p) => (PathBuf::from(p), "MIXRL_DATA_DIR"),
                 None => {
                     let local = PathBuf::from("data");
                     if local.join("capabilities").join("terrains.csv").is_file() {
-                        local
+                        (local, "the data directory")
                     } else {
-                        Path::new(env!("CARGO_MANIFEST_DIR")).join("data")
+                        let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+                        (built, "the source tree's data directory (give --data-dir)")
                     }
                 }
             },
         };
         if !root.is_dir() {
             return Err(Error::request(format!(
-                "--data-dir: {} is not a directory",
+                "{from}: {} is not a directory",
                 root.display()
             )));
         }

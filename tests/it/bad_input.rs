@@ -425,3 +425,16 @@ fn many_robot_types_are_refused_past_the_composition_limit_not_run_out_of_memory
     // C(60,1) + C(60,2) + C(60,3) single robots of distinct types.
     assert!(crate::util::stdout(&o).contains("36050 subsets in 36050 compositions"));
 }
+
+/// A bad `MIXRL_DATA_DIR` is named as the variable, not as an option the user never gave.
+#[test]
+fn a_bad_data_dir_variable_is_named_as_the_variable() {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mixrl"))
+        .args(["teams"])
+        .env("MIXRL_DATA_DIR", "/nonexistent/mixrl-data")
+        .output()
+        .unwrap();
+    assert_error(&o, &["MIXRL_DATA_DIR: /nonexistent/mixrl-data is not a directory"]);
+    let e = String::from_utf8(o.stderr).unwrap();
+    assert!(!e.contains("--data-dir"), "{e}");
+}
