@@ -119,7 +119,7 @@ class PursuitEnv(ParallelEnv):
 
     metadata = {"render_modes": ["rgb_array"], "name": "mixrl_pursuit_v0", "is_parallelizable": True}
 
-    def __init__(self, render_mode=None, seed=0, max_cycles=None, **options):
+    def __init__(self, render_mode=None, seed=0, max_cycles=None, agent_names="indexed", **options):
         if render_mode not in (None, "rgb_array"):
             raise MixrlError(f"render_mode: '{render_mode}' is not one of None, 'rgb_array'")
         self.render_mode = render_mode
@@ -128,7 +128,12 @@ class PursuitEnv(ParallelEnv):
         self._base_seed = self._init_seed
         self._env = _mixrl.Env(self._options, self._base_seed, render_mode == "rgb_array")
         self._resets = 0
-        self.possible_agents = list(self._env.agents())
+        self._agent_names = agent_names
+        ids = list(self._env.agents())
+        self.possible_agents = _agent_names(ids, agent_names)
+        #: Each agent's fleet id (``police_0`` -> ``police1``; the criminal's is ``criminal``).
+        self.robot_ids = dict(zip(self.possible_agents, ids))
+        self._name_of = dict(zip(ids, self.possible_agents))
         self.agents = list(self.possible_agents)
         self.robot_types = dict(zip(self.possible_agents, self._env.robot_types()))
         self._obs_space = spaces.Box(-np.inf, np.inf, (self._env.obs_len,), np.float32)
@@ -159,7 +164,8 @@ class PursuitEnv(ParallelEnv):
         self._copies += 1
         fork = episode_seed(episode_seed(self._base_seed, self._resets), self._copies)
         salt = episode_seed(self._salt, self._copies)
-        return (_rebuild_env, (self.render_mode, fork, self._max_cycles_arg(), dict(self._options), salt))
+        args = (self.render_mode, fork, self._max_cycles_arg(), self._agent_names, dict(self._options), salt)
+        return (_rebuild_env, args)
 
     def _max_cycles_arg(self):
         return None if self.max_cycles == self._env.max_control_steps else self.max_cycles
@@ -169,7 +175,7 @@ class PursuitEnv(ParallelEnv):
         return self._last_outcome
 
     def last_engaged(self) -> list:
-        """The police within the capture radius at the last step, by id."""
+        """The police within the capture radius at the last step, by agent name."""
         return list(self._last_engaged)
 
     @functools.lru_cache(maxsize=None)
@@ -239,11 +245,13 @@ class PursuitEnv(ParallelEnv):
             raise MixrlError(f"actions: {self._action_problem(actions) or e}") from None
         if acts.shape != (len(agents), 2) or len(actions) != len(agents):
             raise MixrlError(f"actions: {self._action_problem(actions)}")
+        _check_finite(acts, agents)
         obs, rewards, parts, term, trunc, outcome, engaged = self._env.step(acts)
         self._steps += 1
         if not term and not trunc and self._steps >= self.max_cycles:
             trunc, outcome = True, "truncated"
-        self._last_outcome, self._last_engaged = outcome, list(engaged)
+        engaged = [self._name_of[e] for e in engaged]
+        self._last_outcome, self._last_engaged = outcome, engaged
         seed = self._env.seed
         infos = {
             a: _info(seed, outcome, p, a in engaged, self._steps)
@@ -321,8 +329,32 @@ class PursuitEnv(ParallelEnv):
         pass
 
 
-def _rebuild_env(render_mode, seed, max_cycles, options, salt):
-    env = PursuitEnv(render_mode=render_mode, seed=seed, max_cycles=max_cycles, **options)
+def _check_finite(acts, names, world=None):
+    """A NaN or infinite action, named by agent (as the Rust side would, with the
+    Python names)."""
+    bad = np.flatnonzero(~np.isfinite(acts))
+    if bad.size:
+        k = int(bad[0])
+        n = len(names)
+        at = "" if world is None else f"world {k // (2 * n)}, "
+        a, c = (k // 2) % n, k % 2
+        x = float(acts.flat[k])
+        shown = "NaN" if np.isnan(x) else ("inf" if x > 0 else "-inf")
+        raise MixrlError(f"actions: {at}agent '{names[a]}' component {c}: {shown} is not a finite number")
+
+
+def _agent_names(ids, style):
+    """Agent names: ``"indexed"`` (PettingZoo's ``<name>_<number>``: ``police_0`` ...,
+    and ``criminal``) or ``"fleet"`` (the fleet's ids, ``police1`` ...)."""
+    if style == "fleet":
+        return list(ids)
+    if style != "indexed":
+        raise MixrlError(f"agent_names: '{style}' is not one of 'indexed', 'fleet'")
+    return [a if a == "criminal" else f"police_{i}" for i, a in enumerate(ids)]
+
+
+def _rebuild_env(render_mode, seed, max_cycles, agent_names, options, salt):
+    env = PursuitEnv(render_mode=render_mode, seed=seed, max_cycles=max_cycles, agent_names=agent_names, **options)
     env._salt = salt
     return env
 
@@ -343,6 +375,7 @@ def parallel_env(
     action_repeat=None,
     render_mode=None,
     max_cycles=None,
+    agent_names="indexed",
 ) -> PursuitEnv:
     """The pursuit world of ``mixrl train`` with the same options.
 
@@ -357,12 +390,16 @@ def parallel_env(
     (default the config's, 5 in both presets; 1 makes a step one simulator step, as an
     MPE step is one of its world's). seed: the stream ``reset()`` without a seed draws
     from. max_cycles: truncate an episode after this many ``step()`` calls (default and
-    at most the config's step limit).
+    at most the config's step limit). agent_names: ``"indexed"`` (``police_0`` ...,
+    ``criminal``: PettingZoo's ``<name>_<number>``, which TorchRL groups as one team) or
+    ``"fleet"`` (the fleet's ids, ``police1`` ..., as ``mixrl simulate --record`` names
+    them); ``env.robot_ids`` maps names to fleet ids.
     """
     return PursuitEnv(
         render_mode=render_mode,
         seed=seed,
         max_cycles=max_cycles,
+        agent_names=agent_names,
         map=map,
         fleet=fleet,
         team=team,
@@ -412,6 +449,7 @@ class VecEnv:
         run=None,
         action_repeat=None,
         threads=0,
+        agent_names="indexed",
     ):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise MixrlError(f"num_envs: {num_envs!r} is not a whole number of at least 1")
@@ -420,7 +458,10 @@ class VecEnv:
         )
         self._env = _mixrl.VecEnv(int(num_envs), opts, _seed(seed), int(threads))
         self.num_envs = int(num_envs)
-        self.agents = list(self._env.agents())
+        ids = list(self._env.agents())
+        #: Agent names along the agent axis (``agent_names`` as in :func:`parallel_env`).
+        self.agents = _agent_names(ids, agent_names)
+        self.robot_ids = dict(zip(self.agents, ids))
         self.n_agents = len(self.agents)
         self.obs_len = self._env.obs_len
         self.threads = self._env.threads
@@ -450,6 +491,8 @@ class VecEnv:
     def step(self, actions):
         """Step every world: ``(obs, rewards, terminated, truncated, infos)``."""
         a = np.asarray(actions, dtype=np.float32)
+        if a.shape == (self.num_envs, self.n_agents, 2):
+            _check_finite(a, self.agents, world=True)
         return self._env.step(a)
 
     def close(self):

@@ -31,7 +31,7 @@ def cli(*args, check=True):
 def test_parallel_api(criminal):
     env = mixrl.parallel_env(map="risman_plaza", criminal=criminal, seed=3)
     parallel_api_test(env, num_cycles=300)
-    want = ["police1", "police2", "police3", "police4"] + (["criminal"] if criminal == "agent" else [])
+    want = ["police_0", "police_1", "police_2", "police_3"] + (["criminal"] if criminal == "agent" else [])
     assert env.possible_agents == want
 
 
@@ -52,14 +52,14 @@ def test_reset_without_seed_follows_the_stream():
     env = mixrl.parallel_env(seed=11)
     a, info_a = env.reset()
     b, _ = env.reset()
-    assert seed_of(info_a["police1"]) == mixrl.episode_seed(11, 0)
+    assert seed_of(info_a["police_0"]) == mixrl.episode_seed(11, 0)
     # The project's own numbering: one episode of an exact seed, the stream untouched.
     again = mixrl.parallel_env(seed=0)
     a2, info = again.reset(options={"episode_seed": mixrl.episode_seed(11, 0)})
-    assert seed_of(info["police1"]) == mixrl.episode_seed(11, 0) and info["police1"]["outcome"] == 0
+    assert seed_of(info["police_0"]) == mixrl.episode_seed(11, 0) and info["police_0"]["outcome"] == 0
     assert all(np.array_equal(a[k], a2[k]) for k in a)
     assert not all(np.array_equal(a[k], b[k]) for k in a)
-    assert seed_of(again.reset()[1]["police1"]) == mixrl.episode_seed(0, 0)
+    assert seed_of(again.reset()[1]["police_0"]) == mixrl.episode_seed(0, 0)
 
 
 def test_reset_with_a_seed_restarts_the_stream_as_gymnasium_defines():
@@ -67,7 +67,7 @@ def test_reset_with_a_seed_restarts_the_stream_as_gymnasium_defines():
     env.reset()
     first, _ = env.reset(seed=42)
     second, info2 = env.reset()
-    assert seed_of(info2["police1"]) == mixrl.episode_seed(42, 1)
+    assert seed_of(info2["police_0"]) == mixrl.episode_seed(42, 1)
     again, _ = env.reset(seed=42)
     assert all(np.array_equal(first[k], again[k]) for k in first)
     assert not all(np.array_equal(first[k], second[k]) for k in first)
@@ -87,7 +87,7 @@ def test_copies_pickle_and_play_their_own_reproducible_episodes():
         env.reset()
         copies = [pickle.loads(pickle.dumps(env)), copy.deepcopy(env), copy.deepcopy(env)]
         assert all(c.max_cycles == 30 and c.possible_agents == env.possible_agents for c in copies)
-        return [seed_of(c.reset()[1]["police1"]) for c in copies]
+        return [seed_of(c.reset()[1]["police_0"]) for c in copies]
 
     got = firsts()
     # Copy k continues from stream episode_seed(episode_seed(5, 1), k).
@@ -97,8 +97,8 @@ def test_copies_pickle_and_play_their_own_reproducible_episodes():
     # every copy k of the same original.
     env = mixrl.parallel_env(seed=0)
     a, b = copy.deepcopy(env), copy.deepcopy(env)
-    x = seed_of(env.reset(seed=8)[1]["police1"])
-    ya, yb = seed_of(a.reset(seed=8)[1]["police1"]), seed_of(b.reset(seed=8)[1]["police1"])
+    x = seed_of(env.reset(seed=8)[1]["police_0"])
+    ya, yb = seed_of(a.reset(seed=8)[1]["police_0"]), seed_of(b.reset(seed=8)[1]["police_0"])
     assert len({x, ya, yb}) == 3
     assert ya == mixrl.episode_seed(mixrl.episode_seed(8, mixrl.episode_seed(0, 1)), 0)
 
@@ -131,7 +131,7 @@ def test_max_cycles_is_pettingzoos():
     for _ in range(3):
         *_, trunc, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
     assert all(trunc.values()) and not env.agents
-    assert infos["police1"]["outcome"] == mixrl.OUTCOMES.index("truncated") and env.last_outcome() == "truncated"
+    assert infos["police_0"]["outcome"] == mixrl.OUTCOMES.index("truncated") and env.last_outcome() == "truncated"
     with pytest.raises(mixrl.MixrlError, match="max_cycles: 0"):
         mixrl.parallel_env(max_cycles=0)
 
@@ -147,13 +147,13 @@ def test_state_is_every_observation_with_the_criminal_last():
         assert np.array_equal(s[i * n : (i + 1) * n], obs[a])
     # The criminal's part is its own observation: its absolute position differs from
     # every police robot's.
-    assert not np.array_equal(s[4 * n : 4 * n + 2], obs["police1"][:2])
+    assert not np.array_equal(s[4 * n : 4 * n + 2], obs["police_0"][:2])
 
 
 def test_infos_carry_reward_parts_outcome_and_engagement():
     env = mixrl.parallel_env(seed=1, preset="paper")
     _, first = env.reset(seed=8)
-    keys = set(first["police1"])
+    keys = set(first["police_0"])
     total = {a: 0.0 for a in env.possible_agents}
     while env.agents:
         _, rew, term, trunc, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
@@ -163,7 +163,7 @@ def test_infos_carry_reward_parts_outcome_and_engagement():
             parts = [infos[a]["reward_" + p] for p in ("objective", "position", "shaping")]
             assert r == pytest.approx(sum(parts), abs=1e-9)
             total[a] += r
-    out = infos["police1"]["outcome"]
+    out = infos["police_0"]["outcome"]
     assert mixrl.OUTCOMES[out] == env.last_outcome()
     # Police that stand still do not capture: the criminal gets to a site.
     assert env.last_outcome() == "site_reached" and env.last_engaged() == []
@@ -183,8 +183,9 @@ def record_episode(tmp_path, criminal):
 def test_same_seed_and_actions_give_the_clis_episode_bit_for_bit(tmp_path, criminal):
     run, rec = record_episode(tmp_path, criminal)
     c = rec["controls"]
-    env = mixrl.parallel_env(run=run)
+    env = mixrl.parallel_env(run=run, agent_names="fleet")
     assert env.possible_agents == c["agents"]
+    assert list(mixrl.parallel_env(run=run).robot_ids.values()) == c["agents"]
     assert len(c["agents"]) == (5 if criminal == "learned" else 4)
     obs, _ = env.reset(options={"episode_seed": rec["seed"]})
     n = len(env.possible_agents)
@@ -230,7 +231,7 @@ def test_vec_env_matches_single_worlds_and_any_thread_count():
             wo, wr, wt, wtr, _ = world.step({k: act[3, i] for i, k in enumerate(world.possible_agents)})
             last = np.stack([wo[k] for k in world.possible_agents])
             assert np.allclose([wr[k] for k in world.possible_agents], a[1][3], rtol=1e-6)
-            if wt["police1"] or wtr["police1"]:
+            if wt["police_0"] or wtr["police_0"]:
                 world_alive = False
                 assert a[4]["_final_obs"][3]
                 assert np.array_equal(a[4]["final_obs"][3], last)
@@ -266,14 +267,14 @@ def test_bad_arguments_raise_clear_errors():
     env = mixrl.parallel_env(seed=1)
     env.reset(seed=1)
     good = {a: np.zeros(2, np.float32) for a in env.agents}
-    with pytest.raises(mixrl.MixrlError, match="agent 'police2': shape \\(3,\\)"):
-        env.step({**good, "police2": np.zeros(3)})
-    with pytest.raises(mixrl.MixrlError, match="no action for agent 'police4'"):
-        env.step({k: v for k, v in good.items() if k != "police4"})
+    with pytest.raises(mixrl.MixrlError, match="agent 'police_1': shape \\(3,\\)"):
+        env.step({**good, "police_1": np.zeros(3)})
+    with pytest.raises(mixrl.MixrlError, match="no action for agent 'police_3'"):
+        env.step({k: v for k, v in good.items() if k != "police_3"})
     with pytest.raises(mixrl.MixrlError, match="'thief' is not one of"):
         env.step({**good, "thief": np.zeros(2)})
-    with pytest.raises(mixrl.MixrlError, match="agent 'police3' component 1: NaN is not a finite number"):
-        env.step({**good, "police3": np.array([0.0, np.nan])})
+    with pytest.raises(mixrl.MixrlError, match="agent 'police_2' component 1: NaN is not a finite number"):
+        env.step({**good, "police_2": np.array([0.0, np.nan])})
     while env.agents:
         env.step(good)
     with pytest.raises(mixrl.MixrlError, match="the episode has ended"):
@@ -283,7 +284,7 @@ def test_bad_arguments_raise_clear_errors():
         v.step(np.zeros((3, 4)))
     bad = np.zeros((3, 4, 2), np.float32)
     bad[2, 1, 0] = np.inf
-    with pytest.raises(mixrl.MixrlError, match="world 2, agent 'police2' component 0: inf"):
+    with pytest.raises(mixrl.MixrlError, match="world 2, agent 'police_1' component 0: inf"):
         v.step(bad)
     with pytest.raises(mixrl.MixrlError, match="num_envs"):
         mixrl.VecEnv(0)
@@ -466,9 +467,20 @@ def test_the_observation_layout_is_data():
         ends = [sl.stop for sl, _ in fields.values()]
         starts = [sl.start for sl, _ in fields.values()]
         assert starts[0] == 0 and starts[1:] == ends[:-1] and ends[-1] == obs[a].shape[0]
-    f = layout["police1"]
-    pos = obs["police1"][f["own.pos"][0]] * np.array(env.map_extent_m)
+    f = layout["police_0"]
+    pos = obs["police_0"][f["own.pos"][0]] * np.array(env.map_extent_m)
     assert np.all((pos >= 0) & (pos <= np.array(env.map_extent_m)))
-    assert obs["police1"][f["own.terrain"][0]].sum() == 1.0
+    assert obs["police_0"][f["own.terrain"][0]].sum() == 1.0
     assert "m / 50" in f["criminal.rel_pos"][1] and "sighting.age" in f and "teammate_3.seen" in f
     assert env.cell_size_m > 0
+
+
+def test_torchrl_style_grouping_names():
+    # PettingZoo's <name>_<number>: one "police" group for TorchRL; fleet ids on request.
+    env = mixrl.parallel_env(criminal="agent")
+    assert env.possible_agents == ["police_0", "police_1", "police_2", "police_3", "criminal"]
+    assert env.robot_ids["police_2"] == "police3" and env.robot_ids["criminal"] == "criminal"
+    assert mixrl.parallel_env(agent_names="fleet").possible_agents[0] == "police1"
+    assert mixrl.VecEnv(2).agents == ["police_0", "police_1", "police_2", "police_3"]
+    with pytest.raises(mixrl.MixrlError, match="agent_names: 'ids'"):
+        mixrl.parallel_env(agent_names="ids")
