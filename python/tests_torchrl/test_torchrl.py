@@ -1,0 +1,32 @@
+"""TorchRL on mixrl as on any PettingZoo environment: its PettingZooWrapper builds specs
+from the env (numeric infos with fixed keys), check_env_specs passes, and a 200-step
+rollout runs through episode ends; the police form one group."""
+
+import mixrl
+import torch
+from torchrl.envs import PettingZooWrapper
+from torchrl.envs.utils import check_env_specs
+
+
+def make(**kw):
+    return PettingZooWrapper(env=mixrl.parallel_env(map="risman_plaza", seed=0, **kw), return_state=True, use_mask=True)
+
+
+def test_pettingzoo_wrapper_specs_and_a_200_step_rollout():
+    env = make()
+    assert env.group_map == {"police": ["police_0", "police_1", "police_2", "police_3"]}
+    check_env_specs(env)
+    td = env.rollout(200, break_when_any_done=False)
+    assert td.batch_size == torch.Size([200])
+    obs = td["police", "observation"]
+    assert obs.shape == (200, 4, 53) and torch.isfinite(obs).all()
+    # Episodes ended and restarted inside the rollout: the outcome code says how.
+    outcome = td["next", "police", "info", "outcome"][:, 0]
+    done = td["next", "done"].squeeze(-1)
+    assert done.any() and (outcome[done] >= 1).all()
+
+
+def test_a_learned_criminal_is_its_own_group():
+    env = make(criminal="agent")
+    assert set(env.group_map) == {"police", "criminal"}
+    check_env_specs(env)
