@@ -235,9 +235,9 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref(), a.summary.as_deref()])?;
     let (data, db, scenario) = a.common.load()?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
-    if a.resamples > 100_000 {
+    if !(1..=100_000).contains(&a.resamples) {
         return Err(Error::request(format!(
-            "--resamples: {} is more than the limit 100000",
+            "--resamples: {} is outside 1..=100000",
             a.resamples
         ))
         .into());

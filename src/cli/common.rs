@@ -78,10 +78,46 @@ pub fn write_output(out: Option<&Path>, text: &str) -> anyhow::Result<()> {
 /// work: a bad path (a directory, FIFO, device or symlink; a missing directory) fails at
 /// once, before any of the command's outputs is written.
 pub(crate) fn preflight(paths: &[Option<&Path>]) -> anyhow::Result<()> {
+    let mut seen: Vec<(PathBuf, &Path)> = Vec::new();
     for p in paths.iter().flatten() {
         if *p != Path::new("-") {
             crate::db::check_output_path(p)?;
+            let id = same_file_key(p);
+            if let Some((_, first)) = seen.iter().find(|(k, _)| *k == id) {
+                return Err(Error::request(format!(
+                    "{}: named for two outputs ({} and {}); one would overwrite the other",
+                    p.display(),
+                    first.display(),
+                    p.display()
+                ))
+                .into());
+            }
+            seen.push((id, p));
         }
+    }
+    Ok(())
+}
+
+/// A path as one file: its directory resolved (it may not exist yet), then its name.
+fn same_file_key(p: &Path) -> PathBuf {
+    let parent = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let dir = std::fs::canonicalize(&parent).unwrap_or(parent);
+    dir.join(p.file_name().unwrap_or_default())
+}
+
+/// `paths` (of option `flag`) refused when one directory is named twice (the same run
+/// would count twice).
+pub(crate) fn distinct_dirs(flag: &str, paths: &[PathBuf]) -> anyhow::Result<()> {
+    let mut seen = Vec::new();
+    for d in paths {
+        let c = std::fs::canonicalize(d).unwrap_or_else(|_| d.clone());
+        if seen.contains(&c) {
+            return Err(Error::request(format!("{flag}: {} is listed twice", d.display())).into());
+        }
+        seen.push(c);
     }
     Ok(())
 }

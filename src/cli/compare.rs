@@ -49,6 +49,7 @@ pub(crate) struct CompareArgs {
 pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref()])?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
+    super::common::distinct_dirs("--run", &a.run)?;
     if a.run.len() > 1 {
         return run_many(&a);
     }

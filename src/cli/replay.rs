@@ -69,9 +69,9 @@ fn load(path: &Path) -> anyhow::Result<Replay> {
 
 pub(crate) fn run(a: ReplayArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[Some(&a.out)])?;
-    if !(a.speed.is_finite() && a.speed > 0.0) {
+    if !(a.speed.is_finite() && (1e-3..=1e3).contains(&a.speed)) {
         return Err(Error::request(format!(
-            "--speed: {} must be a number greater than 0",
+            "--speed: {} must be a number in 0.001..=1000",
             a.speed
         ))
         .into());

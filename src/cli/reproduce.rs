@@ -124,14 +124,7 @@ pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
         return Ok(Outcome::Found);
     }
     // One run given twice would count as two seeds.
-    let mut seen = Vec::new();
-    for d in &a.runs {
-        let c = std::fs::canonicalize(d).unwrap_or_else(|_| d.clone());
-        if seen.contains(&c) {
-            return Err(Error::request(format!("--runs: {} is listed twice", d.display())).into());
-        }
-        seen.push(c);
-    }
+    super::common::distinct_dirs("--runs", &a.runs)?;
     let runs: Vec<RunData> = a
         .runs
         .iter()
@@ -146,6 +139,12 @@ pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
         return Err(Error::request("--runs: a run has no finished episode yet").into());
     }
     let bin = a.bin.unwrap_or((shortest / 20).max(1));
+    if bin == 0 || bin > shortest {
+        return Err(Error::request(format!(
+            "--bin: {bin} must be in 1..={shortest} (the shortest run's episodes)"
+        ))
+        .into());
+    }
     let title = runs[0].config.run.map.clone();
     let written = write_report(&runs, &a.out, bin, &title, a.png)?;
     for p in written {

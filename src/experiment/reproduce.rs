@@ -598,7 +598,15 @@ pub fn results_metrics(path: &Path) -> Result<Vec<Metric>> {
     for (i, rec) in rdr.records().enumerate() {
         let line = i + 2;
         let rec = rec.map_err(|e| DataError::new(path, Some(line), "", e.to_string()))?;
-        rows.push(results_row(path, line, &rec, &cols)?);
+        let row = results_row(path, line, &rec, &cols)?;
+        if rows
+            .iter()
+            .any(|r| r.condition == row.condition && r.seed == row.seed)
+        {
+            let what = format!("({}, seed {}) is listed twice", row.condition, row.seed);
+            return Err(DataError::new(path, Some(line), "seed", what).into());
+        }
+        rows.push(row);
     }
     if rows.is_empty() {
         return Err(DataError::new(path, None, "", "no rows").into());

@@ -224,7 +224,12 @@ pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
     crate::limits::count("--seeds", p.seeds, crate::limits::MAX_SEEDS)?;
     crate::limits::count("--episodes", p.episodes, u64::MAX)?;
     crate::limits::eval_episodes("--eval-episodes", p.eval_episodes)?;
-    for c in &p.conditions {
+    for (i, c) in p.conditions.iter().enumerate() {
+        if p.conditions[..i].contains(c) {
+            return Err(Error::request(format!(
+                "--conditions: '{c}' is listed twice (its runs would share one directory)"
+            )));
+        }
         if find_condition(p.preset, c).is_none() {
             let known: Vec<&str> = conditions(p.preset)
                 .iter()

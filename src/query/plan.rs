@@ -140,6 +140,13 @@ impl PlanJob {
         let xi =
             q.xi.map_or(Ok(scenario.model.xi), |x| check_xi(x, "--xi"))?;
         let (tau_s, kmax, min_size) = checked_sizes(q, scenario)?;
+        if q.kmax.is_some_and(|k| k as usize > fleet.len()) {
+            return Err(Error::request(format!(
+                "--kmax: {kmax} is more than fleet '{}' has robots ({})",
+                fleet.name,
+                fleet.len()
+            )));
+        }
         let areas = q.area_indices(&map)?;
         let travel = TravelTable::new(&map, db)?;
         let model = ModelChoice::load(

@@ -434,7 +434,102 @@ fn a_bad_data_dir_variable_is_named_as_the_variable() {
         .env("MIXRL_DATA_DIR", "/nonexistent/mixrl-data")
         .output()
         .unwrap();
-    assert_error(&o, &["MIXRL_DATA_DIR: /nonexistent/mixrl-data is not a directory"]);
+    assert_error(
+        &o,
+        &["MIXRL_DATA_DIR: /nonexistent/mixrl-data is not a directory"],
+    );
     let e = String::from_utf8(o.stderr).unwrap();
     assert!(!e.contains("--data-dir"), "{e}");
+}
+
+/// Issue 26's duplicates and ignored values, each refused with exit 2 and the option
+/// named, before anything is written: one output path for two outputs, a run listed
+/// twice, a repeated condition, a repeated (condition, seed) in results.csv, zero
+/// resamples, --bin outside the runs, --kmax above the fleet, an absurd replay speed.
+#[test]
+fn duplicates_and_out_of_range_values_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = |n: &str| tmp.path().join(n).to_str().unwrap().to_string();
+    let (svg, sw) = (p("x.svg"), p("sw"));
+    assert_error(
+        &mixrl(&[
+            "simulate",
+            "--team",
+            "police1,police2",
+            "--episodes",
+            "1",
+            "--svg",
+            &svg,
+            "--record",
+            &svg,
+        ]),
+        &["x.svg", "named for two outputs"],
+    );
+    assert_error(
+        &mixrl(&["sweep", "plan", "--conditions", "mixrl,mixrl", "--out", &sw]),
+        &["--conditions", "'mixrl' is listed twice"],
+    );
+    assert_error(
+        &mixrl(&[
+            "validate-model",
+            "--map",
+            "risman_plaza",
+            "--resamples",
+            "0",
+        ]),
+        &["--resamples", "outside 1..=100000"],
+    );
+    assert_error(&mixrl(&["plan", "--kmax", "13"]), &["--kmax", "13", "(12)"]);
+    let results = p("results.csv");
+    std::fs::write(
+        &results,
+        "condition,seed,eval_success_rate,mean_train_episode_reward\nmixrl,1,0.5,1\nmixrl,1,0.7,2\n",
+    )
+    .unwrap();
+    assert_error(
+        &mixrl(&["report", "--results", &results, "--out", &p("rep")]),
+        &["results.csv:3: seed: (mixrl, seed 1) is listed twice"],
+    );
+    // A real run: listed twice, and --bin 0 / past its episodes.
+    let run = p("run");
+    let o = mixrl(&[
+        "train",
+        "--preset",
+        "paper",
+        "--episodes",
+        "3",
+        "--seed",
+        "1",
+        "--out",
+        &run,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
+    assert_error(
+        &mixrl(&["compare", "--run", &run, &run, "--episodes", "2"]),
+        &["--run", "listed twice"],
+    );
+    for bin in ["0", "4"] {
+        assert_error(
+            &mixrl(&["report", "--runs", &run, "--bin", bin, "--out", &p("rep")]),
+            &["--bin", "1..=3"],
+        );
+    }
+    let rec = p("rec.json");
+    let o = mixrl(&[
+        "simulate",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "1",
+        "--record",
+        &rec,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
+    assert_error(
+        &mixrl(&["replay", &rec, "--speed", "1e-320", "--out", &p("r.svg")]),
+        &["--speed", "0.001..=1000"],
+    );
+    for made in ["x.svg", "sw", "rep", "r.svg"] {
+        assert!(!tmp.path().join(made).exists(), "{made} was created");
+    }
 }
