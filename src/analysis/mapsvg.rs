@@ -23,15 +23,51 @@ pub fn terrain_colour(name: &str) -> &'static str {
     }
 }
 
-/// Stroke colour of a robot type by name.
-pub fn robot_colour(name: &str) -> &'static str {
-    match name {
-        "firefly" => "#d62728",
-        "iris" => "#9467bd",
-        "husky" => "#1f77b4",
-        "criminal" => "#000000",
-        _ => "#ff7f0e",
+/// Colours of the agents of one figure, by place in the team (ten apart; black is the
+/// criminal's): every robot of a team its own colour, whatever its type, a type a data
+/// file adds included.
+const PALETTE: [&str; 10] = [
+    "#d62728", "#9467bd", "#1f77b4", "#2ca02c", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
+    "#bcbd22", "#7f7f7f",
+];
+
+/// The colour of agent `k` of a figure (the criminal black).
+pub fn agent_colour(k: usize, robot: &str) -> &'static str {
+    if robot == "criminal" {
+        "#000000"
+    } else {
+        PALETTE[k % PALETTE.len()]
     }
+}
+
+/// The terrains present on `map`, in database order: name and colour.
+fn map_terrains(map: &Map, db: &Database) -> Vec<(String, &'static str)> {
+    let mut present = vec![false; db.terrains().len()];
+    for y in 0..map.height {
+        for x in 0..map.width {
+            present[map.terrain(crate::db::Cell { x, y }).index()] = true;
+        }
+    }
+    db.terrain_ids()
+        .filter(|t| present[t.index()])
+        .map(|t| {
+            let name = db.terrain(t).name.clone();
+            let c = terrain_colour(&name);
+            (name, c)
+        })
+        .collect()
+}
+
+/// A scale bar's length for a map `width_m` wide: 1, 2 or 5 × 10^k metres, about a
+/// fifth of the width.
+fn scale_bar_m(width_m: f64) -> f64 {
+    let target = (width_m / 5.0).max(1e-9);
+    let base = 10f64.powf(target.log10().floor());
+    [5.0, 2.0, 1.0]
+        .into_iter()
+        .map(|m| m * base)
+        .find(|&l| l <= target)
+        .unwrap_or(base)
 }
 
 /// The map's layers (terrain, areas, sites, spawns, depot) at `px` pixels per cell, appended to `s`.
@@ -113,10 +149,12 @@ pub(crate) fn map_layers(s: &mut String, map: &Map, db: &Database, px: f64) {
 }
 
 /// The figure's geometry for `map` with `n` trajectories in the legend: pixels per cell,
-/// the map's width and height in pixels, and the legend's height below it.
-fn layout(map: &Map, n: usize) -> (f64, f64, f64, f64) {
+/// the map's width and height in pixels, and the legend's height below it (the title,
+/// the trajectories three to a row, the terrains six to a row, the scale bar).
+fn layout(map: &Map, n: usize, terrains: usize) -> (f64, f64, f64, f64) {
     let px = (800.0 / f64::from(map.width.max(map.height))).clamp(2.0, 16.0);
-    let legend_h = 40.0 + 16.0 * (n as f64 / 3.0).ceil();
+    let legend_h =
+        40.0 + 16.0 * (n as f64 / 3.0).ceil() + 16.0 * (terrains as f64 / 6.0).ceil() + 24.0;
     (
         px,
         f64::from(map.width) * px,
@@ -133,7 +171,8 @@ pub fn map_svg(
     trajectories: &[(String, String, Vec<[f64; 2]>)],
     title: &str,
 ) -> String {
-    let (px, w, h, legend_h) = layout(map, trajectories.len());
+    let terrains = map_terrains(map, db);
+    let (px, w, h, legend_h) = layout(map, trajectories.len(), terrains.len());
     let mut s = String::new();
     let _ = write!(
         s,
@@ -144,11 +183,11 @@ pub fn map_svg(
     let _ = write!(s, r#"<title>{}</title>"#, xml(title));
     map_layers(&mut s, map, db, px);
     let scale = px / map.cell_size_m;
-    for (label, robot, pts) in trajectories {
+    for (k, (label, robot, pts)) in trajectories.iter().enumerate() {
         if pts.is_empty() {
             continue;
         }
-        let colour = robot_colour(robot);
+        let colour = agent_colour(k, robot);
         let mut d = String::new();
         for (k, p) in pts.iter().enumerate() {
             let _ = write!(
@@ -188,14 +227,51 @@ pub fn map_svg(
             y - 4.0,
             x + 18.0,
             y - 4.0,
-            robot_colour(robot),
+            agent_colour(k, robot),
             x + 22.0,
             xml(label),
             xml(robot)
         );
     }
+    let top = h + 40.0 + 16.0 * (trajectories.len() as f64 / 3.0).ceil();
+    svg_terrain_legend(&mut s, &terrains, w, top);
+    svg_scale_bar(
+        &mut s,
+        map,
+        px,
+        top + 16.0 * (terrains.len() as f64 / 6.0).ceil() + 8.0,
+    );
     s.push_str("</svg>\n");
     s
+}
+
+/// One swatch and name per terrain on the map, six to a row from `top`.
+fn svg_terrain_legend(s: &mut String, terrains: &[(String, &str)], w: f64, top: f64) {
+    for (k, (name, colour)) in terrains.iter().enumerate() {
+        let x = 6.0 + (k % 6) as f64 * (w / 6.0);
+        let y = top + (k / 6) as f64 * 16.0;
+        let _ = write!(
+            s,
+            r##"<g class="terrain-legend"><rect x="{x:.1}" y="{:.1}" width="14" height="10" fill="{colour}" stroke="#555"/><text x="{:.1}" y="{y:.1}" font-size="12">{}</text></g>"##,
+            y - 9.0,
+            x + 18.0,
+            xml(name)
+        );
+    }
+}
+
+/// A scale bar (1, 2 or 5 × 10^k m) with its length in words, at `y`.
+fn svg_scale_bar(s: &mut String, map: &Map, px: f64, y: f64) {
+    let m = scale_bar_m(f64::from(map.width) * map.cell_size_m);
+    let len = m / map.cell_size_m * px;
+    let _ = write!(
+        s,
+        r##"<g class="scale-bar"><line x1="6" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#000" stroke-width="3"/><text x="{:.1}" y="{:.1}" font-size="12">{} m</text></g>"##,
+        6.0 + len,
+        12.0 + len,
+        y + 4.0,
+        m
+    );
 }
 
 /// [`map_svg`] as a PNG: the same layout, colours and legend, drawn with plotters' bitmap
@@ -217,7 +293,8 @@ pub fn map_rgb(
     trajectories: &[(String, String, Vec<[f64; 2]>)],
     title: &str,
 ) -> Result<(Vec<u8>, u32, u32), String> {
-    let (px, w, h, legend_h) = layout(map, trajectories.len());
+    let terrains = map_terrains(map, db);
+    let (px, w, h, legend_h) = layout(map, trajectories.len(), terrains.len());
     let (wi, hi) = (w.ceil() as u32, (h + legend_h).ceil() as u32);
     let mut buf = vec![0u8; (wi * hi * 3) as usize];
     super::plot::register_font()?;
@@ -229,6 +306,10 @@ pub fn map_rgb(
         draw_markers(&root, map, px)?;
         draw_trajectories(&root, map, trajectories, px)?;
         draw_legend(&root, trajectories, title, w, h)?;
+        let top = h + 40.0 + 16.0 * (trajectories.len() as f64 / 3.0).ceil();
+        draw_terrain_legend(&root, &terrains, w, top)?;
+        let bar_y = top + 16.0 * (terrains.len() as f64 / 6.0).ceil() + 8.0;
+        draw_scale_bar(&root, map, px, bar_y)?;
         root.present().map_err(draw_err)?;
     }
     Ok((buf, wi, hi))
@@ -337,9 +418,9 @@ fn draw_trajectories(
     px: f64,
 ) -> Result<(), String> {
     let scale = px / map.cell_size_m;
-    for (_, robot, pts) in trajectories {
+    for (k, (_, robot, pts)) in trajectories.iter().enumerate() {
         let Some(last) = pts.last() else { continue };
-        let colour = rgb(robot_colour(robot));
+        let colour = rgb(agent_colour(k, robot));
         root.draw(&PathElement::new(
             pts.iter()
                 .map(|q| pixel(q[0] * scale, q[1] * scale))
@@ -376,7 +457,7 @@ fn draw_legend(
         let y = h + 36.0 + (k / 3) as f64 * 16.0;
         root.draw(&PathElement::new(
             vec![pixel(x, y - 4.0), pixel(x + 18.0, y - 4.0)],
-            rgb(robot_colour(robot)).stroke_width(3),
+            rgb(agent_colour(k, robot)).stroke_width(3),
         ))
         .map_err(draw_err)?;
         root.draw(&Text::new(
@@ -386,6 +467,49 @@ fn draw_legend(
         ))
         .map_err(draw_err)?;
     }
+    Ok(())
+}
+
+/// [`svg_terrain_legend`] on the bitmap.
+fn draw_terrain_legend(
+    root: &Canvas,
+    terrains: &[(String, &str)],
+    w: f64,
+    top: f64,
+) -> Result<(), String> {
+    for (k, (name, colour)) in terrains.iter().enumerate() {
+        let x = 6.0 + (k % 6) as f64 * (w / 6.0);
+        let y = top + (k / 6) as f64 * 16.0;
+        root.draw(&Rectangle::new(
+            [pixel(x, y - 9.0), pixel(x + 14.0, y + 1.0)],
+            rgb(colour).filled(),
+        ))
+        .map_err(draw_err)?;
+        root.draw(&Text::new(
+            name.clone(),
+            pixel(x + 18.0, y - 10.0),
+            ("sans-serif", 12).into_font().color(&BLACK),
+        ))
+        .map_err(draw_err)?;
+    }
+    Ok(())
+}
+
+/// [`svg_scale_bar`] on the bitmap.
+fn draw_scale_bar(root: &Canvas, map: &Map, px: f64, y: f64) -> Result<(), String> {
+    let m = scale_bar_m(f64::from(map.width) * map.cell_size_m);
+    let len = m / map.cell_size_m * px;
+    root.draw(&PathElement::new(
+        vec![pixel(6.0, y), pixel(6.0 + len, y)],
+        BLACK.stroke_width(3),
+    ))
+    .map_err(draw_err)?;
+    root.draw(&Text::new(
+        format!("{m} m"),
+        pixel(12.0 + len, y - 8.0),
+        ("sans-serif", 12).into_font().color(&BLACK),
+    ))
+    .map_err(draw_err)?;
     Ok(())
 }
 
@@ -414,13 +538,91 @@ fn xml(s: &str) -> String {
 mod tests {
     use super::*;
 
+    /// Issue 23's point 10, read from the SVG: a terrain legend entry per terrain on the
+    /// map, a scale bar in metres, every robot of a team in its own colour (two of one
+    /// type included, and a type no colour was chosen for), each in the legend.
+    #[test]
+    fn the_map_svg_has_a_terrain_legend_a_scale_bar_and_a_colour_per_robot() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let data = crate::db::DataDir::resolve(Some(&root)).unwrap();
+        let db = data.database().unwrap();
+        let map = data.map("student_center", &db).unwrap();
+        let tr = |id: &str, ty: &str, x: f64| {
+            (
+                id.to_string(),
+                ty.to_string(),
+                vec![[x, 5.0], [x + 3.0, 9.0]],
+            )
+        };
+        let trajectories = vec![
+            tr("police1", "husky", 10.0),
+            tr("police2", "husky", 20.0),
+            tr("police3", "newbot", 30.0),
+            tr("criminal", "criminal", 40.0),
+        ];
+        let svg = map_svg(&map, &db, &trajectories, "t");
+        let doc = roxmltree::Document::parse(&svg).unwrap();
+        let texts: Vec<String> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("text"))
+            .filter_map(|n| n.text().map(String::from))
+            .collect();
+        for t in ["open", "road", "covered", "building", "forest"] {
+            assert!(
+                texts.iter().any(|x| x == t),
+                "terrain legend lacks {t}: {texts:?}"
+            );
+        }
+        assert!(
+            !texts.iter().any(|x| x == "water"),
+            "water is not on this map"
+        );
+        let bar = doc
+            .descendants()
+            .find(|n| n.attribute("class") == Some("scale-bar"))
+            .unwrap();
+        let label = bar
+            .descendants()
+            .find(|n| n.has_tag_name("text"))
+            .unwrap()
+            .text()
+            .unwrap();
+        assert_eq!(
+            label, "20 m",
+            "a fifth of the 100 m map, rounded down to 1-2-5"
+        );
+        let strokes: Vec<&str> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("path"))
+            .filter_map(|n| n.attribute("stroke"))
+            .collect();
+        assert_eq!(strokes.len(), 4);
+        let mut distinct = strokes.clone();
+        distinct.sort();
+        distinct.dedup();
+        assert_eq!(distinct.len(), 4, "one colour per robot: {strokes:?}");
+        assert_eq!(strokes[3], "#000000");
+        for id in ["police1 (husky)", "police2 (husky)", "police3 (newbot)"] {
+            assert!(texts.iter().any(|x| x == id), "legend lacks {id}");
+        }
+        assert!(map_png(&map, &db, &trajectories, "t").is_ok());
+    }
+
+    #[test]
+    fn scale_bars_are_one_two_or_five_times_a_power_of_ten() {
+        assert_eq!(scale_bar_m(100.0), 20.0);
+        assert_eq!(scale_bar_m(30.0), 5.0);
+        assert_eq!(scale_bar_m(9.0), 1.0);
+        assert_eq!(scale_bar_m(4000.0), 500.0);
+    }
+
     #[test]
     fn the_png_map_has_each_cells_terrain_colour_and_the_trajectory_on_top() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
         let data = crate::db::DataDir::resolve(Some(&root)).unwrap();
         let db = data.database().unwrap();
         let map = data.map("risman_plaza", &db).unwrap();
-        let (px, ..) = layout(&map, 1);
+        let (px, ..) = layout(&map, 1, map_terrains(&map, &db).len());
         // A straight trajectory along the middle of row 3, in metres.
         let y_m = 3.5 * map.cell_size_m;
         let x_end = f64::from(map.width) * map.cell_size_m * 0.5;

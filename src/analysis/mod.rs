@@ -18,7 +18,7 @@ mod text;
 pub use compare::{
     agreement, optimizer_choice, scripted_subset_episode, Agreement, OptimizerChoice,
 };
-pub use mapsvg::{map_png, map_rgb, map_svg, robot_colour, terrain_colour};
+pub use mapsvg::{agent_colour, map_png, map_rgb, map_svg, terrain_colour};
 pub use plot::{
     band_chart_png, band_chart_svg, bar_chart_png, bar_chart_svg, dot_chart_png, dot_chart_svg,
     line_chart_svg, BandPanel, BandSeries, DotGroup, DotPanel, Panel, Series,

@@ -6,7 +6,7 @@
 
 use std::fmt::Write;
 
-use super::mapsvg::{map_layers, robot_colour};
+use super::mapsvg::{agent_colour, map_layers};
 use crate::db::{Cell, Database, Map};
 use crate::sim::Replay;
 
@@ -111,7 +111,7 @@ pub fn replay_svg(map: &Map, db: &Database, r: &Replay, speed: f64) -> String {
         )
     };
     for (j, a) in r.agents.iter().enumerate() {
-        let colour = robot_colour(&a.robot);
+        let colour = agent_colour(j, &a.robot);
         let col = |c: usize| {
             f.xyr
                 .iter()
@@ -190,9 +190,10 @@ fn page_data(r: &Replay, f: &Frames) -> String {
     let agents: Vec<serde_json::Value> = r
         .agents
         .iter()
-        .map(|a| {
+        .enumerate()
+        .map(|(j, a)| {
             serde_json::json!({
-                "id": a.id, "robot": a.robot, "kind": a.kind, "colour": robot_colour(&a.robot)
+                "id": a.id, "robot": a.robot, "kind": a.kind, "colour": agent_colour(j, &a.robot)
             })
         })
         .collect();
