@@ -240,10 +240,19 @@ fn draw_bands<DB: DrawingBackend>(
                 .y_label_area_size(64)
                 .build_cartesian_2d(x0..x1, y0..y1)
                 .map_err(|e| e.to_string())?;
+            // A range past 100 is headroom for the legend: no tick labels up there.
+            let top = if y1 > 100.5 { 100.0 } else { f64::INFINITY };
             chart
                 .configure_mesh()
                 .x_desc(x_label)
                 .x_label_formatter(&|x| format!("{x:.0}"))
+                .y_label_formatter(&|y| {
+                    if *y <= top + 1e-9 {
+                        format!("{y:.0}")
+                    } else {
+                        String::new()
+                    }
+                })
                 .y_desc(&panel.y_label)
                 .draw()
                 .map_err(|e| e.to_string())?;
@@ -278,11 +287,16 @@ fn draw_bands<DB: DrawingBackend>(
                         PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
                     });
             }
+            let corner = if top.is_finite() {
+                SeriesLabelPosition::UpperRight
+            } else {
+                SeriesLabelPosition::UpperLeft
+            };
             chart
                 .configure_series_labels()
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperLeft)
+                .position(corner)
                 .draw()
                 .map_err(|e| e.to_string())?;
         }

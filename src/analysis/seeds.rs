@@ -224,6 +224,18 @@ pub fn robust_text(metrics: &[Metric], b: &Bootstrap) -> String {
     text
 }
 
+/// A metric's name in words for a figure (its column id when it has none).
+pub fn metric_title(name: &str) -> String {
+    match name {
+        "eval_success" => "evaluation captures vs the co-trained criminal",
+        "eval_success_vs_scripted" => "evaluation captures vs the scripted criminal",
+        "train_success" => "training captures",
+        "mean_train_reward" => "mean training episode reward",
+        _ => name,
+    }
+    .to_string()
+}
+
 /// The per-seed dot panels: one per metric, every seed a dot, the IQM with its bootstrap
 /// interval beside them.
 pub fn seed_panels(metrics: &[Metric], b: &Bootstrap) -> Vec<DotPanel> {
@@ -232,11 +244,12 @@ pub fn seed_panels(metrics: &[Metric], b: &Bootstrap) -> Vec<DotPanel> {
         .map(|m| {
             let k = if m.rate { 100.0 } else { 1.0 };
             DotPanel {
-                title: format!(
-                    "{}: every seed, and the IQM with its bootstrap 95% CI",
-                    m.name
-                ),
-                y_label: if m.rate { "%".into() } else { m.name.clone() },
+                title: format!("{}: every seed, IQM with 95% CI", metric_title(&m.name)),
+                y_label: if m.rate {
+                    "capture rate, %".into()
+                } else {
+                    "reward".into()
+                },
                 groups: m
                     .conditions
                     .iter()
@@ -263,11 +276,8 @@ pub fn profile_panels(metrics: &[Metric], b: &Bootstrap) -> Vec<BandPanel> {
         .iter()
         .filter(|m| m.rate)
         .map(|m| BandPanel {
-            title: format!(
-                "{}: performance profile, share of runs above τ (bootstrap 95% CI)",
-                m.name
-            ),
-            y_label: "runs above τ %".into(),
+            title: format!("{}: share of runs above τ, 95% CI", metric_title(&m.name)),
+            y_label: "runs above τ, %".into(),
             series: m
                 .conditions
                 .iter()
@@ -287,7 +297,8 @@ pub fn profile_panels(metrics: &[Metric], b: &Bootstrap) -> Vec<BandPanel> {
                         .collect(),
                 })
                 .collect(),
-            y_range: Some((0.0, 100.0)),
+            // Headroom above 100 % for the legend, which then hides no curve.
+            y_range: Some((0.0, 100.0 + 12.0 * (m.conditions.len() as f64 + 1.0))),
         })
         .collect()
 }
@@ -346,4 +357,48 @@ pub fn robust_files(
     ];
     out.extend(seed_figures(metrics, b, png, prefix)?);
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metric(name: &str) -> Metric {
+        run_metric(
+            name,
+            &[
+                ("a".into(), 1, 0.2),
+                ("a".into(), 2, 1.0),
+                ("b".into(), 1, 1.0),
+            ],
+        )
+    }
+
+    /// Figures name their metric in words, and the performance profile keeps headroom
+    /// above 100 % for its legend (where no curve can pass).
+    #[test]
+    fn figures_are_titled_in_words_and_the_profile_legend_hides_no_curve() {
+        let b = Bootstrap {
+            reps: 50,
+            ..Bootstrap::default()
+        };
+        let m = [metric("eval_success")];
+        let seeds = seed_panels(&m, &b);
+        assert!(seeds[0]
+            .title
+            .starts_with("evaluation captures vs the co-trained criminal"));
+        assert_eq!(seeds[0].y_label, "capture rate, %");
+        let prof = profile_panels(&m, &b);
+        assert!(prof[0]
+            .title
+            .starts_with("evaluation captures vs the co-trained criminal"));
+        let top = prof[0].y_range.unwrap().1;
+        let highest = prof[0]
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1.max(p.3)))
+            .fold(0.0, f64::max);
+        assert!(highest <= 100.0 && top >= 100.0 + 12.0 * 2.0, "{top}");
+        assert_eq!(metric_title("some_new_metric"), "some_new_metric");
+    }
 }
