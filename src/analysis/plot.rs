@@ -210,6 +210,16 @@ pub fn band_chart_png(panels: &[BandPanel], x_label: &str) -> Result<Vec<u8>, St
     })
 }
 
+/// A band panel's x range and its y range (the panel's own, else the data's).
+fn band_ranges(panel: &BandPanel) -> ((f64, f64), (f64, f64)) {
+    let points = || panel.series.iter().flat_map(|s| s.points.iter());
+    let x = finite_range(points().map(|p| p.0));
+    let y = panel
+        .y_range
+        .unwrap_or_else(|| finite_range(points().flat_map(|p| [p.1, p.2, p.3])));
+    (x, y)
+}
+
 fn draw_bands<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     panels: &[BandPanel],
@@ -219,20 +229,7 @@ fn draw_bands<DB: DrawingBackend>(
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let areas = root.split_evenly((panels.len().max(1), 1));
         for (panel, area) in panels.iter().zip(areas.iter()) {
-            let (x0, x1) = finite_range(
-                panel
-                    .series
-                    .iter()
-                    .flat_map(|s| s.points.iter().map(|p| p.0)),
-            );
-            let (y0, y1) = panel.y_range.unwrap_or_else(|| {
-                finite_range(
-                    panel
-                        .series
-                        .iter()
-                        .flat_map(|s| s.points.iter().flat_map(|p| [p.1, p.2, p.3])),
-                )
-            });
+            let ((x0, x1), (y0, y1)) = band_ranges(panel);
             let mut chart = ChartBuilder::on(area)
                 .caption(&panel.title, ("sans-serif", 18))
                 .margin(12)

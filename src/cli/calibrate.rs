@@ -30,7 +30,12 @@ pub(crate) struct CalibrateArgs {
     #[arg(long, default_value_t = 1100)]
     episodes: u64,
     /// Team sizes to calibrate, N or MIN..MAX (2..4: the bundled table's)
-    #[arg(long, default_value = "2..4", value_name = "N|MIN..MAX")]
+    #[arg(
+        long = "size",
+        alias = "sizes",
+        default_value = "2..4",
+        value_name = "N|MIN..MAX"
+    )]
     sizes: String,
     /// Scripted police: `intercept` (the bundled table's) or `chase`
     #[arg(long, value_enum, default_value = "intercept")]
@@ -63,10 +68,9 @@ fn sim_config(s: &crate::db::Scenario) -> SimConfig {
 }
 
 fn sizes(spec: &str) -> anyhow::Result<(u32, u32)> {
-    let (lo, hi) =
-        parse_size(spec).map_err(|e| Error::request(e.to_string().replace("--size", "--sizes")))?;
+    let (lo, hi) = parse_size(spec)?;
     if lo == 0 || hi > 6 {
-        return Err(Error::request(format!("--sizes: {lo}..{hi} must lie within 1..=6")).into());
+        return Err(Error::request(format!("--size: {lo}..{hi} must lie within 1..=6")).into());
     }
     Ok((lo as u32, hi as u32))
 }
@@ -188,7 +192,12 @@ pub(crate) struct ValidateArgs {
     #[arg(long, default_value_t = 200)]
     episodes: u64,
     /// Team sizes, N or MIN..MAX
-    #[arg(long, default_value = "2..3", value_name = "N|MIN..MAX")]
+    #[arg(
+        long = "size",
+        alias = "sizes",
+        default_value = "2..3",
+        value_name = "N|MIN..MAX"
+    )]
     sizes: String,
     /// Run seed
     #[arg(long, default_value_t = 0)]
@@ -256,7 +265,7 @@ pub(crate) fn run_validate(a: ValidateArgs) -> anyhow::Result<Outcome> {
     let workers = pool(a.threads)?;
     let (mut text, mut csv_rows, mut summary) = (String::new(), Vec::new(), Vec::new());
     let n_areas = jobs.iter().map(|j| j.1.len() as u64).sum();
-    let progress = super::progress::Progress::new("validate-model", n_areas, "areas");
+    let progress = super::common::Progress::new("validate-model", n_areas, "areas");
     for (map, areas) in jobs {
         let map_name = map.name.clone();
         let arena = Arena::new(db.clone(), map.clone(), sim_config(&scenario));
@@ -494,7 +503,12 @@ pub(crate) struct FitArgs {
     #[arg(long, default_value_t = 200)]
     episodes: u64,
     /// Team sizes, N or MIN..MAX
-    #[arg(long, default_value = "2..4", value_name = "N|MIN..MAX")]
+    #[arg(
+        long = "size",
+        alias = "sizes",
+        default_value = "2..4",
+        value_name = "N|MIN..MAX"
+    )]
     sizes: String,
     /// Run seed (as validate-model's: the same seed gives its episodes)
     #[arg(long, default_value_t = 0)]
@@ -576,7 +590,7 @@ fn outcomes(
         None => (
             simulate_outcomes(a, db, maps, scenario, workers)?,
             format!(
-                "written by `mixrl fit-model --police {} --episodes {} --sizes {} --seed {}`",
+                "written by `mixrl fit-model --police {} --episodes {} --size {} --seed {}`",
                 a.police.name(),
                 a.episodes,
                 a.sizes,
@@ -614,7 +628,7 @@ pub(crate) fn run_fit(a: FitArgs) -> anyhow::Result<Outcome> {
         .iter()
         .flat_map(|m| map_samples(m, &db, scenario.model.quorum, &outcomes, unit))
         .collect();
-    let progress = super::progress::Progress::new("fit-model", maps.len() as u64 + 1, "fits");
+    let progress = super::common::Progress::new("fit-model", maps.len() as u64 + 1, "fits");
     let (held, all) = workers.install(|| {
         let held = crate::experiment::leave_one_map_out_with(&samples, &|m| {
             progress.note(&format!("{m} held out and scored"));

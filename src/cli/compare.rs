@@ -326,7 +326,7 @@ fn policies_label(a: &CompareArgs, p: &Policies) -> String {
         OpponentArg::Scripted if a.scripted.is_empty() => {
             format!("{policies} against the scripted criminal")
         }
-        OpponentArg::Trained if a.scripted.is_empty() => {
+        OpponentArg::Learned if a.scripted.is_empty() => {
             format!("{policies} against the co-trained criminal")
         }
         _ => policies,

@@ -11,7 +11,6 @@ mod common;
 mod compare;
 mod config;
 mod plan;
-mod progress;
 mod replay;
 mod reproduce;
 mod show;

@@ -99,7 +99,7 @@ pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
 #[derive(Debug, Args)]
 pub(crate) struct ReportArgs {
     /// Run directories (from `mixrl train` or `reproduce`'s runs/)
-    #[arg(long, num_args = 1.., required_unless_present = "results", conflicts_with = "results", value_name = "DIR")]
+    #[arg(long = "run", alias = "runs", num_args = 1.., required_unless_present = "results", conflicts_with = "results", value_name = "DIR")]
     runs: Vec<PathBuf>,
     /// Instead of runs: a `results.csv` of `mixrl reproduce`; writes its robust tables (robust.csv, improvement.csv, robust.txt) again from the per-seed values, no retraining or evaluation
     #[arg(long, value_name = "FILE")]
@@ -124,7 +124,7 @@ pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
         return Ok(Outcome::Found);
     }
     // One run given twice would count as two seeds.
-    super::common::distinct_dirs("--runs", &a.runs)?;
+    super::common::distinct_dirs("--run", &a.runs)?;
     let runs: Vec<RunData> = a
         .runs
         .iter()
@@ -136,7 +136,7 @@ pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
         .min()
         .unwrap_or(0);
     if shortest == 0 {
-        return Err(Error::request("--runs: a run has no finished episode yet").into());
+        return Err(Error::request("--run: a run has no finished episode yet").into());
     }
     let bin = a.bin.unwrap_or((shortest / 20).max(1));
     if bin == 0 || bin > shortest {

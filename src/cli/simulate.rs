@@ -49,12 +49,12 @@ pub(crate) struct SimulateArgs {
     )]
     team: Vec<String>,
     /// Run the learned policies of a training run (its map, team and criminal) instead of the scripted ones
-    #[arg(long, value_name = "DIR")]
+    #[arg(long = "run", alias = "policy", value_name = "DIR")]
     policy: Option<PathBuf>,
     /// Fleet the ids come from: a bundled name or a path
     #[arg(long, default_value = "paper")]
     fleet: String,
-    /// Scripted police (without --policy): `chase` or `intercept` (docs/cli.md)
+    /// Scripted police (without --run): `chase` or `intercept` (docs/cli.md)
     #[arg(long, value_enum, default_value = "chase", conflicts_with = "policy")]
     police: PoliceScript,
     /// Episodes to run
@@ -91,7 +91,7 @@ struct Simulated {
     summaries: Vec<EpisodeSummary>,
     /// Episode 0 with its trajectory, for `--svg` and `--record`.
     ep0: Option<EpisodeSummary>,
-    /// With --policy: episode 0's observations, actions and rewards, for `--record`.
+    /// With --run: episode 0's observations, actions and rewards, for `--record`.
     controls: Option<ReplayControls>,
 }
 
@@ -116,7 +116,7 @@ fn replay_controls(p: &Policies, e: &EvalEpisode) -> Option<ReplayControls> {
     })
 }
 
-/// Run the episodes: the learned policies of `--policy`, else the scripted police.
+/// Run the episodes: the learned policies of `--run`, else the scripted police.
 fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Simulated> {
     let pool = super::common::pool(a.threads)?;
     let want_ep0 = a.svg.is_some() || a.record.is_some();
@@ -186,7 +186,7 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
 pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref(), a.svg.as_deref(), a.record.as_deref()])?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
-    let progress = super::progress::Progress::new("simulate", a.episodes, "episodes");
+    let progress = super::common::Progress::new("simulate", a.episodes, "episodes");
     let on_done = || progress.inc();
     let sim = simulate(&a, &on_done)?;
     progress.finish();

@@ -233,7 +233,7 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     crate::limits::eval_episodes("--episodes", a.episodes)?;
     let p = Policies::load(&a.run)?;
     let seed = a.seed.unwrap_or(p.config.run.seed);
-    let progress = super::progress::Progress::new("eval", a.episodes, "episodes");
+    let progress = super::common::Progress::new("eval", a.episodes, "episodes");
     let on_done = || progress.inc();
     let opponent = opponent_mode(a.opponent, &p, &a.run)?;
     if !(a.noise.is_finite() && a.noise >= 0.0) {

@@ -437,3 +437,68 @@ fn long_commands_report_progress_through_one_helper() {
         "{v}"
     );
 }
+
+/// One vocabulary (issue 23's point 8): `--run` for a run directory everywhere
+/// (`simulate --run`, `report --run`), `--size` for team sizes everywhere, `learned` for
+/// the co-trained criminal; the old spellings still give the same output.
+#[test]
+fn one_name_per_thing_with_the_old_spellings_as_aliases() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("r");
+    let r = run.to_str().unwrap();
+    let o = mixrl(&[
+        "train",
+        "--preset",
+        "paper",
+        "--episodes",
+        "2",
+        "--seed",
+        "4",
+        "--out",
+        r,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let same = |new: &[&str], old: &[&str]| {
+        let (a, b) = (mixrl(new), mixrl(old));
+        assert_eq!(a.status.code(), Some(0), "{}", stderr(&a));
+        assert_eq!(stdout(&a), stdout(&b), "{new:?} vs {old:?}");
+    };
+    same(
+        &["simulate", "--run", r, "--episodes", "2"],
+        &["simulate", "--policy", r, "--episodes", "2"],
+    );
+    same(
+        &[
+            "eval",
+            "--run",
+            r,
+            "--episodes",
+            "2",
+            "--opponent",
+            "learned",
+        ],
+        &[
+            "eval",
+            "--run",
+            r,
+            "--episodes",
+            "2",
+            "--opponent",
+            "trained",
+        ],
+    );
+    let v = ["validate-model", "--map", "risman_plaza", "--episodes", "2"];
+    same(
+        &[&v[..], &["--size", "2..2"]].concat(),
+        &[&v[..], &["--sizes", "2..2"]].concat(),
+    );
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    for (flag, out) in [("--run", &a), ("--runs", &b)] {
+        let o = mixrl(&["report", flag, r, "--out", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    }
+    assert_eq!(
+        std::fs::read(a.join("curves.csv")).unwrap(),
+        std::fs::read(b.join("curves.csv")).unwrap()
+    );
+}

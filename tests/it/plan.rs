@@ -339,7 +339,7 @@ fn plan_and_whatif_plan_take_the_calibrated_and_the_fitted_model() {
         "--table",
         table.to_str().unwrap(),
     ]);
-    crate::util::assert_error(&o, &["--model calibrated", "calibrate --sizes 2..4"]);
+    crate::util::assert_error(&o, &["--model calibrated", "calibrate --size 2..4"]);
     let o = mixrl(&[
         "whatif",
         "plan",

@@ -759,7 +759,7 @@ fn bad_training_requests_are_one_line_errors() {
         "--out",
         tmp.join("rep").to_str().unwrap(),
     ]);
-    assert_error(&o, &["--runs", "listed twice"]);
+    assert_error(&o, &["--run", "listed twice"]);
     let o = mixrl(&["eval", "--run", tmp.join("nowhere").to_str().unwrap()]);
     assert_error(&o, &["config.toml", "cannot read"]);
     assert_eq!(
@@ -925,7 +925,10 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     assert_eq!(dots, 18, "dots in seeds.svg");
     let profile = std::fs::read_to_string(out.join("profile.svg")).unwrap();
     roxmltree::Document::parse(&profile).unwrap();
-    assert!(profile.contains("eval_success_vs_scripted") && profile.contains("mixrl_prior"));
+    assert!(
+        profile.contains("evaluation captures vs the scripted criminal")
+            && profile.contains("mixrl_prior")
+    );
     let table = stdout(&o);
     for needle in [
         "mixrl ",
