@@ -434,6 +434,16 @@ impl TrainEnv {
 mod tests {
     use super::*;
 
+    /// The plaza's arena and a team of the named robot types.
+    fn plaza(types: &[&str]) -> (Arc<Arena>, Vec<RobotTypeId>) {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let data = crate::db::DataDir::resolve(Some(&root)).unwrap();
+        let db = data.database().unwrap();
+        let map = data.map("risman_plaza", &db).unwrap();
+        let team = types.iter().map(|t| db.robot_by_name(t).unwrap()).collect();
+        (Arena::new(db, map, crate::sim::SimConfig::default()), team)
+    }
+
     #[test]
     fn proficiency_switch_and_prior_weights() {
         let r = Reward {
@@ -543,17 +553,7 @@ mod tests {
 
     #[test]
     fn potential_shaping_in_the_env_telescopes_to_the_end_states() {
-        let data = crate::db::DataDir::resolve(Some(
-            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data"),
-        ))
-        .unwrap();
-        let db = data.database().unwrap();
-        let map = data.map("risman_plaza", &db).unwrap();
-        let team = vec![
-            db.robot_by_name("iris").unwrap(),
-            db.robot_by_name("firefly").unwrap(),
-        ];
-        let arena = Arena::new(db, map, crate::sim::SimConfig::default());
+        let (arena, team) = plaza(&["iris", "firefly"]);
         let learn = LearnConfig {
             objective: Shaping::Potential,
             position: Shaping::Potential,
@@ -598,17 +598,7 @@ mod tests {
     /// what they say: the own position, the speed cap, the terrain one-hot, a seen agent.
     #[test]
     fn the_observation_layout_names_every_value() {
-        let data = crate::db::DataDir::resolve(Some(
-            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data"),
-        ))
-        .unwrap();
-        let db = data.database().unwrap();
-        let map = data.map("risman_plaza", &db).unwrap();
-        let team = vec![
-            db.robot_by_name("iris").unwrap(),
-            db.robot_by_name("husky").unwrap(),
-        ];
-        let arena = Arena::new(db, map, crate::sim::SimConfig::default());
+        let (arena, team) = plaza(&["iris", "husky"]);
         let learn = LearnConfig {
             share_sightings: true,
             ..LearnConfig::default()
@@ -655,14 +645,7 @@ mod tests {
 
     #[test]
     fn control_step_holds_the_action_for_the_repeat() {
-        let data = crate::db::DataDir::resolve(Some(
-            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data"),
-        ))
-        .unwrap();
-        let db = data.database().unwrap();
-        let map = data.map("risman_plaza", &db).unwrap();
-        let team = vec![db.robot_by_name("iris").unwrap()];
-        let arena = Arena::new(db, map, crate::sim::SimConfig::default());
+        let (arena, team) = plaza(&["iris"]);
         let mut env = TrainEnv::new(arena, team, RewardSpec::plain(1, true), 5, 3);
         let c = env.step(&[[1.0, 0.0], [0.0, 0.0]]);
         assert_eq!(env.episode().steps(), 5);
