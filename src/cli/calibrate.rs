@@ -679,7 +679,7 @@ fn held_out_row(h: &crate::experiment::HeldOut) -> Vec<String> {
 /// `a 0.841, b 0.841, ...`: the fitted parameters in one line.
 fn fitted_params(p: &crate::proficiency::FittedParams) -> String {
     format!(
-        "a {:.3}, b {:.3}, c {:.3}, eps {:.3}, kappa {:.3}, omega {:.3}",
+        "speed_exp {:.3}, sense_exp {:.3}, share_exp {:.3}, sense_floor {:.3}, saturation {:.3}, quorum_weight {:.3}",
         p.speed_exp, p.sense_exp, p.share_exp, p.sense_floor, p.saturation, p.quorum_weight
     )
 }

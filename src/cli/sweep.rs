@@ -51,12 +51,8 @@ struct PlanArgs {
     /// Training preset of every run (as `train --preset`)
     #[arg(long, value_enum, default_value = "tuned")]
     preset: Preset,
-    /// Conditions: mixrl (proficiency on), maddpg (off), mixrl_prior (on, optimizer prior)
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "mixrl,maddpg,mixrl_prior"
-    )]
+    /// Conditions, comma-separated [default: the preset's, as `reproduce` runs them: maddpg, mixrl_paper, mixrl, mixrl_prior under tuned and mappo; mixrl, maddpg, mixrl_prior under paper]
+    #[arg(long, value_delimiter = ',', value_name = "NAME,..")]
     conditions: Vec<String>,
     /// Training episodes per run
     #[arg(long, default_value_t = 20_000)]

@@ -196,7 +196,7 @@ pub struct SweepPlan {
     pub first_seed: u64,
     /// Preset of every run.
     pub preset: Preset,
-    /// Conditions.
+    /// Conditions (empty: the preset's, as `reproduce` runs them).
     pub conditions: Vec<String>,
     /// Training episodes per run.
     pub episodes: u64,
@@ -221,11 +221,21 @@ fn abs(p: &Path) -> PathBuf {
 /// Write `p.out/manifest.csv` (and create `runs/`); returns its path and the number of
 /// entries. Nothing is written for a bad request.
 pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
+    // No conditions named: the preset's, as `reproduce` runs them.
+    let all: Vec<String> = conditions(p.preset)
+        .iter()
+        .map(|c| c.name.to_string())
+        .collect();
+    let names = if p.conditions.is_empty() {
+        &all
+    } else {
+        &p.conditions
+    };
     crate::limits::count("--seeds", p.seeds, crate::limits::MAX_SEEDS)?;
     crate::limits::count("--episodes", p.episodes, u64::MAX)?;
     crate::limits::eval_episodes("--eval-episodes", p.eval_episodes)?;
-    for (i, c) in p.conditions.iter().enumerate() {
-        if p.conditions[..i].contains(c) {
+    for (i, c) in names.iter().enumerate() {
+        if names[..i].contains(c) {
             return Err(Error::request(format!(
                 "--conditions: '{c}' is listed twice (its runs would share one directory)"
             )));
@@ -261,7 +271,7 @@ pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
     let csv_err = |e: csv::Error| Error::request(format!("manifest: {e}"));
     w.write_record(MANIFEST_HEADER).map_err(csv_err)?;
     let mut k = 0usize;
-    for c in &p.conditions {
+    for c in names {
         for seed in p.first_seed..=last {
             let run_dir = root.join("runs").join(format!("{c}-s{seed}"));
             w.write_record([

@@ -345,6 +345,22 @@ fn fit_model_refits_from_the_outcomes_it_saved() {
         .iter()
         .all(|r| r["episodes"] == "3" && r["captures"].parse::<u64>().unwrap() <= 3));
     assert!(stdout(&o).contains("held-out map"), "{}", stdout(&o));
+    // The printed parameters carry the names the file holds.
+    let file = std::fs::read_to_string(&first).unwrap();
+    for name in [
+        "speed_exp",
+        "sense_exp",
+        "share_exp",
+        "sense_floor",
+        "saturation",
+        "quorum_weight",
+    ] {
+        assert!(
+            stdout(&o).contains(&format!("{name} ")) && file.contains(name),
+            "{name}"
+        );
+    }
+    assert!(!stdout(&o).contains("kappa"), "{}", stdout(&o));
     // Fitting the saved outcomes gives the same parameters as fitting the episodes.
     let o = mixrl(&["fit-model", "--from-outcomes", &outcomes, "--out", &again]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));

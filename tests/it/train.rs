@@ -1802,3 +1802,36 @@ fn no_value_of_a_sweep_becomes_a_command_in_its_slurm_script() {
     assert!(args.lines().any(|l| l == m.to_str().unwrap()), "{args}");
     assert!(!marker.exists(), "a value of the sweep ran as a command");
 }
+
+/// `sweep plan` without `--conditions` plans the preset's conditions, as `reproduce`
+/// runs them (four under tuned, three under paper), in the same order.
+#[test]
+fn sweep_plan_and_reproduce_run_the_same_conditions_by_default() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (preset, want) in [
+        (
+            "tuned",
+            vec!["maddpg", "mixrl_paper", "mixrl", "mixrl_prior"],
+        ),
+        ("paper", vec!["mixrl", "maddpg", "mixrl_prior"]),
+    ] {
+        let out = tmp.path().join(preset);
+        let o = mixrl(&[
+            "sweep",
+            "plan",
+            "--preset",
+            preset,
+            "--seeds",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let m = std::fs::read_to_string(out.join("manifest.csv")).unwrap();
+        let got: Vec<String> = csv_rows(&m)
+            .iter()
+            .map(|r| r["condition"].clone())
+            .collect();
+        assert_eq!(got, want, "{preset}: {m}");
+    }
+}
