@@ -136,9 +136,13 @@ class PursuitEnv(ParallelEnv):
         self._name_of = dict(zip(ids, self.possible_agents))
         self.agents = list(self.possible_agents)
         self.robot_types = dict(zip(self.possible_agents, self._env.robot_types()))
-        self._obs_space = spaces.Box(-np.inf, np.inf, (self._env.obs_len,), np.float32)
+        n_all = self._env.state_len // self._env.obs_len
+        bounds = [_bounds(self._env.obs_layout(i), self._env.obs_len) for i in range(n_all)]
+        self._obs_spaces = {a: spaces.Box(*bounds[i], dtype=np.float32) for i, a in enumerate(self.possible_agents)}
         self._act_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.state_space = spaces.Box(-np.inf, np.inf, (self._env.state_len,), np.float32)
+        low = np.concatenate([b[0] for b in bounds])
+        high = np.concatenate([b[1] for b in bounds])
+        self.state_space = spaces.Box(low, high, dtype=np.float32)
         limit = self._env.max_control_steps
         if max_cycles is not None:
             if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
@@ -178,10 +182,9 @@ class PursuitEnv(ParallelEnv):
         """The police within the capture radius at the last step, by agent name."""
         return list(self._last_engaged)
 
-    @functools.lru_cache(maxsize=None)
     def observation_space(self, agent):
         self._known(agent)
-        return self._obs_space
+        return self._obs_spaces[agent]
 
     @functools.lru_cache(maxsize=None)
     def action_space(self, agent):
@@ -291,7 +294,7 @@ class PursuitEnv(ParallelEnv):
         the scale it is divided by. ``obs[agent][layout[agent]["criminal.rel_pos"][0]]``
         is the criminal's relative position / 50 m (0 when not seen)."""
         return {
-            a: {name: (slice(start, start + n), unit) for name, start, n, unit in self._env.obs_layout(i)}
+            a: {name: (slice(start, start + n), unit) for name, start, n, unit, _, _ in self._env.obs_layout(i)}
             for i, a in enumerate(self.possible_agents)
         }
 
@@ -341,6 +344,15 @@ def _check_finite(acts, names, world=None):
         x = float(acts.flat[k])
         shown = "NaN" if np.isnan(x) else ("inf" if x > 0 else "-inf")
         raise MixrlError(f"actions: {at}agent '{names[a]}' component {c}: {shown} is not a finite number")
+
+
+def _bounds(layout, n):
+    """The low and high arrays of an observation from its layout's fields."""
+    low, high = np.zeros(n, np.float32), np.zeros(n, np.float32)
+    for _, start, length, _, lo, hi in layout:
+        low[start : start + length] = lo
+        high[start : start + length] = hi
+    return low, high
 
 
 def _agent_names(ids, style):

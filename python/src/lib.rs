@@ -206,12 +206,14 @@ impl Env {
         PyArray1::from_vec(py, v)
     }
 
-    /// Agent `i`'s observation layout: (name, start, len, unit) per field.
-    fn obs_layout(&self, i: usize) -> Vec<(String, usize, usize, String)> {
+    /// Agent `i`'s observation layout (the criminal is the last index, whether it acts
+    /// or not): (name, start, len, unit, low, high) per field.
+    #[allow(clippy::type_complexity)]
+    fn obs_layout(&self, i: usize) -> Vec<(String, usize, usize, String, f64, f64)> {
         self.world
             .obs_layout(i)
             .into_iter()
-            .map(|f| (f.name, f.start, f.len, f.unit))
+            .map(|f| (f.name, f.start, f.len, f.unit, f.low, f.high))
             .collect()
     }
 

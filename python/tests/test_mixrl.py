@@ -473,6 +473,14 @@ def test_the_observation_layout_is_data():
     assert obs["police_0"][f["own.terrain"][0]].sum() == 1.0
     assert "m / 50" in f["criminal.rel_pos"][1] and "sighting.age" in f and "teammate_3.seen" in f
     assert env.cell_size_m > 0
+    # Bounded spaces from the layout's bounds, which every value of an episode respects.
+    space = env.observation_space("police_0")
+    assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
+    assert np.all(np.isfinite(env.state_space.high))
+    while env.agents:
+        obs, *_ = env.step(env.scripted_actions())
+        assert all(env.observation_space(a).contains(o) for a, o in obs.items())
+        assert env.state_space.contains(env.state())
 
 
 def test_torchrl_style_grouping_names():

@@ -254,34 +254,37 @@ impl TrainEnv {
         let n = self.team.len();
         let mut f = self.arena.obs_layout(n, i == n);
         if self.learn.share_sightings {
+            let b = self.arena.obs_bounds();
+            let cfg = &self.arena.config;
+            let age = f64::from(cfg.max_steps) * cfg.dt_s / AGE_SCALE_S;
             let mut at = self.arena.obs_len(n);
-            let mut put = |name: &str, len: usize, unit: String| {
+            let mut put = |name: &str, len: usize, unit: String, (low, high): (f64, f64)| {
                 f.push(ObsField {
                     name: name.into(),
                     start: at,
                     len,
                     unit,
+                    low,
+                    high,
                 });
                 at += len;
             };
             let of = "of the team's last sighting of the criminal";
-            put("sighting.known", 1, "1 once the team has seen the criminal (0 for the criminal; the next 7 are 0 until then)".to_string());
+            let known = "1 once the team has seen the criminal (0 for the criminal; the next 7 are 0 until then)";
+            put("sighting.known", 1, known.to_string(), (0.0, 1.0));
+            let pos = format!("position {of} minus the robot's, m / {POS_SCALE_M}");
+            put("sighting.rel_pos", 2, pos, (-b.rel_pos, b.rel_pos));
+            let vel = format!("velocity {of}, m/s / {VEL_SCALE}");
+            put("sighting.vel", 2, vel, (-b.vel, b.vel));
             put(
-                "sighting.rel_pos",
-                2,
-                format!("position {of} minus the robot's, m / {POS_SCALE_M}"),
+                "sighting.age",
+                1,
+                format!("age {of}, s / {AGE_SCALE_S}"),
+                (0.0, age),
             );
-            put(
-                "sighting.vel",
-                2,
-                format!("velocity {of}, m/s / {VEL_SCALE}"),
-            );
-            put("sighting.age", 1, format!("age {of}, s / {AGE_SCALE_S}"));
-            put(
-                "sighting.near_rel_pos",
-                2,
-                format!("position {of} minus the robot's, m / {NEAR_SCALE_M}, clipped to ±1"),
-            );
+            let near =
+                format!("position {of} minus the robot's, m / {NEAR_SCALE_M}, clipped to ±1");
+            put("sighting.near_rel_pos", 2, near, (-1.0, 1.0));
         }
         f
     }
@@ -629,6 +632,35 @@ mod tests {
             let cap = arena.capability_at(a.robot, a.pos);
             assert!((f64::from(field("own.v_max")[0]) * 10.0 - cap.v_max).abs() < 1e-5);
             assert_eq!(field("own.terrain").iter().sum::<f32>(), 1.0);
+            for f in &layout {
+                assert!(
+                    f.low <= f.high && f.low.is_finite() && f.high.is_finite(),
+                    "{}",
+                    f.name
+                );
+            }
+        }
+        // Every value of a whole episode lies within its field's bounds.
+        let mut env = env;
+        let mut steps = 0;
+        loop {
+            let mut o = vec![0.0; env.n_agents() * env.obs_len()];
+            env.observe(&mut o);
+            for (i, chunk) in o.chunks(env.obs_len()).enumerate() {
+                for f in env.obs_layout(i) {
+                    for &x in &chunk[f.start..f.start + f.len] {
+                        let x = f64::from(x);
+                        let inside = x >= f.low - 1e-6 && x <= f.high + 1e-6;
+                        assert!(inside, "{} = {x} at step {steps}", f.name);
+                    }
+                }
+            }
+            let a = crate::sim::criminal(env.episode());
+            let c = env.step(&[[1.0, 0.3], [-0.5, 1.0], a]);
+            steps += 1;
+            if c.terminated || c.truncated {
+                break;
+            }
         }
         let names: Vec<String> = env.obs_layout(0).into_iter().map(|f| f.name).collect();
         assert!(

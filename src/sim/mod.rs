@@ -30,7 +30,7 @@ pub use calibrate::{
 };
 pub use config::SimConfig;
 pub use intercept::{interception_index, predict_site, route, Interceptor};
-pub use layout::ObsField;
+pub use layout::{ObsBounds, ObsField};
 pub use physics::Scene;
 pub use replay::{Replay, ReplayAgent, ReplayControls};
 pub use scripted::{criminal, criminal_velocity, steer, ScriptedPolice};
