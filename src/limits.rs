@@ -79,6 +79,19 @@ pub fn count(flag: &str, n: u64, max: u64) -> Result<()> {
     }
 }
 
+/// The largest integer a `config.toml` or a manifest can hold (TOML's signed 64 bits).
+pub const MAX_TOML_INT: u64 = i64::MAX as u64;
+
+/// `n` of option `flag` refused above [`MAX_TOML_INT`].
+pub fn toml_int(flag: &str, n: u64) -> Result<()> {
+    if n > MAX_TOML_INT {
+        return Err(Error::request(format!(
+            "{flag}: {n} is above {MAX_TOML_INT} (config.toml stores 64-bit signed integers)"
+        )));
+    }
+    Ok(())
+}
+
 /// Evaluation episodes: [`count`] against [`MAX_EVAL_EPISODES`].
 pub fn eval_episodes(flag: &str, n: u64) -> Result<()> {
     count(flag, n, MAX_EVAL_EPISODES)

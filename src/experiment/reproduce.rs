@@ -236,7 +236,7 @@ fn checked_counts(r: &ReproduceRequest) -> Result<Counts> {
     let episodes = r.episodes.unwrap_or(if r.quick { 300 } else { 20_000 });
     let eval_n = r.eval_episodes.unwrap_or(if r.quick { 100 } else { 500 });
     crate::limits::count("--seeds", seeds, crate::limits::MAX_SEEDS)?;
-    crate::limits::count("--episodes", episodes, u64::MAX)?;
+    crate::limits::count("--episodes", episodes, crate::limits::MAX_TOML_INT)?;
     crate::limits::eval_episodes("--eval-episodes", eval_n)?;
     Ok(Counts {
         seeds,

@@ -110,12 +110,7 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
         ("--seed", r.seed),
         ("--checkpoint-every", r.checkpoint_every),
     ] {
-        if v > i64::MAX as u64 {
-            return Err(Error::request(format!(
-                "{k}: {v} is above {} (config.toml stores 64-bit signed integers)",
-                i64::MAX
-            )));
-        }
+        crate::limits::toml_int(k, v)?;
     }
     if r.checkpoint_every == 0 {
         return Err(Error::request("--checkpoint-every: must be at least 1"));

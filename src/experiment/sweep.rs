@@ -232,7 +232,7 @@ pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
         &p.conditions
     };
     crate::limits::count("--seeds", p.seeds, crate::limits::MAX_SEEDS)?;
-    crate::limits::count("--episodes", p.episodes, u64::MAX)?;
+    crate::limits::count("--episodes", p.episodes, crate::limits::MAX_TOML_INT)?;
     crate::limits::eval_episodes("--eval-episodes", p.eval_episodes)?;
     for (i, c) in names.iter().enumerate() {
         if names[..i].contains(c) {
@@ -256,6 +256,7 @@ pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
         .first_seed
         .checked_add(p.seeds - 1)
         .ok_or_else(|| Error::request("--first-seed: the seeds run past 2^64"))?;
+    crate::limits::toml_int("--first-seed (its last seed)", last)?;
     std::fs::create_dir_all(p.out.join("runs")).map_err(|source| Error::Write {
         path: p.out.clone(),
         source,

@@ -533,3 +533,44 @@ fn duplicates_and_out_of_range_values_are_refused() {
         assert!(!tmp.path().join(made).exists(), "{made} was created");
     }
 }
+
+/// Integers config.toml cannot hold are refused with exit 2, not a panic: `--extend-to`
+/// above 2^63 − 1, and a sweep whose seeds pass it.
+#[test]
+fn integers_past_what_config_toml_holds_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("r");
+    let r = run.to_str().unwrap();
+    let o = mixrl(&[
+        "train",
+        "--preset",
+        "paper",
+        "--episodes",
+        "2",
+        "--seed",
+        "1",
+        "--keep-replay",
+        "--out",
+        r,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
+    assert_error(
+        &mixrl(&["train", "--resume", r, "--extend-to", "9223372036854775808"]),
+        &["--extend-to", "above 9223372036854775807"],
+    );
+    let sw = tmp.path().join("sw");
+    assert_error(
+        &mixrl(&[
+            "sweep",
+            "plan",
+            "--first-seed",
+            "9223372036854775807",
+            "--seeds",
+            "2",
+            "--out",
+            sw.to_str().unwrap(),
+        ]),
+        &["--first-seed", "above 9223372036854775807"],
+    );
+    assert!(!sw.exists());
+}

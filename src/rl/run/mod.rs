@@ -196,6 +196,7 @@ impl Run {
         let mut trainer = Learner::new(&config, built);
         let newest = checkpoint::load_newest(&root)?;
         if let Some(n) = extend_to {
+            crate::limits::toml_int("--extend-to", n)?;
             let done = newest.as_ref().map_or(0, |l| l.meta.episodes);
             if n < done {
                 return Err(Error::request(format!(
