@@ -105,8 +105,8 @@ class PursuitEnv(ParallelEnv):
     """One pursuit world as a PettingZoo ``ParallelEnv`` (build it with
     :func:`parallel_env`).
 
-    Agents are the police robots (fleet ids) and, with ``criminal="agent"``, the
-    ``criminal``. Each acts with a ``Box(-1, 1, (2,), float32)`` (a velocity or
+    Agents are the police robots (``police_0`` ...) and, with ``criminal="learned"``
+    (``"agent"`` too), the ``criminal``. Each acts with a ``Box(-1, 1, (2,), float32)`` (a velocity or
     acceleration command, as the preset says) held for one control period. ``infos``
     hold numbers only, with the same keys at reset and step: ``outcome`` (an index
     into :data:`OUTCOMES`), ``engaged`` (1 when the robot is within the capture radius),
@@ -393,7 +393,8 @@ def parallel_env(
 
     map, fleet: bundled names or paths. team: police ids from the fleet (list or
     comma-separated; default the whole fleet). criminal: ``"scripted"`` (acts inside
-    the world) or ``"agent"`` (an agent you act for). config: a training config file
+    the world) or ``"learned"`` (an agent you act for, as ``mixrl train --criminal
+    learned`` names it; ``"agent"`` is the same). config: a training config file
     (``mixrl config --preset tuned`` shows its keys) over ``preset``
     (``"tuned"``, ``"paper"`` or ``"mappo"``, whose worlds are the tuned preset's). proficiency: the Mix-RL reward R_position on.
     prior: ``"none"`` or ``"optimizer"`` (the optimizer's team for ``area`` gets weight

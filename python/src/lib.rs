@@ -68,7 +68,7 @@ fn request_template(o: &EnvOptions) -> PyResult<EnvTemplate> {
         "agent" | "learned" => CriminalKind::Learned,
         other => {
             return Err(err(format!(
-                "criminal: '{other}' is not one of 'scripted', 'agent'"
+                "criminal: '{other}' is not one of 'scripted', 'learned' (or 'agent')"
             )))
         }
     };

@@ -487,6 +487,8 @@ def test_torchrl_style_grouping_names():
     # PettingZoo's <name>_<number>: one "police" group for TorchRL; fleet ids on request.
     env = mixrl.parallel_env(criminal="agent")
     assert env.possible_agents == ["police_0", "police_1", "police_2", "police_3", "criminal"]
+    # "learned", the CLI's word for the co-trained criminal, is the same.
+    assert mixrl.parallel_env(criminal="learned").possible_agents == env.possible_agents
     assert env.robot_ids["police_2"] == "police3" and env.robot_ids["criminal"] == "criminal"
     assert mixrl.parallel_env(agent_names="fleet").possible_agents[0] == "police1"
     assert mixrl.VecEnv(2).agents == ["police_0", "police_1", "police_2", "police_3"]
