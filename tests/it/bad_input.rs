@@ -541,19 +541,7 @@ fn integers_past_what_config_toml_holds_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("r");
     let r = run.to_str().unwrap();
-    let o = mixrl(&[
-        "train",
-        "--preset",
-        "paper",
-        "--episodes",
-        "2",
-        "--seed",
-        "1",
-        "--keep-replay",
-        "--out",
-        r,
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
+    crate::util::tiny_run(std::path::Path::new(r), 2, 1, &["--keep-replay"]);
     assert_error(
         &mixrl(&["train", "--resume", r, "--extend-to", "9223372036854775808"]),
         &["--extend-to", "above 9223372036854775807"],

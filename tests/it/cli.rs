@@ -446,18 +446,7 @@ fn one_name_per_thing_with_the_old_spellings_as_aliases() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("r");
     let r = run.to_str().unwrap();
-    let o = mixrl(&[
-        "train",
-        "--preset",
-        "paper",
-        "--episodes",
-        "2",
-        "--seed",
-        "4",
-        "--out",
-        r,
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    crate::util::tiny_run(std::path::Path::new(r), 2, 4, &[]);
     let same = |new: &[&str], old: &[&str]| {
         let (a, b) = (mixrl(new), mixrl(old));
         assert_eq!(a.status.code(), Some(0), "{}", stderr(&a));

@@ -134,3 +134,14 @@ pub fn v1_params_file(dir: &Path) -> String {
     .unwrap();
     p.to_str().unwrap().to_string()
 }
+
+/// Train a paper-preset run of `episodes` episodes from `seed` into `dir` (with
+/// `extra` options), asserting that it succeeds.
+pub fn tiny_run(dir: &Path, episodes: u64, seed: u64, extra: &[&str]) {
+    let (e, s) = (episodes.to_string(), seed.to_string());
+    let mut args = vec!["train", "--preset", "paper", "--episodes", &e, "--seed", &s];
+    args.extend_from_slice(extra);
+    args.extend(["--out", dir.to_str().unwrap()]);
+    let o = mixrl(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
