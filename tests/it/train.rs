@@ -314,22 +314,26 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
     let t0 = std::time::Instant::now();
     train_ok(tmp, &cfg, &uncut, &common);
     let wall = t0.elapsed();
-    // SIGKILL (no chance to clean up) at moments drawn from a seeded stream over the
-    // uncut run's wall time: before the first checkpoint, between two, in the middle
-    // of writing one; every resumed run ends byte-identical to the uncut one, and the
-    // resume removes the temporaries a kill left behind.
+    // SIGKILL (no chance to clean up) at moments drawn from a seeded stream and tied
+    // to the run's own progress (its `latest` checkpoint), not to a wall time that a
+    // loaded machine stretches: before the first checkpoint, between two, in the
+    // middle of writing one; every resumed run ends byte-identical to the uncut one,
+    // and the resume removes the temporaries a kill left behind.
+    let per_checkpoint = wall.div_f64(20.0);
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0x5EED);
     let mut interrupted = 0;
     for k in 0..4 {
         let killed = tmp.join(format!("killed{k}"));
-        let at = wall.mul_f64(rand::Rng::random_range(&mut rng, 0.05..0.95));
+        let after_episode = 2 * rand::Rng::random_range(&mut rng, 0..18u64);
+        let extra = per_checkpoint.mul_f64(rand::Rng::random_range(&mut rng, 0.0..1.0));
         let mut child = Command::new(env!("CARGO_BIN_EXE_mixrl"))
             .args(train_args(tmp, &cfg, &killed))
             .args(common)
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap();
-        std::thread::sleep(at);
+        let at = wait_for_checkpoint(&mut child, &killed, after_episode);
+        std::thread::sleep(extra);
         if child.try_wait().unwrap().is_none() {
             child.kill().unwrap();
             interrupted += 1;
@@ -340,7 +344,7 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
             assert_eq!(
                 o.status.code(),
                 Some(0),
-                "kill {k} at {at:?}: {}",
+                "kill {k} {extra:?} after {at}: {}",
                 stderr(&o)
             );
             assert_same_files(&uncut, &killed);
@@ -350,6 +354,25 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
         interrupted >= 2,
         "only {interrupted} of 4 kills hit a running process"
     );
+}
+
+/// Wait until the run in `dir` has a checkpoint at `episode` or later (episode 0: its
+/// config.toml exists) or `child` has ended; the moment reached, in words.
+fn wait_for_checkpoint(child: &mut std::process::Child, dir: &Path, episode: u64) -> String {
+    let reached = || -> bool {
+        if episode == 0 {
+            return dir.join("config.toml").exists();
+        }
+        let latest = std::fs::read_to_string(dir.join("checkpoints/latest")).unwrap_or_default();
+        let name = latest.lines().next().unwrap_or("");
+        name.strip_prefix("ep")
+            .and_then(|n| n.parse::<u64>().ok())
+            .is_some_and(|n| n >= episode)
+    };
+    while !reached() && child.try_wait().unwrap().is_none() {
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    format!("checkpoint {episode}")
 }
 
 #[test]
