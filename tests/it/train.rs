@@ -358,7 +358,11 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
 
 /// Wait until the run in `dir` has a checkpoint at `episode` or later (episode 0: its
 /// config.toml exists) or `child` has ended; the moment reached, in words.
-fn wait_for_checkpoint(child: &mut std::process::Child, dir: &Path, episode: u64) -> String {
+pub(crate) fn wait_for_checkpoint(
+    child: &mut std::process::Child,
+    dir: &Path,
+    episode: u64,
+) -> String {
     let reached = || -> bool {
         if episode == 0 {
             return dir.join("config.toml").exists();
