@@ -186,6 +186,16 @@ pub(crate) fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> 
 }
 
 /// `--size N` or `--size MIN..MAX`.
+/// `--size` of the model commands (calibrate, validate-model, fit-model): N or
+/// MIN..MAX within 1..=6.
+pub(crate) fn model_sizes(spec: &str) -> anyhow::Result<(u32, u32)> {
+    let (lo, hi) = parse_size(spec)?;
+    if lo == 0 || hi > 6 {
+        return Err(Error::request(format!("--size: {lo}..{hi} must lie within 1..=6")).into());
+    }
+    Ok((lo as u32, hi as u32))
+}
+
 pub(crate) fn parse_size(s: &str) -> Result<(usize, usize), Error> {
     let bad = || Error::request(format!("--size: '{s}' is not N or MIN..MAX"));
     let num = |t: &str| t.trim().parse::<usize>().map_err(|_| bad());

@@ -10,6 +10,7 @@ mod calibrate;
 mod common;
 mod compare;
 mod config;
+mod fit;
 mod plan;
 mod replay;
 mod reproduce;
@@ -19,6 +20,7 @@ mod sweep;
 mod teams;
 mod train;
 mod travel;
+mod validate;
 
 use std::ffi::OsString;
 use std::process::ExitCode;
@@ -50,9 +52,9 @@ enum Command {
     /// Measure scripted capture rates on uniform arenas per terrain and composition (the calibrated model's table).
     Calibrate(calibrate::CalibrateArgs),
     /// Analytic f_p beside the simulated success rate of every composition on a map, with Spearman's rho.
-    ValidateModel(calibrate::ValidateArgs),
+    ValidateModel(validate::ValidateArgs),
     /// Fit the model's free parameters to scripted outcomes on every bundled map, judged leave-one-map-out; writes the parameter file `--model fitted` reads
-    FitModel(calibrate::FitArgs),
+    FitModel(fit::FitArgs),
     /// Train police (and criminal) policies with MADDPG / Mix-RL; a run directory with CSVs and checkpoints.
     Train(train::TrainArgs),
     /// Evaluate a run's policies without exploration noise on fresh seeds.
@@ -136,9 +138,9 @@ fn dispatch(command: Command) -> anyhow::Result<Outcome> {
             WhatifTarget::Plan(p) => plan::run_whatif(p),
         },
         Command::Simulate(a) => simulate::run(a),
-        Command::Calibrate(a) => calibrate::run_calibrate(a),
-        Command::ValidateModel(a) => calibrate::run_validate(a),
-        Command::FitModel(a) => calibrate::run_fit(a),
+        Command::Calibrate(a) => calibrate::run(a),
+        Command::ValidateModel(a) => validate::run(a),
+        Command::FitModel(a) => fit::run(a),
         Command::Train(a) => train::run_train(a),
         Command::Eval(a) => train::run_eval(a),
         Command::Compare(a) => compare::run(a),

@@ -15,7 +15,7 @@ use crate::experiment::{outcome_stats, OutcomeStats};
 use crate::rl::{eval_episode, eval_seed, evaluate, CriminalKind, EvalEpisode, Policies};
 use crate::sim::{
     episode_seed, run_many_with, run_scripted_with, Arena, EpisodeSummary, Replay, ReplayAgent,
-    ReplayControls, SimConfig, Status,
+    ReplayControls, Status,
 };
 
 /// An evaluation episode in the simulator's summary form.
@@ -159,12 +159,7 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
             let map = data.map(&a.map, &db)?;
             let fleet = data.fleet(&a.fleet, &db)?;
             let team = fleet.team_types(&a.team)?;
-            let config = SimConfig {
-                capture_radius_m: scenario.capture.radius_m,
-                quorum: scenario.model.quorum,
-                ..SimConfig::default()
-            };
-            let arena = Arena::new(db, map, config);
+            let arena = Arena::new(db, map, crate::experiment::scenario_sim_config(&scenario));
             let police = a.police;
             let summaries =
                 pool.install(|| run_many_with(&arena, &team, a.seed, a.episodes, police, on_done));

@@ -9,6 +9,7 @@
 mod compare;
 mod fit;
 mod maps;
+mod model_jobs;
 mod progress;
 mod reproduce;
 mod runs;
@@ -21,6 +22,10 @@ pub use fit::{
     parse_outcomes, HeldOut, MapOutcome, SampleArea, OUTCOMES_HEADER,
 };
 pub use maps::{pooled, pooled_improvements, Pooled, PooledImprovement, POOLED_PAIRS};
+pub use model_jobs::{
+    fit_on_maps, scenario_sim_config, simulate_map_outcomes, validate_targets, validation_targets,
+    AreaValidation, ModelFit, ValidationPlan, ValidationTarget,
+};
 pub use progress::{ProgressSummary, TrainingProgress};
 pub use reproduce::{
     report_results, reproduce, results_metrics, seed_metrics, select_conditions, training_metrics,

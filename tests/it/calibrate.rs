@@ -592,3 +592,65 @@ fn explain_shows_the_formula_and_factors_of_the_model_in_use_and_outputs_name_it
         assert!(below_one > 0, "{model}: every team at f_p 1 checks nothing");
     }
 }
+
+#[test]
+fn validation_is_a_library_call_whose_areas_share_a_maps_episodes() {
+    use mixrl::experiment::{validate_targets, validation_targets, ValidationPlan};
+    use mixrl::proficiency::{all_compositions, ModelChoice};
+    let data = DataDir::resolve(Some(&crate::util::data_dir())).unwrap();
+    let db = data.database().unwrap();
+    let scenario = mixrl::db::Scenario::default();
+    let targets = validation_targets(&data, &db, "campus", None, false).unwrap();
+    assert_eq!(
+        targets[0].areas,
+        vec![0],
+        "no --area: the map's first area only"
+    );
+    let mut all = validation_targets(&data, &db, "campus", Some("library"), false).unwrap();
+    assert_eq!(all[0].map.areas[all[0].areas[0]].name, "library");
+    all[0].areas = (0..all[0].map.areas.len()).collect();
+    let plan = ValidationPlan {
+        compositions: all_compositions(&db, 2, 2).unwrap(),
+        episodes: 2,
+        seed: 3,
+        police: mixrl::sim::PoliceScript::Intercept,
+        resamples: 10,
+    };
+    let seen = std::sync::Mutex::new(Vec::new());
+    let areas = validate_targets(
+        &db,
+        &scenario,
+        &ModelChoice::default(),
+        &all,
+        &plan,
+        &|m, a| seen.lock().unwrap().push(format!("{m}/{a}")),
+    )
+    .unwrap();
+    assert_eq!(areas.len(), 3);
+    assert_eq!(seen.into_inner().unwrap()[2], "campus/student_center");
+    // One map, one set of episodes: every area scores the same captures with its own f_p.
+    let caps = |i: usize| areas[i].rows.iter().map(|r| r.captures).collect::<Vec<_>>();
+    assert_eq!(caps(0), caps(1));
+    assert_eq!(caps(1), caps(2));
+    let f = |i: usize| areas[i].rows.iter().map(|r| r.f_p).collect::<Vec<_>>();
+    assert_ne!(f(0), f(2), "the plaza and student_center score differently");
+    assert_eq!(
+        areas[0].rate(&areas[0].rows[0]),
+        areas[0].rows[0].captures as f64 / 2.0
+    );
+    // A bad plan is refused before any episode runs.
+    let bad = ValidationPlan {
+        resamples: 0,
+        ..plan
+    };
+    let e = validate_targets(
+        &db,
+        &scenario,
+        &ModelChoice::default(),
+        &all,
+        &bad,
+        &|_, _| {},
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("--resamples: 0"), "{e}");
+}
