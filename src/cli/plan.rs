@@ -220,11 +220,6 @@ pub(crate) fn plan_cells(r: &PlanRow, sig: usize) -> Vec<String> {
     ]
 }
 
-/// The CSV row of an area without a team.
-pub(crate) fn uncovered_row(map: &str, area: &str) -> Vec<String> {
-    plan_cells(&PlanRow::uncovered(map, area), 15)
-}
-
 fn plan_csv(db: &Database, l: &PlanJob, problem: &PlanProblem, p: &Plan) -> anyhow::Result<String> {
     csv_text(
         &[
@@ -418,11 +413,10 @@ pub(crate) fn run_whatif(a: WhatifPlan) -> anyhow::Result<Outcome> {
     let (data, db, scenario) = a.plan.common.load()?;
     let (specs, sweep) = parse_all(&a.whatif, &db)?;
     let deg = degraded(&db, &specs)?;
-    let solve = |d: &Database| solve_plan(&a, d, &data, &scenario);
-
     if let Some(sw) = sweep {
-        return plan_sweep(&a, &deg, &sw, &solve, scenario.model.xi);
+        return plan_sweep(&a, &data, &scenario, &deg, &sw);
     }
+    let solve = |d: &Database| solve_plan(&a, d, &data, &scenario);
 
     let (lb, pb, ob) = solve(&db)?;
     let (lw, pw, ow) = solve(&deg)?;
@@ -477,51 +471,26 @@ fn solve_plan(
     Ok((l, p, o))
 }
 
-type Solved = (PlanJob, PlanProblem, PlanOutcome);
-
 /// `whatif plan --sweep`: every area's team at every step, as CSV, and the plot.
 fn plan_sweep(
     a: &WhatifPlan,
+    data: &crate::db::DataDir,
+    scenario: &crate::db::Scenario,
     deg: &Database,
     sw: &Sweep,
-    solve: &dyn Fn(&Database) -> anyhow::Result<Solved>,
-    default_xi: f64,
 ) -> anyhow::Result<Outcome> {
+    let result = crate::query::plan_sweep(&a.plan.query(), data, scenario, deg, sw)?;
     let mut rows = Vec::new();
-    let mut per_area: Vec<Series> = Vec::new();
-    for i in 0..sw.factors.len() {
-        let mut d = deg.clone();
-        sw.at(i).apply(&mut d)?;
-        let (l, p, o) = solve(&d)?;
-        let f = sw.factors[i].to_string();
-        if per_area.is_empty() {
-            per_area = p
-                .areas
-                .iter()
-                .map(|a| Series {
-                    label: a.name.clone(),
-                    points: Vec::new(),
-                })
-                .collect();
-        }
-        match &o {
-            PlanOutcome::Planned(pl) => {
-                for (ai, row) in plan_rows(&d, &l, &p, pl, 15).into_iter().enumerate() {
-                    let fp = pl.chosen[ai].map_or(0.0, |c| p.columns[c].f_p);
-                    per_area[ai].points.push((sw.factors[i], fp));
-                    let mut r = vec![f.clone(), "planned".into()];
-                    r.extend(row);
-                    rows.push(r);
-                }
-            }
-            PlanOutcome::Infeasible(_) => {
-                for (ai, area) in p.areas.iter().enumerate() {
-                    per_area[ai].points.push((sw.factors[i], 0.0));
-                    let mut r = vec![f.clone(), "infeasible".into()];
-                    r.extend(uncovered_row(&l.map.name, &area.name));
-                    rows.push(r);
-                }
-            }
+    for step in &result.steps {
+        for row in &step.rows {
+            let status = if step.planned {
+                "planned"
+            } else {
+                "infeasible"
+            };
+            let mut r = vec![step.factor.to_string(), status.to_string()];
+            r.extend(plan_cells(row, 15));
+            rows.push(r);
         }
     }
     let header = [
@@ -542,13 +511,21 @@ fn plan_sweep(
     };
     write_output(a.plan.out.as_deref(), &text)?;
     if let Some(path) = &a.whatif.plot {
-        let xi = a.plan.xi.unwrap_or(default_xi);
+        let xi = a.plan.xi.unwrap_or(scenario.model.xi);
+        let series = result
+            .curves
+            .into_iter()
+            .map(|c| Series {
+                label: c.label,
+                points: c.points,
+            })
+            .collect();
         let panel = Panel {
             title: format!(
                 "plan: f_p of each area's team under {} x factor (0 = uncovered)",
                 sw.label
             ),
-            series: per_area,
+            series,
             threshold: Some((xi, format!("xi = {xi}"))),
         };
         write_plot(path, &[panel], &format!("{} factor", sw.label))?;

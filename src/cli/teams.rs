@@ -14,7 +14,6 @@ use super::Outcome;
 use crate::analysis::{Panel, Series};
 use crate::db::{Database, Fleet, Map, Sweep};
 use crate::optimize::{RankRequest, RankedTeam};
-use crate::proficiency::{composition_label, Composition};
 use crate::query::{size_label, term_rows, AreaResult, TeamRow, TeamsJob, TeamsRequest, TermRow};
 
 /// Arguments of `mixrl teams`.
@@ -329,7 +328,7 @@ pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
     let proficient_all = |r: &[AreaResult]| r.iter().all(|x| x.ranking.any_proficient());
 
     if let Some(sw) = sweep {
-        return teams_sweep(&a, &job, &db, &deg, &sw);
+        return teams_sweep(&a, &job, &deg, &sw);
     }
 
     let base = job.rank_all(&db)?;
@@ -375,50 +374,27 @@ pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
 fn teams_sweep(
     a: &WhatifTeams,
     job: &TeamsJob,
-    db: &Database,
     deg: &Database,
     sw: &Sweep,
 ) -> anyhow::Result<Outcome> {
-    let mut rows = Vec::new();
-    // Per area: (composition, f_p at each step) for the compositions that were best at some step.
-    let mut best_by_area: Vec<Vec<Composition>> = vec![Vec::new(); job.areas.len()];
-    // Per step, the area scorers the ranking used: the plot re-scores the best teams with them.
-    let mut scorers: Vec<Vec<crate::proficiency::Scorer>> = Vec::new();
-    for i in 0..sw.factors.len() {
-        let mut d = deg.clone();
-        sw.at(i).apply(&mut d)?;
-        let results = job.rank_all(&d)?;
-        for (ai, r) in results.iter().enumerate() {
-            let f = sw.factors[i].to_string();
-            match r.ranking.teams.first() {
-                Some(t) => {
-                    let c = team_cells(&job.row(&d, r, t));
-                    rows.push(vec![
-                        f,
-                        c[0].clone(),
-                        c[1].clone(),
-                        c[4].clone(),
-                        c[5].clone(),
-                        c[6].clone(),
-                        c[7].clone(),
-                    ]);
-                    if !best_by_area[ai].contains(&t.composition) {
-                        best_by_area[ai].push(t.composition.clone());
-                    }
-                }
-                None => rows.push(vec![
-                    f,
-                    job.map.name.clone(),
-                    r.area.name.clone(),
-                    String::new(),
-                    String::new(),
-                    "0".into(),
-                    "false".into(),
-                ]),
-            }
-        }
-        scorers.push(results.iter().map(|r| r.scorer.clone()).collect());
-    }
+    let result = crate::query::teams_sweep(job, deg, sw)?;
+    let rows: Vec<Vec<String>> = result
+        .rows
+        .iter()
+        .map(|r| {
+            let mut row = vec![r.factor.to_string(), r.map.clone(), r.area.clone()];
+            row.extend(match &r.best {
+                Some(t) => [
+                    t.robots.join("+"),
+                    t.types.join("+"),
+                    fmt_sig(t.f_p, 15),
+                    t.proficient.to_string(),
+                ],
+                None => [String::new(), String::new(), "0".into(), "false".into()],
+            });
+            row
+        })
+        .collect();
     let header = [
         "factor",
         "map",
@@ -443,44 +419,37 @@ fn teams_sweep(
     };
     write_output(a.teams.out.as_deref(), &text)?;
     if let Some(p) = &a.whatif.plot {
-        teams_sweep_plot(p, job, db, sw, &best_by_area, &scorers)?;
+        teams_sweep_plot(p, job, sw, &result.curves)?;
     }
     Ok(Outcome::Found)
 }
 
-/// The plot of `whatif teams --sweep`: f_p of the teams that were best at some step.
+/// The plot of `whatif teams --sweep`: f_p of the teams that were best at some step
+/// (at most six per area).
 fn teams_sweep_plot(
     p: &std::path::Path,
     job: &TeamsJob,
-    db: &Database,
     sw: &Sweep,
-    best_by_area: &[Vec<Composition>],
-    scorers: &[Vec<crate::proficiency::Scorer>],
+    curves: &[crate::query::SweepCurve],
 ) -> anyhow::Result<()> {
     let panels: Vec<Panel> = job
         .areas
         .iter()
-        .enumerate()
-        .map(|(ai, &mi)| {
-            let series = best_by_area[ai]
+        .map(|&mi| {
+            let area = &job.map.areas[mi].name;
+            let series = curves
                 .iter()
+                .filter(|c| &c.area == area)
                 .take(6)
-                .map(|comp| {
-                    let points = scorers
-                        .iter()
-                        .zip(&sw.factors)
-                        .map(|(sc, &f)| (f, sc[ai].f_p(comp)))
-                        .collect();
-                    Series {
-                        label: composition_label(db, comp),
-                        points,
-                    }
+                .map(|c| Series {
+                    label: c.label.clone(),
+                    points: c.points.clone(),
                 })
                 .collect();
             Panel {
                 title: format!(
                     "{} / {}: best teams under {} x factor",
-                    job.map.name, job.map.areas[mi].name, sw.label
+                    job.map.name, area, sw.label
                 ),
                 series,
                 threshold: Some((job.req.xi, format!("xi = {}", job.req.xi))),

@@ -7,10 +7,14 @@
 mod plan;
 mod score;
 mod teams;
+mod whatif;
 
 pub use plan::{infeasible_line, plan_areas, why_text, PlanAnswer, PlanJob, PlanQuery, PlanRow};
 
 pub use score::{team_proficiency, TeamScore, TeamScoreRequest};
 pub use teams::{
     size_label, teams, term_rows, AreaResult, TeamRow, TeamsAnswer, TeamsJob, TeamsRequest, TermRow,
+};
+pub use whatif::{
+    plan_sweep, teams_sweep, PlanSweep, PlanSweepStep, SweepCurve, TeamsSweep, TeamsSweepRow,
 };

@@ -225,3 +225,58 @@ fn whatif_bad_input() {
         &["--degrade", "accel"],
     );
 }
+
+#[test]
+fn sweeps_are_library_calls_with_typed_steps_and_curves() {
+    use mixrl::db::{DataDir, Scenario, Sweep};
+    use mixrl::query::{plan_sweep, teams_sweep, PlanQuery, TeamsJob, TeamsRequest};
+    let data = DataDir::resolve(Some(&crate::util::data_dir())).unwrap();
+    let db = data.database().unwrap();
+    let scenario = Scenario::default();
+    // Fireflies standing still leave the campus plan infeasible; at half speed and
+    // full speed every area has a team, and the curves follow each area's f_p.
+    let sw = Sweep::parse("firefly.v_max=0..1:3", &db).unwrap();
+    let q = PlanQuery::new("campus", "campus");
+    let p = plan_sweep(&q, &data, &scenario, &db, &sw).unwrap();
+    assert_eq!(p.steps.len(), 3);
+    assert!(!p.steps[0].planned);
+    assert!(p.steps[0].rows.iter().all(|r| r.size == 0 && r.f_p == 0.0));
+    assert!(p.steps[1].planned && p.steps[2].planned);
+    assert_eq!(p.curves.len(), 3);
+    for (ai, c) in p.curves.iter().enumerate() {
+        assert_eq!(c.points.len(), 3);
+        assert_eq!(c.points[0], (0.0, 0.0));
+        assert_eq!(c.points[2], (1.0, p.steps[2].rows[ai].f_p));
+        assert_eq!(c.area, p.steps[2].rows[ai].area);
+    }
+    // Slower fireflies never make the campus plaza's best team better.
+    let plaza = &p.curves[0].points;
+    assert!(plaza[1].1 <= plaza[2].1, "{plaza:?}");
+
+    // The best pair on the plaza without the Iris's sensor: one row per step and area,
+    // and a curve per composition that was best at some step, scored at every step.
+    let sw = Sweep::parse("iris.obs_radius=0..1:5", &db).unwrap();
+    let job = TeamsJob::load(
+        &TeamsRequest::new("risman_plaza", "paper"),
+        &data,
+        &db,
+        &scenario,
+    )
+    .unwrap();
+    let t = teams_sweep(&job, &db, &sw).unwrap();
+    assert_eq!(t.rows.len(), 5);
+    for (row, f) in t.rows.iter().zip([0.0, 0.25, 0.5, 0.75, 1.0]) {
+        assert_eq!(row.factor, f);
+        let best = row.best.as_ref().unwrap();
+        let curve = t
+            .curves
+            .iter()
+            .find(|c| c.label == best.types.join("+"))
+            .unwrap();
+        let at = curve.points.iter().find(|p| p.0 == f).unwrap();
+        assert_eq!(
+            at.1, best.f_p,
+            "the curve scores the best team as the ranking did"
+        );
+    }
+}
