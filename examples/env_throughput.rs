@@ -31,6 +31,7 @@ fn main() {
         preset: Preset::Tuned,
         checkpoint_every: 1,
         keep_replay: false,
+        position: None,
     };
     let t = EnvTemplate::from_request(&req)
         .and_then(|t| t.with_action_repeat(repeat))

@@ -106,6 +106,7 @@ fn request_template(o: &EnvOptions) -> PyResult<EnvTemplate> {
         preset,
         checkpoint_every: 1,
         keep_replay: false,
+        position: None,
     };
     EnvTemplate::from_request(&r).map_err(err)
 }

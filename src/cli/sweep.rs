@@ -156,7 +156,7 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
             a.manifest.display()
         ))
     })?;
-    let label = format!("{}-s{}", e.condition, e.seed);
+    let label = format!("{}-s{}", e.condition, e.run.seed);
     let p = pool(a.threads)?;
     match p.install(|| run_sweep_entry(e, &|n| eprintln!("{n}")))? {
         EntryOutcome::Skipped => eprintln!("sweep: [{}] {label}: finished, skipped", e.index),

@@ -101,6 +101,7 @@ impl TrainArgs {
             preset: self.preset,
             checkpoint_every: self.checkpoint_every,
             keep_replay: self.keep_replay,
+            position: None,
         }
     }
 }

@@ -9,7 +9,7 @@ use std::sync::Mutex;
 
 use rayon::prelude::*;
 
-use super::runs::{evaluate_run, run_config, train_run, RunRequest, RunResult};
+use super::runs::{config_for_dir, evaluate_run, train_run, RunRequest, RunResult};
 use crate::analysis::robust::Bootstrap;
 use crate::analysis::{
     curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, map_png, map_svg,
@@ -19,8 +19,8 @@ use crate::analysis::{
 use crate::db::{write_atomic, write_atomic_all};
 use crate::error::{DataError, Error, Result};
 use crate::rl::{
-    checkpoint_every_for, conditions, eval_episode, eval_seed, Condition, CriminalKind, Policies,
-    Preset, RunConfig, REPRODUCE_CHECKPOINTS,
+    checkpoint_every_for, conditions, eval_episode, eval_seed, Condition, Policies, Preset,
+    RunConfig, REPRODUCE_CHECKPOINTS,
 };
 
 /// The paper's reported figures (Mix-RL paper, 20,000 episodes, 5 runs): success rate
@@ -280,33 +280,14 @@ fn plan_runs(
         for seed in 1..=counts.seeds {
             let dir = site.out.join("runs").join(format!("{}-s{seed}", c.name));
             // Build every config first, so a bad request fails before any training.
-            let config = if dir.join("config.toml").exists() {
-                None
-            } else {
-                let mut prepared = run_config(&RunRequest {
-                    data_dir: r.data_dir.clone(),
-                    map: site.map.clone(),
-                    fleet: r.fleet.clone(),
-                    team: Vec::new(),
-                    area: None,
-                    episodes,
-                    seed,
-                    proficiency: c.proficiency,
-                    prior: c.prior,
-                    criminal: CriminalKind::Learned,
-                    config: config.map(Path::to_path_buf),
-                    preset: r.preset,
-                    checkpoint_every: checkpoint_every_for(episodes, REPRODUCE_CHECKPOINTS),
-                    keep_replay: false,
-                })?;
-                for n in &prepared.notes {
-                    progress(&format!("mixrl: note: {n}"));
-                }
-                if let Some(f) = c.position {
-                    prepared.config.learn.position = f;
-                }
-                Some(prepared.config)
+            let run = RunRequest {
+                data_dir: r.data_dir.clone(),
+                config: config.map(Path::to_path_buf),
+                preset: r.preset,
+                checkpoint_every: checkpoint_every_for(episodes, REPRODUCE_CHECKPOINTS),
+                ..RunRequest::for_condition(c, &site.map, &r.fleet, seed, episodes)
             };
+            let config = config_for_dir(&dir, &run, progress)?;
             let label = if r.maps.len() == 1 {
                 format!("{}-s{seed}", c.name)
             } else {

@@ -10,8 +10,9 @@ use crate::db::{DataDir, Scenario};
 use crate::error::{Error, Result};
 use crate::proficiency::wilson;
 use crate::rl::{
-    default_max_steps, evaluate, evaluate_against, Algorithm, CriminalKind, CriminalMode,
-    EpisodeRecord, EvalEpisode, Policies, Preset, PriorKind, Run, RunConfig, RunSpec, TrainFile,
+    default_max_steps, evaluate, evaluate_against, Algorithm, Condition, CriminalKind,
+    CriminalMode, EpisodeRecord, EvalEpisode, LearnConfig, Policies, Preset, PriorKind, Run,
+    RunConfig, RunSpec, Shaping, TrainFile,
 };
 use crate::sim::{Arena, Status};
 
@@ -46,6 +47,34 @@ pub struct RunRequest {
     pub checkpoint_every: u64,
     /// Keep the replay buffer in the final checkpoint.
     pub keep_replay: bool,
+    /// R_position's form when a condition sets it (`None`: the preset's or the
+    /// training config's).
+    pub position: Option<Shaping>,
+}
+
+impl RunRequest {
+    /// A run of experiment condition `c` (its reward switch, prior and R_position form)
+    /// of the whole fleet on `map`: the run description `reproduce`, `sweep run` and
+    /// the tests share.
+    pub fn for_condition(c: &Condition, map: &str, fleet: &str, seed: u64, episodes: u64) -> Self {
+        Self {
+            data_dir: None,
+            map: map.to_string(),
+            fleet: fleet.to_string(),
+            team: Vec::new(),
+            area: None,
+            episodes,
+            seed,
+            proficiency: c.proficiency,
+            prior: c.prior,
+            criminal: CriminalKind::Learned,
+            config: None,
+            preset: Preset::Paper,
+            checkpoint_every: episodes.max(1),
+            keep_replay: false,
+            position: c.position,
+        }
+    }
 }
 
 /// A run configuration and the notes its making produced (for the user, not errors).
@@ -159,10 +188,31 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
                 _ => None,
             },
             maddpg: file.maddpg,
-            learn: file.learn,
+            learn: LearnConfig {
+                position: r.position.unwrap_or(file.learn.position),
+                ..file.learn
+            },
         },
         notes,
     })
+}
+
+/// The configuration to train `r` in `dir` with: `None` when `dir` holds one already
+/// (a resume continues under its own), else [`run_config`]'s, its notes passed to
+/// `note` as `mixrl: note: …` lines.
+pub fn config_for_dir(
+    dir: &Path,
+    r: &RunRequest,
+    note: &dyn Fn(&str),
+) -> Result<Option<RunConfig>> {
+    if dir.join("config.toml").exists() {
+        return Ok(None);
+    }
+    let prepared = run_config(r)?;
+    for n in &prepared.notes {
+        note(&format!("mixrl: note: {n}"));
+    }
+    Ok(Some(prepared.config))
 }
 
 /// What an evaluation of deterministic police reports.

@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::runs::{evaluate_run, run_config, train_run, RunRequest, RunResult};
+use super::runs::{config_for_dir, evaluate_run, train_run, RunRequest, RunResult};
 use crate::db::write_atomic;
 use crate::error::{DataError, Error, Result};
 use crate::rl::{
@@ -41,26 +41,13 @@ pub struct SweepEntry {
     pub index: usize,
     /// Condition name (of the preset's, or an extra one).
     pub condition: String,
-    /// Run seed.
-    pub seed: u64,
-    /// Training episodes.
-    pub episodes: u64,
+    /// The run: the condition's reward, prior and R_position form, the map, fleet,
+    /// criminal, seed, episodes, preset and (absolute) config and data paths.
+    pub run: RunRequest,
     /// Evaluation episodes.
     pub eval_episodes: u64,
-    /// Map.
-    pub map: String,
-    /// Fleet.
-    pub fleet: String,
-    /// Who controls the criminal.
-    pub criminal: CriminalKind,
-    /// Training config file (absolute), if any.
-    pub config: Option<PathBuf>,
-    /// Data directory (absolute), if any.
-    pub data_dir: Option<PathBuf>,
     /// Run directory.
     pub run_dir: PathBuf,
-    /// Preset.
-    pub preset: Preset,
 }
 
 fn criminal_name(c: CriminalKind) -> &'static str {
@@ -145,26 +132,29 @@ fn manifest_entry(
         "scripted" => CriminalKind::Scripted,
         _ => return Err(bad("criminal", "must be learned or scripted")),
     };
+    let (index, seed, episodes) = (num(0, "index")?, num(2, "seed")?, num(3, "episodes")?);
+    let eval_episodes = num(4, "eval_episodes")?;
+    let c = find_condition(preset, &f[1]).ok_or_else(|| bad("condition", "unknown condition"))?;
     Ok(SweepEntry {
-        index: num(0, "index")? as usize,
+        index: index as usize,
         condition: f[1].to_string(),
-        seed: num(2, "seed")?,
-        episodes: num(3, "episodes")?,
-        eval_episodes: num(4, "eval_episodes")?,
-        map: f[5].to_string(),
-        fleet: f[6].to_string(),
-        criminal,
-        config: path_or_none(&f[8]),
-        data_dir: path_or_none(&f[9]),
+        run: RunRequest {
+            data_dir: path_or_none(&f[9]),
+            criminal,
+            config: path_or_none(&f[8]),
+            preset,
+            checkpoint_every: checkpoint_every_for(episodes, SWEEP_CHECKPOINTS),
+            ..RunRequest::for_condition(&c, &f[5], &f[6], seed, episodes)
+        },
+        eval_episodes,
         run_dir: PathBuf::from(&f[10]),
-        preset,
     })
 }
 
 /// Check the entry of the `k`-th manifest line: its counts in range, its index `k`, its
 /// condition one of its preset's (`bad` makes the line's error for a field).
 fn check_entry(e: &SweepEntry, k: usize, bad: &dyn Fn(&str, &str) -> Error) -> Result<()> {
-    if e.episodes == 0 {
+    if e.run.episodes == 0 {
         return Err(bad("episodes", "must be at least 1"));
     }
     if e.eval_episodes == 0 || e.eval_episodes > crate::limits::MAX_EVAL_EPISODES {
@@ -178,9 +168,6 @@ fn check_entry(e: &SweepEntry, k: usize, bad: &dyn Fn(&str, &str) -> Error) -> R
             "index",
             &format!("{} is out of order (expected {k})", e.index),
         ));
-    }
-    if find_condition(e.preset, &e.condition).is_none() {
-        return Err(bad("condition", "unknown condition"));
     }
     Ok(())
 }
@@ -322,40 +309,12 @@ pub fn run_sweep_entry(e: &SweepEntry, note: &dyn Fn(&str)) -> Result<EntryOutco
     if e.run_dir.join(SWEEP_RESULT).exists() {
         return Ok(EntryOutcome::Skipped);
     }
-    let c = find_condition(e.preset, &e.condition)
-        .ok_or_else(|| Error::request(format!("unknown condition '{}'", e.condition)))?;
-    let config = if e.run_dir.join("config.toml").exists() {
-        None
-    } else {
-        let mut prepared = run_config(&RunRequest {
-            data_dir: e.data_dir.clone(),
-            map: e.map.clone(),
-            fleet: e.fleet.clone(),
-            team: Vec::new(),
-            area: None,
-            episodes: e.episodes,
-            seed: e.seed,
-            proficiency: c.proficiency,
-            prior: c.prior,
-            criminal: e.criminal,
-            config: e.config.clone(),
-            preset: e.preset,
-            checkpoint_every: checkpoint_every_for(e.episodes, SWEEP_CHECKPOINTS),
-            keep_replay: false,
-        })?;
-        for n in &prepared.notes {
-            note(&format!("mixrl: note: {n}"));
-        }
-        if let Some(f) = c.position {
-            prepared.config.learn.position = f;
-        }
-        Some(prepared.config)
-    };
+    let config = config_for_dir(&e.run_dir, &e.run, note)?;
     let trained = train_run(&e.run_dir, config, &mut |_| {})?;
-    let (r, _) = evaluate_run(&e.run_dir, &e.condition, e.eval_episodes, e.seed)?;
+    let (r, _) = evaluate_run(&e.run_dir, &e.condition, e.eval_episodes, e.run.seed)?;
     let text = format!(
         "index,condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate,eval_success_rate_vs_scripted\n{},{},{},{},{},{},{},{},{}\n",
-        e.index, e.condition, e.seed, r.train_episodes, e.eval_episodes, r.success, r.train_reward, r.train_success, r.success_vs_scripted
+        e.index, e.condition, e.run.seed, r.train_episodes, e.eval_episodes, r.success, r.train_reward, r.train_success, r.success_vs_scripted
     );
     // Written last: its presence marks the entry finished.
     write_atomic(&e.run_dir.join(SWEEP_RESULT), text.as_bytes())?;

@@ -429,6 +429,7 @@ mod tests {
             preset: Preset::Tuned,
             checkpoint_every: 1,
             keep_replay: false,
+            position: None,
         }
     }
 
