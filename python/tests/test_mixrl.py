@@ -322,10 +322,14 @@ def csv_rows(text):
 
 
 def same_as_csv(got, want):
-    """Library rows against the CLI's CSV rows: the same keys but ``model``, names and
-    flags equal, numbers equal to the CSV's 15 significant digits."""
+    """Library rows against the CLI's CSV rows: the same keys but the model's (the CSV's
+    ``model`` name starts the row's description, its ``model_file`` is where the
+    description says it was read from), names and flags equal, numbers equal to the
+    CSV's 15 significant digits."""
     assert len(got) == len(want)
     for g, w in zip(got, want):
+        name, source = w.pop("model"), w.pop("model_file")
+        assert g["model"].startswith(name) and g["model"].endswith(source or "")
         assert set(g) - {"model"} == set(w)
         for k, v in w.items():
             if isinstance(v, float):

@@ -168,6 +168,22 @@ pub(crate) fn csv_text(header: &[&str], rows: &[Vec<String>]) -> anyhow::Result<
     Ok(String::from_utf8(w.into_inner()?)?)
 }
 
+/// [`csv_text`] with the `model` and `model_file` columns after every row's: the model
+/// that scored them and the file its numbers came from (empty for v1).
+pub(crate) fn scored_csv(
+    header: &[&str],
+    rows: &[Vec<String>],
+    model: &ModelChoice,
+) -> anyhow::Result<String> {
+    let mut h = header.to_vec();
+    h.extend(["model", "model_file"]);
+    let rows: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| r.iter().cloned().chain(model.csv_cells()).collect())
+        .collect();
+    csv_text(&h, &rows)
+}
+
 /// Most worker threads a `--threads` may ask for.
 pub(crate) const MAX_THREADS: usize = 1024;
 

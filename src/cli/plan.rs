@@ -8,8 +8,8 @@ use std::time::Instant;
 use clap::Args;
 
 use super::common::{
-    csv_text, degraded, fmt_sig, fmt_time, parse_all, table, whatif_label, write_output,
-    write_plot, CommonArgs, Format, ModelKind, WhatIf,
+    degraded, fmt_sig, fmt_time, parse_all, scored_csv, table, whatif_label, write_output,
+    write_plot, CommonArgs, Format, ModelChoice, ModelKind, WhatIf,
 };
 use super::Outcome;
 use crate::analysis::{Panel, Series};
@@ -130,7 +130,7 @@ pub(crate) fn run(a: PlanCmd) -> anyhow::Result<Outcome> {
                     .collect();
                 let m = marginals(&problem, &p, &police, l.solver, l.time_limit_s)?;
                 match a.plan.format {
-                    Format::Csv => marginal_csv(&problem, &m)?,
+                    Format::Csv => marginal_csv(&problem, &m, &l.model)?,
                     Format::Table => format!(
                         "{}\n{}",
                         plan_table(&db, &l, &problem, &p, solve_ms),
@@ -221,11 +221,12 @@ pub(crate) fn plan_cells(r: &PlanRow, sig: usize) -> Vec<String> {
 }
 
 fn plan_csv(db: &Database, l: &PlanJob, problem: &PlanProblem, p: &Plan) -> anyhow::Result<String> {
-    csv_text(
+    scored_csv(
         &[
             "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
         ],
         &plan_rows(db, l, problem, p, 15),
+        &l.model,
     )
 }
 
@@ -262,7 +263,8 @@ pub(crate) fn plan_table(
     solve_ms: f64,
 ) -> String {
     let mut s = plan_header(db, l, problem);
-    let rows: Vec<Vec<String>> = plan_rows(db, l, problem, p, 4)
+    let rows: Vec<Vec<String>> = l
+        .rows(db, problem, p)
         .into_iter()
         .zip(&p.chosen)
         .map(|(row, c)| {
@@ -279,12 +281,12 @@ pub(crate) fn plan_table(
                 format!("{:.4}", problem.columns[ci].f_p)
             });
             vec![
-                row[1].clone(),
-                row[2].clone(),
-                row[3].clone(),
-                row[4].clone(),
+                row.area,
+                row.size.to_string(),
+                row.robots.join("+"),
+                row.types.join("+"),
                 f_area,
-                row[7].clone(),
+                fmt_time(row.t_q_s, 4),
                 resp,
                 f,
             ]
@@ -320,7 +322,7 @@ pub(crate) fn plan_table(
         problem.columns.len(),
         solve_ms
     ));
-    s
+    s + &l.model.scored_by() + "\n"
 }
 
 fn fmt_delta(d: Option<(i64, f64)>, allow_uncovered: bool) -> String {
@@ -360,7 +362,11 @@ fn marginal_table(problem: &PlanProblem, m: &[Marginal]) -> String {
     )
 }
 
-fn marginal_csv(problem: &PlanProblem, m: &[Marginal]) -> anyhow::Result<String> {
+fn marginal_csv(
+    problem: &PlanProblem,
+    m: &[Marginal],
+    model: &ModelChoice,
+) -> anyhow::Result<String> {
     let opt = |d: Option<(i64, f64)>, i: usize| match d {
         None => String::new(),
         Some((c, v)) => {
@@ -385,7 +391,7 @@ fn marginal_csv(problem: &PlanProblem, m: &[Marginal]) -> anyhow::Result<String>
             ]
         })
         .collect();
-    csv_text(
+    scored_csv(
         &[
             "robot_type",
             "count",
@@ -396,6 +402,7 @@ fn marginal_csv(problem: &PlanProblem, m: &[Marginal]) -> anyhow::Result<String>
             "lp_dual",
         ],
         &rows,
+        model,
     )
 }
 /// Arguments of `mixrl whatif plan`.
@@ -440,14 +447,17 @@ pub(crate) fn run_whatif(a: WhatifPlan) -> anyhow::Result<Outcome> {
                     rows.push(x);
                 }
             }
-            csv_text(
+            scored_csv(
                 &[
                     "scenario", "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
                 ],
                 &rows,
+                &lb.model,
             )?
         }
-        Format::Table => whatif_table(&a, &db, (&pb, &ob), (&pw, &ow)),
+        Format::Table => {
+            whatif_table(&a, &db, (&pb, &ob), (&pw, &ow)) + &lb.model.scored_by() + "\n"
+        }
     };
     write_output(a.plan.out.as_deref(), &text)?;
     Ok(match ow {
@@ -497,16 +507,17 @@ fn plan_sweep(
         "factor", "status", "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
     ];
     let text = match a.plan.format {
-        Format::Csv => csv_text(&header, &rows)?,
+        Format::Csv => scored_csv(&header, &rows, &result.model)?,
         Format::Table => format!(
-            "what if: {}, every area's team at each factor\n{}",
+            "what if: {}, every area's team at each factor\n{}{}\n",
             sw.label,
             table(
                 &header,
                 &rows,
                 &[true, false, false, false, true, false, false, true, true, true],
                 "  "
-            )
+            ),
+            result.model.scored_by()
         ),
     };
     write_output(a.plan.out.as_deref(), &text)?;

@@ -7,8 +7,8 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::common::{
-    csv_text, degraded, fmt_sig, parse_all, parse_size, table, whatif_label, write_output,
-    write_plot, CommonArgs, Format, ModelKind, WhatIf,
+    degraded, fmt_sig, parse_all, parse_size, scored_csv, table, whatif_label, write_output,
+    write_plot, CommonArgs, Format, ModelChoice, ModelKind, WhatIf,
 };
 use super::Outcome;
 use crate::analysis::{Panel, Series};
@@ -94,7 +94,7 @@ pub(crate) fn run(a: TeamsArgs) -> anyhow::Result<Outcome> {
     let results = job.rank_all(&db)?;
 
     let text = match (a.format, a.explain) {
-        (Format::Csv, false) => ranking_csv(&job.rows(&db, &results))?,
+        (Format::Csv, false) => ranking_csv(&job.rows(&db, &results), &job.model)?,
         (Format::Csv, true) => {
             let explain: Vec<Vec<TermRow>> = results
                 .iter()
@@ -106,9 +106,11 @@ pub(crate) fn run(a: TeamsArgs) -> anyhow::Result<Outcome> {
                         .collect::<Vec<_>>()
                 })
                 .collect();
-            explain_csv(&job.rows(&db, &results), &explain)?
+            explain_csv(&job.rows(&db, &results), &explain, &job.model)?
         }
-        (Format::Table, explain) => render_table(&db, map, fleet, &results, req, q, explain),
+        (Format::Table, explain) => {
+            render_table(&db, map, fleet, &results, req, q, explain) + &job.model.scored_by() + "\n"
+        }
     };
     write_output(a.out.as_deref(), &text)?;
 
@@ -154,12 +156,16 @@ pub(crate) fn team_cells(t: &TeamRow) -> Vec<String> {
     ]
 }
 
-fn ranking_csv(rows: &[TeamRow]) -> anyhow::Result<String> {
+fn ranking_csv(rows: &[TeamRow], model: &ModelChoice) -> anyhow::Result<String> {
     let cells: Vec<Vec<String>> = rows.iter().map(team_cells).collect();
-    csv_text(&RANK_HEADER, &cells)
+    scored_csv(&RANK_HEADER, &cells, model)
 }
 
-fn explain_csv(rows: &[TeamRow], explain: &[Vec<TermRow>]) -> anyhow::Result<String> {
+fn explain_csv(
+    rows: &[TeamRow],
+    explain: &[Vec<TermRow>],
+    model: &ModelChoice,
+) -> anyhow::Result<String> {
     let mut header: Vec<&str> = RANK_HEADER.to_vec();
     header.extend([
         "terrain",
@@ -189,7 +195,7 @@ fn explain_csv(rows: &[TeamRow], explain: &[Vec<TermRow>]) -> anyhow::Result<Str
             cells.push(row);
         }
     }
-    csv_text(&header, &cells)
+    scored_csv(&header, &cells, model)
 }
 
 fn render_table(
@@ -248,12 +254,6 @@ fn render_table(
                 s.push_str(&explain_team(db, fleet, r, t));
             }
         }
-    }
-    if let Some(r) = results.first() {
-        s.push_str(&format!(
-            "scored by model {}\n",
-            r.scorer.model().description()
-        ));
     }
     s
 }
@@ -347,9 +347,9 @@ pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
                     }
                 }
             }
-            csv_text(&header, &rows)?
+            scored_csv(&header, &rows, &job.model)?
         }
-        Format::Table => teams_table(&a, &job, &db, &base, &worse),
+        Format::Table => teams_table(&a, &job, &db, &base, &worse) + &job.model.scored_by() + "\n",
     };
     write_output(a.teams.out.as_deref(), &text)?;
     for r in &worse {
@@ -405,16 +405,17 @@ fn teams_sweep(
         "proficient",
     ];
     let text = match a.teams.format {
-        Format::Csv => csv_text(&header, &rows)?,
+        Format::Csv => scored_csv(&header, &rows, &job.model)?,
         Format::Table => format!(
-            "what if: {}, the best team per area at each factor\n{}",
+            "what if: {}, the best team per area at each factor\n{}{}\n",
             sw.label,
             table(
                 &header,
                 &rows,
                 &[true, false, false, false, false, true, false],
                 "  "
-            )
+            ),
+            job.model.scored_by()
         ),
     };
     write_output(a.teams.out.as_deref(), &text)?;

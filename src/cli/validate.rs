@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::common::{
-    csv_text, fmt_sig, load_model, model_sizes, pool, table, write_output, CommonArgs, Format,
+    fmt_sig, load_model, model_sizes, pool, scored_csv, table, write_output, CommonArgs, Format,
     ModelKind,
 };
 use super::Outcome;
@@ -110,16 +110,19 @@ pub(crate) fn run(a: ValidateArgs) -> anyhow::Result<Outcome> {
                 .iter()
                 .flat_map(|v| validate_csv_rows(&db, v))
                 .collect();
-            csv_text(&VALIDATE_HEADER, &rows)?
+            scored_csv(&VALIDATE_HEADER, &rows, &model)?
         }
-        Format::Table => areas
-            .iter()
-            .map(|v| validate_table(a.model, &db, v))
-            .collect(),
+        Format::Table => {
+            let tables: String = areas
+                .iter()
+                .map(|v| validate_table(a.model, &db, v))
+                .collect();
+            tables + &model.scored_by() + "\n"
+        }
     };
     if let Some(p) = &a.summary {
         let rows: Vec<Vec<String>> = areas.iter().map(|v| summary_row(&db, v)).collect();
-        write_output(Some(p), &csv_text(&SUMMARY_HEADER, &rows)?)?;
+        write_output(Some(p), &scored_csv(&SUMMARY_HEADER, &rows, &model)?)?;
     }
     write_output(a.out.as_deref(), &text)?;
     Ok(Outcome::Found)

@@ -2,7 +2,7 @@
 
 #![forbid(unsafe_code)]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::{all_compositions, composition_label, CalibratedTable, FittedParams, Model, Scorer};
@@ -43,6 +43,9 @@ impl ModelKind {
 #[derive(Debug, Clone, Default)]
 pub struct ModelChoice {
     model: Model,
+    kind: ModelKind,
+    /// The file its numbers were read from (`None` for v1).
+    source: Option<PathBuf>,
 }
 
 impl ModelChoice {
@@ -54,6 +57,41 @@ impl ModelChoice {
     /// The model.
     pub fn model(&self) -> &Model {
         &self.model
+    }
+
+    /// Which model it is.
+    pub fn kind(&self) -> ModelKind {
+        self.kind
+    }
+
+    /// The file its numbers were read from (`None` for v1, which has none).
+    pub fn source(&self) -> Option<&Path> {
+        self.source.as_deref()
+    }
+
+    /// The `model` and `model_file` cells every CSV output carries: the model's name
+    /// and the file its numbers came from (empty for v1).
+    pub fn csv_cells(&self) -> [String; 2] {
+        [
+            self.kind.name().to_string(),
+            self.source
+                .as_ref()
+                .map_or(String::new(), |p| p.display().to_string()),
+        ]
+    }
+
+    /// Its name, what it is and the file its numbers were read from: what every
+    /// output it scored names.
+    pub fn description(&self) -> String {
+        match &self.source {
+            Some(p) => format!("{}, read from {}", self.model.description(), p.display()),
+            None => self.model.description(),
+        }
+    }
+
+    /// The line table outputs end with: `scored by model ` and [`Self::description`].
+    pub fn scored_by(&self) -> String {
+        format!("scored by model {}", self.description())
     }
 
     /// Load the calibrated table or the fitted parameters `kind` asks for (from `table`,
@@ -75,9 +113,14 @@ impl ModelChoice {
         };
         Ok(match kind {
             ModelKind::V1 => ModelChoice::default(),
-            ModelKind::Fitted => ModelChoice {
-                model: Model::Fitted(FittedParams::load(&file("fitted_model.toml"))?),
-            },
+            ModelKind::Fitted => {
+                let path = file("fitted_model.toml");
+                ModelChoice {
+                    model: Model::Fitted(FittedParams::load(&path)?),
+                    kind,
+                    source: Some(path),
+                }
+            }
             ModelKind::Calibrated => {
                 let path = file("proficiency_table.csv");
                 let tab = CalibratedTable::load(&path, db)?;
@@ -101,6 +144,8 @@ impl ModelChoice {
                 }
                 ModelChoice {
                     model: Model::Calibrated(Arc::new(tab)),
+                    kind,
+                    source: Some(path),
                 }
             }
         })

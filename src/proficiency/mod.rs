@@ -264,7 +264,7 @@ impl Model {
             Model::V1 => "v1 (analytic, docs/model.md)".into(),
             Model::Calibrated(_) => "calibrated (capture rates measured by `mixrl calibrate`)".into(),
             Model::Fitted(p) => format!(
-                "fitted (v1 with a {:.3}, b {:.3}, c {:.3}, eps {:.3}, kappa {:.3}, omega {:.3}, from `mixrl fit-model`)",
+                "fitted (v1 with speed_exp {:.3}, sense_exp {:.3}, share_exp {:.3}, sense_floor {:.3}, saturation {:.3}, quorum_weight {:.3}, from `mixrl fit-model`)",
                 p.speed_exp, p.sense_exp, p.share_exp, p.sense_floor, p.saturation, p.quorum_weight
             ),
         }

@@ -299,7 +299,7 @@ pub fn plan_areas(q: &PlanQuery) -> Result<PlanAnswer> {
             Err(Error::request(infeasible_line(&job.map, &problem, &why)))
         }
         PlanOutcome::Planned(p) => Ok(PlanAnswer {
-            model: job.model.model().description(),
+            model: job.model.description(),
             rows: job.rows(&db, &problem, &p),
             objective: p.objective,
             status: p.status.name(),

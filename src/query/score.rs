@@ -106,7 +106,7 @@ pub fn team_proficiency(r: &TeamScoreRequest) -> Result<Vec<TeamScore>> {
                 types: members.iter().map(|m| m.1.clone()).collect(),
                 f_p,
                 proficient: f_p > xi,
-                model: model.model().description(),
+                model: model.description(),
             }
         })
         .collect())

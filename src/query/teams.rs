@@ -289,7 +289,7 @@ pub fn teams(r: &TeamsRequest) -> Result<TeamsAnswer> {
         })
         .collect();
     Ok(TeamsAnswer {
-        model: job.model.model().description(),
+        model: job.model.description(),
         rows: job.rows(&db, &results),
         explain,
         areas: results

@@ -100,8 +100,10 @@ pub struct PlanSweepStep {
 }
 
 /// `whatif plan --sweep` as values.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct PlanSweep {
+    /// The model that scored every step.
+    pub model: crate::proficiency::ModelChoice,
     /// Every step.
     pub steps: Vec<PlanSweepStep>,
     /// Per area, its team's f_p at every step (0 when uncovered or infeasible).
@@ -118,10 +120,12 @@ pub fn plan_sweep(
 ) -> Result<PlanSweep> {
     let mut steps = Vec::new();
     let mut curves: Vec<SweepCurve> = Vec::new();
+    let mut model = None;
     for (i, &factor) in sweep.factors.iter().enumerate() {
         let mut d = base.clone();
         sweep.at(i).apply(&mut d)?;
         let job = PlanJob::load(q, &d, data, scenario)?;
+        model.get_or_insert_with(|| job.model.clone());
         let (problem, outcome) = job.solve(&d)?;
         if curves.is_empty() {
             curves = problem
@@ -154,5 +158,9 @@ pub fn plan_sweep(
             rows,
         });
     }
-    Ok(PlanSweep { steps, curves })
+    Ok(PlanSweep {
+        model: model.unwrap_or_default(),
+        steps,
+        curves,
+    })
 }

@@ -5,7 +5,7 @@ use std::path::Path;
 use mixrl::db::DataDir;
 use mixrl::proficiency::CalibratedTable;
 
-use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout, without_model};
 
 #[test]
 fn calibrate_writes_a_complete_deterministic_table_used_by_teams() {
@@ -238,7 +238,12 @@ fn teams_with_the_fitted_model_reads_its_parameter_file() {
     let a = run(&[]);
     let b = run(&["--model", "fitted", "--table", &v1]);
     assert_eq!(b.status.code(), a.status.code(), "{}", stderr(&b));
-    assert_eq!(stdout(&a), stdout(&b));
+    assert_eq!(without_model(&stdout(&a)), without_model(&stdout(&b)));
+    assert!(
+        stdout(&b).contains(&format!(",fitted,{v1}\n")),
+        "{}",
+        stdout(&b)
+    );
     // A sensing floor lifts the drone pair that v1 zeroes on covered ground.
     let floor = file(
         "f.toml",
@@ -287,7 +292,10 @@ fn validate_model_scores_with_the_model_it_is_given() {
     };
     // The same episodes; v1's parameters give v1's f_p column, the bundled fitted ones another.
     let base = run(&[]);
-    assert_eq!(base, run(&["--model", "fitted", "--table", &v1]));
+    assert_eq!(
+        without_model(&base),
+        without_model(&run(&["--model", "fitted", "--table", &v1]))
+    );
     let fitted = run(&["--model", "fitted"]);
     assert_ne!(base, fitted);
     let col = |t: &str, name: &str| -> Vec<String> {
@@ -546,7 +554,7 @@ fn explain_shows_the_formula_and_factors_of_the_model_in_use_and_outputs_name_it
         "{fitted}"
     );
     assert!(
-        fitted.contains("scored by model fitted (v1 with a "),
+        fitted.contains("scored by model fitted (v1 with speed_exp "),
         "{fitted}"
     );
     assert!(!fitted.contains("(s_e * o_e)^w_e"), "{fitted}");

@@ -9,7 +9,7 @@ fn teams_default_is_plaza_paper_fleet_size_two() {
     let out = stdout(&o);
     assert_eq!(
         out.lines().next(),
-        Some("map,area,rank,size,robots,types,f_p,proficient")
+        Some("map,area,rank,size,robots,types,f_p,proficient,model,model_file")
     );
     let rows = csv_rows(&out);
     // 4 robots, pairs: C(4,2) = 6 subsets, top 5 listed.

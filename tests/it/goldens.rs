@@ -40,13 +40,25 @@ fn mask_solve_time(text: &str) -> String {
 /// followed by lines that start with these prefixes, in this order (session 6, issue 15:
 /// validate-model adds Kendall's τ-b, bootstrap intervals and the top-1 agreement after
 /// Spearman's ρ).
-const APPENDED: [(&str, &[&str]); 4] = [
-    ("validate", &["  Kendall tau-b: ", "  top-1 agreement: "]),
-    // The model that scored a ranking, named since issue 23.
-    ("teams", &["scored by model v1 (analytic"]),
-    ("teams_campus_size3", &["scored by model v1 (analytic"]),
-    ("teams_calibrated", &["scored by model calibrated ("]),
+const APPENDED: [(&str, &[&str]); 7] = [
+    (
+        "validate",
+        &["  Kendall tau-b: ", "  top-1 agreement: ", V1],
+    ),
+    // The model that scored a ranking or a plan, named since issue 23.
+    ("teams", &[V1]),
+    ("teams_campus_size3", &[V1]),
+    (
+        "teams_calibrated",
+        &["scored by model calibrated (capture rates measured by `mixrl calibrate`), read from tests/golden/commands/proficiency_table_centre.csv"],
+    ),
+    ("plan", &[V1]),
+    ("whatif_teams", &[V1]),
+    ("whatif_plan", &[V1]),
 ];
+
+/// The line a table scored by model v1 ends with.
+const V1: &str = "scored by model v1 (analytic, docs/model.md)";
 
 fn same(name: &str, o: &Output) {
     let got = mask_solve_time(&String::from_utf8_lossy(&o.stdout));

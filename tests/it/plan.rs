@@ -9,7 +9,7 @@ use mixrl::optimize::{
     plan, relax, Goal, PlanOutcome, PlanProblem, PlanRequest, SolverKind, TravelTable,
 };
 
-use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout, without_model};
 
 /// Database, map, fleet rows, quorum, k_max, ξ, τ, allow_uncovered.
 type Instance = (
@@ -187,7 +187,7 @@ fn plan_cli_csv_rows_and_verification() {
     let out = stdout(&o);
     assert_eq!(
         out.lines().next(),
-        Some("map,area,size,robots,types,f_p,log_f_p,t_q_s")
+        Some("map,area,size,robots,types,f_p,log_f_p,t_q_s,model,model_file")
     );
     let rows = csv_rows(&out);
     assert_eq!(rows.len(), 3);
@@ -297,7 +297,10 @@ fn plan_and_whatif_plan_take_the_calibrated_and_the_fitted_model() {
         stdout(&o)
     };
     // v1's parameters plan exactly as model v1.
-    assert_eq!(csv(&[]), csv(&["--model", "fitted", "--table", &v1]));
+    assert_eq!(
+        without_model(&csv(&[])),
+        without_model(&csv(&["--model", "fitted", "--table", &v1]))
+    );
     // The bundled fitted parameters and the calibrated table change the plan's f_p.
     assert_ne!(csv(&[]), csv(&["--model", "fitted"]));
     assert_ne!(

@@ -145,3 +145,27 @@ pub fn tiny_run(dir: &Path, episodes: u64, seed: u64, extra: &[&str]) {
     let o = mixrl(&args);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
+
+/// A command's output without the model it names: the `scored by model …` line of a
+/// table, or the `model` and `model_file` columns of a CSV (the last two). Two runs with
+/// different models that score alike compare equal this way.
+pub fn without_model(text: &str) -> String {
+    let csv = text
+        .lines()
+        .next()
+        .is_some_and(|h| h.ends_with(",model,model_file"));
+    let mut out = String::new();
+    for line in text.lines() {
+        if line.starts_with("scored by model ") {
+            continue;
+        }
+        let kept = if csv {
+            line.rsplitn(3, ',').nth(2).unwrap_or("")
+        } else {
+            line
+        };
+        out.push_str(kept);
+        out.push('\n');
+    }
+    out
+}

@@ -20,11 +20,11 @@ fn husky_sensor_failure_leaves_student_center_without_a_proficient_pair() {
     let degraded: Vec<&str> = out.lines().filter(|l| l.starts_with("degraded,")).collect();
     assert!(!degraded.is_empty());
     for l in degraded {
-        assert!(l.ends_with(",0,false"), "{l}");
+        assert!(l.ends_with(",0,false,v1,"), "{l}");
     }
     assert!(out
         .lines()
-        .any(|l| l.starts_with("baseline,") && l.ends_with(",true")));
+        .any(|l| l.starts_with("baseline,") && l.ends_with(",true,v1,")));
     assert!(stderr(&o).contains("student_center/student_center"));
 }
 
@@ -79,7 +79,7 @@ fn sweep_writes_one_row_per_step_and_area_and_a_plot() {
     let text = std::fs::read_to_string(&csv).unwrap();
     assert_eq!(
         text.lines().next(),
-        Some("factor,map,area,robots,types,f_p,proficient")
+        Some("factor,map,area,robots,types,f_p,proficient,model,model_file")
     );
     let rows = csv_rows(&text);
     assert_eq!(rows.len(), 10);
