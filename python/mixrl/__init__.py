@@ -604,18 +604,27 @@ def teams(map="risman_plaza", area=None, fleet="paper", size=None, xi=None, top=
     return _mixrl.teams(options, bool(explain))
 
 
-def plan(map="campus", fleet="campus", areas=None, kmax=None, xi=None, model="v1", tau=None,
+def plan(map="campus", fleet="campus", area=None, size=None, xi=None, model="v1", tau=None,
          solver="microlp", time_limit=None, allow_uncovered=False, table=None, data_dir=None,
-         config=None):
+         config=None, areas=None, kmax=None):
     """One team per area (``mixrl plan``), from the library: a list of dicts, one per
     area, with the CSV's columns (``map``, ``area``, ``size``, ``robots``, ``types``,
     ``f_p``, ``log_f_p``, ``t_q_s``), ``f_p_area`` (f_p before the response factor; None
     when uncovered) and ``model``. A request that cannot cover every area raises
-    MixrlError with the CLI's message (``allow_uncovered=True`` leaves such areas out)."""
-    if isinstance(areas, str):
-        areas = [a for a in areas.split(",") if a]
+    MixrlError with the CLI's message (``allow_uncovered=True`` leaves such areas out).
+    ``area`` is one name, a list or ``"A,B"``; ``size`` is N, (MIN, MAX) or "MIN..MAX"
+    as in ``teams`` (``areas`` and ``kmax``, the largest size alone, are the old
+    keywords and still work)."""
+    if area is not None and areas is not None:
+        raise MixrlError("area and areas are the same keyword: give one")
+    area = areas if area is None else area
+    if isinstance(area, str):
+        area = [a for a in area.split(",") if a]
+    if size is not None and kmax is not None:
+        raise MixrlError("--size: give size or kmax, not both")
     options = dict(
-        map=str(map), fleet=str(fleet), areas=[str(a) for a in (areas or [])],
+        map=str(map), fleet=str(fleet), areas=[str(a) for a in (area or [])],
+        size=_size(size),
         kmax=None if kmax is None else int(kmax), xi=None if xi is None else float(xi),
         tau=None if tau is None else float(tau), solver=str(solver),
         time_limit=None if time_limit is None else float(time_limit),

@@ -109,9 +109,12 @@ where
         Ok(c) => c,
         Err(e) => {
             // --help and --version are not errors.
-            let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
-            return ExitCode::from(code);
+            if !e.use_stderr() {
+                let _ = e.print();
+                return ExitCode::SUCCESS;
+            }
+            eprintln!("mixrl: error: {}", usage_error_line(&e));
+            return ExitCode::from(2);
         }
     };
     let result = dispatch(cli.command);
@@ -126,6 +129,20 @@ where
             ExitCode::from(2)
         }
     }
+}
+
+/// A usage error of clap's on one line, as every other error: its first line (without
+/// clap's `error: `) and where the options are listed.
+fn usage_error_line(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let first = text.lines().next().unwrap_or("bad arguments");
+    let first = first.strip_prefix("error: ").unwrap_or(first);
+    let tips: String = text
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("tip: "))
+        .map(|t| format!("; {t}"))
+        .collect();
+    format!("{first}{tips} (see `mixrl --help` or `mixrl COMMAND --help`)")
 }
 
 fn dispatch(command: Command) -> anyhow::Result<Outcome> {

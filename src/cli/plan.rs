@@ -8,8 +8,8 @@ use std::time::Instant;
 use clap::Args;
 
 use super::common::{
-    degraded, fmt_sig, fmt_time, parse_all, scored_csv, table, whatif_label, write_output,
-    write_plot, CommonArgs, Format, ModelChoice, ModelKind, WhatIf,
+    degraded, fmt_sig, fmt_time, parse_all, parse_size, scored_csv, table, whatif_label,
+    write_output, write_plot, CommonArgs, Format, ModelChoice, ModelKind, WhatIf,
 };
 use super::Outcome;
 use crate::analysis::{Panel, Series};
@@ -28,11 +28,19 @@ pub(crate) struct PlanArgs {
     /// Fleet: a bundled name or a path
     #[arg(long, default_value = "campus")]
     pub fleet: String,
-    /// Areas to cover, comma-separated [default: every area of the map]
-    #[arg(long, value_delimiter = ',', value_name = "A,B,..")]
+    /// Areas to cover, comma-separated or repeated [default: every area of the map]
+    #[arg(
+        long = "area",
+        alias = "areas",
+        value_delimiter = ',',
+        value_name = "A,B,.."
+    )]
     pub areas: Vec<String>,
-    /// Largest team per area, k_max [default: the config's team.max_size, 4]
-    #[arg(long, value_name = "K")]
+    /// Team sizes per area, N or MIN..MAX [default: max(q, team.min_size)..team.max_size, 2..4]
+    #[arg(long, value_name = "N|MIN..MAX", conflicts_with = "kmax")]
+    pub size: Option<String>,
+    /// The largest team per area only (the old spelling of --size MIN..K)
+    #[arg(long, value_name = "K", hide = true)]
     pub kmax: Option<u32>,
     /// Proficiency threshold ξ (overrides model.xi)
     #[arg(long, value_name = "X")]
@@ -79,13 +87,25 @@ pub(crate) struct PlanCmd {
 
 impl PlanArgs {
     /// The library's request.
-    pub(crate) fn query(&self) -> PlanQuery {
-        PlanQuery {
+    pub(crate) fn query(&self) -> anyhow::Result<PlanQuery> {
+        let size = match &self.size {
+            Some(s) => {
+                let (lo, hi) = parse_size(s)?;
+                let small = |x: usize| {
+                    u32::try_from(x)
+                        .map_err(|_| Error::request(format!("--size: {x} is too large")))
+                };
+                Some((small(lo)?, small(hi)?))
+            }
+            None => None,
+        };
+        Ok(PlanQuery {
             data_dir: self.common.data_dir.clone(),
             config: self.common.config.clone(),
             map: self.map.clone(),
             fleet: self.fleet.clone(),
             areas: self.areas.clone(),
+            size,
             kmax: self.kmax,
             xi: self.xi,
             tau: self.tau,
@@ -94,7 +114,7 @@ impl PlanArgs {
             allow_uncovered: self.allow_uncovered,
             model: self.model,
             table: self.table.clone(),
-        }
+        })
     }
 
     /// Check the arguments against the data and build the request.
@@ -104,7 +124,7 @@ impl PlanArgs {
         data: &crate::db::DataDir,
         scenario: &Scenario,
     ) -> anyhow::Result<PlanJob> {
-        Ok(PlanJob::load(&self.query(), db, data, scenario)?)
+        Ok(PlanJob::load(&self.query()?, db, data, scenario)?)
     }
 }
 
@@ -489,7 +509,7 @@ fn plan_sweep(
     deg: &Database,
     sw: &Sweep,
 ) -> anyhow::Result<Outcome> {
-    let result = crate::query::plan_sweep(&a.plan.query(), data, scenario, deg, sw)?;
+    let result = crate::query::plan_sweep(&a.plan.query()?, data, scenario, deg, sw)?;
     let mut rows = Vec::new();
     for step in &result.steps {
         for row in &step.rows {

@@ -25,7 +25,10 @@ pub struct PlanQuery {
     pub fleet: String,
     /// Areas to cover (empty: every area of the map).
     pub areas: Vec<String>,
-    /// Largest team per area (`None`: the scenario's `team.max_size`).
+    /// Team sizes per area, (smallest, largest) (`None`: max(q, the scenario's
+    /// `team.min_size`) ..= its `team.max_size`; a `kmax` alone sets the largest).
+    pub size: Option<(u32, u32)>,
+    /// Largest team per area, `--kmax` (the old spelling of `--size`'s upper end).
     pub kmax: Option<u32>,
     /// ξ (`None`: the scenario's).
     pub xi: Option<f64>,
@@ -52,6 +55,7 @@ impl PlanQuery {
             map: map.to_string(),
             fleet: fleet.to_string(),
             areas: Vec::new(),
+            size: None,
             kmax: None,
             xi: None,
             tau: None,
@@ -70,9 +74,9 @@ impl PlanQuery {
         }
         let mut v = Vec::new();
         for name in &self.areas {
-            let i = map.area_index(name, "--areas")?;
+            let i = map.area_index(name, "--area")?;
             if v.contains(&i) {
-                return Err(Error::request(format!("--areas: '{name}' is listed twice")));
+                return Err(Error::request(format!("--area: '{name}' is listed twice")));
             }
             v.push(i);
         }
@@ -98,6 +102,15 @@ pub struct PlanJob {
     pub model: ModelChoice,
 }
 
+/// The option that set the largest team: `--size`, or its old spelling `--kmax`.
+fn size_option(q: &PlanQuery) -> &'static str {
+    if q.size.is_none() && q.kmax.is_some() {
+        "--kmax"
+    } else {
+        "--size"
+    }
+}
+
 /// τ, k_max and the time limit of `q`, checked; returns (τ, k_max, min size).
 fn checked_sizes(q: &PlanQuery, scenario: &Scenario) -> Result<(f64, u32, u32)> {
     let quorum = scenario.model.quorum;
@@ -108,16 +121,34 @@ fn checked_sizes(q: &PlanQuery, scenario: &Scenario) -> Result<(f64, u32, u32)> 
         Some(t) => t,
         None => scenario.model.tau_s,
     };
-    let kmax = q.kmax.unwrap_or(scenario.team.max_size);
+    let opt = size_option(q);
+    let kmax = q
+        .size
+        .map(|s| s.1)
+        .or(q.kmax)
+        .unwrap_or(scenario.team.max_size);
     if kmax < quorum {
         return Err(Error::request(format!(
-            "--kmax: {kmax} is smaller than the quorum q = {quorum}"
+            "{opt}: {kmax} is smaller than the quorum q = {quorum}"
         )));
     }
-    let min_size = scenario.team.min_size.max(quorum);
+    let min_size = match q.size {
+        Some((lo, _)) if lo < quorum => {
+            return Err(Error::request(format!(
+                "--size: {lo} is smaller than the quorum q = {quorum} (no smaller team can capture)"
+            )))
+        }
+        Some((lo, hi)) if lo > hi => {
+            return Err(Error::request(format!(
+                "--size: {lo}..{hi} is an empty range"
+            )))
+        }
+        Some((lo, _)) => lo,
+        None => scenario.team.min_size.max(quorum),
+    };
     if kmax < min_size {
         return Err(Error::request(format!(
-            "--kmax: {kmax} is smaller than team.min_size {min_size}"
+            "{opt}: {kmax} is smaller than team.min_size {min_size}"
         )));
     }
     if let Some(t) = q.time_limit {
@@ -140,9 +171,10 @@ impl PlanJob {
         let xi =
             q.xi.map_or(Ok(scenario.model.xi), |x| check_xi(x, "--xi"))?;
         let (tau_s, kmax, min_size) = checked_sizes(q, scenario)?;
-        if q.kmax.is_some_and(|k| k as usize > fleet.len()) {
+        if (q.kmax.is_some() || q.size.is_some()) && kmax as usize > fleet.len() {
             return Err(Error::request(format!(
-                "--kmax: {kmax} is more than fleet '{}' has robots ({})",
+                "{}: {kmax} is more than fleet '{}' has robots ({})",
+                size_option(q),
                 fleet.name,
                 fleet.len()
             )));

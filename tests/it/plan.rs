@@ -244,17 +244,56 @@ fn plan_infeasible_is_a_one_line_error_naming_areas() {
 #[test]
 fn plan_bad_arguments() {
     assert_error(
-        &mixrl(&["plan", "--areas", "library,gym"]),
-        &["--areas", "gym"],
+        &mixrl(&["plan", "--area", "library,gym"]),
+        &["--area: ", "gym"],
     );
     assert_error(&mixrl(&["plan", "--kmax", "1"]), &["--kmax", "quorum"]);
+    assert_error(
+        &mixrl(&["plan", "--size", "1..4"]),
+        &["--size: 1", "quorum"],
+    );
+    assert_error(&mixrl(&["plan", "--size", "3..2"]), &["--size"]);
+    assert_error(
+        &mixrl(&["plan", "--size", "2..13"]),
+        &["--size: 13", "(12)"],
+    );
     assert_error(
         &mixrl(&["plan", "--map", "library"]),
         &["library.toml", "no [depot]"],
     );
     assert_error(&mixrl(&["plan", "--tau", "nan"]), &["--tau"]);
     assert_error(&mixrl(&["plan", "--xi=-0.1"]), &["--xi"]);
-    assert_error(&mixrl(&["plan", "--areas", "library,library"]), &["twice"]);
+    assert_error(&mixrl(&["plan", "--area", "library,library"]), &["twice"]);
+}
+
+#[test]
+fn plan_takes_size_and_area_as_teams_does_and_the_old_spellings_still_work() {
+    let csv = |a: &[&str]| {
+        let mut args = vec!["plan", "--format", "csv"];
+        args.extend_from_slice(a);
+        let o = mixrl(&args);
+        assert_eq!(o.status.code(), Some(0), "{a:?}: {}", stderr(&o));
+        stdout(&o)
+    };
+    // --size N plans teams of exactly N; MIN..K as --kmax K did.
+    let threes = csv(&["--size", "3"]);
+    let rows = csv_rows(&threes);
+    assert!(rows.iter().all(|r| r["size"] == "3"), "{threes}");
+    assert_eq!(csv(&["--size", "2..3"]), csv(&["--kmax", "3"]));
+    let twos = csv(&["--size", "2", "--area", "risman_plaza,library"]);
+    assert!(csv_rows(&twos).iter().all(|r| r["size"] == "2"), "{twos}");
+    // One area, repeated or comma-separated, under --area or the old --areas.
+    let one = csv(&["--area", "library"]);
+    assert_eq!(csv_rows(&one).len(), 1);
+    assert_eq!(one, csv(&["--areas", "library"]));
+    assert_eq!(
+        csv(&["--area", "library", "--area", "student_center"]),
+        csv(&["--area", "library,student_center"])
+    );
+    assert_error(
+        &mixrl(&["plan", "--size", "3", "--kmax", "4"]),
+        &["--size", "--kmax"],
+    );
 }
 
 #[test]

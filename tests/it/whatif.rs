@@ -204,10 +204,10 @@ fn whatif_bad_input() {
             "plan",
             "--degrade",
             "iris.v_max=0.5",
-            "--areas",
+            "--area",
             "gym",
         ]),
-        &["--areas", "gym"],
+        &["--area: ", "gym"],
     );
     assert_error(
         &mixrl(&[
