@@ -54,8 +54,8 @@ pub(crate) struct SimulateArgs {
     /// Fleet the ids come from: a bundled name or a path
     #[arg(long, default_value = "paper")]
     fleet: String,
-    /// Scripted police (without --run): `chase` or `intercept` (docs/cli.md)
-    #[arg(long, value_enum, default_value = "chase", conflicts_with = "policy")]
+    /// Scripted police (without --run): `intercept` (the stronger) or `chase` (docs/cli.md)
+    #[arg(long, value_enum, default_value = "intercept", conflicts_with = "policy")]
     police: PoliceScript,
     /// Episodes to run
     #[arg(long, default_value_t = 100)]

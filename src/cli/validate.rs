@@ -32,8 +32,8 @@ pub(crate) struct ValidateArgs {
     /// Every bundled map and every one of its areas, one after the other (instead of --map)
     #[arg(long)]
     all_maps: bool,
-    /// Scripted police: `chase` or `intercept`
-    #[arg(long, value_enum, default_value = "chase")]
+    /// Scripted police: `intercept` (the stronger, as calibrate and fit-model use) or `chase`
+    #[arg(long, value_enum, default_value = "intercept")]
     police: PoliceScript,
     /// Bootstrap resamples over episodes for the intervals of rho, tau and top-1
     #[arg(long, default_value_t = 1000)]
@@ -50,11 +50,11 @@ pub(crate) struct ValidateArgs {
     /// Episodes per composition
     #[arg(long, default_value_t = 200)]
     episodes: u64,
-    /// Team sizes, N or MIN..MAX
+    /// Team sizes, N or MIN..MAX (2..4, as calibrate and fit-model)
     #[arg(
         long = "size",
         alias = "sizes",
-        default_value = "2..3",
+        default_value = "2..4",
         value_name = "N|MIN..MAX"
     )]
     sizes: String,
