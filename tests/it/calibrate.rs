@@ -210,6 +210,16 @@ fn on_student_center_the_models_best_team_captures_only_with_the_interceptor() {
     let rho: f64 = icp["rho"].parse().unwrap();
     assert!((-1.0..=1.0).contains(&rho), "{icp:?}");
     assert!(table.contains("top-1 agreement: "), "{table}");
+    // Without options the interceptor runs: a defined rho on student_center.
+    let o = mixrl(&["validate-model", "--map", "student_center", "--episodes", "5"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let line = stdout(&o)
+        .lines()
+        .find(|l| l.contains("Spearman rank correlation: "))
+        .map(String::from)
+        .unwrap();
+    let rho: f64 = line.rsplit(' ').next().unwrap().parse().expect(&line);
+    assert!((-1.0..=1.0).contains(&rho), "{line}");
 }
 
 #[test]
