@@ -55,14 +55,19 @@ pub(crate) struct SimulateArgs {
     #[arg(long, default_value = "paper")]
     fleet: String,
     /// Scripted police (without --run): `intercept` (the stronger) or `chase` (docs/cli.md)
-    #[arg(long, value_enum, default_value = "intercept", conflicts_with = "policy")]
+    #[arg(
+        long,
+        value_enum,
+        default_value = "intercept",
+        conflicts_with = "policy"
+    )]
     police: PoliceScript,
     /// Episodes to run
     #[arg(long, default_value_t = 100)]
     episodes: u64,
-    /// Run seed; episode i uses a seed derived from it
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    /// Run seed; episode i uses a seed derived from it [default: 0; with --run the run's seed, as eval]
+    #[arg(long)]
+    seed: Option<u64>,
     /// Worker threads [default: all cores]
     #[arg(long)]
     threads: Option<usize>,
@@ -93,6 +98,8 @@ struct Simulated {
     ep0: Option<EpisodeSummary>,
     /// With --run: episode 0's observations, actions and rewards, for `--record`.
     controls: Option<ReplayControls>,
+    /// The seed the episodes ran from.
+    seed: u64,
 }
 
 /// A learned episode's observations, actions and rewards as a replay file holds them.
@@ -123,8 +130,9 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
     Ok(match &a.policy {
         Some(dir) => {
             let p = Policies::load(dir)?;
+            let seed = a.seed.unwrap_or(p.config.run.seed);
             let summaries: Vec<EpisodeSummary> = pool
-                .install(|| evaluate(&p, a.episodes, a.seed, on_done))
+                .install(|| evaluate(&p, a.episodes, seed, on_done))
                 .into_iter()
                 .map(eval_summary)
                 .collect();
@@ -134,7 +142,7 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
                     &p.actor,
                     p.config.run.criminal.into(),
                     p.config.maddpg.action_repeat,
-                    eval_seed(a.seed, 0),
+                    eval_seed(seed, 0),
                     true,
                 )
             });
@@ -152,9 +160,11 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
                 summaries,
                 ep0,
                 controls,
+                seed,
             }
         }
         None => {
+            let seed = a.seed.unwrap_or(0);
             let (data, db, scenario) = a.common.load()?;
             let map = data.map(&a.map, &db)?;
             let fleet = data.fleet(&a.fleet, &db)?;
@@ -162,9 +172,9 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
             let arena = Arena::new(db, map, crate::experiment::scenario_sim_config(&scenario));
             let police = a.police;
             let summaries =
-                pool.install(|| run_many_with(&arena, &team, a.seed, a.episodes, police, on_done));
+                pool.install(|| run_many_with(&arena, &team, seed, a.episodes, police, on_done));
             let ep0 = want_ep0
-                .then(|| run_scripted_with(&arena, &team, episode_seed(a.seed, 0), true, police));
+                .then(|| run_scripted_with(&arena, &team, episode_seed(seed, 0), true, police));
             Simulated {
                 arena,
                 team,
@@ -173,6 +183,7 @@ fn simulate(a: &SimulateArgs, on_done: &(dyn Fn() + Sync)) -> anyhow::Result<Sim
                 summaries,
                 ep0,
                 controls: None,
+                seed,
             }
         }
     })
@@ -251,7 +262,7 @@ fn simulate_table(a: &SimulateArgs, sim: &Simulated, st: &OutcomeStats) -> Strin
         },
         sim.opponent,
         a.episodes,
-        a.seed,
+        sim.seed,
         100.0 * st.success,
         100.0 * st.ci.0,
         100.0 * st.ci.1,

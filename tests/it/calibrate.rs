@@ -211,7 +211,13 @@ fn on_student_center_the_models_best_team_captures_only_with_the_interceptor() {
     assert!((-1.0..=1.0).contains(&rho), "{icp:?}");
     assert!(table.contains("top-1 agreement: "), "{table}");
     // Without options the interceptor runs: a defined rho on student_center.
-    let o = mixrl(&["validate-model", "--map", "student_center", "--episodes", "5"]);
+    let o = mixrl(&[
+        "validate-model",
+        "--map",
+        "student_center",
+        "--episodes",
+        "5",
+    ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let line = stdout(&o)
         .lines()

@@ -271,8 +271,30 @@ fn same_seed_gives_identical_files_and_a_cut_run_resumes_byte_identical() {
         rec.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert!(stdout(&o)
-        .starts_with("tiny: team p1+p2 (learned policies) vs the scripted criminal, 6 episodes"));
+    // Without --seed, simulate runs the episodes eval runs: the run's seed (5).
+    assert!(stdout(&o).starts_with(
+        "tiny: team p1+p2 (learned policies) vs the scripted criminal, 6 episodes, seed 5\n"
+    ));
+    let sim_rate = stdout(&o)
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(" (95%")
+        .next()
+        .unwrap()
+        .to_string();
+    let e = mixrl(&["eval", "--run", uncut.to_str().unwrap(), "--episodes", "6"]);
+    assert!(stdout(&e).contains(", seed 5\n"), "{}", stdout(&e));
+    assert_eq!(
+        stdout(&e)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(" (95%")
+            .next()
+            .unwrap(),
+        sim_rate
+    );
     assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
     let replay: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
