@@ -446,6 +446,15 @@ pub(crate) fn run_whatif(a: WhatifPlan) -> anyhow::Result<Outcome> {
     let solve = |d: &Database| solve_plan(&a, d, &data, &scenario);
 
     let (lb, pb, ob) = solve(&db)?;
+    // A request that cannot be planned at all is bad input, as for `plan` (exit 2); a
+    // degraded fleet that cannot cover the areas is an answer ("no", exit 1).
+    if let PlanOutcome::Infeasible(why) = &ob {
+        return Err(Error::request(format!(
+            "{} (before any degradation)",
+            infeasible_line(&lb.map, &pb, why)
+        ))
+        .into());
+    }
     let (lw, pw, ow) = solve(&deg)?;
     let rows_of =
         |d: &Database, l: &PlanJob, p: &PlanProblem, o: &PlanOutcome| -> Vec<Vec<String>> {

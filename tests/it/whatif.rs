@@ -280,3 +280,35 @@ fn sweeps_are_library_calls_with_typed_steps_and_curves() {
         );
     }
 }
+
+#[test]
+fn whatif_plan_answers_no_with_1_and_refuses_an_unplannable_request_with_2_as_plan_does() {
+    // Degraded fireflies that cannot move leave the areas uncovered: an answer, exit 1.
+    let no = mixrl(&["whatif", "plan", "--degrade", "firefly.v_max=0"]);
+    assert_eq!(no.status.code(), Some(1), "{}", stderr(&no));
+    assert!(stdout(&no).contains("infeasible"), "{}", stdout(&no));
+    // A request plan itself refuses (xi above every library team) is refused the same
+    // way before any degradation: exit 2, one line, the same reason.
+    let plan = mixrl(&["plan", "--xi", "0.55"]);
+    let whatif = mixrl(&[
+        "whatif",
+        "plan",
+        "--xi",
+        "0.55",
+        "--degrade",
+        "iris.v_max=0.5",
+    ]);
+    assert_error(
+        &whatif,
+        &[
+            "library: best f_p 0.545258 <= xi 0.55",
+            "before any degradation",
+        ],
+    );
+    assert_eq!(plan.status.code(), whatif.status.code());
+    assert!(
+        stderr(&whatif).starts_with(stderr(&plan).trim_end()),
+        "{}",
+        stderr(&whatif)
+    );
+}
