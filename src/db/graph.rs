@@ -8,7 +8,7 @@ use petgraph::algo::dijkstra;
 use petgraph::graph::{NodeIndex, UnGraph};
 
 use super::capabilities::{Database, RobotTypeId};
-use super::map::{Cell, Map};
+use super::map::{Cell, Grid, Map};
 
 /// The grid graph of `map` for one robot type.
 ///
@@ -17,8 +17,7 @@ use super::map::{Cell, Map};
 /// v the robot type's v_max on that cell's terrain. Cells where v = 0 have no node.
 #[derive(Debug, Clone)]
 pub struct TerrainGraph {
-    width: u32,
-    height: u32,
+    grid: Grid,
     cell_size_m: f64,
     /// v_max per cell, row-major (0 where the robot cannot move).
     speed: Vec<f64>,
@@ -33,23 +32,15 @@ impl TerrainGraph {
     /// # Complexity
     /// O(width · height) nodes and at most 4 edges per cell.
     pub fn new(map: &Map, db: &Database, robot: RobotTypeId) -> Self {
-        let (w, h) = (map.width, map.height);
-        let speed: Vec<f64> = (0..h)
-            .flat_map(|y| (0..w).map(move |x| Cell { x, y }))
-            .map(|c| db.capability(robot, map.terrain(c)).v_max)
+        let grid = map.grid();
+        let speed: Vec<f64> = (0..grid.len())
+            .map(|i| db.capability(robot, map.terrain(grid.cell(i))).v_max)
             .collect();
         let mut graph = UnGraph::with_capacity(speed.len(), speed.len() * 4);
         let node: Vec<Option<NodeIndex>> = speed
             .iter()
             .enumerate()
-            .map(|(i, &v)| {
-                (v > 0.0).then(|| {
-                    graph.add_node(Cell {
-                        x: i as u32 % w,
-                        y: i as u32 / w,
-                    })
-                })
-            })
+            .map(|(i, &v)| (v > 0.0).then(|| graph.add_node(grid.cell(i))))
             .collect();
         let straight = map.cell_size_m;
         let diagonal = std::f64::consts::SQRT_2 * map.cell_size_m;
@@ -60,26 +51,22 @@ impl TerrainGraph {
             (0, 1, straight),
             (1, 1, diagonal),
         ];
-        for y in 0..h {
-            for x in 0..w {
-                let a = (y * w + x) as usize;
-                let Some(na) = node[a] else { continue };
-                for (dx, dy, d) in dirs {
-                    let (bx, by) = (i64::from(x) + dx, i64::from(y) + dy);
-                    if bx < 0 || by < 0 || bx >= i64::from(w) || by >= i64::from(h) {
-                        continue;
-                    }
-                    let b = (by as u32 * w + bx as u32) as usize;
-                    if let Some(nb) = node[b] {
-                        let cost = d / 2.0 / speed[a] + d / 2.0 / speed[b];
-                        graph.add_edge(na, nb, cost);
-                    }
+        for a in 0..grid.len() {
+            let Some(na) = node[a] else { continue };
+            let c = grid.cell(a);
+            for (dx, dy, d) in dirs {
+                let Some(cb) = grid.at(i64::from(c.x) + dx, i64::from(c.y) + dy) else {
+                    continue;
+                };
+                let b = grid.index(cb);
+                if let Some(nb) = node[b] {
+                    let cost = d / 2.0 / speed[a] + d / 2.0 / speed[b];
+                    graph.add_edge(na, nb, cost);
                 }
             }
         }
         Self {
-            width: w,
-            height: h,
+            grid,
             cell_size_m: map.cell_size_m,
             speed,
             graph,
@@ -89,7 +76,7 @@ impl TerrainGraph {
 
     /// Whether the robot can be in cell `c`.
     pub fn passable(&self, c: Cell) -> bool {
-        self.node[(c.y * self.width + c.x) as usize].is_some()
+        self.node[self.grid.index(c)].is_some()
     }
 
     /// Shortest travel time in seconds from `from` to every cell, row-major;
@@ -99,13 +86,13 @@ impl TerrainGraph {
     /// Dijkstra: O(E + V log V).
     pub fn times_from(&self, from: Cell) -> Vec<f64> {
         let mut out = vec![f64::INFINITY; self.node.len()];
-        let Some(start) = self.node[(from.y * self.width + from.x) as usize] else {
+        let Some(start) = self.node[self.grid.index(from)] else {
             return out;
         };
         let scores = dijkstra(&self.graph, start, None, |e| *e.weight());
         for (n, t) in scores {
             let c = self.graph[n];
-            out[(c.y * self.width + c.x) as usize] = t;
+            out[self.grid.index(c)] = t;
         }
         out
     }
@@ -138,9 +125,9 @@ impl TerrainGraph {
                 o.0.total_cmp(&self.0).then(o.1.cmp(&self.1))
             }
         }
-        let (w, h) = (self.width as usize, self.height as usize);
-        let mut out = vec![f64::INFINITY; w * h];
-        let start = from.y as usize * w + from.x as usize;
+        let grid = self.grid;
+        let mut out = vec![f64::INFINITY; grid.len()];
+        let start = grid.index(from);
         if self.speed[start] <= 0.0 {
             return out;
         }
@@ -165,7 +152,8 @@ impl TerrainGraph {
             if t > out[a] {
                 continue;
             }
-            let (ax, ay) = ((a % w) as i64, (a / w) as i64);
+            let ca = grid.cell(a);
+            let (ax, ay) = (i64::from(ca.x), i64::from(ca.y));
             for (dx, dy) in [
                 (-1i64, -1i64),
                 (0, -1),
@@ -176,11 +164,10 @@ impl TerrainGraph {
                 (0, 1),
                 (1, 1),
             ] {
-                let (bx, by) = (ax + dx, ay + dy);
-                if bx < 0 || by < 0 || bx >= w as i64 || by >= h as i64 {
+                let Some(cb) = grid.at(ax + dx, ay + dy) else {
                     continue;
-                }
-                let b = by as usize * w + bx as usize;
+                };
+                let b = grid.index(cb);
                 if self.speed[b] <= 0.0 {
                     continue;
                 }
@@ -201,6 +188,6 @@ impl TerrainGraph {
 
     /// Shortest travel time in seconds from `from` to `to` (∞ when unreachable).
     pub fn time(&self, from: Cell, to: Cell) -> f64 {
-        self.times_from(from)[(to.y * self.width + to.x) as usize]
+        self.times_from(from)[self.grid.index(to)]
     }
 }

@@ -58,6 +58,51 @@ pub struct Site {
     pub cell: Cell,
 }
 
+/// A grid of `width` × `height` cells stored row-major: the one place a cell's index
+/// in a per-cell vector is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Grid {
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+}
+
+impl Grid {
+    /// Cells in the grid.
+    pub fn len(self) -> usize {
+        self.width as usize * self.height as usize
+    }
+
+    /// Whether the grid has no cell.
+    pub fn is_empty(self) -> bool {
+        self.len() == 0
+    }
+
+    /// The index of cell `c` (inside the grid) in a row-major per-cell vector.
+    pub fn index(self, c: Cell) -> usize {
+        c.y as usize * self.width as usize + c.x as usize
+    }
+
+    /// The cell at index `i` (below [`Grid::len`]).
+    pub fn cell(self, i: usize) -> Cell {
+        let w = self.width as usize;
+        Cell {
+            x: (i % w) as u32,
+            y: (i / w) as u32,
+        }
+    }
+
+    /// The cell at signed coordinates (`x`, `y`), `None` outside the grid.
+    pub fn at(self, x: i64, y: i64) -> Option<Cell> {
+        let inside = x >= 0 && y >= 0 && x < i64::from(self.width) && y < i64::from(self.height);
+        inside.then_some(Cell {
+            x: x as u32,
+            y: y as u32,
+        })
+    }
+}
+
 /// A validated map.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Map {
@@ -178,7 +223,15 @@ impl Map {
 
     /// Terrain of cell `c` (which must be inside the grid).
     pub fn terrain(&self, c: Cell) -> TerrainId {
-        self.cells[(c.y * self.width + c.x) as usize]
+        self.cells[self.grid().index(c)]
+    }
+
+    /// Its cell grid.
+    pub fn grid(&self) -> Grid {
+        Grid {
+            width: self.width,
+            height: self.height,
+        }
     }
 
     /// Whether `c` is inside the grid.
@@ -539,4 +592,28 @@ fn parse_grid(
         }
     }
     Ok((width as u32, height as u32, cells))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Cell, Grid};
+
+    #[test]
+    fn a_grid_indexes_row_major_and_knows_its_edges() {
+        let g = Grid {
+            width: 5,
+            height: 3,
+        };
+        assert_eq!(g.len(), 15);
+        assert_eq!(g.index(Cell { x: 4, y: 0 }), 4);
+        assert_eq!(g.index(Cell { x: 0, y: 1 }), 5);
+        assert_eq!(g.index(Cell { x: 2, y: 2 }), 12);
+        for i in 0..g.len() {
+            assert_eq!(g.index(g.cell(i)), i);
+        }
+        assert_eq!(g.at(4, 2), Some(Cell { x: 4, y: 2 }));
+        for (x, y) in [(-1, 0), (0, -1), (5, 0), (0, 3)] {
+            assert_eq!(g.at(x, y), None, "({x}, {y})");
+        }
+    }
 }

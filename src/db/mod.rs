@@ -33,7 +33,7 @@ pub use capabilities::{
 };
 pub use fleet::{valid_id, Fleet, FleetRobot};
 pub use graph::TerrainGraph;
-pub use map::{Area, Cell, Map, Site, MAX_SIDE};
+pub use map::{Area, Cell, Grid, Map, Site, MAX_SIDE};
 pub use scenario::{CaptureConfig, ModelConfig, Scenario, TeamConfig};
 pub use whatif::{Degradation, Field, Sweep};
 

@@ -36,7 +36,7 @@ impl TravelTable {
         for &t in &types {
             let all = TerrainGraph::new(map, db, t).times_from(depot);
             for (ai, a) in map.areas.iter().enumerate() {
-                times[ai][t.index()] = all[(a.entry.y * map.width + a.entry.x) as usize];
+                times[ai][t.index()] = all[map.grid().index(a.entry)];
             }
         }
         Ok(Self {

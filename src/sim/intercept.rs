@@ -43,7 +43,7 @@ pub const HOLD_CELLS: usize = 3;
 pub const LOST_S: f64 = 10.0;
 
 fn idx(arena: &Arena, c: Cell) -> usize {
-    (c.y * arena.map.width + c.x) as usize
+    arena.map.grid().index(c)
 }
 
 /// The 8-neighbour of `c` with the lowest finite value in `field` below `c`'s own, if any.
@@ -486,10 +486,7 @@ mod tests {
         let uav = a.db.robot_by_name("uav").unwrap();
         let field = a.graphs[uav.index()].times_from(Cell { x: 15, y: 0 });
         let crim: Vec<f64> = r.iter().map(|p| p.1).collect();
-        let pursuer: Vec<f64> = r
-            .iter()
-            .map(|p| field[(p.0.y * 20 + p.0.x) as usize])
-            .collect();
+        let pursuer: Vec<f64> = r.iter().map(|p| field[a.map.grid().index(p.0)]).collect();
         let want = (14.0 - 4.0) / 4.0 + std::f64::consts::SQRT_2 / 4.0;
         assert!((pursuer[4] - want).abs() < 1e-9, "{} vs {want}", pursuer[4]);
         assert_eq!(interception_index(&crim, &pursuer, MARGIN_S), Some(4));
@@ -499,10 +496,7 @@ mod tests {
         // going round) never gets ahead of an equally fast criminal.
         let ugv = a.db.robot_by_name("ugv").unwrap();
         let behind = a.graphs[ugv.index()].times_from(Cell { x: 0, y: 1 });
-        let p: Vec<f64> = r
-            .iter()
-            .map(|p| behind[(p.0.y * 20 + p.0.x) as usize])
-            .collect();
+        let p: Vec<f64> = r.iter().map(|p| behind[a.map.grid().index(p.0)]).collect();
         assert_eq!(interception_index(&crim, &p, MARGIN_S), None);
     }
 

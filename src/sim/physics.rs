@@ -104,23 +104,24 @@ impl Scene {
 
 /// Greedy merge of the cells where `solid` holds into inclusive rectangles.
 fn rectangles(map: &Map, solid: impl Fn(Cell) -> bool) -> Vec<(u32, u32, u32, u32)> {
+    let grid = map.grid();
     let (w, h) = (map.width, map.height);
-    let mut used = vec![false; (w * h) as usize];
+    let mut used = vec![false; grid.len()];
+    let free = |used: &[bool], c: Cell| !used[grid.index(c)] && solid(c);
     let mut out = Vec::new();
     for y in 0..h {
         for x in 0..w {
-            let i = (y * w + x) as usize;
-            if used[i] || !solid(Cell { x, y }) {
+            if !free(&used, Cell { x, y }) {
                 continue;
             }
             let mut x1 = x;
-            while x1 + 1 < w && !used[(y * w + x1 + 1) as usize] && solid(Cell { x: x1 + 1, y }) {
+            while x1 + 1 < w && free(&used, Cell { x: x1 + 1, y }) {
                 x1 += 1;
             }
             let mut y1 = y;
             'grow: while y1 + 1 < h {
                 for xx in x..=x1 {
-                    if used[((y1 + 1) * w + xx) as usize] || !solid(Cell { x: xx, y: y1 + 1 }) {
+                    if !free(&used, Cell { x: xx, y: y1 + 1 }) {
                         break 'grow;
                     }
                 }
@@ -128,7 +129,7 @@ fn rectangles(map: &Map, solid: impl Fn(Cell) -> bool) -> Vec<(u32, u32, u32, u3
             }
             for yy in y..=y1 {
                 for xx in x..=x1 {
-                    used[(yy * w + xx) as usize] = true;
+                    used[grid.index(Cell { x: xx, y: yy })] = true;
                 }
             }
             out.push((x, y, x1, y1));

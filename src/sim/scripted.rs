@@ -30,19 +30,14 @@ pub(crate) fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// The 8-neighbour of `c` (or `c` itself) with the lowest value in `field`.
 fn downhill(arena: &Arena, field: &[f64], c: Cell) -> Cell {
-    let w = arena.map.width;
-    let mut best = (field[(c.y * w + c.x) as usize], c);
+    let grid = arena.map.grid();
+    let mut best = (field[grid.index(c)], c);
     for dy in -1i64..=1 {
         for dx in -1i64..=1 {
-            let (x, y) = (i64::from(c.x) + dx, i64::from(c.y) + dy);
-            if x < 0 || y < 0 || x >= i64::from(w) || y >= i64::from(arena.map.height) {
+            let Some(n) = grid.at(i64::from(c.x) + dx, i64::from(c.y) + dy) else {
                 continue;
-            }
-            let n = Cell {
-                x: x as u32,
-                y: y as u32,
             };
-            let v = field[(n.y * w + n.x) as usize];
+            let v = field[grid.index(n)];
             if v < best.0 {
                 best = (v, n);
             }

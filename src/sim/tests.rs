@@ -320,7 +320,7 @@ fn an_unopposed_criminal_reaches_a_site_within_the_step_limit_on_every_bundled_m
         let arena = Arena::new(db.clone(), map, SimConfig::default());
         let cfg = &arena.config;
         for (k, &c) in arena.map.criminal_spawns.iter().enumerate() {
-            let t = arena.to_site[(c.y * arena.map.width + c.x) as usize];
+            let t = arena.to_site[arena.map.grid().index(c)];
             assert!(
                 t * 1.25 < f64::from(cfg.max_steps) * cfg.dt_s,
                 "{name}: spawn {k} needs {t} s"

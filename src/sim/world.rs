@@ -58,7 +58,7 @@ impl Arena {
         self.map
             .criminal_spawns
             .iter()
-            .map(|c| self.to_site[(c.y * self.map.width + c.x) as usize])
+            .map(|c| self.to_site[self.map.grid().index(*c)])
             .fold(0.0, f64::max)
     }
 
@@ -153,10 +153,9 @@ impl Arena {
             RobotKind::Uav => &self.blocked_uav,
         };
         let cs = self.map.cell_size_m;
-        let (w, h) = (i64::from(self.map.width), i64::from(self.map.height));
+        let grid = self.map.grid();
         let (mut cx, mut cy) = (floor_i64(from[0] / cs), floor_i64(from[1] / cs));
-        let is_blocked =
-            |x: i64, y: i64| x < 0 || y < 0 || x >= w || y >= h || blocked[(y * w + x) as usize];
+        let is_blocked = |x: i64, y: i64| grid.at(x, y).is_none_or(|c| blocked[grid.index(c)]);
         if is_blocked(cx, cy) {
             return 0.0;
         }
