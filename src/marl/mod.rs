@@ -31,12 +31,7 @@ pub const CRIMINAL: &str = "criminal";
 /// The name of an episode's status in outputs: `running`, `captured`, `site_reached`,
 /// `truncated`.
 pub fn outcome_name(s: Status) -> &'static str {
-    match s {
-        Status::Running => "running",
-        Status::Captured => "captured",
-        Status::SiteReached => "site_reached",
-        Status::Truncated => "truncated",
-    }
+    s.name()
 }
 
 struct Shared {

@@ -240,6 +240,16 @@ pub enum Status {
 }
 
 impl Status {
+    /// Its name in every output: `running`, `captured`, `site_reached`, `truncated`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Running => "running",
+            Status::Captured => "captured",
+            Status::SiteReached => "site_reached",
+            Status::Truncated => "truncated",
+        }
+    }
+
     /// Terminated (capture or site) as opposed to truncated or running.
     pub fn terminated(self) -> bool {
         matches!(self, Status::Captured | Status::SiteReached)

@@ -212,6 +212,11 @@ impl TrainFile {
     }
 }
 
+/// Largest length in `[sim]` (radii, ray range, spawn jitter), metres.
+const MAX_LENGTH_M: f64 = 1e8;
+/// Largest reward weight in `[sim]`.
+const MAX_REWARD_WEIGHT: f64 = 1e6;
+
 fn validate_sim(s: &SimConfig) -> std::result::Result<(), (&'static str, String)> {
     for (k, v) in [
         ("dt_s", s.dt_s),
@@ -236,6 +241,22 @@ fn validate_sim(s: &SimConfig) -> std::result::Result<(), (&'static str, String)
     }
     if s.max_steps == 0 {
         return Err(("max_steps", "must be at least 1".into()));
+    }
+    // Lengths and reward weights beyond these make spawn draws and rewards overflow to
+    // infinity (a map is at most 4,096 cells of 10 km: 4.1e7 m across).
+    for (k, v, limit) in [
+        ("capture_radius_m", s.capture_radius_m, MAX_LENGTH_M),
+        ("soi_radius_m", s.soi_radius_m, MAX_LENGTH_M),
+        ("ray_range_m", s.ray_range_m, MAX_LENGTH_M),
+        ("spawn_jitter_m", s.spawn_jitter_m, MAX_LENGTH_M),
+        ("position_beta", s.position_beta, MAX_REWARD_WEIGHT),
+        ("position_gamma", s.position_gamma, MAX_REWARD_WEIGHT),
+        ("distance_scale", s.distance_scale, MAX_REWARD_WEIGHT),
+        ("terminal_bonus", s.terminal_bonus, MAX_REWARD_WEIGHT),
+    ] {
+        if v > limit {
+            return Err((k, format!("{v} is above the limit {limit:e}")));
+        }
     }
     // Bounds that keep an episode and an observation a size the machine can hold.
     if s.n_rays > 360 {

@@ -167,10 +167,5 @@ pub(super) fn open_append(path: &Path) -> Result<BufWriter<File>> {
 }
 
 pub(super) fn outcome(s: Status) -> &'static str {
-    match s {
-        Status::Captured => "captured",
-        Status::SiteReached => "site_reached",
-        Status::Truncated => "truncated",
-        Status::Running => "running",
-    }
+    s.name()
 }
