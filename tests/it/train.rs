@@ -776,6 +776,14 @@ fn bad_training_requests_are_one_line_errors() {
             "sim.n_rays: 4000000000 is above the limit 360",
         ),
         ("[sim]\ndt_s = 1e-300\n", "sim.dt_s: 1e-300 is outside"),
+        (
+            "[sim]\nspawn_jitter_m = 1e308\n",
+            "sim.spawn_jitter_m: 1e308 is above the limit 1e8",
+        ),
+        (
+            "[sim]\nterminal_bonus = 1e7\n",
+            "sim.terminal_bonus: 1e7 is above the limit 1e6",
+        ),
     ] {
         let f = write(tmp, "huge.toml", text);
         let o = train(tmp, &f, &tmp.join("huge"), &["--episodes", "2"]);

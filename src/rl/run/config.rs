@@ -255,7 +255,7 @@ fn validate_sim(s: &SimConfig) -> std::result::Result<(), (&'static str, String)
         ("terminal_bonus", s.terminal_bonus, MAX_REWARD_WEIGHT),
     ] {
         if v > limit {
-            return Err((k, format!("{v} is above the limit {limit:e}")));
+            return Err((k, format!("{v:e} is above the limit {limit:e}")));
         }
     }
     // Bounds that keep an episode and an observation a size the machine can hold.
