@@ -7,6 +7,12 @@ return and the capture rate of the episodes that ended in it.
 
     python python/examples/ppo_numpy.py        # 150 iterations, about 5-10 minutes on 2 cores
 
+With ``--eval-every K --out FILE.csv`` it also stops the training clock every K iterations
+and plays ``--eval-episodes`` episodes with the deterministic policy (the Gaussian's
+mean), writing ``frames,wall_s,eval_capture`` rows (frames = control steps, summed over the
+worlds; wall_s = training time only): the columns of the TorchRL peer and of
+``cargo run --release --example learning_curve``, for docs/benchmarks.md.
+
 Not part of the test suite (its budget is minutes); the numbers it prints are what this
 run saw, nothing tuned toward the paper.
 """
@@ -73,6 +79,20 @@ class RunningNorm:
         return np.clip((x - self.mean) / np.sqrt(self.var + 1e-8), -10, 10)
 
 
+def evaluate(env, pi, norm, episodes):
+    """Capture rate of the deterministic policy over the first episode of each of the
+    eval env's worlds (``episodes`` of them)."""
+    n, k, l = env.num_envs, env.n_agents, env.obs_len
+    obs, _ = env.reset(seed=10**6)
+    outcome = np.full(n, -1)
+    while (outcome < 0).any():
+        mu, _ = pi.forward(norm(obs.reshape(-1, l).astype(np.float64)))
+        obs, _, term, trunc, info = env.step(np.clip(mu, -1, 1).reshape(n, k, 2))
+        done = (term | trunc) & (outcome < 0)
+        outcome[done] = info["outcome"][done]
+    return float(np.mean(outcome[:episodes] == 1))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--map", default="risman_plaza")
@@ -81,9 +101,20 @@ def main():
     ap.add_argument("--iterations", type=int, default=150)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--preset", default="tuned", help="the env's preset (mappo: the side-by-side's task)")
+    ap.add_argument("--eval-every", type=int, default=0, help="iterations between deterministic evaluations")
+    ap.add_argument("--eval-episodes", type=int, default=100)
+    ap.add_argument("--out", help="CSV of frames,wall_s,eval_capture (with --eval-every)")
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
-    env = mixrl.VecEnv(a.envs, map=a.map, seed=a.seed, threads=a.threads)
+    env = mixrl.VecEnv(a.envs, map=a.map, seed=a.seed, threads=a.threads, preset=a.preset)
+    eval_env = None
+    if a.eval_every > 0:
+        eval_env = mixrl.VecEnv(a.eval_episodes, map=a.map, seed=a.seed, threads=a.threads, preset=a.preset)
+        curve = open(a.out, "w") if a.out else None
+        if curve:
+            print("frames,wall_s,eval_capture", file=curve, flush=True)
+    train_s = 0.0
     n, k, l = env.num_envs, env.n_agents, env.obs_len
     pi, vf = Mlp(rng, l, 64, 2, 0.01), Mlp(rng, l, 64, 1, 1.0)
     log_std = {"s": np.full(2, -0.5)}
@@ -97,6 +128,7 @@ def main():
     total_steps, t0 = 0, time.perf_counter()
     print("iteration,env_steps,episodes,mean_police_return,capture_rate,steps_per_s")
     for it in range(a.iterations):
+        t_iter = time.perf_counter()
         O = np.zeros((a.steps, n, k, l))
         A = np.zeros((a.steps, n, k, 2))
         LP = np.zeros((a.steps, n, k))
@@ -157,6 +189,13 @@ def main():
                 v, vcache = vf.forward(Ox[i])
                 opt_v.step(vf.backward(vcache, (v[:, 0] - ret[i])[:, None] / len(i)))
         total_steps += a.steps * n
+        train_s += time.perf_counter() - t_iter
+        if eval_env is not None and (it + 1) % a.eval_every == 0:
+            cap = evaluate(eval_env, pi, norm, a.eval_episodes)
+            row = f"{total_steps},{train_s:.2f},{cap:.4f}"
+            if curve:
+                print(row, file=curve, flush=True)
+            print("eval:", row, flush=True)
         rate = float(np.mean(captures)) if captures else float("nan")
         mean_ret = float(np.mean(returns)) if returns else float("nan")
         sps = total_steps / (time.perf_counter() - t0)
