@@ -102,6 +102,11 @@ pub struct CheckpointMeta {
     /// deviations); absent for MADDPG runs.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub value_norm: Vec<[f64; 3]>,
+    /// SHA-256 of each CSV file's first `csv_bytes` bytes (by file name): a changed row
+    /// before the checkpoint is refused on resume. Absent in checkpoints written before
+    /// it was recorded.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub csv_sha256: BTreeMap<String, String>,
 }
 
 fn hex(bytes: &[u8]) -> String {
@@ -215,6 +220,7 @@ pub fn save(
         csv_bytes,
         sha256: BTreeMap::new(),
         value_norm: Vec::new(),
+        csv_sha256: BTreeMap::new(),
     };
     commit(root, &name, &files, meta)
 }
@@ -240,6 +246,11 @@ fn commit(
         meta.sha256.insert(file.to_string(), sha256_hex(bytes));
         write_atomic(&dir.join(file), bytes)?;
     }
+    let run_dir = root.parent().unwrap_or(root);
+    for (file, &len) in &meta.csv_bytes {
+        let digest = prefix_sha256(&run_dir.join(file), len)?;
+        meta.csv_sha256.insert(file.clone(), digest);
+    }
     let text = toml::to_string(&meta).expect("meta serializes");
     write_atomic(&dir.join(META), text.as_bytes())?;
     // `latest` names the checkpoint and holds meta.toml's SHA-256, so an edited
@@ -254,6 +265,30 @@ fn commit(
         }
     }
     Ok(dir)
+}
+
+/// SHA-256 of the first `len` bytes of `path` (an error when it is shorter).
+pub fn prefix_sha256(path: &Path, len: u64) -> Result<String> {
+    let bytes = read(path)?;
+    let n = usize::try_from(len).unwrap_or(usize::MAX);
+    let head = bytes.get(..n).ok_or_else(|| {
+        bad(
+            path,
+            "",
+            format!(
+                "{} bytes, shorter than the {len} the checkpoint recorded",
+                bytes.len()
+            ),
+        )
+    })?;
+    Ok(sha256_hex(head))
+}
+
+/// Mark a new run's `checkpoints/` as holding no checkpoint yet: `latest` reads `none`.
+/// Every run has a `latest` from its creation on, so a missing one is damage, never a
+/// fresh start.
+pub fn seal_empty(root: &Path) -> Result<()> {
+    write_atomic(&root.join(LATEST), b"none\n")
 }
 
 /// Whether `name` is one the program writes for a checkpoint: `ep` and eight digits.
@@ -322,27 +357,25 @@ fn verified(dir: &Path, meta: &CheckpointMeta, file: &str) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// Read and verify the checkpoint `latest` names under `root`; when `latest` is missing
-/// (deleted, or a kill between a checkpoint and its `latest`), the newest checkpoint
-/// directory that verifies, never a silent restart. `None` when there is no checkpoint
-/// at all.
+/// Read and verify the checkpoint `latest` names under `root`; `None` when it reads
+/// `none` (a run killed before its first checkpoint was sealed: any half-written
+/// checkpoint directory is ignored, and removed by the next checkpoint). A missing
+/// `latest` is refused: every run writes one when it is created, so nothing under
+/// `checkpoints/` can be verified without it.
 pub fn load_newest(root: &Path) -> Result<Option<Loaded>> {
-    if root.join(LATEST).exists() {
-        return load_latest(root).map(Some);
+    let latest = root.join(LATEST);
+    if !latest.exists() {
+        return Err(bad(
+            &latest,
+            "",
+            "missing: every run writes it when created and at each checkpoint, and without it the checkpoints cannot be verified (restore the file, or start a new run)",
+        ));
     }
-    let mut first_err = None;
-    for name in checkpoint_names(root).into_iter().rev() {
-        match load_named(root, &name, None) {
-            Ok(l) => return Ok(Some(l)),
-            Err(e) => {
-                first_err.get_or_insert(e);
-            }
-        }
+    let text = String::from_utf8(read(&latest)?).map_err(|_| bad(&latest, "", "not text"))?;
+    if text.lines().next().map(str::trim) == Some("none") {
+        return Ok(None);
     }
-    match first_err {
-        Some(e) => Err(e),
-        None => Ok(None),
-    }
+    load_latest(root).map(Some)
 }
 
 /// Read and verify the newest checkpoint under `root` (the one `latest` names).
@@ -358,34 +391,39 @@ pub fn load_latest(root: &Path) -> Result<Loaded> {
             format!("'{name}' is not a checkpoint name"),
         ));
     }
-    // Written since meta.toml's hash joined it; a `latest` of an older run has none.
+    // `latest` is written whole (a temporary file renamed), so a missing hash line is an
+    // edit or a run from before the hash was recorded: either way unverifiable.
     let meta_hash = match lines.next().map(str::trim) {
-        None | Some("") => None,
+        None | Some("") => {
+            return Err(bad(
+                &latest,
+                "",
+                format!("names {name} without meta.toml's hash (an edited file, or a run written before 2026-12-17): the checkpoint cannot be verified"),
+            ))
+        }
         Some(l) => match l.strip_prefix("meta.toml sha256 ") {
-            Some(h) => Some(h.to_string()),
+            Some(h) => h.to_string(),
             None => return Err(bad(&latest, "", format!("unexpected line '{l}'"))),
         },
     };
-    load_named(root, &name, meta_hash.as_deref())
+    load_named(root, &name, &meta_hash)
 }
 
-fn load_named(root: &Path, name: &str, meta_hash: Option<&str>) -> Result<Loaded> {
+fn load_named(root: &Path, name: &str, want: &str) -> Result<Loaded> {
     let dir = root.join(name);
     let meta_path = dir.join(META);
     let raw = read(&meta_path)?;
-    if let Some(want) = meta_hash {
-        let got = sha256_hex(&raw);
-        if got != want {
-            return Err(bad(
-                &meta_path,
-                "sha256",
-                format!(
-                    "meta.toml was changed after it was written (hash {}…, checkpoints/latest says {}…)",
-                    &got[..12],
-                    &want[..want.len().min(12)]
-                ),
-            ));
-        }
+    let got = sha256_hex(&raw);
+    if got != want {
+        return Err(bad(
+            &meta_path,
+            "sha256",
+            format!(
+                "meta.toml was changed after it was written (hash {}…, checkpoints/latest says {}…)",
+                &got[..12],
+                &want[..want.len().min(12)]
+            ),
+        ));
     }
     let text = String::from_utf8(raw).map_err(|_| bad(&meta_path, "", "not UTF-8"))?;
     let meta: CheckpointMeta = toml::from_str(&text).map_err(|e| {
@@ -591,6 +629,7 @@ pub fn save_mappo(
         csv_bytes,
         sha256: BTreeMap::new(),
         value_norm: t.nets.norms.iter().map(|n| n.to_array()).collect(),
+        csv_sha256: BTreeMap::new(),
     };
     commit(root, &name, &[(MODEL, &model[..])], meta)
 }

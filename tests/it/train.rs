@@ -431,11 +431,36 @@ fn a_resume_trusts_no_edited_meta_survives_a_deleted_latest_and_touches_only_its
     assert_error(&o, &["meta.toml", "changed after it was written"]);
     assert_eq!(files(&edited), before, "a refused resume changed files");
 
-    // `latest` deleted: the newest checkpoint still counts (no restart from episode 0).
-    // A user's files in checkpoints/ that look a little like ours stay; the temporary
-    // files a killed writer left are removed.
+    // `latest` deleted: nothing under checkpoints/ can be verified, so the resume is
+    // refused (neither a restart from episode 0 nor an unverified checkpoint).
     let lost = cut_run("lost");
     std::fs::remove_file(lost.join("checkpoints/latest")).unwrap();
+    let before = files(&lost);
+    let o = mixrl(&["train", "--resume", lost.to_str().unwrap()]);
+    assert_error(&o, &["checkpoints/latest", "missing"]);
+    assert_eq!(files(&lost), before, "a refused resume changed files");
+    // So are a missing original config and a changed row before the checkpoint.
+    let orig = cut_run("orig");
+    std::fs::remove_file(orig.join("checkpoints/config.toml")).unwrap();
+    let o = mixrl(&["train", "--resume", orig.to_str().unwrap()]);
+    assert_error(&o, &["checkpoints/config.toml", "cannot read"]);
+    let flipped = cut_run("flipped");
+    let csv = flipped.join("episodes.csv");
+    let mut bytes = std::fs::read(&csv).unwrap();
+    let k = bytes.iter().rposition(|&b| b == b'\n').unwrap() / 2;
+    bytes[k] = if bytes[k] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&csv, &bytes).unwrap();
+    let before = files(&flipped);
+    let o = mixrl(&["train", "--resume", flipped.to_str().unwrap()]);
+    assert_error(
+        &o,
+        &["episodes.csv", "sha256", "changed after the checkpoint"],
+    );
+    assert_eq!(files(&flipped), before, "a refused resume changed files");
+
+    // A user's files in checkpoints/ that look a little like ours stay; the temporary
+    // files a killed writer left are removed.
+    let lost = cut_run("strays");
     std::fs::create_dir_all(lost.join("checkpoints/ep_notes")).unwrap();
     std::fs::write(lost.join("checkpoints/ep_notes/mine.txt"), "keep me").unwrap();
     std::fs::write(lost.join("checkpoints/epilogue.txt"), "keep me too").unwrap();
@@ -671,6 +696,99 @@ fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
 }
 
 #[test]
+fn a_kill_inside_the_first_checkpoint_or_an_extension_leaves_a_run_that_resumes() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let common = ["--episodes", "8", "--checkpoint-every", "3", "--seed", "5"];
+    let uncut = tmp.join("uncut");
+    train_ok(tmp, &cfg, &uncut, &common);
+    // Killed while writing its first checkpoint: `latest` still reads `none`, the
+    // checkpoint directory holds a model but no meta.toml (or a meta.toml that `latest`
+    // never sealed). The resume starts over and ends byte-identical.
+    for (k, sealed_meta) in [false, true].into_iter().enumerate() {
+        let run = tmp.join(format!("first{k}"));
+        train_ok(
+            tmp,
+            &cfg,
+            &run,
+            &[&common[..], &["--stop-after", "2"]].concat(),
+        );
+        let latest = run.join("checkpoints/latest");
+        assert_eq!(std::fs::read_to_string(&latest).unwrap(), "none\n");
+        let half = run.join("checkpoints/ep00000003");
+        std::fs::create_dir_all(&half).unwrap();
+        std::fs::write(half.join("model.safetensors"), b"half a model").unwrap();
+        if sealed_meta {
+            std::fs::write(half.join("meta.toml"), "format = 2\nepisodes = 3\n").unwrap();
+        }
+        let o = mixrl(&["train", "--resume", run.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        assert_same_files(&uncut, &run);
+    }
+    // Killed between --extend-to's two config writes (the original first): the next
+    // plain resume finishes the extension, as one run to 10 episodes does.
+    let long = [
+        "--episodes",
+        "10",
+        "--checkpoint-every",
+        "3",
+        "--keep-replay",
+    ];
+    let whole = tmp.join("whole");
+    train_ok(tmp, &cfg, &whole, &long);
+    let ext = tmp.join("ext");
+    train_ok(tmp, &cfg, &ext, &[&long[..1], &["6"], &long[2..]].concat());
+    let original = ext.join("checkpoints/config.toml");
+    let text = std::fs::read_to_string(&original).unwrap();
+    assert!(text.contains("episodes = 6\n"), "{text}");
+    std::fs::write(
+        &original,
+        text.replacen("episodes = 6\n", "episodes = 10\n", 1),
+    )
+    .unwrap();
+    let o = mixrl(&["train", "--resume", ext.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for f in ["episodes.csv", "progress.csv", "config.toml"] {
+        assert_eq!(
+            std::fs::read(ext.join(f)).unwrap(),
+            std::fs::read(whole.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // The same difference the other way (config.toml raised by hand) is an edit: refused.
+    let cur = ext.join("config.toml");
+    let t = std::fs::read_to_string(&cur).unwrap();
+    std::fs::write(&cur, t.replacen("episodes = 10\n", "episodes = 12\n", 1)).unwrap();
+    let o = mixrl(&["train", "--resume", ext.to_str().unwrap()]);
+    assert_error(
+        &o,
+        &[
+            "config.toml",
+            "run.episodes",
+            "changed since the run was created",
+        ],
+    );
+    std::fs::write(&cur, t).unwrap();
+    // --extend-to never lowers the target: a run to 10 stopped at 4 stays resumable to 10.
+    let low = tmp.join("low");
+    train_ok(
+        tmp,
+        &cfg,
+        &low,
+        &[&long[..], &["--stop-after", "4"]].concat(),
+    );
+    let o = mixrl(&[
+        "train",
+        "--resume",
+        low.to_str().unwrap(),
+        "--extend-to",
+        "6",
+    ]);
+    assert_error(&o, &["--extend-to: 6 is below the run's target of 10"]);
+}
+
+#[test]
 fn damaged_checkpoints_are_rejected_and_nothing_is_overwritten() {
     let data = tiny_data();
     let tmp = data.path();
@@ -720,14 +838,13 @@ fn damaged_checkpoints_are_rejected_and_nothing_is_overwritten() {
     std::fs::write(&meta, "format = 1\nepisodes = \"two\"\n").unwrap();
     let o = mixrl(&["train", "--resume", r]);
     assert_error(&o, &["meta.toml", "changed after it was written"]);
-    // The same under a `latest` of a run made before it held meta.toml's hash: the
-    // parse error, with its line.
+    // A `latest` cut to its first line (no meta.toml hash) cannot vouch for it: refused.
     let latest = run.join("checkpoints/latest");
     let good_l = std::fs::read(&latest).unwrap();
     let name = String::from_utf8(good_l.clone()).unwrap();
     std::fs::write(&latest, format!("{}\n", name.lines().next().unwrap())).unwrap();
     let o = mixrl(&["train", "--resume", r]);
-    assert_error(&o, &["meta.toml:2"]);
+    assert_error(&o, &["checkpoints/latest", "without meta.toml's hash"]);
     std::fs::write(&latest, &good_l).unwrap();
     std::fs::write(&meta, &good_m).unwrap();
 

@@ -25,21 +25,31 @@ pub const LOCK_FILE: &str = "lock";
 /// a resume compares the two.
 pub const ORIGINAL_CONFIG: &str = "config.toml";
 
-/// Refuse a `config.toml` that differs from the copy the run wrote at its creation,
-/// naming the first changed key (a run made before the copy existed is not checked).
-pub(super) fn check_unchanged(original: &Path, current: &Path) -> Result<()> {
-    let Ok(orig) = std::fs::read_to_string(original) else {
-        return Ok(());
-    };
+/// Refuse a `config.toml` that differs from the copy the run wrote at its creation
+/// (`checkpoints/config.toml`, which must exist), naming the first changed key. The
+/// one difference accepted is an `--extend-to` killed between its two writes: the
+/// original's raised episode target, returned so that the resume finishes it.
+pub(super) fn check_unchanged(original: &Path, current: &Path) -> Result<Option<u64>> {
+    let orig = std::fs::read_to_string(original).map_err(|source| {
+        Error::from(DataError::new(
+            original,
+            None,
+            "",
+            format!("cannot read ({source}): the run's original config, which every resume checks config.toml against"),
+        ))
+    })?;
     let now = std::fs::read_to_string(current).map_err(|source| Error::Read {
         path: current.to_path_buf(),
         source,
     })?;
     if orig == now {
-        return Ok(());
+        return Ok(None);
     }
     let parse = |t: &str| t.parse::<toml::Table>().unwrap_or_default();
     let (a, b) = (parse(&orig), parse(&now));
+    if let Some(target) = interrupted_extension(&a, &b) {
+        return Ok(Some(target));
+    }
     let key = first_difference(&a, &b, "").unwrap_or_else(|| "(formatting)".into());
     Err(DataError::new(
         current,
@@ -48,6 +58,19 @@ pub(super) fn check_unchanged(original: &Path, current: &Path) -> Result<()> {
         "changed since the run was created (checkpoints/config.toml has the original); a resumed run must keep its config, except the episode target: `mixrl train --resume DIR --extend-to N`",
     )
     .into())
+}
+
+/// The original's raised episode target when the two configs differ in `run.episodes`
+/// alone and the original's is the larger: an `--extend-to` (which writes the original
+/// first) killed before its second write.
+fn interrupted_extension(original: &toml::Table, current: &toml::Table) -> Option<u64> {
+    let episodes = |t: &toml::Table| t.get("run")?.get("episodes")?.as_integer();
+    let (a, b) = (episodes(original)?, episodes(current)?);
+    let mut same = current.clone();
+    if let Some(toml::Value::Table(run)) = same.get_mut("run") {
+        run.insert("episodes".into(), toml::Value::Integer(a));
+    }
+    (a > b && &same == original).then_some(a as u64)
 }
 
 /// The first key (dotted) whose value differs between two TOML tables.

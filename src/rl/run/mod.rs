@@ -152,6 +152,7 @@ impl Run {
         }
         let built = config.build(&cfg_path)?;
         let trainer = Learner::new(&config, built);
+        checkpoint::seal_empty(&dir.join("checkpoints"))?;
         write_atomic(&dir.join(EPISODES_CSV), EPISODES_HEADER.as_bytes())?;
         write_atomic(&dir.join(PROGRESS_CSV), PROGRESS_HEADER.as_bytes())?;
         let text = toml::to_string(&config).expect("config serializes");
@@ -191,7 +192,11 @@ impl Run {
         let lock = lock_run_dir(dir)?;
         let mut config = RunConfig::load(&cfg_path)?;
         let root = dir.join("checkpoints");
-        check_unchanged(&root.join(ORIGINAL_CONFIG), &cfg_path)?;
+        let finishing = check_unchanged(&root.join(ORIGINAL_CONFIG), &cfg_path)?;
+        if let Some(target) = finishing {
+            // An `--extend-to` killed between its two writes: finish it.
+            config.run.episodes = target;
+        }
         let built = config.build(&cfg_path)?;
         let mut trainer = Learner::new(&config, built);
         let newest = checkpoint::load_newest(&root)?;
@@ -203,42 +208,28 @@ impl Run {
                     "--extend-to: {n} is below the {done} episodes the run has done"
                 )));
             }
+            if n < config.run.episodes {
+                return Err(Error::request(format!(
+                    "--extend-to: {n} is below the run's target of {} episodes (it raises the target, never lowers it; `--stop-after N` stops a session early)",
+                    config.run.episodes
+                )));
+            }
             config.run.episodes = n;
         }
+        let csv_sha = newest
+            .as_ref()
+            .map(|l| l.meta.csv_sha256.clone())
+            .unwrap_or_default();
         let cut = restore_from(newest, &mut trainer, dir, config.run.episodes)?;
-        for name in [EPISODES_CSV, PROGRESS_CSV] {
-            let path = dir.join(name);
-            refuse_link(&path)?;
-            let want = *cut.get(name).ok_or_else(|| {
-                Error::from(DataError::new(
-                    root.join("latest"),
-                    None,
-                    "csv_bytes",
-                    format!("no length for {name}"),
-                ))
-            })?;
-            let have = std::fs::metadata(&path)
-                .map_err(|source| Error::Read {
-                    path: path.clone(),
-                    source,
-                })?
-                .len();
-            if have < want {
-                return Err(DataError::new(
-                    &path,
-                    None,
-                    "",
-                    format!("{have} bytes, shorter than the {want} the checkpoint recorded"),
-                )
-                .into());
-            }
-        }
+        check_csvs(dir, &cut, &csv_sha)?;
         // Every check passed: from here on files change.
         remove_stray_temporaries(dir);
-        if extend_to.is_some() {
+        if extend_to.is_some() || finishing.is_some() {
+            // The original first: a kill between the two writes leaves a run whose next
+            // resume finishes the extension (`check_unchanged`).
             let text = toml::to_string(&config).expect("config serializes");
-            write_atomic(&cfg_path, text.as_bytes())?;
             write_atomic(&root.join(ORIGINAL_CONFIG), text.as_bytes())?;
+            write_atomic(&cfg_path, text.as_bytes())?;
         }
         for name in [EPISODES_CSV, PROGRESS_CSV] {
             let path = dir.join(name);
@@ -392,6 +383,56 @@ impl Run {
         }
         Ok(())
     }
+}
+
+/// The run's CSV files against what the checkpoint recorded: each at least `cut` bytes
+/// long (lengths by file name) and, where the checkpoint holds one, its first bytes
+/// with the recorded SHA-256.
+fn check_csvs(
+    dir: &Path,
+    cut: &BTreeMap<String, u64>,
+    csv_sha: &BTreeMap<String, String>,
+) -> Result<()> {
+    let root = dir.join("checkpoints");
+    for name in [EPISODES_CSV, PROGRESS_CSV] {
+        let path = dir.join(name);
+        refuse_link(&path)?;
+        let want = *cut.get(name).ok_or_else(|| {
+            Error::from(DataError::new(
+                root.join("latest"),
+                None,
+                "csv_bytes",
+                format!("no length for {name}"),
+            ))
+        })?;
+        let have = std::fs::metadata(&path)
+            .map_err(|source| Error::Read {
+                path: path.clone(),
+                source,
+            })?
+            .len();
+        if have < want {
+            return Err(DataError::new(
+                &path,
+                None,
+                "",
+                format!("{have} bytes, shorter than the {want} the checkpoint recorded"),
+            )
+            .into());
+        }
+        if let Some(digest) = csv_sha.get(name) {
+            if &checkpoint::prefix_sha256(&path, want)? != digest {
+                return Err(DataError::new(
+                    &path,
+                    None,
+                    "sha256",
+                    format!("its first {want} bytes changed after the checkpoint recorded them"),
+                )
+                .into());
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Put checkpoint `newest` (if any) into `trainer` of the run in `dir` (its target
