@@ -33,7 +33,7 @@ pub(crate) struct CalibrateArgs {
     police: PoliceScript,
     /// Calibration arena: `spread` (four sites, entries at every distance; the bundled table's) or `centre` (one site in the centre)
     #[arg(long, value_enum, default_value = "spread")]
-    arena: ArenaArg,
+    arena: crate::sim::ArenaDesign,
     /// Run seed
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -107,10 +107,7 @@ pub(crate) fn run(a: CalibrateArgs) -> anyhow::Result<Outcome> {
                 episodes: a.episodes,
                 seed: a.seed,
                 police: a.police,
-                design: match a.arena {
-                    ArenaArg::Centre => crate::sim::ArenaDesign::Centre,
-                    ArenaArg::Spread => crate::sim::ArenaDesign::Spread,
-                },
+                design: a.arena,
             },
             &on_done,
         )
@@ -125,13 +122,4 @@ pub(crate) fn run(a: CalibrateArgs) -> anyhow::Result<Outcome> {
     write_output(Some(&out), &tab.to_csv(&db))?;
     eprintln!("calibrate: wrote {} rows to {}", rows.len(), out.display());
     Ok(Outcome::Found)
-}
-
-/// `calibrate --arena`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub(crate) enum ArenaArg {
-    /// One site in the centre, the criminal from the four corners
-    Centre,
-    /// Four sites, the police from the middle, 24 entries at every distance from a site
-    Spread,
 }

@@ -53,16 +53,9 @@ pub(crate) struct FitArgs {
     from_outcomes: Option<PathBuf>,
     /// Score a map's outcomes on the whole map, where its episodes run (`map`), or on each of its task areas, as validate-model does (`areas`)
     #[arg(long, value_enum, default_value = "map")]
-    score_on: ScoreOn,
+    score_on: crate::experiment::SampleArea,
     #[command(flatten)]
     common: CommonArgs,
-}
-
-/// Where `fit-model` scores a map's outcomes.
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-enum ScoreOn {
-    Map,
-    Areas,
 }
 
 /// The outcomes `fit-model` fits (read from `--from-outcomes` or simulated) and a line
@@ -123,10 +116,7 @@ pub(crate) fn run(a: FitArgs) -> anyhow::Result<Outcome> {
     if let Some(p) = &a.save_outcomes {
         write_output(Some(p), &crate::experiment::outcomes_to_csv(&db, &outcomes))?;
     }
-    let unit = match a.score_on {
-        ScoreOn::Map => crate::experiment::SampleArea::WholeMap,
-        ScoreOn::Areas => crate::experiment::SampleArea::EachArea,
-    };
+    let unit = a.score_on;
     let progress = super::common::Progress::new("fit-model", maps.len() as u64 + 1, "fits");
     let fit = workers.install(|| {
         crate::experiment::fit_on_maps(&db, scenario.model.quorum, &maps, &outcomes, unit, &|m| {

@@ -142,13 +142,15 @@ pub fn map_outcomes(
         .collect()
 }
 
-/// Which area a map's outcomes are scored on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which area a map's outcomes are scored on (`fit-model --score-on map|areas`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum SampleArea {
     /// The whole map, where the episodes run: one sample per outcome.
+    #[value(name = "map")]
     WholeMap,
     /// Each of the map's task areas, as `validate-model --all-maps` scores them: one
     /// sample per area and outcome, the areas sharing the map's captures.
+    #[value(name = "areas")]
     EachArea,
 }
 

@@ -18,14 +18,21 @@ use super::replay::{Batch, ReplayBuffer, Transition};
 use crate::db::RobotTypeId;
 use crate::sim::{episode_seed, Arena, Episode, Police, Status};
 
-/// Who controls the criminal.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CriminalMode {
-    /// The criminal learns too (MADDPG agent).
+/// Who controls the criminal, in training, in evaluation and as written in
+/// `config.toml`: the one type of this concept.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum CriminalKind {
+    /// Learns, with the run's algorithm (MADDPG, MATD3 or MAPPO).
     Learned,
-    /// The scripted criminal of the simulator.
+    /// The simulator's scripted criminal.
     Scripted,
 }
+
+/// The name training code has used for [`CriminalKind`]: the same type.
+pub type CriminalMode = CriminalKind;
 
 /// What one training episode gives.
 #[derive(Debug, Clone, PartialEq)]

@@ -115,13 +115,13 @@ pub struct CalibrationPlan<'a> {
     pub design: ArenaDesign,
 }
 
-/// Which calibration arena `calibrate` uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// Which calibration arena `calibrate` uses (`calibrate --arena`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum ArenaDesign {
-    /// [`uniform_arena`]: one site in the centre (the bundled table's).
+    /// One site in the centre, the criminal from the four corners
     #[default]
     Centre,
-    /// [`spread_arena`]: four sites, entries at every distance.
+    /// Four sites, the police from the middle, 24 entries at every distance from a site
     Spread,
 }
 

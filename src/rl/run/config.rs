@@ -16,7 +16,6 @@ use crate::rl::env::{RewardSpec, TrainEnv};
 use crate::rl::learn::LearnConfig;
 use crate::rl::ppo::PpoConfig;
 use crate::rl::preset::Preset;
-use crate::rl::train::CriminalMode;
 use crate::sim::{Arena, SimConfig};
 
 /// Where the assignment prior comes from.
@@ -30,24 +29,7 @@ pub enum PriorKind {
     Optimizer,
 }
 
-/// Who controls the criminal, as written in `config.toml`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum CriminalKind {
-    /// Learns, with the run's algorithm (MADDPG, MATD3 or MAPPO).
-    Learned,
-    /// The simulator's scripted criminal.
-    Scripted,
-}
-
-impl From<CriminalKind> for CriminalMode {
-    fn from(k: CriminalKind) -> Self {
-        match k {
-            CriminalKind::Learned => CriminalMode::Learned,
-            CriminalKind::Scripted => CriminalMode::Scripted,
-        }
-    }
-}
+pub use crate::rl::train::CriminalKind;
 
 /// The `[run]` section: what is trained where.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
