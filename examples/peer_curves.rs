@@ -9,8 +9,11 @@
 
 use mixrl::analysis::{line_chart_svg, Panel, Series};
 
-/// (frames, wall_s, eval_capture) rows of a curve file.
-fn read_curve(path: &str) -> Vec<(f64, f64, f64)> {
+/// One evaluation: (frames, wall_s, eval_capture).
+type Row = (f64, f64, f64);
+
+/// The rows of a curve file.
+fn read_curve(path: &str) -> Vec<Row> {
     let mut rdr = csv::Reader::from_path(path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let h = rdr.headers().expect("header").clone();
     let col = |name: &str| {
@@ -31,7 +34,7 @@ fn read_curve(path: &str) -> Vec<(f64, f64, f64)> {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let (out, specs) = args.split_first().expect("OUT.svg LABEL=FILE.csv ..");
-    let curves: Vec<(String, Vec<(f64, f64, f64)>)> = specs
+    let curves: Vec<(String, Vec<Row>)> = specs
         .iter()
         .map(|s| {
             let (label, file) = s.split_once('=').expect("LABEL=FILE.csv");
@@ -40,7 +43,7 @@ fn main() {
         .collect();
     // Capture as a fraction (the chart's axis is 0..1); `upto` keeps the points with x
     // at most that, so a zoomed panel shows the fast learners' rise.
-    let panel = |title: String, x: fn(&(f64, f64, f64)) -> f64, upto: f64| Panel {
+    let panel = |title: String, x: fn(&Row) -> f64, upto: f64| Panel {
         title,
         series: curves
             .iter()
@@ -56,8 +59,8 @@ fn main() {
         threshold: Some((0.9, "90 % target".into())),
     };
     let title = "deterministic capture rate (plaza, scripted criminal)";
-    let wall = |r: &(f64, f64, f64)| r.1;
-    let frames = |r: &(f64, f64, f64)| r.0;
+    let wall = |r: &Row| r.1;
+    let frames = |r: &Row| r.0;
     let by_wall = [
         panel(format!("{title}: the first 130 s of training"), wall, 130.0),
         panel(format!("{title}: every evaluation"), wall, f64::INFINITY),

@@ -266,7 +266,7 @@ pub(crate) fn opponent_mode(
 ) -> anyhow::Result<crate::rl::CriminalMode> {
     use crate::rl::CriminalMode;
     Ok(match o {
-        OpponentArg::Own => p.config.run.criminal.into(),
+        OpponentArg::Own => p.config.run.criminal,
         OpponentArg::Scripted => CriminalMode::Scripted,
         OpponentArg::Learned if p.has_learned_criminal() => CriminalMode::Learned,
         OpponentArg::Learned => {

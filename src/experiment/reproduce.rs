@@ -844,7 +844,7 @@ fn trajectory_files(first: &RunData, png: bool) -> Result<Vec<(&'static str, Vec
     let e = eval_episode(
         &p.built,
         &p.actor,
-        p.config.run.criminal.into(),
+        p.config.run.criminal,
         p.config.maddpg.action_repeat,
         eval_seed(p.config.run.seed, 0),
         true,

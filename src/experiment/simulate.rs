@@ -118,7 +118,7 @@ fn simulate_learned(
         eval_episode(
             &p.built,
             &p.actor,
-            p.config.run.criminal.into(),
+            p.config.run.criminal,
             p.config.maddpg.action_repeat,
             eval_seed(seed, 0),
             true,

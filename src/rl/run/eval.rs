@@ -230,7 +230,7 @@ pub fn eval_episode_noisy(
 /// against the criminal it trained with; results in episode order, identical for any
 /// thread count.
 pub fn evaluate(p: &Policies, n: u64, seed: u64, on_done: &(dyn Fn() + Sync)) -> Vec<EvalEpisode> {
-    evaluate_against(p, p.config.run.criminal.into(), n, seed, on_done)
+    evaluate_against(p, p.config.run.criminal, n, seed, on_done)
 }
 
 /// As [`evaluate`], against `opponent`: the scripted criminal, or the co-trained one

@@ -67,7 +67,7 @@ pub enum Learner {
 impl Learner {
     fn new(config: &RunConfig, built: RunSetup) -> Self {
         let (a, t, s) = (built.arena, built.team, built.spec);
-        let (mode, seed) = (config.run.criminal.into(), config.run.seed);
+        let (mode, seed) = (config.run.criminal, config.run.seed);
         let (m, l) = (config.maddpg.clone(), config.learn.clone());
         match (&config.ppo, config.maddpg.algorithm) {
             (Some(p), Algorithm::Mappo) => Self::Mappo(Box::new(MappoTrainer::new(
