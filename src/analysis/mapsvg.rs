@@ -528,10 +528,7 @@ fn rgb(hex: &str) -> plotters::style::RGBColor {
 }
 
 fn xml(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
+    super::text::xml_text(s)
 }
 
 #[cfg(test)]

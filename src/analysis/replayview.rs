@@ -64,10 +64,7 @@ fn frames(map: &Map, db: &Database, r: &Replay) -> Frames {
 }
 
 fn xml(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
+    super::text::xml_text(s)
 }
 
 fn outcome_text(r: &Replay) -> String {
@@ -201,8 +198,13 @@ fn page_data(r: &Replay, f: &Frames) -> String {
         "map": r.map, "seed": r.seed, "dt": r.dt_s, "steps": f.steps, "frames": rounded_frames(f),
         "agents": agents, "outcome": outcome_text(r), "body": (f.px * 0.6).max(3.0),
     });
-    // `</` cannot appear in the JSON's strings after this, so it cannot close the script.
-    data.to_string().replace("</", "<\\/")
+    // No `<`, `>` or `&` is left in the JSON (JSON escapes stand for them inside its
+    // strings, and outside them JSON has none), so neither `</script>` nor `<!--` in a
+    // name can close the script or change how the HTML parser reads it.
+    data.to_string()
+        .replace('<', "\\u003c")
+        .replace('>', "\\u003e")
+        .replace('&', "\\u0026")
 }
 
 /// The frames' positions and radii rounded to a tenth of a pixel.

@@ -53,3 +53,36 @@ pub fn table(header: &[&str], rows: &[Vec<String>], right: &[bool], indent: &str
     }
     s
 }
+
+/// `s` as XML text or an attribute value: `&`, `<`, `>` and `"` escaped, and every
+/// character XML 1.0 cannot hold (controls other than tab, newline and carriage return;
+/// U+FFFE, U+FFFF) replaced by U+FFFD, so that no name from a data file can break an
+/// SVG or a page.
+pub fn xml_text(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\t' | '\n' | '\r' => out.push(c),
+            c if c.is_control() || c == '\u{FFFE}' || c == '\u{FFFF}' => out.push('\u{FFFD}'),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod xml_tests {
+    use super::xml_text;
+
+    #[test]
+    fn xml_text_escapes_markup_and_drops_what_xml_cannot_hold() {
+        assert_eq!(xml_text("a<b>&\"c\""), "a&lt;b&gt;&amp;&quot;c&quot;");
+        assert_eq!(xml_text("p\u{0}1\u{7}"), "p\u{FFFD}1\u{FFFD}");
+        assert_eq!(xml_text("tab\tnl\n"), "tab\tnl\n");
+        assert_eq!(xml_text("<!--<script>"), "&lt;!--&lt;script&gt;");
+    }
+}

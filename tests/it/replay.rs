@@ -164,10 +164,24 @@ fn a_crafted_agent_id_stays_text_in_the_html_viewer() {
     let tmp = tempfile::tempdir().unwrap();
     let json = record_episode(tmp.path());
     let evil = "<img src=x onerror=alert(1)></script><script>alert(2)</script>";
+    // An HTML comment opener with a script tag (it would switch the parser into the
+    // script's "double escaped" state, so the real </script> would not close it) and a
+    // NUL (which XML cannot hold) in the other ids.
     let text = std::fs::read_to_string(&json)
         .unwrap()
-        .replace("\"police1\"", &serde_json::to_string(evil).unwrap());
-    assert!(text.contains("onerror"), "the id was replaced");
+        .replace("\"police1\"", &serde_json::to_string(evil).unwrap())
+        .replace(
+            "\"police2\"",
+            &serde_json::to_string("<!--<script>").unwrap(),
+        )
+        .replace(
+            "\"id\":\"criminal\"",
+            &format!("\"id\":{}", serde_json::to_string("c\u{0}x").unwrap()),
+        );
+    assert!(
+        text.contains("onerror") && text.contains("<!--<script>"),
+        "the ids were replaced"
+    );
     std::fs::write(&json, text).unwrap();
     let html = tmp.path().join("ep.html");
     let o = mixrl(&[
@@ -181,5 +195,46 @@ fn a_crafted_agent_id_stays_text_in_the_html_viewer() {
     // No markup is built from data, and the data cannot close its script element.
     assert!(!page.contains("innerHTML"));
     assert!(!page.contains("</script><script>alert"));
+    assert!(!page.contains("<!--<script>"));
     assert!(page.contains("createTextNode(a.id"));
+    // The SVG holds every id as text XML can hold.
+    let svg = tmp.path().join("ep.svg");
+    let o = mixrl(&[
+        "replay",
+        json.to_str().unwrap(),
+        "--out",
+        svg.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        !svg.contains('\u{0}') && svg.contains("c\u{FFFD}x"),
+        "the NUL reached the SVG"
+    );
+    assert!(svg.contains("&lt;!--&lt;script&gt;"));
+    // And the page's script still runs to its end in a browser.
+    let Ok(chromium) = which("chromium") else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI is set but chromium is not installed"
+        );
+        return;
+    };
+    let dom = Command::new(&chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--virtual-time-budget=3000",
+            "--dump-dom",
+        ])
+        .arg(format!("file://{}", html.display()))
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    assert!(
+        dom.contains("data-ready=\"1\""),
+        "the script did not finish: {dom}"
+    );
+    assert!(!dom.contains("data-error"), "a script error: {dom}");
 }
