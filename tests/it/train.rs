@@ -1860,6 +1860,15 @@ fn a_resume_writes_through_no_symbolic_link_planted_in_the_run() {
         std::fs::remove_file(&path).unwrap();
         std::fs::rename(&saved, &path).unwrap();
     }
+    // checkpoints/ moved elsewhere and linked back: refused, and nothing there changes.
+    let elsewhere = tmp.join("elsewhere");
+    std::fs::rename(run.join("checkpoints"), &elsewhere).unwrap();
+    std::os::unix::fs::symlink(&elsewhere, run.join("checkpoints")).unwrap();
+    let before = files(&elsewhere);
+    assert_error(&resume(), &["checkpoints", "is a symbolic link"]);
+    assert_eq!(files(&elsewhere), before);
+    std::fs::remove_file(run.join("checkpoints")).unwrap();
+    std::fs::rename(&elsewhere, run.join("checkpoints")).unwrap();
     // A dangling link creates nothing.
     let missing = tmp.join("nowhere.txt");
     std::fs::remove_file(run.join("lock")).unwrap();

@@ -192,6 +192,8 @@ impl Run {
         let lock = lock_run_dir(dir)?;
         let mut config = RunConfig::load(&cfg_path)?;
         let root = dir.join("checkpoints");
+        // Checkpoints are written (and old ones deleted) inside it: never through a link.
+        refuse_link(&root)?;
         let finishing = check_unchanged(&root.join(ORIGINAL_CONFIG), &cfg_path)?;
         if let Some(target) = finishing {
             // An `--extend-to` killed between its two writes: finish it.
