@@ -478,10 +478,18 @@ class VecEnv:
         self.n_agents = len(self.agents)
         self.obs_len = self._env.obs_len
         self.threads = self._env.threads
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (self.obs_len,), np.float32)
+        # Each agent's bounds from its observation layout (as parallel_env's spaces); the
+        # single space holds every agent's observation, so it takes the widest of them.
+        bounds = [_bounds(self._env.obs_layout(i), self.obs_len) for i in range(self.n_agents)]
+        #: (low, high) arrays of shape (n_agents, obs_len): each agent's observation bounds.
+        self.agent_bounds = (np.stack([b[0] for b in bounds]), np.stack([b[1] for b in bounds]))
+        low, high = self.agent_bounds
+        self.single_observation_space = spaces.Box(low.min(0), high.max(0), dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = spaces.Box(
-            -np.inf, np.inf, (self.num_envs, self.n_agents, self.obs_len), np.float32
+            np.broadcast_to(low, (self.num_envs,) + low.shape).copy(),
+            np.broadcast_to(high, (self.num_envs,) + high.shape).copy(),
+            dtype=np.float32,
         )
         self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, self.n_agents, 2), np.float32)
         self._seed = int(seed)
@@ -535,9 +543,9 @@ class GymVectorEnv(gymnasium.vector.VectorEnv):
         self.vec = VecEnv(num_envs, **options)
         self.num_envs = self.vec.num_envs
         self.agents = self.vec.agents
-        n, a, l = self.num_envs, self.vec.n_agents, self.vec.obs_len
+        n, a = self.num_envs, self.vec.n_agents
         self._police = [i for i, name in enumerate(self.agents) if name != "criminal"]
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (a, l), np.float32)
+        self.single_observation_space = spaces.Box(*self.vec.agent_bounds, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (a, 2), np.float32)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, n)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, n)

@@ -348,6 +348,19 @@ impl VecEnv {
         self.inner.template().obs_len()
     }
 
+    /// Agent `i`'s observation layout, as `Env.obs_layout` gives it (every world's is
+    /// the same): (name, start, len, unit, low, high) per field.
+    #[allow(clippy::type_complexity)]
+    fn obs_layout(&self, i: usize) -> Vec<(String, usize, usize, String, f64, f64)> {
+        self.inner
+            .template()
+            .make(0)
+            .obs_layout(i)
+            .into_iter()
+            .map(|f| (f.name, f.start, f.len, f.unit, f.low, f.high))
+            .collect()
+    }
+
     /// Restart every world on episode 0 of stream `seed`: observations (worlds × agents ×
     /// obs_len).
     fn reset<'py>(&mut self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyAny>> {

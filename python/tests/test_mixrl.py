@@ -498,3 +498,26 @@ def test_torchrl_style_grouping_names():
     assert mixrl.VecEnv(2).agents == ["police_0", "police_1", "police_2", "police_3"]
     with pytest.raises(mixrl.MixrlError, match="agent_names: 'ids'"):
         mixrl.parallel_env(agent_names="ids")
+
+
+@pytest.mark.parametrize("criminal", ["scripted", "learned"])
+def test_vec_env_spaces_are_the_single_envs_bounds_and_hold_what_it_returns(criminal):
+    env = mixrl.parallel_env(map="risman_plaza", criminal=criminal, seed=2)
+    vec = mixrl.VecEnv(3, map="risman_plaza", criminal=criminal, seed=2)
+    low, high = vec.agent_bounds
+    assert low.shape == (vec.n_agents, vec.obs_len)
+    for i, a in enumerate(env.possible_agents[: vec.n_agents]):
+        assert np.array_equal(low[i], env.observation_space(a).low)
+        assert np.array_equal(high[i], env.observation_space(a).high)
+    assert np.isfinite(vec.observation_space.low).all() and np.isfinite(vec.observation_space.high).all()
+    obs, _ = vec.reset(seed=5)
+    for _ in range(30):
+        assert vec.observation_space.contains(obs)
+        for w in range(vec.num_envs):
+            for i in range(vec.n_agents):
+                assert vec.single_observation_space.contains(obs[w, i])
+        obs, *_ = vec.step(np.ones((vec.num_envs, vec.n_agents, 2), np.float32))
+    g = mixrl.GymVectorEnv(2, map="risman_plaza", criminal=criminal, seed=2)
+    assert np.array_equal(g.single_observation_space.low, low)
+    gobs, _ = g.reset(seed=1)
+    assert g.observation_space.contains(gobs)
