@@ -58,9 +58,11 @@ pub fn condition(cfg: &RunConfig) -> String {
     crate::rl::condition_name(cfg)
 }
 
-/// Read a run's `config.toml` and `episodes.csv`.
+/// Read a run's `config.toml` and `episodes.csv`, the latter checked against the run's
+/// newest checkpoint first (a changed row before it is refused, as on resume).
 pub fn read_run(dir: &Path) -> Result<RunData> {
     let config = RunConfig::load(&dir.join("config.toml"))?;
+    crate::rl::verify_csvs(dir)?;
     let path = dir.join("episodes.csv");
     let mut rdr = csv::Reader::from_path(&path).map_err(|e| Error::Read {
         path: path.clone(),

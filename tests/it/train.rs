@@ -457,6 +457,15 @@ fn a_resume_trusts_no_edited_meta_survives_a_deleted_latest_and_touches_only_its
         &["episodes.csv", "sha256", "changed after the checkpoint"],
     );
     assert_eq!(files(&flipped), before, "a refused resume changed files");
+    // report reads the same rows and refuses them the same way; an intact run reports.
+    let out = tmp.join("rep");
+    let report = |run: &Path| {
+        let (run, out) = (run.to_str().unwrap(), out.to_str().unwrap());
+        mixrl(&["report", "--run", run, "--out", out])
+    };
+    assert_error(&report(&flipped), &["episodes.csv", "sha256"]);
+    let o = report(&uncut);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 
     // A user's files in checkpoints/ that look a little like ours stay; the temporary
     // files a killed writer left are removed.

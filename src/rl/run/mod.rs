@@ -387,6 +387,16 @@ impl Run {
     }
 }
 
+/// Check the run in `dir`'s CSV files against its newest checkpoint, as a resume does:
+/// each at least as long as the checkpoint recorded and its first bytes with the recorded
+/// SHA-256 (`report` reads them; a run without a checkpoint yet has nothing to check).
+pub fn verify_csvs(dir: &Path) -> Result<()> {
+    match checkpoint::load_newest(&dir.join("checkpoints"))? {
+        Some(l) => check_csvs(dir, &l.meta.csv_bytes, &l.meta.csv_sha256),
+        None => Ok(()),
+    }
+}
+
 /// The run's CSV files against what the checkpoint recorded: each at least `cut` bytes
 /// long (lengths by file name) and, where the checkpoint holds one, its first bytes
 /// with the recorded SHA-256.
