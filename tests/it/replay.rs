@@ -1,6 +1,7 @@
 //! `mixrl replay`: animated SVG and HTML viewers of a recorded episode; the HTML page in
 //! headless Chromium when it is installed (Debian's `chromium`).
 
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use crate::util::{assert_error, mixrl, stderr};
@@ -21,19 +22,59 @@ fn record_episode(dir: &std::path::Path) -> std::path::PathBuf {
     json
 }
 
-#[test]
-fn replay_writes_an_animated_svg_and_an_html_page_that_loads_in_chromium() {
-    let tmp = tempfile::tempdir().unwrap();
-    let json = record_episode(tmp.path());
-    let svg = tmp.path().join("ep.svg");
+/// `mixrl replay JSON --out OUT`, which must succeed; the text of what it wrote.
+fn replay_to(json: &Path, out: &Path) -> String {
     let o = mixrl(&[
         "replay",
         json.to_str().unwrap(),
         "--out",
-        svg.to_str().unwrap(),
+        out.to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let text = std::fs::read_to_string(&svg).unwrap();
+    std::fs::read_to_string(out).unwrap()
+}
+
+/// Chromium (its path) and its DOM of `html` once the page's script has run, after
+/// checking that the script ran to its end (it sets data-ready there, and data-error
+/// from window.onerror). `None` only off CI without chromium: in CI (.ci/run installs
+/// Debian's chromium) a missing browser is a failure, not a skip.
+fn script_ran_in_chromium(html: &Path) -> Option<PathBuf> {
+    let Ok(chromium) = which("chromium") else {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI is set but chromium is not installed (.ci/run installs Debian's chromium)"
+        );
+        eprintln!(
+            "chromium is not installed (apt-get install chromium): the browser check is skipped"
+        );
+        return None;
+    };
+    let dom = Command::new(&chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--virtual-time-budget=3000",
+            "--dump-dom",
+        ])
+        .arg(format!("file://{}", html.display()))
+        .output()
+        .unwrap();
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    assert!(
+        dom.contains("data-ready=\"1\""),
+        "the script did not finish: {}",
+        &dom[..dom.len().min(400)]
+    );
+    assert!(!dom.contains("data-error"), "a script error: {dom}");
+    Some(chromium)
+}
+
+#[test]
+fn replay_writes_an_animated_svg_and_an_html_page_that_loads_in_chromium() {
+    let tmp = tempfile::tempdir().unwrap();
+    let json = record_episode(tmp.path());
+    let text = replay_to(&json, &tmp.path().join("ep.svg"));
     let doc = roxmltree::Document::parse(&text).unwrap();
     let robots: Vec<_> = doc
         .descendants()
@@ -63,51 +104,17 @@ fn replay_writes_an_animated_svg_and_an_html_page_that_loads_in_chromium() {
     );
 
     let html = tmp.path().join("ep.html");
-    let o = mixrl(&[
-        "replay",
-        json.to_str().unwrap(),
-        "--out",
-        html.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let page = std::fs::read_to_string(&html).unwrap();
+    let page = replay_to(&json, &html);
     assert!(page.contains("<input id=\"t\" type=\"range\"") && page.contains("id=\"play\""));
     assert!(
         !page.contains("http://") || !page.contains("<script src"),
         "self-contained"
     );
 
-    let Ok(chromium) = which("chromium") else {
-        // In CI (.ci/run installs it) a missing browser is a failure, not a skip.
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI is set but chromium is not installed (.ci/run installs Debian's chromium)"
-        );
-        eprintln!(
-            "chromium is not installed (apt-get install chromium): the browser check is skipped"
-        );
+    let Some(chromium) = script_ran_in_chromium(&html) else {
         return;
     };
     let url = format!("file://{}", html.display());
-    let dom = Command::new(&chromium)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--virtual-time-budget=3000",
-            "--dump-dom",
-            &url,
-        ])
-        .output()
-        .unwrap();
-    let dom = String::from_utf8_lossy(&dom.stdout);
-    // The page's script sets data-ready at its end and data-error from window.onerror.
-    assert!(
-        dom.contains("data-ready=\"1\""),
-        "the script did not finish: {}",
-        &dom[..dom.len().min(400)]
-    );
-    assert!(!dom.contains("data-error"), "a script error: {dom}");
     let shot = tmp.path().join("shot.png");
     let o = Command::new(&chromium)
         .args([
@@ -184,57 +191,20 @@ fn a_crafted_agent_id_stays_text_in_the_html_viewer() {
     );
     std::fs::write(&json, text).unwrap();
     let html = tmp.path().join("ep.html");
-    let o = mixrl(&[
-        "replay",
-        json.to_str().unwrap(),
-        "--out",
-        html.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let page = std::fs::read_to_string(&html).unwrap();
+    let page = replay_to(&json, &html);
     // No markup is built from data, and the data cannot close its script element.
     assert!(!page.contains("innerHTML"));
     assert!(!page.contains("</script><script>alert"));
     assert!(!page.contains("<!--<script>"));
     assert!(page.contains("createTextNode(a.id"));
-    // The SVG holds every id as text XML can hold.
-    let svg = tmp.path().join("ep.svg");
-    let o = mixrl(&[
-        "replay",
-        json.to_str().unwrap(),
-        "--out",
-        svg.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let svg = std::fs::read_to_string(&svg).unwrap();
+    // The SVG is well-formed XML holding every id as text.
+    let svg = replay_to(&json, &tmp.path().join("ep.svg"));
+    roxmltree::Document::parse(&svg).expect("the SVG is well-formed XML");
     assert!(
-        !svg.contains('\u{0}') && svg.contains("c\u{FFFD}x"),
-        "the NUL reached the SVG"
+        svg.contains("c\u{FFFD}x"),
+        "the NUL's replacement is missing"
     );
     assert!(svg.contains("&lt;!--&lt;script&gt;"));
     // And the page's script still runs to its end in a browser.
-    let Ok(chromium) = which("chromium") else {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI is set but chromium is not installed"
-        );
-        return;
-    };
-    let dom = Command::new(&chromium)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--virtual-time-budget=3000",
-            "--dump-dom",
-        ])
-        .arg(format!("file://{}", html.display()))
-        .output()
-        .unwrap();
-    let dom = String::from_utf8_lossy(&dom.stdout);
-    assert!(
-        dom.contains("data-ready=\"1\""),
-        "the script did not finish: {dom}"
-    );
-    assert!(!dom.contains("data-error"), "a script error: {dom}");
+    script_ran_in_chromium(&html);
 }
