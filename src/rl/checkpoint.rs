@@ -375,13 +375,19 @@ pub fn load_newest(root: &Path) -> Result<Option<Loaded>> {
     if text.lines().next().map(str::trim) == Some("none") {
         return Ok(None);
     }
-    load_latest(root).map(Some)
+    load_sealed(root, &latest, &text).map(Some)
 }
 
 /// Read and verify the newest checkpoint under `root` (the one `latest` names).
 pub fn load_latest(root: &Path) -> Result<Loaded> {
     let latest = root.join(LATEST);
     let text = String::from_utf8(read(&latest)?).map_err(|_| bad(&latest, "", "not text"))?;
+    load_sealed(root, &latest, &text)
+}
+
+/// The checkpoint that `latest` (at path `latest`, holding `text`) names, verified
+/// against the meta.toml hash it holds.
+fn load_sealed(root: &Path, latest: &Path, text: &str) -> Result<Loaded> {
     let mut lines = text.lines();
     let name = lines.next().unwrap_or("").trim().to_string();
     if !is_checkpoint_name(&name) {

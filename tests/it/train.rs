@@ -202,12 +202,23 @@ fn trained_police_capture_far_more_often_than_untrained_ones() {
     );
 }
 
+/// The small run several tests cut, kill and resume: 8 episodes, a checkpoint every 3.
+const EIGHT_EPISODES: [&str; 6] = ["--episodes", "8", "--checkpoint-every", "3", "--seed", "5"];
+
+/// [`EIGHT_EPISODES`] trained without a stop into `tmp/uncut`: what every cut run must
+/// end equal to.
+fn uncut_run(tmp: &Path, cfg: &Path) -> PathBuf {
+    let uncut = tmp.join("uncut");
+    train_ok(tmp, cfg, &uncut, &EIGHT_EPISODES);
+    uncut
+}
+
 #[test]
 fn same_seed_gives_identical_files_and_a_cut_run_resumes_byte_identical() {
     let data = tiny_data();
     let tmp = data.path();
     let cfg = write(tmp, "small.toml", SMALL);
-    let common = ["--episodes", "8", "--checkpoint-every", "3", "--seed", "5"];
+    let common = EIGHT_EPISODES;
     let uncut = tmp.join("uncut");
     train_ok(
         tmp,
@@ -406,9 +417,8 @@ fn a_resume_trusts_no_edited_meta_survives_a_deleted_latest_and_touches_only_its
     let data = tiny_data();
     let tmp = data.path();
     let cfg = write(tmp, "small.toml", SMALL);
-    let common = ["--episodes", "8", "--checkpoint-every", "3", "--seed", "5"];
-    let uncut = tmp.join("uncut");
-    train_ok(tmp, &cfg, &uncut, &common);
+    let common = EIGHT_EPISODES;
+    let uncut = uncut_run(tmp, &cfg);
     let cut_run = |name: &str| {
         let d = tmp.join(name);
         train_ok(
@@ -709,9 +719,8 @@ fn a_kill_inside_the_first_checkpoint_or_an_extension_leaves_a_run_that_resumes(
     let data = tiny_data();
     let tmp = data.path();
     let cfg = write(tmp, "small.toml", SMALL);
-    let common = ["--episodes", "8", "--checkpoint-every", "3", "--seed", "5"];
-    let uncut = tmp.join("uncut");
-    train_ok(tmp, &cfg, &uncut, &common);
+    let common = EIGHT_EPISODES;
+    let uncut = uncut_run(tmp, &cfg);
     // Killed while writing its first checkpoint: `latest` still reads `none`, the
     // checkpoint directory holds a model but no meta.toml (or a meta.toml that `latest`
     // never sealed). The resume starts over and ends byte-identical.
