@@ -392,7 +392,7 @@ fn load_sealed(root: &Path, latest: &Path, text: &str) -> Result<Loaded> {
     let name = lines.next().unwrap_or("").trim().to_string();
     if !is_checkpoint_name(&name) {
         return Err(bad(
-            &latest,
+            latest,
             "",
             format!("'{name}' is not a checkpoint name"),
         ));
@@ -402,14 +402,14 @@ fn load_sealed(root: &Path, latest: &Path, text: &str) -> Result<Loaded> {
     let meta_hash = match lines.next().map(str::trim) {
         None | Some("") => {
             return Err(bad(
-                &latest,
+                latest,
                 "",
                 format!("names {name} without meta.toml's hash (an edited file, or a run written before 2026-12-17): the checkpoint cannot be verified"),
             ))
         }
         Some(l) => match l.strip_prefix("meta.toml sha256 ") {
             Some(h) => h.to_string(),
-            None => return Err(bad(&latest, "", format!("unexpected line '{l}'"))),
+            None => return Err(bad(latest, "", format!("unexpected line '{l}'"))),
         },
     };
     load_named(root, &name, &meta_hash)
