@@ -16,6 +16,7 @@ pub mod checkpoint;
 mod condition;
 mod config;
 mod env;
+pub mod general;
 mod kernel;
 mod learn;
 mod maddpg;

@@ -34,7 +34,10 @@ pub use layout::{ObsBounds, ObsField};
 pub use physics::Scene;
 pub use replay::{Replay, ReplayAgent, ReplayControls};
 pub use scripted::{criminal, criminal_velocity, steer, ScriptedPolice};
-pub use world::{Agent, Arena, Episode, Reward, Status, OBS_SITES, POS_SCALE_M, VEL_SCALE};
+pub use world::{
+    Agent, Arena, Episode, Reward, Status, CAP_ACCEL_SCALE, CAP_RADIUS_SCALE_M, CAP_SPEED_SCALE,
+    OBS_SITES, POS_SCALE_M, VEL_SCALE,
+};
 
 #[cfg(test)]
 mod tests;

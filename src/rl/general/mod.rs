@@ -1,0 +1,17 @@
+//! One police policy for every team: capability-conditioned, set-form networks trained
+//! with MAPPO over a distribution of maps and team compositions (the generalist).
+
+#![forbid(unsafe_code)]
+
+mod features;
+mod setnet;
+mod tasks;
+mod trainer;
+
+pub use features::{append_rows, CapTable, Rows, Widths, MAX_TEAM, SLOTS};
+pub use setnet::{Head, SetActivations, SetBatch, SetNet, SetShape};
+pub use tasks::{composition_name, compositions, split, CompositionSplit, Task, TaskSet};
+pub use trainer::{
+    evaluate_team, task_env, GeneralConfig, GeneralNets, GeneralPolicy, GeneralTrainer,
+    TaskEpisode,
+};

@@ -1,0 +1,579 @@
+//! MAPPO for the capability-conditioned police: every iteration plays `ppo.worlds`
+//! episodes at once, each on a task (map and composition) drawn from its own seed, all
+//! police of every team acting through one shared set-form actor and valued by one
+//! set-form critic; then one PPO update on everything they saw. The criminal is the
+//! scripted one (the generalist is judged against it).
+
+#![forbid(unsafe_code)]
+
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
+
+use super::features::{append_rows, CapTable, Rows, Widths, SLOTS};
+use super::setnet::{Head, SetActivations, SetBatch, SetNet, SetShape};
+use super::tasks::{Task, TaskSet};
+use crate::rl::env::{RewardSpec, TrainEnv};
+use crate::rl::learn::LearnConfig;
+use crate::rl::mappo::actor_loss_grad;
+use crate::rl::mlp::Adam;
+use crate::rl::ppo::{self, PpoConfig, ValueNorm};
+use crate::rl::train::EpisodeRecord;
+use crate::sim::{episode_seed, Arena};
+
+/// Action dimensions.
+const ACT: usize = 2;
+/// Salt of each episode's task-and-action stream.
+const EPISODE_STREAM: u64 = 0x6E4E_0000_0000_0000;
+
+/// A generalist's hyper-parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeneralConfig {
+    /// Hidden units of every part of both networks.
+    pub hidden: usize,
+    /// Encoding width of a teammate.
+    pub embed: usize,
+    /// How capabilities condition the actor's output.
+    pub head: Head,
+    /// Discount per control step.
+    pub gamma: f64,
+    /// Simulator steps per control step.
+    pub action_repeat: u32,
+    /// PPO's values (`share` is ignored: one network for every robot).
+    pub ppo: PpoConfig,
+    /// Reward forms, action meaning, observations, demonstrations.
+    pub learn: LearnConfig,
+}
+
+/// The acting part of a generalist: what evaluation needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeneralPolicy {
+    /// The actor (output: the pre-tanh action mean).
+    pub actor: SetNet,
+    /// Log standard deviation of the actions.
+    pub log_std: [f32; ACT],
+    /// Capability vectors of the database's robot types.
+    pub caps: CapTable,
+}
+
+impl GeneralPolicy {
+    /// The action means (tanh applied) of `rows`' police [n × 2].
+    pub fn means(&self, rows: &Rows, from: usize, act: &mut SetActivations) -> Vec<f32> {
+        self.actor.forward(batch(rows, from, rows.len() - from, self.actor.shape, false), act);
+        act.y.iter().map(|v| v.tanh()).collect()
+    }
+
+    /// Deterministic actions (the means) for every police robot in `env` now.
+    pub fn act(&self, env: &TrainEnv, obs: &mut Vec<f32>, rows: &mut Rows) -> Vec<[f64; 2]> {
+        obs.resize(env.n_agents() * env.obs_len(), 0.0);
+        env.observe(obs);
+        rows.clear();
+        append_rows(env, obs, &self.caps, rows);
+        let mu = self.means(rows, 0, &mut SetActivations::default());
+        mu.chunks(ACT)
+            .map(|m| [f64::from(m[0]), f64::from(m[1])])
+            .collect()
+    }
+}
+
+/// Rows `from..from + n` of `rows` as a batch for a network of shape `s` (the critic's
+/// columns if `critic`).
+fn batch(rows: &Rows, from: usize, n: usize, s: SetShape, critic: bool) -> SetBatch<'_> {
+    let (own, members) = if critic {
+        (&rows.critic_own, &rows.critic_members)
+    } else {
+        (&rows.own, &rows.members)
+    };
+    SetBatch {
+        n,
+        slots: SLOTS,
+        own: &own[from * s.own..(from + n) * s.own],
+        members: &members[from * SLOTS * s.member..(from + n) * SLOTS * s.member],
+        mask: &rows.mask[from * SLOTS..(from + n) * SLOTS],
+        cap: &rows.cap[from * s.cap..(from + n) * s.cap],
+    }
+}
+
+/// The networks, their optimisers and the value normaliser.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeneralNets {
+    /// Actor and its log-std, with the capability table.
+    pub policy: GeneralPolicy,
+    /// The centralised critic (normalised values).
+    pub critic: SetNet,
+    /// Adam of the actor.
+    pub actor_opt: Adam,
+    /// Adam of the critic.
+    pub critic_opt: Adam,
+    /// Adam of the log-std.
+    pub log_std_opt: Adam,
+    /// Value normaliser.
+    pub norm: ValueNorm,
+    /// Row widths.
+    pub widths: Widths,
+}
+
+impl GeneralNets {
+    /// Fresh networks for rows of `widths`.
+    pub fn new(cfg: &GeneralConfig, caps: CapTable, widths: Widths, rng: &mut ChaCha8Rng) -> Self {
+        let ashape = SetShape {
+            own: widths.own,
+            member: widths.member,
+            cap: widths.cap,
+            embed: cfg.embed,
+            hidden: cfg.hidden,
+            out: ACT,
+            head: cfg.head,
+        };
+        let cshape = SetShape {
+            own: widths.critic_own,
+            member: widths.critic_member,
+            out: 1,
+            head: Head::Concat,
+            ..ashape
+        };
+        let actor = SetNet::new(ashape, 0.01, rng);
+        let critic = SetNet::new(cshape, 1.0, rng);
+        let p = &cfg.ppo;
+        Self {
+            actor_opt: Adam::new(actor.params.len(), p.lr, p.grad_clip),
+            critic_opt: Adam::new(critic.params.len(), p.critic_lr, p.grad_clip),
+            log_std_opt: Adam::new(ACT, p.lr, p.grad_clip),
+            policy: GeneralPolicy {
+                actor,
+                log_std: [p.log_std_init as f32; ACT],
+                caps,
+            },
+            critic,
+            norm: ValueNorm::default(),
+            widths,
+        }
+    }
+}
+
+/// One episode as the update needs it (per control step, police inner).
+#[derive(Debug, Clone, Default)]
+struct Traj {
+    rows: Rows,
+    /// Police in the team.
+    n: usize,
+    act: Vec<f32>,
+    logp: Vec<f32>,
+    value: Vec<f32>,
+    reward: Vec<f64>,
+    demo: Vec<bool>,
+    /// Normalised values after the last step (0 when terminated).
+    last_value: Vec<f32>,
+    terminated: bool,
+}
+
+/// An episode's task and its record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskEpisode {
+    /// The task.
+    pub task: Task,
+    /// How it went.
+    pub record: EpisodeRecord,
+}
+
+/// A generalist's training run in memory.
+pub struct GeneralTrainer {
+    /// Hyper-parameters.
+    pub cfg: GeneralConfig,
+    /// The networks.
+    pub nets: GeneralNets,
+    /// What episodes are drawn from.
+    pub tasks: TaskSet,
+    run_seed: u64,
+    sample_rng: ChaCha8Rng,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Control steps taken.
+    pub steps: u64,
+    /// Updates done.
+    pub updates: u64,
+    /// Set when an update's loss was not finite.
+    pub diverged: Option<String>,
+}
+
+/// A fresh environment for `task` of `tasks`, first episode from `seed`.
+pub fn task_env(tasks: &TaskSet, task: &Task, cfg: &GeneralConfig, seed: u64) -> TrainEnv {
+    let arena: std::sync::Arc<Arena> = tasks.maps[task.map].1.clone();
+    let spec = RewardSpec::plain(task.team.len(), true);
+    TrainEnv::new(arena, task.team.clone(), spec, cfg.action_repeat, seed)
+        .with_learn(cfg.learn.clone(), cfg.gamma)
+}
+
+impl GeneralTrainer {
+    /// A new run on `tasks` from `run_seed`.
+    pub fn new(tasks: TaskSet, cfg: GeneralConfig, run_seed: u64) -> Self {
+        let db = &tasks.maps[0].1.db;
+        let caps = CapTable::new(db);
+        let probe = Task {
+            map: 0,
+            team: tasks.teams[0].clone(),
+        };
+        let widths = Widths::of(&task_env(&tasks, &probe, &cfg, 0), &caps);
+        let mut rng = ChaCha8Rng::seed_from_u64(episode_seed(run_seed ^ EPISODE_STREAM, 1 << 40));
+        let nets = GeneralNets::new(&cfg, caps, widths, &mut rng);
+        Self {
+            cfg,
+            nets,
+            tasks,
+            run_seed,
+            sample_rng: rng,
+            episodes: 0,
+            steps: 0,
+            updates: 0,
+            diverged: None,
+        }
+    }
+
+    /// The stream of episode `index`: its task, start and action noise.
+    fn stream(&self, index: u64) -> ChaCha8Rng {
+        ChaCha8Rng::seed_from_u64(episode_seed(self.run_seed ^ EPISODE_STREAM, index))
+    }
+
+    /// Play the next `ppo.worlds` episodes (fewer at the end of a run of `total`) and
+    /// update once; their tasks and records in episode order.
+    pub fn iteration(&mut self, total: u64) -> Vec<TaskEpisode> {
+        let first = self.episodes;
+        let n = total.saturating_sub(first).min(self.cfg.ppo.worlds as u64);
+        let streams: Vec<(u64, ChaCha8Rng)> =
+            (first..first + n).map(|k| (k, self.stream(k))).collect();
+        let this = &*self;
+        let played: Vec<(Traj, TaskEpisode)> = streams
+            .into_par_iter()
+            .map(|(k, mut rng)| this.play(k, &mut rng))
+            .collect();
+        let (trajs, eps): (Vec<Traj>, Vec<TaskEpisode>) = played.into_iter().unzip();
+        self.episodes += n;
+        self.steps += eps.iter().map(|e| u64::from(e.record.steps)).sum::<u64>();
+        self.update(&trajs);
+        eps
+    }
+
+    /// Play episode `index` with the frozen networks, drawing from `rng`.
+    fn play(&self, index: u64, rng: &mut ChaCha8Rng) -> (Traj, TaskEpisode) {
+        let task = self.tasks.draw(rng);
+        let seed = episode_seed(self.run_seed, index);
+        let mut env = task_env(&self.tasks, &task, &self.cfg, seed);
+        let phase = self.cfg.learn.phase(index);
+        let mut demo = (phase == "demo").then(|| self.cfg.learn.demonstrator.police());
+        let n = task.team.len();
+        let mut t = Traj {
+            n,
+            ..Traj::default()
+        };
+        let (mut obs, mut act) = (vec![0f32; env.n_agents() * env.obs_len()], SetActivations::default());
+        let (mut police_reward, mut criminal_reward, mut steps) = (0.0, 0.0, 0u32);
+        loop {
+            let shown = demo.as_mut().map(|d| env.scripted_police_actions(d));
+            let mut actions = self.step_policy(&env, &mut obs, &mut t, shown, rng, &mut act);
+            actions.push(env.scripted_criminal_action());
+            let out = env.step(&actions);
+            steps += 1;
+            t.reward.extend_from_slice(&out.rewards[..n]);
+            police_reward += out.rewards[..n].iter().sum::<f64>();
+            criminal_reward += out.rewards[n];
+            if out.terminated || out.truncated {
+                t.terminated = out.terminated;
+                break;
+            }
+        }
+        t.last_value = if t.terminated {
+            vec![0.0; n]
+        } else {
+            env.observe(&mut obs);
+            let mut tail = Rows::default();
+            append_rows(&env, &obs, &self.nets.policy.caps, &mut tail);
+            self.values(&tail, 0, &mut act)
+        };
+        let rewards = [police_reward, criminal_reward];
+        let record = EpisodeRecord::of(index, seed, steps, env.episode(), rewards, phase);
+        (t, TaskEpisode { task, record })
+    }
+
+    /// The critic's normalised values of rows `from..` of `rows`.
+    fn values(&self, rows: &Rows, from: usize, act: &mut SetActivations) -> Vec<f32> {
+        let s = self.nets.critic.shape;
+        self.nets.critic.forward(batch(rows, from, rows.len() - from, s, true), act);
+        act.y.clone()
+    }
+
+    /// Observe, record every police robot's rows, value and action (the demonstrated one
+    /// if `shown`, else a draw from the Gaussian), and return the actions clipped.
+    fn step_policy(
+        &self,
+        env: &TrainEnv,
+        obs: &mut [f32],
+        t: &mut Traj,
+        shown: Option<Vec<[f64; 2]>>,
+        rng: &mut ChaCha8Rng,
+        act: &mut SetActivations,
+    ) -> Vec<[f64; 2]> {
+        env.observe(obs);
+        let from = t.rows.len();
+        append_rows(env, obs, &self.nets.policy.caps, &mut t.rows);
+        let values = self.values(&t.rows, from, act);
+        t.value.extend_from_slice(&values);
+        let policy = &self.nets.policy;
+        let mu = policy.means(&t.rows, from, act);
+        let ls = &policy.log_std;
+        let mut actions = Vec::with_capacity(t.n + 1);
+        for i in 0..t.n {
+            let m = &mu[i * ACT..(i + 1) * ACT];
+            let a: [f32; ACT] = match &shown {
+                Some(d) => d[i].map(|x| x.clamp(-1.0, 1.0) as f32),
+                None => std::array::from_fn(|d| {
+                    let z: f64 = StandardNormal.sample(rng);
+                    m[d] + ls[d].exp() * z as f32
+                }),
+            };
+            t.act.extend_from_slice(&a);
+            t.logp.push(ppo::log_prob(&a, m, ls) as f32);
+            t.demo.push(shown.is_some());
+            actions.push(a.map(|x| f64::from(x).clamp(-1.0, 1.0)));
+        }
+        actions
+    }
+}
+
+/// An iteration's samples: every row with its action, old log-probability, advantage,
+/// value target and old value.
+#[derive(Debug, Default)]
+struct Samples {
+    rows: Rows,
+    act: Vec<f32>,
+    logp: Vec<f32>,
+    adv: Vec<f32>,
+    target: Vec<f32>,
+    v_old: Vec<f32>,
+    demo: Vec<bool>,
+}
+
+impl GeneralTrainer {
+    /// GAE per police robot and episode, the value normaliser updated, rows flattened.
+    fn samples(&mut self, trajs: &[Traj]) -> Samples {
+        let (gamma, lambda) = (self.cfg.gamma, self.cfg.ppo.gae_lambda);
+        let norm = self.nets.norm;
+        let mut per: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
+        for t in trajs {
+            let steps = t.reward.len() / t.n;
+            for i in 0..t.n {
+                let r: Vec<f64> = (0..steps).map(|k| t.reward[k * t.n + i]).collect();
+                let v: Vec<f64> = (0..steps)
+                    .map(|k| norm.denormalize(f64::from(t.value[k * t.n + i])))
+                    .collect();
+                let last = norm.denormalize(f64::from(t.last_value[i]));
+                let (adv, ret) = ppo::gae(&r, &v, last, t.terminated, gamma, lambda);
+                per.push((adv, ret, v));
+            }
+        }
+        let all: Vec<f64> = per.iter().flat_map(|p| p.1.iter().copied()).collect();
+        self.nets.norm.update(&all);
+        let norm = self.nets.norm;
+        let w = self.nets.widths;
+        let mut s = Samples::default();
+        let mut k = 0;
+        for t in trajs {
+            let first = k;
+            k += t.n;
+            for row in 0..t.rows.len() {
+                let (step, i) = (row / t.n, row % t.n);
+                let (adv, ret, v) = &per[first + i];
+                s.rows.push_row(&t.rows, row, w);
+                s.act.extend_from_slice(&t.act[row * ACT..(row + 1) * ACT]);
+                s.logp.push(t.logp[row]);
+                s.adv.push(adv[step] as f32);
+                s.target.push(norm.normalize(ret[step]) as f32);
+                s.v_old.push(norm.normalize(v[step]) as f32);
+                s.demo.push(t.demo[row]);
+            }
+        }
+        normalize_advantages(&mut s);
+        s
+    }
+
+    fn update(&mut self, trajs: &[Traj]) {
+        let s = self.samples(trajs);
+        let n = s.logp.len();
+        let mut order: Vec<usize> = (0..n).collect();
+        let (mut actor_loss, mut critic_loss) = (0.0, 0.0);
+        for _ in 0..self.cfg.ppo.epochs {
+            order.shuffle(&mut self.sample_rng);
+            let k = self.cfg.ppo.minibatches;
+            for mb in 0..k {
+                let rows = &order[mb * n / k..(mb + 1) * n / k];
+                if rows.is_empty() {
+                    continue;
+                }
+                let (a, c) = self.step(&s, rows);
+                actor_loss += a;
+                critic_loss += c;
+            }
+        }
+        self.updates += 1;
+        if !(f64::is_finite(actor_loss) && f64::is_finite(critic_loss)) {
+            self.diverged = Some(format!(
+                "update {} (episode {}): the loss is not finite",
+                self.updates, self.episodes
+            ));
+        }
+    }
+
+    /// One minibatch step of the actor and the critic (on two threads).
+    fn step(&mut self, s: &Samples, rows: &[usize]) -> (f64, f64) {
+        let w = self.nets.widths;
+        let mut mb = Rows::default();
+        for &r in rows {
+            mb.push_row(&s.rows, r, w);
+        }
+        let pick = |v: &[f32], k: usize| -> Vec<f32> {
+            rows.iter()
+                .flat_map(|&r| v[r * k..(r + 1) * k].iter().copied())
+                .collect()
+        };
+        let mb_s = MiniBatch {
+            rows: &mb,
+            act: pick(&s.act, ACT),
+            logp: pick(&s.logp, 1),
+            adv: pick(&s.adv, 1),
+            target: pick(&s.target, 1),
+            v_old: pick(&s.v_old, 1),
+            demo: rows.iter().map(|&r| s.demo[r]).collect(),
+        };
+        let nets = &mut self.nets;
+        nets.actor_opt.t += 1;
+        nets.critic_opt.t += 1;
+        nets.log_std_opt.t = nets.actor_opt.t;
+        let ppo = &self.cfg.ppo;
+        let GeneralNets {
+            policy,
+            critic,
+            actor_opt,
+            critic_opt,
+            log_std_opt,
+            ..
+        } = nets;
+        rayon::join(
+            || actor_step(policy, actor_opt, log_std_opt, &mb_s, ppo),
+            || critic_step(critic, critic_opt, &mb_s, ppo),
+        )
+    }
+}
+
+/// A minibatch gathered.
+struct MiniBatch<'a> {
+    rows: &'a Rows,
+    act: Vec<f32>,
+    logp: Vec<f32>,
+    adv: Vec<f32>,
+    target: Vec<f32>,
+    v_old: Vec<f32>,
+    demo: Vec<bool>,
+}
+
+fn actor_step(
+    policy: &mut GeneralPolicy,
+    opt: &mut Adam,
+    ls_opt: &mut Adam,
+    mb: &MiniBatch,
+    ppo: &PpoConfig,
+) -> f64 {
+    let n = mb.logp.len();
+    let shape = policy.actor.shape;
+    let mut act = SetActivations::default();
+    policy.actor.forward(batch(mb.rows, 0, n, shape, false), &mut act);
+    let (loss, dy, dls) = actor_loss_grad(
+        &act.y,
+        &policy.log_std,
+        &mb.act,
+        &mb.logp,
+        &mb.adv,
+        &mb.demo,
+        ppo,
+    );
+    let g = policy.actor.backward(batch(mb.rows, 0, n, shape, false), &mut act, &dy);
+    let t = opt.t;
+    Adam::step_agent(opt.lr, opt.clip, t, &mut policy.actor.params, &g, &mut opt.m, &mut opt.v);
+    let (m, v) = (&mut ls_opt.m, &mut ls_opt.v);
+    Adam::step_agent(ls_opt.lr, ls_opt.clip, t, &mut policy.log_std, &dls, m, v);
+    loss
+}
+
+fn critic_step(critic: &mut SetNet, opt: &mut Adam, mb: &MiniBatch, ppo: &PpoConfig) -> f64 {
+    let n = mb.logp.len();
+    let shape = critic.shape;
+    let mut act = SetActivations::default();
+    critic.forward(batch(mb.rows, 0, n, shape, true), &mut act);
+    let inv = 1.0 / n as f64;
+    let mut loss = 0.0;
+    let dy: Vec<f32> = (0..n)
+        .map(|r| {
+            let (l, g) = ppo::value_loss(
+                f64::from(act.y[r]),
+                f64::from(mb.v_old[r]),
+                f64::from(mb.target[r]),
+                ppo.value_clip,
+            );
+            loss += l * inv;
+            (g * inv) as f32
+        })
+        .collect();
+    let g = critic.backward(batch(mb.rows, 0, n, shape, true), &mut act, &dy);
+    let t = opt.t;
+    Adam::step_agent(opt.lr, opt.clip, t, &mut critic.params, &g, &mut opt.m, &mut opt.v);
+    loss
+}
+
+/// Advantages to mean 0 and standard deviation 1 over the policy's own rows.
+fn normalize_advantages(s: &mut Samples) {
+    let own: Vec<usize> = (0..s.adv.len()).filter(|&r| !s.demo[r]).collect();
+    if own.is_empty() {
+        return;
+    }
+    let n = own.len() as f64;
+    let mean = own.iter().map(|&r| f64::from(s.adv[r])).sum::<f64>() / n;
+    let var = own
+        .iter()
+        .map(|&r| (f64::from(s.adv[r]) - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    let sd = var.sqrt() + 1e-8;
+    for &r in &own {
+        s.adv[r] = ((f64::from(s.adv[r]) - mean) / sd) as f32;
+    }
+}
+
+/// Deterministic evaluation of `policy` on `team` in `arena` against the scripted
+/// criminal: the capture count of `episodes` episodes from the evaluation seeds of
+/// `seed` (the same episodes for every policy and team of a comparison).
+pub fn evaluate_team(
+    policy: &GeneralPolicy,
+    tasks: &TaskSet,
+    task: &Task,
+    cfg: &GeneralConfig,
+    episodes: u64,
+    seed: u64,
+) -> u64 {
+    (0..episodes)
+        .into_par_iter()
+        .map(|k| {
+            let s = crate::rl::eval_seed(seed, k);
+            let mut env = task_env(tasks, task, cfg, s);
+            let (mut obs, mut rows) = (Vec::new(), Rows::default());
+            loop {
+                let mut a = policy.act(&env, &mut obs, &mut rows);
+                a.push(env.scripted_criminal_action());
+                let out = env.step(&a);
+                if out.terminated || out.truncated {
+                    break;
+                }
+            }
+            u64::from(env.episode().status() == crate::sim::Status::Captured)
+        })
+        .sum()
+}
