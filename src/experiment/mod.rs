@@ -8,6 +8,7 @@
 
 mod compare;
 mod fit;
+mod generalist;
 mod maps;
 mod model_jobs;
 mod progress;
@@ -21,6 +22,10 @@ pub use compare::{compare_run, CompareRequest, RunComparison};
 pub use fit::{
     leave_one_map_out, leave_one_map_out_with, map_outcomes, map_samples, outcomes_to_csv,
     parse_outcomes, HeldOut, MapOutcome, SampleArea, OUTCOMES_HEADER,
+};
+pub use generalist::{
+    evaluate_generalist, generalist_config, generalist_setup, CompositionCapture, GeneralistSetup,
+    GENERALIST_SIZES, GENERALIST_TYPES, HELD_OUT_FRACTION, HELD_OUT_MAP, SPLIT_SEED, TRAIN_MAPS,
 };
 pub use maps::{pooled, pooled_improvements, Pooled, PooledImprovement, POOLED_PAIRS};
 pub use model_jobs::{

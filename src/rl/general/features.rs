@@ -50,7 +50,11 @@ impl CapTable {
                     .map(|x| x as f32)
                     .collect();
                 let robot = db.robot(r);
-                v.push(if robot.kind == RobotKind::Uav { 1.0 } else { 0.0 });
+                v.push(if robot.kind == RobotKind::Uav {
+                    1.0
+                } else {
+                    0.0
+                });
                 v.push(robot.body_radius_m as f32);
                 v
             })
@@ -99,7 +103,7 @@ impl Widths {
             own,
             member: MATE_OBS + caps.len(),
             cap: caps.len(),
-            critic_own: own + TRUE_STATE + 2,
+            critic_own: own + TRUE_STATE,
             critic_member: TRUE_STATE + 1 + caps.len(),
         }
     }
@@ -193,14 +197,16 @@ pub fn append_rows(env: &TrainEnv, obs: &[f32], caps: &CapTable, out: &mut Rows)
         out.own.push(n as f32 / MAX_TEAM as f32);
         out.cap.extend_from_slice(caps.of(team[i]));
         let me = &agents[i];
-        out.critic_own.extend_from_within(start..start + (out.own.len() - start));
+        out.critic_own.extend_from_slice(&out.own[start..]);
         let rel = |p: [f64; 2], q: [f64; 2], s: f64| [(p[0] - q[0]) / s, (p[1] - q[1]) / s];
-        let [dx, dy] = rel(crim.pos, me.pos, POS_SCALE_M);
-        let [vx, vy] = rel(crim.vel, me.vel, VEL_SCALE);
+        // The criminal's absolute state, as MAPPO's global state holds it: a critic given
+        // its relative position reads the potential-form shaping off it exactly, which
+        // leaves the advantages only the sparse terminal signal.
         let seen = f64::from(u8::from(ep.sees(i, ep.target())));
         let [px, py] = [crim.pos[0] / ext[0], crim.pos[1] / ext[1]];
+        let [vx, vy] = crim.vel.map(|v| v / VEL_SCALE);
         out.critic_own
-            .extend([seen, dx, dy, vx, vy, px, py].map(|x| x as f32));
+            .extend([seen, px, py, vx, vy].map(|x| x as f32));
         let mates = (0..n).filter(|&j| j != i);
         for (k, j) in mates.enumerate() {
             let m = &o[mate_at + k * MATE_OBS..mate_at + (k + 1) * MATE_OBS];
@@ -216,9 +222,11 @@ pub fn append_rows(env: &TrainEnv, obs: &[f32], caps: &CapTable, out: &mut Rows)
         }
         let w = Widths::of(env, caps);
         let empty = SLOTS - (n - 1);
-        out.members.resize(out.members.len() + empty * w.member, 0.0);
+        out.members
+            .resize(out.members.len() + empty * w.member, 0.0);
         out.critic_members
             .resize(out.critic_members.len() + empty * w.critic_member, 0.0);
-        out.mask.extend((0..SLOTS).map(|k| if k < n - 1 { 1.0 } else { 0.0 }));
+        out.mask
+            .extend((0..SLOTS).map(|k| if k < n - 1 { 1.0 } else { 0.0 }));
     }
 }

@@ -12,6 +12,5 @@ pub use features::{append_rows, CapTable, Rows, Widths, MAX_TEAM, SLOTS};
 pub use setnet::{Head, SetActivations, SetBatch, SetNet, SetShape};
 pub use tasks::{composition_name, compositions, split, CompositionSplit, Task, TaskSet};
 pub use trainer::{
-    evaluate_team, task_env, GeneralConfig, GeneralNets, GeneralPolicy, GeneralTrainer,
-    TaskEpisode,
+    evaluate_team, task_env, GeneralConfig, GeneralNets, GeneralPolicy, GeneralTrainer, TaskEpisode,
 };

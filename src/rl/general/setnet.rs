@@ -62,10 +62,12 @@ pub struct SetShape {
 }
 
 impl SetShape {
+    /// The teammate encoder: `embed` units wide throughout (it runs once per teammate,
+    /// so it is kept narrow).
     fn encoder(&self) -> MlpShape {
         MlpShape {
             inp: self.member,
-            hidden: self.hidden,
+            hidden: self.embed,
             out: self.embed,
         }
     }
@@ -130,6 +132,12 @@ pub struct SetBatch<'a> {
 /// One forward pass's intermediate values, for the backward pass.
 #[derive(Debug, Clone, Default)]
 pub struct SetActivations {
+    /// The present teammates' rows, gathered.
+    compact: Vec<f32>,
+    /// The batch row of each gathered teammate.
+    row_of: Vec<usize>,
+    /// Teammates present per batch row.
+    count: Vec<f32>,
     enc: Activations,
     /// (own, pooled encoding) per row.
     body_x: Vec<f32>,
@@ -185,27 +193,26 @@ impl SetNet {
         )
     }
 
-    /// Forward pass on `b`; the output is `act.y` [n × out].
+    /// Forward pass on `b`; the output is `act.y` [n × out]. Only the teammates present
+    /// are encoded (a mask value above 0 counts as present).
     pub fn forward(&self, b: SetBatch, act: &mut SetActivations) {
         let s = self.shape;
         let (pe, pb, ph) = self.parts();
-        let rows = b.n * b.slots;
-        let mview = View::rows(b.members, rows, s.member, s.member);
+        gather_present(b, s.member, act);
+        let m = act.row_of.len();
+        let mview = View::rows(&act.compact, m, s.member, s.member);
         mlp::forward(pe, s.encoder(), mview, &mut act.enc);
         act.body_x.clear();
+        act.body_x.resize(b.n * (s.own + s.embed), 0.0);
+        let w = s.own + s.embed;
         for r in 0..b.n {
-            act.body_x.extend_from_slice(&b.own[r * s.own..(r + 1) * s.own]);
-            let at = act.body_x.len();
-            act.body_x.resize(at + s.embed, 0.0);
-            let mask = &b.mask[r * b.slots..(r + 1) * b.slots];
-            let count: f32 = mask.iter().sum();
-            if count > 0.0 {
-                for (j, &m) in mask.iter().enumerate() {
-                    let e = &act.enc.y[(r * b.slots + j) * s.embed..][..s.embed];
-                    for (p, v) in act.body_x[at..].iter_mut().zip(e) {
-                        *p += m * v / count;
-                    }
-                }
+            act.body_x[r * w..r * w + s.own].copy_from_slice(&b.own[r * s.own..(r + 1) * s.own]);
+        }
+        for (p, &r) in act.row_of.iter().enumerate() {
+            let inv = 1.0 / act.count[r];
+            let e = &act.enc.y[p * s.embed..(p + 1) * s.embed];
+            for (x, v) in act.body_x[r * w + s.own..(r + 1) * w].iter_mut().zip(e) {
+                *x += v * inv;
             }
         }
         let bview = View::rows(&act.body_x, b.n, s.own + s.embed, s.own + s.embed);
@@ -263,27 +270,41 @@ impl SetNet {
         };
         let bview = View::rows(&act.body_x, b.n, w, w);
         mlp::backward(pb, s.body(), bview, &mut act.body, &body_dy, want);
-        let mut de = vec![0f32; b.n * b.slots * s.embed];
-        for r in 0..b.n {
-            let mask = &b.mask[r * b.slots..(r + 1) * b.slots];
-            let count: f32 = mask.iter().sum();
-            for (j, &m) in mask.iter().enumerate() {
-                if m > 0.0 {
-                    let d = &mut de[(r * b.slots + j) * s.embed..][..s.embed];
-                    for (x, g) in d.iter_mut().zip(&dpool[r * s.embed..(r + 1) * s.embed]) {
-                        *x = m * g / count;
-                    }
-                }
+        let m = act.row_of.len();
+        let mut de = vec![0f32; m * s.embed];
+        for (p, &r) in act.row_of.iter().enumerate() {
+            let inv = 1.0 / act.count[r];
+            let g = &dpool[r * s.embed..(r + 1) * s.embed];
+            for (x, g) in de[p * s.embed..(p + 1) * s.embed].iter_mut().zip(g) {
+                *x = g * inv;
             }
         }
-        let rows = b.n * b.slots;
-        let mview = View::rows(b.members, rows, s.member, s.member);
+        let mview = View::rows(&act.compact, m, s.member, s.member);
         let want = BackwardWants {
             grad: Some(ge),
             input: None,
         };
         mlp::backward(pe, s.encoder(), mview, &mut act.enc, &de, want);
         grad
+    }
+}
+
+/// Gather `b`'s present teammates' rows (width `member`) into `act`.
+fn gather_present(b: SetBatch, member: usize, act: &mut SetActivations) {
+    act.compact.clear();
+    act.row_of.clear();
+    act.count.clear();
+    for r in 0..b.n {
+        let mut c = 0.0;
+        for j in 0..b.slots {
+            if b.mask[r * b.slots + j] > 0.0 {
+                let at = (r * b.slots + j) * member;
+                act.compact.extend_from_slice(&b.members[at..at + member]);
+                act.row_of.push(r);
+                c += 1.0;
+            }
+        }
+        act.count.push(c);
     }
 }
 
@@ -387,7 +408,8 @@ mod tests {
             };
             let m = s.member;
             for (to, from) in [(6, 8), (7, 6), (8, 7)] {
-                p.members[to * m..(to + 1) * m].copy_from_slice(&d.members[from * m..(from + 1) * m]);
+                p.members[to * m..(to + 1) * m]
+                    .copy_from_slice(&d.members[from * m..(from + 1) * m]);
             }
             p.members[2 * m..3 * m].fill(9.0);
             let yp = out(&net, &p);
@@ -427,10 +449,95 @@ mod tests {
                 net.params[k] = x;
                 let fd = (up - down) / (2.0 * f64::from(eps));
                 let tol = 2e-3 * (1.0 + fd.abs());
-                assert!((fd - f64::from(g[k])).abs() < tol, "{head:?} param {k}: {fd} vs {}", g[k]);
+                assert!(
+                    (fd - f64::from(g[k])).abs() < tol,
+                    "{head:?} param {k}: {fd} vs {}",
+                    g[k]
+                );
                 checked += usize::from(g[k] != 0.0);
             }
-            assert!(checked > 20, "{head:?}: only {checked} non-zero gradients checked");
+            assert!(
+                checked > 20,
+                "{head:?}: only {checked} non-zero gradients checked"
+            );
         }
+    }
+
+    /// The hypernetwork head's forward pass written with candle's tensors (f64) on the
+    /// same parameters, and its gradient by autograd, against the hand-written backward.
+    #[cfg(feature = "candle-ref")]
+    #[test]
+    fn the_hypernetwork_gradient_equals_candles_autograd() -> candle_core::Result<()> {
+        use candle_core::{Device, Tensor, Var};
+        let dev = Device::Cpu;
+        let s = shape(Head::Hyper);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let net = SetNet::new(s, 1.0, &mut rng);
+        let d = data(s, &mut rng);
+        let c: Vec<f32> = (0..3 * s.out).map(|k| 0.7 - 0.2 * k as f32).collect();
+        let mut act = SetActivations::default();
+        net.forward(batch(&d), &mut act);
+        let mine = net.backward(batch(&d), &mut act, &c);
+
+        let f64s = |v: &[f32]| v.iter().map(|&x| f64::from(x)).collect::<Vec<f64>>();
+        let theta = Var::from_tensor(&Tensor::from_vec(f64s(&net.params), s.len(), &dev)?)?;
+        let o = s.offsets();
+        // A perceptron of `shape` whose parameters start at `at` in θ.
+        let mlp = |x: &Tensor, shape: MlpShape, at: usize| -> candle_core::Result<Tensor> {
+            let off = shape.offsets();
+            let (i, h, out) = (shape.inp, shape.hidden, shape.out);
+            let p = |k: usize, len: usize| theta.as_tensor().narrow(0, at + off[k], len);
+            let h1 = x
+                .matmul(&p(0, i * h)?.reshape((i, h))?)?
+                .broadcast_add(&p(1, h)?)?
+                .relu()?;
+            let h2 = h1
+                .matmul(&p(2, h * h)?.reshape((h, h))?)?
+                .broadcast_add(&p(3, h)?)?
+                .relu()?;
+            h2.matmul(&p(4, h * out)?.reshape((h, out))?)?
+                .broadcast_add(&p(5, out)?)
+        };
+        // Present teammates: rows 0 (slots 0, 1) and 2 (slots 0, 1, 2); row 1 has none.
+        let present = [(0usize, 0usize), (0, 1), (2, 0), (2, 1), (2, 2)];
+        let mut xm = Vec::new();
+        let mut pool = vec![0f64; 3 * present.len()];
+        for (p, &(r, j)) in present.iter().enumerate() {
+            let at = (r * 3 + j) * s.member;
+            xm.extend(f64s(&d.members[at..at + s.member]));
+            pool[r * present.len() + p] = if r == 0 { 0.5 } else { 1.0 / 3.0 };
+        }
+        let xm = Tensor::from_vec(xm, (present.len(), s.member), &dev)?;
+        let e = mlp(&xm, s.encoder(), o[0])?;
+        let pooled = Tensor::from_vec(pool, (3, present.len()), &dev)?.matmul(&e)?;
+        let own = Tensor::from_vec(f64s(&d.own), (3, s.own), &dev)?;
+        let z = mlp(&Tensor::cat(&[&own, &pooled], 1)?, s.body(), o[1])?.relu()?;
+        let cap = Tensor::from_vec(f64s(&d.cap), (3, s.cap), &dev)?;
+        let hy = mlp(&cap, s.hyper().unwrap(), o[2])?;
+        let (h, out) = (s.hidden, s.out);
+        let w = hy.narrow(1, 0, h * out)?.reshape((3, h, out))?;
+        let b = hy.narrow(1, h * out, out)?;
+        let y = z.unsqueeze(1)?.matmul(&w)?.squeeze(1)?.add(&b)?;
+        for (a, b) in y.flatten_all()?.to_vec1::<f64>()?.iter().zip(&act.y) {
+            assert!((a - f64::from(*b)).abs() < 1e-5, "output {a} vs {b}");
+        }
+        let ct = Tensor::from_vec(f64s(&c), (3, out), &dev)?;
+        let grads = y.mul(&ct)?.sum_all()?.backward()?;
+        let theirs = grads.get(theta.as_tensor()).unwrap().to_vec1::<f64>()?;
+        let mut nonzero = 0;
+        for (k, (m, t)) in mine.iter().zip(&theirs).enumerate() {
+            let m = f64::from(*m);
+            assert!(
+                (m - t).abs() < 1e-4 * (1.0 + t.abs()),
+                "param {k}: {m} vs {t}"
+            );
+            nonzero += usize::from(*t != 0.0);
+        }
+        assert!(
+            nonzero > s.len() / 4,
+            "{nonzero} of {} gradients non-zero",
+            s.len()
+        );
+        Ok(())
     }
 }

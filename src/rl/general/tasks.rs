@@ -160,7 +160,9 @@ mod tests {
         let mut dedup = all.clone();
         dedup.dedup();
         assert_eq!(dedup.len(), 31);
-        assert!(all.iter().all(|c| c.windows(2).all(|w| w[0].index() <= w[1].index())));
+        assert!(all
+            .iter()
+            .all(|c| c.windows(2).all(|w| w[0].index() <= w[1].index())));
         let s = split(&all, 0.2, 7);
         assert_eq!(s.held_out.len(), 6);
         assert_eq!(s.train.len() + s.held_out.len(), 31);

@@ -61,7 +61,10 @@ pub struct GeneralPolicy {
 impl GeneralPolicy {
     /// The action means (tanh applied) of `rows`' police [n × 2].
     pub fn means(&self, rows: &Rows, from: usize, act: &mut SetActivations) -> Vec<f32> {
-        self.actor.forward(batch(rows, from, rows.len() - from, self.actor.shape, false), act);
+        self.actor.forward(
+            batch(rows, from, rows.len() - from, self.actor.shape, false),
+            act,
+        );
         act.y.iter().map(|v| v.tanh()).collect()
     }
 
@@ -196,6 +199,10 @@ pub struct GeneralTrainer {
     pub updates: u64,
     /// Set when an update's loss was not finite.
     pub diverged: Option<String>,
+    /// Mean actor and critic loss of the last update.
+    pub last_loss: (f64, f64),
+    /// The update's buffers (actor's and critic's activations), kept between updates.
+    buffers: (SetActivations, SetActivations),
 }
 
 /// A fresh environment for `task` of `tasks`, first episode from `seed`.
@@ -228,6 +235,8 @@ impl GeneralTrainer {
             steps: 0,
             updates: 0,
             diverged: None,
+            buffers: Default::default(),
+            last_loss: (0.0, 0.0),
         }
     }
 
@@ -267,7 +276,10 @@ impl GeneralTrainer {
             n,
             ..Traj::default()
         };
-        let (mut obs, mut act) = (vec![0f32; env.n_agents() * env.obs_len()], SetActivations::default());
+        let (mut obs, mut act) = (
+            vec![0f32; env.n_agents() * env.obs_len()],
+            SetActivations::default(),
+        );
         let (mut police_reward, mut criminal_reward, mut steps) = (0.0, 0.0, 0u32);
         loop {
             let shown = demo.as_mut().map(|d| env.scripted_police_actions(d));
@@ -299,7 +311,9 @@ impl GeneralTrainer {
     /// The critic's normalised values of rows `from..` of `rows`.
     fn values(&self, rows: &Rows, from: usize, act: &mut SetActivations) -> Vec<f32> {
         let s = self.nets.critic.shape;
-        self.nets.critic.forward(batch(rows, from, rows.len() - from, s, true), act);
+        self.nets
+            .critic
+            .forward(batch(rows, from, rows.len() - from, s, true), act);
         act.y.clone()
     }
 
@@ -401,7 +415,7 @@ impl GeneralTrainer {
         let s = self.samples(trajs);
         let n = s.logp.len();
         let mut order: Vec<usize> = (0..n).collect();
-        let (mut actor_loss, mut critic_loss) = (0.0, 0.0);
+        let (mut actor_loss, mut critic_loss, mut count) = (0.0, 0.0, 0usize);
         for _ in 0..self.cfg.ppo.epochs {
             order.shuffle(&mut self.sample_rng);
             let k = self.cfg.ppo.minibatches;
@@ -413,9 +427,14 @@ impl GeneralTrainer {
                 let (a, c) = self.step(&s, rows);
                 actor_loss += a;
                 critic_loss += c;
+                count += 1;
             }
         }
         self.updates += 1;
+        self.last_loss = (
+            actor_loss / count.max(1) as f64,
+            critic_loss / count.max(1) as f64,
+        );
         if !(f64::is_finite(actor_loss) && f64::is_finite(critic_loss)) {
             self.diverged = Some(format!(
                 "update {} (episode {}): the loss is not finite",
@@ -458,9 +477,10 @@ impl GeneralTrainer {
             log_std_opt,
             ..
         } = nets;
+        let (aa, ca) = &mut self.buffers;
         rayon::join(
-            || actor_step(policy, actor_opt, log_std_opt, &mb_s, ppo),
-            || critic_step(critic, critic_opt, &mb_s, ppo),
+            || actor_step(policy, actor_opt, log_std_opt, &mb_s, ppo, aa),
+            || critic_step(critic, critic_opt, &mb_s, ppo, ca),
         )
     }
 }
@@ -482,11 +502,13 @@ fn actor_step(
     ls_opt: &mut Adam,
     mb: &MiniBatch,
     ppo: &PpoConfig,
+    act: &mut SetActivations,
 ) -> f64 {
     let n = mb.logp.len();
     let shape = policy.actor.shape;
-    let mut act = SetActivations::default();
-    policy.actor.forward(batch(mb.rows, 0, n, shape, false), &mut act);
+    policy
+        .actor
+        .forward(batch(mb.rows, 0, n, shape, false), act);
     let (loss, dy, dls) = actor_loss_grad(
         &act.y,
         &policy.log_std,
@@ -496,19 +518,34 @@ fn actor_step(
         &mb.demo,
         ppo,
     );
-    let g = policy.actor.backward(batch(mb.rows, 0, n, shape, false), &mut act, &dy);
+    let g = policy
+        .actor
+        .backward(batch(mb.rows, 0, n, shape, false), act, &dy);
     let t = opt.t;
-    Adam::step_agent(opt.lr, opt.clip, t, &mut policy.actor.params, &g, &mut opt.m, &mut opt.v);
+    Adam::step_agent(
+        opt.lr,
+        opt.clip,
+        t,
+        &mut policy.actor.params,
+        &g,
+        &mut opt.m,
+        &mut opt.v,
+    );
     let (m, v) = (&mut ls_opt.m, &mut ls_opt.v);
     Adam::step_agent(ls_opt.lr, ls_opt.clip, t, &mut policy.log_std, &dls, m, v);
     loss
 }
 
-fn critic_step(critic: &mut SetNet, opt: &mut Adam, mb: &MiniBatch, ppo: &PpoConfig) -> f64 {
+fn critic_step(
+    critic: &mut SetNet,
+    opt: &mut Adam,
+    mb: &MiniBatch,
+    ppo: &PpoConfig,
+    act: &mut SetActivations,
+) -> f64 {
     let n = mb.logp.len();
     let shape = critic.shape;
-    let mut act = SetActivations::default();
-    critic.forward(batch(mb.rows, 0, n, shape, true), &mut act);
+    critic.forward(batch(mb.rows, 0, n, shape, true), act);
     let inv = 1.0 / n as f64;
     let mut loss = 0.0;
     let dy: Vec<f32> = (0..n)
@@ -523,9 +560,17 @@ fn critic_step(critic: &mut SetNet, opt: &mut Adam, mb: &MiniBatch, ppo: &PpoCon
             (g * inv) as f32
         })
         .collect();
-    let g = critic.backward(batch(mb.rows, 0, n, shape, true), &mut act, &dy);
+    let g = critic.backward(batch(mb.rows, 0, n, shape, true), act, &dy);
     let t = opt.t;
-    Adam::step_agent(opt.lr, opt.clip, t, &mut critic.params, &g, &mut opt.m, &mut opt.v);
+    Adam::step_agent(
+        opt.lr,
+        opt.clip,
+        t,
+        &mut critic.params,
+        &g,
+        &mut opt.m,
+        &mut opt.v,
+    );
     loss
 }
 
@@ -576,4 +621,64 @@ pub fn evaluate_team(
             u64::from(env.episode().status() == crate::sim::Status::Captured)
         })
         .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A two-world trainer on the plaza for `teams`.
+    fn trainer(teams: &[&[&str]], head: Head) -> GeneralTrainer {
+        let setup = crate::experiment::generalist_setup(None, head).unwrap();
+        let db = &setup.db;
+        let teams = teams
+            .iter()
+            .map(|t| t.iter().map(|n| db.robot_by_name(n).unwrap()).collect())
+            .collect();
+        let tasks = TaskSet::new(setup.train.maps[..1].to_vec(), teams).unwrap();
+        let mut cfg = setup.cfg.clone();
+        cfg.ppo.worlds = 2;
+        cfg.learn.demo_episodes = 0;
+        GeneralTrainer::new(tasks, cfg, 5)
+    }
+
+    /// Before the update steps, the networks give every stored row the log-probability
+    /// and value the rollout recorded: rows, actions and episodes line up.
+    #[test]
+    fn the_update_sees_the_rows_the_rollout_acted_on() {
+        for head in [Head::Concat, Head::Hyper] {
+            let t = trainer(&[&["firefly", "iris", "husky"], &["iris", "husky"]], head);
+            let mut rngs: Vec<ChaCha8Rng> = (0..2).map(|k| t.stream(k)).collect();
+            let trajs: Vec<Traj> = (0..2).map(|k| t.play(k, &mut rngs[k as usize]).0).collect();
+            let mut t = t;
+            let s = t.samples(&trajs);
+            let n = s.logp.len();
+            assert_eq!(n, trajs.iter().map(|t| t.rows.len()).sum::<usize>());
+            let p = &t.nets.policy;
+            let mut act = SetActivations::default();
+            p.actor
+                .forward(batch(&s.rows, 0, n, p.actor.shape, false), &mut act);
+            for r in 0..n {
+                let mu: Vec<f32> = act.y[r * ACT..(r + 1) * ACT]
+                    .iter()
+                    .map(|v| v.tanh())
+                    .collect();
+                let lp = ppo::log_prob(&s.act[r * ACT..(r + 1) * ACT], &mu, &p.log_std);
+                assert!(
+                    (lp - f64::from(s.logp[r])).abs() < 1e-4,
+                    "{head:?} row {r}: {lp} vs {}",
+                    s.logp[r]
+                );
+            }
+            let c = &t.nets.critic;
+            c.forward(batch(&s.rows, 0, n, c.shape, true), &mut act);
+            let norm = t.nets.norm;
+            let first = &trajs[0];
+            for r in 0..first.value.len() {
+                let v = norm.normalize(ValueNorm::default().denormalize(f64::from(first.value[r])));
+                assert!((v - f64::from(s.v_old[r])).abs() < 1e-4, "value row {r}");
+                assert!((act.y[r] - first.value[r]).abs() < 1e-5, "critic row {r}");
+            }
+        }
+    }
 }

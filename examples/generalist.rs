@@ -1,0 +1,109 @@
+//! Train a capability-conditioned generalist on the training maps and compositions,
+//! printing the training captures per map as it goes, then evaluate it on held-out
+//! compositions, training compositions and the held-out map (deterministic police,
+//! scripted criminal). CSV on stdout: `map,team,held_out_team,held_out_map,episodes,capture`.
+//!
+//! `cargo run --release --example generalist -- [episodes] [concat|hyper] [seed] [eval_episodes]`
+//! (defaults: 20000 concat 1 100).
+
+use std::time::Instant;
+
+use mixrl::experiment::{evaluate_generalist, generalist_setup};
+use mixrl::rl::general::{GeneralTrainer, Head, Task};
+use mixrl::sim::Status;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let arg = |i: usize, d: &str| args.get(i).cloned().unwrap_or_else(|| d.to_string());
+    let num = |i: usize, d: &str| -> u64 { arg(i, d).parse().expect("a number") };
+    let (episodes, seed, eval_n) = (num(1, "20000"), num(3, "1"), num(4, "100"));
+    let head = if arg(2, "concat") == "hyper" {
+        Head::Hyper
+    } else {
+        Head::Concat
+    };
+    let mut setup = generalist_setup(None, head).expect("setup");
+    // Debugging knobs: GENERALIST_MAPS=k keeps the first k training maps,
+    // GENERALIST_TEAMS=k the first k training compositions, GENERALIST_DEMOS=n episodes
+    // of demonstrations.
+    let knob = |k: &str| std::env::var(k).ok().map(|v| v.parse::<usize>().expect(k));
+    if let Some(k) = knob("GENERALIST_MAPS") {
+        setup.train.maps.truncate(k);
+    }
+    if let Some(k) = knob("GENERALIST_TEAMS") {
+        setup.train.teams.truncate(k);
+    }
+    if let Ok(name) = std::env::var("GENERALIST_TEAM") {
+        let db = &setup.db;
+        setup.train.teams = vec![name
+            .split('+')
+            .map(|t| db.robot_by_name(t).expect(t))
+            .collect()];
+    }
+    if let Some(n) = knob("GENERALIST_DEMOS") {
+        setup.cfg.learn.demo_episodes = n as u64;
+    }
+    let mut trainer = GeneralTrainer::new(setup.train.clone(), setup.cfg.clone(), seed);
+    let maps = setup.train.maps.len();
+    let (start, mut window) = (Instant::now(), vec![(0u64, 0u64); maps]);
+    let mut reward = (0.0f64, 0u64);
+    while trainer.episodes < episodes {
+        for e in trainer.iteration(episodes) {
+            let w = &mut window[e.task.map];
+            w.0 += 1;
+            w.1 += u64::from(e.record.status == Status::Captured);
+            reward.0 += e.record.police_reward / e.task.team.len() as f64;
+            reward.1 += 1;
+        }
+        if trainer.updates.is_multiple_of(25) || trainer.episodes >= episodes {
+            let rates: Vec<String> = window
+                .iter()
+                .zip(&setup.train.maps)
+                .map(|((n, c), m)| {
+                    format!("{} {:.0}%", m.0, 100.0 * *c as f64 / (*n).max(1) as f64)
+                })
+                .collect();
+            eprintln!(
+                "{:>6} episodes {:>7.1} s  training captures: {}; reward per robot {:.2}, log-std {:?}, losses {:.3?}",
+                trainer.episodes,
+                start.elapsed().as_secs_f64(),
+                rates.join(", "),
+                reward.0 / reward.1.max(1) as f64,
+                trainer.nets.policy.log_std,
+                trainer.last_loss
+            );
+            reward = (0.0, 0);
+            window.iter_mut().for_each(|w| *w = (0, 0));
+        }
+        if let Some(d) = &trainer.diverged {
+            panic!("diverged: {d}");
+        }
+    }
+    let mut cases = Vec::new();
+    for map in 0..setup.all_maps.maps.len() {
+        for team in setup
+            .split
+            .held_out
+            .iter()
+            .chain(setup.split.train.iter().step_by(6))
+        {
+            cases.push(Task {
+                map,
+                team: team.clone(),
+            });
+        }
+    }
+    let rows = evaluate_generalist(&trainer.nets.policy, &setup, &cases, eval_n, 7);
+    println!("map,team,held_out_team,held_out_map,episodes,capture");
+    for r in rows {
+        println!(
+            "{},{},{},{},{},{:.3}",
+            r.map,
+            r.team,
+            r.held_out_team,
+            r.held_out_map,
+            r.episodes,
+            r.rate()
+        );
+    }
+}
