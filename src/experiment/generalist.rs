@@ -15,7 +15,7 @@ use crate::rl::general::{
     composition_name, compositions, evaluate_team, split, CompositionSplit, GeneralConfig,
     GeneralPolicy, Head, Task, TaskSet,
 };
-use crate::rl::{default_max_steps, Demonstrator, PpoConfig, Preset};
+use crate::rl::{default_max_steps, Preset};
 use crate::sim::Arena;
 
 /// Robot types the compositions are made of.
@@ -47,23 +47,9 @@ pub struct GeneralistSetup {
     pub cfg: GeneralConfig,
 }
 
-/// The generalist's hyper-parameters: the `mappo` preset's rewards, observations and
-/// PPO values, with 1,000 episodes of the interceptor's demonstrations cloned.
+/// The generalist's hyper-parameters ([`GeneralConfig::preset`]).
 pub fn generalist_config(head: Head) -> GeneralConfig {
-    let (_, maddpg, learn) = Preset::Mappo.values();
-    GeneralConfig {
-        hidden: maddpg.hidden,
-        embed: 32,
-        head,
-        gamma: maddpg.gamma,
-        action_repeat: maddpg.action_repeat,
-        ppo: PpoConfig::default(),
-        learn: crate::rl::LearnConfig {
-            demo_episodes: 1000,
-            demonstrator: Demonstrator::Intercept,
-            ..learn
-        },
-    }
+    GeneralConfig::preset(head)
 }
 
 /// Robot type ids of [`GENERALIST_TYPES`] in `db`.

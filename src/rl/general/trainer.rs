@@ -47,6 +47,28 @@ pub struct GeneralConfig {
     pub learn: LearnConfig,
 }
 
+impl GeneralConfig {
+    /// The generalist's values: the `mappo` preset's rewards, observations and PPO
+    /// values, a 32-unit teammate encoding, and 1,000 episodes of the interceptor's
+    /// demonstrations cloned.
+    pub fn preset(head: Head) -> Self {
+        let (_, maddpg, learn) = crate::rl::Preset::Mappo.values();
+        Self {
+            hidden: maddpg.hidden,
+            embed: 32,
+            head,
+            gamma: maddpg.gamma,
+            action_repeat: maddpg.action_repeat,
+            ppo: PpoConfig::default(),
+            learn: LearnConfig {
+                demo_episodes: 1000,
+                demonstrator: crate::rl::Demonstrator::Intercept,
+                ..learn
+            },
+        }
+    }
+}
+
 /// The acting part of a generalist: what evaluation needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GeneralPolicy {
@@ -629,14 +651,18 @@ mod tests {
 
     /// A two-world trainer on the plaza for `teams`.
     fn trainer(teams: &[&[&str]], head: Head) -> GeneralTrainer {
-        let setup = crate::experiment::generalist_setup(None, head).unwrap();
-        let db = &setup.db;
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let data = crate::db::DataDir::resolve(Some(&root)).unwrap();
+        let db = data.database().unwrap();
+        let map = data.map("risman_plaza", &db).unwrap();
         let teams = teams
             .iter()
             .map(|t| t.iter().map(|n| db.robot_by_name(n).unwrap()).collect())
             .collect();
-        let tasks = TaskSet::new(setup.train.maps[..1].to_vec(), teams).unwrap();
-        let mut cfg = setup.cfg.clone();
+        let sim = crate::rl::Preset::Mappo.values().0;
+        let arena = Arena::new(db, map, sim);
+        let tasks = TaskSet::new(vec![("risman_plaza".into(), arena)], teams).unwrap();
+        let mut cfg = GeneralConfig::preset(head);
         cfg.ppo.worlds = 2;
         cfg.learn.demo_episodes = 0;
         GeneralTrainer::new(tasks, cfg, 5)
