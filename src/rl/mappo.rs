@@ -681,20 +681,7 @@ impl MappoTrainer {
 fn normalize_advantages(s: &mut Samples) {
     for rows in &s.by_net {
         let own: Vec<usize> = rows.iter().copied().filter(|&r| !s.demo[r]).collect();
-        if own.is_empty() {
-            continue;
-        }
-        let n = own.len() as f64;
-        let mean = own.iter().map(|&r| f64::from(s.adv[r])).sum::<f64>() / n;
-        let var = own
-            .iter()
-            .map(|&r| (f64::from(s.adv[r]) - mean).powi(2))
-            .sum::<f64>()
-            / n;
-        let sd = var.sqrt() + 1e-8;
-        for &r in &own {
-            s.adv[r] = ((f64::from(s.adv[r]) - mean) / sd) as f32;
-        }
+        ppo::normalize_advantages(&mut s.adv, &own);
     }
 }
 

@@ -168,6 +168,25 @@ pub fn gae(
     (adv, ret)
 }
 
+/// The advantages at `rows` of `adv` to mean 0 and standard deviation 1 (+1e-8); the
+/// other rows unchanged.
+pub fn normalize_advantages(adv: &mut [f32], rows: &[usize]) {
+    if rows.is_empty() {
+        return;
+    }
+    let n = rows.len() as f64;
+    let mean = rows.iter().map(|&r| f64::from(adv[r])).sum::<f64>() / n;
+    let var = rows
+        .iter()
+        .map(|&r| (f64::from(adv[r]) - mean).powi(2))
+        .sum::<f64>()
+        / n;
+    let sd = var.sqrt() + 1e-8;
+    for &r in rows {
+        adv[r] = ((f64::from(adv[r]) - mean) / sd) as f32;
+    }
+}
+
 /// ln √(2π).
 const HALF_LN_2PI: f64 = 0.918_938_533_204_672_8;
 

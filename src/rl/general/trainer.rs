@@ -599,20 +599,7 @@ fn critic_step(
 /// Advantages to mean 0 and standard deviation 1 over the policy's own rows.
 fn normalize_advantages(s: &mut Samples) {
     let own: Vec<usize> = (0..s.adv.len()).filter(|&r| !s.demo[r]).collect();
-    if own.is_empty() {
-        return;
-    }
-    let n = own.len() as f64;
-    let mean = own.iter().map(|&r| f64::from(s.adv[r])).sum::<f64>() / n;
-    let var = own
-        .iter()
-        .map(|&r| (f64::from(s.adv[r]) - mean).powi(2))
-        .sum::<f64>()
-        / n;
-    let sd = var.sqrt() + 1e-8;
-    for &r in &own {
-        s.adv[r] = ((f64::from(s.adv[r]) - mean) / sd) as f32;
-    }
+    ppo::normalize_advantages(&mut s.adv, &own);
 }
 
 /// Deterministic evaluation of `policy` on `team` in `arena` against the scripted
