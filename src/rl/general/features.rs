@@ -1,8 +1,13 @@
 //! What the capability-conditioned police read: per police robot its own observation
 //! without the teammate fields, its capability vector and the team's size; its
 //! teammates as a set of rows (relative state when seen, capability vector always: a
-//! team knows its roster). The centralised critic's rows add what no robot sees: the
-//! criminal's and every teammate's true relative state.
+//! team knows its roster). The centralised critic reads MAPPO's global state instead:
+//! every agent's observation, teammate blocks padded with zeros to a team of
+//! [`MAX_TEAM`] (police slots, then the criminal), and the agent's slot one-hot; its set
+//! rows hold the teammates' capability vectors only. A critic given the agent's own
+//! features and the criminal's state aligned with them fits the potential-form shaping
+//! exactly (value loss ≈ 0.001), which leaves the advantages only the sparse terminal
+//! signal: with it the generalist did not learn at all (docs/generalist.md).
 //!
 //! A capability vector is read from the database for a robot type: per terrain (in the
 //! database's order) its speed cap, acceleration cap and sensing radius, scaled as in
@@ -14,7 +19,7 @@
 
 use crate::db::{Database, RobotKind, RobotTypeId};
 use crate::rl::env::TrainEnv;
-use crate::sim::{CAP_ACCEL_SCALE, CAP_RADIUS_SCALE_M, CAP_SPEED_SCALE, POS_SCALE_M, VEL_SCALE};
+use crate::sim::{CAP_ACCEL_SCALE, CAP_RADIUS_SCALE_M, CAP_SPEED_SCALE};
 
 /// The largest team the networks take (teammate slots are one fewer).
 pub const MAX_TEAM: usize = 6;
@@ -22,8 +27,6 @@ pub const MAX_TEAM: usize = 6;
 pub const SLOTS: usize = MAX_TEAM - 1;
 /// Values of a teammate's observed state (seen flag, relative position and velocity).
 const MATE_OBS: usize = 5;
-/// Values of the critic's privileged state of a teammate or of the criminal.
-const TRUE_STATE: usize = 5;
 
 /// Capability vector of every robot type of a database.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,9 +91,9 @@ pub struct Widths {
     pub member: usize,
     /// Capability vector.
     pub cap: usize,
-    /// Critic's own features.
+    /// Critic's global state (padded) and agent one-hot.
     pub critic_own: usize,
-    /// Critic's teammate row.
+    /// Critic's teammate row (capabilities).
     pub critic_member: usize,
 }
 
@@ -103,8 +106,8 @@ impl Widths {
             own,
             member: MATE_OBS + caps.len(),
             cap: caps.len(),
-            critic_own: own + TRUE_STATE,
-            critic_member: TRUE_STATE + 1 + caps.len(),
+            critic_own: (MAX_TEAM + 1) * (env.obs_len() + MATE_OBS * (MAX_TEAM - n)) + MAX_TEAM,
+            critic_member: caps.len(),
         }
     }
 }
@@ -170,6 +173,35 @@ impl Rows {
     }
 }
 
+/// Every agent's observation (`obs`, `n` police of observation length `len` and the
+/// criminal) with the teammate (police) blocks padded with zeros to a team of
+/// [`MAX_TEAM`], in slots: police 0..n, empty slots, the criminal last. A police
+/// observation's teammate blocks start at `mate_at`, the criminal's police blocks one
+/// block earlier.
+fn padded_state(obs: &[f32], n: usize, len: usize, mate_at: usize) -> Vec<f32> {
+    let pad = MATE_OBS * (MAX_TEAM - n);
+    let slot = len + pad;
+    let mut out = Vec::with_capacity((MAX_TEAM + 1) * slot);
+    let mut put = |o: &[f32], blocks_end: usize| {
+        out.extend_from_slice(&o[..blocks_end]);
+        out.resize(out.len() + pad, 0.0);
+        out.extend_from_slice(&o[blocks_end..]);
+    };
+    for i in 0..n {
+        put(&obs[i * len..(i + 1) * len], mate_at + MATE_OBS * (n - 1));
+    }
+    let empty = (MAX_TEAM - n) * slot;
+    // The criminal's slot last, after the empty police slots.
+    let crim = &obs[n * len..(n + 1) * len];
+    let mut tail = Vec::with_capacity(slot);
+    tail.extend_from_slice(&crim[..mate_at - MATE_OBS + MATE_OBS * n]);
+    tail.resize(tail.len() + pad, 0.0);
+    tail.extend_from_slice(&crim[mate_at - MATE_OBS + MATE_OBS * n..]);
+    out.resize(out.len() + empty, 0.0);
+    out.extend_from_slice(&tail);
+    out
+}
+
 /// Append every police robot's rows for `env`'s current state, whose observations
 /// (every agent's, [`TrainEnv::observe`]) are `obs`.
 pub fn append_rows(env: &TrainEnv, obs: &[f32], caps: &CapTable, out: &mut Rows) {
@@ -186,38 +218,23 @@ pub fn append_rows(env: &TrainEnv, obs: &[f32], caps: &CapTable, out: &mut Rows)
     let mates_end = mate_at + MATE_OBS * (n - 1);
     let agents = ep.agents();
     let team: Vec<RobotTypeId> = agents[..n].iter().map(|a| a.robot).collect();
-    let crim = &agents[ep.target()];
-    let ext = ep.arena().extent_m();
+    let state = padded_state(obs, n, len, mate_at);
     for i in 0..n {
         let o = &obs[i * len..(i + 1) * len];
-        let start = out.own.len();
         out.own.extend_from_slice(&o[..mate_at]);
         out.own.extend_from_slice(&o[mates_end..]);
         out.own.extend_from_slice(caps.of(team[i]));
         out.own.push(n as f32 / MAX_TEAM as f32);
         out.cap.extend_from_slice(caps.of(team[i]));
-        let me = &agents[i];
-        out.critic_own.extend_from_slice(&out.own[start..]);
-        let rel = |p: [f64; 2], q: [f64; 2], s: f64| [(p[0] - q[0]) / s, (p[1] - q[1]) / s];
-        // The criminal's absolute state, as MAPPO's global state holds it: a critic given
-        // its relative position reads the potential-form shaping off it exactly, which
-        // leaves the advantages only the sparse terminal signal.
-        let seen = f64::from(u8::from(ep.sees(i, ep.target())));
-        let [px, py] = [crim.pos[0] / ext[0], crim.pos[1] / ext[1]];
-        let [vx, vy] = crim.vel.map(|v| v / VEL_SCALE);
-        out.critic_own
-            .extend([seen, px, py, vx, vy].map(|x| x as f32));
+        out.critic_own.extend_from_slice(&state);
+        let at = out.critic_own.len();
+        out.critic_own.resize(at + MAX_TEAM, 0.0);
+        out.critic_own[at + i] = 1.0;
         let mates = (0..n).filter(|&j| j != i);
         for (k, j) in mates.enumerate() {
             let m = &o[mate_at + k * MATE_OBS..mate_at + (k + 1) * MATE_OBS];
             out.members.extend_from_slice(m);
             out.members.extend_from_slice(caps.of(team[j]));
-            let b = &agents[j];
-            let [dx, dy] = rel(b.pos, me.pos, POS_SCALE_M);
-            let [vx, vy] = rel(b.vel, me.vel, VEL_SCALE);
-            let sees = f64::from(u8::from(ep.sees(j, ep.target())));
-            out.critic_members
-                .extend([1.0, dx, dy, vx, vy, sees].map(|x| x as f32));
             out.critic_members.extend_from_slice(caps.of(team[j]));
         }
         let w = Widths::of(env, caps);
