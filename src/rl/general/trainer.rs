@@ -90,6 +90,31 @@ impl GeneralPolicy {
         act.y.iter().map(|v| v.tanh()).collect()
     }
 
+    /// The same networks for robots of `db` (a database written after training, with
+    /// robot types the policy never saw): the capability vectors are read from `db`.
+    /// Refused when `db`'s terrains are not the training database's (`training`), in
+    /// order: they fix the observation's terrain one-hot and the capability vector.
+    pub fn for_database(
+        &self,
+        training: &crate::db::Database,
+        db: &crate::db::Database,
+    ) -> Result<Self, String> {
+        let names = |d: &crate::db::Database| -> Vec<String> {
+            d.terrains().iter().map(|t| t.name.clone()).collect()
+        };
+        if names(training) != names(db) {
+            return Err(format!(
+                "the policy was trained on the terrains {} and cannot read a database with {}",
+                names(training).join(", "),
+                names(db).join(", ")
+            ));
+        }
+        Ok(Self {
+            caps: CapTable::new(db),
+            ..self.clone()
+        })
+    }
+
     /// Deterministic actions (the means) for every police robot in `env` now.
     pub fn act(&self, env: &TrainEnv, obs: &mut Vec<f32>, rows: &mut Rows) -> Vec<[f64; 2]> {
         obs.resize(env.n_agents() * env.obs_len(), 0.0);
@@ -693,5 +718,85 @@ mod tests {
                 assert!((act.y[r] - first.value[r]).abs() < 1e-5, "critic row {r}");
             }
         }
+    }
+
+    /// One policy acts for a lone robot and for a team of six (two of each type) on the
+    /// plaza: finite actions in the box for every robot at every step of an episode.
+    #[test]
+    fn the_policy_runs_teams_of_one_and_six() {
+        for head in [Head::Concat, Head::Hyper] {
+            let t = trainer(
+                &[
+                    &["iris"],
+                    &["firefly", "firefly", "iris", "iris", "husky", "husky"],
+                ],
+                head,
+            );
+            for task in [0, 1] {
+                let task = Task {
+                    map: 0,
+                    team: t.tasks.teams[task].clone(),
+                };
+                let mut env = task_env(&t.tasks, &task, &t.cfg, 3);
+                let (mut obs, mut rows) = (Vec::new(), Rows::default());
+                for _ in 0..20 {
+                    let mut a = t.nets.policy.act(&env, &mut obs, &mut rows);
+                    assert_eq!(a.len(), task.team.len());
+                    assert!(a.iter().flatten().all(|x| x.is_finite() && x.abs() <= 1.0));
+                    a.push(env.scripted_criminal_action());
+                    let out = env.step(&a);
+                    if out.terminated || out.truncated {
+                        break;
+                    }
+                }
+            }
+        }
+    }
+
+    /// A database written after training with a new robot type (a slow drone that sees
+    /// farther than any bundled one): the policy runs a team with it; a database with
+    /// other terrains is refused.
+    #[test]
+    fn the_policy_runs_a_robot_type_added_after_training() {
+        let t = trainer(&[&["firefly", "iris"]], Head::Hyper);
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let read = |f: &str| std::fs::read_to_string(root.join("capabilities").join(f)).unwrap();
+        let robots = read("robots.csv") + "owl,uav,0.4,a slow drone with a long sight\n";
+        let mut caps = read("capabilities.csv");
+        for (terrain, v, r) in [
+            ("open", 2.5, 45),
+            ("road", 2.5, 45),
+            ("forest", 1.5, 12),
+            ("covered", 2.5, 0),
+            ("building", 2.5, 45),
+            ("water", 2.5, 45),
+        ] {
+            caps += &format!("owl,{terrain},{v},0.5,{r}\n");
+        }
+        let p = std::path::Path::new("x.csv");
+        let db = crate::db::Database::parse((p, &read("terrains.csv")), (p, &robots), (p, &caps))
+            .unwrap();
+        let training = t.tasks.maps[0].1.db.clone();
+        let policy = t.nets.policy.for_database(&training, &db).unwrap();
+        let data = crate::db::DataDir::resolve(Some(&root)).unwrap();
+        let map = data.map("risman_plaza", &db).unwrap();
+        let arena = Arena::new(db.clone(), map, t.tasks.maps[0].1.config.clone());
+        let owl = db.robot_by_name("owl").unwrap();
+        let team = vec![owl, db.robot_by_name("iris").unwrap()];
+        let tasks = TaskSet::new(vec![("risman_plaza".into(), arena)], vec![team.clone()]).unwrap();
+        let mut env = task_env(&tasks, &Task { map: 0, team }, &t.cfg, 4);
+        let (mut obs, mut rows) = (Vec::new(), Rows::default());
+        let mut a = policy.act(&env, &mut obs, &mut rows);
+        assert!(a.iter().flatten().all(|x| x.is_finite()));
+        assert_eq!(&rows.cap[..policy.caps.len()], policy.caps.of(owl));
+        a.push(env.scripted_criminal_action());
+        env.step(&a);
+        // The capability vector keeps its length: the networks read it unchanged.
+        assert!(t.nets.policy.caps.len() == policy.caps.len());
+        let terrains = read("terrains.csv").replace("water,~", "lava,~");
+        let caps2 = caps.replace(",water,", ",lava,");
+        let other = crate::db::Database::parse((p, &terrains), (p, &robots), (p, &caps2)).unwrap();
+        let err = t.nets.policy.for_database(&training, &other).unwrap_err();
+        assert!(err.contains("lava"), "{err}");
     }
 }
