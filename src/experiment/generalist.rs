@@ -47,11 +47,6 @@ pub struct GeneralistSetup {
     pub cfg: GeneralConfig,
 }
 
-/// The generalist's hyper-parameters ([`GeneralConfig::preset`]).
-pub fn generalist_config(head: Head) -> GeneralConfig {
-    GeneralConfig::preset(head)
-}
-
 /// Robot type ids of [`GENERALIST_TYPES`] in `db`.
 fn types(db: &Database) -> Result<Vec<RobotTypeId>> {
     GENERALIST_TYPES
@@ -91,7 +86,7 @@ pub fn generalist_setup(data_dir: Option<&Path>, head: Head) -> Result<Generalis
         split,
         train,
         all_maps,
-        cfg: generalist_config(head),
+        cfg: GeneralConfig::preset(head),
     })
 }
 

@@ -95,6 +95,9 @@ pub struct Widths {
     pub critic_own: usize,
     /// Critic's teammate row (capabilities).
     pub critic_member: usize,
+    /// Where a police observation's teammate blocks start (after its own fields and the
+    /// criminal's block; the same for every team).
+    pub mate_at: usize,
 }
 
 impl Widths {
@@ -102,12 +105,19 @@ impl Widths {
     pub fn of(env: &TrainEnv, caps: &CapTable) -> Self {
         let n = env.n_agents() - 1;
         let own = env.obs_len() - MATE_OBS * (n - 1) + caps.len() + 1;
+        let layout = env.obs_layout(0);
+        let mate_at = layout
+            .iter()
+            .find(|f| f.name == "teammate_1.seen")
+            .or_else(|| layout.iter().find(|f| f.name.starts_with("site_")))
+            .map_or(0, |f| f.start);
         Self {
             own,
             member: MATE_OBS + caps.len(),
             cap: caps.len(),
             critic_own: (MAX_TEAM + 1) * (env.obs_len() + MATE_OBS * (MAX_TEAM - n)) + MAX_TEAM,
             critic_member: caps.len(),
+            mate_at,
         }
     }
 }
@@ -202,19 +212,14 @@ fn padded_state(obs: &[f32], n: usize, len: usize, mate_at: usize) -> Vec<f32> {
     out
 }
 
-/// Append every police robot's rows for `env`'s current state, whose observations
-/// (every agent's, [`TrainEnv::observe`]) are `obs`.
-pub fn append_rows(env: &TrainEnv, obs: &[f32], caps: &CapTable, out: &mut Rows) {
+/// Append every police robot's rows (widths `w`) for `env`'s current state, whose
+/// observations (every agent's, [`TrainEnv::observe`]) are `obs`.
+pub fn append_rows(env: &TrainEnv, obs: &[f32], caps: &CapTable, w: Widths, out: &mut Rows) {
     let ep = env.episode();
     let n = ep.n_police();
     assert!(n <= MAX_TEAM, "a team of {n} is more than {MAX_TEAM}");
     let len = env.obs_len();
-    let layout = env.obs_layout(0);
-    let mate_at = layout
-        .iter()
-        .find(|f| f.name == "teammate_1.seen")
-        .or_else(|| layout.iter().find(|f| f.name.starts_with("site_")))
-        .map_or(0, |f| f.start);
+    let mate_at = w.mate_at;
     let mates_end = mate_at + MATE_OBS * (n - 1);
     let agents = ep.agents();
     let team: Vec<RobotTypeId> = agents[..n].iter().map(|a| a.robot).collect();
@@ -237,7 +242,6 @@ pub fn append_rows(env: &TrainEnv, obs: &[f32], caps: &CapTable, out: &mut Rows)
             out.members.extend_from_slice(caps.of(team[j]));
             out.critic_members.extend_from_slice(caps.of(team[j]));
         }
-        let w = Widths::of(env, caps);
         let empty = SLOTS - (n - 1);
         out.members
             .resize(out.members.len() + empty * w.member, 0.0);

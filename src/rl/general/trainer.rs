@@ -78,6 +78,8 @@ pub struct GeneralPolicy {
     pub log_std: [f32; ACT],
     /// Capability vectors of the database's robot types.
     pub caps: CapTable,
+    /// Row widths.
+    pub widths: Widths,
 }
 
 impl GeneralPolicy {
@@ -120,7 +122,7 @@ impl GeneralPolicy {
         obs.resize(env.n_agents() * env.obs_len(), 0.0);
         env.observe(obs);
         rows.clear();
-        append_rows(env, obs, &self.caps, rows);
+        append_rows(env, obs, &self.caps, self.widths, rows);
         let mu = self.means(rows, 0, &mut SetActivations::default());
         mu.chunks(ACT)
             .map(|m| [f64::from(m[0]), f64::from(m[1])])
@@ -161,8 +163,6 @@ pub struct GeneralNets {
     pub log_std_opt: Adam,
     /// Value normaliser.
     pub norm: ValueNorm,
-    /// Row widths.
-    pub widths: Widths,
 }
 
 impl GeneralNets {
@@ -195,10 +195,10 @@ impl GeneralNets {
                 actor,
                 log_std: [p.log_std_init as f32; ACT],
                 caps,
+                widths,
             },
             critic,
             norm: ValueNorm::default(),
-            widths,
         }
     }
 }
@@ -347,7 +347,8 @@ impl GeneralTrainer {
         } else {
             env.observe(&mut obs);
             let mut tail = Rows::default();
-            append_rows(&env, &obs, &self.nets.policy.caps, &mut tail);
+            let p = &self.nets.policy;
+            append_rows(&env, &obs, &p.caps, p.widths, &mut tail);
             self.values(&tail, 0, &mut act)
         };
         let rewards = [police_reward, criminal_reward];
@@ -377,7 +378,8 @@ impl GeneralTrainer {
     ) -> Vec<[f64; 2]> {
         env.observe(obs);
         let from = t.rows.len();
-        append_rows(env, obs, &self.nets.policy.caps, &mut t.rows);
+        let p = &self.nets.policy;
+        append_rows(env, obs, &p.caps, p.widths, &mut t.rows);
         let values = self.values(&t.rows, from, act);
         t.value.extend_from_slice(&values);
         let policy = &self.nets.policy;
@@ -436,7 +438,7 @@ impl GeneralTrainer {
         let all: Vec<f64> = per.iter().flat_map(|p| p.1.iter().copied()).collect();
         self.nets.norm.update(&all);
         let norm = self.nets.norm;
-        let w = self.nets.widths;
+        let w = self.nets.policy.widths;
         let mut s = Samples::default();
         let mut k = 0;
         for t in trajs {
@@ -492,7 +494,7 @@ impl GeneralTrainer {
 
     /// One minibatch step of the actor and the critic (on two threads).
     fn step(&mut self, s: &Samples, rows: &[usize]) -> (f64, f64) {
-        let w = self.nets.widths;
+        let w = self.nets.policy.widths;
         let mut mb = Rows::default();
         for &r in rows {
             mb.push_row(&s.rows, r, w);
