@@ -28,7 +28,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
-from . import _mixrl
+from . import _human, _mixrl
 from ._mixrl import MixrlError, episode_seed
 
 try:
@@ -40,6 +40,7 @@ except Exception:  # not installed as a distribution (a source checkout on sys.p
 
 __all__ = [
     "__version__",
+    "bundled_data_dir",
     "GymVectorEnv",
     "MixrlError",
     "OUTCOMES",
@@ -78,8 +79,54 @@ def _seed(x, what="seed"):
     return int(x)
 
 
+def _whole(x, name, optional=True):
+    """A whole number for keyword ``name`` (None passes when optional), else a TypeError
+    or ValueError that names the keyword."""
+    if x is None and optional:
+        return None
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+        raise TypeError(f"{name}: expected a whole number, got {x!r} ({type(x).__name__})")
+    if x < 0:
+        raise ValueError(f"{name}: {x} is negative")
+    return int(x)
+
+
+def _number(x, name):
+    """A real number for keyword ``name`` (None passes), else a TypeError naming it."""
+    if x is None:
+        return None
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name}: expected a number, got {x!r} ({type(x).__name__})")
+    return float(x)
+
+
 def _path(p):
     return None if p is None else os.fspath(p)
+
+
+def bundled_data_dir():
+    """The bundled data (capabilities, maps, fleets) inside the installed package: the
+    wheel's copy of the project's ``data/``, so an installed wheel needs no checkout."""
+    from importlib.resources import files
+
+    return os.fspath(files("mixrl") / "data")
+
+
+def _data_dir(data_dir):
+    """The data directory the Rust side is given: ``data_dir`` if given; else None when
+    ``$MIXRL_DATA_DIR`` is set or ``./data`` is a data directory (the Rust side reads
+    those, as the CLI does); else the package's own copy (:func:`bundled_data_dir`)."""
+    if data_dir is not None:
+        path = os.fspath(data_dir)
+        if not os.path.isdir(path):
+            raise MixrlError(f"data_dir: {path} is not a directory")
+        return path
+    if os.environ.get("MIXRL_DATA_DIR") is not None:
+        return None
+    if os.path.isfile(os.path.join("data", "capabilities", "terrains.csv")):
+        return None
+    bundled = bundled_data_dir()
+    return bundled if os.path.isdir(bundled) else None
 
 
 def _env_args(map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat):
@@ -95,9 +142,9 @@ def _env_args(map, fleet, team, criminal, preset, config, proficiency, prior, ar
         proficiency=bool(proficiency),
         prior=str(prior),
         area=area,
-        data_dir=_path(data_dir),
+        data_dir=_data_dir(data_dir),
         run=_path(run),
-        action_repeat=None if action_repeat is None else int(action_repeat),
+        action_repeat=_whole(action_repeat, "action_repeat"),
     )
 
 
@@ -117,16 +164,21 @@ class PursuitEnv(ParallelEnv):
     its own (see ``__reduce__``), so copies in worker processes play different episodes.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "name": "mixrl_pursuit_v0", "is_parallelizable": True}
+    metadata = {"render_modes": ["human", "rgb_array"], "name": "mixrl_pursuit_v0", "is_parallelizable": True}
 
     def __init__(self, render_mode=None, seed=0, max_cycles=None, agent_names="indexed", **options):
-        if render_mode not in (None, "rgb_array"):
-            raise MixrlError(f"render_mode: '{render_mode}' is not one of None, 'rgb_array'")
+        if render_mode not in (None, "human", "rgb_array"):
+            raise MixrlError(f"render_mode: {render_mode!r} is not one of None, 'human', 'rgb_array'")
         self.render_mode = render_mode
         self._options = _env_args(**options)
         self._init_seed = _seed(seed)
         self._base_seed = self._init_seed
-        self._env = _mixrl.Env(self._options, self._base_seed, render_mode == "rgb_array")
+        self._env = _mixrl.Env(self._options, self._base_seed, render_mode is not None)
+        # One control period of simulated time per frame: real time in a window.
+        self.metadata = dict(self.metadata, render_fps=1.0 / (0.1 * self._env.action_repeat))
+        self._window = None
+        if render_mode == "human":
+            self._window = _human.Window(f"mixrl: {self._env.map_name}", self.metadata["render_fps"])
         self._resets = 0
         self._agent_names = agent_names
         ids = list(self._env.agents())
@@ -147,7 +199,7 @@ class PursuitEnv(ParallelEnv):
         if max_cycles is not None:
             if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
                 raise MixrlError(f"max_cycles: {max_cycles!r} is not a whole number of at least 1")
-            limit = min(limit, int(max_cycles))
+            limit = min(limit, _whole(max_cycles, "max_cycles"))
         self.max_cycles = limit
         self._ended = False
         self._steps = 0
@@ -234,6 +286,7 @@ class PursuitEnv(ParallelEnv):
         self._last_outcome = "running"
         self._last_engaged = []
         infos = {a: _info(episode) for a in self.agents}
+        self._draw()
         return self._obs_dict(obs), infos
 
     def step(self, actions):
@@ -270,6 +323,7 @@ class PursuitEnv(ParallelEnv):
         if term or trunc:
             self._ended = True
             self.agents = []
+        self._draw()
         return out
 
     def _action_problem(self, actions):
@@ -322,14 +376,25 @@ class PursuitEnv(ParallelEnv):
         return self._env.state()
 
     def render(self):
-        """The map with the agents and their trails as an RGB array (H x W x 3 uint8)."""
+        """With ``render_mode="rgb_array"``: the map with the agents and their trails as
+        an RGB array (H x W x 3 uint8). With ``"human"``: that frame drawn in a window
+        (pygame; ``reset`` and ``step`` draw it too, at ``metadata["render_fps"]``, one
+        control period of simulated time per frame), returning None."""
         if self.render_mode is None:
-            warnings.warn("render() without render_mode='rgb_array' returns None")
+            warnings.warn("render() without render_mode='rgb_array' or 'human' returns None")
+            return None
+        if self.render_mode == "human":
+            self._draw()
             return None
         return self._env.render()
 
+    def _draw(self):
+        if self._window is not None:
+            self._window.show(self._env.render())
+
     def close(self):
-        pass
+        if self._window is not None:
+            self._window.close()
 
 
 def _check_finite(acts, names, world=None):
@@ -469,7 +534,7 @@ class VecEnv:
         opts = _env_args(
             map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat
         )
-        self._env = _mixrl.VecEnv(int(num_envs), opts, _seed(seed), int(threads))
+        self._env = _mixrl.VecEnv(_whole(num_envs, "num_envs", False), opts, _seed(seed), _whole(threads, "threads", False))
         self.num_envs = int(num_envs)
         ids = list(self._env.agents())
         #: Agent names along the agent axis (``agent_names`` as in :func:`parallel_env`).
@@ -590,24 +655,25 @@ def _size(size):
         try:
             return (int(lo), int(hi.lstrip("=") if sep else lo))
         except ValueError:
-            raise MixrlError(f"--size: '{size}' is not N or MIN..MAX") from None
+            raise MixrlError(f"size: '{size}' is not N or MIN..MAX") from None
     if isinstance(size, (tuple, list)) and len(size) == 2:
-        return (int(size[0]), int(size[1]))
-    return (int(size), int(size))
+        return (_whole(size[0], "size", False), _whole(size[1], "size", False))
+    return (_whole(size, "size", False), _whole(size, "size", False))
 
 
 def teams(map="risman_plaza", area=None, fleet="paper", size=None, xi=None, top=5, model="v1",
           table=None, explain=False, data_dir=None, config=None):
     """The best subsets per area (``mixrl teams``), from the library: a list of dicts
-    with the CSV's columns (``map``, ``area``, ``rank``, ``size``, ``robots``, ``types``,
-    ``f_p``, ``proficient``) and ``model``, the model that scored them; with
+    with the CSV's columns (``map``, ``area``, ``rank``, ``size``, ``robots`` and
+    ``types`` as lists of names, ``f_p``, ``proficient``) and ``model``, the model that
+    scored them; with
     ``explain=True`` one dict per team and terrain, with the terrain's columns too
     (``s_e``, ``o_e`` and ``capture_rate`` are None where the CSV leaves them empty).
     ``size`` is N, (MIN, MAX) or "MIN..MAX"."""
     options = dict(
         map=str(map), area=area, fleet=str(fleet), size=_size(size),
-        xi=None if xi is None else float(xi), top=int(top), model=str(model),
-        table=_path(table), data_dir=_path(data_dir), config=_path(config),
+        xi=_number(xi, "xi"), top=_whole(top, "top", False), model=str(model),
+        table=_path(table), data_dir=_data_dir(data_dir), config=_path(config),
     )
     return _mixrl.teams(options, bool(explain))
 
@@ -616,8 +682,8 @@ def plan(map="campus", fleet="campus", area=None, size=None, xi=None, model="v1"
          solver="microlp", time_limit=None, allow_uncovered=False, table=None, data_dir=None,
          config=None, areas=None, kmax=None):
     """One team per area (``mixrl plan``), from the library: a list of dicts, one per
-    area, with the CSV's columns (``map``, ``area``, ``size``, ``robots``, ``types``,
-    ``f_p``, ``log_f_p``, ``t_q_s``), ``f_p_area`` (f_p before the response factor; None
+    area, with the CSV's columns (``map``, ``area``, ``size``, ``robots`` and ``types``
+    as lists, ``f_p``, ``log_f_p``, ``t_q_s``), ``f_p_area`` (f_p before the response factor; None
     when uncovered) and ``model``. A request that cannot cover every area raises
     MixrlError with the CLI's message (``allow_uncovered=True`` leaves such areas out).
     ``area`` is one name, a list or ``"A,B"``; ``size`` is N, (MIN, MAX) or "MIN..MAX"
@@ -629,15 +695,15 @@ def plan(map="campus", fleet="campus", area=None, size=None, xi=None, model="v1"
     if isinstance(area, str):
         area = [a for a in area.split(",") if a]
     if size is not None and kmax is not None:
-        raise MixrlError("--size: give size or kmax, not both")
+        raise MixrlError("size: give size or kmax, not both")
     options = dict(
         map=str(map), fleet=str(fleet), areas=[str(a) for a in (area or [])],
         size=_size(size),
-        kmax=None if kmax is None else int(kmax), xi=None if xi is None else float(xi),
-        tau=None if tau is None else float(tau), solver=str(solver),
-        time_limit=None if time_limit is None else float(time_limit),
+        kmax=_whole(kmax, "kmax"), xi=_number(xi, "xi"),
+        tau=_number(tau, "tau"), solver=str(solver),
+        time_limit=_number(time_limit, "time_limit"),
         allow_uncovered=bool(allow_uncovered), model=str(model), table=_path(table),
-        data_dir=_path(data_dir), config=_path(config),
+        data_dir=_data_dir(data_dir), config=_path(config),
     )
     return _mixrl.plan(options)
 
@@ -652,9 +718,9 @@ def proficiency(map, robots, fleet="paper", area=None, xi=None, model="v1", tabl
         [str(r) for r in robots],
         str(fleet),
         area,
-        None if xi is None else float(xi),
+        _number(xi, "xi"),
         str(model),
         _path(table),
-        _path(data_dir),
+        _data_dir(data_dir),
         _path(config),
     )

@@ -29,8 +29,19 @@ create_exception!(
     "A request mixrl refuses: the same one-line message the command line prints."
 );
 
+/// The library's one-line message as a Python error, a leading command-line flag named as
+/// the keyword the Python user passed (`--data-dir: ...` becomes `data_dir: ...`).
 fn err(e: impl std::fmt::Display) -> PyErr {
-    MixrlError::new_err(e.to_string())
+    MixrlError::new_err(keyword_named(&e.to_string()))
+}
+
+fn keyword_named(message: &str) -> String {
+    if let Some((flag, rest)) = message.strip_prefix("--").and_then(|m| m.split_once(':')) {
+        if !flag.is_empty() && flag.chars().all(|c| c.is_ascii_lowercase() || c == '-') {
+            return format!("{}:{rest}", flag.replace('-', "_"));
+        }
+    }
+    message.to_string()
 }
 
 /// The environment's options: the dict `mixrl._env_args` builds from the keywords.
@@ -488,8 +499,8 @@ fn proficiency<'py>(
             d.set_item("map", s.map)?;
             d.set_item("area", s.area)?;
             d.set_item("size", s.size)?;
-            d.set_item("robots", s.robots.join("+"))?;
-            d.set_item("types", s.types.join("+"))?;
+            d.set_item("robots", &s.robots)?;
+            d.set_item("types", &s.types)?;
             d.set_item("f_p", s.f_p)?;
             d.set_item("proficient", s.proficient)?;
             d.set_item("model", s.model)?;
@@ -529,8 +540,8 @@ fn team_dict<'py>(py: Python<'py>, t: &TeamRow, model: &str) -> PyResult<Bound<'
     d.set_item("area", &t.area)?;
     d.set_item("rank", t.rank)?;
     d.set_item("size", t.size)?;
-    d.set_item("robots", t.robots.join("+"))?;
-    d.set_item("types", t.types.join("+"))?;
+    d.set_item("robots", &t.robots)?;
+    d.set_item("types", &t.types)?;
     d.set_item("f_p", t.f_p)?;
     d.set_item("proficient", t.proficient)?;
     d.set_item("model", model)?;
@@ -645,8 +656,8 @@ fn plan<'py>(py: Python<'py>, options: PlanOptions) -> PyResult<Vec<Bound<'py, P
             d.set_item("map", &r.map)?;
             d.set_item("area", &r.area)?;
             d.set_item("size", r.size)?;
-            d.set_item("robots", r.robots.join("+"))?;
-            d.set_item("types", r.types.join("+"))?;
+            d.set_item("robots", &r.robots)?;
+            d.set_item("types", &r.types)?;
             d.set_item("f_p", r.f_p)?;
             d.set_item("log_f_p", r.log_f_p)?;
             d.set_item("t_q_s", r.t_q_s)?;

@@ -24,7 +24,9 @@ def mixrl_bin():
 
 
 def cli(*args, check=True):
-    return subprocess.run([mixrl_bin(), *args], capture_output=True, text=True, check=check)
+    """The CLI on the data the package reads (its bundled copy), to compare like with like."""
+    env = dict(os.environ, MIXRL_DATA_DIR=mixrl.bundled_data_dir())
+    return subprocess.run([mixrl_bin(), *args], capture_output=True, text=True, check=check, env=env)
 
 
 @pytest.mark.parametrize("criminal", ["scripted", "agent"])
@@ -297,10 +299,14 @@ def test_bad_arguments_raise_clear_errors():
 
 
 # Columns of the CLI's CSV that hold names, kept as text even when they look like numbers.
-NAME_COLUMNS = {"map", "area", "robots", "types", "terrain", "team", "solver", "status"}
+NAME_COLUMNS = {"map", "area", "terrain", "team", "solver", "status"}
+# Columns the CLI writes as "a+b" and the library returns as lists.
+LIST_COLUMNS = {"robots", "types"}
 
 
 def csv_value(column, s):
+    if column in LIST_COLUMNS:
+        return s.split("+") if s else []
     if column in NAME_COLUMNS:
         return s
     if s in ("true", "false"):
@@ -380,7 +386,8 @@ def test_proficiency_is_the_f_p_teams_lists():
         assert p[0]["proficient"] == row["proficient"] and p[0]["model"] == row["model"]
     fitted = mixrl.proficiency("library", ["police2", "police1"], model="fitted")
     v1 = mixrl.proficiency("library", ["police1", "police2"])
-    assert fitted[0]["robots"] == "police1+police2" and fitted[0]["f_p"] != v1[0]["f_p"]
+    assert fitted[0]["robots"] == ["police1", "police2"] and fitted[0]["f_p"] != v1[0]["f_p"]
+    assert fitted[0]["types"] == ["firefly", "iris"]
 
 
 def test_planner_errors_carry_the_clis_message():
@@ -389,7 +396,8 @@ def test_planner_errors_carry_the_clis_message():
     line = r.stderr.strip().splitlines()[-1].removeprefix("mixrl: error: ")
     with pytest.raises(mixrl.MixrlError) as e:
         mixrl.teams(map="library", xi=2)
-    assert str(e.value) == line
+    # The CLI's message, its leading flag named as the keyword (--xi: becomes xi:).
+    assert line.startswith("--xi: ") and str(e.value) == line.removeprefix("--")
     with pytest.raises(mixrl.MixrlError, match="unknown map"):
         mixrl.plan(map="nowhere")
     with pytest.raises(mixrl.MixrlError, match="cannot cover every area \\(library"):

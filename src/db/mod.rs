@@ -193,9 +193,15 @@ impl DataDir {
         if p.is_file() {
             Ok(p)
         } else {
+            let names = self.bundled(sub, ext);
+            let names = if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join(", ")
+            };
             Err(Error::request(format!(
-                "--{what}: unknown {what} '{arg}' (bundled: {}; or give a path to a .{ext} file)",
-                self.bundled(sub, ext).join(", ")
+                "--{what}: unknown {what} '{arg}' (bundled in {}: {names}; or give a path to a .{ext} file)",
+                self.root.join(sub).display(),
             )))
         }
     }
