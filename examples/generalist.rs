@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 
-use mixrl::experiment::{evaluate_generalist, generalist_setup};
+use mixrl::experiment::{evaluate_generalist, generalist_setup, GeneralistSetup};
 use mixrl::rl::general::{GeneralTrainer, Head, Task};
 use mixrl::sim::Status;
 
@@ -23,9 +23,27 @@ fn main() {
         Head::Concat
     };
     let mut setup = generalist_setup(None, head).expect("setup");
-    // Debugging knobs: GENERALIST_MAPS=k keeps the first k training maps,
-    // GENERALIST_TEAMS=k the first k training compositions, GENERALIST_DEMOS=n episodes
-    // of demonstrations.
+    apply_knobs(&mut setup);
+    let trainer = train(&setup, episodes, seed);
+    let rows = evaluate_generalist(&trainer.nets.policy, &setup, &eval_cases(&setup), eval_n, 7);
+    println!("map,team,held_out_team,held_out_map,episodes,capture");
+    for r in rows {
+        println!(
+            "{},{},{},{},{},{:.3}",
+            r.map,
+            r.team,
+            r.held_out_team,
+            r.held_out_map,
+            r.episodes,
+            r.rate()
+        );
+    }
+}
+
+/// Debugging knobs: GENERALIST_MAPS=k keeps the first k training maps, GENERALIST_TEAMS=k
+/// the first k training compositions, GENERALIST_TEAM=a+b one composition,
+/// GENERALIST_DEMOS=n episodes of demonstrations.
+fn apply_knobs(setup: &mut GeneralistSetup) {
     let knob = |k: &str| std::env::var(k).ok().map(|v| v.parse::<usize>().expect(k));
     if let Some(k) = knob("GENERALIST_MAPS") {
         setup.train.maps.truncate(k);
@@ -43,6 +61,11 @@ fn main() {
     if let Some(n) = knob("GENERALIST_DEMOS") {
         setup.cfg.learn.demo_episodes = n as u64;
     }
+}
+
+/// Train for `episodes`, printing the training captures per map, the reward per robot,
+/// the log-std and the losses every 25 updates.
+fn train(setup: &GeneralistSetup, episodes: u64, seed: u64) -> GeneralTrainer {
     let mut trainer = GeneralTrainer::new(setup.train.clone(), setup.cfg.clone(), seed);
     let maps = setup.train.maps.len();
     let (start, mut window) = (Instant::now(), vec![(0u64, 0u64); maps]);
@@ -79,6 +102,11 @@ fn main() {
             panic!("diverged: {d}");
         }
     }
+    trainer
+}
+
+/// Every map with the held-out compositions and every sixth training one.
+fn eval_cases(setup: &GeneralistSetup) -> Vec<Task> {
     let mut cases = Vec::new();
     for map in 0..setup.all_maps.maps.len() {
         for team in setup
@@ -93,17 +121,5 @@ fn main() {
             });
         }
     }
-    let rows = evaluate_generalist(&trainer.nets.policy, &setup, &cases, eval_n, 7);
-    println!("map,team,held_out_team,held_out_map,episodes,capture");
-    for r in rows {
-        println!(
-            "{},{},{},{},{},{:.3}",
-            r.map,
-            r.team,
-            r.held_out_team,
-            r.held_out_map,
-            r.episodes,
-            r.rate()
-        );
-    }
+    cases
 }
