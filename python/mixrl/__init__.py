@@ -54,7 +54,6 @@ __all__ = [
     "teams",
 ]
 
-_PART_NAMES = ("objective", "position", "shaping")
 
 #: Outcome codes in ``infos[agent]["outcome"]`` (and ``VecEnv``'s ``infos["outcome"]``).
 OUTCOMES = ("running", "captured", "site_reached", "truncated")
@@ -64,12 +63,16 @@ _OUTCOME_CODE = {name: k for k, name in enumerate(OUTCOMES)}
 def _info(seed, outcome="running", parts=(0.0, 0.0, 0.0), engaged=False, step=0):
     """One agent's infos: numbers only, the same keys at reset and step (so TorchRL and
     SuperSuit can batch them); the names are in :data:`OUTCOMES` and on the env."""
-    info = {"outcome": _OUTCOME_CODE[outcome], "engaged": int(engaged), "step": int(step)}
-    for name, v in zip(_PART_NAMES, parts):
-        info["reward_" + name] = float(v)
-    info["episode_seed_lo"] = int(seed) & 0xFFFFFFFF
-    info["episode_seed_hi"] = int(seed) >> 32
-    return info
+    return {
+        "outcome": _OUTCOME_CODE[outcome],
+        "engaged": 1 if engaged else 0,
+        "step": step,
+        "reward_objective": float(parts[0]),
+        "reward_position": float(parts[1]),
+        "reward_shaping": float(parts[2]),
+        "episode_seed_lo": seed & 0xFFFFFFFF,
+        "episode_seed_hi": seed >> 32,
+    }
 
 
 def _seed(x, what="seed"):
@@ -301,8 +304,11 @@ class PursuitEnv(ParallelEnv):
             raise MixrlError(f"actions: {self._action_problem(actions) or e}") from None
         if acts.shape != (len(agents), 2) or len(actions) != len(agents):
             raise MixrlError(f"actions: {self._action_problem(actions)}")
-        _check_finite(acts, agents)
-        obs, rewards, parts, term, trunc, outcome, engaged = self._env.step(acts)
+        try:
+            obs, rewards, parts, term, trunc, outcome, engaged = self._env.step(acts)
+        except MixrlError:
+            _check_finite(acts, agents)  # a NaN or inf, named by the Python agent name
+            raise
         self._steps += 1
         if not term and not trunc and self._steps >= self.max_cycles:
             trunc, outcome = True, "truncated"
@@ -398,8 +404,8 @@ class PursuitEnv(ParallelEnv):
 
 
 def _check_finite(acts, names, world=None):
-    """A NaN or infinite action, named by agent (as the Rust side would, with the
-    Python names)."""
+    """A NaN or infinite action, named by agent as the Rust side names it by fleet id
+    (called when the Rust side refused a step: the check costs nothing otherwise)."""
     bad = np.flatnonzero(~np.isfinite(acts))
     if bad.size:
         k = int(bad[0])
@@ -577,9 +583,12 @@ class VecEnv:
     def step(self, actions):
         """Step every world: ``(obs, rewards, terminated, truncated, infos)``."""
         a = np.asarray(actions, dtype=np.float32)
-        if a.shape == (self.num_envs, self.n_agents, 2):
-            _check_finite(a, self.agents, world=True)
-        return self._env.step(a)
+        try:
+            return self._env.step(a)
+        except MixrlError:
+            if a.shape == (self.num_envs, self.n_agents, 2):
+                _check_finite(a, self.agents, world=True)  # named by the Python agent names
+            raise
 
     def close(self):
         pass

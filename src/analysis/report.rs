@@ -10,21 +10,8 @@ use super::plot::{
 };
 use super::robust::{mean_boot_ci, Bootstrap, Interval};
 use super::stats::{mean_ci, MeanCi};
-use crate::error::{DataError, Error, Result};
-use crate::rl::RunConfig;
-
-/// One training episode as `episodes.csv` records it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrainEpisode {
-    /// Episode index.
-    pub episode: u64,
-    /// Captured.
-    pub success: bool,
-    /// The police's summed episode reward.
-    pub police_reward: f64,
-    /// Engaged police ids.
-    pub engaged: Vec<String>,
-}
+use crate::error::{Error, Result};
+use crate::rl::{EpisodeRow, RunConfig};
 
 /// A run read back from its directory.
 #[derive(Debug, Clone)]
@@ -36,7 +23,7 @@ pub struct RunData {
     /// Condition label (see [`condition`]).
     pub condition: String,
     /// Its training episodes so far.
-    pub episodes: Vec<TrainEpisode>,
+    pub episodes: Vec<EpisodeRow>,
 }
 
 impl RunData {
@@ -47,7 +34,7 @@ impl RunData {
 
     /// Share of its training episodes that ended in a capture (NaN with none).
     pub fn train_success_rate(&self) -> f64 {
-        self.episodes.iter().filter(|e| e.success).count() as f64 / self.episodes.len() as f64
+        self.episodes.iter().filter(|e| e.success()).count() as f64 / self.episodes.len() as f64
     }
 }
 
@@ -63,64 +50,7 @@ pub fn condition(cfg: &RunConfig) -> String {
 pub fn read_run(dir: &Path) -> Result<RunData> {
     let config = RunConfig::load(&dir.join("config.toml"))?;
     crate::rl::verify_csvs(dir)?;
-    let path = dir.join("episodes.csv");
-    let mut rdr = csv::Reader::from_path(&path).map_err(|e| Error::Read {
-        path: path.clone(),
-        source: std::io::Error::other(e.to_string()),
-    })?;
-    let headers = rdr
-        .headers()
-        .map_err(|e| DataError::new(&path, Some(1), "", e.to_string()))?
-        .clone();
-    let col = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| Error::from(DataError::new(&path, Some(1), name, "missing column")))
-    };
-    let (ce, cs, cr, cg) = (
-        col("episode")?,
-        col("success")?,
-        col("police_reward")?,
-        col("engaged")?,
-    );
-    let mut episodes = Vec::new();
-    for (k, rec) in rdr.records().enumerate() {
-        let line = k + 2;
-        let rec = rec.map_err(|e| DataError::new(&path, Some(line), "", e.to_string()))?;
-        let bad = |f: &str, v: &str| {
-            Error::from(DataError::new(
-                &path,
-                Some(line),
-                f,
-                format!("'{v}' is not valid"),
-            ))
-        };
-        let field = |i: usize| rec.get(i).unwrap_or("");
-        let episode: u64 = field(ce).parse().map_err(|_| bad("episode", field(ce)))?;
-        let success = match field(cs) {
-            "0" => false,
-            "1" => true,
-            v => return Err(bad("success", v)),
-        };
-        let police_reward: f64 = field(cr)
-            .parse()
-            .map_err(|_| bad("police_reward", field(cr)))?;
-        if !police_reward.is_finite() {
-            return Err(bad("police_reward", field(cr)));
-        }
-        let engaged = field(cg)
-            .split('+')
-            .filter(|s| !s.is_empty())
-            .map(String::from)
-            .collect();
-        episodes.push(TrainEpisode {
-            episode,
-            success,
-            police_reward,
-            engaged,
-        });
-    }
+    let episodes = EpisodeRow::read_all(&dir.join("episodes.csv"))?;
     Ok(RunData {
         dir: dir.to_path_buf(),
         condition: condition(&config),
@@ -175,7 +105,7 @@ pub fn curves(runs: &[RunData], bin: u64) -> Vec<CurvePoint> {
             for r in &group {
                 let eps = &r.episodes[start as usize..(start + bin) as usize];
                 rew.push(eps.iter().map(|e| e.police_reward).sum::<f64>() / bin as f64);
-                suc.push(eps.iter().filter(|e| e.success).count() as f64 / bin as f64);
+                suc.push(eps.iter().filter(|e| e.success()).count() as f64 / bin as f64);
             }
             // One resampling stream per bin (seeded by the bin), so a curve is the same
             // whatever other conditions are in the report.
@@ -309,7 +239,7 @@ pub fn engagement_by_type(
             for r in runs.iter().filter(|r| r.condition == c) {
                 let spec = &r.config.run;
                 let count = spec.robot_types.iter().filter(|x| *x == t).count();
-                for e in r.episodes.iter().filter(|e| e.success) {
+                for e in r.episodes.iter().filter(|e| e.success()) {
                     caps += 1;
                     slots += count;
                     engaged += e
@@ -357,7 +287,7 @@ pub fn merged_episodes_csv(runs: &[RunData]) -> String {
                 r.config.run.seed,
                 r.dir.display(),
                 e.episode,
-                u8::from(e.success),
+                u8::from(e.success()),
                 e.police_reward,
                 e.engaged.join("+")
             ));
@@ -369,6 +299,7 @@ pub fn merged_episodes_csv(runs: &[RunData]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::Status;
 
     fn run(cond: &str, seed: u64, rewards: &[f64], success: &[bool]) -> RunData {
         let text = format!(
@@ -384,11 +315,21 @@ mod tests {
                 .iter()
                 .zip(success)
                 .enumerate()
-                .map(|(k, (r, s))| TrainEpisode {
+                .map(|(k, (r, s))| EpisodeRow {
                     episode: k as u64,
-                    success: *s,
+                    seed: k as u64,
+                    steps: 10,
+                    sim_steps: 50,
+                    status: if *s {
+                        Status::Captured
+                    } else {
+                        Status::Truncated
+                    },
+                    capture_time_s: s.then_some(5.0),
                     police_reward: *r,
+                    criminal_reward: -*r,
                     engaged: if *s { vec!["a".into()] } else { vec![] },
+                    phase: "main".into(),
                 })
                 .collect(),
         }

@@ -9,10 +9,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::Args;
 
-use super::common::{model_sizes, pool, write_output, CommonArgs};
+use super::common::{write_output, CommonArgs, ScriptedEpisodesArgs};
 use super::Outcome;
-use crate::proficiency::{all_compositions, composition_label, CalibratedTable};
-use crate::sim::{calibrate, PoliceScript};
+use crate::proficiency::{composition_label, CalibratedTable};
+use crate::sim::calibrate;
 
 /// Arguments of `mixrl calibrate`.
 #[derive(Debug, Args)]
@@ -20,26 +20,11 @@ pub(crate) struct CalibrateArgs {
     /// Episodes per terrain and composition (1,100 gives a 95% interval of at most ±3%)
     #[arg(long, default_value_t = 1100)]
     episodes: u64,
-    /// Team sizes to calibrate, N or MIN..MAX (2..4: the bundled table's)
-    #[arg(
-        long = "size",
-        alias = "sizes",
-        default_value = "2..4",
-        value_name = "N|MIN..MAX"
-    )]
-    sizes: String,
-    /// Scripted police: `intercept` (the bundled table's) or `chase`
-    #[arg(long, value_enum, default_value = "intercept")]
-    police: PoliceScript,
+    #[command(flatten)]
+    batch: ScriptedEpisodesArgs,
     /// Calibration arena: `spread` (four sites, entries at every distance; the bundled table's) or `centre` (one site in the centre)
     #[arg(long, value_enum, default_value = "spread")]
     arena: crate::sim::ArenaDesign,
-    /// Run seed
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Worker threads [default: all cores]
-    #[arg(long)]
-    threads: Option<usize>,
     /// Where to write the table [default: DATA_DIR/capabilities/proficiency_table.csv, only with --replace if it exists]
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
@@ -54,8 +39,7 @@ pub(crate) fn run(a: CalibrateArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref()])?;
     let (data, db, scenario) = a.common.load()?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
-    let (lo, hi) = model_sizes(&a.sizes)?;
-    let comps = all_compositions(&db, lo, hi)?;
+    let comps = a.batch.compositions(&db)?;
     let cells = db
         .terrain_ids()
         .filter(|&t| db.capability(db.target(), t).v_max > 0.0)
@@ -98,15 +82,15 @@ pub(crate) fn run(a: CalibrateArgs) -> anyhow::Result<Outcome> {
             None => eprintln!("calibrate: {k}/{cells} {msg}"),
         }
     };
-    let rows = pool(a.threads)?.install(|| {
+    let rows = a.batch.pool()?.install(|| {
         calibrate(
             &db,
             &crate::experiment::scenario_sim_config(&scenario),
             &crate::sim::CalibrationPlan {
                 compositions: &comps,
                 episodes: a.episodes,
-                seed: a.seed,
-                police: a.police,
+                seed: a.batch.seed,
+                police: a.batch.police,
                 design: a.arena,
             },
             &on_done,

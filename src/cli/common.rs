@@ -201,7 +201,52 @@ pub(crate) fn pool(threads: Option<usize>) -> anyhow::Result<rayon::ThreadPool> 
         .map_err(|e| crate::error::Error::request(format!("--threads: {e}")))?)
 }
 
-/// `--size N` or `--size MIN..MAX`.
+/// The scripted-police episodes of the model commands (calibrate, validate-model,
+/// fit-model): who polices, which team sizes, the seed and the worker threads, the same
+/// options with the same defaults in all three (episodes stay per command: their
+/// defaults differ).
+#[derive(Debug, Clone, Args)]
+pub(crate) struct ScriptedEpisodesArgs {
+    /// Scripted police: `intercept` (the stronger; the bundled table's and fitted model's) or `chase`
+    #[arg(long, value_enum, default_value = "intercept")]
+    pub police: crate::sim::PoliceScript,
+    /// Team sizes, N or MIN..MAX (2..4: the bundled table's and fitted model's)
+    #[arg(
+        long = "size",
+        alias = "sizes",
+        default_value = "2..4",
+        value_name = "N|MIN..MAX"
+    )]
+    pub sizes: String,
+    /// Run seed (the same seed gives the same episodes in all three commands)
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads [default: all cores]
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+impl ScriptedEpisodesArgs {
+    /// The `--size` range.
+    pub fn sizes(&self) -> anyhow::Result<(u32, u32)> {
+        model_sizes(&self.sizes)
+    }
+
+    /// Every composition of the database's robot types at the `--size` sizes.
+    pub fn compositions(
+        &self,
+        db: &Database,
+    ) -> anyhow::Result<Vec<crate::proficiency::Composition>> {
+        let (lo, hi) = model_sizes(&self.sizes)?;
+        Ok(crate::proficiency::all_compositions(db, lo, hi)?)
+    }
+
+    /// The worker pool of `--threads`.
+    pub fn pool(&self) -> anyhow::Result<rayon::ThreadPool> {
+        pool(self.threads)
+    }
+}
+
 /// `--size` of the model commands (calibrate, validate-model, fit-model): N or
 /// MIN..MAX within 1..=6.
 pub(crate) fn model_sizes(spec: &str) -> anyhow::Result<(u32, u32)> {

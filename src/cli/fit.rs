@@ -8,37 +8,20 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::common::{model_sizes, pool, table, write_output, CommonArgs};
+use super::common::{table, write_output, CommonArgs, ScriptedEpisodesArgs};
 use super::Outcome;
 use crate::db::Database;
 use crate::error::Error;
 use crate::experiment::{MapOutcome, ValidationPlan};
-use crate::proficiency::all_compositions;
-use crate::sim::PoliceScript;
 
 /// Arguments of `mixrl fit-model`.
 #[derive(Debug, Args)]
 pub(crate) struct FitArgs {
-    /// Scripted police whose outcomes the model is fitted to
-    #[arg(long, value_enum, default_value = "intercept")]
-    police: PoliceScript,
     /// Episodes per composition and map
     #[arg(long, default_value_t = 200)]
     episodes: u64,
-    /// Team sizes, N or MIN..MAX
-    #[arg(
-        long = "size",
-        alias = "sizes",
-        default_value = "2..4",
-        value_name = "N|MIN..MAX"
-    )]
-    sizes: String,
-    /// Run seed (as validate-model's: the same seed gives its episodes)
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Worker threads [default: all cores]
-    #[arg(long)]
-    threads: Option<usize>,
+    #[command(flatten)]
+    batch: ScriptedEpisodesArgs,
     /// Where to write the parameters fitted on every map [default: DATA_DIR/capabilities/fitted_model.toml, only with --replace if it exists]
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
@@ -73,12 +56,11 @@ fn outcomes(
         let o = crate::experiment::parse_outcomes(p, &text, db, &names).map_err(Error::from)?;
         return Ok((o, format!("fitted to the outcomes in {}", p.display())));
     }
-    let (lo, hi) = model_sizes(&a.sizes)?;
     let plan = ValidationPlan {
-        compositions: all_compositions(db, lo, hi)?,
+        compositions: a.batch.compositions(db)?,
         episodes: a.episodes,
-        seed: a.seed,
-        police: a.police,
+        seed: a.batch.seed,
+        police: a.batch.police,
         resamples: 1,
     };
     let n = plan.compositions.len();
@@ -89,10 +71,10 @@ fn outcomes(
     })?;
     let source = format!(
         "written by `mixrl fit-model --police {} --episodes {} --size {} --seed {}`",
-        a.police.name(),
+        a.batch.police.name(),
         a.episodes,
-        a.sizes,
-        a.seed
+        a.batch.sizes,
+        a.batch.seed
     );
     Ok((o, source))
 }
@@ -106,7 +88,7 @@ pub(crate) fn run(a: FitArgs) -> anyhow::Result<Outcome> {
         data.root().join("capabilities").join("fitted_model.toml"),
         a.replace,
     )?;
-    let workers = pool(a.threads)?;
+    let workers = a.batch.pool()?;
     let maps = data
         .bundled("maps", "toml")
         .iter()

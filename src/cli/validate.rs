@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::common::{
-    fmt_sig, load_model, model_sizes, pool, scored_csv, table, write_output, CommonArgs, Format,
-    ModelKind,
+    fmt_sig, load_model, scored_csv, table, write_output, CommonArgs, Format, ModelKind,
+    ScriptedEpisodesArgs,
 };
 use super::Outcome;
 use crate::db::Database;
@@ -17,8 +17,7 @@ use crate::experiment::{
     validate_targets, validation_targets, AreaValidation, ValidationPlan, ValidationRow,
     ValidationStats,
 };
-use crate::proficiency::{all_compositions, composition_label, wilson};
-use crate::sim::PoliceScript;
+use crate::proficiency::{composition_label, wilson};
 
 /// Arguments of `mixrl validate-model`.
 #[derive(Debug, Args)]
@@ -32,9 +31,6 @@ pub(crate) struct ValidateArgs {
     /// Every bundled map and every one of its areas, one after the other (instead of --map)
     #[arg(long)]
     all_maps: bool,
-    /// Scripted police: `intercept` (the stronger, as calibrate and fit-model use) or `chase`
-    #[arg(long, value_enum, default_value = "intercept")]
-    police: PoliceScript,
     /// Bootstrap resamples over episodes for the intervals of rho, tau and top-1
     #[arg(long, default_value_t = 1000)]
     resamples: usize,
@@ -50,20 +46,8 @@ pub(crate) struct ValidateArgs {
     /// Episodes per composition
     #[arg(long, default_value_t = 200)]
     episodes: u64,
-    /// Team sizes, N or MIN..MAX (2..4, as calibrate and fit-model)
-    #[arg(
-        long = "size",
-        alias = "sizes",
-        default_value = "2..4",
-        value_name = "N|MIN..MAX"
-    )]
-    sizes: String,
-    /// Run seed
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Worker threads [default: all cores]
-    #[arg(long)]
-    threads: Option<usize>,
+    #[command(flatten)]
+    batch: ScriptedEpisodesArgs,
     /// Output format
     #[arg(long, value_enum, default_value = "table")]
     format: Format,
@@ -77,15 +61,15 @@ pub(crate) struct ValidateArgs {
 pub(crate) fn run(a: ValidateArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref(), a.summary.as_deref()])?;
     let (data, db, scenario) = a.common.load()?;
-    let (lo, hi) = model_sizes(&a.sizes)?;
     let plan = ValidationPlan {
-        compositions: all_compositions(&db, lo, hi)?,
+        compositions: a.batch.compositions(&db)?,
         episodes: a.episodes,
-        seed: a.seed,
-        police: a.police,
+        seed: a.batch.seed,
+        police: a.batch.police,
         resamples: a.resamples,
     };
     plan.check()?;
+    let (lo, hi) = a.batch.sizes()?;
     let targets = validation_targets(&data, &db, &a.map, a.area.as_deref(), a.all_maps)?;
     let model = load_model(
         a.model,
@@ -97,7 +81,7 @@ pub(crate) fn run(a: ValidateArgs) -> anyhow::Result<Outcome> {
     )?;
     let n_areas = targets.iter().map(|t| t.areas.len() as u64).sum();
     let progress = super::common::Progress::new("validate-model", n_areas, "areas");
-    let areas = pool(a.threads)?.install(|| {
+    let areas = a.batch.pool()?.install(|| {
         validate_targets(&db, &scenario, &model, &targets, &plan, &|m, area| {
             progress.note(&format!("{m} / {area}"));
             progress.inc();

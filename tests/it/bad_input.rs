@@ -442,6 +442,51 @@ fn a_bad_data_dir_variable_is_named_as_the_variable() {
     assert!(!e.contains("--data-dir"), "{e}");
 }
 
+/// With a real run and a recording (made in `tmp`): the run listed twice to compare,
+/// --bin 0 or past its episodes to report, and a replay speed out of range are refused.
+fn check_refusals_on_a_real_run_and_recording(tmp: &Path) {
+    let p = |n: &str| tmp.join(n).to_str().unwrap().to_string();
+    // A real run: listed twice, and --bin 0 / past its episodes.
+    let run = p("run");
+    let o = mixrl(&[
+        "train",
+        "--preset",
+        "paper",
+        "--episodes",
+        "3",
+        "--seed",
+        "1",
+        "--out",
+        &run,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
+    assert_error(
+        &mixrl(&["compare", "--run", &run, &run, "--episodes", "2"]),
+        &["--run", "listed twice"],
+    );
+    for bin in ["0", "4"] {
+        assert_error(
+            &mixrl(&["report", "--runs", &run, "--bin", bin, "--out", &p("rep")]),
+            &["--bin", "1..=3"],
+        );
+    }
+    let rec = p("rec.json");
+    let o = mixrl(&[
+        "simulate",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "1",
+        "--record",
+        &rec,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
+    assert_error(
+        &mixrl(&["replay", &rec, "--speed", "1e-320", "--out", &p("r.svg")]),
+        &["--speed", "0.001..=1000"],
+    );
+}
+
 /// Issue 26's duplicates and ignored values, each refused with exit 2 and the option
 /// named, before anything is written: one output path for two outputs, a run listed
 /// twice, a repeated condition, a repeated (condition, seed) in results.csv, zero
@@ -490,45 +535,7 @@ fn duplicates_and_out_of_range_values_are_refused() {
         &mixrl(&["report", "--results", &results, "--out", &p("rep")]),
         &["results.csv:3: seed: (mixrl, seed 1) is listed twice"],
     );
-    // A real run: listed twice, and --bin 0 / past its episodes.
-    let run = p("run");
-    let o = mixrl(&[
-        "train",
-        "--preset",
-        "paper",
-        "--episodes",
-        "3",
-        "--seed",
-        "1",
-        "--out",
-        &run,
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
-    assert_error(
-        &mixrl(&["compare", "--run", &run, &run, "--episodes", "2"]),
-        &["--run", "listed twice"],
-    );
-    for bin in ["0", "4"] {
-        assert_error(
-            &mixrl(&["report", "--runs", &run, "--bin", bin, "--out", &p("rep")]),
-            &["--bin", "1..=3"],
-        );
-    }
-    let rec = p("rec.json");
-    let o = mixrl(&[
-        "simulate",
-        "--team",
-        "police1,police2",
-        "--episodes",
-        "1",
-        "--record",
-        &rec,
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
-    assert_error(
-        &mixrl(&["replay", &rec, "--speed", "1e-320", "--out", &p("r.svg")]),
-        &["--speed", "0.001..=1000"],
-    );
+    check_refusals_on_a_real_run_and_recording(tmp.path());
     for made in ["x.svg", "sw", "rep", "r.svg"] {
         assert!(!tmp.path().join(made).exists(), "{made} was created");
     }

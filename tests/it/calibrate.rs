@@ -340,6 +340,46 @@ fn validate_model_scores_with_the_model_it_is_given() {
     );
 }
 
+/// `fit-model --from-outcomes` on bad rows (a file written in `tmp`) names the file, line
+/// and field, and leaves the parameter file `again` as it was.
+fn check_bad_outcome_rows_are_refused(tmp: &Path, again: &str) {
+    let p = |name: &str| tmp.join(name).to_str().unwrap().to_string();
+    let before = std::fs::read(again).unwrap();
+    for (body, needles) in [
+        (
+            "moon,firefly+iris,3,1\n",
+            ["bad.csv:2", "map", "unknown map 'moon'"],
+        ),
+        (
+            "library,firefly+criminal,3,1\n",
+            ["bad.csv:2", "composition", "'criminal'"],
+        ),
+        (
+            "library,firefly+iris,3,4\n",
+            ["bad.csv:2", "captures", "4 captures of 3"],
+        ),
+        (
+            "library,iris+firefly,3,1\nlibrary,firefly+iris,3,1\n",
+            ["bad.csv:3", "composition", "second row"],
+        ),
+    ] {
+        std::fs::write(
+            p("bad.csv"),
+            format!("map,composition,episodes,captures\n{body}"),
+        )
+        .unwrap();
+        let o = mixrl(&[
+            "fit-model",
+            "--from-outcomes",
+            &p("bad.csv"),
+            "--out",
+            again,
+        ]);
+        assert_error(&o, &needles);
+    }
+    assert_eq!(std::fs::read(again).unwrap(), before);
+}
+
 #[test]
 fn fit_model_refits_from_the_outcomes_it_saved() {
     let tmp = tempfile::tempdir().unwrap();
@@ -416,40 +456,7 @@ fn fit_model_refits_from_the_outcomes_it_saved() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_ne!(params(&first), params(&again));
     // Bad rows name the file, line and field; the parameter file is left as it was.
-    let before = std::fs::read(&again).unwrap();
-    for (body, needles) in [
-        (
-            "moon,firefly+iris,3,1\n",
-            ["bad.csv:2", "map", "unknown map 'moon'"],
-        ),
-        (
-            "library,firefly+criminal,3,1\n",
-            ["bad.csv:2", "composition", "'criminal'"],
-        ),
-        (
-            "library,firefly+iris,3,4\n",
-            ["bad.csv:2", "captures", "4 captures of 3"],
-        ),
-        (
-            "library,iris+firefly,3,1\nlibrary,firefly+iris,3,1\n",
-            ["bad.csv:3", "composition", "second row"],
-        ),
-    ] {
-        std::fs::write(
-            p("bad.csv"),
-            format!("map,composition,episodes,captures\n{body}"),
-        )
-        .unwrap();
-        let o = mixrl(&[
-            "fit-model",
-            "--from-outcomes",
-            &p("bad.csv"),
-            "--out",
-            &again,
-        ]);
-        assert_error(&o, &needles);
-    }
-    assert_eq!(std::fs::read(&again).unwrap(), before);
+    check_bad_outcome_rows_are_refused(tmp.path(), &again);
 }
 
 #[test]

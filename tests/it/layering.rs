@@ -1,6 +1,7 @@
 //! The module layering, read off the `use` lines and paths of `src/`: no cycle between
 //! the crate's top-level modules, none between the files of one module, and the solver
-//! file a leaf.
+//! file a leaf. Also: no function over 80 lines in `src/`, `tests/`, `examples/` or
+//! `python/src/`, and no unsafe code outside the GEMM kernel.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -308,22 +309,37 @@ fn function_lengths(text: &str) -> Vec<(String, usize)> {
     out
 }
 
+/// The directories whose Rust functions are held to 80 lines, each with a floor on the
+/// functions its scan must find (so a moved or emptied directory cannot pass unseen).
+const LENGTH_CHECKED: [(&str, usize); 4] = [
+    ("src", 500),
+    ("tests", 150),
+    ("examples", 5),
+    ("python/src", 20),
+];
+
 #[test]
-fn no_function_in_src_is_over_80_lines() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut files = Vec::new();
-    rust_files(&dir, &mut files);
+fn no_function_in_src_tests_or_examples_is_over_80_lines() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut long = Vec::new();
-    let mut seen = 0;
-    for f in files {
-        for (name, n) in function_lengths(&std::fs::read_to_string(&f).unwrap()) {
-            seen += 1;
-            if n > 80 {
-                long.push(format!("{}: {name}: {n} lines", f.display()));
+    for (dir, floor) in LENGTH_CHECKED {
+        let mut files = Vec::new();
+        rust_files(&root.join(dir), &mut files);
+        let mut seen = 0;
+        for f in files {
+            for (name, n) in function_lengths(&std::fs::read_to_string(&f).unwrap()) {
+                seen += 1;
+                if n > 80 {
+                    let rel = f.strip_prefix(root).unwrap().display().to_string();
+                    long.push(format!("{rel}: {name}: {n} lines"));
+                }
             }
         }
+        assert!(
+            seen > floor,
+            "the scan found only {seen} functions in {dir}/"
+        );
     }
-    assert!(seen > 500, "the scan found only {seen} functions");
     assert!(long.is_empty(), "{}", long.join("\n"));
     let sample =
         "fn a() {\n    x();\n}\n\npub(crate) fn b(\n    y: u8,\n) {\n    if y {\n    }\n}\n";

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::util::{assert_error, csv_rows, files, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, files, mixrl, stderr, stdout, Row};
 
 /// A data directory with the bundled capabilities, a 14 × 10 walled yard (criminal spawn
 /// on the left, the site on the right, police spawns above and below the middle) and a
@@ -213,6 +213,60 @@ fn uncut_run(tmp: &Path, cfg: &Path) -> PathBuf {
     uncut
 }
 
+/// The learned policies of `run` (trained from seed 5) through the simulator's report,
+/// map and replay: `simulate` runs the episodes `eval` runs and agrees with its rate.
+fn check_learned_policies(tmp: &Path, run: &Path) {
+    let svg = tmp.join("ep0.svg");
+    let rec = tmp.join("ep0.json");
+    let o = mixrl(&[
+        "simulate",
+        "--policy",
+        run.to_str().unwrap(),
+        "--episodes",
+        "6",
+        "--svg",
+        svg.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // Without --seed, simulate runs the episodes eval runs: the run's seed (5).
+    assert!(stdout(&o).starts_with(
+        "tiny: team p1+p2 (learned policies) vs the scripted criminal, 6 episodes, seed 5\n"
+    ));
+    let sim_rate = stdout(&o)
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(" (95%")
+        .next()
+        .unwrap()
+        .to_string();
+    let e = mixrl(&["eval", "--run", run.to_str().unwrap(), "--episodes", "6"]);
+    assert!(stdout(&e).contains(", seed 5\n"), "{}", stdout(&e));
+    assert_eq!(
+        stdout(&e)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(" (95%")
+            .next()
+            .unwrap(),
+        sim_rate
+    );
+    assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+    let replay: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+    let ids: Vec<&str> = replay["agents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(ids, ["p1", "p2", "criminal"]);
+    assert!(replay["positions"].as_array().unwrap().len() > 10);
+}
+
 #[test]
 fn same_seed_gives_identical_files_and_a_cut_run_resumes_byte_identical() {
     let data = tiny_data();
@@ -267,56 +321,7 @@ fn same_seed_gives_identical_files_and_a_cut_run_resumes_byte_identical() {
     let o = mixrl(&["train", "--resume", cut.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert_same_files(&uncut, &cut);
-    // The learned policies through the simulator's report, map and replay.
-    let svg = tmp.join("ep0.svg");
-    let rec = tmp.join("ep0.json");
-    let o = mixrl(&[
-        "simulate",
-        "--policy",
-        uncut.to_str().unwrap(),
-        "--episodes",
-        "6",
-        "--svg",
-        svg.to_str().unwrap(),
-        "--record",
-        rec.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    // Without --seed, simulate runs the episodes eval runs: the run's seed (5).
-    assert!(stdout(&o).starts_with(
-        "tiny: team p1+p2 (learned policies) vs the scripted criminal, 6 episodes, seed 5\n"
-    ));
-    let sim_rate = stdout(&o)
-        .lines()
-        .nth(1)
-        .unwrap()
-        .split(" (95%")
-        .next()
-        .unwrap()
-        .to_string();
-    let e = mixrl(&["eval", "--run", uncut.to_str().unwrap(), "--episodes", "6"]);
-    assert!(stdout(&e).contains(", seed 5\n"), "{}", stdout(&e));
-    assert_eq!(
-        stdout(&e)
-            .lines()
-            .nth(1)
-            .unwrap()
-            .split(" (95%")
-            .next()
-            .unwrap(),
-        sim_rate
-    );
-    assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
-    let replay: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
-    let ids: Vec<&str> = replay["agents"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|a| a["id"].as_str().unwrap())
-        .collect();
-    assert_eq!(ids, ["p1", "p2", "criminal"]);
-    assert!(replay["positions"].as_array().unwrap().len() > 10);
+    check_learned_policies(tmp, &uncut);
 
     // A finished run resumes to nothing.
     let o = mixrl(&["train", "--resume", cut.to_str().unwrap()]);
@@ -412,6 +417,24 @@ pub(crate) fn wait_for_checkpoint(
     format!("checkpoint {episode}")
 }
 
+/// A resume of the cut run `lost` keeps a user's files in checkpoints/ that look a little
+/// like ours, removes the temporary files a killed writer left, and ends as `uncut`.
+fn check_strays_survive_a_resume(lost: &Path, uncut: &Path) {
+    std::fs::create_dir_all(lost.join("checkpoints/ep_notes")).unwrap();
+    std::fs::write(lost.join("checkpoints/ep_notes/mine.txt"), "keep me").unwrap();
+    std::fs::write(lost.join("checkpoints/epilogue.txt"), "keep me too").unwrap();
+    std::fs::write(lost.join(".mixrl-AbC123"), "half a file").unwrap();
+    let o = mixrl(&["train", "--resume", lost.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!lost.join(".mixrl-AbC123").exists(), "stray temporary kept");
+    for f in ["ep_notes/mine.txt", "epilogue.txt"] {
+        assert!(lost.join("checkpoints").join(f).exists(), "{f} deleted");
+        std::fs::remove_file(lost.join("checkpoints").join(f)).unwrap();
+    }
+    std::fs::remove_dir(lost.join("checkpoints/ep_notes")).unwrap();
+    assert_same_files(uncut, lost);
+}
+
 #[test]
 fn a_resume_trusts_no_edited_meta_survives_a_deleted_latest_and_touches_only_its_own_files() {
     let data = tiny_data();
@@ -479,20 +502,7 @@ fn a_resume_trusts_no_edited_meta_survives_a_deleted_latest_and_touches_only_its
 
     // A user's files in checkpoints/ that look a little like ours stay; the temporary
     // files a killed writer left are removed.
-    let lost = cut_run("strays");
-    std::fs::create_dir_all(lost.join("checkpoints/ep_notes")).unwrap();
-    std::fs::write(lost.join("checkpoints/ep_notes/mine.txt"), "keep me").unwrap();
-    std::fs::write(lost.join("checkpoints/epilogue.txt"), "keep me too").unwrap();
-    std::fs::write(lost.join(".mixrl-AbC123"), "half a file").unwrap();
-    let o = mixrl(&["train", "--resume", lost.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert!(!lost.join(".mixrl-AbC123").exists(), "stray temporary kept");
-    for f in ["ep_notes/mine.txt", "epilogue.txt"] {
-        assert!(lost.join("checkpoints").join(f).exists(), "{f} deleted");
-        std::fs::remove_file(lost.join("checkpoints").join(f)).unwrap();
-    }
-    std::fs::remove_dir(lost.join("checkpoints/ep_notes")).unwrap();
-    assert_same_files(&uncut, &lost);
+    check_strays_survive_a_resume(&cut_run("strays"), &uncut);
 }
 
 #[test]
@@ -585,6 +595,71 @@ fn a_second_writer_on_a_run_directory_fails_at_once_and_changes_nothing() {
     );
 }
 
+/// The finished run `lean` (6 episodes, no replay kept) still evaluates and resumes to
+/// nothing; an extension and a hand-edited config.toml are refused and change nothing.
+fn check_a_finished_lean_run(lean: &Path) {
+    // It still evaluates, and resuming the finished run is a no-op.
+    let o = mixrl(&["eval", "--run", lean.to_str().unwrap(), "--episodes", "3"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let before = files(lean);
+    let o = mixrl(&["train", "--resume", lean.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(files(lean), before);
+    // Extending it cannot be exact: refused, nothing changed.
+    let before = files(lean);
+    let o = mixrl(&[
+        "train",
+        "--resume",
+        lean.to_str().unwrap(),
+        "--extend-to",
+        "10",
+    ]);
+    assert_error(&o, &["no replay buffer", "episode 6", "--keep-replay"]);
+    assert_eq!(files(lean), before);
+    // A hand-edited config.toml is refused, naming the key, and nothing changes.
+    let cfg_path = lean.join("config.toml");
+    let text = std::fs::read_to_string(&cfg_path).unwrap();
+    std::fs::write(&cfg_path, text.replace("episodes = 6", "episodes = 10")).unwrap();
+    let before = files(lean);
+    let o = mixrl(&["train", "--resume", lean.to_str().unwrap()]);
+    assert_error(
+        &o,
+        &[
+            "config.toml",
+            "run.episodes",
+            "changed since the run was created",
+        ],
+    );
+    assert_eq!(files(lean), before);
+}
+
+/// The replay file of a 6-episode run in format 2: no next observation that repeats the
+/// following row's. 6 episodes end 6 times, and the newest row has no successor: at most
+/// 7 stored next observations, each row's link flag 0 or 1.
+fn check_replay_format_2(replay: &Path) {
+    let bytes = std::fs::read(replay).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    assert!(
+        st.tensor("replay.next_obs").is_err(),
+        "the redundant tensor is stored"
+    );
+    let rows = st.tensor("replay.obs").unwrap().shape()[0];
+    let link = st.tensor("replay.next_link").unwrap();
+    assert_eq!(link.shape(), [rows]);
+    let rest = st.tensor("replay.next_obs_rest").unwrap().shape()[0];
+    let unlinked = link
+        .data()
+        .chunks_exact(4)
+        .filter(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]) == 0.0)
+        .count();
+    assert_eq!(unlinked, rest);
+    assert!(
+        (1..=7).contains(&rest),
+        "{rest} of {rows} rows store their next observation"
+    );
+    assert!(rows > 100, "{rows}");
+}
+
 #[test]
 fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
     let data = tiny_data();
@@ -610,39 +685,7 @@ fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
     );
     let meta = std::fs::read_to_string(dir.join("meta.toml")).unwrap();
     assert!(!meta.contains("replay.safetensors"), "{meta}");
-    // It still evaluates, and resuming the finished run is a no-op.
-    let o = mixrl(&["eval", "--run", lean.to_str().unwrap(), "--episodes", "3"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let before = files(&lean);
-    let o = mixrl(&["train", "--resume", lean.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert_eq!(files(&lean), before);
-    // Extending it cannot be exact: refused, nothing changed.
-    let before = files(&lean);
-    let o = mixrl(&[
-        "train",
-        "--resume",
-        lean.to_str().unwrap(),
-        "--extend-to",
-        "10",
-    ]);
-    assert_error(&o, &["no replay buffer", "episode 6", "--keep-replay"]);
-    assert_eq!(files(&lean), before);
-    // A hand-edited config.toml is refused, naming the key, and nothing changes.
-    let cfg_path = lean.join("config.toml");
-    let text = std::fs::read_to_string(&cfg_path).unwrap();
-    std::fs::write(&cfg_path, text.replace("episodes = 6", "episodes = 10")).unwrap();
-    let before = files(&lean);
-    let o = mixrl(&["train", "--resume", lean.to_str().unwrap()]);
-    assert_error(
-        &o,
-        &[
-            "config.toml",
-            "run.episodes",
-            "changed since the run was created",
-        ],
-    );
-    assert_eq!(files(&lean), before);
+    check_a_finished_lean_run(&lean);
 
     // With --keep-replay the buffer stays and the run extends exactly: 6 episodes, then
     // 4 more, give the rows of 10 in one go.
@@ -660,30 +703,7 @@ fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
         ],
     );
     assert!(ck(&kept).join("replay.safetensors").exists());
-    // Format 2: no next observation that repeats the following row's. 6 episodes end 6
-    // times, and the newest row has no successor: at most 7 stored next observations,
-    // each row's link flag 0 or 1.
-    let bytes = std::fs::read(ck(&kept).join("replay.safetensors")).unwrap();
-    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
-    assert!(
-        st.tensor("replay.next_obs").is_err(),
-        "the redundant tensor is stored"
-    );
-    let rows = st.tensor("replay.obs").unwrap().shape()[0];
-    let link = st.tensor("replay.next_link").unwrap();
-    assert_eq!(link.shape(), [rows]);
-    let rest = st.tensor("replay.next_obs_rest").unwrap().shape()[0];
-    let unlinked = link
-        .data()
-        .chunks_exact(4)
-        .filter(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]) == 0.0)
-        .count();
-    assert_eq!(unlinked, rest);
-    assert!(
-        (1..=7).contains(&rest),
-        "{rest} of {rows} rows store their next observation"
-    );
-    assert!(rows > 100, "{rows}");
+    check_replay_format_2(&ck(&kept).join("replay.safetensors"));
     let o = mixrl(&[
         "train",
         "--resume",
@@ -714,23 +734,17 @@ fn a_finished_run_drops_its_replay_buffer_unless_asked_to_keep_it() {
     }
 }
 
-#[test]
-fn a_kill_inside_the_first_checkpoint_or_an_extension_leaves_a_run_that_resumes() {
-    let data = tiny_data();
-    let tmp = data.path();
-    let cfg = write(tmp, "small.toml", SMALL);
-    let common = EIGHT_EPISODES;
-    let uncut = uncut_run(tmp, &cfg);
-    // Killed while writing its first checkpoint: `latest` still reads `none`, the
-    // checkpoint directory holds a model but no meta.toml (or a meta.toml that `latest`
-    // never sealed). The resume starts over and ends byte-identical.
+/// Runs of [`EIGHT_EPISODES`] killed while writing their first checkpoint: `latest` still
+/// reads `none`, the checkpoint directory holds a model but no meta.toml (or a meta.toml
+/// that `latest` never sealed). The resume starts over and ends byte-identical to `uncut`.
+fn check_a_kill_inside_the_first_checkpoint(tmp: &Path, cfg: &Path, uncut: &Path) {
     for (k, sealed_meta) in [false, true].into_iter().enumerate() {
         let run = tmp.join(format!("first{k}"));
         train_ok(
             tmp,
-            &cfg,
+            cfg,
             &run,
-            &[&common[..], &["--stop-after", "2"]].concat(),
+            &[&EIGHT_EPISODES[..], &["--stop-after", "2"]].concat(),
         );
         let latest = run.join("checkpoints/latest");
         assert_eq!(std::fs::read_to_string(&latest).unwrap(), "none\n");
@@ -742,8 +756,17 @@ fn a_kill_inside_the_first_checkpoint_or_an_extension_leaves_a_run_that_resumes(
         }
         let o = mixrl(&["train", "--resume", run.to_str().unwrap()]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-        assert_same_files(&uncut, &run);
+        assert_same_files(uncut, &run);
     }
+}
+
+#[test]
+fn a_kill_inside_the_first_checkpoint_or_an_extension_leaves_a_run_that_resumes() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let uncut = uncut_run(tmp, &cfg);
+    check_a_kill_inside_the_first_checkpoint(tmp, &cfg, &uncut);
     // Killed between --extend-to's two config writes (the original first): the next
     // plain resume finishes the extension, as one run to 10 episodes does.
     let long = [
@@ -879,10 +902,9 @@ fn damaged_checkpoints_are_rejected_and_nothing_is_overwritten() {
     );
 }
 
-#[test]
-fn bad_training_requests_are_one_line_errors() {
-    let data = tiny_data();
-    let tmp = data.path();
+/// `train` on the tiny yard (data in `tmp`) refuses an unknown key, a NaN, a negative
+/// radius and sizes that would abort on allocation (or never finish), naming file and key.
+fn check_bad_configs_are_refused(tmp: &Path) {
     let unknown = write(
         tmp,
         "unknown.toml",
@@ -925,6 +947,13 @@ fn bad_training_requests_are_one_line_errors() {
         assert_error(&o, &["huge.toml", needle]);
         assert!(!tmp.join("huge").exists(), "{text}: wrote a run");
     }
+}
+
+#[test]
+fn bad_training_requests_are_one_line_errors() {
+    let data = tiny_data();
+    let tmp = data.path();
+    check_bad_configs_are_refused(tmp);
     let ok = write(tmp, "ok.toml", SMALL);
     train_ok(tmp, &ok, &tmp.join("d"), &["--episodes", "1"]);
     let o = train(tmp, &ok, &tmp.join("d"), &["--episodes", "1"]);
@@ -1077,24 +1106,9 @@ fn compare_finds_the_optimizers_team_when_it_alone_pursues_and_not_otherwise() {
     assert_error(&o, &["--scripted", "p7"]);
 }
 
-#[test]
-fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
-    let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("rq");
-    // The real --quick: 3 conditions × 2 seeds × 300 episodes, 100 evaluation episodes
-    // (about 40 s in the test profile on 2 cores).
-    let o = mixrl(&[
-        "reproduce",
-        "--quick",
-        "--preset",
-        "paper",
-        "--map",
-        "risman_plaza",
-        "--png",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+/// The quick reproduce's figures in `out`: each PNG at least 800 px wide, a dot per run
+/// and metric in seeds.svg, the proficiency profile against the scripted criminal.
+fn check_figures(out: &Path) {
     for png in [
         "learning_curves.png",
         "engagement.png",
@@ -1121,21 +1135,11 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         profile.contains("evaluation captures vs the scripted criminal")
             && profile.contains("mixrl_prior")
     );
-    let table = stdout(&o);
-    for needle in [
-        "mixrl ",
-        "maddpg ",
-        "mixrl_prior ",
-        "89.60%",
-        "55.20%",
-        "71.29",
-        "-16.33",
-        "wall time",
-    ] {
-        assert!(table.contains(needle), "{needle:?} not in\n{table}");
-    }
-    let results = std::fs::read_to_string(out.join("results.csv")).unwrap();
-    assert_eq!(results.lines().count(), 1 + 3 * 2, "{results}");
+}
+
+/// The quick reproduce's summary.csv in `out`: a row per condition over 2 seeds, each
+/// rate a share inside its interval.
+fn check_summary(out: &Path) {
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let rows = csv_rows(&summary);
     assert_eq!(
@@ -1160,10 +1164,14 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
             assert!((0.0..=1.0).contains(&x), "{r:?}");
         }
     }
-    // The robust tables: per metric and condition the per-seed values (as in
-    // results.csv), IQM and bootstrap intervals inside [0, 1] for rates.
+}
+
+/// The robust tables in `out` against `results` (its results.csv): per metric and
+/// condition the per-seed values (as in results.csv), IQM and bootstrap intervals inside
+/// [0, 1] for rates.
+fn check_robust_tables(out: &Path, results: &str) {
     let robust = std::fs::read_to_string(out.join("robust.csv")).unwrap();
-    let res = csv_rows(&results);
+    let res = csv_rows(results);
     let rrows = csv_rows(&robust);
     assert_eq!(rrows.len(), 3 * 3, "{robust}");
     for r in &rrows {
@@ -1210,6 +1218,11 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
             );
         }
     }
+}
+
+/// improvement.csv in `out`: every pair of conditions both ways per metric, the two
+/// probabilities of one beating the other summing to 1.
+fn check_improvement(out: &Path) {
     let imp = std::fs::read_to_string(out.join("improvement.csv")).unwrap();
     let pairs = csv_rows(&imp);
     assert_eq!(pairs.len(), 3 * 6, "{imp}");
@@ -1228,11 +1241,11 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         );
         assert!((a + b - 1.0).abs() < 1e-12, "{p:?} {back:?}");
     }
-    assert!(
-        table.contains("IQM [boot 95% CI]") && table.contains("P(row > column) eval_success"),
-        "{table}"
-    );
-    // `report --results` remakes the same tables from results.csv alone.
+}
+
+/// `report --results` remakes the robust tables of `out` from its results.csv alone, and
+/// refuses a bad results file with one line, writing nothing (to `tmp/nothing`).
+fn check_report_remakes_the_tables(tmp: &Path, out: &Path) {
     let again = out.join("again");
     let o = mixrl(&[
         "report",
@@ -1266,11 +1279,16 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
             "--results",
             bad.to_str().unwrap(),
             "--out",
-            tmp.path().join("nothing").to_str().unwrap(),
+            tmp.join("nothing").to_str().unwrap(),
         ]);
         assert_error(&o, &needles);
-        assert!(!tmp.path().join("nothing").exists(), "an error wrote output");
+        assert!(!tmp.join("nothing").exists(), "an error wrote output");
     }
+}
+
+/// The learning curves (20 bins per condition), the SVG figures and every episode's row
+/// of the quick reproduce in `out`.
+fn check_curves_and_svgs(out: &Path) {
     let curves = std::fs::read_to_string(out.join("curves.csv")).unwrap();
     // 300 episodes in bins of 300 / 20 = 15: 20 points per condition.
     assert_eq!(curves.lines().count(), 1 + 3 * 20);
@@ -1281,7 +1299,11 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     }
     let episodes_all = std::fs::read_to_string(out.join("episodes_all.csv")).unwrap();
     assert_eq!(episodes_all.lines().count(), 1 + 6 * 300);
-    // Rerunning skips the finished runs and gives the same results.
+}
+
+/// Rerunning the quick reproduce into `out` skips the finished runs, keeps their timing
+/// rows and gives the same `results` (results.csv).
+fn check_a_rerun_skips_the_finished_runs(out: &Path, results: &str) {
     let again = mixrl(&[
         "reproduce",
         "--quick",
@@ -1298,7 +1320,6 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         "{}",
         stderr(&again)
     );
-    assert!(table.contains("training wall time ") && table.contains(" s for 6 runs;"));
     // timing.csv keeps the training invocation's rows for runs the rerun found finished.
     let timing = std::fs::read_to_string(out.join("timing.csv")).unwrap();
     assert_eq!(timing.lines().count(), 7, "{timing}");
@@ -1317,8 +1338,12 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
         std::fs::read_to_string(out.join("results.csv")).unwrap(),
         results
     );
-    // report on two of the runs.
-    let rep = tmp.path().join("rep");
+}
+
+/// `report --runs` on two of the quick reproduce's runs in `out` (into `tmp`): its
+/// table, curves and training metrics, one seed per condition.
+fn check_report_on_two_runs(tmp: &Path, out: &Path) {
+    let rep = tmp.join("rep");
     let o = mixrl(&[
         "report",
         "--runs",
@@ -1353,6 +1378,54 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
             ("mean_train_reward", "maddpg", "1")
         ]
     );
+}
+
+#[test]
+fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rq");
+    // The real --quick: 3 conditions × 2 seeds × 300 episodes, 100 evaluation episodes
+    // (about 40 s in the test profile on 2 cores).
+    let o = mixrl(&[
+        "reproduce",
+        "--quick",
+        "--preset",
+        "paper",
+        "--map",
+        "risman_plaza",
+        "--png",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    check_figures(&out);
+    let table = stdout(&o);
+    for needle in [
+        "mixrl ",
+        "maddpg ",
+        "mixrl_prior ",
+        "89.60%",
+        "55.20%",
+        "71.29",
+        "-16.33",
+        "wall time",
+    ] {
+        assert!(table.contains(needle), "{needle:?} not in\n{table}");
+    }
+    let results = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert_eq!(results.lines().count(), 1 + 3 * 2, "{results}");
+    check_summary(&out);
+    check_robust_tables(&out, &results);
+    check_improvement(&out);
+    assert!(
+        table.contains("IQM [boot 95% CI]") && table.contains("P(row > column) eval_success"),
+        "{table}"
+    );
+    check_report_remakes_the_tables(tmp.path(), &out);
+    check_curves_and_svgs(&out);
+    check_a_rerun_skips_the_finished_runs(&out, &results);
+    assert!(table.contains("training wall time ") && table.contains(" s for 6 runs;"));
+    check_report_on_two_runs(tmp.path(), &out);
 }
 
 #[test]
@@ -1436,6 +1509,27 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
     assert_error(&o, &["--conditions", "'nope'", "mixrl_paper"]);
 }
 
+/// Per-map means in pooled.csv of `out` are those of the map's seeds in `per_map` (each
+/// map's results.csv rows, risman_plaza then library), over the 4 runs of both maps.
+fn check_pooled_means(out: &Path, per_map: &[Vec<Row>]) {
+    let pooled = csv_rows(&std::fs::read_to_string(out.join("pooled.csv")).unwrap());
+    let mixrl_row = pooled
+        .iter()
+        .find(|r| r["metric"] == "eval_success" && r["condition"] == "mixrl")
+        .unwrap();
+    for (k, map) in ["risman_plaza", "library"].iter().enumerate() {
+        let seeds: Vec<f64> = per_map[k]
+            .iter()
+            .filter(|r| r["condition"] == "mixrl")
+            .map(|r| r["eval_success_rate"].parse().unwrap())
+            .collect();
+        let want = (seeds[0] + seeds[1]) / 2.0;
+        let got: f64 = mixrl_row[format!("mean_{map}").as_str()].parse().unwrap();
+        assert!((got - want).abs() < 1e-12, "{map}: {got} vs {want}");
+    }
+    assert_eq!(mixrl_row["runs"], "4");
+}
+
 /// `reproduce --maps`: each map's runs and tables in its own directory, the pooled
 /// tables over the maps at the top with one P(mixrl > maddpg) per map and one pooled;
 /// a repeated map, or a path among several maps, refused before anything is written.
@@ -1487,23 +1581,7 @@ fn reproduce_over_two_maps_pools_them_as_strata() {
             assert_eq!(a["seed"], b["seed"]);
         }
     }
-    // Per-map means in pooled.csv are those of the map's seeds.
-    let pooled = csv_rows(&std::fs::read_to_string(out.join("pooled.csv")).unwrap());
-    let mixrl_row = pooled
-        .iter()
-        .find(|r| r["metric"] == "eval_success" && r["condition"] == "mixrl")
-        .unwrap();
-    for (k, map) in ["risman_plaza", "library"].iter().enumerate() {
-        let seeds: Vec<f64> = per_map[k]
-            .iter()
-            .filter(|r| r["condition"] == "mixrl")
-            .map(|r| r["eval_success_rate"].parse().unwrap())
-            .collect();
-        let want = (seeds[0] + seeds[1]) / 2.0;
-        let got: f64 = mixrl_row[format!("mean_{map}").as_str()].parse().unwrap();
-        assert!((got - want).abs() < 1e-12, "{map}: {got} vs {want}");
-    }
-    assert_eq!(mixrl_row["runs"], "4");
+    check_pooled_means(&out, &per_map);
     let imp = csv_rows(&std::fs::read_to_string(out.join("pooled_improvement.csv")).unwrap());
     let scopes: Vec<&str> = imp
         .iter()

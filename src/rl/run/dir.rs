@@ -9,12 +9,8 @@ use std::path::Path;
 
 use crate::error::{DataError, Error, Result};
 use crate::rl::checkpoint;
-use crate::sim::Status;
 
-pub(super) const EPISODES_CSV: &str = "episodes.csv";
 pub(super) const PROGRESS_CSV: &str = "progress.csv";
-pub(super) const EPISODES_HEADER: &str =
-    "episode,seed,steps,sim_steps,outcome,success,capture_time_s,police_reward,criminal_reward,engaged,phase\n";
 pub(super) const PROGRESS_HEADER: &str =
     "update,episode,step,agent,critic_loss,actor_loss,mean_q\n";
 
@@ -187,8 +183,4 @@ pub(super) fn open_append(path: &Path) -> Result<BufWriter<File>> {
         .open(path)
         .map_err(io_write(path))?;
     Ok(BufWriter::new(f))
-}
-
-pub(super) fn outcome(s: Status) -> &'static str {
-    s.name()
 }

@@ -13,6 +13,7 @@
 
 mod config;
 mod dir;
+mod episodes;
 mod eval;
 
 use std::collections::BTreeMap;
@@ -27,7 +28,6 @@ use super::mappo::MappoTrainer;
 use super::train::{EpisodeRecord, Trainer};
 use crate::db::write_atomic;
 use crate::error::{DataError, Error, Result};
-use crate::sim::Status;
 
 pub use config::{
     checkpoint_every_for, default_max_steps, CriminalKind, PriorKind, RunConfig, RunSetup, RunSpec,
@@ -35,6 +35,8 @@ pub use config::{
 };
 use dir::*;
 pub use dir::{lock_run_dir, LOCK_FILE, ORIGINAL_CONFIG};
+pub use episodes::EpisodeRow;
+use episodes::{EPISODES_CSV, EPISODES_HEADER};
 pub use eval::{
     eval_episode, eval_episode_noisy, eval_seed, evaluate, evaluate_against, evaluate_noisy,
     ControlRecord, EvalEpisode, Policies,
@@ -266,21 +268,7 @@ impl Run {
     }
 
     fn write_episode(&mut self, rec: &EpisodeRecord) -> Result<()> {
-        let engaged: Vec<&str> = rec.engaged.iter().map(|&i| self.agent_name(i)).collect();
-        let line = format!(
-            "{},{},{},{},{},{},{},{},{},{},{}\n",
-            rec.index,
-            rec.seed,
-            rec.steps,
-            rec.sim_steps,
-            outcome(rec.status),
-            u8::from(rec.status == Status::Captured),
-            rec.capture_time_s.map_or(String::new(), |t| format!("{t}")),
-            rec.police_reward,
-            rec.criminal_reward,
-            engaged.join("+"),
-            rec.phase,
-        );
+        let line = EpisodeRow::of(rec, |i| self.agent_name(i)).line();
         let epath = self.dir.join(EPISODES_CSV);
         self.episodes_csv
             .write_all(line.as_bytes())
