@@ -3,13 +3,15 @@
 //! compositions, training compositions and the held-out map (deterministic police,
 //! scripted criminal). CSV on stdout: `map,team,held_out_team,held_out_map,episodes,capture`.
 //!
-//! `cargo run --release --example generalist -- [episodes] [concat|hyper] [seed] [eval_episodes]`
-//! (defaults: 20000 concat 1 100).
+//! `cargo run --release --example generalist -- [episodes] [concat|hyper] [seed] [eval_episodes] [policy.safetensors]`
+//! (defaults: 20000 concat 1 100, no file). With a file name, the trained policy is
+//! written there (`rl::general::save_policy`, with the command, seed, episodes and the
+//! checkout's commit as provenance) for `mixrl eval-policy`.
 
 use std::time::Instant;
 
 use mixrl::experiment::{evaluate_generalist, generalist_setup, GeneralistSetup};
-use mixrl::rl::general::{GeneralTrainer, Head, Task};
+use mixrl::rl::general::{save_policy, GeneralTrainer, Head, Task};
 use mixrl::sim::Status;
 
 fn main() {
@@ -25,6 +27,26 @@ fn main() {
     let mut setup = generalist_setup(None, head).expect("setup");
     apply_knobs(&mut setup);
     let trainer = train(&setup, episodes, seed);
+    if let Some(path) = args.get(5) {
+        let sim = setup.train.maps[0].1.config.clone();
+        let provenance = [
+            ("command".to_string(), args[1..].join(" ")),
+            ("seed".to_string(), seed.to_string()),
+            ("episodes".to_string(), trainer.episodes.to_string()),
+            ("commit".to_string(), commit()),
+        ]
+        .into();
+        save_policy(
+            std::path::Path::new(path),
+            &trainer.nets.policy,
+            &setup.cfg,
+            &sim,
+            &setup.db,
+            provenance,
+        )
+        .expect("writing the policy");
+        eprintln!("policy written to {path}");
+    }
     let rows = evaluate_generalist(&trainer.nets.policy, &setup, &eval_cases(&setup), eval_n, 7);
     println!("map,team,held_out_team,held_out_map,episodes,capture");
     for r in rows {
@@ -122,4 +144,16 @@ fn eval_cases(setup: &GeneralistSetup) -> Vec<Task> {
         }
     }
     cases
+}
+
+/// The checkout's commit (`git rev-parse HEAD`), or `unknown`.
+fn commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map_or("unknown".into(), |o| {
+            String::from_utf8_lossy(&o.stdout).trim().to_string()
+        })
 }

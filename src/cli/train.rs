@@ -13,7 +13,9 @@ use super::common::{
 };
 use super::Outcome;
 use crate::error::Error;
-use crate::experiment::{run_config, summarize, EvalSummary, RunRequest};
+use crate::experiment::{
+    evaluate_policy_file, run_config, summarize, EvalSummary, PolicyEvalRequest, RunRequest,
+};
 use crate::rl::{
     evaluate_noisy, CriminalKind, CriminalMode, Policies, Preset, PriorKind, Run, RunConfig,
     DEFAULT_CHECKPOINT_EVERY,
@@ -204,8 +206,23 @@ fn report_end(run: &Run, start: u64, secs: f64, s: &crate::experiment::ProgressS
 #[derive(Debug, Args)]
 pub(crate) struct EvalArgs {
     /// Run directory (from `mixrl train`)
-    #[arg(long, value_name = "DIR")]
-    run: PathBuf,
+    #[arg(long, value_name = "DIR", required_unless_present = "policy")]
+    run: Option<PathBuf>,
+    /// A generalist policy file (capability-conditioned, for any team; docs/generalist.md) to run instead of a run's policies, on --map with --team from --fleet, against the scripted criminal
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["run", "opponent", "noise"])]
+    policy: Option<PathBuf>,
+    /// With --policy: the map, a bundled name or a path [default: risman_plaza]
+    #[arg(long, requires = "policy")]
+    map: Option<String>,
+    /// With --policy: the fleet, a bundled name or a path [default: paper]
+    #[arg(long, requires = "policy")]
+    fleet: Option<String>,
+    /// With --policy: police ids from the fleet, comma-separated [default: the whole fleet]
+    #[arg(long, requires = "policy", value_delimiter = ',')]
+    team: Vec<String>,
+    /// With --policy: data directory [default: ./data, else the source tree's data/]
+    #[arg(long, requires = "policy", value_name = "DIR")]
+    data_dir: Option<PathBuf>,
     /// Evaluation episodes
     #[arg(long, default_value_t = 500)]
     episodes: u64,
@@ -232,11 +249,23 @@ pub(crate) struct EvalArgs {
 pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref()])?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
-    let p = Policies::load(&a.run)?;
+    let with_policy = a.map.is_some() || a.fleet.is_some() || !a.team.is_empty();
+    if a.policy.is_none() && (with_policy || a.data_dir.is_some()) {
+        return Err(Error::request(
+            "--map, --fleet, --team and --data-dir go with --policy (a run's map, team and data are its own)",
+        )
+        .into());
+    }
+    let run = match (&a.run, &a.policy) {
+        (_, Some(policy)) => return eval_policy_file(&a, policy),
+        (Some(run), None) => run.clone(),
+        (None, None) => return Err(Error::request("eval: give --run or --policy").into()),
+    };
+    let p = Policies::load(&run)?;
     let seed = a.seed.unwrap_or(p.config.run.seed);
     let progress = super::common::Progress::new("eval", a.episodes, "episodes");
     let on_done = || progress.inc();
-    let opponent = opponent_mode(a.opponent, &p, &a.run)?;
+    let opponent = opponent_mode(a.opponent, &p, &run)?;
     if !(a.noise.is_finite() && a.noise >= 0.0) {
         return Err(Error::request(format!(
             "--noise: {} must be finite and at least 0",
@@ -249,15 +278,20 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     progress.finish();
     let s = summarize(&eps, p.config.run.team.len());
     let text = match a.format {
-        Format::Csv => eval_csv(&a, &p, seed, &s)?,
-        Format::Table => eval_table(&a, &p, seed, &s, opponent),
+        Format::Csv => eval_csv(&run, &p, seed, &s)?,
+        Format::Table => eval_table(&a, &run, &p, seed, &s, opponent),
     };
     write_output(a.out.as_deref(), &text)?;
     Ok(Outcome::Found)
 }
 
 /// `eval --format csv`: one row per police robot.
-fn eval_csv(a: &EvalArgs, p: &Policies, seed: u64, s: &EvalSummary) -> anyhow::Result<String> {
+fn eval_csv(
+    dir: &std::path::Path,
+    p: &Policies,
+    seed: u64,
+    s: &EvalSummary,
+) -> anyhow::Result<String> {
     let run = &p.config.run;
     let opt = |x: Option<f64>| x.map_or(String::new(), |v| fmt_sig(v, 6));
     let rows: Vec<Vec<String>> = run
@@ -267,7 +301,7 @@ fn eval_csv(a: &EvalArgs, p: &Policies, seed: u64, s: &EvalSummary) -> anyhow::R
         .map(|(i, id)| {
             vec![
                 run.map.clone(),
-                a.run.display().to_string(),
+                dir.display().to_string(),
                 p.trained_episodes.to_string(),
                 s.episodes.to_string(),
                 seed.to_string(),
@@ -307,6 +341,7 @@ fn eval_csv(a: &EvalArgs, p: &Policies, seed: u64, s: &EvalSummary) -> anyhow::R
 /// `eval`'s table.
 fn eval_table(
     a: &EvalArgs,
+    dir: &std::path::Path,
     p: &Policies,
     seed: u64,
     s: &EvalSummary,
@@ -316,7 +351,7 @@ fn eval_table(
     let mut out = format!(
         "{}: {} (trained {} episodes, proficiency {}, prior {}, criminal {}), {} evaluation episodes, seed {seed}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), mean capture time {}, mean episode reward: police {}, criminal {}\n",
         run.map,
-        a.run.display(),
+        dir.display(),
         p.trained_episodes,
         if run.proficiency { "on" } else { "off" },
         match run.prior {
@@ -363,4 +398,53 @@ fn eval_table(
         "  ",
     ));
     out
+}
+
+/// `eval --policy`: a generalist policy file on a team of any fleet, any map.
+fn eval_policy_file(a: &EvalArgs, policy: &std::path::Path) -> anyhow::Result<Outcome> {
+    let r = PolicyEvalRequest {
+        data_dir: a.data_dir.clone(),
+        policy: policy.to_path_buf(),
+        map: a.map.clone().unwrap_or_else(|| "risman_plaza".into()),
+        fleet: a.fleet.clone().unwrap_or_else(|| "paper".into()),
+        team: a.team.clone(),
+        episodes: a.episodes,
+        seed: a.seed.unwrap_or(0),
+    };
+    let e = pool(a.threads)?.install(|| evaluate_policy_file(&r))?;
+    let c = &e.capture;
+    let (lo, hi) = crate::proficiency::wilson(c.captures, c.episodes);
+    let text = match a.format {
+        Format::Csv => csv_text(
+            &["map", "policy", "team", "types", "episodes", "seed", "captures", "success_rate", "ci_low", "ci_high"],
+            &[vec![
+                e.map.clone(),
+                policy.display().to_string(),
+                e.team.join("+"),
+                e.types.join("+"),
+                c.episodes.to_string(),
+                r.seed.to_string(),
+                c.captures.to_string(),
+                fmt_sig(c.rate(), 6),
+                fmt_sig(lo, 6),
+                fmt_sig(hi, 6),
+            ]],
+        )?,
+        Format::Table => format!(
+            "{}: generalist {} with {} ({}), {} deterministic episodes against the scripted criminal, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%, Wilson), {} of {}\n",
+            e.map,
+            policy.display(),
+            e.team.join("+"),
+            e.types.join("+"),
+            c.episodes,
+            r.seed,
+            100.0 * c.rate(),
+            100.0 * lo,
+            100.0 * hi,
+            c.captures,
+            c.episodes,
+        ),
+    };
+    write_output(a.out.as_deref(), &text)?;
+    Ok(Outcome::Found)
 }

@@ -4,7 +4,7 @@
 
 #![forbid(unsafe_code)]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use rayon::prelude::*;
@@ -12,11 +12,11 @@ use rayon::prelude::*;
 use crate::db::{DataDir, Database, RobotTypeId};
 use crate::error::{Error, Result};
 use crate::rl::general::{
-    composition_name, compositions, evaluate_team, split, CompositionSplit, GeneralConfig,
-    GeneralPolicy, Head, Task, TaskSet,
+    composition_name, compositions, evaluate_team, load_policy, split, CompositionSplit,
+    GeneralConfig, GeneralPolicy, Head, PolicyInfo, Task, TaskSet, MAX_TEAM,
 };
 use crate::rl::{default_max_steps, Preset};
-use crate::sim::Arena;
+use crate::sim::{Arena, SimConfig};
 
 /// Robot types the compositions are made of.
 pub const GENERALIST_TYPES: [&str; 3] = ["firefly", "iris", "husky"];
@@ -63,14 +63,7 @@ pub fn generalist_setup(data_dir: Option<&Path>, head: Head) -> Result<Generalis
     let data = DataDir::resolve(data_dir)?;
     let db = data.database()?;
     let (sim, maddpg, _) = Preset::Mappo.values();
-    // Each map's horizon as a training run's: 1.25 × the unopposed criminal's time.
-    let arena = |name: &str| -> Result<(String, Arc<Arena>)> {
-        let map = data.map(name, &db)?;
-        let probe = Arena::new(db.clone(), map.clone(), sim.clone());
-        let mut sim = sim.clone();
-        sim.max_steps = default_max_steps(&probe, maddpg.action_repeat);
-        Ok((name.to_string(), Arena::new(db.clone(), map, sim)))
-    };
+    let arena = |name: &str| task_arena(&data, &db, name, &sim, maddpg.action_repeat);
     let train_maps = TRAIN_MAPS
         .iter()
         .map(|m| arena(m))
@@ -141,6 +134,103 @@ pub fn evaluate_generalist(
         .collect()
 }
 
+/// Map `name`'s arena under `sim`, its horizon as a training run's (1.25 × the unopposed
+/// criminal's time at `action_repeat`).
+fn task_arena(
+    data: &DataDir,
+    db: &Database,
+    name: &str,
+    sim: &SimConfig,
+    action_repeat: u32,
+) -> Result<(String, Arc<Arena>)> {
+    let map = data.map(name, db)?;
+    let probe = Arena::new(db.clone(), map.clone(), sim.clone());
+    let mut sim = sim.clone();
+    sim.max_steps = default_max_steps(&probe, action_repeat);
+    Ok((map.name.clone(), Arena::new(db.clone(), map, sim)))
+}
+
+/// A policy file run by a team of any fleet on any map: what `evaluate_policy_file` reads.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyEvalRequest {
+    /// Data directory (`None`: the default search); its robot types are the ones run.
+    pub data_dir: Option<PathBuf>,
+    /// The policy file (`save_policy`'s).
+    pub policy: PathBuf,
+    /// Map: a bundled name or a path.
+    pub map: String,
+    /// Fleet: a bundled name or a path.
+    pub fleet: String,
+    /// Police ids from the fleet (empty: the whole fleet).
+    pub team: Vec<String>,
+    /// Deterministic episodes against the scripted criminal.
+    pub episodes: u64,
+    /// Seed of the evaluation episodes.
+    pub seed: u64,
+}
+
+/// The result of [`evaluate_policy_file`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyEval {
+    /// The map's name.
+    pub map: String,
+    /// The police ids, in agent order.
+    pub team: Vec<String>,
+    /// Their robot types.
+    pub types: Vec<String>,
+    /// Episodes and captures.
+    pub capture: CompositionCapture,
+    /// What the policy file says about itself.
+    pub info: PolicyInfo,
+}
+
+/// Load the policy file and run it on the request's map and team: deterministic
+/// actions, the scripted criminal, the training's simulator settings with the map's own
+/// horizon. Teams of 1 to [`MAX_TEAM`] of any robot type of the data directory.
+pub fn evaluate_policy_file(r: &PolicyEvalRequest) -> Result<PolicyEval> {
+    crate::limits::eval_episodes("--episodes", r.episodes)?;
+    let data = DataDir::resolve(r.data_dir.as_deref())?;
+    let db = data.database()?;
+    let file = load_policy(&r.policy, &db)?;
+    let fleet = data.fleet(&r.fleet, &db)?;
+    let ids: Vec<String> = if r.team.is_empty() {
+        fleet.robots().iter().map(|x| x.id.clone()).collect()
+    } else {
+        r.team.clone()
+    };
+    if ids.is_empty() || ids.len() > MAX_TEAM {
+        return Err(Error::request(format!(
+            "--team: {} robots; the generalist runs teams of 1 to {MAX_TEAM}",
+            ids.len()
+        )));
+    }
+    let team = fleet.team_types(&ids)?;
+    let cfg = file.info.config();
+    let arena = task_arena(&data, &db, &r.map, &file.info.sim, cfg.action_repeat)?;
+    let map = arena.0.clone();
+    let tasks = TaskSet::new(vec![arena], vec![team.clone()]).map_err(Error::request)?;
+    let task = Task { map: 0, team };
+    let captures = evaluate_team(&file.policy, &tasks, &task, &cfg, r.episodes, r.seed);
+    Ok(PolicyEval {
+        capture: CompositionCapture {
+            map: map.clone(),
+            team: composition_name(&db, &task.team),
+            held_out_team: false,
+            held_out_map: false,
+            episodes: r.episodes,
+            captures,
+        },
+        map,
+        types: task
+            .team
+            .iter()
+            .map(|&t| db.robot(t).name.clone())
+            .collect(),
+        team: ids,
+        info: file.info,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,5 +255,149 @@ mod tests {
         assert_eq!(setup.split.train.len(), 25);
         assert!(setup.all_maps.maps.iter().any(|m| m.0 == HELD_OUT_MAP));
         assert!(setup.train.maps.iter().all(|m| m.0 != HELD_OUT_MAP));
+    }
+}
+
+#[cfg(test)]
+mod policy_file_tests {
+    use super::*;
+    use crate::rl::general::{save_policy, GeneralTrainer};
+
+    /// The bundled data copied to `dir`, with a robot type `owl` (a slow drone with a long
+    /// sight) and a fleet `mine` (hawk: owl, p2: iris, p3: husky) written after training.
+    fn user_data(dir: &Path) -> PathBuf {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        for sub in ["capabilities", "maps", "fleets"] {
+            std::fs::create_dir_all(dir.join(sub)).unwrap();
+            for e in std::fs::read_dir(root.join(sub)).unwrap() {
+                let e = e.unwrap();
+                std::fs::copy(e.path(), dir.join(sub).join(e.file_name())).unwrap();
+            }
+        }
+        let caps = dir.join("capabilities");
+        let append = |f: &str, text: &str| {
+            let old = std::fs::read_to_string(caps.join(f)).unwrap();
+            std::fs::write(caps.join(f), old + text).unwrap();
+        };
+        append("robots.csv", "owl,uav,0.4,a slow drone with a long sight\n");
+        let rows: String = ["open", "road", "forest", "covered", "building", "water"]
+            .iter()
+            .map(|t| format!("owl,{t},1.5,0.5,{}\n", if *t == "covered" { 0 } else { 60 }))
+            .collect();
+        append("capabilities.csv", &rows);
+        let fleet = "id,robot\nhawk,owl\np2,iris\np3,husky\n";
+        std::fs::write(dir.join("fleets").join("mine.csv"), fleet).unwrap();
+        dir.to_path_buf()
+    }
+
+    fn request(data: &Path, policy: &Path, team: &[&str]) -> PolicyEvalRequest {
+        PolicyEvalRequest {
+            data_dir: Some(data.to_path_buf()),
+            policy: policy.to_path_buf(),
+            map: "library".into(),
+            fleet: "mine".into(),
+            team: team.iter().map(|s| s.to_string()).collect(),
+            episodes: 3,
+            seed: 11,
+        }
+    }
+
+    #[test]
+    fn a_saved_policy_runs_a_fleet_and_a_robot_type_written_after_training() {
+        let setup = generalist_setup(None, Head::Hyper).unwrap();
+        let t = GeneralTrainer::new(setup.train.clone(), setup.cfg.clone(), 5);
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("generalist.safetensors");
+        let sim = setup.train.maps[0].1.config.clone();
+        let prov = [("seed".to_string(), "5".to_string())].into();
+        save_policy(&path, &t.nets.policy, &setup.cfg, &sim, &setup.db, prov).unwrap();
+        let data = user_data(&tmp.path().join("data"));
+        let got = evaluate_policy_file(&request(&data, &path, &["hawk", "p2"])).unwrap();
+        assert_eq!(
+            (got.map.as_str(), got.types.clone()),
+            ("library", vec!["owl".to_string(), "iris".to_string()])
+        );
+        assert_eq!(got.info.provenance["seed"], "5");
+        // The same captures as the policy in memory, set up for the new database.
+        let db = DataDir::resolve(Some(&data)).unwrap().database().unwrap();
+        let policy = t.nets.policy.for_database(&setup.db, &db).unwrap();
+        let team = vec![
+            db.robot_by_name("owl").unwrap(),
+            db.robot_by_name("iris").unwrap(),
+        ];
+        let arena = task_arena(
+            &DataDir::resolve(Some(&data)).unwrap(),
+            &db,
+            "library",
+            &sim,
+            setup.cfg.action_repeat,
+        )
+        .unwrap();
+        let tasks = TaskSet::new(vec![arena], vec![team.clone()]).unwrap();
+        let want = evaluate_team(&policy, &tasks, &Task { map: 0, team }, &setup.cfg, 3, 11);
+        assert_eq!((got.capture.episodes, got.capture.captures), (3, want));
+        // Teams of one and of six run; seven are refused.
+        let one = evaluate_policy_file(&request(&data, &path, &["p3"])).unwrap();
+        assert_eq!(one.types, ["husky"]);
+        let fleet: String = (0..7).map(|k| format!("r{k},iris\n")).collect();
+        std::fs::write(
+            data.join("fleets").join("big.csv"),
+            format!("id,robot\n{fleet}"),
+        )
+        .unwrap();
+        let mut six = request(&data, &path, &["r0", "r1", "r2", "r3", "r4", "r5"]);
+        six.fleet = "big".into();
+        assert_eq!(evaluate_policy_file(&six).unwrap().team.len(), 6);
+        six.team.push("r6".into());
+        let e = evaluate_policy_file(&six).unwrap_err().to_string();
+        assert!(e.contains("7 robots") && e.contains("1 to 6"), "{e}");
+    }
+
+    #[test]
+    fn a_damaged_or_foreign_policy_file_is_refused_with_its_name() {
+        let setup = generalist_setup(None, Head::Concat).unwrap();
+        let t = GeneralTrainer::new(setup.train.clone(), setup.cfg.clone(), 1);
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("p.safetensors");
+        let sim = setup.train.maps[0].1.config.clone();
+        save_policy(
+            &path,
+            &t.nets.policy,
+            &setup.cfg,
+            &sim,
+            &setup.db,
+            Default::default(),
+        )
+        .unwrap();
+        let data = user_data(&tmp.path().join("data"));
+        let good = std::fs::read(&path).unwrap();
+        let cut = tmp.path().join("cut.safetensors");
+        std::fs::write(&cut, &good[..good.len() - 8]).unwrap();
+        let garbage = tmp.path().join("garbage.safetensors");
+        std::fs::write(&garbage, b"not a policy at all").unwrap();
+        for (file, needle) in [(&cut, "not a policy file"), (&garbage, "not a policy file")] {
+            let e = evaluate_policy_file(&request(&data, file, &["hawk"]))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(&file.display().to_string()) && e.contains(needle),
+                "{e}"
+            );
+        }
+        // Another terrain set: the inputs would be laid out differently.
+        let terr = data.join("capabilities").join("terrains.csv");
+        let text = std::fs::read_to_string(&terr)
+            .unwrap()
+            .replace("water,", "lava,");
+        std::fs::write(&terr, text).unwrap();
+        let caps = data.join("capabilities").join("capabilities.csv");
+        let text = std::fs::read_to_string(&caps)
+            .unwrap()
+            .replace(",water,", ",lava,");
+        std::fs::write(&caps, text).unwrap();
+        let e = evaluate_policy_file(&request(&data, &path, &["hawk"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("terrains") && e.contains("lava"), "{e}");
     }
 }

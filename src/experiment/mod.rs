@@ -24,8 +24,9 @@ pub use fit::{
     parse_outcomes, HeldOut, MapOutcome, SampleArea, OUTCOMES_HEADER,
 };
 pub use generalist::{
-    evaluate_generalist, generalist_setup, CompositionCapture, GeneralistSetup, GENERALIST_SIZES,
-    GENERALIST_TYPES, HELD_OUT_FRACTION, HELD_OUT_MAP, SPLIT_SEED, TRAIN_MAPS,
+    evaluate_generalist, evaluate_policy_file, generalist_setup, CompositionCapture,
+    GeneralistSetup, PolicyEval, PolicyEvalRequest, GENERALIST_SIZES, GENERALIST_TYPES,
+    HELD_OUT_FRACTION, HELD_OUT_MAP, SPLIT_SEED, TRAIN_MAPS,
 };
 pub use maps::{pooled, pooled_improvements, Pooled, PooledImprovement, POOLED_PAIRS};
 pub use model_jobs::{

@@ -5,6 +5,7 @@ mod bad_input;
 mod calibrate;
 mod cli;
 mod gen;
+mod generalist;
 mod goldens;
 mod hostile;
 mod layering;

@@ -83,7 +83,8 @@ impl CapTable {
 
 /// Widths of the rows, fixed by the database and the observation settings, whatever the
 /// team.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Widths {
     /// Actor's own features.
     pub own: usize,

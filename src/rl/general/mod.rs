@@ -4,11 +4,13 @@
 #![forbid(unsafe_code)]
 
 mod features;
+mod file;
 mod setnet;
 mod tasks;
 mod trainer;
 
 pub use features::{append_rows, CapTable, Rows, Widths, MAX_TEAM, SLOTS};
+pub use file::{load_policy, save_policy, PolicyFile, PolicyInfo, POLICY_FORMAT};
 pub use setnet::{Head, SetActivations, SetBatch, SetNet, SetShape};
 pub use tasks::{composition_name, compositions, split, CompositionSplit, Task, TaskSet};
 pub use trainer::{

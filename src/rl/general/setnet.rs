@@ -43,7 +43,8 @@ impl Head {
 }
 
 /// Widths of a set network.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SetShape {
     /// Own features per row.
     pub own: usize,
