@@ -76,8 +76,11 @@ def _info(seed, outcome="running", parts=(0.0, 0.0, 0.0), engaged=False, step=0)
 
 
 def _seed(x, what="seed"):
-    """A seed as the Rust side takes it: a whole number in 0..2**64."""
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or not 0 <= int(x) < 2**64:
+    """A seed as the Rust side takes it: a whole number (else a TypeError) in 0..2**64
+    (else a MixrlError, a ValueError)."""
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+        raise TypeError(f"{what}: expected a whole number in 0..2**64, got {x!r} ({type(x).__name__})")
+    if not 0 <= int(x) < 2**64:
         raise MixrlError(f"{what}: {x!r} is not a whole number in 0..2**64")
     return int(x)
 
@@ -200,9 +203,9 @@ class PursuitEnv(ParallelEnv):
         self.state_space = spaces.Box(low, high, dtype=np.float32)
         limit = self._env.max_control_steps
         if max_cycles is not None:
-            if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
+            if _whole(max_cycles, "max_cycles") < 1:
                 raise MixrlError(f"max_cycles: {max_cycles!r} is not a whole number of at least 1")
-            limit = min(limit, _whole(max_cycles, "max_cycles"))
+            limit = min(limit, int(max_cycles))
         self.max_cycles = limit
         self._ended = False
         self._steps = 0
@@ -535,8 +538,16 @@ class VecEnv:
         threads=0,
         agent_names="indexed",
     ):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise TypeError(f"num_envs: expected a whole number, got {num_envs!r} ({type(num_envs).__name__})")
+        if num_envs < 1:
             raise MixrlError(f"num_envs: {num_envs!r} is not a whole number of at least 1")
+        # The constructor's keywords, for copies (see __reduce__).
+        self._ctor = dict(
+            map=map, fleet=fleet, team=team, criminal=criminal, config=config, preset=preset,
+            proficiency=proficiency, prior=prior, area=area, data_dir=data_dir, run=run,
+            action_repeat=action_repeat, threads=threads, agent_names=agent_names,
+        )
         opts = _env_args(
             map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat
         )
@@ -563,22 +574,57 @@ class VecEnv:
             dtype=np.float32,
         )
         self.action_space = spaces.Box(-1.0, 1.0, (self.num_envs, self.n_agents, 2), np.float32)
-        self._seed = int(seed)
+        # What the worlds were last seeded with (a whole number or a list of streams),
+        # the resets without a seed since, and the copies made and this env's salt.
+        self._seeded = _seed(seed)
+        self._unseeded = 0
+        self._copies = 0
+        self._salt = 0
 
     def reset(self, seed=None, options=None):
-        """Restart the worlds: ``(obs, infos)``. ``seed`` a whole number: world w on
-        episode 0 of stream ``episode_seed(seed, w)``; a list of ``num_envs`` whole
-        numbers: world w on episode 0 of its own stream ``seed[w]`` (its k-th episode
-        then has seed ``episode_seed(seed[w], k)``); None: the constructor's seed again.
-        ``options`` is accepted for Gymnasium's signature and must be empty."""
+        """Restart the worlds: ``(obs, infos)``, with Gymnasium's seeding. ``seed`` a
+        whole number s: world w on episode 0 of stream ``episode_seed(s, w)``; a list of
+        ``num_envs`` whole numbers: world w on episode 0 of its own stream ``seed[w]``
+        (its k-th episode then has seed ``episode_seed(seed[w], k)``). None continues:
+        the first reset after the constructor or a seeded reset plays those streams
+        from their start; the n-th after that (n = 1, 2, ...) restarts world w on the
+        fresh stream ``episode_seed(b[w], n)``, b[w] its seeded stream, so every reset
+        plays new episodes, the same ones on every run. ``options`` is accepted for
+        Gymnasium's signature and must be empty."""
         if options:
             raise MixrlError(f"options: VecEnv.reset takes none, got {sorted(options)}")
         if isinstance(seed, (list, tuple, np.ndarray)):
-            streams = [_seed(x, f"seed[{w}]") for w, x in enumerate(seed)]
-            return self._env.reset_streams(streams), {}
-        if seed is not None:
-            self._seed = _seed(seed)
-        return self._env.reset(self._seed), {}
+            self._seeded = [self._salted(_seed(x, f"seed[{w}]")) for w, x in enumerate(seed)]
+            self._unseeded = 0
+        elif seed is not None:
+            self._seeded = self._salted(_seed(seed))
+            self._unseeded = 0
+        n = self._unseeded
+        self._unseeded += 1
+        if n == 0 and not isinstance(self._seeded, list):
+            return self._env.reset(self._seeded), {}
+        return self._env.reset_streams([episode_seed(b, n) if n else b for b in self._streams()]), {}
+
+    def _salted(self, x):
+        return x if self._salt == 0 else episode_seed(x, self._salt)
+
+    def _streams(self):
+        """Each world's seeded stream."""
+        if isinstance(self._seeded, list):
+            return self._seeded
+        return [episode_seed(self._seeded, w) for w in range(self.num_envs)]
+
+    def __reduce__(self):
+        # A copy (pickle, deepcopy, a worker process) is rebuilt from the constructor's
+        # keywords as a batch of its own, as parallel_env's copies are: copy k (k = 1,
+        # 2, ... in the order the copies are made) starts on the streams of seed
+        # episode_seed(episode_seed(b, r), k), b this batch's first world's seeded
+        # stream and r its resets without a seed so far, and carries the salt
+        # episode_seed(salt, k): its reset(seed=x) seeds with episode_seed(x, salt).
+        self._copies += 1
+        fork = episode_seed(episode_seed(self._streams()[0], self._unseeded), self._copies)
+        salt = episode_seed(self._salt, self._copies)
+        return (_rebuild_vec, (self.num_envs, dict(self._ctor), fork, salt))
 
     def step(self, actions):
         """Step every world: ``(obs, rewards, terminated, truncated, infos)``."""
@@ -596,7 +642,9 @@ class VecEnv:
 
 class GymVectorEnv(gymnasium.vector.VectorEnv):
     """:class:`VecEnv` as a ``gymnasium.vector.VectorEnv``, for Gymnasium's vector
-    wrappers (``RecordEpisodeStatistics``, ``NormalizeObservation``, ...) and the
+    wrappers that take ``SAME_STEP`` autoreset (``RecordEpisodeStatistics``,
+    ``ClipAction``, ``NormalizeReward``, ``ClipReward``, ``DictInfoToList``; not
+    ``NormalizeObservation``, which Gymnasium 1.x refuses for ``SAME_STEP``) and the
     libraries built on them.
 
     One sub-environment is one world with its whole team: its observation is the
@@ -614,7 +662,10 @@ class GymVectorEnv(gymnasium.vector.VectorEnv):
     metadata = {"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}
 
     def __init__(self, num_envs, **options):
-        self.vec = VecEnv(num_envs, **options)
+        self._adopt(VecEnv(num_envs, **options))
+
+    def _adopt(self, vec):
+        self.vec = vec
         self.num_envs = self.vec.num_envs
         self.agents = self.vec.agents
         n, a = self.num_envs, self.vec.n_agents
@@ -624,8 +675,13 @@ class GymVectorEnv(gymnasium.vector.VectorEnv):
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, n)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, n)
 
+    def __reduce__(self):
+        # A copy wraps a copy of the batch (see VecEnv.__reduce__).
+        return (_wrap_vec, (self.vec,))
+
     def reset(self, *, seed=None, options=None):
-        """As :meth:`VecEnv.reset` (a whole number, a list of ``num_envs``, or None)."""
+        """As :meth:`VecEnv.reset` (a whole number, a list of ``num_envs``, or None,
+        which continues with new episodes)."""
         obs, _ = self.vec.reset(seed=seed, options=options)
         return obs, {}
 
@@ -653,6 +709,18 @@ class GymVectorEnv(gymnasium.vector.VectorEnv):
 
     def close_extras(self, **kwargs):
         self.vec.close()
+
+
+def _wrap_vec(vec):
+    env = GymVectorEnv.__new__(GymVectorEnv)
+    env._adopt(vec)
+    return env
+
+
+def _rebuild_vec(num_envs, ctor, seed, salt):
+    vec = VecEnv(num_envs, seed=seed, **ctor)
+    vec._salt = salt
+    return vec
 
 
 def _size(size):

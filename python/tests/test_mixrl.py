@@ -292,7 +292,7 @@ def test_bad_arguments_raise_clear_errors():
         mixrl.VecEnv(0)
     with pytest.raises(mixrl.MixrlError, match="seed: -1 is not a whole number"):
         env.reset(seed=-1)
-    with pytest.raises(mixrl.MixrlError, match="seed: 1.5 is not a whole number"):
+    with pytest.raises(TypeError, match=r"seed: expected a whole number in 0..2\*\*64, got 1.5 \(float\)"):
         mixrl.VecEnv(2, seed=1.5)
     with pytest.raises(mixrl.MixrlError, match="action_repeat: 0"):
         mixrl.parallel_env(action_repeat=0)

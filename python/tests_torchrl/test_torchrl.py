@@ -1,6 +1,7 @@
 """TorchRL on mixrl as on any PettingZoo environment: its PettingZooWrapper builds specs
 from the env (numeric infos with fixed keys), check_env_specs passes, and a 200-step
-rollout runs through episode ends; the police form one group."""
+rollout runs through episode ends; the police form one group (or every agent one group);
+the AEC env wraps too; SerialEnv's workers seeded by set_seed play different episodes."""
 
 import mixrl
 import torch
@@ -30,3 +31,34 @@ def test_a_learned_criminal_is_its_own_group():
     env = make(criminal="agent")
     assert set(env.group_map) == {"police", "criminal"}
     check_env_specs(env)
+
+
+def test_the_aec_env_and_all_agents_in_one_group():
+    from torchrl.envs.utils import MarlGroupMapType
+
+    aec = PettingZooWrapper(env=mixrl.env(map="risman_plaza", seed=0), use_mask=True)
+    assert aec.group_map == {"police": ["police_0", "police_1", "police_2", "police_3"]}
+    check_env_specs(aec)
+    one = PettingZooWrapper(
+        env=mixrl.parallel_env(map="risman_plaza", seed=0, criminal="agent"),
+        group_map=MarlGroupMapType.ALL_IN_ONE_GROUP,
+        use_mask=True,
+    )
+    assert list(one.group_map) == ["agents"] and len(one.group_map["agents"]) == 5
+    check_env_specs(one)
+
+
+def test_serial_env_workers_play_different_reproducible_episodes():
+    from torchrl.envs import SerialEnv
+
+    def first(seed):
+        env = SerialEnv(2, make)
+        env.set_seed(seed)
+        obs = env.reset()["police", "observation"]
+        env.close()
+        return obs
+
+    obs = first(0)
+    assert obs.shape[0] == 2 and not torch.equal(obs[0], obs[1])
+    assert torch.equal(first(0), obs)
+    assert not torch.equal(first(1)[0], obs[0])
