@@ -36,9 +36,12 @@ def test_a_learned_criminal_is_its_own_group():
 def test_the_aec_env_and_all_agents_in_one_group():
     from torchrl.envs.utils import MarlGroupMapType
 
+    # An AEC env: TorchRL's default for those is one group per agent.
     aec = PettingZooWrapper(env=mixrl.env(map="risman_plaza", seed=0), use_mask=True)
-    assert aec.group_map == {"police": ["police_0", "police_1", "police_2", "police_3"]}
+    assert aec.group_map == {f"police_{i}": [f"police_{i}"] for i in range(4)}
     check_env_specs(aec)
+    td = aec.rollout(50, break_when_any_done=False)
+    assert td.batch_size == torch.Size([50])
     one = PettingZooWrapper(
         env=mixrl.parallel_env(map="risman_plaza", seed=0, criminal="agent"),
         group_map=MarlGroupMapType.ALL_IN_ONE_GROUP,

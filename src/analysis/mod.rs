@@ -33,5 +33,5 @@ pub use seeds::{
     seed_figures, seed_panels, summarize as summarize_seeds, Metric, SeedSummary, SeedValues,
     IMPROVEMENT_HEADER, ROBUST_HEADER,
 };
-pub use stats::{kendall_tau_b, mean_ci, pearson, ranks, spearman, t975, MeanCi};
+pub use stats::{kendall_tau_b, mean_ci, pearson, ranks, share_ci, spearman, t975, MeanCi};
 pub use text::{fmt_sig, table};

@@ -9,7 +9,7 @@ use super::plot::{
     band_chart_png, band_chart_svg, bar_chart_png, bar_chart_svg, BandPanel, BandSeries,
 };
 use super::robust::{mean_boot_ci, Bootstrap, Interval};
-use super::stats::{mean_ci, MeanCi};
+use super::stats::{mean_ci, share_ci, MeanCi};
 use crate::error::{Error, Result};
 use crate::rl::{EpisodeRow, RunConfig};
 
@@ -32,9 +32,12 @@ impl RunData {
         self.episodes.iter().map(|e| e.police_reward).sum::<f64>() / self.episodes.len() as f64
     }
 
-    /// Share of its training episodes that ended in a capture (NaN with none).
+    /// Share of its training episodes in which the learners acted (every phase but the
+    /// scripted demonstrations, `phase = demo`) that ended in a capture: NaN when the
+    /// run has not left its demonstrations.
     pub fn train_success_rate(&self) -> f64 {
-        self.episodes.iter().filter(|e| e.success()).count() as f64 / self.episodes.len() as f64
+        let own: Vec<&EpisodeRow> = self.episodes.iter().filter(|e| e.phase != "demo").collect();
+        own.iter().filter(|e| e.success()).count() as f64 / own.len() as f64
     }
 }
 
@@ -117,7 +120,7 @@ pub fn curves(runs: &[RunData], bin: u64) -> Vec<CurvePoint> {
                 condition: c.clone(),
                 episode_end: start + bin,
                 reward: mean_ci(&rew),
-                success: mean_ci(&suc),
+                success: share_ci(&suc),
                 reward_boot: mean_boot_ci(&[rew], &b).ci,
                 success_boot: mean_boot_ci(&[suc], &b).ci,
             });
@@ -354,6 +357,14 @@ mod tests {
         ];
         assert_eq!(runs[0].mean_train_reward(), 4.0);
         assert_eq!(runs[0].train_success_rate(), 0.75);
+        // The scripted demonstrations are not the learners' captures.
+        let mut demo = runs[0].clone();
+        demo.episodes[0].phase = "demo".into();
+        assert_eq!(demo.train_success_rate(), 2.0 / 3.0);
+        demo.episodes
+            .iter_mut()
+            .for_each(|e| e.phase = "demo".into());
+        assert!(demo.train_success_rate().is_nan());
         let c = curves(&runs, 2);
         assert_eq!(c.len(), 4);
         // mixrl bin 1: seed means 2 and 4 → mean 3, sd √2, half-width t(1)·√2/√2 = 12.706…
@@ -365,9 +376,11 @@ mod tests {
         assert_eq!(c[1].episode_end, 4);
         assert!((c[1].success.mean - 0.75).abs() < 1e-12);
         // Bootstrap band of two seeds' success 0.5 and 0: resample means 0, 0.25, 0.5, so
-        // the band is inside [0, 0.5] and reaches both ends (t's reaches below zero).
+        // the band is inside [0, 0.5] and reaches both ends; t's would reach below zero
+        // and is cut at it (a rate's interval stays in [0, 1]).
         assert_eq!((c[0].success_boot.low, c[0].success_boot.high), (0.0, 0.5));
-        assert!(c[0].success.low() < 0.0);
+        assert!(c[0].success.mean - c[0].success.half_width < 0.0);
+        assert_eq!(c[0].success.low(), 0.0);
         assert_eq!(c[2].condition, "maddpg");
         let csv = curves_csv(&c);
         assert_eq!(csv.lines().count(), 5);

@@ -10,7 +10,7 @@ use super::plot::{
     DotPanel,
 };
 use super::robust::{improvement, iqm_ci, mean_boot_ci, profile, Bootstrap, Estimate};
-use super::stats::{mean_ci, MeanCi};
+use super::stats::{mean_ci, share_ci, MeanCi};
 use super::text::{fmt_sig, table};
 use crate::error::{Error, Result};
 
@@ -71,12 +71,12 @@ fn vals(s: &SeedValues) -> Vec<f64> {
     s.values.iter().map(|v| v.1).collect()
 }
 
-/// The estimators of `s` under bootstrap `b`.
-pub fn summarize(s: &SeedValues, b: &Bootstrap) -> SeedSummary {
+/// The estimators of `s` under bootstrap `b` (the t-interval of a `rate` cut to [0, 1]).
+pub fn summarize(s: &SeedValues, b: &Bootstrap, rate: bool) -> SeedSummary {
     let v = vals(s);
     let tasks = vec![v.clone()];
     SeedSummary {
-        t: mean_ci(&v),
+        t: if rate { share_ci(&v) } else { mean_ci(&v) },
         mean: mean_boot_ci(&tasks, b),
         iqm: iqm_ci(&tasks, b),
     }
@@ -94,7 +94,7 @@ pub fn robust_csv(metrics: &[Metric], b: &Bootstrap) -> String {
     let mut out = format!("{ROBUST_HEADER}\n");
     for m in metrics {
         for c in &m.conditions {
-            let s = summarize(c, b);
+            let s = summarize(c, b, m.rate);
             let per: Vec<String> = c.values.iter().map(|(k, v)| format!("{k}:{v}")).collect();
             out.push_str(&format!(
                 "{},{},{},{},{},{},{},{},{},{},{},{}\n",
@@ -153,7 +153,7 @@ pub fn robust_text(metrics: &[Metric], b: &Bootstrap) -> String {
             .conditions
             .iter()
             .map(|c| {
-                let s = summarize(c, b);
+                let s = summarize(c, b, m.rate);
                 let per: Vec<String> = c.values.iter().map(|v| show(v.1, m.rate)).collect();
                 let t = if s.t.half_width.is_nan() {
                     "—".into()
@@ -254,7 +254,7 @@ pub fn seed_panels(metrics: &[Metric], b: &Bootstrap) -> Vec<DotPanel> {
                     .conditions
                     .iter()
                     .map(|c| {
-                        let s = summarize(c, b);
+                        let s = summarize(c, b, m.rate);
                         DotGroup {
                             label: c.condition.clone(),
                             values: c.values.iter().map(|v| k * v.1).collect(),

@@ -17,17 +17,29 @@ pub struct MeanCi {
     pub sd: f64,
     /// Half-width of the 95% interval: t_{0.975, n−1} · sd / √n (NaN below 2 values).
     pub half_width: f64,
+    /// The range the values lie in, which bounds the interval ([0, 1] for a share;
+    /// unbounded otherwise).
+    pub range: (f64, f64),
 }
 
 impl MeanCi {
-    /// Lower end of the interval.
+    /// Lower end of the interval (within `range`).
     pub fn low(&self) -> f64 {
-        self.mean - self.half_width
+        (self.mean - self.half_width).max(self.range.0)
     }
 
-    /// Upper end of the interval.
+    /// Upper end of the interval (within `range`).
     pub fn high(&self) -> f64 {
-        self.mean + self.half_width
+        (self.mean + self.half_width).min(self.range.1)
+    }
+}
+
+/// Mean and t-based 95% interval of shares (values in [0, 1]), the interval cut to
+/// [0, 1]: a rate's interval never leaves the rates' range.
+pub fn share_ci(x: &[f64]) -> MeanCi {
+    MeanCi {
+        range: (0.0, 1.0),
+        ..mean_ci(x)
     }
 }
 
@@ -47,6 +59,7 @@ pub fn mean_ci(x: &[f64]) -> MeanCi {
             mean: f64::NAN,
             sd: f64::NAN,
             half_width: f64::NAN,
+            range: UNBOUNDED,
         };
     }
     let mean = x.iter().sum::<f64>() / n as f64;
@@ -56,6 +69,7 @@ pub fn mean_ci(x: &[f64]) -> MeanCi {
             mean,
             sd: f64::NAN,
             half_width: f64::NAN,
+            range: UNBOUNDED,
         };
     }
     let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
@@ -65,8 +79,11 @@ pub fn mean_ci(x: &[f64]) -> MeanCi {
         mean,
         sd,
         half_width: t975(n - 1) * sd / (n as f64).sqrt(),
+        range: UNBOUNDED,
     }
 }
+
+const UNBOUNDED: (f64, f64) = (f64::NEG_INFINITY, f64::INFINITY);
 
 /// Ranks (1-based) with ties given their average rank.
 pub fn ranks(x: &[f64]) -> Vec<f64> {
@@ -178,6 +195,19 @@ mod tests {
         assert!(mean_ci(&[]).mean.is_nan());
         // Constant values: zero width.
         assert_eq!(mean_ci(&[2.0, 2.0, 2.0]).half_width, 0.0);
+        // Shares: the same mean and half-width, the ends cut to [0, 1].
+        let (m, s) = (mean_ci(&[0.0, 0.1, 0.9]), share_ci(&[0.0, 0.1, 0.9]));
+        assert_eq!((s.mean, s.half_width), (m.mean, m.half_width));
+        assert!(m.low() < 0.0 && m.high() > 1.0, "{m:?}");
+        assert_eq!((s.low(), s.high()), (0.0, 1.0));
+        let inside = share_ci(&[0.5, 0.6, 0.55]);
+        assert_eq!(
+            (inside.low(), inside.high()),
+            (
+                mean_ci(&[0.5, 0.6, 0.55]).low(),
+                mean_ci(&[0.5, 0.6, 0.55]).high()
+            )
+        );
     }
 
     #[test]

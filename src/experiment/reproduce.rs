@@ -13,8 +13,8 @@ use super::runs::{config_for_dir, evaluate_run, train_run, RunRequest, RunResult
 use crate::analysis::robust::Bootstrap;
 use crate::analysis::{
     curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, map_png, map_svg,
-    mean_ci, merged_episodes_csv, robust_files, robust_text, table, MeanCi, Metric, RunData,
-    SeedValues,
+    mean_ci, merged_episodes_csv, robust_files, robust_text, share_ci, table, MeanCi, Metric,
+    RunData, SeedValues,
 };
 use crate::db::{write_atomic, write_atomic_all};
 use crate::error::{DataError, Error, Result};
@@ -429,7 +429,7 @@ fn summary_table_text(
         eval_n,
     } = counts;
     let mut text = format!(
-        "{}: {} conditions × {seeds} seeds × {episodes} episodes ({} preset), {eval_n} evaluation episodes per run against the co-trained criminal and as many against the scripted one; mean and t-based 95% CI over seeds\n",
+        "{}: {} conditions × {seeds} seeds × {episodes} episodes ({} preset), {eval_n} evaluation episodes per run against the co-trained criminal and as many against the scripted one; mean and t-based 95% CI over seeds (a rate's cut to [0, 100] %)\n",
         map,
         n_conditions,
         r.preset.name()
@@ -537,7 +537,9 @@ pub fn seed_metrics(conditions: &[&str], rows: &[RunResult]) -> Vec<Metric> {
 }
 
 /// The per-seed training metrics of any set of runs, by condition in order of first
-/// appearance: training capture rate and mean training episode reward.
+/// appearance: training capture rate (of the runs whose learners have acted: a run still
+/// in its demonstrations has none and is left out, and so is a condition or the metric
+/// left with no run) and mean training episode reward.
 pub fn training_metrics(runs: &[RunData]) -> Vec<Metric> {
     let mut names: Vec<&str> = Vec::new();
     for r in runs {
@@ -556,14 +558,19 @@ pub fn training_metrics(runs: &[RunData]) -> Vec<Metric> {
                     .iter()
                     .filter(|r| r.condition == c)
                     .map(|r| (r.config.run.seed, f(r)))
+                    .filter(|(_, v)| !v.is_nan())
                     .collect(),
             })
+            .filter(|c| !c.values.is_empty())
             .collect(),
     };
-    vec![
+    [
         metric("train_success", true, RunData::train_success_rate),
         metric("mean_train_reward", false, RunData::mean_train_reward),
     ]
+    .into_iter()
+    .filter(|m| !m.conditions.is_empty())
+    .collect()
 }
 
 /// The per-seed metrics of a `results.csv` that `reproduce` wrote (today's or an
@@ -723,13 +730,16 @@ fn summary_tables(conditions: &[&Condition], rows: &[RunResult]) -> (String, Vec
     let mut table_rows = Vec::new();
     for &c in conditions {
         let mine: Vec<_> = rows.iter().filter(|r| r.condition == c.name).collect();
-        let over_seeds =
-            |f: fn(&RunResult) -> f64| mean_ci(&mine.iter().map(|r| f(r)).collect::<Vec<f64>>());
+        // Rates' intervals cut to [0, 1]; a run whose learners never acted has no
+        // training rate and is left out of its mean.
+        let values = |f: fn(&RunResult) -> f64| -> Vec<f64> {
+            mine.iter().map(|r| f(r)).filter(|v| !v.is_nan()).collect()
+        };
         let (s, rw, tr, vs) = (
-            over_seeds(|r| r.success),
-            over_seeds(|r| r.train_reward),
-            over_seeds(|r| r.train_success),
-            over_seeds(|r| r.success_vs_scripted),
+            share_ci(&values(|r| r.success)),
+            mean_ci(&values(|r| r.train_reward)),
+            share_ci(&values(|r| r.train_success)),
+            share_ci(&values(|r| r.success_vs_scripted)),
         );
         let paper = PAPER.iter().find(|p| p.0 == c.name);
         summary.push_str(&format!(
@@ -754,13 +764,14 @@ fn summary_tables(conditions: &[&Condition], rows: &[RunResult]) -> (String, Vec
         let ci = |m: MeanCi, pct: bool| {
             let k = if pct { 100.0 } else { 1.0 };
             let unit = if pct { "%" } else { "" };
-            if m.half_width.is_nan() {
+            if m.n == 0 {
+                "— (no learner episodes)".to_string()
+            } else if m.half_width.is_nan() {
                 format!("{}{unit}", fmt_sig(k * m.mean, 4))
             } else {
                 format!(
-                    "{:.2}{unit} ± {:.2} ({:.2}..{:.2})",
+                    "{:.2}{unit} ({:.2}..{:.2})",
                     k * m.mean,
-                    k * m.half_width,
                     k * m.low(),
                     k * m.high()
                 )

@@ -1428,6 +1428,34 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     check_report_on_two_runs(tmp.path(), &out);
 }
 
+/// Twelve episodes, all scripted demonstrations (the quick tuned config has 100): the
+/// training column says the learners have not acted instead of showing the
+/// demonstrators' captures, and every rate's interval stays inside [0, 1].
+fn check_demonstrations_are_not_the_learners(o: &std::process::Output, summary: &str) {
+    let table = stdout(o);
+    // The summary table's rows: the four lines after its title and header.
+    let lines: Vec<&str> = table.lines().skip(2).take(4).collect();
+    assert_eq!(lines.len(), 4, "{table}");
+    assert!(
+        lines.iter().all(|l| l.contains("— (no learner episodes)")),
+        "{table}"
+    );
+    for r in csv_rows(summary) {
+        assert_eq!(r["train_success_mean"], "NaN", "{r:?}");
+        for k in [
+            "success_t95_low",
+            "success_t95_high",
+            "train_success_t95_low",
+            "train_success_t95_high",
+            "success_vs_scripted_t95_low",
+            "success_vs_scripted_t95_high",
+        ] {
+            let x: f64 = r[k].parse().unwrap();
+            assert!(x.is_nan() || (0.0..=1.0).contains(&x), "{k} = {}", r[k]);
+        }
+    }
+}
+
 #[test]
 fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
     let tmp = tempfile::tempdir().unwrap();
@@ -1478,6 +1506,7 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
         assert_eq!(cfg["run"]["preset"].as_str(), Some("tuned"), "{run}");
     }
     assert!(stdout(&o).contains("(tuned preset)"), "{}", stdout(&o));
+    check_demonstrations_are_not_the_learners(&o, &summary);
     // In parts: one condition alone reuses the finished run; an unknown one is refused.
     let o = tiny(&["--conditions", "mixrl"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
