@@ -141,3 +141,51 @@ mod tests {
         assert_eq!(line_col(t, 7), (3, 1));
     }
 }
+
+/// One of the library's named choices (a `clap::ValueEnum`: criminal controller,
+/// preset, prior, police script, model, …) read from its name as the CLI spells it,
+/// aliases included; otherwise an error naming `what` and every accepted name. The one
+/// parser of these names for the library, sweeps' manifests and the Python binding.
+pub fn parse_choice<T: clap::ValueEnum>(what: &str, s: &str) -> Result<T> {
+    T::from_str(s, false).map_err(|_| {
+        let names: Vec<String> = T::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value())
+            .map(|p| format!("'{}'", p.get_name()))
+            .collect();
+        Error::request(format!("{what}: '{s}' is not one of {}", names.join(", ")))
+    })
+}
+
+/// The name of a named choice (its `clap::ValueEnum` name), as every output writes it.
+pub fn choice_name<T: clap::ValueEnum>(v: &T) -> String {
+    v.to_possible_value()
+        .map_or_else(String::new, |p| p.get_name().to_string())
+}
+
+#[cfg(test)]
+mod choice_tests {
+    use super::*;
+    use crate::rl::{CriminalKind, Preset, PriorKind};
+
+    #[test]
+    fn choices_read_and_write_the_clis_names() {
+        assert_eq!(
+            parse_choice::<CriminalKind>("criminal", "agent").unwrap(),
+            CriminalKind::Learned
+        );
+        assert_eq!(
+            parse_choice::<Preset>("preset", "mappo").unwrap(),
+            Preset::Mappo
+        );
+        let e = parse_choice::<PriorKind>("prior", "best")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "prior: 'best' is not one of 'none', 'optimizer'");
+        assert_eq!(choice_name(&CriminalKind::Scripted), "scripted");
+        for p in [Preset::Paper, Preset::Tuned, Preset::Mappo] {
+            assert_eq!(choice_name(&p), p.name());
+            assert_eq!(parse_choice::<Preset>("preset", p.name()).unwrap(), p);
+        }
+    }
+}

@@ -6,6 +6,7 @@
 
 use std::path::PathBuf;
 
+use mixrl::error::parse_choice;
 use mixrl::experiment::RunRequest;
 use mixrl::marl::{outcome_name, EnvTemplate, MultiEnv, StepBuffers, VecEnv as RustVecEnv};
 use mixrl::optimize::SolverKind;
@@ -74,34 +75,10 @@ fn template(o: EnvOptions) -> PyResult<EnvTemplate> {
 }
 
 fn request_template(o: &EnvOptions) -> PyResult<EnvTemplate> {
-    let criminal = match o.criminal.as_str() {
-        "scripted" => CriminalKind::Scripted,
-        "agent" | "learned" => CriminalKind::Learned,
-        other => {
-            return Err(err(format!(
-                "criminal: '{other}' is not one of 'scripted', 'learned' (or 'agent')"
-            )))
-        }
-    };
-    let preset = match o.preset.as_str() {
-        "tuned" => Preset::Tuned,
-        "paper" => Preset::Paper,
-        "mappo" => Preset::Mappo,
-        other => {
-            return Err(err(format!(
-                "preset: '{other}' is not one of 'tuned', 'paper', 'mappo'"
-            )))
-        }
-    };
-    let prior = match o.prior.as_str() {
-        "none" => PriorKind::None,
-        "optimizer" => PriorKind::Optimizer,
-        other => {
-            return Err(err(format!(
-                "prior: '{other}' is not one of 'none', 'optimizer'"
-            )))
-        }
-    };
+    // The library's names, as the CLI spells them (criminal "agent" is "learned").
+    let criminal: CriminalKind = parse_choice("criminal", &o.criminal).map_err(err)?;
+    let preset: Preset = parse_choice("preset", &o.preset).map_err(err)?;
+    let prior: PriorKind = parse_choice("prior", &o.prior).map_err(err)?;
     let r = RunRequest {
         data_dir: o.data_dir.clone(),
         map: o.map.clone(),
@@ -241,15 +218,7 @@ impl Env {
         py: Python<'py>,
         police: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let kind = match police {
-            "chase" => PoliceScript::Chase,
-            "intercept" => PoliceScript::Intercept,
-            other => {
-                return Err(err(format!(
-                    "police: '{other}' is not one of 'chase', 'intercept'"
-                )))
-            }
-        };
+        let kind: PoliceScript = parse_choice("police", police).map_err(err)?;
         let v = self.world.scripted_actions(kind);
         let n = v.len() / 2;
         Ok(PyArray1::from_vec(py, v).reshape([n, 2])?.into_any())
@@ -511,11 +480,7 @@ fn proficiency<'py>(
 
 /// The model named as the CLI does (`v1`, `calibrated`, `fitted`).
 fn model_kind(model: &str) -> PyResult<ModelKind> {
-    ModelKind::from_name(model).ok_or_else(|| {
-        err(format!(
-            "model: '{model}' is not one of 'v1', 'calibrated', 'fitted'"
-        ))
-    })
+    parse_choice("model", model).map_err(err)
 }
 
 /// The options of `mixrl.teams`: the dict the Python wrapper builds from its keywords.
@@ -622,15 +587,7 @@ struct PlanOptions {
 #[pyfunction]
 fn plan<'py>(py: Python<'py>, options: PlanOptions) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let o = options;
-    let solver = match o.solver.as_str() {
-        "microlp" => SolverKind::Microlp,
-        "highs" => SolverKind::Highs,
-        other => {
-            return Err(err(format!(
-                "solver: '{other}' is not one of 'microlp', 'highs'"
-            )))
-        }
-    };
+    let solver: SolverKind = parse_choice("solver", &o.solver).map_err(err)?;
     let q = PlanQuery {
         data_dir: o.data_dir,
         config: o.config,

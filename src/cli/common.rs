@@ -316,7 +316,7 @@ pub(crate) fn opponent_mode(
         OpponentArg::Learned if p.has_learned_criminal() => CriminalMode::Learned,
         OpponentArg::Learned => {
             return Err(Error::request(format!(
-                "--opponent trained: {} trained against the scripted criminal; it has no co-trained one",
+                "--opponent learned: {} trained against the scripted criminal; it has no co-trained one",
                 dir.display()
             ))
             .into())

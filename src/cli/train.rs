@@ -358,10 +358,7 @@ fn eval_table(
             PriorKind::None => "none".to_string(),
             PriorKind::Optimizer => run.prior_team.join("+"),
         },
-        match run.criminal {
-            CriminalKind::Learned => "learned",
-            CriminalKind::Scripted => "scripted",
-        },
+        crate::error::choice_name(&run.criminal),
         s.episodes,
         100.0 * s.success,
         100.0 * s.ci.0,

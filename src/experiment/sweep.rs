@@ -50,11 +50,8 @@ pub struct SweepEntry {
     pub run_dir: PathBuf,
 }
 
-fn criminal_name(c: CriminalKind) -> &'static str {
-    match c {
-        CriminalKind::Learned => "learned",
-        CriminalKind::Scripted => "scripted",
-    }
+fn criminal_name(c: CriminalKind) -> String {
+    crate::error::choice_name(&c)
 }
 
 /// Read a manifest (today's 12 columns, or the 11 of one written before presets: read
@@ -120,18 +117,14 @@ fn manifest_entry(
         return Err(bad("", &format!("expected {fields} fields")));
     }
     let preset = match f.get(11) {
-        None | Some("paper") => Preset::Paper,
-        Some("tuned") => Preset::Tuned,
-        Some("mappo") => Preset::Mappo,
-        Some(_) => return Err(bad("preset", "unknown preset (paper, tuned, mappo)")),
+        None => Preset::Paper,
+        Some(name) => crate::error::parse_choice::<Preset>("preset", name)
+            .map_err(|_| bad("preset", "unknown preset (paper, tuned, mappo)"))?,
     };
     let num = |i: usize, name: &str| f[i].parse::<u64>().map_err(|_| bad(name, "not a number"));
     let path_or_none = |s: &str| (!s.is_empty()).then(|| PathBuf::from(s));
-    let criminal = match &f[7] {
-        "learned" => CriminalKind::Learned,
-        "scripted" => CriminalKind::Scripted,
-        _ => return Err(bad("criminal", "must be learned or scripted")),
-    };
+    let criminal = crate::error::parse_choice::<CriminalKind>("criminal", &f[7])
+        .map_err(|_| bad("criminal", "must be learned or scripted"))?;
     let (index, seed, episodes) = (num(0, "index")?, num(2, "seed")?, num(3, "episodes")?);
     let eval_episodes = num(4, "eval_episodes")?;
     let c = find_condition(preset, &f[1]).ok_or_else(|| bad("condition", "unknown condition"))?;

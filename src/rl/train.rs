@@ -26,6 +26,7 @@ use crate::sim::{episode_seed, Arena, Episode, Police, Status};
 #[serde(rename_all = "lowercase")]
 pub enum CriminalKind {
     /// Learns, with the run's algorithm (MADDPG, MATD3 or MAPPO).
+    #[value(alias = "agent")]
     Learned,
     /// The simulator's scripted criminal.
     Scripted,

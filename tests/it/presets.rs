@@ -125,7 +125,11 @@ fn the_paper_preset_reproduces_the_runs_made_before_presets() {
         "trained",
     ]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("--opponent trained"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--opponent learned: ") && stderr(&o).contains("no co-trained one"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
