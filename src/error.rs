@@ -162,30 +162,3 @@ pub fn choice_name<T: clap::ValueEnum>(v: &T) -> String {
     v.to_possible_value()
         .map_or_else(String::new, |p| p.get_name().to_string())
 }
-
-#[cfg(test)]
-mod choice_tests {
-    use super::*;
-    use crate::rl::{CriminalKind, Preset, PriorKind};
-
-    #[test]
-    fn choices_read_and_write_the_clis_names() {
-        assert_eq!(
-            parse_choice::<CriminalKind>("criminal", "agent").unwrap(),
-            CriminalKind::Learned
-        );
-        assert_eq!(
-            parse_choice::<Preset>("preset", "mappo").unwrap(),
-            Preset::Mappo
-        );
-        let e = parse_choice::<PriorKind>("prior", "best")
-            .unwrap_err()
-            .to_string();
-        assert_eq!(e, "prior: 'best' is not one of 'none', 'optimizer'");
-        assert_eq!(choice_name(&CriminalKind::Scripted), "scripted");
-        for p in [Preset::Paper, Preset::Tuned, Preset::Mappo] {
-            assert_eq!(choice_name(&p), p.name());
-            assert_eq!(parse_choice::<Preset>("preset", p.name()).unwrap(), p);
-        }
-    }
-}

@@ -93,3 +93,30 @@ impl Preset {
         }
     }
 }
+
+#[cfg(test)]
+mod choice_tests {
+    use crate::error::{choice_name, parse_choice};
+    use crate::rl::{CriminalKind, Preset, PriorKind};
+
+    #[test]
+    fn choices_read_and_write_the_clis_names() {
+        assert_eq!(
+            parse_choice::<CriminalKind>("criminal", "agent").unwrap(),
+            CriminalKind::Learned
+        );
+        assert_eq!(
+            parse_choice::<Preset>("preset", "mappo").unwrap(),
+            Preset::Mappo
+        );
+        let e = parse_choice::<PriorKind>("prior", "best")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "prior: 'best' is not one of 'none', 'optimizer'");
+        assert_eq!(choice_name(&CriminalKind::Scripted), "scripted");
+        for p in [Preset::Paper, Preset::Tuned, Preset::Mappo] {
+            assert_eq!(choice_name(&p), p.name());
+            assert_eq!(parse_choice::<Preset>("preset", p.name()).unwrap(), p);
+        }
+    }
+}
