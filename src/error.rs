@@ -118,6 +118,27 @@ pub fn line_col(text: &str, pos: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// One of the library's named choices (a `clap::ValueEnum`: criminal controller,
+/// preset, prior, police script, model, …) read from its name as the CLI spells it,
+/// aliases included; otherwise an error naming `what` and every accepted name. The one
+/// parser of these names for the library, sweeps' manifests and the Python binding.
+pub fn parse_choice<T: clap::ValueEnum>(what: &str, s: &str) -> Result<T> {
+    T::from_str(s, false).map_err(|_| {
+        let names: Vec<String> = T::value_variants()
+            .iter()
+            .filter_map(|v| v.to_possible_value())
+            .map(|p| format!("'{}'", p.get_name()))
+            .collect();
+        Error::request(format!("{what}: '{s}' is not one of {}", names.join(", ")))
+    })
+}
+
+/// The name of a named choice (its `clap::ValueEnum` name), as every output writes it.
+pub fn choice_name<T: clap::ValueEnum>(v: &T) -> String {
+    v.to_possible_value()
+        .map_or_else(String::new, |p| p.get_name().to_string())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -140,25 +161,4 @@ mod tests {
         assert_eq!(line_col(t, 4), (2, 2));
         assert_eq!(line_col(t, 7), (3, 1));
     }
-}
-
-/// One of the library's named choices (a `clap::ValueEnum`: criminal controller,
-/// preset, prior, police script, model, …) read from its name as the CLI spells it,
-/// aliases included; otherwise an error naming `what` and every accepted name. The one
-/// parser of these names for the library, sweeps' manifests and the Python binding.
-pub fn parse_choice<T: clap::ValueEnum>(what: &str, s: &str) -> Result<T> {
-    T::from_str(s, false).map_err(|_| {
-        let names: Vec<String> = T::value_variants()
-            .iter()
-            .filter_map(|v| v.to_possible_value())
-            .map(|p| format!("'{}'", p.get_name()))
-            .collect();
-        Error::request(format!("{what}: '{s}' is not one of {}", names.join(", ")))
-    })
-}
-
-/// The name of a named choice (its `clap::ValueEnum` name), as every output writes it.
-pub fn choice_name<T: clap::ValueEnum>(v: &T) -> String {
-    v.to_possible_value()
-        .map_or_else(String::new, |p| p.get_name().to_string())
 }
