@@ -3,9 +3,7 @@
 
 #![forbid(unsafe_code)]
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use clap::Args;
 
@@ -53,34 +51,19 @@ pub(crate) fn run(a: CalibrateArgs) -> anyhow::Result<Outcome> {
             .join("proficiency_table.csv"),
         a.replace,
     )?;
-    let done = AtomicU64::new(0);
-    let tty = std::io::stderr().is_terminal();
-    let bar = tty.then(|| {
-        let b = indicatif::ProgressBar::new(cells as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} (terrain, composition) {msg} eta {eta}",
-            )
-            .expect("valid template"),
-        );
-        b
-    });
+    let progress =
+        super::common::Progress::new("calibrate", cells as u64, "(terrain, composition) cells");
     let on_done = |r: &crate::sim::CalibrationRow| {
-        let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-        let msg = format!(
-            "{} {}: {}/{}",
-            db.terrain(r.terrain).name,
-            composition_label(&db, &r.composition),
-            r.captures,
-            r.episodes
-        );
-        match &bar {
-            Some(b) => {
-                b.set_message(msg);
-                b.inc(1);
-            }
-            None => eprintln!("calibrate: {k}/{cells} {msg}"),
-        }
+        progress.inc();
+        progress.bar_note(|| {
+            format!(
+                "{} {}: {}/{}",
+                db.terrain(r.terrain).name,
+                composition_label(&db, &r.composition),
+                r.captures,
+                r.episodes
+            )
+        });
     };
     let rows = a.batch.pool()?.install(|| {
         calibrate(
@@ -96,9 +79,7 @@ pub(crate) fn run(a: CalibrateArgs) -> anyhow::Result<Outcome> {
             &on_done,
         )
     })?;
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
+    progress.finish();
     let mut tab = CalibratedTable::default();
     for r in &rows {
         tab.insert(r.terrain, &r.composition, r.episodes, r.captures);

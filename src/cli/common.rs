@@ -482,6 +482,13 @@ impl Progress {
         }
     }
 
+    /// A note for the bar only (nothing off a terminal, where the tenths suffice).
+    pub(crate) fn bar_note(&self, msg: impl FnOnce() -> String) {
+        if let Some(b) = &self.bar {
+            b.set_message(msg());
+        }
+    }
+
     fn long(&self) -> bool {
         self.start.elapsed().as_secs_f64() >= self.quiet_s
     }

@@ -436,6 +436,29 @@ fn long_commands_report_progress_through_one_helper() {
         v.contains("validate-model: risman_plaza / plaza\nvalidate-model: 1/1 areas"),
         "{v}"
     );
+    // calibrate through the same helper: the tenths once it has run long, else quiet.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("t.csv");
+    let cal = [
+        "calibrate",
+        "--size",
+        "2..2",
+        "--episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let wrote = format!("calibrate: wrote 24 rows to {}", out.display());
+    let mut want: Vec<String> = (1..=12)
+        .map(|k| format!("calibrate: {}/24 (terrain, composition) cells", 2 * k))
+        .collect();
+    want.push(wrote.clone());
+    assert_eq!(run(&cal, Some("0")).lines().collect::<Vec<_>>(), want);
+    assert_eq!(
+        run(&cal, None).trim_end(),
+        wrote,
+        "a short calibration is quiet"
+    );
 }
 
 /// One vocabulary (issue 23's point 8): `--run` for a run directory everywhere
