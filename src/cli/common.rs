@@ -123,9 +123,10 @@ pub(crate) fn distinct_dirs(flag: &str, paths: &[PathBuf]) -> anyhow::Result<()>
 }
 
 /// Where a command that can rewrite a data file writes: `out` when given; otherwise
-/// `default` (a file in the data directory), which is refused if it exists unless
-/// `replace`, before any work, so that a run with other settings never replaces a
-/// bundled file unasked. A replacement says what it replaces.
+/// `default` (a file in the data directory) only with `replace`, refused before any
+/// work otherwise, so that nothing is written into a data directory unasked (a run
+/// with other settings never replaces a bundled file). A replacement says what it
+/// replaces.
 pub(crate) fn data_file_output(
     command: &str,
     out: Option<&Path>,
@@ -135,16 +136,29 @@ pub(crate) fn data_file_output(
     if let Some(p) = out {
         return Ok(p.to_path_buf());
     }
-    if let Ok(text) = std::fs::read_to_string(&default) {
-        let lines = text.lines().count();
-        if !replace {
+    let existing = std::fs::read_to_string(&default).ok();
+    match (&existing, replace) {
+        (Some(text), false) => {
             return Err(Error::request(format!(
-                "{}: already holds a {lines}-line file that {command} would replace; pass --out PATH to write elsewhere, or --replace to replace it",
+                "{}: already holds a {}-line file that {command} would replace; pass --out PATH to write elsewhere, or --replace to replace it",
+                default.display(),
+                text.lines().count()
+            ))
+            .into());
+        }
+        (None, false) => {
+            return Err(Error::request(format!(
+                "{command}: give --out PATH, or --replace to write {} in the data directory (the file the commands read by default)",
                 default.display()
             ))
             .into());
         }
-        eprintln!("{command}: replacing {} ({lines} lines)", default.display());
+        (Some(text), true) => eprintln!(
+            "{command}: replacing {} ({} lines)",
+            default.display(),
+            text.lines().count()
+        ),
+        (None, true) => {}
     }
     crate::db::check_output_path(&default)?;
     Ok(default)

@@ -547,6 +547,14 @@ fn calibrate_and_fit_model_replace_a_data_file_only_when_asked() {
         stderr(&o)
     );
     assert_ne!(std::fs::read(&table).unwrap().len(), 0);
+    // Nothing is written into a data directory unasked, even where no table is yet.
+    std::fs::remove_file(&table).unwrap();
+    let o = mixrl(&calibrate);
+    assert_error(
+        &o,
+        &["give --out PATH, or --replace", "proficiency_table.csv"],
+    );
+    assert!(!table.exists());
 }
 
 #[test]
