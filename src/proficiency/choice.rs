@@ -132,7 +132,7 @@ impl ModelChoice {
                         {
                             if tab.rate(t, &c).is_none() {
                                 return Err(Error::request(format!(
-                                    "--model calibrated: {} has no rate for {} on {} (calibrated sizes {:?}; run `mixrl calibrate --size {min_size}..{max_size}`)",
+                                    "--model calibrated: {} has no rate for {} on {} (calibrated sizes {:?}; run `mixrl calibrate --size {min_size}..{max_size} --out FILE` and give `--table FILE`)",
                                     path.display(),
                                     composition_label(db, &c),
                                     db.terrain(t).name,
