@@ -110,6 +110,14 @@ def _path(p):
     return None if p is None else os.fspath(p)
 
 
+def _one_of(new, old, new_name):
+    """A keyword with its old name ``config`` (the CLI's ``--scenario``/``--training``):
+    the one given, refused when both are."""
+    if new is not None and old is not None:
+        raise TypeError(f"{new_name} and config are the same keyword (config is its old name): give one")
+    return new if new is not None else old
+
+
 def bundled_data_dir():
     """The bundled data (capabilities, maps, fleets) inside the installed package: the
     wheel's copy of the project's ``data/``, so an installed wheel needs no checkout."""
@@ -462,14 +470,16 @@ def parallel_env(
     render_mode=None,
     max_cycles=None,
     agent_names="indexed",
+    training=None,
 ) -> PursuitEnv:
     """The pursuit world of ``mixrl train`` with the same options.
 
     map, fleet: bundled names or paths. team: police ids from the fleet (list or
     comma-separated; default the whole fleet). criminal: ``"scripted"`` (acts inside
     the world) or ``"learned"`` (an agent you act for, as ``mixrl train --criminal
-    learned`` names it; ``"agent"`` is the same). config: a training config file
-    (``mixrl config --preset tuned`` shows its keys) over ``preset``
+    learned`` names it; ``"agent"`` is the same). training: a training config file
+    (``mixrl config --preset tuned`` shows its keys; ``config`` is its old name, the
+    CLI's ``--training``) over ``preset``
     (``"tuned"``, ``"paper"`` or ``"mappo"``, whose worlds are the tuned preset's). proficiency: the Mix-RL reward R_position on.
     prior: ``"none"`` or ``"optimizer"`` (the optimizer's team for ``area`` gets weight
     1, the others less). run: a run directory; its ``config.toml`` replaces every
@@ -492,7 +502,7 @@ def parallel_env(
         team=team,
         criminal=criminal,
         preset=preset,
-        config=config,
+        config=_one_of(training, config, "training"),
         proficiency=proficiency,
         prior=prior,
         area=area,
@@ -537,7 +547,9 @@ class VecEnv:
         action_repeat=None,
         threads=0,
         agent_names="indexed",
+        training=None,
     ):
+        config = _one_of(training, config, "training")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise TypeError(f"num_envs: expected a whole number, got {num_envs!r} ({type(num_envs).__name__})")
         if num_envs < 1:
@@ -739,7 +751,7 @@ def _size(size):
 
 
 def teams(map="risman_plaza", area=None, fleet="paper", size=None, xi=None, top=5, model="v1",
-          table=None, explain=False, data_dir=None, config=None):
+          table=None, explain=False, data_dir=None, config=None, scenario=None):
     """The best subsets per area (``mixrl teams``), from the library: a list of dicts
     with the CSV's columns (``map``, ``area``, ``rank``, ``size``, ``robots`` and
     ``types`` as lists of names, ``f_p``, ``proficient``) and ``model``, the model that
@@ -750,14 +762,15 @@ def teams(map="risman_plaza", area=None, fleet="paper", size=None, xi=None, top=
     options = dict(
         map=str(map), area=area, fleet=str(fleet), size=_size(size),
         xi=_number(xi, "xi"), top=_whole(top, "top", False), model=str(model),
-        table=_path(table), data_dir=_data_dir(data_dir), config=_path(config),
+        table=_path(table), data_dir=_data_dir(data_dir),
+        config=_path(_one_of(scenario, config, "scenario")),
     )
     return _mixrl.teams(options, bool(explain))
 
 
 def plan(map="campus", fleet="campus", area=None, size=None, xi=None, model="v1", tau=None,
          solver="microlp", time_limit=None, allow_uncovered=False, table=None, data_dir=None,
-         config=None, areas=None, kmax=None):
+         config=None, areas=None, kmax=None, scenario=None):
     """One team per area (``mixrl plan``), from the library: a list of dicts, one per
     area, with the CSV's columns (``map``, ``area``, ``size``, ``robots`` and ``types``
     as lists, ``f_p``, ``log_f_p``, ``t_q_s``), ``f_p_area`` (f_p before the response factor; None
@@ -780,12 +793,13 @@ def plan(map="campus", fleet="campus", area=None, size=None, xi=None, model="v1"
         tau=_number(tau, "tau"), solver=str(solver),
         time_limit=_number(time_limit, "time_limit"),
         allow_uncovered=bool(allow_uncovered), model=str(model), table=_path(table),
-        data_dir=_data_dir(data_dir), config=_path(config),
+        data_dir=_data_dir(data_dir), config=_path(_one_of(scenario, config, "scenario")),
     )
     return _mixrl.plan(options)
 
 
-def proficiency(map, robots, fleet="paper", area=None, xi=None, model="v1", table=None, data_dir=None, config=None):
+def proficiency(map, robots, fleet="paper", area=None, xi=None, model="v1", table=None, data_dir=None, config=None,
+                scenario=None):
     """f_p of one team (fleet ids, list or ``"a+b"``) for every area of ``map`` (or
     ``area``), with the columns of ``teams`` but ``rank``."""
     if isinstance(robots, str):
@@ -799,5 +813,5 @@ def proficiency(map, robots, fleet="paper", area=None, xi=None, model="v1", tabl
         str(model),
         _path(table),
         _data_dir(data_dir),
-        _path(config),
+        _path(_one_of(scenario, config, "scenario")),
     )

@@ -108,3 +108,22 @@ def test_errors_name_the_keyword_not_the_cli_flag():
         mixrl.teams(size="2..x")
     with pytest.raises(mixrl.MixrlError, match=r"^time_limit: "):
         mixrl.plan(time_limit=-1.0)
+
+
+def test_scenario_and_training_name_their_schema_and_config_is_the_old_name(tmp_path):
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[model]\nxi = 0.6\n")
+    new = mixrl.teams(map="library", top=3, scenario=scenario)
+    assert new == mixrl.teams(map="library", top=3, config=scenario)
+    assert new != mixrl.teams(map="library", top=3)  # xi 0.6: fewer teams proficient
+    assert mixrl.proficiency("library", "police1+police2", scenario=scenario)[0]["proficient"] is False
+    training = tmp_path / "t.toml"
+    training.write_text("[learn]\ndemo_episodes = 7\n")
+    env = mixrl.parallel_env(training=training)
+    assert "demo_episodes = 7" in env.config_toml
+    assert env.config_toml == mixrl.parallel_env(config=training).config_toml
+    assert mixrl.VecEnv(2, training=training).num_envs == 2
+    with pytest.raises(TypeError, match="scenario and config are the same keyword"):
+        mixrl.plan(scenario=scenario, config=scenario)
+    with pytest.raises(TypeError, match="training and config are the same keyword"):
+        mixrl.parallel_env(training=training, config=training)

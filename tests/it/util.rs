@@ -147,25 +147,27 @@ pub fn tiny_run(dir: &Path, episodes: u64, seed: u64, extra: &[&str]) {
 }
 
 /// A command's output without the model it names: the `scored by model …` line of a
-/// table, or the `model` and `model_file` columns of a CSV (the last two). Two runs with
-/// different models that score alike compare equal this way.
+/// table, or the columns named `model` and `model_file` of a CSV (read as CSV, by
+/// name). Two runs with different models that score alike compare equal this way.
 pub fn without_model(text: &str) -> String {
-    let csv = text
-        .lines()
-        .next()
-        .is_some_and(|h| h.ends_with(",model,model_file"));
-    let mut out = String::new();
-    for line in text.lines() {
-        if line.starts_with("scored by model ") {
-            continue;
-        }
-        let kept = if csv {
-            line.rsplitn(3, ',').nth(2).unwrap_or("")
-        } else {
-            line
-        };
-        out.push_str(kept);
-        out.push('\n');
+    let header = text.lines().next().unwrap_or("");
+    if !header.split(',').any(|h| h == "model_file") {
+        let kept: Vec<&str> = text
+            .lines()
+            .filter(|l| !l.starts_with("scored by model "))
+            .collect();
+        return kept.iter().map(|l| format!("{l}\n")).collect();
     }
-    out
+    let mut rdr = csv::Reader::from_reader(text.as_bytes());
+    let names = rdr.headers().unwrap().clone();
+    let keep: Vec<usize> = (0..names.len())
+        .filter(|&i| names[i] != *"model" && names[i] != *"model_file")
+        .collect();
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(keep.iter().map(|&i| &names[i])).unwrap();
+    for rec in rdr.records() {
+        let rec = rec.unwrap();
+        w.write_record(keep.iter().map(|&i| &rec[i])).unwrap();
+    }
+    String::from_utf8(w.into_inner().unwrap()).unwrap()
 }
