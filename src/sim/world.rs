@@ -250,6 +250,18 @@ impl Status {
         }
     }
 
+    /// The status of `name` (as [`Status::name`] writes it).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [
+            Status::Running,
+            Status::Captured,
+            Status::SiteReached,
+            Status::Truncated,
+        ]
+        .into_iter()
+        .find(|s| s.name() == name)
+    }
+
     /// Terminated (capture or site) as opposed to truncated or running.
     pub fn terminated(self) -> bool {
         matches!(self, Status::Captured | Status::SiteReached)

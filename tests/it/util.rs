@@ -150,16 +150,15 @@ pub fn tiny_run(dir: &Path, episodes: u64, seed: u64, extra: &[&str]) {
 /// table, or the columns named `model` and `model_file` of a CSV (read as CSV, by
 /// name). Two runs with different models that score alike compare equal this way.
 pub fn without_model(text: &str) -> String {
-    let header = text.lines().next().unwrap_or("");
-    if !header.split(',').any(|h| h == "model_file") {
+    let mut rdr = csv::Reader::from_reader(text.as_bytes());
+    let names = rdr.headers().cloned().unwrap_or_default();
+    if !names.iter().any(|h| h == "model_file") {
         let kept: Vec<&str> = text
             .lines()
             .filter(|l| !l.starts_with("scored by model "))
             .collect();
         return kept.iter().map(|l| format!("{l}\n")).collect();
     }
-    let mut rdr = csv::Reader::from_reader(text.as_bytes());
-    let names = rdr.headers().unwrap().clone();
     let keep: Vec<usize> = (0..names.len())
         .filter(|&i| names[i] != *"model" && names[i] != *"model_file")
         .collect();

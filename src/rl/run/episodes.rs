@@ -139,13 +139,7 @@ impl Columns {
         f: &Field<'_>,
     ) -> std::result::Result<EpisodeRow, DataError> {
         let get = |k: usize| rec.get(self.0[k]).unwrap_or("");
-        let status = match get(4) {
-            "running" => Status::Running,
-            "captured" => Status::Captured,
-            "site_reached" => Status::SiteReached,
-            "truncated" => Status::Truncated,
-            v => return Err(f.bad("outcome", v)),
-        };
+        let status = Status::from_name(get(4)).ok_or_else(|| f.bad("outcome", get(4)))?;
         let success = match get(5) {
             "0" => false,
             "1" => true,
