@@ -469,6 +469,29 @@ impl Progress {
         }
     }
 
+    /// A job whose progress is its milestone lines (`reproduce`'s runs, `sweep run`'s
+    /// entries, each minutes long): no bar and no count, every line shown.
+    pub(crate) fn milestones(label: &'static str) -> Self {
+        Self {
+            label,
+            unit: "",
+            total: 0,
+            done: std::sync::Mutex::new(0),
+            bar: None,
+            start: std::time::Instant::now(),
+            quiet_s: 0.0,
+        }
+    }
+
+    /// A line always shown (above the bar on a terminal), from any thread.
+    pub(crate) fn say(&self, msg: &str) {
+        let _order = self.done.lock().unwrap_or_else(|e| e.into_inner());
+        match &self.bar {
+            Some(b) => b.println(msg),
+            None => eprintln!("{msg}"),
+        }
+    }
+
     /// One more item done (from any thread).
     pub(crate) fn inc(&self) {
         // Counted and printed under one lock, so the lines come in order.

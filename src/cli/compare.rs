@@ -54,7 +54,9 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
         return run_many(&a);
     }
     let dir = a.run[0].clone();
-    let (p, seed, choice, ag) = agree(&a, &dir)?;
+    let progress = super::common::Progress::new("compare", a.episodes, "episodes");
+    let (p, seed, choice, ag) = agree(&a, &dir, &progress)?;
+    progress.finish();
     let text = match a.format {
         Format::Csv => compare_csv(&a, &dir, &p, &choice, &ag)?,
         Format::Table => compare_table(&a, &dir, &p, seed, &choice, &ag),
@@ -68,6 +70,7 @@ pub(crate) fn run(a: CompareArgs) -> anyhow::Result<Outcome> {
 fn agree(
     a: &CompareArgs,
     dir: &Path,
+    progress: &super::common::Progress,
 ) -> anyhow::Result<(Policies, u64, OptimizerChoice, Agreement)> {
     let p = Policies::load(dir)?;
     let opponent = opponent_mode(a.opponent, &p, dir)?;
@@ -79,7 +82,7 @@ fn agree(
         opponent,
     };
     let pool = super::common::pool(a.threads)?;
-    let c = pool.install(|| compare_run(dir, p, &request))?;
+    let c = pool.install(|| compare_run(dir, p, &request, &|| progress.inc()))?;
     Ok((c.policies, c.seed, c.choice, c.agreement))
 }
 
@@ -87,8 +90,10 @@ fn agree(
 /// capture have no P(sum r*) and are left out of the summary).
 fn run_many(a: &CompareArgs) -> anyhow::Result<Outcome> {
     let mut per_run = Vec::new();
+    let total = a.episodes.saturating_mul(a.run.len() as u64);
+    let progress = super::common::Progress::new("compare", total, "episodes");
     for dir in &a.run {
-        let (p, _, _, ag) = agree(a, dir)?;
+        let (p, _, _, ag) = agree(a, dir, &progress)?;
         per_run.push((
             dir.clone(),
             condition_name(&p.config),
@@ -96,6 +101,7 @@ fn run_many(a: &CompareArgs) -> anyhow::Result<Outcome> {
             ag,
         ));
     }
+    progress.finish();
     let rows: Vec<(String, u64, f64)> = per_run
         .iter()
         .map(|(_, c, s, ag)| (c.clone(), *s, ag.exact_share()))
@@ -144,6 +150,8 @@ fn compare_csv(
     ag: &Agreement,
 ) -> anyhow::Result<String> {
     let run = &p.config.run;
+    // The optimizer's choice is scored by model v1 (as the table's header says).
+    let [model, model_file] = crate::proficiency::ModelChoice::default().csv_cells();
     let rows: Vec<Vec<String>> = run
         .team
         .iter()
@@ -168,6 +176,8 @@ fn compare_csv(
                 ag.captures.to_string(),
                 choice.ids.join("+"),
                 fmt_sig(choice.f_p, 6),
+                model.clone(),
+                model_file.clone(),
                 fmt_sig(ag.exact_share(), 6),
                 fmt_sig(ag.includes_share(), 6),
                 fmt_sig(ag.mean_used_f_p, 6),
@@ -188,6 +198,8 @@ fn compare_csv(
             "captures",
             "optimum",
             "optimum_f_p",
+            "model",
+            "model_file",
             "exact_share",
             "includes_share",
             "mean_used_f_p",

@@ -17,7 +17,7 @@ use crate::db::{Database, Map, Scenario, Sweep};
 use crate::error::Error;
 use crate::optimize::{marginals, plan, Marginal, Plan, PlanOutcome, PlanProblem, SolverKind};
 use crate::proficiency::composition_label;
-use crate::query::{infeasible_line, why_text, PlanJob, PlanQuery, PlanRow};
+use crate::query::{infeasible_line, why_text, PlanJob, PlanQuery, PlanRow, WhatIfSide};
 
 /// Arguments shared by `plan` and `whatif plan`.
 #[derive(Debug, Clone, Args)]
@@ -443,71 +443,54 @@ pub(crate) fn run_whatif(a: WhatifPlan) -> anyhow::Result<Outcome> {
     if let Some(sw) = sweep {
         return plan_sweep(&a, &data, &scenario, &deg, &sw);
     }
-    let solve = |d: &Database| solve_plan(&a, d, &data, &scenario);
-
-    let (lb, pb, ob) = solve(&db)?;
+    let w = crate::query::plan_whatif(&a.plan.query()?, &data, &scenario, &db, &deg)?;
+    let (b, d) = (&w.baseline, &w.degraded);
     // A request that cannot be planned at all is bad input, as for `plan` (exit 2); a
     // degraded fleet that cannot cover the areas is an answer ("no", exit 1).
-    if let PlanOutcome::Infeasible(why) = &ob {
+    if let PlanOutcome::Infeasible(why) = &b.outcome {
         return Err(Error::request(format!(
             "{} (before any degradation)",
-            infeasible_line(&lb.map, &pb, why)
+            infeasible_line(&b.job.map, &b.problem, why)
         ))
         .into());
     }
-    let (lw, pw, ow) = solve(&deg)?;
-    let rows_of =
-        |d: &Database, l: &PlanJob, p: &PlanProblem, o: &PlanOutcome| -> Vec<Vec<String>> {
-            match o {
-                PlanOutcome::Planned(pl) => plan_rows(d, l, p, pl, 15),
-                PlanOutcome::Infeasible(_) => Vec::new(),
-            }
-        };
     let text = match a.plan.format {
         Format::Csv => {
-            let mut rows = Vec::new();
-            for (name, r) in [
-                ("baseline", rows_of(&db, &lb, &pb, &ob)),
-                ("degraded", rows_of(&deg, &lw, &pw, &ow)),
-            ] {
-                for row in r {
-                    let mut x = vec![name.to_string()];
-                    x.extend(row);
-                    rows.push(x);
-                }
-            }
+            let rows: Vec<Vec<String>> = [
+                (WhatIfSide::Baseline, b, &db),
+                (WhatIfSide::Degraded, d, &deg),
+            ]
+            .iter()
+            .flat_map(|(side, solved, data)| {
+                solved.rows(data).into_iter().map(move |r| {
+                    let mut x = vec![side.name().to_string()];
+                    x.extend(plan_cells(&r, 15));
+                    x
+                })
+            })
+            .collect();
             scored_csv(
                 &[
                     "scenario", "map", "area", "size", "robots", "types", "f_p", "log_f_p", "t_q_s",
                 ],
                 &rows,
-                &lb.model,
+                &b.job.model,
             )?
         }
         Format::Table => {
-            whatif_table(&a, &db, (&pb, &ob), (&pw, &ow)) + &lb.model.scored_by() + "\n"
+            whatif_table(&a, &db, (&b.problem, &b.outcome), (&d.problem, &d.outcome))
+                + &b.job.model.scored_by()
+                + "\n"
         }
     };
     write_output(a.plan.out.as_deref(), &text)?;
-    Ok(match ow {
+    Ok(match &d.outcome {
         PlanOutcome::Planned(_) => Outcome::Found,
         PlanOutcome::Infeasible(why) => {
-            report_infeasible(&lw.map, &pw, &why);
+            report_infeasible(&d.job.map, &d.problem, why);
             Outcome::NotFound
         }
     })
-}
-
-/// One plan for database `d` under `a`'s options.
-fn solve_plan(
-    a: &WhatifPlan,
-    d: &Database,
-    data: &crate::db::DataDir,
-    scenario: &crate::db::Scenario,
-) -> anyhow::Result<(PlanJob, PlanProblem, PlanOutcome)> {
-    let l = a.plan.load(d, data, scenario)?;
-    let (p, o) = l.solve(d)?;
-    Ok((l, p, o))
 }
 
 /// `whatif plan --sweep`: every area's team at every step, as CSV, and the plot.

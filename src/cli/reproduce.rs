@@ -90,7 +90,8 @@ impl ReproduceArgs {
 
 pub(crate) fn run_reproduce(a: ReproduceArgs) -> anyhow::Result<Outcome> {
     let workers = pool(a.threads)?;
-    let text = reproduce(&a.request(), &workers, &|line| eprintln!("{line}"))?;
+    let progress = super::common::Progress::milestones("reproduce");
+    let text = reproduce(&a.request(), &workers, &|line| progress.say(line))?;
     write_output(None, &text)?;
     Ok(Outcome::Found)
 }

@@ -158,18 +158,21 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
     })?;
     let label = format!("{}-s{}", e.condition, e.run.seed);
     let p = pool(a.threads)?;
-    match p.install(|| run_sweep_entry(e, &|n| eprintln!("{n}")))? {
-        EntryOutcome::Skipped => eprintln!("sweep: [{}] {label}: finished, skipped", e.index),
+    let progress = super::common::Progress::milestones("sweep");
+    match p.install(|| run_sweep_entry(e, &|n| progress.say(n)))? {
+        EntryOutcome::Skipped => {
+            progress.say(&format!("sweep: [{}] {label}: finished, skipped", e.index))
+        }
         EntryOutcome::Done { trained, result } => {
-            eprintln!(
+            progress.say(&format!(
                 "sweep: [{}] {label}: trained ({trained} episodes this session)",
                 e.index
-            );
-            eprintln!(
+            ));
+            progress.say(&format!(
                 "sweep: [{}] {label}: evaluated, success {:.1}%",
                 e.index,
                 100.0 * result.success
-            );
+            ));
         }
     }
     Ok(Outcome::Found)

@@ -274,17 +274,14 @@ fn explain_team(db: &Database, fleet: &Fleet, r: &AreaResult, t: &RankedTeam) ->
         .explain(&t.composition)
         .iter()
         .map(|f| {
-            let (se, oe) = if f.target_present && !f.s.is_nan() {
-                (format!("{:.4}", f.s), format!("{:.4}", f.o))
-            } else {
-                ("-".into(), "-".into())
+            let (se, oe) = match f.speed_sense() {
+                Some((s, o)) => (format!("{s:.4}"), format!("{o:.4}")),
+                None => ("-".into(), "-".into()),
             };
-            let note = if !f.target_present {
-                "target cannot enter".to_string()
-            } else if !f.rate.is_nan() {
-                format!("measured capture rate {:.4}", f.rate)
-            } else {
-                String::new()
+            let note = match (f.target_present(), f.rate()) {
+                (false, _) => "target cannot enter".to_string(),
+                (true, Some(rate)) => format!("measured capture rate {rate:.4}"),
+                (true, None) => String::new(),
             };
             vec![
                 db.terrain(f.share.terrain).name.clone(),
@@ -325,34 +322,31 @@ pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
     let job = a.teams.load(&data, &db, &scenario)?;
     let (specs, sweep) = parse_all(&a.whatif, &db)?;
     let deg = degraded(&db, &specs)?;
-    let proficient_all = |r: &[AreaResult]| r.iter().all(|x| x.ranking.any_proficient());
-
     if let Some(sw) = sweep {
         return teams_sweep(&a, &job, &deg, &sw);
     }
-
-    let base = job.rank_all(&db)?;
-    let worse = job.rank_all(&deg)?;
+    let w = crate::query::teams_whatif(&job, &db, &deg)?;
     let text = match a.teams.format {
         Format::Csv => {
             let mut header = vec!["scenario"];
             header.extend(RANK_HEADER);
-            let mut rows = Vec::new();
-            for (name, rs, d) in [("baseline", &base, &db), ("degraded", &worse, &deg)] {
-                for r in rs.iter() {
-                    for t in &r.ranking.teams {
-                        let mut row = vec![name.to_string()];
-                        row.extend(team_cells(&job.row(d, r, t)));
-                        rows.push(row);
-                    }
-                }
-            }
+            let rows: Vec<Vec<String>> = w
+                .rows(&job, &db, &deg)
+                .iter()
+                .map(|(side, row)| {
+                    let mut x = vec![side.name().to_string()];
+                    x.extend(team_cells(row));
+                    x
+                })
+                .collect();
             scored_csv(&header, &rows, &job.model)?
         }
-        Format::Table => teams_table(&a, &job, &db, &base, &worse) + &job.model.scored_by() + "\n",
+        Format::Table => {
+            teams_table(&a, &job, &db, &w.baseline, &w.degraded) + &job.model.scored_by() + "\n"
+        }
     };
     write_output(a.teams.out.as_deref(), &text)?;
-    for r in &worse {
+    for r in &w.degraded {
         if !r.ranking.any_proficient() {
             eprintln!(
                 "mixrl: {}/{}: no proficient team when degraded (best f_p {} <= xi {})",
@@ -363,7 +357,7 @@ pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
             );
         }
     }
-    Ok(if proficient_all(&worse) {
+    Ok(if w.degraded_proficient() {
         Outcome::Found
     } else {
         Outcome::NotFound

@@ -254,7 +254,7 @@ fn stats_lines(
     let (best_f, best_s) = crate::experiment::best_compositions(rows);
     let top = match (best_f, best_s) {
         (Some(f), Some(s)) => format!(
-            "{} (the model's best, {}, captures in {:.1}%; the most successful, {}, in {:.1}%); holds in {:.1}% of resamples",
+            "{} (the model's best, {}, captures in {:.1}%; the most successful, {}, in {:.1}%); {}",
             match st.top1.value {
                 v if v.is_nan() => "undefined (constant success)",
                 1.0 => "yes",
@@ -264,7 +264,11 @@ fn stats_lines(
             rate(f),
             composition_label(db, &s.composition),
             rate(s),
-            100.0 * st.top1_share
+            if st.top1_share.is_nan() {
+                "undefined in every resample".to_string()
+            } else {
+                format!("holds in {:.1}% of resamples", 100.0 * st.top1_share)
+            }
         ),
         _ => "undefined".to_string(),
     };

@@ -45,8 +45,14 @@ pub struct RunComparison {
 }
 
 /// Compare the run in `dir` as `r` asks, on the current rayon pool. Use
-/// [`Policies::load`]'s policies when they are already loaded: `policies`.
-pub fn compare_run(dir: &Path, policies: Policies, r: &CompareRequest) -> Result<RunComparison> {
+/// [`Policies::load`]'s policies when they are already loaded: `policies`. `on_done` is
+/// called once per finished episode (from any thread).
+pub fn compare_run(
+    dir: &Path,
+    policies: Policies,
+    r: &CompareRequest,
+    on_done: &(dyn Fn() + Sync),
+) -> Result<RunComparison> {
     let p = policies;
     let run = &p.config.run;
     let seed = r.seed.unwrap_or(run.seed);
@@ -70,7 +76,7 @@ pub fn compare_run(dir: &Path, policies: Policies, r: &CompareRequest) -> Result
         }
     }
     let episodes: Vec<_> = if r.scripted.is_empty() {
-        evaluate_against(&p, r.opponent, r.episodes, seed, &|| {})
+        evaluate_against(&p, r.opponent, r.episodes, seed, on_done)
             .into_iter()
             .map(|e| (e.status, e.engaged))
             .collect()
@@ -78,7 +84,11 @@ pub fn compare_run(dir: &Path, policies: Policies, r: &CompareRequest) -> Result
         let active: Vec<bool> = run.team.iter().map(|id| r.scripted.contains(id)).collect();
         (0..r.episodes)
             .into_par_iter()
-            .map(|k| scripted_subset_episode(arena, &p.built.team, &active, eval_seed(seed, k)))
+            .map(|k| {
+                let e = scripted_subset_episode(arena, &p.built.team, &active, eval_seed(seed, k));
+                on_done();
+                e
+            })
             .collect()
     };
     let ag = agreement(&episodes, &choice, &p.built.team, db);

@@ -8,7 +8,8 @@
 #![forbid(unsafe_code)]
 
 use crate::db::{Database, Fleet, Map};
-use crate::proficiency::{response_factor, AreaProfile, Composition, Scorer};
+use crate::error::{Error, Result};
+use crate::proficiency::{response_factor, AreaProfile, Composition, Model, Scorer};
 
 use super::milp::{
     relax, solve, ColumnModel, Goal, LpRelaxation, ModelColumn, SolveStatus, SolverKind,
@@ -33,6 +34,67 @@ pub struct PlanRequest {
     pub tau_s: f64,
     /// Leave areas that cannot be covered out (covering as many as possible) instead of failing.
     pub allow_uncovered: bool,
+}
+
+impl PlanRequest {
+    /// A request, checked: see [`PlanRequest::validate`].
+    ///
+    /// # Errors
+    /// As [`PlanRequest::validate`].
+    pub fn new(
+        areas: Vec<usize>,
+        sizes: (u32, u32),
+        xi: f64,
+        quorum: u32,
+        tau_s: f64,
+    ) -> Result<Self> {
+        let r = Self {
+            areas,
+            min_size: sizes.0,
+            max_size: sizes.1,
+            xi,
+            quorum,
+            tau_s,
+            allow_uncovered: false,
+        };
+        r.validate()?;
+        Ok(r)
+    }
+
+    /// The same request, leaving areas that cannot be covered out instead of failing.
+    pub fn allowing_uncovered(self) -> Self {
+        Self {
+            allow_uncovered: true,
+            ..self
+        }
+    }
+
+    /// Check what every plan needs: a quorum of at least 1, sizes q ≤ min ≤ max, ξ in
+    /// [0, 1), τ > 0 (∞: no response factor) and no area twice.
+    ///
+    /// # Errors
+    /// A request error naming the field that fails.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::request(format!("plan request: {m}")));
+        if self.quorum == 0 {
+            return bad("quorum 0: a capture needs at least one robot".into());
+        }
+        if self.min_size < self.quorum || self.max_size < self.min_size {
+            return bad(format!(
+                "team sizes {}..{} must satisfy quorum {} <= min <= max",
+                self.min_size, self.max_size, self.quorum
+            ));
+        }
+        crate::proficiency::check_xi(self.xi, "plan request: xi")?;
+        if self.tau_s.is_nan() || self.tau_s <= 0.0 {
+            return bad(format!("tau_s {} must be greater than 0", self.tau_s));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        if let Some(a) = self.areas.iter().find(|&&a| !seen.insert(a)) {
+            return bad(format!("area {a} is listed twice"));
+        }
+        Ok(())
+    }
 }
 
 /// One candidate (area, composition) with its score.
@@ -113,35 +175,39 @@ impl PlanProblem {
         fleet: &Fleet,
         request: PlanRequest,
     ) -> crate::error::Result<Self> {
-        Self::new_scored(db, map, travel, fleet, request, &|s| s)
+        Self::new_with_model(db, map, travel, fleet, request, &Model::V1)
     }
 
-    /// [`PlanProblem::new`] with every area's scorer passed through `score` (to score
-    /// with the calibrated or the fitted model instead of v1).
+    /// [`PlanProblem::new`] with every area scored by `model` (the calibrated or the
+    /// fitted model instead of v1).
     ///
     /// # Errors
-    /// As [`PlanProblem::new`].
-    pub fn new_scored(
+    /// As [`PlanProblem::new`], and an area index outside the map's.
+    pub fn new_with_model(
         db: &Database,
         map: &Map,
         travel: &TravelTable,
         fleet: &Fleet,
         request: PlanRequest,
-        score: &dyn Fn(Scorer) -> Scorer,
-    ) -> crate::error::Result<Self> {
+        model: &Model,
+    ) -> Result<Self> {
+        if let Some(&ai) = request.areas.iter().find(|&&ai| ai >= map.areas.len()) {
+            return Err(Error::request(format!(
+                "plan request: area {ai} is outside map '{}' ({} areas)",
+                map.name,
+                map.areas.len()
+            )));
+        }
         let areas = request
             .areas
             .iter()
             .map(|&ai| {
                 let a = &map.areas[ai];
+                let scorer = Scorer::new(db, AreaProfile::new(map, a, db), request.quorum);
                 PlanArea {
                     map_area: ai,
                     name: a.name.clone(),
-                    scorer: score(Scorer::new(
-                        db,
-                        AreaProfile::new(map, a, db),
-                        request.quorum,
-                    )),
+                    scorer: scorer.with_model(model.clone()),
                     times: travel.area_times(ai).to_vec(),
                 }
             })
@@ -156,6 +222,7 @@ impl PlanProblem {
         request: PlanRequest,
         type_names: Vec<String>,
     ) -> crate::error::Result<Self> {
+        request.validate()?;
         let per_area = crate::limits::composition_count(
             &avail,
             request.min_size as usize,

@@ -20,7 +20,7 @@
 
 #![forbid(unsafe_code)]
 
-use super::TerrainFactor;
+use super::{FactorTerms, TerrainFactor};
 
 /// The parameters of the fitted model.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,14 +56,14 @@ impl Default for FittedParams {
 impl FittedParams {
     /// The fitted f_eta of one terrain from v1's factors (1 where the target cannot go).
     pub fn f_eta(&self, f: &TerrainFactor) -> f64 {
-        if !f.target_present {
+        let FactorTerms::Modelled { s, s_lead, o } = f.terms else {
             return 1.0;
-        }
-        let o = self.sense_floor + (1.0 - self.sense_floor) * f.o;
-        let s = if self.quorum_weight < 1.0 && f.s > 0.0 {
-            f.s_lead.powf(1.0 - self.quorum_weight) * f.s.powf(self.quorum_weight)
+        };
+        let o = self.sense_floor + (1.0 - self.sense_floor) * o;
+        let s = if self.quorum_weight < 1.0 && s > 0.0 {
+            s_lead.powf(1.0 - self.quorum_weight) * s.powf(self.quorum_weight)
         } else {
-            f.s
+            s
         };
         let base = s.powf(self.speed_exp) * o.powf(self.sense_exp);
         base.powf(f.share.weight.powf(self.share_exp))
@@ -73,7 +73,7 @@ impl FittedParams {
     pub fn f_p(&self, factors: &[TerrainFactor]) -> f64 {
         let product: f64 = factors
             .iter()
-            .filter(|f| f.target_present)
+            .filter(|f| f.target_present())
             .map(|f| self.f_eta(f))
             .product();
         if self.saturation < 1.0 {
@@ -269,6 +269,17 @@ pub(crate) mod tests {
     use crate::db::TerrainId;
     use crate::proficiency::TerrainShare;
 
+    /// `f` with its fastest robot's speed ratio set to `lead`.
+    pub(crate) fn with_lead(f: TerrainFactor, lead: f64) -> TerrainFactor {
+        let FactorTerms::Modelled { s, o, .. } = f.terms else {
+            unreachable!("built by factor()")
+        };
+        TerrainFactor {
+            terms: FactorTerms::Modelled { s, s_lead: lead, o },
+            ..f
+        }
+    }
+
     pub(crate) fn factor(weight: f64, s: f64, o: f64) -> TerrainFactor {
         TerrainFactor {
             share: TerrainShare {
@@ -277,11 +288,7 @@ pub(crate) mod tests {
                 area_m2: 1.0,
                 weight,
             },
-            target_present: true,
-            s,
-            s_lead: s,
-            o,
-            rate: f64::NAN,
+            terms: FactorTerms::Modelled { s, s_lead: s, o },
             f_eta: (s * o).powf(weight),
         }
     }
@@ -296,7 +303,8 @@ pub(crate) mod tests {
                 let w = 0.3 + 0.2 * (m % 3) as f64;
                 // The fastest robot is faster than the q-th by a varying margin.
                 let mut first = factor(w, s, o);
-                first.s_lead = (s + 0.1 + 0.05 * ((i * 7 + m) % 5) as f64).min(0.97);
+                let lead = (s + 0.1 + 0.05 * ((i * 7 + m) % 5) as f64).min(0.97);
+                first.terms = FactorTerms::Modelled { s, s_lead: lead, o };
                 let factors = vec![first, factor(1.0 - w, 0.9 - 0.05 * i as f64, 0.95)];
                 let episodes = 100_000;
                 let p = truth.f_p(&factors);
@@ -379,8 +387,8 @@ pub(crate) mod tests {
         let v1: f64 = f.iter().map(|x| x.f_eta).product();
         assert!((FittedParams::default().f_p(&f) - v1).abs() < 1e-15);
         // Terrains the target cannot enter count 1.
-        let mut absent = factor(0.5, f64::NAN, f64::NAN);
-        absent.target_present = false;
+        let mut absent = factor(0.5, 0.5, 0.5);
+        absent.terms = FactorTerms::Absent;
         assert_eq!(FittedParams::default().f_p(&[absent]), 1.0);
     }
 
@@ -429,8 +437,7 @@ pub(crate) mod tests {
 
     #[test]
     fn the_quorum_weight_blends_the_fastest_robot_into_the_speed_term() {
-        let mut f = factor(1.0, 0.4, 1.0);
-        f.s_lead = 0.9;
+        let f = with_lead(factor(1.0, 0.4, 1.0), 0.9);
         let with = |w: f64| FittedParams {
             quorum_weight: w,
             ..FittedParams::default()
@@ -442,8 +449,7 @@ pub(crate) mod tests {
         );
         assert!((with(0.5).f_p(&[f]) - (0.4f64 * 0.9).sqrt()).abs() < 1e-15);
         // Fewer than q robots can move there: no capture, whatever the fastest does.
-        let mut alone = factor(1.0, 0.0, 1.0);
-        alone.s_lead = 0.9;
+        let alone = with_lead(factor(1.0, 0.0, 1.0), 0.9);
         assert_eq!(with(0.0).f_p(&[alone]), 0.0);
     }
 }

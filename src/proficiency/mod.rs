@@ -200,19 +200,58 @@ pub fn all_compositions(
 pub struct TerrainFactor {
     /// The terrain and its share.
     pub share: TerrainShare,
-    /// False when v_max(target, e) = 0 (the target cannot be there, f_eta = 1).
-    pub target_present: bool,
-    /// Speed factor s_e (NaN when the target is absent).
-    pub s: f64,
-    /// The same ratio for the team's fastest robot on e, v_(1) / (v_(1) + v_max(c, e))
-    /// (NaN when the target is absent; the fitted model's quorum weight blends it in).
-    pub s_lead: f64,
-    /// Sensing factor o_e (NaN when the target is absent or with the calibrated model).
-    pub o: f64,
-    /// The measured capture rate (calibrated model only; NaN with v1).
-    pub rate: f64,
+    /// What the factor is made of, by model.
+    pub terms: FactorTerms,
     /// f_eta(e, S).
     pub f_eta: f64,
+}
+
+/// The terms of one terrain's factor: none where the target cannot go, v1's speed and
+/// sensing factors (which the fitted model reshapes), or the calibrated model's measured
+/// rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FactorTerms {
+    /// v_max(target, e) = 0: the target cannot be there, f_eta = 1.
+    Absent,
+    /// v1's factors (the fitted model's too, which reshapes them).
+    Modelled {
+        /// Speed factor s_e = v_(q) / (v_(q) + v_max(c, e)).
+        s: f64,
+        /// The same ratio for the team's fastest robot, v_(1) / (v_(1) + v_max(c, e))
+        /// (the fitted model's quorum weight blends it in).
+        s_lead: f64,
+        /// Sensing factor o_e.
+        o: f64,
+    },
+    /// The calibrated model: the measured capture rate (`None`: the table has no row for
+    /// this terrain and composition, so f_eta is undefined).
+    Measured {
+        /// The measured rate.
+        rate: Option<f64>,
+    },
+}
+
+impl TerrainFactor {
+    /// Whether the target can enter the terrain.
+    pub fn target_present(&self) -> bool {
+        !matches!(self.terms, FactorTerms::Absent)
+    }
+
+    /// v1's (s_e, o_e), where the model has them.
+    pub fn speed_sense(&self) -> Option<(f64, f64)> {
+        match self.terms {
+            FactorTerms::Modelled { s, o, .. } => Some((s, o)),
+            _ => None,
+        }
+    }
+
+    /// The measured capture rate, with the calibrated model.
+    pub fn rate(&self) -> Option<f64> {
+        match self.terms {
+            FactorTerms::Measured { rate } => rate,
+            _ => None,
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -363,24 +402,16 @@ impl Scorer {
         if t.v_target == 0.0 {
             return TerrainFactor {
                 share: t.share,
-                target_present: false,
-                s: f64::NAN,
-                s_lead: f64::NAN,
-                o: f64::NAN,
-                rate: f64::NAN,
+                terms: FactorTerms::Absent,
                 f_eta: 1.0,
             };
         }
         if let Model::Calibrated(tab) = &self.model {
-            let rate = tab.rate(t.share.terrain, comp).unwrap_or(f64::NAN);
+            let rate = tab.rate(t.share.terrain, comp);
             return TerrainFactor {
                 share: t.share,
-                target_present: true,
-                s: f64::NAN,
-                s_lead: f64::NAN,
-                o: f64::NAN,
-                rate,
-                f_eta: rate.powf(t.share.weight),
+                terms: FactorTerms::Measured { rate },
+                f_eta: rate.map_or(f64::NAN, |r| r.powf(t.share.weight)),
             };
         }
         speeds.clear();
@@ -399,11 +430,7 @@ impl Scorer {
         let o = 1.0 - miss;
         TerrainFactor {
             share: t.share,
-            target_present: true,
-            s,
-            s_lead,
-            o,
-            rate: f64::NAN,
+            terms: FactorTerms::Modelled { s, s_lead, o },
             f_eta: (s * o).powf(t.share.weight),
         }
     }

@@ -68,9 +68,8 @@ fn uav_plus_ugv_golden() {
     let c = Composition::from_names(&db, &["uav", "ugv"]).unwrap();
     assert_eq!(s.f_p(&c), 0.5452538663326288);
     let ex = s.explain(&c);
-    assert_eq!(ex[0].s, 0.5);
-    assert_eq!(ex[0].o, 1.0);
-    assert!(!ex[1].target_present);
+    assert_eq!(ex[0].speed_sense(), Some((0.5, 1.0)));
+    assert!(!ex[1].target_present());
     assert_eq!(ex[1].f_eta, 1.0);
 }
 

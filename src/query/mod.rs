@@ -16,5 +16,6 @@ pub use teams::{
     size_label, teams, term_rows, AreaResult, TeamRow, TeamsAnswer, TeamsJob, TeamsRequest, TermRow,
 };
 pub use whatif::{
-    plan_sweep, teams_sweep, PlanSweep, PlanSweepStep, SweepCurve, TeamsSweep, TeamsSweepRow,
+    plan_sweep, plan_whatif, teams_sweep, teams_whatif, PlanSweep, PlanSweepStep, PlanWhatIf,
+    SolvedPlan, SweepCurve, TeamsSweep, TeamsSweepRow, TeamsWhatIf, WhatIfSide,
 };

@@ -189,16 +189,14 @@ impl PlanJob {
             min_size as usize,
             kmax as usize,
         )?;
+        // The options were checked above with their own names; the request checks again.
+        let request = PlanRequest::new(areas, (min_size, kmax), xi, scenario.model.quorum, tau_s)?;
         Ok(PlanJob {
             model,
-            request: PlanRequest {
-                areas,
-                min_size,
-                max_size: kmax,
-                xi,
-                quorum: scenario.model.quorum,
-                tau_s,
-                allow_uncovered: q.allow_uncovered,
+            request: if q.allow_uncovered {
+                request.allowing_uncovered()
+            } else {
+                request
             },
             map,
             fleet,
@@ -210,14 +208,13 @@ impl PlanJob {
 
     /// The planning problem on database `db`, scored by the job's model.
     pub fn problem(&self, db: &Database) -> Result<PlanProblem> {
-        let score = |s| self.model.apply(s);
-        PlanProblem::new_scored(
+        PlanProblem::new_with_model(
             db,
             &self.map,
             &self.travel,
             &self.fleet,
             self.request.clone(),
-            &score,
+            self.model.model(),
         )
     }
 

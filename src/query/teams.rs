@@ -239,17 +239,17 @@ pub fn term_rows(db: &Database, r: &AreaResult, t: &RankedTeam) -> Vec<TermRow> 
         .explain(&t.composition)
         .iter()
         .map(|f| {
-            let opt = |x: f64| (f.target_present && !x.is_nan()).then_some(x);
+            let so = f.speed_sense();
             TermRow {
                 terrain: db.terrain(f.share.terrain).name.clone(),
                 cells: f.share.cells,
                 a_e_m2: f.share.area_m2,
                 w_e: f.share.weight,
-                s_e: opt(f.s),
-                o_e: opt(f.o),
+                s_e: so.map(|x| x.0),
+                o_e: so.map(|x| x.1),
                 f_eta: f.f_eta,
-                capture_rate: opt(f.rate),
-                target_present: f.target_present,
+                capture_rate: f.rate(),
+                target_present: f.target_present(),
             }
         })
         .collect()

@@ -164,3 +164,142 @@ pub fn plan_sweep(
         curves,
     })
 }
+
+/// Which side of a what-if comparison a result is on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WhatIfSide {
+    /// The data as given.
+    Baseline,
+    /// With the requested degradations.
+    Degraded,
+}
+
+impl WhatIfSide {
+    /// Both sides, in output order.
+    pub const BOTH: [WhatIfSide; 2] = [WhatIfSide::Baseline, WhatIfSide::Degraded];
+
+    /// Its name in outputs (the `scenario` column).
+    pub fn name(self) -> &'static str {
+        match self {
+            WhatIfSide::Baseline => "baseline",
+            WhatIfSide::Degraded => "degraded",
+        }
+    }
+}
+
+/// `whatif teams` without a sweep: every area's ranking before and after the degradation.
+pub struct TeamsWhatIf<'a> {
+    /// The rankings on the data as given.
+    pub baseline: Vec<super::AreaResult<'a>>,
+    /// The rankings with the degradations.
+    pub degraded: Vec<super::AreaResult<'a>>,
+}
+
+impl TeamsWhatIf<'_> {
+    /// The rankings of one side.
+    pub fn side(&self, side: WhatIfSide) -> &[super::AreaResult<'_>] {
+        match side {
+            WhatIfSide::Baseline => &self.baseline,
+            WhatIfSide::Degraded => &self.degraded,
+        }
+    }
+
+    /// Every ranked team of both sides as rows (baseline first), each scored on its
+    /// side's database.
+    pub fn rows(
+        &self,
+        job: &TeamsJob,
+        base: &Database,
+        degraded: &Database,
+    ) -> Vec<(WhatIfSide, TeamRow)> {
+        WhatIfSide::BOTH
+            .iter()
+            .flat_map(|&side| {
+                let d = if side == WhatIfSide::Baseline {
+                    base
+                } else {
+                    degraded
+                };
+                job.rows(d, self.side(side))
+                    .into_iter()
+                    .map(move |r| (side, r))
+            })
+            .collect()
+    }
+
+    /// Whether every area keeps a proficient team when degraded (the command's answer).
+    pub fn degraded_proficient(&self) -> bool {
+        self.degraded.iter().all(|x| x.ranking.any_proficient())
+    }
+}
+
+/// The rankings of `job` on `base` and on `degraded`.
+pub fn teams_whatif<'a>(
+    job: &'a TeamsJob,
+    base: &Database,
+    degraded: &Database,
+) -> Result<TeamsWhatIf<'a>> {
+    Ok(TeamsWhatIf {
+        baseline: job.rank_all(base)?,
+        degraded: job.rank_all(degraded)?,
+    })
+}
+
+/// One plan solved: the job (its request and model), its problem and the outcome.
+pub struct SolvedPlan {
+    /// The checked request and what it loaded.
+    pub job: PlanJob,
+    /// The problem the solver saw.
+    pub problem: crate::optimize::PlanProblem,
+    /// The solver's outcome.
+    pub outcome: PlanOutcome,
+}
+
+impl SolvedPlan {
+    /// The plan of `q` on `db`.
+    pub fn solve(
+        q: &PlanQuery,
+        db: &Database,
+        data: &DataDir,
+        scenario: &Scenario,
+    ) -> Result<Self> {
+        let job = PlanJob::load(q, db, data, scenario)?;
+        let (problem, outcome) = job.solve(db)?;
+        Ok(Self {
+            job,
+            problem,
+            outcome,
+        })
+    }
+
+    /// One row per area of the plan (none when infeasible), scored on `db`.
+    pub fn rows(&self, db: &Database) -> Vec<PlanRow> {
+        match &self.outcome {
+            PlanOutcome::Planned(p) => self.job.rows(db, &self.problem, p),
+            PlanOutcome::Infeasible(_) => Vec::new(),
+        }
+    }
+}
+
+/// `whatif plan` without a sweep: the plan before and after the degradation.
+pub struct PlanWhatIf {
+    /// The plan on the data as given.
+    pub baseline: SolvedPlan,
+    /// The plan with the degradations.
+    pub degraded: SolvedPlan,
+}
+
+/// The plan of `q` on `base` and on `degraded`. A baseline that cannot be planned is the
+/// caller's to refuse (bad input) before reading the degraded side.
+pub fn plan_whatif(
+    q: &PlanQuery,
+    data: &DataDir,
+    scenario: &Scenario,
+    base: &Database,
+    degraded: &Database,
+) -> Result<PlanWhatIf> {
+    Ok(PlanWhatIf {
+        baseline: SolvedPlan::solve(q, base, data, scenario)?,
+        degraded: SolvedPlan::solve(q, degraded, data, scenario)?,
+    })
+}

@@ -693,3 +693,58 @@ fn validation_is_a_library_call_whose_areas_share_a_maps_episodes() {
     .unwrap_err();
     assert!(e.to_string().contains("--resamples: 0"), "{e}");
 }
+
+/// Issue 23's point 4 through the command: on campus's plaza area (chasing police, 10
+/// episodes, size 3) iris+iris+iris and firefly+iris+iris tie at the top f_p with 5 and 8
+/// captures; the sentence names the tied one with more captures as the model's best, so a
+/// "yes" never quotes two different rates, and a top-1 that is undefined in every
+/// resample says so instead of "NaN%".
+#[test]
+fn validate_models_top1_sentence_agrees_with_itself_on_an_f_p_tie() {
+    let run = |map: &str, area: &str| {
+        let o = mixrl(&[
+            "validate-model",
+            "--map",
+            map,
+            "--area",
+            area,
+            "--size",
+            "3..3",
+            "--episodes",
+            "10",
+            "--police",
+            "chase",
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        stdout(&o)
+    };
+    let text = run("campus", "risman_plaza");
+    let rows: Vec<(&str, &str, &str)> = text
+        .lines()
+        .filter_map(|l| {
+            let mut w = l.split_whitespace();
+            let (c, f, s) = (w.next()?, w.next()?, w.next()?);
+            c.contains('+').then_some((c, f, s))
+        })
+        .collect();
+    assert_eq!(rows[0].1, rows[1].1, "the top two tie on f_p: {text}");
+    assert_ne!(rows[0].2, rows[1].2, "with different successes: {text}");
+    let best = if rows[0].2.trim_end_matches('%').parse::<f64>().unwrap()
+        > rows[1].2.trim_end_matches('%').parse::<f64>().unwrap()
+    {
+        rows[0]
+    } else {
+        rows[1]
+    };
+    let want = format!(
+        "top-1 agreement: yes (the model's best, {}, captures in {}; the most successful, {}, in {})",
+        best.0, best.2, best.0, best.2
+    );
+    assert!(text.contains(&want), "{want}\n{text}");
+    let flat = run("student_center", "student_center");
+    assert!(
+        flat.contains("top-1 agreement: undefined (constant success)"),
+        "{flat}"
+    );
+    assert!(!flat.contains("NaN"), "{flat}");
+}

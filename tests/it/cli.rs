@@ -392,19 +392,7 @@ fn config_flags_name_their_schema() {
 /// short jobs stay quiet); validate-model names each area and fit-model each held-out map.
 #[test]
 fn long_commands_report_progress_through_one_helper() {
-    let run = |args: &[&str], after: Option<&str>| {
-        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_mixrl"));
-        c.args(args)
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .env_remove("MIXRL_DATA_DIR");
-        match after {
-            Some(v) => c.env("MIXRL_PROGRESS_AFTER_S", v),
-            None => c.env_remove("MIXRL_PROGRESS_AFTER_S"),
-        };
-        let o = c.output().unwrap();
-        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-        stderr(&o)
-    };
+    let run = progress_lines;
     let sim = [
         "simulate",
         "--team",
@@ -458,6 +446,83 @@ fn long_commands_report_progress_through_one_helper() {
         run(&cal, None).trim_end(),
         wrote,
         "a short calibration is quiet"
+    );
+}
+
+/// The stderr of a command that succeeds, its progress lines starting after `after`
+/// seconds (`None`: the default).
+fn progress_lines(args: &[&str], after: Option<&str>) -> String {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_mixrl"));
+    c.args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("MIXRL_DATA_DIR");
+    match after {
+        Some(v) => c.env("MIXRL_PROGRESS_AFTER_S", v),
+        None => c.env_remove("MIXRL_PROGRESS_AFTER_S"),
+    };
+    let o = c.output().unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    stderr(&o)
+}
+
+/// fit-model and compare through the same helper as simulate: a line per fit (what was
+/// fitted, then the count) and the tenths of compare's episodes, once past the quiet time.
+#[test]
+fn fit_model_and_compare_report_progress_through_the_helper() {
+    let tmp = tempfile::tempdir().unwrap();
+    // One composition in ten of the bundled outcomes: a fit of seconds, every map.
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("docs/validate/outcomes_intercept.csv"),
+    )
+    .unwrap();
+    let mut lines = text.lines();
+    let mut small = format!("{}\n", lines.next().unwrap());
+    for l in lines.filter(|l| l.contains('+')).step_by(10) {
+        small.push_str(&format!("{l}\n"));
+    }
+    let outcomes = tmp.path().join("o.csv");
+    std::fs::write(&outcomes, small).unwrap();
+    let out = tmp.path().join("fm.toml");
+    let args = [
+        "fit-model",
+        "--from-outcomes",
+        outcomes.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let got = progress_lines(&args, Some("0"));
+    let mut want = Vec::new();
+    for (k, m) in ["campus", "library", "risman_plaza", "student_center"]
+        .iter()
+        .enumerate()
+    {
+        want.push(format!("fit-model: {m} held out and scored"));
+        want.push(format!("fit-model: {}/5 fits", k + 1));
+    }
+    want.push("fit-model: fitted on every map".into());
+    want.push("fit-model: 5/5 fits".into());
+    assert_eq!(got.lines().collect::<Vec<_>>(), want);
+    let run = tmp.path().join("r");
+    crate::util::tiny_run(&run, 4, 1, &[]);
+    let cmp = [
+        "compare",
+        "--run",
+        run.to_str().unwrap(),
+        "--episodes",
+        "20",
+    ];
+    let want: Vec<String> = (1..=10)
+        .map(|k| format!("compare: {}/20 episodes", 2 * k))
+        .collect();
+    assert_eq!(
+        progress_lines(&cmp, Some("0")).lines().collect::<Vec<_>>(),
+        want
+    );
+    assert_eq!(
+        progress_lines(&cmp, None),
+        "",
+        "a short comparison is quiet"
     );
 }
 

@@ -397,3 +397,44 @@ fn plan_and_whatif_plan_take_the_calibrated_and_the_fitted_model() {
         stdout(&o)
     );
 }
+
+/// `PlanRequest` checks itself (issue 23): the constructor and the problem refuse each
+/// bad field by name, and an area past the map's is an error, not an index panic.
+#[test]
+fn a_plan_request_validates_itself() {
+    let err = |r: mixrl::error::Result<PlanRequest>| r.unwrap_err().to_string();
+    assert!(PlanRequest::new(vec![0], (2, 3), 0.1, 2, 60.0).is_ok());
+    assert!(err(PlanRequest::new(vec![0], (2, 3), 0.1, 0, 60.0)).contains("quorum 0"));
+    assert!(err(PlanRequest::new(vec![0], (1, 3), 0.1, 2, 60.0)).contains("sizes 1..3"));
+    assert!(err(PlanRequest::new(vec![0], (3, 2), 0.1, 2, 60.0)).contains("sizes 3..2"));
+    assert!(
+        err(PlanRequest::new(vec![0], (2, 3), 1.0, 2, 60.0)).contains("xi: 1 is outside [0, 1)")
+    );
+    assert!(err(PlanRequest::new(vec![0], (2, 3), f64::NAN, 2, 60.0)).contains("xi"));
+    assert!(err(PlanRequest::new(vec![0], (2, 3), 0.1, 2, 0.0)).contains("tau_s 0"));
+    assert!(err(PlanRequest::new(vec![0], (2, 3), 0.1, 2, f64::NAN)).contains("tau_s NaN"));
+    assert!(err(PlanRequest::new(vec![1, 0, 1], (2, 3), 0.1, 2, 60.0))
+        .contains("area 1 is listed twice"));
+    assert!(
+        PlanRequest::new(vec![0], (2, 3), 0.1, 2, f64::INFINITY).is_ok(),
+        "τ = ∞: no response factor"
+    );
+    let (db, map, fleet) = campus();
+    let travel = TravelTable::new(&map, &db).unwrap();
+    let good = PlanRequest::new(vec![0, 1], (2, 3), 0.1, 2, 60.0).unwrap();
+    let hand_built = PlanRequest {
+        min_size: 4,
+        ..good.clone()
+    };
+    let e = PlanProblem::new(&db, &map, &travel, &fleet, hand_built).unwrap_err();
+    assert!(e.to_string().contains("sizes 4..3"), "{e}");
+    let past = PlanRequest {
+        areas: vec![0, 7],
+        ..good
+    };
+    let e = PlanProblem::new(&db, &map, &travel, &fleet, past).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "plan request: area 7 is outside map 'campus' (3 areas)"
+    );
+}

@@ -1086,6 +1086,11 @@ fn compare_finds_the_optimizers_team_when_it_alone_pursues_and_not_otherwise() {
         let text = stdout(&o);
         let row = csv_rows(&text).remove(0);
         let get = |k: &str| row[k].clone();
+        // The model that scored the optimum is named (issue 23: every output names it).
+        assert_eq!(
+            (get("model"), get("model_file")),
+            ("v1".into(), String::new())
+        );
         (get("optimum"), get("captures"), get("exact_share"))
     };
     // On open ground two Iris (7 m/s) beat an Iris and a Firefly (5 m/s) in model v1.

@@ -312,3 +312,52 @@ fn whatif_plan_answers_no_with_1_and_refuses_an_unplannable_request_with_2_as_pl
         stderr(&whatif)
     );
 }
+
+/// The side-by-side what-ifs are library calls too: `teams_whatif` and `plan_whatif`
+/// return both sides as values, the rows tagged by side, the answer a boolean.
+#[test]
+fn side_by_side_whatifs_are_library_calls_with_typed_sides() {
+    use mixrl::db::{DataDir, Degradation, Scenario};
+    use mixrl::optimize::PlanOutcome;
+    use mixrl::query::{plan_whatif, teams_whatif, PlanQuery, TeamsJob, TeamsRequest, WhatIfSide};
+    let data = DataDir::resolve(Some(&crate::util::data_dir())).unwrap();
+    let db = data.database().unwrap();
+    let scenario = Scenario::default();
+    let mut deg = db.clone();
+    Degradation::parse("firefly.v_max=0", &db)
+        .unwrap()
+        .apply(&mut deg)
+        .unwrap();
+    // Fireflies standing still: campus has a plan before and none after.
+    let q = PlanQuery::new("campus", "campus");
+    let p = plan_whatif(&q, &data, &scenario, &db, &deg).unwrap();
+    assert!(matches!(p.baseline.outcome, PlanOutcome::Planned(_)));
+    assert!(matches!(p.degraded.outcome, PlanOutcome::Infeasible(_)));
+    assert_eq!(p.baseline.rows(&db).len(), 3);
+    assert!(p.degraded.rows(&deg).is_empty());
+    // The plaza's ranking: the degraded side never scores a team higher.
+    let job = TeamsJob::load(
+        &TeamsRequest::new("risman_plaza", "paper"),
+        &data,
+        &db,
+        &scenario,
+    )
+    .unwrap();
+    let t = teams_whatif(&job, &db, &deg).unwrap();
+    let rows = t.rows(&job, &db, &deg);
+    let side = |s: WhatIfSide| rows.iter().filter(move |r| r.0 == s).map(|r| &r.1);
+    assert_eq!(
+        side(WhatIfSide::Baseline).count(),
+        side(WhatIfSide::Degraded).count()
+    );
+    let best = |s| side(s).map(|r| r.f_p).fold(0.0, f64::max);
+    assert!(best(WhatIfSide::Degraded) < best(WhatIfSide::Baseline));
+    assert_eq!(
+        t.degraded_proficient(),
+        t.degraded.iter().all(|r| r.ranking.any_proficient())
+    );
+    assert_eq!(
+        [WhatIfSide::Baseline.name(), WhatIfSide::Degraded.name()],
+        ["baseline", "degraded"]
+    );
+}
