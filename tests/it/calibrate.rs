@@ -701,7 +701,7 @@ fn validation_is_a_library_call_whose_areas_share_a_maps_episodes() {
 /// resample says so instead of "NaN%".
 #[test]
 fn validate_models_top1_sentence_agrees_with_itself_on_an_f_p_tie() {
-    let run = |map: &str, area: &str| {
+    let run = |map: &str, area: &str, format: &str| {
         let o = mixrl(&[
             "validate-model",
             "--map",
@@ -714,34 +714,32 @@ fn validate_models_top1_sentence_agrees_with_itself_on_an_f_p_tie() {
             "10",
             "--police",
             "chase",
+            "--format",
+            format,
         ]);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
         stdout(&o)
     };
-    let text = run("campus", "risman_plaza");
-    let rows: Vec<(&str, &str, &str)> = text
-        .lines()
-        .filter_map(|l| {
-            let mut w = l.split_whitespace();
-            let (c, f, s) = (w.next()?, w.next()?, w.next()?);
-            c.contains('+').then_some((c, f, s))
-        })
-        .collect();
-    assert_eq!(rows[0].1, rows[1].1, "the top two tie on f_p: {text}");
-    assert_ne!(rows[0].2, rows[1].2, "with different successes: {text}");
-    let best = if rows[0].2.trim_end_matches('%').parse::<f64>().unwrap()
-        > rows[1].2.trim_end_matches('%').parse::<f64>().unwrap()
-    {
-        rows[0]
-    } else {
-        rows[1]
-    };
-    let want = format!(
-        "top-1 agreement: yes (the model's best, {}, captures in {}; the most successful, {}, in {})",
-        best.0, best.2, best.0, best.2
+    let rows = csv_rows(&run("campus", "risman_plaza", "csv"));
+    let f = |r: &crate::util::Row| r["f_p"].parse::<f64>().unwrap();
+    let top = rows.iter().map(f).fold(0.0, f64::max);
+    let tied: Vec<_> = rows.iter().filter(|r| f(r) == top).collect();
+    assert_eq!(
+        tied.len(),
+        2,
+        "two compositions tie at the top f_p: {rows:?}"
     );
+    let caps = |r: &crate::util::Row| r["captures"].parse::<u64>().unwrap();
+    assert_ne!(caps(tied[0]), caps(tied[1]), "with different captures");
+    let best = *tied.iter().max_by_key(|r| caps(r)).unwrap();
+    let pct = format!("{:.1}%", 100.0 * caps(best) as f64 / 10.0);
+    let want = format!(
+        "top-1 agreement: yes (the model's best, {c}, captures in {pct}; the most successful, {c}, in {pct})",
+        c = best["composition"]
+    );
+    let text = run("campus", "risman_plaza", "table");
     assert!(text.contains(&want), "{want}\n{text}");
-    let flat = run("student_center", "student_center");
+    let flat = run("student_center", "student_center", "table");
     assert!(
         flat.contains("top-1 agreement: undefined (constant success)"),
         "{flat}"
