@@ -215,7 +215,7 @@ fn simulator(c: &mut Criterion) {
         .iter()
         .map(|n| db.robot_by_name(n).unwrap())
         .collect();
-    let arena = Arena::new(db, map, SimConfig::default());
+    let arena = Arena::new(db, map, SimConfig::default()).unwrap();
     let per = arena.obs_len(team.len()) * (team.len() + 1);
     let mut g = c.benchmark_group("sim_env_steps");
     g.sample_size(10);

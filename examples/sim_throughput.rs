@@ -19,7 +19,7 @@ fn main() {
         .iter()
         .map(|n| db.robot_by_name(n).unwrap())
         .collect();
-    let arena = Arena::new(db, map, SimConfig::default());
+    let arena = Arena::new(db, map, SimConfig::default()).unwrap();
     let per = arena.obs_len(team.len()) * (team.len() + 1);
     let mut eps: Vec<(Episode, ScriptedPolice, u64)> = (0..worlds as u64)
         .map(|i| {

@@ -8,6 +8,9 @@
 
 use crate::error::{Error, Result};
 
+mod memory;
+pub use memory::{Budget, Estimate};
+
 /// Most evaluation episodes one request may ask for (`simulate`, `eval`, `compare`,
 /// `validate-model` and `calibrate` per composition, `reproduce --eval-episodes`, a
 /// sweep's `eval_episodes`): every episode keeps a summary row in memory.

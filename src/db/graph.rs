@@ -26,7 +26,21 @@ pub struct TerrainGraph {
     node: Vec<Option<NodeIndex>>,
 }
 
+/// Bytes a shortest-time search holds per cell while it runs (its score map, heap,
+/// visited set and the output times), an upper estimate.
+pub const SEARCH_BYTES_PER_CELL: u64 = 64;
+
 impl TerrainGraph {
+    /// Bytes one graph holds per map cell at most: its speeds and node table, a node
+    /// and the capacity of four edges.
+    pub fn bytes_per_cell() -> u64 {
+        use std::mem::size_of;
+        (size_of::<f64>()
+            + size_of::<Option<NodeIndex>>()
+            + size_of::<petgraph::graph::Node<Cell, u32>>()
+            + 4 * size_of::<petgraph::graph::Edge<f64, u32>>()) as u64
+    }
+
     /// Build the graph of `map` for robot type `robot`.
     ///
     /// # Complexity

@@ -32,7 +32,7 @@ pub use capabilities::{
     Capability, Database, RobotKind, RobotType, RobotTypeId, Solid, Terrain, TerrainId, TARGET,
 };
 pub use fleet::{valid_id, Fleet, FleetRobot};
-pub use graph::TerrainGraph;
+pub use graph::{TerrainGraph, SEARCH_BYTES_PER_CELL};
 pub use map::{Area, Cell, Grid, Map, Site, MAX_SIDE};
 pub use scenario::{CaptureConfig, ModelConfig, Scenario, TeamConfig};
 pub use whatif::{Degradation, Field, Sweep};

@@ -144,10 +144,10 @@ fn task_arena(
     action_repeat: u32,
 ) -> Result<(String, Arc<Arena>)> {
     let map = data.map(name, db)?;
-    let probe = Arena::new(db.clone(), map.clone(), sim.clone());
+    let probe = Arena::new(db.clone(), map.clone(), sim.clone())?;
     let mut sim = sim.clone();
     sim.max_steps = default_max_steps(&probe, action_repeat);
-    Ok((map.name.clone(), Arena::new(db.clone(), map, sim)))
+    Ok((map.name.clone(), Arena::new(db.clone(), map, sim)?))
 }
 
 /// A policy file run by a team of any fleet on any map: what `evaluate_policy_file` reads.

@@ -131,7 +131,7 @@ pub fn validate_targets(
     plan.check()?;
     let mut out = Vec::new();
     for t in targets {
-        let arena = Arena::new(db.clone(), t.map.clone(), scenario_sim_config(scenario));
+        let arena = Arena::new(db.clone(), t.map.clone(), scenario_sim_config(scenario))?;
         let mut captures: Option<Vec<u64>> = None;
         for &ai in &t.areas {
             let area = &t.map.areas[ai];
@@ -186,7 +186,7 @@ pub fn simulate_map_outcomes(
     let mut out = Vec::new();
     for map in maps {
         on_map(&map.name);
-        let arena = Arena::new(db.clone(), map.clone(), scenario_sim_config(scenario));
+        let arena = Arena::new(db.clone(), map.clone(), scenario_sim_config(scenario))?;
         out.extend(map_outcomes(
             &arena,
             scenario.model.quorum,

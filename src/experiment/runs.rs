@@ -150,7 +150,7 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
     };
     let mut sim = file.sim.clone();
     if !file.sets_max_steps {
-        let probe = Arena::new(db.clone(), map, sim.clone());
+        let probe = Arena::new(db.clone(), map, sim.clone())?;
         sim.max_steps = default_max_steps(&probe, file.maddpg.action_repeat);
     }
     let mut notes = Vec::new();

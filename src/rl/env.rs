@@ -444,7 +444,10 @@ mod tests {
         let db = data.database().unwrap();
         let map = data.map("risman_plaza", &db).unwrap();
         let team = types.iter().map(|t| db.robot_by_name(t).unwrap()).collect();
-        (Arena::new(db, map, crate::sim::SimConfig::default()), team)
+        (
+            Arena::new(db, map, crate::sim::SimConfig::default()).unwrap(),
+            team,
+        )
     }
 
     #[test]

@@ -360,7 +360,8 @@ mod tests {
                 max_steps: 200,
                 ..SimConfig::default()
             },
-        );
+        )
+        .unwrap();
         let cfg = MaddpgConfig {
             batch_size: 32,
             warmup: 64,

@@ -172,7 +172,7 @@ pub fn calibrate(
             ArenaDesign::Centre => uniform_arena(db, t)?,
             ArenaDesign::Spread => spread_arena(db, t)?,
         };
-        let arena: Arc<Arena> = Arena::new(db.clone(), map, config.clone());
+        let arena: Arc<Arena> = Arena::new(db.clone(), map, config.clone())?;
         for (ci, c) in compositions.iter().enumerate() {
             let team = team_of(c);
             let run_seed = episode_seed(seed, (t.index() as u64) << 32 | ci as u64);

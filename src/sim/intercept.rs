@@ -460,7 +460,7 @@ mod tests {
             text += &format!("[[sois]]\nname = \"s{k}\"\nx = {x}\ny = {y}\n");
         }
         let map = Map::parse(Path::new("fx.toml"), &text, &db).unwrap();
-        Arena::new(db, map, SimConfig::default())
+        Arena::new(db, map, SimConfig::default()).unwrap()
     }
 
     const CORRIDOR: &str = "####################\n....................\n####################";
@@ -550,7 +550,7 @@ mod tests {
             quorum: 1,
             ..SimConfig::default()
         };
-        let a1 = Arena::new(a.db.clone(), a.map.clone(), cfg);
+        let a1 = Arena::new(a.db.clone(), a.map.clone(), cfg).unwrap();
         let ep = Episode::from_positions(
             a1.clone(),
             &[uav, uav],

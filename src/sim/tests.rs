@@ -49,7 +49,7 @@ fn drones_cannot_see_under_cover_ground_robots_can() {
     // Row 0: open open open open C C ...: target at (4.5, 0.5) is under cover.
     let (db, map) = fixture("....CCCC..\n..........");
     let (uav, ugv) = ids(&db);
-    let arena = Arena::new(db, map, SimConfig::default());
+    let arena = Arena::new(db, map, SimConfig::default()).unwrap();
     let ep = Episode::from_positions(arena, &[uav, ugv], &[[1.5, 0.5], [1.5, 1.5], [4.5, 0.5]], 0);
     assert!(!ep.sees(0, 2), "the drone sees under cover");
     assert!(
@@ -58,7 +58,7 @@ fn drones_cannot_see_under_cover_ground_robots_can() {
     );
     // The same target moved into the open is seen by the drone.
     let (db, map) = fixture("..........\n..........");
-    let arena = Arena::new(db, map, SimConfig::default());
+    let arena = Arena::new(db, map, SimConfig::default()).unwrap();
     let ep = Episode::from_positions(arena, &[uav, ugv], &[[1.5, 0.5], [1.5, 1.5], [4.5, 0.5]], 0);
     assert!(ep.sees(0, 2));
 }
@@ -68,7 +68,7 @@ fn buildings_block_ground_sight_not_drone_sight() {
     // A building column at x = 4..5 between the robots (row 1) and the target.
     let (db, map) = fixture("....##....\n....##....\n....##....");
     let (uav, ugv) = ids(&db);
-    let arena = Arena::new(db, map, SimConfig::default());
+    let arena = Arena::new(db, map, SimConfig::default()).unwrap();
     let ep = Episode::from_positions(arena, &[uav, ugv], &[[1.5, 1.5], [1.5, 1.6], [8.5, 1.5]], 0);
     assert!(
         ep.sees(0, 2),
@@ -78,7 +78,7 @@ fn buildings_block_ground_sight_not_drone_sight() {
     assert!(!ep.sees(2, 1), "sight is blocked both ways");
     // Out of range: 10 m radius, target 11 m away.
     let (db, map) = fixture("..............\n..............");
-    let arena = Arena::new(db, map, SimConfig::default());
+    let arena = Arena::new(db, map, SimConfig::default()).unwrap();
     let ep = Episode::from_positions(
         arena,
         &[uav, ugv],
@@ -99,7 +99,8 @@ fn drones_fly_over_buildings_ground_robots_stop() {
             max_steps: 400,
             ..SimConfig::default()
         },
-    );
+    )
+    .unwrap();
     let mut ep = Episode::from_positions(
         arena.clone(),
         &[uav, ugv],
@@ -137,7 +138,7 @@ fn drones_fly_over_buildings_ground_robots_stop() {
 fn capture_needs_the_quorum_within_the_radius() {
     let (db, map) = fixture("..........\n..........\n..........");
     let (uav, ugv) = ids(&db);
-    let arena = Arena::new(db, map, SimConfig::default());
+    let arena = Arena::new(db, map, SimConfig::default()).unwrap();
     // One police robot next to the target: no capture (q = 2).
     let mut ep = Episode::from_positions(
         arena.clone(),
@@ -168,7 +169,8 @@ fn truncation_is_not_termination() {
             max_steps: 5,
             ..SimConfig::default()
         },
-    );
+    )
+    .unwrap();
     let mut ep = Episode::from_positions(arena, &[uav], &[[0.5, 1.5], [5.5, 1.5]], 0);
     for _ in 0..5 {
         ep.step(&[[0.0; 2]; 2]);
@@ -182,7 +184,7 @@ fn truncation_is_not_termination() {
 fn proficiency_reward_terms() {
     let (db, map) = fixture("..........\n..........");
     let (uav, ugv) = ids(&db);
-    let arena = Arena::new(db, map, SimConfig::default());
+    let arena = Arena::new(db, map, SimConfig::default()).unwrap();
     let mut ep =
         Episode::from_positions(arena, &[uav, ugv], &[[0.5, 0.5], [0.5, 1.5], [9.5, 1.5]], 0);
     let r = ep.step(&[[0.0; 2]; 3]);
@@ -207,7 +209,7 @@ fn plaza() -> (Arc<Arena>, Vec<RobotTypeId>) {
         .iter()
         .map(|n| db.robot_by_name(n).unwrap())
         .collect();
-    (Arena::new(db, map, SimConfig::default()), team)
+    (Arena::new(db, map, SimConfig::default()).unwrap(), team)
 }
 
 #[test]
@@ -317,7 +319,7 @@ fn an_unopposed_criminal_reaches_a_site_within_the_step_limit_on_every_bundled_m
     let db = data.database().unwrap();
     for name in data.bundled("maps", "toml") {
         let map = data.map(&name, &db).unwrap();
-        let arena = Arena::new(db.clone(), map, SimConfig::default());
+        let arena = Arena::new(db.clone(), map, SimConfig::default()).unwrap();
         let cfg = &arena.config;
         for (k, &c) in arena.map.criminal_spawns.iter().enumerate() {
             let t = arena.to_site[arena.map.grid().index(c)];
@@ -335,7 +337,7 @@ fn an_unopposed_scripted_criminal_actually_gets_there() {
     let db = data.database().unwrap();
     for name in data.bundled("maps", "toml") {
         let map = data.map(&name, &db).unwrap();
-        let arena = Arena::new(db.clone(), map, SimConfig::default());
+        let arena = Arena::new(db.clone(), map, SimConfig::default()).unwrap();
         for seed in 0..6 {
             let s = run_scripted(&arena, &[], seed, false);
             assert_eq!(

@@ -62,8 +62,42 @@ impl Arena {
             .fold(0.0, f64::max)
     }
 
+    /// What [`Arena::new`] holds for `map`: a terrain graph per robot type (and one
+    /// more while the fields are computed), the time-to-site fields, a search's working
+    /// memory and the per-cell flags.
+    pub fn memory(db: &Database, map: &Map) -> crate::limits::Estimate {
+        let cells = u64::from(map.width) * u64::from(map.height);
+        let types = db.robots().len() as u64;
+        let ground = db
+            .robot_ids()
+            .filter(|&r| r != db.target() && db.robot(r).kind != RobotKind::Uav)
+            .count() as u64;
+        let fields = map.sois.len() as u64 * (1 + ground) + 1;
+        crate::limits::Estimate::new(format!(
+            "simulating map '{}' ({} x {} cells)",
+            map.name, map.width, map.height
+        ))
+        .part(
+            "terrain graphs",
+            (types + 1) * cells,
+            TerrainGraph::bytes_per_cell(),
+        )
+        .part("time-to-site fields", fields * cells, 8)
+        .part(
+            "shortest-time search",
+            cells,
+            crate::db::SEARCH_BYTES_PER_CELL,
+        )
+        .part("cell flags", 4 * cells, 1)
+    }
+
     /// Prepare `map` for simulation.
-    pub fn new(db: Database, map: Map, config: SimConfig) -> Arc<Self> {
+    ///
+    /// # Errors
+    /// [`crate::error::Error::Request`] when [`Arena::memory`] does not fit this process
+    /// (checked before any of it is allocated).
+    pub fn new(db: Database, map: Map, config: SimConfig) -> crate::error::Result<Arc<Self>> {
+        Self::memory(&db, &map).check()?;
         let scene = Scene::new(&map, &db);
         let g = TerrainGraph::new(&map, &db, db.target());
         let mut to_site = vec![f64::INFINITY; (map.width * map.height) as usize];
@@ -115,7 +149,7 @@ impl Arena {
                 [th.cos(), th.sin()]
             })
             .collect();
-        Arc::new(Self {
+        Ok(Arc::new(Self {
             db,
             map,
             config,
@@ -128,7 +162,7 @@ impl Arena {
             blocked_ugv,
             blocked_uav,
             ray_dirs,
-        })
+        }))
     }
 
     /// Whether a robot of `kind` at `a` has an unobstructed line of sight to `b`: no cell

@@ -569,3 +569,106 @@ fn integers_past_what_config_toml_holds_are_refused() {
     );
     assert!(!sw.exists());
 }
+
+/// `mixrl ARGS` under an address-space limit of `kib` KiB (`ulimit -v`).
+fn mixrl_limited(kib: u64, args: &[&str]) -> std::process::Output {
+    std::process::Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {kib} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_mixrl"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("MIXRL_DATA_DIR")
+        .output()
+        .unwrap()
+}
+
+/// Issue 26: under a 6 GB limit, a 4096 × 4096 map (inside the map size limit) and a
+/// paper-task run with hidden = 4096 (inside the width limit) aborted on allocation; now
+/// each is refused before allocating, exit 2, with the estimate and the limit, and the
+/// run's directory is never created.
+#[test]
+fn jobs_too_large_for_the_memory_limit_are_refused_with_the_estimate() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plaza = std::fs::read_to_string(data_dir().join("maps/risman_plaza.toml")).unwrap();
+    let (head, rest) = plaza.split_once("grid = \"\"\"\n").unwrap();
+    let tail = rest.split_once("\"\"\"").unwrap().1;
+    let row = ".".repeat(4096) + "\n";
+    let grid = row.repeat(4096);
+    let map = tmp.path().join("big.toml");
+    let text = format!(
+        "{}grid = \"\"\"\n{grid}\"\"\"{}",
+        head.replace("risman_plaza", "big"),
+        tail
+    );
+    std::fs::write(&map, text).unwrap();
+    let limit = 6_000_000;
+    let o = mixrl_limited(
+        limit,
+        &[
+            "simulate",
+            "--map",
+            map.to_str().unwrap(),
+            "--team",
+            "police1,police2",
+            "--episodes",
+            "1",
+        ],
+    );
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("mixrl: error: simulating map 'big' (4096 x 4096 cells) needs about "),
+        "{err}"
+    );
+    assert!(
+        err.contains("terrain graphs")
+            && err.contains("ulimit -v")
+            && err.contains("refused before allocating"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+    let cfg = tmp.path().join("wide.toml");
+    std::fs::write(&cfg, "[maddpg]\nhidden = 4096\nbuffer_size = 10000000\n").unwrap();
+    let out = tmp.path().join("run");
+    let args = [
+        "train",
+        "--preset",
+        "paper",
+        "--training",
+        cfg.to_str().unwrap(),
+        "--episodes",
+        "2000",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = mixrl_limited(limit, &args);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("training 5 agents with hidden = 4096 needs about")
+            && err.contains("networks"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing created before the refusal");
+    // The same run with the paper's width fits and trains.
+    std::fs::write(&cfg, "[maddpg]\nhidden = 64\n").unwrap();
+    let small = [
+        "train",
+        "--preset",
+        "paper",
+        "--training",
+        cfg.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = mixrl_limited(limit, &small);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

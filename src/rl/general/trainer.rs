@@ -674,7 +674,7 @@ mod tests {
             .map(|t| t.iter().map(|n| db.robot_by_name(n).unwrap()).collect())
             .collect();
         let sim = crate::rl::Preset::Mappo.values().0;
-        let arena = Arena::new(db, map, sim);
+        let arena = Arena::new(db, map, sim).unwrap();
         let tasks = TaskSet::new(vec![("risman_plaza".into(), arena)], teams).unwrap();
         let mut cfg = GeneralConfig::preset(head);
         cfg.ppo.worlds = 2;
@@ -782,7 +782,7 @@ mod tests {
         let policy = t.nets.policy.for_database(&training, &db).unwrap();
         let data = crate::db::DataDir::resolve(Some(&root)).unwrap();
         let map = data.map("risman_plaza", &db).unwrap();
-        let arena = Arena::new(db.clone(), map, t.tasks.maps[0].1.config.clone());
+        let arena = Arena::new(db.clone(), map, t.tasks.maps[0].1.config.clone()).unwrap();
         let owl = db.robot_by_name("owl").unwrap();
         let team = vec![owl, db.robot_by_name("iris").unwrap()];
         let tasks = TaskSet::new(vec![("risman_plaza".into(), arena)], vec![team.clone()]).unwrap();

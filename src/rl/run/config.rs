@@ -410,7 +410,7 @@ impl RunConfig {
                 )
             }
         };
-        let arena = Arena::new(db, map, self.sim.clone());
+        let arena = Arena::new(db, map, self.sim.clone())?;
         Ok(RunSetup {
             arena,
             team,

@@ -15,6 +15,7 @@ mod config;
 mod dir;
 mod episodes;
 mod eval;
+mod memory;
 
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
@@ -67,11 +68,14 @@ pub enum Learner {
 }
 
 impl Learner {
-    fn new(config: &RunConfig, built: RunSetup) -> Self {
+    /// The learner of `config`, refused (before any allocation) when its estimated
+    /// memory does not fit this process.
+    fn new(config: &RunConfig, built: RunSetup) -> Result<Self> {
+        memory::learner_memory(config, &built).check()?;
         let (a, t, s) = (built.arena, built.team, built.spec);
         let (mode, seed) = (config.run.criminal, config.run.seed);
         let (m, l) = (config.maddpg.clone(), config.learn.clone());
-        match (&config.ppo, config.maddpg.algorithm) {
+        Ok(match (&config.ppo, config.maddpg.algorithm) {
             (Some(p), Algorithm::Mappo) => Self::Mappo(Box::new(MappoTrainer::new(
                 a,
                 t,
@@ -83,7 +87,7 @@ impl Learner {
                 seed,
             ))),
             _ => Self::Maddpg(Box::new(Trainer::new(a, t, s, mode, m, l, seed))),
-        }
+        })
     }
 
     /// Episodes finished.
@@ -144,6 +148,9 @@ impl Run {
                 dir.display()
             )));
         }
+        // Everything that can refuse the run first: nothing is created before it passed.
+        let built = config.build(&cfg_path)?;
+        let trainer = Learner::new(&config, built)?;
         std::fs::create_dir_all(dir.join("checkpoints")).map_err(io_write(dir))?;
         let lock = lock_run_dir(dir)?;
         if cfg_path.exists() {
@@ -152,8 +159,6 @@ impl Run {
                 dir.display()
             )));
         }
-        let built = config.build(&cfg_path)?;
-        let trainer = Learner::new(&config, built);
         checkpoint::seal_empty(&dir.join("checkpoints"))?;
         write_atomic(&dir.join(EPISODES_CSV), EPISODES_HEADER.as_bytes())?;
         write_atomic(&dir.join(PROGRESS_CSV), PROGRESS_HEADER.as_bytes())?;
@@ -202,7 +207,7 @@ impl Run {
             config.run.episodes = target;
         }
         let built = config.build(&cfg_path)?;
-        let mut trainer = Learner::new(&config, built);
+        let mut trainer = Learner::new(&config, built)?;
         let newest = checkpoint::load_newest(&root)?;
         if let Some(n) = extend_to {
             crate::limits::toml_int("--extend-to", n)?;
