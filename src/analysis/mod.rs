@@ -21,7 +21,7 @@ pub use compare::{
 pub use mapsvg::{agent_colour, map_png, map_rgb, map_svg, terrain_colour};
 pub use plot::{
     band_chart_png, band_chart_svg, bar_chart_png, bar_chart_svg, dot_chart_png, dot_chart_svg,
-    line_chart_svg, BandPanel, BandSeries, DotGroup, DotPanel, Panel, Series,
+    line_chart_svg, BandPanel, BandSeries, DotGroup, DotPanel, Panel, Series, AXIS_LIMIT,
 };
 pub use replayview::{replay_html, replay_svg, MAX_FRAMES};
 pub use report::{

@@ -58,6 +58,7 @@ pub fn line_chart_svg(panels: &[Panel], x_label: &str, y_label: &str) -> Result<
             if x1 <= x0 {
                 x1 = x0 + 1.0;
             }
+            checked_axis(x0, x1)?;
             let ymax = panel
                 .series
                 .iter()
@@ -138,20 +139,40 @@ pub struct BandPanel {
     pub y_range: Option<(f64, f64)>,
 }
 
-fn finite_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+/// The largest magnitude an axis may reach: past it, the span and the tick steps lose
+/// their precision (a range of ±1e308 overflowed to ∞ and the tick loop never ended).
+pub const AXIS_LIMIT: f64 = 1e15;
+
+/// The padded range of the finite `values` ((0, 1) for none), refused when a value is
+/// past [`AXIS_LIMIT`].
+fn finite_range(values: impl Iterator<Item = f64>) -> Result<(f64, f64), String> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
             (a.min(v), b.max(v))
         });
     if !lo.is_finite() {
-        return (0.0, 1.0);
+        return Ok((0.0, 1.0));
     }
-    if hi - lo < 1e-12 {
-        return (lo - 0.5, hi + 0.5);
+    checked_axis(lo, hi)?;
+    let span = hi - lo;
+    if span <= 1e-12 * lo.abs().max(1.0) {
+        return Ok((lo - 0.5, hi + 0.5));
     }
-    let pad = 0.05 * (hi - lo);
-    (lo - pad, hi + pad)
+    let pad = 0.05 * span;
+    Ok((lo - pad, hi + pad))
+}
+
+/// An axis from `lo` to `hi`, refused when either end is not finite or past
+/// [`AXIS_LIMIT`].
+fn checked_axis(lo: f64, hi: f64) -> Result<(), String> {
+    if lo.is_finite() && hi.is_finite() && lo.abs().max(hi.abs()) <= AXIS_LIMIT {
+        Ok(())
+    } else {
+        Err(format!(
+            "an axis from {lo} to {hi}: values must be finite and within ±{AXIS_LIMIT:e}"
+        ))
+    }
 }
 
 /// Render `draw` on an SVG canvas of `size`; returns the SVG text.
@@ -211,13 +232,14 @@ pub fn band_chart_png(panels: &[BandPanel], x_label: &str) -> Result<Vec<u8>, St
 }
 
 /// A band panel's x range and its y range (the panel's own, else the data's).
-fn band_ranges(panel: &BandPanel) -> ((f64, f64), (f64, f64)) {
+fn band_ranges(panel: &BandPanel) -> Result<((f64, f64), (f64, f64)), String> {
     let points = || panel.series.iter().flat_map(|s| s.points.iter());
-    let x = finite_range(points().map(|p| p.0));
-    let y = panel
-        .y_range
-        .unwrap_or_else(|| finite_range(points().flat_map(|p| [p.1, p.2, p.3])));
-    (x, y)
+    let x = finite_range(points().map(|p| p.0))?;
+    let y = match panel.y_range {
+        Some(r) => r,
+        None => finite_range(points().flat_map(|p| [p.1, p.2, p.3]))?,
+    };
+    Ok((x, y))
 }
 
 fn draw_bands<DB: DrawingBackend>(
@@ -229,7 +251,7 @@ fn draw_bands<DB: DrawingBackend>(
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let areas = root.split_evenly((panels.len().max(1), 1));
         for (panel, area) in panels.iter().zip(areas.iter()) {
-            let ((x0, x1), (y0, y1)) = band_ranges(panel);
+            let ((x0, x1), (y0, y1)) = band_ranges(panel)?;
             let mut chart = ChartBuilder::on(area)
                 .caption(&panel.title, ("sans-serif", 18))
                 .margin(12)
@@ -486,14 +508,15 @@ fn draw_dots<DB: DrawingBackend>(
     let areas = root.split_evenly((panels.len().max(1), 1));
     for (panel, area) in panels.iter().zip(areas.iter()) {
         let n = panel.groups.len().max(1) as f64;
-        let (y0, y1) = panel.y_range.unwrap_or_else(|| {
-            finite_range(panel.groups.iter().flat_map(|g| {
+        let (y0, y1) = match panel.y_range {
+            Some(r) => r,
+            None => finite_range(panel.groups.iter().flat_map(|g| {
                 g.values
                     .iter()
                     .copied()
                     .chain(g.summary.into_iter().flat_map(|s| [s.1, s.2]))
-            }))
-        });
+            }))?,
+        };
         let mut chart = ChartBuilder::on(area)
             .caption(&panel.title, ("sans-serif", 18))
             .margin(12)

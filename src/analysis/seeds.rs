@@ -116,12 +116,31 @@ pub fn robust_csv(metrics: &[Metric], b: &Bootstrap) -> String {
     out
 }
 
-/// `improvement.csv`: a row per metric and ordered pair of distinct conditions.
+/// Up to this many conditions, every ordered pair is compared (P(A > B)); past it, each
+/// condition against the first only, so the tables grow linearly with the conditions.
+pub const ALL_PAIRS_UP_TO: usize = 8;
+
+/// The conditions every condition of `m` is compared with: all of them, or past
+/// [`ALL_PAIRS_UP_TO`] the first only.
+fn compared_with(m: &Metric) -> &[SeedValues] {
+    let n = if m.conditions.len() > ALL_PAIRS_UP_TO {
+        1
+    } else {
+        m.conditions.len()
+    };
+    &m.conditions[..n]
+}
+
+/// `improvement.csv`: a row per metric and ordered pair of distinct conditions (past
+/// [`ALL_PAIRS_UP_TO`] conditions, each against the first).
 pub fn improvement_csv(metrics: &[Metric], b: &Bootstrap) -> String {
     let mut out = format!("{IMPROVEMENT_HEADER}\n");
     for m in metrics {
         for a in &m.conditions {
-            for c in m.conditions.iter().filter(|c| c.condition != a.condition) {
+            for c in compared_with(m)
+                .iter()
+                .filter(|c| c.condition != a.condition)
+            {
                 let e = improvement(&[vals(a)], &[vals(c)], b);
                 out.push_str(&format!(
                     "{},{},{},{},{},{}\n",
@@ -197,14 +216,21 @@ pub fn robust_text(metrics: &[Metric], b: &Bootstrap) -> String {
             "    ",
         ));
         if m.conditions.len() > 1 {
+            let columns = compared_with(m);
+            if columns.len() < m.conditions.len() {
+                text.push_str(&format!(
+                    "    (more than {ALL_PAIRS_UP_TO} conditions: each against the first, {}, only)\n",
+                    columns[0].condition
+                ));
+            }
             let mut head = vec![format!("P(row > column) {}", m.name)];
-            head.extend(m.conditions.iter().map(|c| c.condition.clone()));
+            head.extend(columns.iter().map(|c| c.condition.clone()));
             let rows: Vec<Vec<String>> = m
                 .conditions
                 .iter()
                 .map(|a| {
                     let mut row = vec![a.condition.clone()];
-                    row.extend(m.conditions.iter().map(|c| {
+                    row.extend(columns.iter().map(|c| {
                         if c.condition == a.condition {
                             "—".to_string()
                         } else {
@@ -217,7 +243,7 @@ pub fn robust_text(metrics: &[Metric], b: &Bootstrap) -> String {
                 .collect();
             let heads: Vec<&str> = head.iter().map(String::as_str).collect();
             let mut right = vec![false];
-            right.extend(m.conditions.iter().map(|_| true));
+            right.extend(columns.iter().map(|_| true));
             text.push_str(&table(&heads, &rows, &right, "    "));
         }
     }

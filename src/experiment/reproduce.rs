@@ -657,10 +657,27 @@ fn results_row(
         let v: f64 = s.trim().parse().map_err(|_| {
             DataError::new(path, Some(line), field, format!("'{s}' is not a number"))
         })?;
-        if !v.is_finite() || (rate && !(0.0..=1.0).contains(&v)) {
-            return Err(
-                DataError::new(path, Some(line), field, format!("{v} is out of range")).into(),
-            );
+        let limit = crate::analysis::AXIS_LIMIT;
+        if !v.is_finite() || (rate && !(0.0..=1.0).contains(&v)) || v.abs() > limit {
+            let range = if rate {
+                "[0, 1]".to_string()
+            } else {
+                format!("±{limit:e}")
+            };
+            return Err(DataError::new(
+                path,
+                Some(line),
+                field,
+                format!(
+                    "{} is out of range (finite, within {range})",
+                    if v.abs() < 1e15 {
+                        format!("{v}")
+                    } else {
+                        format!("{v:e}")
+                    }
+                ),
+            )
+            .into());
         }
         Ok(v)
     };

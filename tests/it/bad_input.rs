@@ -672,3 +672,62 @@ fn jobs_too_large_for_the_memory_limit_are_refused_with_the_estimate() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// Issue 26: `report --results` with rewards of ±1e308 hung in the plot's axis loop (and
+/// wrote inf/NaN into the tables); 300 conditions took minutes (every ordered pair).
+/// Now a reward past ±1e15 is refused naming file, line and field; ±1e14 plots with
+/// finite tables; past 8 conditions each is compared with the first only, so the
+/// comparison rows grow linearly.
+#[test]
+fn report_results_refuses_extreme_values_and_stays_linear_in_conditions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let head = "condition,seed,eval_success_rate,mean_train_episode_reward\n";
+    let file = |name: &str, body: String| {
+        let p = tmp.path().join(name);
+        std::fs::write(&p, format!("{head}{body}")).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let out = |name: &str| tmp.path().join(name).to_str().unwrap().to_string();
+    let extreme = file("x.csv", "a,1,0.5,1e308\na,2,0.6,-1e308\n".into());
+    assert_error(
+        &mixrl(&["report", "--results", &extreme, "--out", &out("x")]),
+        &[
+            "x.csv:2: mean_train_episode_reward",
+            "1e308 is out of range (finite, within ±1e15)",
+        ],
+    );
+    let big = file(
+        "b.csv",
+        "a,1,0.5,1e14\na,2,0.6,-1e14\nb,1,0.2,3\nb,2,0.9,-2\n".into(),
+    );
+    let o = mixrl(&["report", "--results", &big, "--out", &out("b")]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
+    for f in ["robust.csv", "improvement.csv", "robust.txt"] {
+        let text = std::fs::read_to_string(tmp.path().join("b").join(f))
+            .unwrap()
+            .to_lowercase();
+        assert!(
+            !text.contains("inf") && !text.contains("nan"),
+            "{f}: {text}"
+        );
+    }
+    let n = 20;
+    let rows: String = (0..n)
+        .flat_map(|c| {
+            (1..=3).map(move |s| format!("c{c},{s},0.{},{}\n", (c * 3 + s) % 10, -(c as i64)))
+        })
+        .collect();
+    let many = file("m.csv", rows);
+    let o = mixrl(&["report", "--results", &many, "--out", &out("m")]);
+    assert_eq!(o.status.code(), Some(0), "{}", crate::util::stderr(&o));
+    let improvement = std::fs::read_to_string(tmp.path().join("m/improvement.csv")).unwrap();
+    let pairs = csv_rows(&improvement);
+    // Two metrics (success, reward), each condition but the first against the first.
+    assert_eq!(pairs.len(), 2 * (n - 1), "{improvement}");
+    assert!(pairs.iter().all(|r| r["condition_b"] == "c0"));
+    let text = std::fs::read_to_string(tmp.path().join("m/robust.txt")).unwrap();
+    assert!(
+        text.contains("(more than 8 conditions: each against the first, c0, only)"),
+        "{text}"
+    );
+}
