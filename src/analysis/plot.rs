@@ -232,7 +232,10 @@ pub fn band_chart_png(panels: &[BandPanel], x_label: &str) -> Result<Vec<u8>, St
 }
 
 /// A band panel's x range and its y range (the panel's own, else the data's).
-fn band_ranges(panel: &BandPanel) -> Result<((f64, f64), (f64, f64)), String> {
+/// An axis's (low, high).
+type Range = (f64, f64);
+
+fn band_ranges(panel: &BandPanel) -> Result<(Range, Range), String> {
     let points = || panel.series.iter().flat_map(|s| s.points.iter());
     let x = finite_range(points().map(|p| p.0))?;
     let y = match panel.y_range {
