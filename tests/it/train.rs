@@ -505,6 +505,59 @@ fn a_resume_trusts_no_edited_meta_survives_a_deleted_latest_and_touches_only_its
     check_strays_survive_a_resume(&cut_run("strays"), &uncut);
 }
 
+/// Issue 26: eval (and everything that loads a run's policies: simulate --run, compare,
+/// replay) checks what a resume checks: a flipped byte in episodes.csv, an edited
+/// config.toml or a missing original config are refused naming the file; an intact
+/// run evaluates.
+#[test]
+fn eval_refuses_a_damaged_run_as_a_resume_does() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let cfg = write(tmp, "small.toml", SMALL);
+    let run = |name: &str| {
+        let d = tmp.join(name);
+        train_ok(
+            tmp,
+            &cfg,
+            &d,
+            &[&EIGHT_EPISODES[..], &["--stop-after", "7"]].concat(),
+        );
+        d
+    };
+    let eval = |d: &Path| mixrl(&["eval", "--run", d.to_str().unwrap(), "--episodes", "2"]);
+    let intact = run("intact");
+    let o = eval(&intact);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let flipped = run("flipped");
+    let csv = flipped.join("episodes.csv");
+    let mut bytes = std::fs::read(&csv).unwrap();
+    let k = bytes.iter().rposition(|&b| b == b'\n').unwrap() / 2;
+    bytes[k] = if bytes[k] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&csv, &bytes).unwrap();
+    assert_error(
+        &eval(&flipped),
+        &["episodes.csv", "sha256", "changed after the checkpoint"],
+    );
+    let sim = mixrl(&[
+        "simulate",
+        "--run",
+        flipped.to_str().unwrap(),
+        "--episodes",
+        "1",
+    ]);
+    assert_error(&sim, &["episodes.csv", "sha256"]);
+    let edited = run("edited");
+    let path = edited.join("config.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let changed = text.replacen("gamma = ", "gamma = 0.5\n# was ", 1);
+    assert_ne!(text, changed);
+    std::fs::write(&path, changed).unwrap();
+    assert_error(&eval(&edited), &["config.toml", "gamma"]);
+    let orig = run("orig");
+    std::fs::remove_file(orig.join("checkpoints/config.toml")).unwrap();
+    assert_error(&eval(&orig), &["checkpoints/config.toml", "cannot read"]);
+}
+
 #[test]
 fn a_diverging_run_stops_at_the_update_and_keeps_its_last_good_checkpoint() {
     let data = tiny_data();

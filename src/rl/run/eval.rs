@@ -45,7 +45,12 @@ impl Policies {
                 dir.display()
             )));
         }
+        // The integrity a resume checks, so that a damaged or edited run is refused here
+        // too: no linked checkpoints/, the config as created, the CSVs as recorded.
+        super::dir::refuse_link(&root)?;
+        super::dir::check_unchanged(&root.join(super::dir::ORIGINAL_CONFIG), &cfg_path)?;
         let loaded = checkpoint::load_latest(&root)?;
+        super::verify_csvs(dir)?;
         let agents = match config.run.criminal {
             CriminalKind::Learned => built.team.len() + 1,
             CriminalKind::Scripted => built.team.len(),
