@@ -8,6 +8,7 @@ mod gen;
 mod generalist;
 mod goldens;
 mod hostile;
+mod hostile_options;
 mod layering;
 mod mappo;
 mod plan;
