@@ -14,8 +14,8 @@ use super::common::{
 use super::Outcome;
 use crate::db::Database;
 use crate::experiment::{
-    validate_targets, validation_targets, AreaValidation, ValidationPlan, ValidationRow,
-    ValidationStats,
+    validate_targets, validate_with_policy, validation_targets, AreaValidation, PolicyValidation,
+    ValidationPlan, ValidationPolice, ValidationRow, ValidationStats,
 };
 use crate::proficiency::{composition_label, wilson};
 
@@ -46,6 +46,9 @@ pub(crate) struct ValidateArgs {
     /// Episodes per composition
     #[arg(long, default_value_t = 200)]
     episodes: u64,
+    /// Learned police instead of scripted ones: a generalist policy file (`eval --policy`'s) runs every composition (the model judged by learned police)
+    #[arg(long, value_name = "FILE", conflicts_with = "police")]
+    policy: Option<PathBuf>,
     #[command(flatten)]
     batch: ScriptedEpisodesArgs,
     /// Output format
@@ -81,11 +84,22 @@ pub(crate) fn run(a: ValidateArgs) -> anyhow::Result<Outcome> {
     )?;
     let n_areas = targets.iter().map(|t| t.areas.len() as u64).sum();
     let progress = super::common::Progress::new("validate-model", n_areas, "areas");
-    let areas = a.batch.pool()?.install(|| {
-        validate_targets(&db, &scenario, &model, &targets, &plan, &|m, area| {
-            progress.note(&format!("{m} / {area}"));
-            progress.inc();
-        })
+    let on_area = |m: &str, area: &str| {
+        progress.note(&format!("{m} / {area}"));
+        progress.inc();
+    };
+    let areas = a.batch.pool()?.install(|| match &a.policy {
+        Some(policy) => {
+            let v = PolicyValidation {
+                policy,
+                model: &model,
+                quorum: scenario.model.quorum,
+                targets: &targets,
+                plan: &plan,
+            };
+            validate_with_policy(&db, &v, &on_area)
+        }
+        None => validate_targets(&db, &scenario, &model, &targets, &plan, &on_area),
     })?;
     progress.finish();
     let text = match a.format {
@@ -220,9 +234,13 @@ fn validate_table(model: ModelKind, db: &Database, v: &AreaValidation) -> String
         ModelKind::Fitted => "f_p of the fitted model",
     };
     format!(
-        "{} / {}: {model} beside scripted capture rate, {} episodes per composition\n{}  Spearman rank correlation: {}\n",
+        "{} / {}: {model} beside {} capture rate, {} episodes per composition\n{}  Spearman rank correlation: {}\n",
         v.map,
         v.area,
+        match &v.police {
+            ValidationPolice::Scripted(_) => "scripted".to_string(),
+            ValidationPolice::Learned(p) => format!("learned (policy {})", p.display()),
+        },
         v.episodes,
         table(&["composition", "f_p", "success", "95% CI"], &body, &[false, true, true, true], "  "),
         if rho.is_nan() { "undefined (constant column)".to_string() } else { format!("{rho:.3}") }

@@ -143,11 +143,88 @@ fn task_arena(
     sim: &SimConfig,
     action_repeat: u32,
 ) -> Result<(String, Arc<Arena>)> {
-    let map = data.map(name, db)?;
+    map_arena(db, data.map(name, db)?, sim, action_repeat)
+}
+
+/// [`task_arena`] of a loaded map.
+fn map_arena(
+    db: &Database,
+    map: crate::db::Map,
+    sim: &SimConfig,
+    action_repeat: u32,
+) -> Result<(String, Arc<Arena>)> {
     let probe = Arena::new(db.clone(), map.clone(), sim.clone())?;
     let mut sim = sim.clone();
     sim.max_steps = default_max_steps(&probe, action_repeat);
     Ok((map.name.clone(), Arena::new(db.clone(), map, sim)?))
+}
+
+/// What [`validate_with_policy`] judges: the targets and plan of `validate-model`, the
+/// policy file and the model.
+pub struct PolicyValidation<'a> {
+    /// The policy file (`save_policy`'s).
+    pub policy: &'a Path,
+    /// The model whose f_p is compared.
+    pub model: &'a crate::proficiency::ModelChoice,
+    /// The scenario's quorum q, as f_p uses it.
+    pub quorum: u32,
+    /// The maps and areas.
+    pub targets: &'a [super::ValidationTarget],
+    /// The compositions, episodes, seed and resamples.
+    pub plan: &'a super::ValidationPlan,
+}
+
+/// The model judged by learned police (`validate-model --policy FILE`): on each target
+/// map, every composition of the plan run by the policy file (deterministic actions,
+/// the scripted criminal, the training's simulator settings with the map's horizon;
+/// composition k's episodes from `episode_seed(seed, k)`), every area scored on those
+/// captures with ρ, τ-b, top-1 and their intervals, as for scripted police.
+pub fn validate_with_policy(
+    db: &Database,
+    v: &PolicyValidation,
+    on_area: &dyn Fn(&str, &str),
+) -> Result<Vec<super::AreaValidation>> {
+    v.plan.check()?;
+    let file = load_policy(v.policy, db)?;
+    let cfg = file.info.config();
+    let teams: Vec<Vec<RobotTypeId>> = v
+        .plan
+        .compositions
+        .iter()
+        .map(crate::sim::team_of)
+        .collect();
+    if let Some(t) = teams.iter().find(|t| t.is_empty() || t.len() > MAX_TEAM) {
+        return Err(Error::request(format!(
+            "--size: teams of {}; the generalist runs teams of 1 to {MAX_TEAM}",
+            t.len()
+        )));
+    }
+    let mut out = Vec::new();
+    for t in v.targets {
+        let arena = map_arena(db, t.map.clone(), &file.info.sim, cfg.action_repeat)?;
+        let tasks = TaskSet::new(vec![arena], teams.clone()).map_err(Error::request)?;
+        let captures: Vec<u64> = teams
+            .iter()
+            .enumerate()
+            .map(|(k, team)| {
+                let task = Task {
+                    map: 0,
+                    team: team.clone(),
+                };
+                let seed = crate::sim::episode_seed(v.plan.seed, k as u64);
+                evaluate_team(&file.policy, &tasks, &task, &cfg, v.plan.episodes, seed)
+            })
+            .collect();
+        let scored = super::model_jobs::ScoredTarget {
+            target: t,
+            police: super::model_jobs::ValidationPolice::Learned(v.policy.to_path_buf()),
+            captures: &captures,
+        };
+        out.extend(super::model_jobs::score_areas(
+            db, v.quorum, v.model, &scored, v.plan, on_area,
+        ));
+    }
+    Ok(out)
 }
 
 /// A policy file run by a team of any fleet on any map: what `evaluate_policy_file` reads.

@@ -6,10 +6,10 @@
 
 #![forbid(unsafe_code)]
 
-use std::sync::Arc;
-
 use super::fit::{leave_one_map_out_with, map_outcomes, map_samples, HeldOut, MapOutcome};
-use super::validate::{rescore, validate_model, validation_stats, ValidationRow, ValidationStats};
+use super::validate::{
+    rescore, scripted_captures, validation_stats, ValidationRow, ValidationStats,
+};
 use crate::db::{DataDir, Database, Map, Scenario};
 use crate::error::{Error, Result};
 use crate::proficiency::{AreaProfile, Composition, FittedParams, ModelChoice, Scorer};
@@ -81,6 +81,25 @@ impl ValidationPlan {
     }
 }
 
+/// Who ran a validation's episodes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ValidationPolice {
+    /// The scripted police.
+    Scripted(PoliceScript),
+    /// A generalist policy file (`mixrl eval --policy`'s), acting deterministically.
+    Learned(std::path::PathBuf),
+}
+
+impl ValidationPolice {
+    /// Its name in outputs: the script's, or `learned`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ValidationPolice::Scripted(p) => p.name(),
+            ValidationPolice::Learned(_) => "learned",
+        }
+    }
+}
+
 /// One area's validation: every composition's f_p and captures, ρ, and the statistics.
 #[derive(Debug, Clone)]
 pub struct AreaValidation {
@@ -88,8 +107,8 @@ pub struct AreaValidation {
     pub map: String,
     /// The area's name.
     pub area: String,
-    /// The scripted police that ran the episodes.
-    pub police: PoliceScript,
+    /// The police that ran the episodes.
+    pub police: ValidationPolice,
     /// Episodes per composition.
     pub episodes: u64,
     /// One row per composition, in the plan's order.
@@ -117,9 +136,9 @@ pub fn scenario_sim_config(s: &Scenario) -> SimConfig {
     }
 }
 
-/// Validate `model` on every target area, on the current rayon pool. A map's episodes
-/// run once and each of its areas scores them (the areas share the captures);
-/// `on_area(map, area)` is called as each area is done.
+/// Validate `model` on every target: each map's episodes run once by the scripted police
+/// of `plan` (on the current rayon pool), every area scored on them; `on_area(map, area)`
+/// after each area.
 pub fn validate_targets(
     db: &Database,
     scenario: &Scenario,
@@ -132,45 +151,68 @@ pub fn validate_targets(
     let mut out = Vec::new();
     for t in targets {
         let arena = Arena::new(db.clone(), t.map.clone(), scenario_sim_config(scenario))?;
-        let mut captures: Option<Vec<u64>> = None;
-        for &ai in &t.areas {
-            let area = &t.map.areas[ai];
-            let profile = AreaProfile::new(&t.map, area, db);
-            let scorer = model.apply(Scorer::new(db, profile, scenario.model.quorum));
-            let (rows, rho) = match &captures {
-                None => validate_area(&arena, &scorer, plan),
-                Some(k) => rescore(&scorer, &plan.compositions, k, plan.episodes),
-            };
-            captures.get_or_insert_with(|| rows.iter().map(|r| r.captures).collect());
-            let stats = validation_stats(&rows, plan.episodes, plan.resamples, plan.seed);
-            on_area(&t.map.name, &area.name);
-            out.push(AreaValidation {
-                map: t.map.name.clone(),
-                area: area.name.clone(),
-                police: plan.police,
-                episodes: plan.episodes,
-                rows,
-                rho,
-                stats,
-            });
-        }
+        let captures = scripted_captures(
+            &arena,
+            &plan.compositions,
+            plan.episodes,
+            plan.seed,
+            plan.police,
+        );
+        let police = ValidationPolice::Scripted(plan.police);
+        let scored = ScoredTarget {
+            target: t,
+            police,
+            captures: &captures,
+        };
+        out.extend(score_areas(
+            db,
+            scenario.model.quorum,
+            model,
+            &scored,
+            plan,
+            on_area,
+        ));
     }
     Ok(out)
 }
 
-fn validate_area(
-    arena: &Arc<Arena>,
-    scorer: &Scorer,
+/// One target's measured captures (per composition of the plan) and who ran them.
+pub(crate) struct ScoredTarget<'a> {
+    pub(crate) target: &'a ValidationTarget,
+    pub(crate) police: ValidationPolice,
+    pub(crate) captures: &'a [u64],
+}
+
+/// Every area of a target scored by `model` on the same captures.
+pub(crate) fn score_areas(
+    db: &Database,
+    quorum: u32,
+    model: &ModelChoice,
+    s: &ScoredTarget,
     plan: &ValidationPlan,
-) -> (Vec<ValidationRow>, f64) {
-    validate_model(
-        arena,
-        scorer,
-        &plan.compositions,
-        plan.episodes,
-        plan.seed,
-        plan.police,
-    )
+    on_area: &dyn Fn(&str, &str),
+) -> Vec<AreaValidation> {
+    let map = &s.target.map;
+    s.target
+        .areas
+        .iter()
+        .map(|&ai| {
+            let area = &map.areas[ai];
+            let scorer = model.apply(Scorer::new(db, AreaProfile::new(map, area, db), quorum));
+            let (rows, rho) = rescore(&scorer, &plan.compositions, s.captures, plan.episodes);
+            let stats = validation_stats(&rows, plan.episodes, plan.resamples, plan.seed);
+            on_area(&map.name, &area.name);
+            AreaValidation {
+                map: map.name.clone(),
+                area: area.name.clone(),
+                police: s.police.clone(),
+                episodes: plan.episodes,
+                rows,
+                rho,
+                stats,
+            }
+        })
+        .collect()
 }
 
 /// Every map's outcomes, simulated as `validate-model --all-maps` runs them (the same

@@ -36,7 +36,20 @@ pub fn validate_model(
     seed: u64,
     police: PoliceScript,
 ) -> (Vec<ValidationRow>, f64) {
-    let captures: Vec<u64> = comps
+    let captures = scripted_captures(arena, comps, episodes, seed, police);
+    rescore(scorer, comps, &captures, episodes)
+}
+
+/// The captures of each composition of `comps` run by the scripted `police` on `arena`,
+/// `episodes` each (composition k's from `episode_seed(seed, k)`), on the current pool.
+pub fn scripted_captures(
+    arena: &std::sync::Arc<Arena>,
+    comps: &[Composition],
+    episodes: u64,
+    seed: u64,
+    police: PoliceScript,
+) -> Vec<u64> {
+    comps
         .iter()
         .enumerate()
         .map(|(ci, c)| {
@@ -50,8 +63,7 @@ pub fn validate_model(
                 })
                 .count() as u64
         })
-        .collect();
-    rescore(scorer, comps, &captures, episodes)
+        .collect()
 }
 
 /// Rows of already-run `captures` (one per composition of `comps`, of `episodes`) with

@@ -82,3 +82,79 @@ fn eval_runs_a_policy_file_on_any_team_and_map() {
     ]);
     assert_error(&o, &["--map", "go with --policy"]);
 }
+
+/// The model judged by learned police (issue 25's point 5): `validate-model --policy`
+/// runs every composition with the policy file; each composition's captures are those
+/// `eval --policy` gives a team of those types on the same episodes (composition k's
+/// seed is `episode_seed(seed, k)`), and the table names the learned police.
+#[test]
+fn validate_model_judges_the_model_by_a_policy_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = policy_file(tmp.path());
+    let p = p.to_str().unwrap();
+    let base = [
+        "validate-model",
+        "--policy",
+        p,
+        "--map",
+        "risman_plaza",
+        "--size",
+        "2..2",
+        "--episodes",
+        "3",
+    ];
+    let o = mixrl(&[&base[..], &["--format", "csv"]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rows = csv_rows(&stdout(&o));
+    // The paper fleet's robots of each type, for the teams eval runs.
+    let ids = |types: &str| -> Option<&str> {
+        Some(match types {
+            "firefly+iris" => "police1,police2",
+            "firefly+husky" => "police1,police3",
+            "iris+husky" => "police2,police3",
+            "husky+husky" => "police3,police4",
+            _ => return None,
+        })
+    };
+    let mut checked = 0;
+    for (k, r) in rows.iter().enumerate() {
+        let Some(team) = ids(&r["composition"]) else {
+            continue;
+        };
+        let seed = mixrl::sim::episode_seed(0, k as u64).to_string();
+        let e = mixrl(&[
+            "eval",
+            "--policy",
+            p,
+            "--map",
+            "risman_plaza",
+            "--team",
+            team,
+            "--episodes",
+            "3",
+            "--seed",
+            &seed,
+            "--format",
+            "csv",
+        ]);
+        assert_eq!(e.status.code(), Some(0), "{}", stderr(&e));
+        assert_eq!(
+            csv_rows(&stdout(&e))[0]["captures"],
+            r["captures"],
+            "{}",
+            r["composition"]
+        );
+        checked += 1;
+    }
+    assert_eq!(checked, 4, "{rows:?}");
+    let t = mixrl(&base);
+    assert!(
+        stdout(&t).contains(&format!(
+            "beside learned (policy {p}) capture rate, 3 episodes"
+        )),
+        "{}",
+        stdout(&t)
+    );
+    let both = mixrl(&[&base[..], &["--police", "chase"]].concat());
+    assert_error(&both, &["--policy", "--police"]);
+}
