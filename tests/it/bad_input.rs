@@ -631,18 +631,25 @@ fn jobs_too_large_for_the_memory_limit_are_refused_with_the_estimate() {
     let cfg = tmp.path().join("wide.toml");
     std::fs::write(&cfg, "[maddpg]\nhidden = 4096\nbuffer_size = 10000000\n").unwrap();
     let out = tmp.path().join("run");
-    let args = [
-        "train",
-        "--preset",
-        "paper",
-        "--training",
-        cfg.to_str().unwrap(),
-        "--episodes",
-        "2000",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    let o = mixrl_limited(limit, &args);
+    let train = |episodes: &'static str| {
+        let (cfg, out) = (
+            cfg.to_str().unwrap().to_string(),
+            out.to_str().unwrap().to_string(),
+        );
+        let args = [
+            "train",
+            "--preset",
+            "paper",
+            "--training",
+            &cfg,
+            "--episodes",
+            episodes,
+            "--out",
+            &out,
+        ];
+        mixrl_limited(limit, &args)
+    };
+    let o = train("2000");
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
@@ -653,18 +660,7 @@ fn jobs_too_large_for_the_memory_limit_are_refused_with_the_estimate() {
     assert!(!out.exists(), "nothing created before the refusal");
     // The same run with the paper's width fits and trains.
     std::fs::write(&cfg, "[maddpg]\nhidden = 64\n").unwrap();
-    let small = [
-        "train",
-        "--preset",
-        "paper",
-        "--training",
-        cfg.to_str().unwrap(),
-        "--episodes",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    let o = mixrl_limited(limit, &small);
+    let o = train("2");
     assert_eq!(
         o.status.code(),
         Some(0),

@@ -66,6 +66,7 @@ fn numeric_options() -> Vec<(Vec<String>, Vec<String>)> {
 
 /// What the tiny valid invocations read: a finished run, a recording, a sweep manifest
 /// and a small outcomes file, made once in `dir`.
+#[derive(Default)]
 struct Inputs {
     run: String,
     record: String,
@@ -96,20 +97,8 @@ fn inputs(dir: &Path) -> Inputs {
         &rec,
     ]);
     let sweep = p("sweep");
-    ok(&[
-        "sweep",
-        "plan",
-        "--conditions",
-        "maddpg",
-        "--seeds",
-        "1",
-        "--episodes",
-        "2",
-        "--eval-episodes",
-        "1",
-        "--out",
-        &sweep,
-    ]);
+    let plan = base("sweep plan", &Inputs::default(), &sweep).unwrap();
+    ok(&plan.iter().map(String::as_str).collect::<Vec<_>>());
     let text = std::fs::read_to_string(data_dir().join("../docs/validate/outcomes_intercept.csv"))
         .unwrap();
     let mut lines = text.lines();
