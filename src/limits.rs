@@ -82,6 +82,9 @@ pub fn count(flag: &str, n: u64, max: u64) -> Result<()> {
     }
 }
 
+/// Most teams one ranking lists (`teams --top`, per area): each row holds its robot ids.
+pub const MAX_TOP: u64 = 100_000;
+
 /// The largest integer a `config.toml` or a manifest can hold (TOML's signed 64 bits).
 pub const MAX_TOML_INT: u64 = i64::MAX as u64;
 

@@ -48,6 +48,21 @@ pub fn condition(cfg: &RunConfig) -> String {
     crate::rl::condition_name(cfg)
 }
 
+/// Refuse two runs of one condition and seed (`runs` as (directory, condition, seed)): a
+/// run and its copy would count as two seeds.
+pub fn distinct_runs(runs: &[(&Path, String, u64)]) -> Result<()> {
+    for (k, (dir, c, seed)) in runs.iter().enumerate() {
+        if let Some((first, _, _)) = runs[..k].iter().find(|r| &r.1 == c && r.2 == *seed) {
+            return Err(crate::error::Error::request(format!(
+                "--run: {} and {} are both condition {c}, seed {seed} (a run and its copy count once)",
+                first.display(),
+                dir.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Read a run's `config.toml` and `episodes.csv`, the latter checked against the run's
 /// newest checkpoint first (a changed row before it is refused, as on resume).
 pub fn read_run(dir: &Path) -> Result<RunData> {

@@ -27,7 +27,7 @@ pub(crate) struct CalibrateArgs {
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
     /// Replace the data directory's table when --out is not given
-    #[arg(long)]
+    #[arg(long, conflicts_with = "out")]
     replace: bool,
     #[command(flatten)]
     common: CommonArgs,

@@ -36,7 +36,7 @@ pub(crate) struct CompareArgs {
     #[arg(long)]
     threads: Option<usize>,
     /// Criminal the learned police face: the run's own, or the named one
-    #[arg(long, value_enum, default_value = "own")]
+    #[arg(long, value_enum, default_value = "own", conflicts_with = "scripted")]
     opponent: OpponentArg,
     /// Output format
     #[arg(long, value_enum, default_value = "table")]
@@ -102,6 +102,11 @@ fn run_many(a: &CompareArgs) -> anyhow::Result<Outcome> {
         ));
     }
     progress.finish();
+    let ids: Vec<_> = per_run
+        .iter()
+        .map(|(d, c, s, _)| (d.as_path(), c.clone(), *s))
+        .collect();
+    crate::analysis::distinct_runs(&ids)?;
     let rows: Vec<(String, u64, f64)> = per_run
         .iter()
         .map(|(_, c, s, ag)| (c.clone(), *s, ag.exact_share()))

@@ -26,7 +26,7 @@ pub(crate) struct FitArgs {
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
     /// Replace the data directory's fitted model when --out is not given
-    #[arg(long)]
+    #[arg(long, conflicts_with = "out")]
     replace: bool,
     /// Also write the simulator outcomes (map,composition,episodes,captures) to PATH
     #[arg(long, value_name = "PATH")]

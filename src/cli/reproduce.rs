@@ -109,7 +109,7 @@ pub(crate) struct ReportArgs {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Episodes per learning-curve point [default: a twentieth of the shortest run]
-    #[arg(long)]
+    #[arg(long, conflicts_with = "results")]
     bin: Option<u64>,
     /// Also write the charts as PNG (the map stays SVG)
     #[arg(long)]

@@ -16,8 +16,8 @@ use crate::sim::{EpisodeSummary, PoliceScript};
 /// Arguments of `mixrl simulate`.
 #[derive(Debug, Args)]
 pub(crate) struct SimulateArgs {
-    /// Map: a bundled name or a path
-    #[arg(long, default_value = "risman_plaza")]
+    /// Map: a bundled name or a path (not with --run: the run's own)
+    #[arg(long, default_value = "risman_plaza", conflicts_with = "policy")]
     map: String,
     /// Police team: fleet ids, comma-separated
     #[arg(
@@ -31,8 +31,8 @@ pub(crate) struct SimulateArgs {
     /// Run the learned policies of a training run (its map, team and criminal) instead of the scripted ones
     #[arg(long = "run", alias = "policy", value_name = "DIR")]
     policy: Option<PathBuf>,
-    /// Fleet the ids come from: a bundled name or a path
-    #[arg(long, default_value = "paper")]
+    /// Fleet the ids come from: a bundled name or a path (not with --run)
+    #[arg(long, default_value = "paper", conflicts_with = "policy")]
     fleet: String,
     /// Scripted police (without --run): `intercept` (the stronger) or `chase` (docs/cli.md)
     #[arg(

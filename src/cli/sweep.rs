@@ -183,9 +183,8 @@ fn emit(a: EmitArgs) -> anyhow::Result<Outcome> {
     if entries.is_empty() {
         return Err(Error::request(format!("{}: no entries", a.manifest.display())).into());
     }
-    if a.cpus == 0 {
-        return Err(Error::request("--cpus: must be at least 1").into());
-    }
+    // xargs -P and Slurm's --cpus-per-task take an int; 1,024 as --threads.
+    crate::limits::count("--cpus", a.cpus as u64, 1024)?;
     let exe = std::env::current_exe()
         .map(|p| p.display().to_string())
         .unwrap_or_else(|_| "mixrl".into());
@@ -196,16 +195,18 @@ fn emit(a: EmitArgs) -> anyhow::Result<Outcome> {
     let text = match a.engine {
         Engine::Slurm => {
             let logs = dir.join("logs");
-            std::fs::create_dir_all(&logs).map_err(|source| Error::Write {
-                path: logs.clone(),
-                source,
-            })?;
             let o = SlurmOptions {
                 cpus: a.cpus,
                 time: a.time.clone(),
                 partition: a.partition.clone(),
             };
-            slurm_script(&exe, &manifest, entries.len(), &o, &logs)?
+            // The script first (it checks every value), the log directory after.
+            let script = slurm_script(&exe, &manifest, entries.len(), &o, &logs)?;
+            std::fs::create_dir_all(&logs).map_err(|source| Error::Write {
+                path: logs.clone(),
+                source,
+            })?;
+            script
         }
         Engine::Shell => shell_line(&exe, &manifest, entries.len(), a.cpus),
     };

@@ -118,6 +118,13 @@ fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
 }
 
 pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
+    if a.extend_to.is_some() && a.resume.is_none() {
+        // (clap's `requires = "resume"` alone let `--extend-to N --out DIR` through)
+        return Err(Error::request(
+            "--extend-to goes with --resume DIR (a new run's target is --episodes)",
+        )
+        .into());
+    }
     let mut run = match &a.resume {
         Some(dir) => Run::resume_to(dir, a.extend_to)?,
         None => {

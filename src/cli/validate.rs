@@ -23,7 +23,7 @@ use crate::proficiency::{composition_label, wilson};
 #[derive(Debug, Args)]
 pub(crate) struct ValidateArgs {
     /// Map: a bundled name or a path
-    #[arg(long, default_value = "risman_plaza")]
+    #[arg(long, default_value = "risman_plaza", conflicts_with = "all_maps")]
     map: String,
     /// Task area whose f_p is compared [default: the map's first area]
     #[arg(long, conflicts_with = "all_maps")]

@@ -66,7 +66,12 @@ pub fn compare_run(
         &p.built.team,
         &Scenario::default(),
     )?;
-    for id in &r.scripted {
+    for (k, id) in r.scripted.iter().enumerate() {
+        if r.scripted[..k].contains(id) {
+            return Err(Error::request(format!(
+                "--scripted: '{id}' is listed twice"
+            )));
+        }
         if !run.team.contains(id) {
             return Err(Error::request(format!(
                 "--scripted: '{id}' is not in the team of {} ({})",

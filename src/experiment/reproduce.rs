@@ -828,6 +828,11 @@ fn report_files(
     title: &str,
     png: bool,
 ) -> Result<Vec<(PathBuf, Vec<u8>)>> {
+    let ids: Vec<_> = runs
+        .iter()
+        .map(|r| (r.dir.as_path(), r.condition.clone(), r.config.run.seed))
+        .collect();
+    crate::analysis::distinct_runs(&ids)?;
     // Everything is rendered first and written as one step (write_atomic_all): a bad
     // output file or a failed render leaves the previous report whole.
     let mut files: Vec<(PathBuf, Vec<u8>)> = Vec::new();

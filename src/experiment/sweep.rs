@@ -71,6 +71,14 @@ pub fn read_manifest(path: &Path) -> Result<Vec<SweepEntry>> {
         let f = rec.map_err(|e| bad("", &e.to_string()))?;
         let e = manifest_entry(&f, fields, &bad)?;
         check_entry(&e, k, &bad)?;
+        if let Some(o) = out.iter().find(|o: &&SweepEntry| o.run_dir == e.run_dir) {
+            let m = format!(
+                "{} is entry {}'s run directory too",
+                e.run_dir.display(),
+                o.index
+            );
+            return Err(bad("run_dir", &m));
+        }
         out.push(e);
     }
     Ok(out)
@@ -402,7 +410,7 @@ pub fn slurm_script(
 /// An `xargs -P` line that runs every entry on this machine, `cpus` at a time.
 pub fn shell_line(exe: &str, manifest: &Path, n: usize, cpus: usize) -> String {
     format!(
-        "seq 0 {} | xargs -P {cpus} -I{{}} {} sweep run --manifest {} --index {{}} --threads 1\n",
+        "seq 0 {} | xargs -P {cpus} -n 1 {} sweep run --manifest {} --threads 1 --index\n",
         n.saturating_sub(1),
         sh_quote(exe),
         sh_quote(&manifest.display().to_string())

@@ -117,9 +117,9 @@ impl TeamsJob {
                 fleet.len()
             )));
         }
-        if r.top == 0 {
-            return Err(Error::request("--top: must be at least 1"));
-        }
+        // Each listed team holds its robot ids: a fleet of hundreds has C(n, k) subsets,
+        // and an unbounded --top once asked for 2.4 GB at once.
+        crate::limits::count("--top", r.top as u64, crate::limits::MAX_TOP)?;
         let areas: Vec<usize> = match &r.area {
             Some(name) => vec![map.area_index(name, "--area")?],
             None => (0..map.areas.len()).collect(),

@@ -107,6 +107,24 @@ pub struct CheckpointMeta {
     /// it was recorded.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub csv_sha256: BTreeMap<String, String>,
+    /// SHA-256 of the run's original config (`checkpoints/config.toml`) with its episode
+    /// target set to 0 (the one key `--extend-to` changes): the two copies edited alike
+    /// are refused too. Absent in checkpoints written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config_sha256: Option<String>,
+}
+
+/// The digest [`CheckpointMeta::config_sha256`] records of the config file at `path`.
+fn config_digest(path: &Path) -> Result<String> {
+    let text = String::from_utf8(read(path)?).map_err(|_| bad(path, "", "not UTF-8"))?;
+    let mut v: toml::Table =
+        toml::from_str(&text).map_err(|e| bad(path, "", e.message().trim().to_string()))?;
+    if let Some(toml::Value::Table(run)) = v.get_mut("run") {
+        run.insert("episodes".into(), toml::Value::Integer(0));
+    }
+    Ok(sha256_hex(
+        toml::to_string(&v).expect("a table serializes").as_bytes(),
+    ))
 }
 
 fn hex(bytes: &[u8]) -> String {
@@ -221,6 +239,7 @@ pub fn save(
         sha256: BTreeMap::new(),
         value_norm: Vec::new(),
         csv_sha256: BTreeMap::new(),
+        config_sha256: None,
     };
     commit(root, &name, &files, meta)
 }
@@ -245,6 +264,11 @@ fn commit(
     for (file, bytes) in files {
         meta.sha256.insert(file.to_string(), sha256_hex(bytes));
         write_atomic(&dir.join(file), bytes)?;
+    }
+    // Every run has its original config there (the checkpoint tests' bare roots do not).
+    let original = root.join("config.toml");
+    if original.exists() {
+        meta.config_sha256 = Some(config_digest(&original)?);
     }
     let run_dir = root.parent().unwrap_or(root);
     for (file, &len) in &meta.csv_bytes {
@@ -451,6 +475,16 @@ fn load_named(root: &Path, name: &str, want: &str) -> Result<Loaded> {
             format!("{} is not a supported format (1 to {FORMAT})", meta.format),
         ));
     }
+    if let Some(want) = &meta.config_sha256 {
+        let original = root.join("config.toml");
+        if &config_digest(&original)? != want {
+            return Err(bad(
+                &original,
+                "sha256",
+                "the run's original config was changed after the checkpoint recorded it",
+            ));
+        }
+    }
     let model = verified(&dir, &meta, MODEL)?;
     Ok(Loaded { dir, meta, model })
 }
@@ -636,6 +670,7 @@ pub fn save_mappo(
         sha256: BTreeMap::new(),
         value_norm: t.nets.norms.iter().map(|n| n.to_array()).collect(),
         csv_sha256: BTreeMap::new(),
+        config_sha256: None,
     };
     commit(root, &name, &[(MODEL, &model[..])], meta)
 }

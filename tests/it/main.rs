@@ -1,6 +1,7 @@
 //! One integration-test binary (so the crate is linked once): CLI tests on the built
 //! binary, bad-input tests, property tests and the README example.
 
+mod attack;
 mod bad_input;
 mod calibrate;
 mod cli;

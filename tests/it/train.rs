@@ -1785,7 +1785,8 @@ fn a_sweep_runs_through_a_slurm_job_array_and_collects_every_entry() {
     assert!(text.contains("--index \"$SLURM_ARRAY_TASK_ID\""));
     let o = mixrl(&["sweep", "emit", "shell", "--manifest", m]);
     assert!(
-        stdout(&o).starts_with("seq 0 3 | xargs -P 2 -I{} "),
+        stdout(&o).starts_with("seq 0 3 | xargs -P 2 -n 1 ")
+            && stdout(&o).trim_end().ends_with("--index"),
         "{}",
         stdout(&o)
     );

@@ -151,6 +151,16 @@ impl Run {
         // Everything that can refuse the run first: nothing is created before it passed.
         let built = config.build(&cfg_path)?;
         let trainer = Learner::new(&config, built)?;
+        // No file of the run may be a planted link: checked before anything is created.
+        for name in [
+            "checkpoints",
+            LOCK_FILE,
+            EPISODES_CSV,
+            PROGRESS_CSV,
+            "config.toml",
+        ] {
+            refuse_link(&dir.join(name))?;
+        }
         std::fs::create_dir_all(dir.join("checkpoints")).map_err(io_write(dir))?;
         let lock = lock_run_dir(dir)?;
         if cfg_path.exists() {
@@ -385,9 +395,40 @@ impl Run {
 /// SHA-256 (`report` reads them; a run without a checkpoint yet has nothing to check).
 pub fn verify_csvs(dir: &Path) -> Result<()> {
     match checkpoint::load_newest(&dir.join("checkpoints"))? {
-        Some(l) => check_csvs(dir, &l.meta.csv_bytes, &l.meta.csv_sha256),
+        Some(l) => {
+            check_csvs(dir, &l.meta.csv_bytes, &l.meta.csv_sha256)?;
+            // A finished run's last checkpoint covers every row: none may follow it.
+            let target = RunConfig::load(&dir.join("config.toml"))?.run.episodes;
+            if l.meta.episodes >= target {
+                check_no_rows_after(dir, &l.meta.csv_bytes)?;
+            }
+            Ok(())
+        }
         None => Ok(()),
     }
+}
+
+/// A finished run's CSV files end where its last checkpoint recorded them.
+fn check_no_rows_after(dir: &Path, cut: &BTreeMap<String, u64>) -> Result<()> {
+    for (name, &want) in cut {
+        let path = dir.join(name);
+        let have = std::fs::metadata(&path)
+            .map_err(|source| Error::Read {
+                path: path.clone(),
+                source,
+            })?
+            .len();
+        if have != want {
+            return Err(DataError::new(
+                &path,
+                None,
+                "",
+                format!("{have} bytes, but the run finished at {want}: rows were added after its last checkpoint"),
+            )
+            .into());
+        }
+    }
+    Ok(())
 }
 
 /// The run's CSV files against what the checkpoint recorded: each at least `cut` bytes

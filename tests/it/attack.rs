@@ -1,0 +1,249 @@
+//! What this session's attack on the built binary found (issue 26), each now refused:
+//! a `{}` in a sweep directory rerouting the shell line, a planted `checkpoints` link,
+//! both config copies edited alike, a row appended to a finished run, an unbounded
+//! `--top`, a run and its copy counted as two seeds, a manifest with one run directory
+//! twice, and options a command would have ignored.
+
+use std::path::Path;
+
+use crate::util::{assert_error, mixrl, stderr, tiny_run};
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The shell line appends the index (no `xargs -I{}`), so a `{}` in the sweep's
+/// directory stays part of its path; `--cpus` past 1,024 is refused.
+#[test]
+fn a_brace_pair_in_the_sweep_directory_runs_that_sweep() {
+    let tmp = tempfile::tempdir().unwrap();
+    let braces = tmp.path().join("sw{}");
+    let plan = |out: &Path, first: &str| {
+        let args = [
+            "sweep",
+            "plan",
+            "--conditions",
+            "maddpg",
+            "--seeds",
+            "1",
+            "--first-seed",
+            first,
+            "--episodes",
+            "2",
+            "--eval-episodes",
+            "1",
+            "--out",
+            s(out),
+        ];
+        assert_eq!(mixrl(&args).status.code(), Some(0));
+    };
+    plan(&braces, "1");
+    plan(&tmp.path().join("sw0"), "7");
+    let manifest = braces.join("manifest.csv");
+    let o = mixrl(&["sweep", "emit", "shell", "--manifest", s(&manifest)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let line = String::from_utf8(o.stdout).unwrap();
+    let run = std::process::Command::new("bash")
+        .arg("-c")
+        .arg(&line)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        braces.join("runs/maddpg-s1/result.csv").exists(),
+        "the braces sweep ran"
+    );
+    assert!(
+        !tmp.path().join("sw0/runs/maddpg-s7/config.toml").exists(),
+        "sw0 did not"
+    );
+    let cpus = mixrl(&[
+        "sweep",
+        "emit",
+        "shell",
+        "--manifest",
+        s(&manifest),
+        "--cpus",
+        "18446744073709551615",
+    ]);
+    assert_error(&cpus, &["--cpus", "more than the limit 1024"]);
+}
+
+/// A planted `checkpoints` link in a new run's directory is refused before anything is
+/// written, and the directory behind it keeps its files.
+#[test]
+fn a_new_run_never_writes_through_a_planted_checkpoints_link() {
+    let tmp = tempfile::tempdir().unwrap();
+    let victim = tmp.path().join("victim");
+    std::fs::create_dir_all(victim.join("ep00000001")).unwrap();
+    std::fs::write(victim.join("ep00000001/data.txt"), "precious").unwrap();
+    std::fs::write(victim.join("latest"), "user latest").unwrap();
+    let run = tmp.path().join("r");
+    std::fs::create_dir(&run).unwrap();
+    std::os::unix::fs::symlink(&victim, run.join("checkpoints")).unwrap();
+    let o = mixrl(&[
+        "train",
+        "--preset",
+        "paper",
+        "--episodes",
+        "2",
+        "--out",
+        s(&run),
+    ]);
+    assert_error(&o, &["checkpoints", "symbolic link"]);
+    assert_eq!(
+        std::fs::read_to_string(victim.join("ep00000001/data.txt")).unwrap(),
+        "precious"
+    );
+    assert_eq!(
+        std::fs::read_to_string(victim.join("latest")).unwrap(),
+        "user latest"
+    );
+    assert!(!run.join("lock").exists() && !run.join("episodes.csv").exists());
+}
+
+/// Both config copies edited alike (the original's digest is in meta.toml, which
+/// `latest` seals) and a row appended after a finished run's last checkpoint are refused
+/// by eval and report; a run and its copy are one seed, not two.
+#[test]
+fn edits_a_checkpoint_cannot_see_and_copies_of_a_run_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = tmp.path().join("base");
+    tiny_run(&base, 4, 1, &["--checkpoint-every", "2"]);
+    let copy = |name: &str| {
+        let d = tmp.path().join(name);
+        crate::util::copy_dir(&base, &d);
+        d
+    };
+    let both = copy("both");
+    for f in ["config.toml", "checkpoints/config.toml"] {
+        let p = both.join(f);
+        let t = std::fs::read_to_string(&p).unwrap();
+        std::fs::write(&p, t.replacen("quorum = 2", "quorum = 1", 1)).unwrap();
+    }
+    let eval = |d: &Path| mixrl(&["eval", "--run", s(d), "--episodes", "2"]);
+    assert_error(
+        &eval(&both),
+        &[
+            "checkpoints/config.toml",
+            "changed after the checkpoint recorded it",
+        ],
+    );
+    let appended = copy("appended");
+    let csv = appended.join("episodes.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let last = text.lines().last().unwrap().to_string();
+    std::fs::write(&csv, format!("{text}{last}\n")).unwrap();
+    let report = |runs: &[&Path]| {
+        let mut args = vec!["report", "--out", s(tmp.path()), "--run"];
+        args.extend(runs.iter().map(|r| s(r)));
+        mixrl(&args)
+    };
+    assert_error(
+        &report(&[&appended]),
+        &["episodes.csv", "rows were added after its last checkpoint"],
+    );
+    let twin = copy("twin");
+    assert_error(
+        &report(&[&base, &twin]),
+        &["both condition", "seed 1", "count once"],
+    );
+    let cmp = mixrl(&["compare", "--run", s(&base), s(&twin), "--episodes", "2"]);
+    assert_error(&cmp, &["both condition", "seed 1"]);
+    assert_eq!(
+        eval(&base).status.code(),
+        Some(0),
+        "the intact run evaluates"
+    );
+}
+
+/// An unbounded `--top`, a manifest naming one run directory twice, and options a
+/// command would ignore with the others given: each one line, exit 2.
+#[test]
+fn unbounded_duplicated_and_ignored_requests_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    assert_error(
+        &mixrl(&["teams", "--top", "100000000"]),
+        &["--top", "more than the limit 100000"],
+    );
+    let sw = tmp.path().join("sw");
+    let plan = [
+        "sweep",
+        "plan",
+        "--conditions",
+        "maddpg",
+        "--seeds",
+        "2",
+        "--episodes",
+        "2",
+        "--eval-episodes",
+        "1",
+        "--out",
+        s(&sw),
+    ];
+    assert_eq!(mixrl(&plan).status.code(), Some(0));
+    let m = sw.join("manifest.csv");
+    let text = std::fs::read_to_string(&m).unwrap();
+    std::fs::write(&m, text.replace("maddpg-s2", "maddpg-s1")).unwrap();
+    assert_error(
+        &mixrl(&["sweep", "collect", "--manifest", s(&m)]),
+        &["manifest.csv:3: run_dir", "entry 0's run directory too"],
+    );
+    let run = tmp.path().join("r");
+    tiny_run(&run, 2, 1, &[]);
+    let r = s(&run);
+    for (args, needles) in [
+        (
+            vec!["simulate", "--run", r, "--map", "library"],
+            vec!["--run", "--map"],
+        ),
+        (
+            vec!["validate-model", "--all-maps", "--map", "library"],
+            vec!["--all-maps", "--map"],
+        ),
+        (
+            vec!["compare", "--run", r, "--scripted", "police1,police1"],
+            vec!["--scripted", "listed twice"],
+        ),
+        (
+            vec![
+                "compare",
+                "--run",
+                r,
+                "--scripted",
+                "police1",
+                "--opponent",
+                "learned",
+            ],
+            vec!["--scripted", "--opponent"],
+        ),
+        (
+            vec!["calibrate", "--out", "x.csv", "--replace"],
+            vec!["--replace", "--out"],
+        ),
+        (
+            vec!["report", "--results", "x.csv", "--bin", "3", "--out", "y"],
+            vec!["--bin", "--results"],
+        ),
+    ] {
+        assert_error(&mixrl(&args), &needles);
+    }
+    let ext = tmp.path().join("ext");
+    assert_error(
+        &mixrl(&[
+            "train",
+            "--episodes",
+            "2",
+            "--extend-to",
+            "8",
+            "--out",
+            s(&ext),
+        ]),
+        &["--extend-to", "--resume"],
+    );
+    assert!(!ext.exists());
+}
