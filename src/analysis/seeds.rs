@@ -216,37 +216,45 @@ pub fn robust_text(metrics: &[Metric], b: &Bootstrap) -> String {
             "    ",
         ));
         if m.conditions.len() > 1 {
-            let columns = compared_with(m);
-            if columns.len() < m.conditions.len() {
-                text.push_str(&format!(
-                    "    (more than {ALL_PAIRS_UP_TO} conditions: each against the first, {}, only)\n",
-                    columns[0].condition
-                ));
-            }
-            let mut head = vec![format!("P(row > column) {}", m.name)];
-            head.extend(columns.iter().map(|c| c.condition.clone()));
-            let rows: Vec<Vec<String>> = m
-                .conditions
-                .iter()
-                .map(|a| {
-                    let mut row = vec![a.condition.clone()];
-                    row.extend(columns.iter().map(|c| {
-                        if c.condition == a.condition {
-                            "—".to_string()
-                        } else {
-                            let e = improvement(&[vals(a)], &[vals(c)], b);
-                            format!("{:.2} [{:.2}, {:.2}]", e.point, e.ci.low, e.ci.high)
-                        }
-                    }));
-                    row
-                })
-                .collect();
-            let heads: Vec<&str> = head.iter().map(String::as_str).collect();
-            let mut right = vec![false];
-            right.extend(columns.iter().map(|_| true));
-            text.push_str(&table(&heads, &rows, &right, "    "));
+            text.push_str(&pair_matrix(m, b));
         }
     }
+    text
+}
+
+/// The P(row > column) matrix of `m` with its intervals (the columns: every condition,
+/// or past [`ALL_PAIRS_UP_TO`] the first).
+fn pair_matrix(m: &Metric, b: &Bootstrap) -> String {
+    let mut text = String::new();
+    let columns = compared_with(m);
+    if columns.len() < m.conditions.len() {
+        text.push_str(&format!(
+            "    (more than {ALL_PAIRS_UP_TO} conditions: each against the first, {}, only)\n",
+            columns[0].condition
+        ));
+    }
+    let mut head = vec![format!("P(row > column) {}", m.name)];
+    head.extend(columns.iter().map(|c| c.condition.clone()));
+    let rows: Vec<Vec<String>> = m
+        .conditions
+        .iter()
+        .map(|a| {
+            let mut row = vec![a.condition.clone()];
+            row.extend(columns.iter().map(|c| {
+                if c.condition == a.condition {
+                    "—".to_string()
+                } else {
+                    let e = improvement(&[vals(a)], &[vals(c)], b);
+                    format!("{:.2} [{:.2}, {:.2}]", e.point, e.ci.low, e.ci.high)
+                }
+            }));
+            row
+        })
+        .collect();
+    let heads: Vec<&str> = head.iter().map(String::as_str).collect();
+    let mut right = vec![false];
+    right.extend(columns.iter().map(|_| true));
+    text.push_str(&table(&heads, &rows, &right, "    "));
     text
 }
 

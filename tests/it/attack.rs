@@ -161,10 +161,10 @@ fn edits_a_checkpoint_cannot_see_and_copies_of_a_run_are_refused() {
     );
 }
 
-/// An unbounded `--top`, a manifest naming one run directory twice, and options a
-/// command would ignore with the others given: each one line, exit 2.
+/// An unbounded `--top` and a manifest naming one run directory twice: each one line,
+/// exit 2.
 #[test]
-fn unbounded_duplicated_and_ignored_requests_are_refused() {
+fn unbounded_and_duplicated_requests_are_refused() {
     let tmp = tempfile::tempdir().unwrap();
     assert_error(
         &mixrl(&["teams", "--top", "100000000"]),
@@ -193,6 +193,13 @@ fn unbounded_duplicated_and_ignored_requests_are_refused() {
         &mixrl(&["sweep", "collect", "--manifest", s(&m)]),
         &["manifest.csv:3: run_dir", "entry 0's run directory too"],
     );
+}
+
+/// Options a command would ignore with the others given: each one line, exit 2, and
+/// nothing created.
+#[test]
+fn options_a_command_would_ignore_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("r");
     tiny_run(&run, 2, 1, &[]);
     let r = s(&run);
