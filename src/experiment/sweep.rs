@@ -245,6 +245,18 @@ pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
         .checked_add(p.seeds - 1)
         .ok_or_else(|| Error::request("--first-seed: the seeds run past 2^64"))?;
     crate::limits::toml_int("--first-seed (its last seed)", last)?;
+    // Each condition's first run is configured as `sweep run` will (map, fleet, team,
+    // training file), so a bad request fails now and not on the cluster.
+    for c in names {
+        let cond = find_condition(p.preset, c).expect("checked above");
+        super::runs::run_config(&RunRequest {
+            data_dir: p.data_dir.clone(),
+            criminal: p.criminal,
+            config: p.config.clone(),
+            preset: p.preset,
+            ..RunRequest::for_condition(&cond, &p.map, &p.fleet, p.first_seed, p.episodes)
+        })?;
+    }
     std::fs::create_dir_all(p.out.join("runs")).map_err(|source| Error::Write {
         path: p.out.clone(),
         source,

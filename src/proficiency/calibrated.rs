@@ -175,6 +175,16 @@ impl CalibratedTable {
                     format!("{} is not captures / episodes", r.capture_rate),
                 ));
             }
+            // The interval holds the rate (to the file's six decimals).
+            if r.ci95_low > r.capture_rate + 1e-6 || r.ci95_high < r.capture_rate - 1e-6 {
+                return Err(err(
+                    "ci95_low",
+                    format!(
+                        "the interval {}..{} does not hold the rate {}",
+                        r.ci95_low, r.ci95_high, r.capture_rate
+                    ),
+                ));
+            }
             if out.rates.contains_key(&(t.index(), c.counts().to_vec())) {
                 return Err(err(
                     "composition",

@@ -112,6 +112,11 @@ impl ModelChoice {
             )
         };
         Ok(match kind {
+            ModelKind::V1 if table.is_some() => {
+                return Err(Error::request(
+                    "--table goes with --model calibrated or fitted (model v1 reads no file)",
+                ))
+            }
             ModelKind::V1 => ModelChoice::default(),
             ModelKind::Fitted => {
                 let path = file("fitted_model.toml");

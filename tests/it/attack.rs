@@ -254,3 +254,64 @@ fn options_a_command_would_ignore_are_refused() {
     );
     assert!(!ext.exists());
 }
+
+/// Inputs that could never give a sound answer: a calibrated row whose interval misses
+/// its rate, a quorum larger than the team, `--table` with model v1 (which reads no
+/// file), a sweep whose map does not exist (refused at plan time, not on the cluster).
+#[test]
+fn requests_that_could_never_run_right_are_refused_up_front() {
+    let tmp = tempfile::tempdir().unwrap();
+    let table =
+        std::fs::read_to_string(crate::util::data_dir().join("capabilities/proficiency_table.csv"))
+            .unwrap();
+    let mut lines: Vec<String> = table.lines().map(String::from).collect();
+    let mut cells: Vec<String> = lines[1].split(',').map(String::from).collect();
+    let n = cells.len();
+    cells.swap(n - 2, n - 1);
+    let (lo, hi): (f64, f64) = (cells[n - 2].parse().unwrap(), cells[n - 1].parse().unwrap());
+    assert!(
+        lo > hi,
+        "swapping made the interval empty: {}",
+        lines[1]
+    );
+    lines[1] = cells.join(",");
+    let bad = tmp.path().join("t.csv");
+    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    let o = mixrl(&["teams", "--model", "calibrated", "--table", s(&bad)]);
+    assert_error(&o, &["t.csv:2: ci95_low", "does not hold the rate"]);
+    let cfg = tmp.path().join("q.toml");
+    std::fs::write(&cfg, "[sim]\nquorum = 100\n").unwrap();
+    let out = tmp.path().join("q");
+    let o = mixrl(&[
+        "train",
+        "--preset",
+        "paper",
+        "--training",
+        s(&cfg),
+        "--episodes",
+        "2",
+        "--out",
+        s(&out),
+    ]);
+    assert_error(&o, &["sim.quorum", "no capture is possible"]);
+    assert!(!out.exists());
+    assert_error(
+        &mixrl(&["teams", "--table", s(&bad)]),
+        &["--table goes with --model calibrated or fitted"],
+    );
+    let sw = tmp.path().join("sw");
+    let o = mixrl(&[
+        "sweep",
+        "plan",
+        "--map",
+        "nonexist",
+        "--conditions",
+        "maddpg",
+        "--seeds",
+        "1",
+        "--out",
+        s(&sw),
+    ]);
+    assert_error(&o, &["--map: unknown map 'nonexist'"]);
+    assert!(!sw.exists(), "no manifest for a sweep that cannot run");
+}

@@ -386,6 +386,16 @@ impl RunConfig {
                 "give one robot type per police robot".into(),
             ));
         }
+        if self.sim.quorum as usize > team.len() {
+            return Err(bad(
+                "sim.quorum",
+                format!(
+                    "{} police must meet the criminal, but the team has {}: no capture is possible",
+                    self.sim.quorum,
+                    team.len()
+                ),
+            ));
+        }
         let spec = match self.run.prior {
             PriorKind::None => RewardSpec::plain(team.len(), self.run.proficiency),
             PriorKind::Optimizer => {
