@@ -34,6 +34,25 @@ fn load(path: &Path) -> anyhow::Result<Replay> {
     let r: Replay = serde_json::from_str(&text)
         .map_err(|e| DataError::new(path, Some(e.line()), "", e.to_string()).at_col(e.column()))?;
     let bad = |field: &str, m: String| Error::from(DataError::new(path, None, field, m));
+    if r.version != 1 {
+        return Err(bad(
+            "version",
+            format!("{} is not a replay format this mixrl reads (1)", r.version),
+        )
+        .into());
+    }
+    if !matches!(
+        r.outcome.as_str(),
+        "captured" | "site_reached" | "truncated"
+    ) {
+        let m = format!("'{}' is not captured, site_reached or truncated", r.outcome);
+        return Err(bad("outcome", m).into());
+    }
+    for (k, a) in r.agents.iter().enumerate() {
+        if r.agents[..k].iter().any(|b| b.id == a.id) {
+            return Err(bad("agents", format!("id '{}' is listed twice", a.id)).into());
+        }
+    }
     if r.positions.is_empty() {
         return Err(bad("positions", "no steps".into()).into());
     }

@@ -269,11 +269,7 @@ fn requests_that_could_never_run_right_are_refused_up_front() {
     let n = cells.len();
     cells.swap(n - 2, n - 1);
     let (lo, hi): (f64, f64) = (cells[n - 2].parse().unwrap(), cells[n - 1].parse().unwrap());
-    assert!(
-        lo > hi,
-        "swapping made the interval empty: {}",
-        lines[1]
-    );
+    assert!(lo > hi, "swapping made the interval empty: {}", lines[1]);
     lines[1] = cells.join(",");
     let bad = tmp.path().join("t.csv");
     std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
@@ -314,4 +310,43 @@ fn requests_that_could_never_run_right_are_refused_up_front() {
     ]);
     assert_error(&o, &["--map: unknown map 'nonexist'"]);
     assert!(!sw.exists(), "no manifest for a sweep that cannot run");
+}
+
+/// A replay of another format version, an outcome no episode has, or one agent id twice
+/// is refused by `replay`, naming the field (they rendered as a wrong picture).
+#[test]
+fn a_replay_from_another_format_or_with_a_made_up_outcome_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("r.json");
+    let o = mixrl(&[
+        "simulate",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "1",
+        "--record",
+        s(&rec),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+    let svg = tmp.path().join("r.svg");
+    let replay = |v: &serde_json::Value| {
+        std::fs::write(&rec, v.to_string()).unwrap();
+        mixrl(&["replay", s(&rec), "--out", s(&svg)])
+    };
+    assert_eq!(replay(&good).status.code(), Some(0));
+    let mut v = good.clone();
+    v["version"] = 99.into();
+    assert_error(&replay(&v), &["version: 99 is not a replay format"]);
+    let mut v = good.clone();
+    v["outcome"] = "won".into();
+    assert_error(
+        &replay(&v),
+        &["outcome: 'won' is not captured, site_reached or truncated"],
+    );
+    let mut v = good.clone();
+    let first = v["agents"][0]["id"].clone();
+    v["agents"][1]["id"] = first;
+    assert_error(&replay(&v), &["agents", "listed twice"]);
 }
