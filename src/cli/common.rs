@@ -134,6 +134,18 @@ pub(crate) fn data_file_output(
     replace: bool,
 ) -> anyhow::Result<PathBuf> {
     if let Some(p) = out {
+        // The data directory's file by another spelling is still that file.
+        let same = std::fs::canonicalize(p)
+            .ok()
+            .zip(std::fs::canonicalize(&default).ok());
+        if same.is_some_and(|(a, b)| a == b) {
+            return Err(Error::request(format!(
+                "--out: {} is the data directory's file {}; replace it with --replace (and no --out)",
+                p.display(),
+                default.display()
+            ))
+            .into());
+        }
         return Ok(p.to_path_buf());
     }
     let existing = std::fs::read_to_string(&default).ok();

@@ -310,6 +310,28 @@ fn requests_that_could_never_run_right_are_refused_up_front() {
     ]);
     assert_error(&o, &["--map: unknown map 'nonexist'"]);
     assert!(!sw.exists(), "no manifest for a sweep that cannot run");
+    // The data directory's fitted model named by another spelling is still that file.
+    let scratch = crate::util::scratch_data();
+    let data = scratch.path().join("data");
+    let spelled = format!(
+        "{}/capabilities/../capabilities/fitted_model.toml",
+        data.display()
+    );
+    let before = std::fs::read(data.join("capabilities/fitted_model.toml")).unwrap();
+    let o = mixrl(&[
+        "fit-model",
+        "--from-outcomes",
+        "docs/validate/outcomes_intercept.csv",
+        "--data-dir",
+        s(&data),
+        "--out",
+        &spelled,
+    ]);
+    assert_error(&o, &["--out", "is the data directory's file", "--replace"]);
+    assert_eq!(
+        std::fs::read(data.join("capabilities/fitted_model.toml")).unwrap(),
+        before
+    );
 }
 
 /// A replay of another format version, an outcome no episode has, or one agent id twice
