@@ -222,41 +222,13 @@ pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
     crate::limits::count("--seeds", p.seeds, crate::limits::MAX_SEEDS)?;
     crate::limits::count("--episodes", p.episodes, crate::limits::MAX_TOML_INT)?;
     crate::limits::eval_episodes("--eval-episodes", p.eval_episodes)?;
-    for (i, c) in names.iter().enumerate() {
-        if names[..i].contains(c) {
-            return Err(Error::request(format!(
-                "--conditions: '{c}' is listed twice (its runs would share one directory)"
-            )));
-        }
-        if find_condition(p.preset, c).is_none() {
-            let known: Vec<&str> = conditions(p.preset)
-                .iter()
-                .chain(&EXTRA_CONDITIONS)
-                .map(|c| c.name)
-                .collect();
-            return Err(Error::request(format!(
-                "--conditions: unknown '{c}' ({})",
-                known.join(", ")
-            )));
-        }
-    }
+    check_conditions(p.preset, names)?;
     let last = p
         .first_seed
         .checked_add(p.seeds - 1)
         .ok_or_else(|| Error::request("--first-seed: the seeds run past 2^64"))?;
     crate::limits::toml_int("--first-seed (its last seed)", last)?;
-    // Each condition's first run is configured as `sweep run` will (map, fleet, team,
-    // training file), so a bad request fails now and not on the cluster.
-    for c in names {
-        let cond = find_condition(p.preset, c).expect("checked above");
-        super::runs::run_config(&RunRequest {
-            data_dir: p.data_dir.clone(),
-            criminal: p.criminal,
-            config: p.config.clone(),
-            preset: p.preset,
-            ..RunRequest::for_condition(&cond, &p.map, &p.fleet, p.first_seed, p.episodes)
-        })?;
-    }
+    check_runs_configure(p, names)?;
     std::fs::create_dir_all(p.out.join("runs")).map_err(|source| Error::Write {
         path: p.out.clone(),
         source,
@@ -299,6 +271,45 @@ pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
     let manifest = p.out.join("manifest.csv");
     write_atomic(&manifest, &bytes)?;
     Ok((manifest, k))
+}
+
+/// Every named condition known to `preset`'s sweeps, none twice.
+fn check_conditions(preset: Preset, names: &[String]) -> Result<()> {
+    for (i, c) in names.iter().enumerate() {
+        if names[..i].contains(c) {
+            return Err(Error::request(format!(
+                "--conditions: '{c}' is listed twice (its runs would share one directory)"
+            )));
+        }
+        if find_condition(preset, c).is_none() {
+            let known: Vec<&str> = conditions(preset)
+                .iter()
+                .chain(&EXTRA_CONDITIONS)
+                .map(|c| c.name)
+                .collect();
+            return Err(Error::request(format!(
+                "--conditions: unknown '{c}' ({})",
+                known.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Each condition's first run configured as `sweep run` will (map, fleet, team, training
+/// file), so that a bad request fails at plan time and not on the cluster.
+fn check_runs_configure(p: &SweepPlan, names: &[String]) -> Result<()> {
+    for c in names {
+        let cond = find_condition(p.preset, c).expect("checked before");
+        super::runs::run_config(&RunRequest {
+            data_dir: p.data_dir.clone(),
+            criminal: p.criminal,
+            config: p.config.clone(),
+            preset: p.preset,
+            ..RunRequest::for_condition(&cond, &p.map, &p.fleet, p.first_seed, p.episodes)
+        })?;
+    }
+    Ok(())
 }
 
 /// How one entry went.

@@ -1877,6 +1877,10 @@ fn a_sweep_runs_as_a_job_array_on_a_real_slurm_when_one_answers() {
 fn a_manifest_is_real_csv_a_comma_in_a_field_round_trips_and_bad_fields_are_named() {
     let tmp = tempfile::tempdir().unwrap();
     let sweep = tmp.path().join("s");
+    // A real map (a sweep plan configures its runs) at a path with a comma.
+    let map = tmp.path().join("a,b.toml");
+    std::fs::copy(crate::util::data_dir().join("maps/risman_plaza.toml"), &map).unwrap();
+    let map = map.to_str().unwrap();
     let o = mixrl(&[
         "sweep",
         "plan",
@@ -1887,12 +1891,12 @@ fn a_manifest_is_real_csv_a_comma_in_a_field_round_trips_and_bad_fields_are_name
         "--conditions",
         "maddpg",
         "--map",
-        "maps/a,b.toml",
+        map,
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let m = sweep.join("manifest.csv");
     let text = std::fs::read_to_string(&m).unwrap();
-    assert!(text.contains("\"maps/a,b.toml\""), "{text}");
+    assert!(text.contains(&format!("\"{map}\"")), "{text}");
     let o = mixrl(&["sweep", "emit", "shell", "--manifest", m.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     // A field out of range names its line and column.
