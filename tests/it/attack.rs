@@ -264,15 +264,24 @@ fn requests_that_could_never_run_right_are_refused_up_front() {
     let table =
         std::fs::read_to_string(crate::util::data_dir().join("capabilities/proficiency_table.csv"))
             .unwrap();
-    let mut lines: Vec<String> = table.lines().map(String::from).collect();
-    let mut cells: Vec<String> = lines[1].split(',').map(String::from).collect();
-    let n = cells.len();
-    cells.swap(n - 2, n - 1);
-    let (lo, hi): (f64, f64) = (cells[n - 2].parse().unwrap(), cells[n - 1].parse().unwrap());
-    assert!(lo > hi, "swapping made the interval empty: {}", lines[1]);
-    lines[1] = cells.join(",");
+    // The first row's ci95 columns swapped, read and written by name through csv.
+    let mut rdr = csv::Reader::from_reader(table.as_bytes());
+    let header = rdr.headers().unwrap().clone();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let (lo_k, hi_k) = (col("ci95_low"), col("ci95_high"));
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(&header).unwrap();
+    for (k, rec) in rdr.records().enumerate() {
+        let mut cells: Vec<String> = rec.unwrap().iter().map(String::from).collect();
+        if k == 0 {
+            cells.swap(lo_k, hi_k);
+            let (lo, hi): (f64, f64) = (cells[lo_k].parse().unwrap(), cells[hi_k].parse().unwrap());
+            assert!(lo > hi, "swapping made the interval empty: {cells:?}");
+        }
+        w.write_record(&cells).unwrap();
+    }
     let bad = tmp.path().join("t.csv");
-    std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+    std::fs::write(&bad, w.into_inner().unwrap()).unwrap();
     let o = mixrl(&["teams", "--model", "calibrated", "--table", s(&bad)]);
     assert_error(&o, &["t.csv:2: ci95_low", "does not hold the rate"]);
     let cfg = tmp.path().join("q.toml");

@@ -237,15 +237,20 @@ fn run_case(args: &[String], limit: Duration) -> Option<String> {
     }
 }
 
-/// The tiny invocation of `command` is itself valid (exit 0 or 1), so that each case
-/// tests its one extreme value and not a broken base.
-fn base_succeeds(command: &str, i: &Inputs, dir: &Path) {
-    let out = dir.join(format!("base-{}", command.replace(' ', "-")));
-    let out = if command == "replay" {
+/// A case's output path under `dir` (an SVG for `replay`, which names its format so).
+fn out_path(dir: &Path, command: &str, case: &str) -> PathBuf {
+    let out = dir.join(format!("out-{}-{case}", command.replace(' ', "-")));
+    if command == "replay" {
         out.with_extension("svg")
     } else {
         out
-    };
+    }
+}
+
+/// The tiny invocation of `command` is itself valid (exit 0 or 1), so that each case
+/// tests its one extreme value and not a broken base.
+fn base_succeeds(command: &str, i: &Inputs, dir: &Path) {
+    let out = out_path(dir, command, "base");
     let args = base(command, i, out.to_str().unwrap()).unwrap();
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let o = crate::util::mixrl(&args);
@@ -272,14 +277,7 @@ fn every_numeric_option_of_every_command_takes_the_nine_extremes() {
         base_succeeds(&command, &i, tmp.path());
         for opt in &opts {
             for (k, v) in EXTREMES.iter().enumerate() {
-                let out = tmp
-                    .path()
-                    .join(format!("out-{}-{opt}-{k}", command.replace(' ', "-")));
-                let out: PathBuf = if command == "replay" {
-                    out.with_extension("svg")
-                } else {
-                    out
-                };
+                let out = out_path(tmp.path(), &command, &format!("{opt}-{k}"));
                 let b = base(&command, &i, out.to_str().unwrap()).unwrap_or_else(|| {
                     panic!("no tiny invocation of `{command}` for its numeric option --{opt}")
                 });

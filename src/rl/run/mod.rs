@@ -408,16 +408,21 @@ pub fn verify_csvs(dir: &Path) -> Result<()> {
     }
 }
 
+/// The length of the file at `path`, in bytes.
+fn file_len(path: &Path) -> Result<u64> {
+    Ok(std::fs::metadata(path)
+        .map_err(|source| Error::Read {
+            path: path.to_path_buf(),
+            source,
+        })?
+        .len())
+}
+
 /// A finished run's CSV files end where its last checkpoint recorded them.
 fn check_no_rows_after(dir: &Path, cut: &BTreeMap<String, u64>) -> Result<()> {
     for (name, &want) in cut {
         let path = dir.join(name);
-        let have = std::fs::metadata(&path)
-            .map_err(|source| Error::Read {
-                path: path.clone(),
-                source,
-            })?
-            .len();
+        let have = file_len(&path)?;
         if have != want {
             return Err(DataError::new(
                 &path,
@@ -451,12 +456,7 @@ fn check_csvs(
                 format!("no length for {name}"),
             ))
         })?;
-        let have = std::fs::metadata(&path)
-            .map_err(|source| Error::Read {
-                path: path.clone(),
-                source,
-            })?
-            .len();
+        let have = file_len(&path)?;
         if have < want {
             return Err(DataError::new(
                 &path,
