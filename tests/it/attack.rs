@@ -255,12 +255,9 @@ fn options_a_command_would_ignore_are_refused() {
     assert!(!ext.exists());
 }
 
-/// Inputs that could never give a sound answer: a calibrated row whose interval misses
-/// its rate, a quorum larger than the team, `--table` with model v1 (which reads no
-/// file), a sweep whose map does not exist (refused at plan time, not on the cluster).
-#[test]
-fn requests_that_could_never_run_right_are_refused_up_front() {
-    let tmp = tempfile::tempdir().unwrap();
+/// The bundled calibrated table with its first row's ci95 columns swapped (read and
+/// written by name through csv), in `dir`.
+fn inverted_interval_table(dir: &Path) -> std::path::PathBuf {
     let table =
         std::fs::read_to_string(crate::util::data_dir().join("capabilities/proficiency_table.csv"))
             .unwrap();
@@ -280,8 +277,18 @@ fn requests_that_could_never_run_right_are_refused_up_front() {
         }
         w.write_record(&cells).unwrap();
     }
-    let bad = tmp.path().join("t.csv");
+    let bad = dir.join("t.csv");
     std::fs::write(&bad, w.into_inner().unwrap()).unwrap();
+    bad
+}
+
+/// Inputs that could never give a sound answer: a calibrated row whose interval misses
+/// its rate, a quorum larger than the team, `--table` with model v1 (which reads no
+/// file), a sweep whose map does not exist (refused at plan time, not on the cluster).
+#[test]
+fn requests_that_could_never_run_right_are_refused_up_front() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = inverted_interval_table(tmp.path());
     let o = mixrl(&["teams", "--model", "calibrated", "--table", s(&bad)]);
     assert_error(&o, &["t.csv:2: ci95_low", "does not hold the rate"]);
     let cfg = tmp.path().join("q.toml");
