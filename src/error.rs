@@ -101,12 +101,85 @@ impl Error {
     }
 }
 
-/// Read a whole file to a string, naming it on failure.
+/// The most bytes any input file may hold (text or binary): 256 MiB. A larger file, or a
+/// special file that never ends (`/dev/zero`), is refused after at most this many bytes
+/// instead of being read until memory runs out.
+pub const MAX_INPUT_BYTES: u64 = 1 << 28;
+
+/// Read a whole file to a string, naming it on failure; at most [`MAX_INPUT_BYTES`].
 pub fn read_to_string(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|source| Error::Read {
+    let bytes = read_bytes(path)?;
+    String::from_utf8(bytes).map_err(|_| Error::Read {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            "stream did not contain valid UTF-8",
+        ),
+    })
+}
+
+/// Read a whole file's bytes, naming it on failure; at most [`MAX_INPUT_BYTES`], so a
+/// huge file is refused from its size and an endless one (`/dev/zero`, a pipe) after
+/// that many bytes.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    read_bytes_up_to(path, MAX_INPUT_BYTES)
+}
+
+/// A whole regular file's bytes, however large (checkpoints, policy files: their size
+/// is bounded by the memory checks of what they hold); anything else (a device, a pipe,
+/// a directory) is refused before a byte is read.
+pub fn read_regular(path: &Path) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    open_regular(path)?
+        .read_to_end(&mut bytes)
+        .map_err(|source| Error::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    Ok(bytes)
+}
+
+/// A regular file opened for reading (to stream a file that may be long, such as a
+/// run's episodes.csv); a device, a pipe or a directory is refused before it is opened.
+pub fn open_regular(path: &Path) -> Result<std::fs::File> {
+    let fail = |source| Error::Read {
         path: path.to_path_buf(),
         source,
-    })
+    };
+    let meta = std::fs::metadata(path).map_err(fail)?;
+    if !meta.is_file() {
+        return Err(fail(std::io::Error::other("not a regular file")));
+    }
+    std::fs::File::open(path).map_err(fail)
+}
+
+/// [`read_bytes`] with the bound `limit`.
+pub fn read_bytes_up_to(path: &Path, limit: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let fail = |source| Error::Read {
+        path: path.to_path_buf(),
+        source,
+    };
+    let too_big = || {
+        fail(std::io::Error::other(format!(
+            "larger than the {limit}-byte limit of an input file"
+        )))
+    };
+    let file = std::fs::File::open(path).map_err(fail)?;
+    let meta = file.metadata().map_err(fail)?;
+    if meta.is_dir() {
+        return Err(fail(std::io::Error::other("is a directory")));
+    }
+    if meta.is_file() && meta.len() > limit {
+        return Err(too_big());
+    }
+    let mut bytes = Vec::new();
+    file.take(limit + 1).read_to_end(&mut bytes).map_err(fail)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_big());
+    }
+    Ok(bytes)
 }
 
 /// 1-based line and column of byte offset `pos` in `text`.
@@ -152,6 +225,32 @@ mod tests {
         );
         let e = DataError::new("f.csv", None, "", "empty file");
         assert_eq!(e.to_string(), "f.csv: empty file");
+    }
+
+    #[test]
+    fn reads_are_bounded_and_refuse_what_is_not_a_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("f.csv");
+        std::fs::write(&f, "abcdef").unwrap();
+        assert_eq!(read_bytes_up_to(&f, 6).unwrap(), b"abcdef");
+        let e = read_bytes_up_to(&f, 5).unwrap_err().to_string();
+        assert!(e.contains("f.csv") && e.contains("5-byte limit"), "{e}");
+        let zero = Path::new("/dev/zero");
+        let e = read_bytes_up_to(zero, 1000).unwrap_err().to_string();
+        assert!(
+            e.contains("/dev/zero") && e.contains("1000-byte limit"),
+            "{e}"
+        );
+        let e = read_regular(zero).unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        let e = read_to_string(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("is a directory"), "{e}");
+        std::fs::write(&f, [0xff, 0xfe]).unwrap();
+        let e = read_to_string(&f).unwrap_err().to_string();
+        assert!(
+            e.contains("f.csv: cannot read") && e.contains("UTF-8"),
+            "{e}"
+        );
     }
 
     #[test]

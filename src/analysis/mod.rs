@@ -34,4 +34,4 @@ pub use seeds::{
     IMPROVEMENT_HEADER, ROBUST_HEADER,
 };
 pub use stats::{kendall_tau_b, mean_ci, pearson, ranks, share_ci, spearman, t975, MeanCi};
-pub use text::{fmt_sig, table};
+pub use text::{csv_num, fmt_sig, table};

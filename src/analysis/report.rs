@@ -10,6 +10,7 @@ use super::plot::{
 };
 use super::robust::{mean_boot_ci, Bootstrap, Interval};
 use super::stats::{mean_ci, share_ci, MeanCi};
+use super::text::csv_num;
 use crate::error::{Error, Result};
 use crate::rl::{EpisodeRow, RunConfig};
 
@@ -156,16 +157,16 @@ pub fn curves_csv(points: &[CurvePoint]) -> String {
             p.condition,
             p.episode_end,
             p.reward.n,
-            p.reward.mean,
-            p.reward.low(),
-            p.reward.high(),
-            p.success.mean,
-            p.success.low(),
-            p.success.high(),
-            p.reward_boot.low,
-            p.reward_boot.high,
-            p.success_boot.low,
-            p.success_boot.high
+            csv_num(p.reward.mean),
+            csv_num(p.reward.low()),
+            csv_num(p.reward.high()),
+            csv_num(p.success.mean),
+            csv_num(p.success.low()),
+            csv_num(p.success.high()),
+            csv_num(p.reward_boot.low),
+            csv_num(p.reward_boot.high),
+            csv_num(p.success_boot.low),
+            csv_num(p.success_boot.high)
         ));
     }
     s
@@ -306,7 +307,7 @@ pub fn merged_episodes_csv(runs: &[RunData]) -> String {
                 r.dir.display(),
                 e.episode,
                 u8::from(e.success()),
-                e.police_reward,
+                csv_num(e.police_reward),
                 e.engaged.join("+")
             ));
         }

@@ -11,7 +11,7 @@ use super::plot::{
 };
 use super::robust::{improvement, iqm_ci, mean_boot_ci, profile, Bootstrap, Estimate};
 use super::stats::{mean_ci, share_ci, MeanCi};
-use super::text::{fmt_sig, table};
+use super::text::{csv_num, fmt_sig, table};
 use crate::error::{Error, Result};
 
 /// One metric's per-seed values of one condition.
@@ -95,21 +95,25 @@ pub fn robust_csv(metrics: &[Metric], b: &Bootstrap) -> String {
     for m in metrics {
         for c in &m.conditions {
             let s = summarize(c, b, m.rate);
-            let per: Vec<String> = c.values.iter().map(|(k, v)| format!("{k}:{v}")).collect();
+            let per: Vec<String> = c
+                .values
+                .iter()
+                .map(|(k, v)| format!("{k}:{}", csv_num(*v)))
+                .collect();
             out.push_str(&format!(
                 "{},{},{},{},{},{},{},{},{},{},{},{}\n",
                 m.name,
                 c.condition,
                 c.values.len(),
                 per.join(";"),
-                s.t.mean,
-                s.t.low(),
-                s.t.high(),
-                s.mean.ci.low,
-                s.mean.ci.high,
-                s.iqm.point,
-                s.iqm.ci.low,
-                s.iqm.ci.high
+                csv_num(s.t.mean),
+                csv_num(s.t.low()),
+                csv_num(s.t.high()),
+                csv_num(s.mean.ci.low),
+                csv_num(s.mean.ci.high),
+                csv_num(s.iqm.point),
+                csv_num(s.iqm.ci.low),
+                csv_num(s.iqm.ci.high)
             ));
         }
     }
@@ -144,7 +148,12 @@ pub fn improvement_csv(metrics: &[Metric], b: &Bootstrap) -> String {
                 let e = improvement(&[vals(a)], &[vals(c)], b);
                 out.push_str(&format!(
                     "{},{},{},{},{},{}\n",
-                    m.name, a.condition, c.condition, e.point, e.ci.low, e.ci.high
+                    m.name,
+                    a.condition,
+                    c.condition,
+                    csv_num(e.point),
+                    csv_num(e.ci.low),
+                    csv_num(e.ci.high)
                 ));
             }
         }

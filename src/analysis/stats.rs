@@ -23,14 +23,23 @@ pub struct MeanCi {
 }
 
 impl MeanCi {
-    /// Lower end of the interval (within `range`).
+    /// Lower end of the interval (within `range`); NaN when the interval is undefined
+    /// (fewer than 2 values), never the range's end.
     pub fn low(&self) -> f64 {
-        (self.mean - self.half_width).max(self.range.0)
+        if self.half_width.is_finite() {
+            (self.mean - self.half_width).max(self.range.0)
+        } else {
+            f64::NAN
+        }
     }
 
-    /// Upper end of the interval (within `range`).
+    /// Upper end of the interval (within `range`); NaN when the interval is undefined.
     pub fn high(&self) -> f64 {
-        (self.mean + self.half_width).min(self.range.1)
+        if self.half_width.is_finite() {
+            (self.mean + self.half_width).min(self.range.1)
+        } else {
+            f64::NAN
+        }
     }
 }
 

@@ -2,6 +2,17 @@
 
 #![forbid(unsafe_code)]
 
+/// `x` as a CSV field: its shortest exact form, or an empty field when it is not
+/// finite. An undefined value (the success rate of no learner episodes, the t interval
+/// of one seed) is an empty field in every CSV the crate writes, never `NaN` or `inf`.
+pub fn csv_num(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        String::new()
+    }
+}
+
 /// `x` with at least `sig` significant digits, in fixed notation when that stays
 /// readable (1e-4 ≤ |x| < 1e15), else in scientific notation. Zero prints as `0`.
 pub fn fmt_sig(x: f64, sig: usize) -> String {

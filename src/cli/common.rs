@@ -148,7 +148,7 @@ pub(crate) fn data_file_output(
         }
         return Ok(p.to_path_buf());
     }
-    let existing = std::fs::read_to_string(&default).ok();
+    let existing = crate::error::read_to_string(&default).ok();
     match (&existing, replace) {
         (Some(text), false) => {
             return Err(Error::request(format!(

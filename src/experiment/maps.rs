@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use super::runs::RunResult;
 use crate::analysis::robust::{improvement, iqm_ci, mean, mean_boot_ci, Bootstrap, Estimate};
-use crate::analysis::{fmt_sig, table};
+use crate::analysis::{csv_num, fmt_sig, table};
 use crate::rl::Condition;
 
 /// The comparisons the pooled tables give: P(first > second).
@@ -146,10 +146,10 @@ fn results_csv(per_map: &[(String, Vec<RunResult>)]) -> String {
                 "{map},{},{},{},{},{},{}\n",
                 r.condition,
                 r.seed,
-                r.success,
-                r.success_vs_scripted,
-                r.train_success,
-                r.train_reward
+                csv_num(r.success),
+                csv_num(r.success_vs_scripted),
+                csv_num(r.train_success),
+                csv_num(r.train_reward)
             ));
         }
     }
@@ -165,17 +165,17 @@ fn pooled_csv(maps: &[String], rows: &[Pooled]) -> String {
     for p in rows {
         s.push_str(&format!("{},{}", p.metric, p.condition));
         for v in &p.per_map {
-            s.push_str(&format!(",{v}"));
+            s.push_str(&format!(",{}", csv_num(*v)));
         }
         s.push_str(&format!(
             ",{},{},{},{},{},{},{}\n",
             p.runs,
-            p.iqm.point,
-            p.iqm.ci.low,
-            p.iqm.ci.high,
-            p.mean.point,
-            p.mean.ci.low,
-            p.mean.ci.high
+            csv_num(p.iqm.point),
+            csv_num(p.iqm.ci.low),
+            csv_num(p.iqm.ci.high),
+            csv_num(p.mean.point),
+            csv_num(p.mean.ci.low),
+            csv_num(p.mean.ci.high)
         ));
     }
     s
@@ -186,7 +186,13 @@ fn improvement_csv(rows: &[PooledImprovement]) -> String {
     for r in rows {
         s.push_str(&format!(
             "{},{},{},{},{},{},{}\n",
-            r.metric, r.scope, r.x, r.y, r.p.point, r.p.ci.low, r.p.ci.high
+            r.metric,
+            r.scope,
+            r.x,
+            r.y,
+            csv_num(r.p.point),
+            csv_num(r.p.ci.low),
+            csv_num(r.p.ci.high)
         ));
     }
     s

@@ -12,9 +12,9 @@ use rayon::prelude::*;
 use super::runs::{config_for_dir, evaluate_run, train_run, RunRequest, RunResult};
 use crate::analysis::robust::Bootstrap;
 use crate::analysis::{
-    curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, map_png, map_svg,
-    mean_ci, merged_episodes_csv, robust_files, robust_text, share_ci, table, MeanCi, Metric,
-    RunData, SeedValues,
+    csv_num, curves, curves_csv, curves_png, curves_svg, engagement_by_type, fmt_sig, map_png,
+    map_svg, mean_ci, merged_episodes_csv, robust_files, robust_text, share_ci, table, MeanCi,
+    Metric, RunData, SeedValues,
 };
 use crate::db::{write_atomic, write_atomic_all};
 use crate::error::{DataError, Error, Result};
@@ -479,7 +479,7 @@ fn timing_csv(out: &Path, timings: Vec<(String, u64, f64)>) -> String {
     // A run this invocation found finished keeps the row of the invocation that trained it.
     // Rows of runs this invocation did not train (finished earlier, or of conditions it
     // did not run) keep the row of the invocation that trained them.
-    let earlier = std::fs::read_to_string(out.join("timing.csv")).unwrap_or_default();
+    let earlier = crate::error::read_to_string(&out.join("timing.csv")).unwrap_or_default();
     let mut rows: std::collections::BTreeMap<String, String> = earlier
         .lines()
         .skip(1)
@@ -505,7 +505,12 @@ fn results_csv(rows: &[RunResult], episodes: u64, eval_n: u64) -> String {
     for r in rows {
         csv.push_str(&format!(
             "{},{},{episodes},{eval_n},{},{},{},{}\n",
-            r.condition, r.seed, r.success, r.train_reward, r.train_success, r.success_vs_scripted
+            r.condition,
+            r.seed,
+            csv_num(r.success),
+            csv_num(r.train_reward),
+            csv_num(r.train_success),
+            csv_num(r.success_vs_scripted)
         ));
     }
     csv
@@ -576,10 +581,7 @@ pub fn training_metrics(runs: &[RunData]) -> Vec<Metric> {
 /// The per-seed metrics of a `results.csv` that `reproduce` wrote (today's or an
 /// earlier one: `eval_success_rate_vs_scripted` is used when present).
 pub fn results_metrics(path: &Path) -> Result<Vec<Metric>> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::error::read_to_string(path)?;
     let mut rdr = csv::Reader::from_reader(text.as_bytes());
     let cols = results_columns(path, &mut rdr)?;
     let mut rows: Vec<RunResult> = Vec::new();
@@ -763,20 +765,20 @@ fn summary_tables(conditions: &[&Condition], rows: &[RunResult]) -> (String, Vec
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             c.name,
             s.n,
-            s.mean,
-            s.low(),
-            s.high(),
-            rw.mean,
-            rw.low(),
-            rw.high(),
-            tr.mean,
-            tr.low(),
-            tr.high(),
+            csv_num(s.mean),
+            csv_num(s.low()),
+            csv_num(s.high()),
+            csv_num(rw.mean),
+            csv_num(rw.low()),
+            csv_num(rw.high()),
+            csv_num(tr.mean),
+            csv_num(tr.low()),
+            csv_num(tr.high()),
             paper.map_or("", |p| p.1),
             paper.map_or("", |p| p.2),
-            vs.mean,
-            vs.low(),
-            vs.high()
+            csv_num(vs.mean),
+            csv_num(vs.low()),
+            csv_num(vs.high())
         ));
         let ci = |m: MeanCi, pct: bool| {
             let k = if pct { 100.0 } else { 1.0 };
@@ -858,7 +860,7 @@ fn report_files(
     }
     let mut csv = String::from("condition,robot_type,engagement,captures\n");
     for (c, t, s, n) in rows {
-        csv.push_str(&format!("{c},{t},{s},{n}\n"));
+        csv.push_str(&format!("{c},{t},{},{n}\n", csv_num(s)));
     }
     put_bytes("engagement.csv", csv.as_bytes())?;
     put_bytes("engagement.svg", svg.as_bytes())?;

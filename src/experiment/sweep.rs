@@ -446,7 +446,7 @@ pub fn collect_results(entries: &[SweepEntry]) -> (String, Vec<usize>) {
     let mut out = String::new();
     let mut missing = Vec::new();
     for e in entries {
-        match std::fs::read_to_string(e.run_dir.join(SWEEP_RESULT)) {
+        match crate::error::read_to_string(&e.run_dir.join(SWEEP_RESULT)) {
             Ok(text) => {
                 let mut lines = text.lines();
                 let header = lines.next().unwrap_or("");

@@ -120,10 +120,7 @@ impl FittedParams {
     /// errors name the file, line and key.
     pub fn load(path: &std::path::Path) -> crate::error::Result<Self> {
         use crate::error::DataError;
-        let text = std::fs::read_to_string(path).map_err(|source| crate::error::Error::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::error::read_to_string(path)?;
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
             let line = e.span().map(|s| crate::error::line_col(&text, s.start).0);
             DataError::new(path, line, "", e.message().trim().to_string())

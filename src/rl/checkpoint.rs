@@ -348,10 +348,7 @@ pub struct Loaded {
 }
 
 fn read(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|source| Error::Read {
-        path: path.to_path_buf(),
-        source,
-    })
+    crate::error::read_regular(path)
 }
 
 fn bad(path: &Path, field: &str, msg: impl Into<String>) -> Error {

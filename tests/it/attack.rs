@@ -195,6 +195,88 @@ fn unbounded_and_duplicated_requests_are_refused() {
     );
 }
 
+/// An endless special file as an input is refused from a bounded read (it used to be
+/// read until memory ran out), and a device as a checkpoint or policy file before a byte
+/// is read: each one line, exit 2.
+#[test]
+fn endless_input_files_are_refused_after_a_bounded_read() {
+    assert_error(
+        &mixrl(&["config", "--scenario", "/dev/zero"]),
+        &["/dev/zero: cannot read", "268435456-byte limit"],
+    );
+    assert_error(
+        &mixrl(&["teams", "--map", "/dev/zero"]),
+        &["/dev/zero: cannot read", "limit of an input file"],
+    );
+    assert_error(
+        &mixrl(&["eval", "--policy", "/dev/zero", "--team", "h1,f1"]),
+        &["/dev/zero: cannot read: not a regular file"],
+    );
+}
+
+/// Every field of every CSV in `dir`, read with the csv crate: (file, column, value).
+fn csv_fields(dir: &Path) -> Vec<(String, String, String)> {
+    let mut out = Vec::new();
+    for f in std::fs::read_dir(dir).unwrap() {
+        let p = f.unwrap().path();
+        if p.extension().is_some_and(|e| e == "csv") {
+            let text = std::fs::read_to_string(&p).unwrap();
+            let name = p.file_name().unwrap().to_string_lossy().to_string();
+            for row in crate::util::csv_rows(&text) {
+                for (k, v) in row.iter() {
+                    out.push((name.clone(), k.clone(), v.clone()));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A report of one seed whose learners never acted (every episode a demonstration):
+/// the t interval of one seed and the training capture rate are undefined, and every CSV
+/// says so with an empty field, never NaN or ±inf.
+#[test]
+fn undefined_statistics_are_empty_fields_not_nan_or_inf() {
+    let tmp = tempfile::tempdir().unwrap();
+    let cfg = tmp.path().join("demo.toml");
+    std::fs::write(
+        &cfg,
+        "[learn]\ndemo_episodes = 4\ndemonstrator = \"intercept\"\n",
+    )
+    .unwrap();
+    let run = tmp.path().join("r");
+    let o = mixrl(&[
+        "train",
+        "--preset",
+        "mappo",
+        "--episodes",
+        "4",
+        "--training",
+        s(&cfg),
+        "--out",
+        s(&run),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rep = tmp.path().join("rep");
+    let o = mixrl(&["report", "--runs", s(&run), "--out", s(&rep)]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let fields = csv_fields(&rep);
+    assert!(fields.len() > 20, "{fields:?}");
+    for (f, k, v) in &fields {
+        let low = v.to_ascii_lowercase();
+        assert!(
+            !low.contains("nan") && !low.contains("inf"),
+            "{f}: {k} = {v}"
+        );
+    }
+    let get = |k: &str| {
+        let hit = fields.iter().find(|(f, c, _)| f == "curves.csv" && c == k);
+        hit.map(|x| x.2.as_str()).unwrap()
+    };
+    assert!(get("reward_mean").parse::<f64>().is_ok());
+    assert_eq!((get("reward_t95_low"), get("success_t95_high")), ("", ""));
+}
+
 /// Options a command would ignore with the others given: each one line, exit 2, and
 /// nothing created.
 #[test]

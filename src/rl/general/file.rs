@@ -149,10 +149,7 @@ fn floats(st: &SafeTensors, path: &Path, name: &str) -> Result<Vec<f32>> {
 /// field named: not a policy file, another format, widths that disagree with the
 /// tensors, a non-finite value, or a database whose terrains are not the training one's.
 pub fn load_policy(path: &Path, db: &Database) -> Result<PolicyFile> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = crate::error::read_regular(path)?;
     let (_, header) = SafeTensors::read_metadata(&bytes)
         .map_err(|e| bad(path, "", format!("not a policy file ({e})")))?;
     let text = header

@@ -26,7 +26,11 @@ pub const ORIGINAL_CONFIG: &str = "config.toml";
 /// one difference accepted is an `--extend-to` killed between its two writes: the
 /// original's raised episode target, returned so that the resume finishes it.
 pub(super) fn check_unchanged(original: &Path, current: &Path) -> Result<Option<u64>> {
-    let orig = std::fs::read_to_string(original).map_err(|source| {
+    let orig = crate::error::read_to_string(original).map_err(|e| {
+        let source = match e {
+            Error::Read { source, .. } => source.to_string(),
+            other => other.to_string(),
+        };
         Error::from(DataError::new(
             original,
             None,
@@ -34,10 +38,7 @@ pub(super) fn check_unchanged(original: &Path, current: &Path) -> Result<Option<
             format!("cannot read ({source}): the run's original config, which every resume checks config.toml against"),
         ))
     })?;
-    let now = std::fs::read_to_string(current).map_err(|source| Error::Read {
-        path: current.to_path_buf(),
-        source,
-    })?;
+    let now = crate::error::read_to_string(current)?;
     if orig == now {
         return Ok(None);
     }

@@ -87,10 +87,7 @@ impl EpisodeRow {
     /// Every row of the `episodes.csv` at `path`; a bad field is refused with the file,
     /// line and column.
     pub fn read_all(path: &Path) -> Result<Vec<Self>> {
-        let mut rdr = csv::Reader::from_path(path).map_err(|e| Error::Read {
-            path: path.to_path_buf(),
-            source: std::io::Error::other(e.to_string()),
-        })?;
+        let mut rdr = csv::Reader::from_reader(crate::error::open_regular(path)?);
         let headers = rdr
             .headers()
             .map_err(|e| DataError::new(path, Some(1), "", e.to_string()))?
