@@ -221,7 +221,7 @@ fn emit(a: EmitArgs) -> anyhow::Result<Outcome> {
 
 fn collect(a: CollectArgs) -> anyhow::Result<Outcome> {
     let entries = read_manifest(&a.manifest)?;
-    let (out, missing) = collect_results(&entries);
+    let (out, missing) = collect_results(&entries)?;
     write_output(a.out.as_deref(), &out)?;
     if missing.is_empty() {
         eprintln!("sweep: all {} entries collected", entries.len());

@@ -8,6 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use super::runs::{config_for_dir, evaluate_run, train_run, RunRequest, RunResult};
+use crate::analysis::csv_num;
 use crate::db::write_atomic;
 use crate::error::{DataError, Error, Result};
 use crate::rl::{
@@ -33,6 +34,9 @@ pub const MANIFEST_HEADER: [&str; 12] = [
 
 /// The file a finished entry writes last into its run directory.
 pub const SWEEP_RESULT: &str = "result.csv";
+
+/// The header of an entry's [`SWEEP_RESULT`].
+pub const SWEEP_RESULT_HEADER: &str = "index,condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate,eval_success_rate_vs_scripted";
 
 /// One run of a sweep.
 #[derive(Debug, Clone, PartialEq)]
@@ -337,8 +341,16 @@ pub fn run_sweep_entry(e: &SweepEntry, note: &dyn Fn(&str)) -> Result<EntryOutco
     let trained = train_run(&e.run_dir, config, &mut |_| {})?;
     let (r, _) = evaluate_run(&e.run_dir, &e.condition, e.eval_episodes, e.run.seed)?;
     let text = format!(
-        "index,condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward,train_success_rate,eval_success_rate_vs_scripted\n{},{},{},{},{},{},{},{},{}\n",
-        e.index, e.condition, e.run.seed, r.train_episodes, e.eval_episodes, r.success, r.train_reward, r.train_success, r.success_vs_scripted
+        "{SWEEP_RESULT_HEADER}\n{},{},{},{},{},{},{},{},{}\n",
+        e.index,
+        e.condition,
+        e.run.seed,
+        r.train_episodes,
+        e.eval_episodes,
+        csv_num(r.success),
+        csv_num(r.train_reward),
+        csv_num(r.train_success),
+        csv_num(r.success_vs_scripted)
     );
     // Written last: its presence marks the entry finished.
     write_atomic(&e.run_dir.join(SWEEP_RESULT), text.as_bytes())?;
@@ -441,26 +453,84 @@ pub fn shell_line(exe: &str, manifest: &Path, n: usize, cpus: usize) -> String {
 }
 
 /// The merged results of `entries` (one header, then every finished entry's row) and
-/// the indices of the entries without a result.
-pub fn collect_results(entries: &[SweepEntry]) -> (String, Vec<usize>) {
-    let mut out = String::new();
+/// the indices of the entries without a result. A result that is there but is not the
+/// entry's (another header, index, condition or seed, a second row, a field that is not
+/// a number in range) is refused with its file, line and field: nothing is merged.
+pub fn collect_results(entries: &[SweepEntry]) -> Result<(String, Vec<usize>)> {
+    let mut out = format!("{SWEEP_RESULT_HEADER}\n");
     let mut missing = Vec::new();
     for e in entries {
-        match crate::error::read_to_string(&e.run_dir.join(SWEEP_RESULT)) {
-            Ok(text) => {
-                let mut lines = text.lines();
-                let header = lines.next().unwrap_or("");
-                if out.is_empty() {
-                    out.push_str(header);
-                    out.push('\n');
-                }
-                for l in lines {
-                    out.push_str(l);
-                    out.push('\n');
-                }
-            }
-            Err(_) => missing.push(e.index),
+        let path = e.run_dir.join(SWEEP_RESULT);
+        if std::fs::symlink_metadata(&path).is_err() {
+            missing.push(e.index);
+            continue;
+        }
+        let text = crate::error::read_to_string(&path)?;
+        out.push_str(&checked_result_row(e, &path, &text)?);
+        out.push('\n');
+    }
+    Ok((out, missing))
+}
+
+/// The one data row of entry `e`'s result file `text` (at `path`), checked field by
+/// field against the entry.
+fn checked_result_row(e: &SweepEntry, path: &Path, text: &str) -> Result<String> {
+    let bad = |line: usize, field: &str, msg: String| -> Error {
+        DataError::new(path, Some(line), field, msg).into()
+    };
+    let mut lines = text.lines();
+    if lines.next() != Some(SWEEP_RESULT_HEADER) {
+        return Err(bad(
+            1,
+            "",
+            "not a sweep entry's result (another header)".into(),
+        ));
+    }
+    let row = lines
+        .next()
+        .ok_or_else(|| bad(2, "", "no result row".into()))?;
+    if lines.next().is_some() {
+        return Err(bad(3, "", "more than one result row".into()));
+    }
+    let fields: Vec<&str> = row.split(',').collect();
+    let names: Vec<&str> = SWEEP_RESULT_HEADER.split(',').collect();
+    if fields.len() != names.len() {
+        let msg = format!("{} fields, not {}", fields.len(), names.len());
+        return Err(bad(2, "", msg));
+    }
+    let want = [
+        e.index.to_string(),
+        e.condition.clone(),
+        e.run.seed.to_string(),
+    ];
+    for (k, w) in want.iter().enumerate() {
+        if fields[k] != w {
+            let msg = format!("'{}', but the manifest's entry has '{w}'", fields[k]);
+            return Err(bad(2, names[k], msg));
         }
     }
-    (out, missing)
+    for k in 3..names.len() {
+        check_result_field(names[k], fields[k]).map_err(|m| bad(2, names[k], m))?;
+    }
+    Ok(row.to_string())
+}
+
+/// A result field after index, condition and seed: counts are integers; rates are in
+/// [0, 1] (the training rate may be empty: no learner episodes); the reward is finite.
+fn check_result_field(name: &str, v: &str) -> std::result::Result<(), String> {
+    let rate = name.ends_with("_rate") || name.ends_with("_vs_scripted");
+    if name.ends_with("_episodes") {
+        return v
+            .parse::<u64>()
+            .map(|_| ())
+            .map_err(|_| format!("'{v}' is not a whole number"));
+    }
+    if v.is_empty() && name == "train_success_rate" {
+        return Ok(());
+    }
+    match v.parse::<f64>() {
+        Ok(x) if x.is_finite() && (!rate || (0.0..=1.0).contains(&x)) => Ok(()),
+        _ if rate => Err(format!("'{v}' is not a rate in [0, 1]")),
+        _ => Err(format!("'{v}' is not a finite number")),
+    }
 }

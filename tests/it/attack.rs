@@ -277,6 +277,91 @@ fn undefined_statistics_are_empty_fields_not_nan_or_inf() {
     assert_eq!((get("reward_t95_low"), get("success_t95_high")), ("", ""));
 }
 
+/// `sweep collect` merges only results that are the entries': a foreign header, NaN,
+/// text, a rate past 1, another seed or a second row is refused (file, line, field),
+/// and nothing is written.
+#[test]
+fn sweep_collect_refuses_results_that_are_not_the_entries() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sw = tmp.path().join("sw");
+    let plan = [
+        "sweep",
+        "plan",
+        "--conditions",
+        "maddpg",
+        "--seeds",
+        "1",
+        "--episodes",
+        "2",
+        "--eval-episodes",
+        "1",
+        "--out",
+        s(&sw),
+    ];
+    assert_eq!(mixrl(&plan).status.code(), Some(0));
+    let m = sw.join("manifest.csv");
+    let o = mixrl(&["sweep", "run", "--manifest", s(&m), "--index", "0"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let res = sw.join("runs/maddpg-s1/result.csv");
+    let good = std::fs::read_to_string(&res).unwrap();
+    let merged = tmp.path().join("all.csv");
+    let collect = ["sweep", "collect", "--manifest", s(&m), "--out", s(&merged)];
+    let row = good.lines().nth(1).unwrap().to_string();
+    let with = |k: usize, v: &str| {
+        let mut rdr = csv::Reader::from_reader(good.as_bytes());
+        let head = rdr.headers().unwrap().clone();
+        let rec = rdr.records().next().unwrap().unwrap();
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.write_record(&head).unwrap();
+        let fields = rec
+            .iter()
+            .enumerate()
+            .map(|(i, x)| if i == k { v } else { x });
+        w.write_record(fields).unwrap();
+        String::from_utf8(w.into_inner().unwrap()).unwrap()
+    };
+    let cases = [
+        (
+            good.replace("eval_success_rate,", "x,"),
+            "result.csv:1",
+            "another header",
+        ),
+        (
+            with(5, "NaN"),
+            "result.csv:2: eval_success_rate",
+            "not a rate",
+        ),
+        (
+            with(6, "abc"),
+            "result.csv:2: mean_train_episode_reward",
+            "not a finite",
+        ),
+        (
+            with(8, "1.5"),
+            "result.csv:2: eval_success_rate_vs_scripted",
+            "[0, 1]",
+        ),
+        (
+            with(2, "5"),
+            "result.csv:2: seed",
+            "the manifest's entry has '1'",
+        ),
+        (
+            format!("{good}{row}\n"),
+            "result.csv:3",
+            "more than one result row",
+        ),
+    ];
+    for (text, at, what) in cases {
+        std::fs::write(&res, &text).unwrap();
+        assert_error(&mixrl(&collect), &[at, what]);
+        assert!(!merged.exists(), "{text}");
+    }
+    std::fs::write(&res, &good).unwrap();
+    assert_eq!(mixrl(&collect).status.code(), Some(0));
+    assert_eq!(std::fs::read_to_string(&merged).unwrap(), good);
+}
+
 /// Options a command would ignore with the others given: each one line, exit 2, and
 /// nothing created.
 #[test]
