@@ -114,6 +114,7 @@ pub(crate) fn run(a: ReplayArgs) -> anyhow::Result<Outcome> {
     } else {
         data.map(&r.map, &db)?
     };
+    r.check_on_map(&map, &a.file)?;
     for ag in &r.agents {
         if db.robot_by_name(&ag.robot).is_none() {
             return Err(DataError::new(

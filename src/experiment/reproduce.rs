@@ -612,6 +612,8 @@ struct ResultsColumns {
     reward: usize,
     /// Absent in a `results.csv` written before the scripted-criminal evaluation.
     vs_scripted: Option<usize>,
+    /// Evaluation episodes per run (absent in a hand-made table).
+    eval_episodes: Option<usize>,
 }
 
 /// The columns of the header of `rdr` (the file `path`); an error names the first
@@ -644,6 +646,7 @@ fn results_columns(path: &Path, rdr: &mut csv::Reader<&[u8]>) -> Result<ResultsC
         success,
         reward,
         vs_scripted: col("eval_success_rate_vs_scripted"),
+        eval_episodes: col("eval_episodes"),
     })
 }
 
@@ -689,6 +692,13 @@ fn results_row(
         .trim()
         .parse()
         .map_err(|_| DataError::new(path, Some(line), "seed", "not a non-negative integer"))?;
+    if let Some(k) = cols.eval_episodes {
+        let s = rec.get(k).unwrap_or("").trim();
+        if !s.parse::<u64>().is_ok_and(|n| n >= 1) {
+            let msg = format!("'{s}' is not a whole number ≥ 1 (a rate needs episodes)");
+            return Err(DataError::new(path, Some(line), "eval_episodes", msg).into());
+        }
+    }
     Ok(RunResult {
         condition: rec.get(cols.condition).unwrap_or("").to_string(),
         seed,

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use super::runs::{outcome_stats, OutcomeStats};
 use crate::db::{DataDir, RobotTypeId, Scenario};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::rl::{eval_episode, eval_seed, evaluate, CriminalKind, EvalEpisode, Policies};
 use crate::sim::{
     episode_seed, run_many_with, run_scripted_with, Arena, EpisodeSummary, PoliceScript, Replay,
@@ -69,6 +69,9 @@ pub struct Simulation {
 pub fn simulate(r: &SimulateRequest, on_done: &(dyn Fn() + Sync)) -> Result<Simulation> {
     crate::limits::eval_episodes("--episodes", r.episodes)?;
     match &r.run {
+        Some(_) if r.scenario.is_some() => Err(Error::request(
+            "--scenario: not with --run (the run's episodes use the [sim] of its config.toml)",
+        )),
         Some(dir) => simulate_learned(r, dir, on_done),
         None => simulate_scripted(r, on_done),
     }

@@ -62,3 +62,46 @@ pub struct ReplayControls {
     /// Their training rewards per control step.
     pub rewards: Vec<Vec<f64>>,
 }
+
+impl Replay {
+    /// Refuse (naming `path` and the field) a replay that is not of `map`: another cell
+    /// size, or a position off the map by more than a cell (an edited or corrupted file:
+    /// the simulator keeps every robot inside the map's walls).
+    pub fn check_on_map(
+        &self,
+        map: &crate::db::Map,
+        path: &std::path::Path,
+    ) -> crate::error::Result<()> {
+        use crate::error::DataError;
+        let cell = map.cell_size_m;
+        if (self.cell_size_m - cell).abs() > 1e-9 * cell {
+            let m = format!(
+                "{} m, but map '{}' has cells of {cell} m",
+                self.cell_size_m, map.name
+            );
+            return Err(DataError::new(path, None, "cell_size_m", m).into());
+        }
+        let (w, h) = (f64::from(map.width) * cell, f64::from(map.height) * cell);
+        for (k, step) in self.positions.iter().enumerate() {
+            if let Some(p) = step.iter().find(|p| {
+                !((-cell..=w + cell).contains(&p[0]) && (-cell..=h + cell).contains(&p[1]))
+            }) {
+                let num = |x: f64| {
+                    if x.abs() < 1e6 {
+                        format!("{x:.2}")
+                    } else {
+                        format!("{x:e}")
+                    }
+                };
+                let m = format!(
+                    "step {k}: [{}, {}] is off the {w} m × {h} m map '{}'",
+                    num(p[0]),
+                    num(p[1]),
+                    map.name
+                );
+                return Err(DataError::new(path, None, "positions", m).into());
+            }
+        }
+        Ok(())
+    }
+}

@@ -362,6 +362,30 @@ fn sweep_collect_refuses_results_that_are_not_the_entries() {
     assert_eq!(std::fs::read_to_string(&merged).unwrap(), good);
 }
 
+/// A results.csv whose runs were evaluated on no episode has no rate to report:
+/// `report --results` refuses it naming line and field, and writes nothing.
+#[test]
+fn report_results_refuses_rates_of_no_episodes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("r.csv");
+    let head =
+        "condition,seed,train_episodes,eval_episodes,eval_success_rate,mean_train_episode_reward\n";
+    std::fs::write(&p, format!("{head}a,1,10,5,0.4,2\na,2,10,0,0.5,3\n")).unwrap();
+    let out = tmp.path().join("o");
+    assert_error(
+        &mixrl(&["report", "--results", s(&p), "--out", s(&out)]),
+        &["r.csv:3: eval_episodes", "'0' is not a whole number ≥ 1"],
+    );
+    assert!(!out.exists());
+    std::fs::write(&p, format!("{head}a,1,10,5,0.4,2\na,2,10,5,0.5,3\n")).unwrap();
+    assert_eq!(
+        mixrl(&["report", "--results", s(&p), "--out", s(&out)])
+            .status
+            .code(),
+        Some(0)
+    );
+}
+
 /// Options a command would ignore with the others given: each one line, exit 2, and
 /// nothing created.
 #[test]
@@ -374,6 +398,10 @@ fn options_a_command_would_ignore_are_refused() {
         (
             vec!["simulate", "--run", r, "--map", "library"],
             vec!["--run", "--map"],
+        ),
+        (
+            vec!["simulate", "--run", r, "--scenario", "x.toml"],
+            vec!["--scenario: not with --run"],
         ),
         (
             vec!["validate-model", "--all-maps", "--map", "library"],
@@ -554,4 +582,13 @@ fn a_replay_from_another_format_or_with_a_made_up_outcome_is_refused() {
     let first = v["agents"][0]["id"].clone();
     v["agents"][1]["id"] = first;
     assert_error(&replay(&v), &["agents", "listed twice"]);
+    let mut v = good.clone();
+    v["positions"][1][0][0] = 1e308.into();
+    assert_error(
+        &replay(&v),
+        &["positions: step 1: [1e308", "off the 100 m × 100 m map"],
+    );
+    let mut v = good.clone();
+    v["cell_size_m"] = 0.25.into();
+    assert_error(&replay(&v), &["cell_size_m: 0.25 m, but map"]);
 }
