@@ -164,7 +164,14 @@ fn summary_row(db: &Database, v: &AreaValidation) -> Vec<String> {
     let (rows, st) = (&v.rows, &v.stats);
     let rate = |r: &ValidationRow| v.rate(r);
     let (best_f, best_s) = crate::experiment::best_compositions(rows);
-    let g = |x: f64| fmt_sig(x, 6);
+    // An undefined statistic (a constant column) is an empty field, never NaN.
+    let g = |x: f64| {
+        if x.is_finite() {
+            fmt_sig(x, 6)
+        } else {
+            String::new()
+        }
+    };
     let label = |r: Option<&ValidationRow>| {
         r.map_or(String::new(), |r| composition_label(db, &r.composition))
     };

@@ -162,6 +162,14 @@ fn check_entry(e: &SweepEntry, k: usize, bad: &dyn Fn(&str, &str) -> Error) -> R
     if e.run.episodes == 0 {
         return Err(bad("episodes", "must be at least 1"));
     }
+    let max = crate::limits::MAX_TOML_INT;
+    for (field, n) in [("episodes", e.run.episodes), ("seed", e.run.seed)] {
+        if n > max {
+            let msg =
+                format!("{n} is above {max} (a run's config.toml stores 64-bit signed integers)");
+            return Err(bad(field, &msg));
+        }
+    }
     if e.eval_episodes == 0 || e.eval_episodes > crate::limits::MAX_EVAL_EPISODES {
         return Err(bad(
             "eval_episodes",

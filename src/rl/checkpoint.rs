@@ -140,6 +140,8 @@ const MODEL: &str = "model.safetensors";
 const REPLAY: &str = "replay.safetensors";
 const META: &str = "meta.toml";
 const LATEST: &str = "latest";
+/// The marker that a checkpoint of the run was sealed once.
+const SEALED: &str = "sealed";
 const NEXT_OBS: &str = "replay.next_obs";
 const NEXT_LINK: &str = "replay.next_link";
 const NEXT_REST: &str = "replay.next_obs_rest";
@@ -283,6 +285,15 @@ fn commit(
         &root.join(LATEST),
         format!("{name}\nmeta.toml sha256 {}\n", sha256_hex(text.as_bytes())).as_bytes(),
     )?;
+    // Written after `latest` names a checkpoint, once: from then on `latest` reading
+    // `none` is an edit, not a kill before the first checkpoint.
+    let sealed = root.join(SEALED);
+    if !sealed.exists() {
+        write_atomic(
+            &sealed,
+            b"a checkpoint was sealed: latest never reads none again\n",
+        )?;
+    }
     for other in checkpoint_names(root) {
         if other != name {
             let _ = std::fs::remove_dir_all(root.join(other));
@@ -394,6 +405,15 @@ pub fn load_newest(root: &Path) -> Result<Option<Loaded>> {
     }
     let text = String::from_utf8(read(&latest)?).map_err(|_| bad(&latest, "", "not text"))?;
     if text.lines().next().map(str::trim) == Some("none") {
+        // `none` is written once, when the run is created, and replaced when the first
+        // checkpoint is sealed (which leaves SEALED behind).
+        if root.join(SEALED).exists() {
+            return Err(bad(
+                &latest,
+                "",
+                format!("reads none, but a checkpoint of this run was sealed ({SEALED} is here): a run writes none only before its first checkpoint (an edited file? restore it, or start a new run)"),
+            ));
+        }
         return Ok(None);
     }
     load_sealed(root, &latest, &text).map(Some)

@@ -161,6 +161,24 @@ fn edits_a_checkpoint_cannot_see_and_copies_of_a_run_are_refused() {
     );
 }
 
+/// A finished run whose `checkpoints/latest` was rewritten to `none` (the state of a run
+/// before its first checkpoint) used to be trained again from episode 0, its files cut;
+/// once a checkpoint was sealed that state cannot be a kill's, so resume refuses and
+/// the run's files stay as they were.
+#[test]
+fn latest_none_beside_sealed_checkpoints_is_refused_not_retrained() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("r");
+    tiny_run(&run, 4, 1, &["--checkpoint-every", "2"]);
+    let csv = std::fs::read(run.join("episodes.csv")).unwrap();
+    std::fs::write(run.join("checkpoints/latest"), "none\n").unwrap();
+    assert_error(
+        &mixrl(&["train", "--resume", s(&run)]),
+        &["checkpoints/latest: reads none, but a checkpoint of this run was sealed"],
+    );
+    assert_eq!(std::fs::read(run.join("episodes.csv")).unwrap(), csv);
+}
+
 /// An unbounded `--top` and a manifest naming one run directory twice: each one line,
 /// exit 2.
 #[test]
@@ -192,6 +210,16 @@ fn unbounded_and_duplicated_requests_are_refused() {
     assert_error(
         &mixrl(&["sweep", "collect", "--manifest", s(&m)]),
         &["manifest.csv:3: run_dir", "entry 0's run directory too"],
+    );
+    // A seed past TOML's integers is the manifest's field, not a --seed option.
+    std::fs::write(
+        &m,
+        text.replace("maddpg,1,", "maddpg,18446744073709551615,"),
+    )
+    .unwrap();
+    assert_error(
+        &mixrl(&["sweep", "run", "--manifest", s(&m), "--index", "0"]),
+        &["manifest.csv:2: seed", "18446744073709551615 is above"],
     );
 }
 

@@ -1499,7 +1499,8 @@ fn check_demonstrations_are_not_the_learners(o: &std::process::Output, summary: 
         "{table}"
     );
     for r in csv_rows(summary) {
-        assert_eq!(r["train_success_mean"], "NaN", "{r:?}");
+        // Undefined (no learner episodes; one seed's interval): an empty field.
+        assert_eq!(r["train_success_mean"], "", "{r:?}");
         for k in [
             "success_t95_low",
             "success_t95_high",
@@ -1508,8 +1509,8 @@ fn check_demonstrations_are_not_the_learners(o: &std::process::Output, summary: 
             "success_vs_scripted_t95_low",
             "success_vs_scripted_t95_high",
         ] {
-            let x: f64 = r[k].parse().unwrap();
-            assert!(x.is_nan() || (0.0..=1.0).contains(&x), "{k} = {}", r[k]);
+            let ok = r[k].is_empty() || r[k].parse::<f64>().is_ok_and(|x| (0.0..=1.0).contains(&x));
+            assert!(ok, "{k} = {}", r[k]);
         }
     }
 }
