@@ -813,6 +813,21 @@ fn check_a_kill_inside_the_first_checkpoint(tmp: &Path, cfg: &Path, uncut: &Path
     }
 }
 
+/// `run`'s config.toml says a smaller target than its original: without the marker an
+/// `--extend-to` writes before its two configs, that is a target lowered by hand, which
+/// a resume refuses (it used to restore the original's target silently).
+fn check_a_lowered_target_is_not_an_extension(run: &Path) {
+    let o = mixrl(&["train", "--resume", run.to_str().unwrap()]);
+    assert_error(
+        &o,
+        &[
+            "config.toml",
+            "run.episodes",
+            "changed since the run was created",
+        ],
+    );
+}
+
 #[test]
 fn a_kill_inside_the_first_checkpoint_or_an_extension_leaves_a_run_that_resumes() {
     let data = tiny_data();
@@ -841,8 +856,12 @@ fn a_kill_inside_the_first_checkpoint_or_an_extension_leaves_a_run_that_resumes(
         text.replacen("episodes = 6\n", "episodes = 10\n", 1),
     )
     .unwrap();
+    check_a_lowered_target_is_not_an_extension(&ext);
+    // The extension wrote its marker first.
+    std::fs::write(ext.join("checkpoints/extending"), "10\n").unwrap();
     let o = mixrl(&["train", "--resume", ext.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!ext.join("checkpoints/extending").exists());
     for f in ["episodes.csv", "progress.csv", "config.toml"] {
         assert_eq!(
             std::fs::read(ext.join(f)).unwrap(),

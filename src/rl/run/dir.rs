@@ -21,6 +21,9 @@ pub const LOCK_FILE: &str = "lock";
 /// a resume compares the two.
 pub const ORIGINAL_CONFIG: &str = "config.toml";
 
+/// Under `checkpoints/`, while an `--extend-to` writes its two configs: the new target.
+pub const EXTENDING: &str = "extending";
+
 /// Refuse a `config.toml` that differs from the copy the run wrote at its creation
 /// (`checkpoints/config.toml`, which must exist), naming the first changed key. The
 /// one difference accepted is an `--extend-to` killed between its two writes: the
@@ -45,7 +48,13 @@ pub(super) fn check_unchanged(original: &Path, current: &Path) -> Result<Option<
     let parse = |t: &str| t.parse::<toml::Table>().unwrap_or_default();
     let (a, b) = (parse(&orig), parse(&now));
     if let Some(target) = interrupted_extension(&a, &b) {
-        return Ok(Some(target));
+        // Only with the marker the extension wrote first: else config.toml's target was
+        // lowered by hand, which no resume follows silently.
+        let marker = original.with_file_name(EXTENDING);
+        let marked = crate::error::read_to_string(&marker).ok();
+        if marked.as_deref().map(str::trim) == Some(target.to_string().as_str()) {
+            return Ok(Some(target));
+        }
     }
     let key = first_difference(&a, &b, "").unwrap_or_else(|| "(formatting)".into());
     Err(DataError::new(

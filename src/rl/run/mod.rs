@@ -35,7 +35,7 @@ pub use config::{
     TrainFile, DEFAULT_CHECKPOINT_EVERY, REPRODUCE_CHECKPOINTS, SWEEP_CHECKPOINTS,
 };
 use dir::*;
-pub use dir::{lock_run_dir, LOCK_FILE, ORIGINAL_CONFIG};
+pub use dir::{lock_run_dir, EXTENDING, LOCK_FILE, ORIGINAL_CONFIG};
 pub use episodes::EpisodeRow;
 use episodes::{EPISODES_CSV, EPISODES_HEADER};
 pub use eval::{
@@ -246,9 +246,13 @@ impl Run {
         if extend_to.is_some() || finishing.is_some() {
             // The original first: a kill between the two writes leaves a run whose next
             // resume finishes the extension (`check_unchanged`).
+            // The marker before both: only with it is a differing target an extension's.
             let text = toml::to_string(&config).expect("config serializes");
+            let marker = root.join(EXTENDING);
+            write_atomic(&marker, format!("{}\n", config.run.episodes).as_bytes())?;
             write_atomic(&root.join(ORIGINAL_CONFIG), text.as_bytes())?;
             write_atomic(&cfg_path, text.as_bytes())?;
+            std::fs::remove_file(&marker).map_err(io_write(&marker))?;
         }
         for name in [EPISODES_CSV, PROGRESS_CSV] {
             let path = dir.join(name);
