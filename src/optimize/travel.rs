@@ -30,13 +30,24 @@ impl TravelTable {
                 map.name
             ))
         })?;
+        use rayon::prelude::*;
         let n = db.robots().len();
         let mut times = vec![vec![f64::INFINITY; n]; map.areas.len()];
         let types: Vec<RobotTypeId> = db.robot_ids().filter(|&r| r != db.target()).collect();
-        for &t in &types {
-            let all = TerrainGraph::new(map, db, t).times_from(depot);
-            for (ai, a) in map.areas.iter().enumerate() {
-                times[ai][t.index()] = all[map.grid().index(a.entry)];
+        let at_once = rayon::current_num_threads().min(types.len()).max(1) as u64;
+        Self::memory(map, at_once).check()?;
+        // Each type's search on its own thread (the same exact search as one at a time).
+        let entries: Vec<Vec<f64>> = types
+            .par_iter()
+            .map(|&t| {
+                let all = TerrainGraph::new(map, db, t).times_from(depot);
+                let at = |a: &crate::db::Area| all[map.grid().index(a.entry)];
+                map.areas.iter().map(at).collect()
+            })
+            .collect();
+        for (&t, e) in types.iter().zip(&entries) {
+            for (ai, &time) in e.iter().enumerate() {
+                times[ai][t.index()] = time;
             }
         }
         Ok(Self {
@@ -44,6 +55,26 @@ impl TravelTable {
             types,
             times,
         })
+    }
+
+    /// Memory of `at_once` searches over `map` (a terrain graph and Dijkstra's scores
+    /// per search), estimated before any is allocated.
+    pub fn memory(map: &Map, at_once: u64) -> crate::limits::Estimate {
+        let cells = u64::from(map.width) * u64::from(map.height);
+        crate::limits::Estimate::new(format!(
+            "travel times on map '{}' ({} x {} cells, {at_once} searches at once)",
+            map.name, map.width, map.height
+        ))
+        .part(
+            "terrain graphs",
+            at_once * cells,
+            TerrainGraph::bytes_per_cell(),
+        )
+        .part(
+            "shortest-time search",
+            at_once * cells,
+            crate::db::SEARCH_BYTES_PER_CELL,
+        )
     }
 
     /// Travel time of robot type `t` to area `area` (index into the map's areas).
@@ -113,6 +144,14 @@ mod tests {
         let t = TravelTable::new(&map, &db).unwrap();
         assert!((t.time(0, ugv) - 4.0 * 2f64.sqrt()).abs() < 1e-12);
         assert_eq!(t.time(0, db.robot_by_name("uav").unwrap()), 1.0);
+    }
+
+    #[test]
+    fn the_memory_estimate_counts_every_search_running_at_once() {
+        let (_, map) = fixture(".=.\n...", (0, 0), (2, 0));
+        let per_cell = TerrainGraph::bytes_per_cell() + crate::db::SEARCH_BYTES_PER_CELL;
+        assert_eq!(TravelTable::memory(&map, 1).total(), 6 * per_cell);
+        assert_eq!(TravelTable::memory(&map, 3).total(), 18 * per_cell);
     }
 
     #[test]
