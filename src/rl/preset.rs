@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::config::{Algorithm, MaddpgConfig};
-use super::learn::{ActionMode, LearnConfig, Shaping};
+use super::learn::{ActionMode, Demonstrator, LearnConfig, Shaping};
 use crate::sim::SimConfig;
 
 /// A named set of training values.
@@ -26,8 +26,9 @@ pub enum Preset {
     Tuned,
     /// MAPPO on batched worlds (`[ppo]` at its defaults) with the tuned preset's
     /// observations and R_position, the engagement reward in potential form (each robot's
-    /// and the q-th nearest robot's distance), no demonstrations, 8,000 episodes against
-    /// the scripted criminal before co-training (docs/training.md, "MAPPO").
+    /// and the q-th nearest robot's distance), 1,000 episodes of the interceptor's
+    /// demonstrations (cloned), 8,000 episodes against the scripted criminal before
+    /// co-training (docs/training.md, "MAPPO").
     Mappo,
 }
 
@@ -55,7 +56,8 @@ impl Preset {
                     },
                     LearnConfig {
                         objective: Shaping::Potential,
-                        demo_episodes: 0,
+                        demo_episodes: 1000,
+                        demonstrator: Demonstrator::Intercept,
                         scripted_criminal_episodes: 8000,
                         ..learn
                     },

@@ -190,7 +190,9 @@ fn the_mappo_preset_writes_a_mappo_run_with_its_ppo_section() {
     let t: toml::Table = config.parse().unwrap();
     assert_eq!(t["run"]["preset"].as_str(), Some("mappo"));
     assert_eq!(t["maddpg"]["algorithm"].as_str(), Some("mappo"));
-    assert_eq!(t["learn"]["demo_episodes"].as_integer(), Some(0));
+    // The interceptor's demonstrations, 1,000 episodes (chosen on tuning seeds 101-105).
+    assert_eq!(t["learn"]["demo_episodes"].as_integer(), Some(1000));
+    assert_eq!(t["learn"]["demonstrator"].as_str(), Some("intercept"));
     assert_eq!(
         t["learn"]["scripted_criminal_episodes"].as_integer(),
         Some(8000)
