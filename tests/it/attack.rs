@@ -179,6 +179,27 @@ fn latest_none_beside_sealed_checkpoints_is_refused_not_retrained() {
     assert_eq!(std::fs::read(run.join("episodes.csv")).unwrap(), csv);
 }
 
+/// A planned sweep in `sw` of `seeds` maddpg runs of 2 episodes (1 evaluation episode
+/// each): its manifest.
+fn tiny_sweep(sw: &Path, seeds: &str) -> std::path::PathBuf {
+    let plan = [
+        "sweep",
+        "plan",
+        "--conditions",
+        "maddpg",
+        "--seeds",
+        seeds,
+        "--episodes",
+        "2",
+        "--eval-episodes",
+        "1",
+        "--out",
+        s(sw),
+    ];
+    assert_eq!(mixrl(&plan).status.code(), Some(0));
+    sw.join("manifest.csv")
+}
+
 /// An unbounded `--top` and a manifest naming one run directory twice: each one line,
 /// exit 2.
 #[test]
@@ -189,22 +210,7 @@ fn unbounded_and_duplicated_requests_are_refused() {
         &["--top", "more than the limit 100000"],
     );
     let sw = tmp.path().join("sw");
-    let plan = [
-        "sweep",
-        "plan",
-        "--conditions",
-        "maddpg",
-        "--seeds",
-        "2",
-        "--episodes",
-        "2",
-        "--eval-episodes",
-        "1",
-        "--out",
-        s(&sw),
-    ];
-    assert_eq!(mixrl(&plan).status.code(), Some(0));
-    let m = sw.join("manifest.csv");
+    let m = tiny_sweep(&sw, "2");
     let text = std::fs::read_to_string(&m).unwrap();
     std::fs::write(&m, text.replace("maddpg-s2", "maddpg-s1")).unwrap();
     assert_error(
@@ -312,22 +318,7 @@ fn undefined_statistics_are_empty_fields_not_nan_or_inf() {
 fn sweep_collect_refuses_results_that_are_not_the_entries() {
     let tmp = tempfile::tempdir().unwrap();
     let sw = tmp.path().join("sw");
-    let plan = [
-        "sweep",
-        "plan",
-        "--conditions",
-        "maddpg",
-        "--seeds",
-        "1",
-        "--episodes",
-        "2",
-        "--eval-episodes",
-        "1",
-        "--out",
-        s(&sw),
-    ];
-    assert_eq!(mixrl(&plan).status.code(), Some(0));
-    let m = sw.join("manifest.csv");
+    let m = tiny_sweep(&sw, "1");
     let o = mixrl(&["sweep", "run", "--manifest", s(&m), "--index", "0"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let res = sw.join("runs/maddpg-s1/result.csv");
