@@ -151,7 +151,35 @@ pub fn open_regular(path: &Path) -> Result<std::fs::File> {
     if !meta.is_file() {
         return Err(fail(std::io::Error::other("not a regular file")));
     }
+    note_input(&meta);
     std::fs::File::open(path).map_err(fail)
+}
+
+/// The files this process has read through this module, as (device, inode): a
+/// command's output that would replace one of its own inputs is refused at the edge
+/// ([`is_input`]), before the input is lost.
+static INPUTS: std::sync::Mutex<Vec<(u64, u64)>> = std::sync::Mutex::new(Vec::new());
+
+fn note_input(meta: &std::fs::Metadata) {
+    use std::os::unix::fs::MetadataExt;
+    if let Ok(mut v) = INPUTS.lock() {
+        if !v.contains(&(meta.dev(), meta.ino())) {
+            v.push((meta.dev(), meta.ino()));
+        }
+    }
+}
+
+/// Whether `path` is a file this process has read as an input (by any name: a link,
+/// another spelling of the path).
+pub fn is_input(path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    let Ok(meta) = std::fs::metadata(path) else {
+        return false;
+    };
+    INPUTS
+        .lock()
+        .map(|v| v.contains(&(meta.dev(), meta.ino())))
+        .unwrap_or(false)
 }
 
 /// [`read_bytes`] with the bound `limit`.
@@ -166,8 +194,18 @@ pub fn read_bytes_up_to(path: &Path, limit: u64) -> Result<Vec<u8>> {
             "larger than the {limit}-byte limit of an input file"
         )))
     };
+    // Before opening: opening a named pipe waits for a writer, for ever if none comes.
+    let kind = std::fs::metadata(path).map_err(fail)?.file_type();
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if kind.is_fifo() || kind.is_socket() {
+            let what = "a named pipe or socket, which can block for ever: give a regular file";
+            return Err(fail(std::io::Error::other(what)));
+        }
+    }
     let file = std::fs::File::open(path).map_err(fail)?;
     let meta = file.metadata().map_err(fail)?;
+    note_input(&meta);
     if meta.is_dir() {
         return Err(fail(std::io::Error::other("is a directory")));
     }

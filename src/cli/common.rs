@@ -70,6 +70,11 @@ pub fn write_output(out: Option<&Path>, text: &str) -> anyhow::Result<()> {
     match out {
         None => write_stdout(text),
         Some(p) if p == Path::new("-") => write_stdout(text),
+        Some(p) if crate::error::is_input(p) => Err(Error::request(format!(
+            "{}: is one of this command's inputs; writing the output there would destroy it (name another file)",
+            p.display()
+        ))
+        .into()),
         Some(p) => Ok(crate::db::write_atomic(p, text.as_bytes())?),
     }
 }
@@ -188,8 +193,17 @@ fn write_stdout(text: &str) -> anyhow::Result<()> {
 pub(crate) fn csv_text(header: &[&str], rows: &[Vec<String>]) -> anyhow::Result<String> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(header)?;
+    // An undefined number (a rate of no captures, the log of an uncovered area's f_p)
+    // is an empty field, as in every CSV of the crate; no fleet id can read as one
+    // (fleet ids: `db::valid_id`).
+    fn field(f: &str) -> &str {
+        match f {
+            "NaN" | "inf" | "-inf" => "",
+            other => other,
+        }
+    }
     for r in rows {
-        w.write_record(r)?;
+        w.write_record(r.iter().map(|f| field(f)))?;
     }
     Ok(String::from_utf8(w.into_inner()?)?)
 }

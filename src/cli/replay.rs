@@ -76,10 +76,10 @@ fn load(path: &Path) -> anyhow::Result<Replay> {
             .into());
         }
     }
-    if !(r.dt_s.is_finite() && r.dt_s > 0.0) {
+    if !(r.dt_s.is_finite() && r.dt_s > 0.0 && r.dt_s <= 60.0) {
         return Err(bad(
             "dt_s",
-            format!("{} must be a finite number greater than 0", r.dt_s),
+            format!("{} must be a number in (0, 60] seconds", r.dt_s),
         )
         .into());
     }

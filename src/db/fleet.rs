@@ -36,7 +36,8 @@ struct RawFleetRow {
     robot: String,
 }
 
-/// Whether `id` is a valid robot id: ASCII letters, digits, `_`, `-` and `.`.
+/// Whether `id` is a valid robot id: ASCII letters, digits, `_`, `-` and `.`, and not a
+/// word a number parser reads as undefined (`inf`, `NaN`: a CSV writes those as empty).
 ///
 /// Every allowed character sorts after `+`, so sorting `+`-joined id lists as
 /// strings is the same as sorting them as sequences of ids.
@@ -45,6 +46,7 @@ pub fn valid_id(id: &str) -> bool {
         && id
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+        && !id.parse::<f64>().is_ok_and(|x| !x.is_finite())
 }
 
 impl Fleet {
@@ -87,7 +89,7 @@ impl Fleet {
         for (id, robot) in robots {
             if !valid_id(&id) {
                 return Err(format!(
-                    "'{id}' is not a valid id (letters, digits, '_', '-', '.')"
+                    "'{id}' is not a valid id (letters, digits, '_', '-', '.'; not inf or NaN)"
                 ));
             }
             if robot == db.target() {
@@ -130,7 +132,7 @@ impl Fleet {
                     Some(line),
                     "id",
                     format!(
-                        "'{}' is not a valid id (ASCII letters, digits, '_', '-', '.')",
+                        "'{}' is not a valid id (ASCII letters, digits, '_', '-', '.'; not inf or NaN)",
                         r.id
                     ),
                 ));

@@ -182,6 +182,27 @@ fn check_entry(e: &SweepEntry, k: usize, bad: &dyn Fn(&str, &str) -> Error) -> R
             &format!("{} is out of order (expected {k})", e.index),
         ));
     }
+    check_run_dir(e, bad)
+}
+
+/// An entry's run directory is where `sweep plan` puts it: an absolute path ending in
+/// `runs/CONDITION-sSEED`. Anything else (another run, a system directory, a path
+/// relative to wherever `sweep run` is started) is refused before anything is created.
+fn check_run_dir(e: &SweepEntry, bad: &dyn Fn(&str, &str) -> Error) -> Result<()> {
+    let want = format!("{}-s{}", e.condition, e.run.seed);
+    let d = &e.run_dir;
+    let name = d.file_name().and_then(|n| n.to_str());
+    let parent = d
+        .parent()
+        .and_then(|p| p.file_name())
+        .and_then(|n| n.to_str());
+    if !d.is_absolute() || name != Some(want.as_str()) || parent != Some("runs") {
+        let msg = format!(
+            "'{}' is not this entry's run directory (an absolute path ending in runs/{want}, as `sweep plan` writes it)",
+            d.display()
+        );
+        return Err(bad("run_dir", &msg));
+    }
     Ok(())
 }
 
@@ -510,6 +531,8 @@ fn checked_result_row(e: &SweepEntry, path: &Path, text: &str) -> Result<String>
         e.index.to_string(),
         e.condition.clone(),
         e.run.seed.to_string(),
+        e.run.episodes.to_string(),
+        e.eval_episodes.to_string(),
     ];
     for (k, w) in want.iter().enumerate() {
         if fields[k] != w {
@@ -517,7 +540,7 @@ fn checked_result_row(e: &SweepEntry, path: &Path, text: &str) -> Result<String>
             return Err(bad(2, names[k], msg));
         }
     }
-    for k in 3..names.len() {
+    for k in want.len()..names.len() {
         check_result_field(names[k], fields[k]).map_err(|m| bad(2, names[k], m))?;
     }
     Ok(row.to_string())

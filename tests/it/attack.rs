@@ -161,6 +161,90 @@ fn edits_a_checkpoint_cannot_see_and_copies_of_a_run_are_refused() {
     );
 }
 
+/// A command's output named as one of its own inputs is refused and the input kept; a
+/// named pipe as an input is refused at once (opening it waited for a writer for ever);
+/// an uncovered area's undefined numbers are empty CSV fields.
+#[test]
+fn outputs_onto_inputs_and_pipes_as_inputs_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let map = tmp.path().join("lib.toml");
+    std::fs::copy(crate::util::data_dir().join("maps/library.toml"), &map).unwrap();
+    let before = std::fs::read(&map).unwrap();
+    let args = ["simulate", "--team", "police1,police2", "--episodes", "1"];
+    let o = mixrl(&[&args[..], &["--map", s(&map), "--svg", s(&map)]].concat());
+    assert_error(&o, &["lib.toml: is one of this command's inputs"]);
+    assert_eq!(std::fs::read(&map).unwrap(), before);
+    let m = tiny_sweep(&tmp.path().join("sw"), "1");
+    let manifest = std::fs::read(&m).unwrap();
+    let o = mixrl(&[
+        "sweep",
+        "emit",
+        "shell",
+        "--manifest",
+        s(&m),
+        "--out",
+        s(&m),
+    ]);
+    assert_error(&o, &["manifest.csv: is one of this command's inputs"]);
+    assert_eq!(std::fs::read(&m).unwrap(), manifest);
+    let fifo = tmp.path().join("pipe.toml");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    assert_error(
+        &mixrl(&["teams", "--map", s(&fifo)]),
+        &["pipe.toml: cannot read: a named pipe or socket"],
+    );
+    let o = mixrl(&[
+        "plan",
+        "--fleet",
+        "paper",
+        "--allow-uncovered",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = crate::util::stdout(&o).to_lowercase();
+    assert!(!text.contains("inf") && !text.contains("nan"), "{text}");
+}
+
+/// A manifest entry whose run directory is not where `sweep plan` put it (another run,
+/// a system directory) is refused before anything is created; a result whose episode
+/// counts are not the entry's is not collected.
+#[test]
+fn sweep_entries_stay_in_their_run_directories() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = tiny_sweep(&tmp.path().join("sw"), "1");
+    let text = std::fs::read_to_string(&m).unwrap();
+    let planned = tmp.path().join("sw/runs/maddpg-s1");
+    let elsewhere = tmp.path().join("victim");
+    let moved = text.replace(s(&planned), s(&elsewhere));
+    std::fs::write(&m, moved).unwrap();
+    assert_error(
+        &mixrl(&["sweep", "run", "--manifest", s(&m), "--index", "0"]),
+        &[
+            "manifest.csv:2: run_dir",
+            "is not this entry's run directory",
+        ],
+    );
+    assert!(!elsewhere.exists());
+    std::fs::write(&m, &text).unwrap();
+    let o = mixrl(&["sweep", "run", "--manifest", s(&m), "--index", "0"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let res = planned.join("result.csv");
+    let good = std::fs::read_to_string(&res).unwrap();
+    std::fs::write(&res, good.replace(",maddpg,1,2,1,", ",maddpg,1,5,1,")).unwrap();
+    assert_error(
+        &mixrl(&["sweep", "collect", "--manifest", s(&m)]),
+        &[
+            "result.csv:2: train_episodes",
+            "the manifest's entry has '2'",
+        ],
+    );
+}
+
 /// A finished run whose `checkpoints/latest` was rewritten to `none` (the state of a run
 /// before its first checkpoint) used to be trained again from episode 0, its files cut;
 /// once a checkpoint was sealed that state cannot be a kill's, so resume refuses and
@@ -212,7 +296,8 @@ fn unbounded_and_duplicated_requests_are_refused() {
     let sw = tmp.path().join("sw");
     let m = tiny_sweep(&sw, "2");
     let text = std::fs::read_to_string(&m).unwrap();
-    std::fs::write(&m, text.replace("maddpg-s2", "maddpg-s1")).unwrap();
+    let twice = text.replace(",maddpg,2,", ",maddpg,1,");
+    std::fs::write(&m, twice.replace("maddpg-s2", "maddpg-s1")).unwrap();
     assert_error(
         &mixrl(&["sweep", "collect", "--manifest", s(&m)]),
         &["manifest.csv:3: run_dir", "entry 0's run directory too"],

@@ -193,8 +193,8 @@ fn on_student_center_the_models_best_team_captures_only_with_the_interceptor() {
         "the chasing police capture with the model's best team"
     );
     assert_eq!(
-        chase["rho"], "NaN",
-        "rho is undefined when nothing captures"
+        chase["rho"], "",
+        "rho is undefined when nothing captures: an empty field"
     );
     assert!(
         table.contains("Spearman rank correlation: undefined (constant column)"),
