@@ -113,7 +113,7 @@ where
                 let _ = e.print();
                 return ExitCode::SUCCESS;
             }
-            eprintln!("mixrl: error: {}", usage_error_line(&e));
+            eprintln!("mixrl: error: {}", one_line(&usage_error_line(&e)));
             return ExitCode::from(2);
         }
     };
@@ -125,7 +125,7 @@ where
             if is_broken_pipe(&e) {
                 return ExitCode::SUCCESS;
             }
-            eprintln!("mixrl: error: {}", error_line(&e));
+            eprintln!("mixrl: error: {}", one_line(&error_line(&e)));
             ExitCode::from(2)
         }
     }
@@ -137,6 +137,18 @@ fn usage_error_line(e: &clap::Error) -> String {
     let text = e.render().to_string();
     let first = text.lines().next().unwrap_or("bad arguments");
     let first = first.strip_prefix("error: ").unwrap_or(first);
+    // "the following required arguments were not provided:" lists them below.
+    let listed: Vec<&str> = if first.ends_with(':') {
+        let below = text.lines().skip(1).take_while(|l| !l.trim().is_empty());
+        below.map(str::trim).collect()
+    } else {
+        Vec::new()
+    };
+    let first = if listed.is_empty() {
+        first.to_string()
+    } else {
+        format!("{first} {}", listed.join(", "))
+    };
     let tips: String = text
         .lines()
         .filter_map(|l| l.trim().strip_prefix("tip: "))
@@ -179,6 +191,20 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
 
 /// The error and its causes on one line, each cause once: the crate's errors already
 /// print their source (`file: cannot read: No such file`), context added on top does not.
+/// `s` with every control character escaped (`\n`, `\u{1b}`, ...): an error is one line,
+/// and a name the user gave cannot move the terminal's cursor or retitle its window.
+fn one_line(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
 fn error_line(e: &anyhow::Error) -> String {
     let mut line = e.to_string();
     for cause in e.chain().skip(1) {

@@ -125,6 +125,8 @@ pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
         )
         .into());
     }
+    // Before the run directory exists: a refused --threads leaves nothing behind.
+    let pool = pool(a.threads)?;
     let mut run = match &a.resume {
         Some(dir) => Run::resume_to(dir, a.extend_to)?,
         None => {
@@ -156,7 +158,6 @@ pub(crate) fn run_train(a: TrainArgs) -> anyhow::Result<Outcome> {
     let mut progress = crate::experiment::TrainingProgress::new(100);
     let every = (total / 20).max(1);
     let t0 = std::time::Instant::now();
-    let pool = pool(a.threads)?;
     let mut on_episode = |rec: &crate::rl::EpisodeRecord| {
         progress.record(rec);
         let done = rec.index + 1;

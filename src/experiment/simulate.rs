@@ -86,6 +86,13 @@ fn simulate_scripted(r: &SimulateRequest, on_done: &(dyn Fn() + Sync)) -> Result
     };
     let map = data.map(&r.map, &db)?;
     let team = data.fleet(&r.fleet, &db)?.team_types(&r.team)?;
+    let q = scenario.model.quorum as usize;
+    if q > team.len() {
+        return Err(Error::request(format!(
+            "--team: {} police, but a capture needs {q} of them (the scenario's quorum): no capture is possible",
+            team.len()
+        )));
+    }
     let arena = Arena::new(db, map, super::scenario_sim_config(&scenario))?;
     let seed = r.seed.unwrap_or(0);
     let summaries = run_many_with(&arena, &team, seed, r.episodes, r.police, on_done);

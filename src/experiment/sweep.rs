@@ -456,7 +456,10 @@ pub fn slurm_script(
     s.push_str("#SBATCH --requeue\n");
     // A requeued task appends to its log instead of replacing the first attempt's.
     s.push_str("#SBATCH --open-mode=append\n");
-    s.push_str(&format!("#SBATCH --output={}/%A_%a.out\n", logs.display()));
+    // `%` starts a Slurm filename pattern (%A, %a, ...): a literal one in the directory
+    // is written `%%`.
+    let dir = logs.display().to_string().replace('%', "%%");
+    s.push_str(&format!("#SBATCH --output={dir}/%A_%a.out\n"));
     if let Some(p) = &o.partition {
         s.push_str(&format!("#SBATCH --partition={p}\n"));
     }

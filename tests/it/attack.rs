@@ -245,6 +245,70 @@ fn sweep_entries_stay_in_their_run_directories() {
     );
 }
 
+/// Errors stay one line whatever the user typed (control characters escaped, so no
+/// name can move the cursor), a missing argument is named, a simulation that can never
+/// capture is refused, and a refused `--threads` leaves no run directory behind.
+#[test]
+fn errors_are_one_line_and_name_what_is_wrong() {
+    assert_error(
+        &mixrl(&["teams", "--area", "pl\naza\u{1b}[2J"]),
+        &["no area 'pl\\naza\\u{1b}[2J'"],
+    );
+    assert_error(
+        &mixrl(&["sweep", "emit", "shell"]),
+        &["required arguments were not provided: --manifest <FILE>"],
+    );
+    assert_error(
+        &mixrl(&["simulate", "--team", "police1", "--episodes", "1"]),
+        &[
+            "--team: 1 police, but a capture needs 2",
+            "no capture is possible",
+        ],
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("r");
+    let args = [
+        "train",
+        "--episodes",
+        "2",
+        "--threads",
+        "18446744073709551615",
+    ];
+    assert_error(
+        &mixrl(&[&args[..], &["--out", s(&out)]].concat()),
+        &["--threads"],
+    );
+    assert!(!out.exists(), "nothing created before the refusal");
+}
+
+/// A `%` in the sweep's directory would start a Slurm filename pattern on the
+/// `#SBATCH --output` line: it is written `%%`, so the logs go where the path says.
+#[test]
+fn a_percent_in_the_sweep_directory_is_literal_in_the_slurm_script() {
+    let tmp = tempfile::tempdir().unwrap();
+    let m = tiny_sweep(&tmp.path().join("x%A%a"), "1");
+    let script = tmp.path().join("job.sh");
+    let o = mixrl(&[
+        "sweep",
+        "emit",
+        "slurm",
+        "--manifest",
+        s(&m),
+        "--out",
+        s(&script),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&script).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("#SBATCH --output="))
+        .unwrap();
+    assert!(
+        line.contains("/x%%A%%a/") && line.ends_with("/%A_%a.out"),
+        "{line}"
+    );
+}
+
 /// A finished run whose `checkpoints/latest` was rewritten to `none` (the state of a run
 /// before its first checkpoint) used to be trained again from episode 0, its files cut;
 /// once a checkpoint was sealed that state cannot be a kill's, so resume refuses and
