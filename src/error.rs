@@ -101,9 +101,9 @@ impl Error {
     }
 }
 
-/// The most bytes any input file may hold (text or binary): 256 MiB. A larger file, or a
-/// special file that never ends (`/dev/zero`), is refused after at most this many bytes
-/// instead of being read until memory runs out.
+/// The most bytes any input file may hold (text or binary): 256 MiB. A larger file is
+/// refused from its size, anything else that is not a regular file after at most this
+/// many bytes; devices (`/dev/zero`) and named pipes are refused before they are opened.
 pub const MAX_INPUT_BYTES: u64 = 1 << 28;
 
 /// Read a whole file to a string, naming it on failure; at most [`MAX_INPUT_BYTES`].
@@ -119,8 +119,7 @@ pub fn read_to_string(path: &Path) -> Result<String> {
 }
 
 /// Read a whole file's bytes, naming it on failure; at most [`MAX_INPUT_BYTES`], so a
-/// huge file is refused from its size and an endless one (`/dev/zero`, a pipe) after
-/// that many bytes.
+/// huge file is refused from its size; a device or a named pipe is refused unopened.
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     read_bytes_up_to(path, MAX_INPUT_BYTES)
 }
@@ -202,6 +201,10 @@ pub fn read_bytes_up_to(path: &Path, limit: u64) -> Result<Vec<u8>> {
             let what = "a named pipe or socket, which can block for ever: give a regular file";
             return Err(fail(std::io::Error::other(what)));
         }
+        if kind.is_char_device() || kind.is_block_device() {
+            let what = "a device, not a file: give a regular file";
+            return Err(fail(std::io::Error::other(what)));
+        }
     }
     let file = std::fs::File::open(path).map_err(fail)?;
     let meta = file.metadata().map_err(fail)?;
@@ -275,10 +278,7 @@ mod tests {
         assert!(e.contains("f.csv") && e.contains("5-byte limit"), "{e}");
         let zero = Path::new("/dev/zero");
         let e = read_bytes_up_to(zero, 1000).unwrap_err().to_string();
-        assert!(
-            e.contains("/dev/zero") && e.contains("1000-byte limit"),
-            "{e}"
-        );
+        assert!(e.contains("/dev/zero: cannot read: a device"), "{e}");
         let e = read_regular(zero).unwrap_err().to_string();
         assert!(e.contains("not a regular file"), "{e}");
         let e = read_to_string(dir.path()).unwrap_err().to_string();

@@ -399,6 +399,17 @@ pub(crate) fn parse_all(
         .iter()
         .map(|s| Degradation::parse(s, db))
         .collect::<Result<Vec<_>, _>>()?;
+    for (k, d) in specs.iter().enumerate() {
+        let same =
+            |e: &&Degradation| (e.robot, e.terrain, e.field) == (d.robot, d.terrain, d.field);
+        if let Some(j) = specs[..k].iter().position(|e| same(&e)) {
+            return Err(Error::request(format!(
+                "--degrade: '{}' and '{}' scale the same field; give it once",
+                w.degrade[j], w.degrade[k]
+            ))
+            .into());
+        }
+    }
     let sweep = w
         .sweep
         .as_deref()

@@ -699,8 +699,15 @@ fn results_row(
             return Err(DataError::new(path, Some(line), "eval_episodes", msg).into());
         }
     }
+    let condition = rec.get(cols.condition).unwrap_or("");
+    if !crate::db::valid_id(condition) {
+        let msg = format!(
+            "{condition:?} is not a condition name (letters, digits, '_', '-', '.'): the tables write it unquoted"
+        );
+        return Err(DataError::new(path, Some(line), "condition", msg).into());
+    }
     Ok(RunResult {
-        condition: rec.get(cols.condition).unwrap_or("").to_string(),
+        condition: condition.to_string(),
         seed,
         train_episodes: 0,
         success: num(cols.success, "eval_success_rate", true)?,

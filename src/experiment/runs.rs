@@ -118,18 +118,9 @@ fn optimizer_prior(
     Ok((c.ids, c.f_p, note))
 }
 
-/// The run configuration `r` stands for, checked against the data.
-pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
-    let data = DataDir::resolve(r.data_dir.as_deref())?;
-    let db = data.database()?;
-    let map = data.map(&r.map, &db)?;
-    let fleet = data.fleet(&r.fleet, &db)?;
-    let ids: Vec<String> = if r.team.is_empty() {
-        fleet.robots().iter().map(|x| x.id.clone()).collect()
-    } else {
-        r.team.clone()
-    };
-    let types = fleet.team_types(&ids)?;
+/// The numbers and options of `r` that need no data: counts in range, `--area` only
+/// with the prior that uses it.
+fn check_request(r: &RunRequest) -> Result<()> {
     if r.episodes == 0 {
         return Err(Error::request("--episodes: must be at least 1"));
     }
@@ -144,6 +135,27 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
     if r.checkpoint_every == 0 {
         return Err(Error::request("--checkpoint-every: must be at least 1"));
     }
+    if r.area.is_some() && r.prior == PriorKind::None {
+        return Err(Error::request(
+            "--area: the task area of the optimizer's prior; without --prior optimizer it is not used",
+        ));
+    }
+    Ok(())
+}
+
+/// The run configuration `r` stands for, checked against the data.
+pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
+    let data = DataDir::resolve(r.data_dir.as_deref())?;
+    let db = data.database()?;
+    let map = data.map(&r.map, &db)?;
+    let fleet = data.fleet(&r.fleet, &db)?;
+    let ids: Vec<String> = if r.team.is_empty() {
+        fleet.robots().iter().map(|x| x.id.clone()).collect()
+    } else {
+        r.team.clone()
+    };
+    let types = fleet.team_types(&ids)?;
+    check_request(r)?;
     let file = match &r.config {
         Some(p) => TrainFile::load_over(p, r.preset)?,
         None => TrainFile::preset(r.preset),

@@ -378,18 +378,18 @@ fn unbounded_and_duplicated_requests_are_refused() {
     );
 }
 
-/// An endless special file as an input is refused from a bounded read (it used to be
-/// read until memory ran out), and a device as a checkpoint or policy file before a byte
-/// is read: each one line, exit 2.
+/// An endless special file as an input is refused before it is read (it used to be
+/// read until memory ran out), as a data file and as a checkpoint or policy file: each
+/// one line, exit 2.
 #[test]
 fn endless_input_files_are_refused_after_a_bounded_read() {
     assert_error(
         &mixrl(&["config", "--scenario", "/dev/zero"]),
-        &["/dev/zero: cannot read", "268435456-byte limit"],
+        &["/dev/zero: cannot read: a device, not a file"],
     );
     assert_error(
-        &mixrl(&["teams", "--map", "/dev/zero"]),
-        &["/dev/zero: cannot read", "limit of an input file"],
+        &mixrl(&["teams", "--map", "/dev/urandom"]),
+        &["/dev/urandom: cannot read: a device"],
     );
     assert_error(
         &mixrl(&["eval", "--policy", "/dev/zero", "--team", "h1,f1"]),
@@ -530,8 +530,9 @@ fn sweep_collect_refuses_results_that_are_not_the_entries() {
     assert_eq!(std::fs::read_to_string(&merged).unwrap(), good);
 }
 
-/// A results.csv whose runs were evaluated on no episode has no rate to report:
-/// `report --results` refuses it naming line and field, and writes nothing.
+/// A results.csv whose runs were evaluated on no episode has no rate to report, and a
+/// condition name with a comma or quote would break the tables' rows: `report
+/// --results` refuses both naming line and field, and writes nothing.
 #[test]
 fn report_results_refuses_rates_of_no_episodes() {
     let tmp = tempfile::tempdir().unwrap();
@@ -545,6 +546,11 @@ fn report_results_refuses_rates_of_no_episodes() {
         &["r.csv:3: eval_episodes", "'0' is not a whole number ≥ 1"],
     );
     assert!(!out.exists());
+    std::fs::write(&p, format!("{head}\"a,b\",1,10,5,0.4,2\n")).unwrap();
+    assert_error(
+        &mixrl(&["report", "--results", s(&p), "--out", s(&out)]),
+        &["r.csv:2: condition", "\"a,b\" is not a condition name"],
+    );
     std::fs::write(&p, format!("{head}a,1,10,5,0.4,2\na,2,10,5,0.5,3\n")).unwrap();
     assert_eq!(
         mixrl(&["report", "--results", s(&p), "--out", s(&out)])
@@ -554,15 +560,10 @@ fn report_results_refuses_rates_of_no_episodes() {
     );
 }
 
-/// Options a command would ignore with the others given: each one line, exit 2, and
-/// nothing created.
-#[test]
-fn options_a_command_would_ignore_are_refused() {
-    let tmp = tempfile::tempdir().unwrap();
-    let run = tmp.path().join("r");
-    tiny_run(&run, 2, 1, &[]);
-    let r = s(&run);
-    for (args, needles) in [
+/// The (arguments, needles) of [`options_a_command_would_ignore_are_refused`] with the
+/// run `r`.
+fn ignored_option_cases(r: &str) -> Vec<(Vec<&str>, Vec<&str>)> {
+    vec![
         (
             vec!["simulate", "--run", r, "--map", "library"],
             vec!["--run", "--map"],
@@ -570,6 +571,29 @@ fn options_a_command_would_ignore_are_refused() {
         (
             vec!["simulate", "--run", r, "--scenario", "x.toml"],
             vec!["--scenario: not with --run"],
+        ),
+        (
+            vec![
+                "whatif",
+                "teams",
+                "--degrade",
+                "husky.v_max=0.5",
+                "--degrade",
+                "husky.v_max=0.7",
+            ],
+            vec!["--degrade", "scale the same field; give it once"],
+        ),
+        (
+            vec![
+                "train",
+                "--area",
+                "plaza",
+                "--episodes",
+                "2",
+                "--out",
+                "never",
+            ],
+            vec!["--area", "without --prior optimizer it is not used"],
         ),
         (
             vec!["validate-model", "--all-maps", "--map", "library"],
@@ -599,7 +623,18 @@ fn options_a_command_would_ignore_are_refused() {
             vec!["report", "--results", "x.csv", "--bin", "3", "--out", "y"],
             vec!["--bin", "--results"],
         ),
-    ] {
+    ]
+}
+
+/// Options a command would ignore with the others given: each one line, exit 2, and
+/// nothing created.
+#[test]
+fn options_a_command_would_ignore_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("r");
+    tiny_run(&run, 2, 1, &[]);
+    let r = s(&run);
+    for (args, needles) in ignored_option_cases(r) {
         assert_error(&mixrl(&args), &needles);
     }
     let ext = tmp.path().join("ext");
