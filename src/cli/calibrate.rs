@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::common::{write_output, CommonArgs, ScriptedEpisodesArgs};
+use super::common::{CommonArgs, ScriptedEpisodesArgs};
 use super::Outcome;
 use crate::proficiency::{composition_label, CalibratedTable};
 use crate::sim::calibrate;
@@ -84,7 +84,7 @@ pub(crate) fn run(a: CalibrateArgs) -> anyhow::Result<Outcome> {
     for r in &rows {
         tab.insert(r.terrain, &r.composition, r.episodes, r.captures);
     }
-    write_output(Some(&out), &tab.to_csv(&db))?;
+    super::common::write_data_file(a.out.as_deref(), &out, &tab.to_csv(&db))?;
     eprintln!("calibrate: wrote {} rows to {}", rows.len(), out.display());
     Ok(Outcome::Found)
 }

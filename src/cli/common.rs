@@ -79,6 +79,17 @@ pub fn write_output(out: Option<&Path>, text: &str) -> anyhow::Result<()> {
     }
 }
 
+/// Write a data-directory file at `out` (from [`data_file_output`]): the default file
+/// (`given` is `None`: the user passed `--replace`, so replacing the file the command
+/// read is what was asked), or the user's `--out`, refused like any output when it is
+/// one of the command's inputs.
+pub(crate) fn write_data_file(given: Option<&Path>, out: &Path, text: &str) -> anyhow::Result<()> {
+    match given {
+        None => Ok(crate::db::write_atomic(out, text.as_bytes())?),
+        Some(_) => write_output(Some(out), text),
+    }
+}
+
 /// Check every output path of a command (`None` and `-` are stdout) before it starts its
 /// work: a bad path (a directory, FIFO, device or symlink; a missing directory) fails at
 /// once, before any of the command's outputs is written.

@@ -112,7 +112,7 @@ pub(crate) fn run(a: FitArgs) -> anyhow::Result<Outcome> {
         "The fitted proficiency model (docs/model.md): {source}\non every bundled map ({} samples); leave-one-map-out rho in docs/model.md.",
         fit.samples
     );
-    write_output(Some(&out), &fit.all.to_toml(&comment))?;
+    super::common::write_data_file(a.out.as_deref(), &out, &fit.all.to_toml(&comment))?;
     let text = format!(
         "fit-model: {source}; Spearman rho on each map held out of the fit, its bootstrap 95% interval over episodes, and the noise ceiling (the measured rates against redrawn episodes: median and 95% interval)\n{}  fitted on every map: {} (written to {})\n",
         table(&["held-out map", "rho v1", "rho fitted", "95% CI", "noise ceiling", "parameters fitted without it"], &rows, &[false, true, true, true, true, false], "  "),

@@ -235,7 +235,7 @@ fn plan_infeasible_is_a_one_line_error_naming_areas() {
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(
-        stdout(&o).contains("campus,library,0,,,0,-inf,inf"),
+        stdout(&o).contains("campus,library,0,,,0,,,v1,"),
         "{}",
         stdout(&o)
     );

@@ -1986,19 +1986,19 @@ fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
             old.to_str().unwrap(),
         ])
     };
-    let o = emit_old("0,mixrl,1,3,3,risman_plaza,paper,learned,,,/nowhere/mixrl-s1");
+    let o = emit_old("0,mixrl,1,3,3,risman_plaza,paper,learned,,,/nowhere/runs/mixrl-s1");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     for (row, field) in [
         (
-            "0,mixrl_paper,1,3,3,risman_plaza,paper,learned,,,/nowhere/mixrl-s1",
+            "0,mixrl_paper,1,3,3,risman_plaza,paper,learned,,,/nowhere/runs/mixrl-s1",
             "condition",
         ),
         (
-            "0,mixrl,1,3,0,risman_plaza,paper,learned,,,/nowhere/mixrl-s1",
+            "0,mixrl,1,3,0,risman_plaza,paper,learned,,,/nowhere/runs/mixrl-s1",
             "eval_episodes",
         ),
         (
-            "0,mixrl,1,3,3,risman_plaza,paper,nobody,,,/nowhere/mixrl-s1",
+            "0,mixrl,1,3,3,risman_plaza,paper,nobody,,,/nowhere/runs/mixrl-s1",
             "criminal",
         ),
     ] {
