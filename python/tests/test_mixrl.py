@@ -331,7 +331,8 @@ def same_as_csv(got, want):
     """Library rows against the CLI's CSV rows: the same keys but the model's (the CSV's
     ``model`` name starts the row's description, its ``model_file`` is where the
     description says it was read from), names and flags equal, numbers equal to the
-    CSV's 15 significant digits."""
+    CSV's 15 significant digits; an empty CSV field (undefined: the CLI never writes inf
+    or NaN) where the library's number is infinite or NaN."""
     assert len(got) == len(want)
     for g, w in zip(got, want):
         name, source = w.pop("model"), w.pop("model_file")
@@ -340,6 +341,8 @@ def same_as_csv(got, want):
         for k, v in w.items():
             if isinstance(v, float):
                 assert g[k] == pytest.approx(v, rel=1e-14, abs=0), k
+            elif v is None and isinstance(g[k], float):
+                assert not math.isfinite(g[k]), k
             else:
                 assert g[k] == v, k
 
