@@ -21,9 +21,9 @@ pub(crate) struct ReplayArgs {
     /// Output: FILE.svg (animated, SMIL) or FILE.html (play/pause and a time slider)
     #[arg(long, value_name = "FILE")]
     out: PathBuf,
-    /// Playback speed of the SVG (× real time)
-    #[arg(long, default_value_t = 4.0)]
-    speed: f64,
+    /// Playback speed of the SVG (× real time) [default: 4; the HTML page has its own control]
+    #[arg(long)]
+    speed: Option<f64>,
     /// Data directory for the map and capabilities [default: ./data, else the source tree's data/]
     #[arg(long, value_name = "DIR")]
     data_dir: Option<PathBuf>,
@@ -88,12 +88,11 @@ fn load(path: &Path) -> anyhow::Result<Replay> {
 
 pub(crate) fn run(a: ReplayArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[Some(&a.out)])?;
-    if !(a.speed.is_finite() && (1e-3..=1e3).contains(&a.speed)) {
-        return Err(Error::request(format!(
-            "--speed: {} must be a number in 0.001..=1000",
-            a.speed
-        ))
-        .into());
+    let speed = a.speed.unwrap_or(4.0);
+    if !(speed.is_finite() && (1e-3..=1e3).contains(&speed)) {
+        return Err(
+            Error::request(format!("--speed: {speed} must be a number in 0.001..=1000")).into(),
+        );
     }
     let html = match a.out.extension().and_then(|e| e.to_str()) {
         Some("svg") => false,
@@ -106,6 +105,12 @@ pub(crate) fn run(a: ReplayArgs) -> anyhow::Result<Outcome> {
             .into())
         }
     };
+    if html && a.speed.is_some() {
+        return Err(Error::request(
+            "--speed: for the SVG only (the HTML page plays at the speed its own control sets)",
+        )
+        .into());
+    }
     let r = load(&a.file)?;
     let data = DataDir::resolve(a.data_dir.as_deref())?;
     let db = data.database()?;
@@ -129,7 +134,7 @@ pub(crate) fn run(a: ReplayArgs) -> anyhow::Result<Outcome> {
     let text = if html {
         replay_html(&map, &db, &r)
     } else {
-        replay_svg(&map, &db, &r, a.speed)
+        replay_svg(&map, &db, &r, speed)
     };
     write_output(Some(&a.out), &text)?;
     Ok(Outcome::Found)

@@ -836,6 +836,23 @@ pub fn write_report(
     title: &str,
     png: bool,
 ) -> Result<Vec<PathBuf>> {
+    // The report's files would land among a run's own (its checkpoints, its CSVs).
+    let resolved = out.canonicalize().or_else(|_| {
+        let parent = out.parent().filter(|p| !p.as_os_str().is_empty());
+        let dir = parent.unwrap_or(Path::new(".")).canonicalize()?;
+        Ok::<_, std::io::Error>(dir.join(out.file_name().unwrap_or_default()))
+    });
+    if let Ok(o) = resolved {
+        for r in runs {
+            if r.dir.canonicalize().is_ok_and(|d| o.starts_with(&d)) {
+                return Err(Error::request(format!(
+                    "--out: {} is inside the run {}; write the report elsewhere",
+                    out.display(),
+                    r.dir.display()
+                )));
+            }
+        }
+    }
     write_files(out, report_files(runs, out, bin, title, png)?)
 }
 

@@ -147,6 +147,11 @@ fn edits_a_checkpoint_cannot_see_and_copies_of_a_run_are_refused() {
         &report(&[&appended]),
         &["episodes.csv", "rows were added after its last checkpoint"],
     );
+    let inside = base.join("report");
+    assert_error(
+        &mixrl(&["report", "--run", s(&base), "--out", s(&inside)]),
+        &["--out", "is inside the run"],
+    );
     let twin = copy("twin");
     assert_error(
         &report(&[&base, &twin]),
@@ -794,4 +799,11 @@ fn a_replay_from_another_format_or_with_a_made_up_outcome_is_refused() {
     let mut v = good.clone();
     v["cell_size_m"] = 0.25.into();
     assert_error(&replay(&v), &["cell_size_m: 0.25 m, but map"]);
+    std::fs::write(&rec, good.to_string()).unwrap();
+    let html = tmp.path().join("r.html");
+    assert_error(
+        &mixrl(&["replay", s(&rec), "--out", s(&html), "--speed", "2"]),
+        &["--speed: for the SVG only"],
+    );
+    assert!(!html.exists());
 }
