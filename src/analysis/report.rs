@@ -55,7 +55,7 @@ pub fn distinct_runs(runs: &[(&Path, String, u64)]) -> Result<()> {
     for (k, (dir, c, seed)) in runs.iter().enumerate() {
         if let Some((first, _, _)) = runs[..k].iter().find(|r| &r.1 == c && r.2 == *seed) {
             return Err(crate::error::Error::request(format!(
-                "--run: {} and {} are both condition {c}, seed {seed} (a run and its copy count once)",
+                "--run: {} and {} are both condition {c}, seed {seed} (runs of one condition and seed count once: a copy, or the same seed on another map or team, is not another seed)",
                 first.display(),
                 dir.display()
             )));
