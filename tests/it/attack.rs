@@ -758,17 +758,7 @@ fn requests_that_could_never_run_right_are_refused_up_front() {
 #[test]
 fn a_replay_from_another_format_or_with_a_made_up_outcome_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
-    let rec = tmp.path().join("r.json");
-    let o = mixrl(&[
-        "simulate",
-        "--team",
-        "police1,police2",
-        "--episodes",
-        "1",
-        "--record",
-        s(&rec),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rec = crate::util::record_episode(tmp.path());
     let good: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
     let svg = tmp.path().join("r.svg");

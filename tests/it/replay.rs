@@ -4,23 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use crate::util::{assert_error, mixrl, stderr};
-
-/// `simulate --record` of one scripted episode into `dir`/ep.json.
-fn record_episode(dir: &std::path::Path) -> std::path::PathBuf {
-    let json = dir.join("ep.json");
-    let o = mixrl(&[
-        "simulate",
-        "--team",
-        "police1,police2",
-        "--episodes",
-        "1",
-        "--record",
-        json.to_str().unwrap(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    json
-}
+use crate::util::{assert_error, mixrl, record_episode, stderr};
 
 /// `mixrl replay JSON --out OUT`, which must succeed; the text of what it wrote.
 fn replay_to(json: &Path, out: &Path) -> String {

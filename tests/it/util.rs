@@ -170,3 +170,19 @@ pub fn without_model(text: &str) -> String {
     }
     String::from_utf8(w.into_inner().unwrap()).unwrap()
 }
+
+/// `simulate --record` of one scripted episode into `dir`/ep.json.
+pub fn record_episode(dir: &Path) -> PathBuf {
+    let json = dir.join("ep.json");
+    let o = mixrl(&[
+        "simulate",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "1",
+        "--record",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    json
+}
