@@ -150,7 +150,7 @@ pub fn open_regular(path: &Path) -> Result<std::fs::File> {
     if !meta.is_file() {
         return Err(fail(std::io::Error::other("not a regular file")));
     }
-    note_input(&meta);
+    note_input(path, &meta)?;
     std::fs::File::open(path).map_err(fail)
 }
 
@@ -159,13 +159,40 @@ pub fn open_regular(path: &Path) -> Result<std::fs::File> {
 /// ([`is_input`]), before the input is lost.
 static INPUTS: std::sync::Mutex<Vec<(u64, u64)>> = std::sync::Mutex::new(Vec::new());
 
-fn note_input(meta: &std::fs::Metadata) {
+/// The existing files this process was told it will write ([`plan_outputs`]), as
+/// (device, inode): reading one of them as an input is refused at once, before the
+/// command's work, rather than when the output is written.
+static OUTPUTS: std::sync::Mutex<Vec<(u64, u64)>> = std::sync::Mutex::new(Vec::new());
+
+/// Record the files a command will write (those that exist), so that naming one of
+/// them as an input too fails when it is read, before any work.
+pub fn plan_outputs(paths: &[&Path]) {
     use std::os::unix::fs::MetadataExt;
-    if let Ok(mut v) = INPUTS.lock() {
-        if !v.contains(&(meta.dev(), meta.ino())) {
+    let Ok(mut v) = OUTPUTS.lock() else {
+        return;
+    };
+    for p in paths {
+        if let Ok(meta) = std::fs::metadata(p) {
             v.push((meta.dev(), meta.ino()));
         }
     }
+}
+
+fn note_input(path: &Path, meta: &std::fs::Metadata) -> Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    let key = (meta.dev(), meta.ino());
+    if OUTPUTS.lock().is_ok_and(|v| v.contains(&key)) {
+        return Err(Error::request(format!(
+            "{}: is one of this command's inputs and is named as its output too; refused before any work, as writing the output there would destroy it (name another file)",
+            path.display()
+        )));
+    }
+    if let Ok(mut v) = INPUTS.lock() {
+        if !v.contains(&key) {
+            v.push(key);
+        }
+    }
+    Ok(())
 }
 
 /// Whether `path` is a file this process has read as an input (by any name: a link,
@@ -179,6 +206,18 @@ pub fn is_input(path: &Path) -> bool {
         .lock()
         .map(|v| v.contains(&(meta.dev(), meta.ino())))
         .unwrap_or(false)
+}
+
+/// Refuse an output path that is one of this process's inputs (by any name), with the
+/// path named: writing there would destroy what the command read.
+pub fn refuse_input_as_output(path: &Path) -> Result<()> {
+    if is_input(path) {
+        return Err(Error::request(format!(
+            "{}: is one of this command's inputs; writing the output there would destroy it (name another file)",
+            path.display()
+        )));
+    }
+    Ok(())
 }
 
 /// [`read_bytes`] with the bound `limit`.
@@ -208,7 +247,7 @@ pub fn read_bytes_up_to(path: &Path, limit: u64) -> Result<Vec<u8>> {
     }
     let file = std::fs::File::open(path).map_err(fail)?;
     let meta = file.metadata().map_err(fail)?;
-    note_input(&meta);
+    note_input(path, &meta)?;
     if meta.is_dir() {
         return Err(fail(std::io::Error::other("is a directory")));
     }

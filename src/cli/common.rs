@@ -70,12 +70,10 @@ pub fn write_output(out: Option<&Path>, text: &str) -> anyhow::Result<()> {
     match out {
         None => write_stdout(text),
         Some(p) if p == Path::new("-") => write_stdout(text),
-        Some(p) if crate::error::is_input(p) => Err(Error::request(format!(
-            "{}: is one of this command's inputs; writing the output there would destroy it (name another file)",
-            p.display()
-        ))
-        .into()),
-        Some(p) => Ok(crate::db::write_atomic(p, text.as_bytes())?),
+        Some(p) => {
+            crate::error::refuse_input_as_output(p)?;
+            Ok(crate::db::write_atomic(p, text.as_bytes())?)
+        }
     }
 }
 
@@ -111,6 +109,13 @@ pub(crate) fn preflight(paths: &[Option<&Path>]) -> anyhow::Result<()> {
             seen.push((id, p));
         }
     }
+    let planned: Vec<&Path> = paths
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|p| *p != Path::new("-"))
+        .collect();
+    crate::error::plan_outputs(&planned);
     Ok(())
 }
 

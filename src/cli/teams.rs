@@ -34,9 +34,9 @@ pub(crate) struct TeamsArgs {
     /// Proficiency threshold ξ (overrides the config's model.xi)
     #[arg(long, value_name = "X")]
     pub(crate) xi: Option<f64>,
-    /// How many subsets to list per area
-    #[arg(long, default_value_t = 5, value_name = "K")]
-    pub(crate) top: usize,
+    /// How many subsets to list per area [default: 5]
+    #[arg(long, value_name = "K")]
+    pub(crate) top: Option<usize>,
     /// Output format
     #[arg(long, value_enum, default_value = "table")]
     pub(crate) format: Format,
@@ -68,7 +68,7 @@ impl TeamsArgs {
             fleet: self.fleet.clone(),
             size: self.size.as_deref().map(parse_size).transpose()?,
             xi: self.xi,
-            top: self.top,
+            top: self.top.unwrap_or(5),
             model: self.model,
             table: self.table.clone(),
         })
@@ -323,6 +323,12 @@ pub(crate) fn run_whatif(a: WhatifTeams) -> anyhow::Result<Outcome> {
     let (specs, sweep) = parse_all(&a.whatif, &db)?;
     let deg = degraded(&db, &specs)?;
     if let Some(sw) = sweep {
+        if a.teams.explain || a.teams.top.is_some() {
+            return Err(crate::error::Error::request(
+                "--explain and --top list teams; --sweep writes the best team per area at each factor (drop them, or drop --sweep)",
+            )
+            .into());
+        }
         return teams_sweep(&a, &job, &deg, &sw);
     }
     let w = crate::query::teams_whatif(&job, &db, &deg)?;

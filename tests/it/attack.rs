@@ -177,7 +177,8 @@ fn outputs_onto_inputs_and_pipes_as_inputs_are_refused() {
     let before = std::fs::read(&map).unwrap();
     let args = ["simulate", "--team", "police1,police2", "--episodes", "1"];
     let o = mixrl(&[&args[..], &["--map", s(&map), "--svg", s(&map)]].concat());
-    assert_error(&o, &["lib.toml: is one of this command's inputs"]);
+    // Refused when the map is read, before a single episode runs.
+    assert_error(&o, &["lib.toml: is one of this command's inputs and is named as its output too; refused before any work"]);
     assert_eq!(std::fs::read(&map).unwrap(), before);
     let m = tiny_sweep(&tmp.path().join("sw"), "1");
     let manifest = std::fs::read(&m).unwrap();
@@ -599,6 +600,27 @@ fn ignored_option_cases(r: &str) -> Vec<(Vec<&str>, Vec<&str>)> {
                 "never",
             ],
             vec!["--area", "without --prior optimizer it is not used"],
+        ),
+        (
+            vec![
+                "whatif",
+                "teams",
+                "--sweep",
+                "husky.v_max=0.5..1.0:3",
+                "--top",
+                "3",
+            ],
+            vec!["--explain and --top list teams; --sweep"],
+        ),
+        (
+            vec![
+                "whatif",
+                "teams",
+                "--sweep",
+                "husky.v_max=0.5..1.0:3",
+                "--explain",
+            ],
+            vec!["--explain and --top list teams; --sweep"],
         ),
         (
             vec!["validate-model", "--all-maps", "--map", "library"],
