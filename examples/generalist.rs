@@ -62,7 +62,8 @@ fn main() {
     }
 }
 
-/// Debugging knobs: GENERALIST_MAPS=k keeps the first k training maps, GENERALIST_TEAMS=k
+/// Debugging knobs: GENERALIST_MAPS=k keeps the first k training maps (the two bundled
+/// ones first, then their orientations, then the generated ones), GENERALIST_TEAMS=k
 /// the first k training compositions, GENERALIST_TEAM=a+b one composition,
 /// GENERALIST_DEMOS=n episodes of demonstrations.
 fn apply_knobs(setup: &mut GeneralistSetup) {
@@ -85,16 +86,37 @@ fn apply_knobs(setup: &mut GeneralistSetup) {
     }
 }
 
-/// Train for `episodes`, printing the training captures per map, the reward per robot,
-/// the log-std and the losses every 25 updates.
+/// A training map's family: the bundled map it was turned from, or `generated`.
+fn family(name: &str) -> &str {
+    if name.starts_with("generated-") {
+        "generated"
+    } else {
+        name.split('@').next().unwrap_or(name)
+    }
+}
+
+/// Train for `episodes`, printing the training captures per map family, the reward per
+/// robot, the log-std and the losses every 25 updates.
 fn train(setup: &GeneralistSetup, episodes: u64, seed: u64) -> GeneralTrainer {
     let mut trainer = GeneralTrainer::new(setup.train.clone(), setup.cfg.clone(), seed);
-    let maps = setup.train.maps.len();
-    let (start, mut window) = (Instant::now(), vec![(0u64, 0u64); maps]);
+    let mut families: Vec<&str> = Vec::new();
+    let of: Vec<usize> = setup
+        .train
+        .maps
+        .iter()
+        .map(|m| {
+            let f = family(&m.0);
+            families.iter().position(|x| *x == f).unwrap_or_else(|| {
+                families.push(f);
+                families.len() - 1
+            })
+        })
+        .collect();
+    let (start, mut window) = (Instant::now(), vec![(0u64, 0u64); families.len()]);
     let mut reward = (0.0f64, 0u64);
     while trainer.episodes < episodes {
         for e in trainer.iteration(episodes) {
-            let w = &mut window[e.task.map];
+            let w = &mut window[of[e.task.map]];
             w.0 += 1;
             w.1 += u64::from(e.record.status == Status::Captured);
             reward.0 += e.record.police_reward / e.task.team.len() as f64;
@@ -103,10 +125,8 @@ fn train(setup: &GeneralistSetup, episodes: u64, seed: u64) -> GeneralTrainer {
         if trainer.updates.is_multiple_of(25) || trainer.episodes >= episodes {
             let rates: Vec<String> = window
                 .iter()
-                .zip(&setup.train.maps)
-                .map(|((n, c), m)| {
-                    format!("{} {:.0}%", m.0, 100.0 * *c as f64 / (*n).max(1) as f64)
-                })
+                .zip(&families)
+                .map(|((n, c), f)| format!("{f} {:.0}%", 100.0 * *c as f64 / (*n).max(1) as f64))
                 .collect();
             eprintln!(
                 "{:>6} episodes {:>7.1} s  training captures: {}; reward per robot {:.2}, log-std {:?}, losses {:.3?}",

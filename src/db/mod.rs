@@ -23,6 +23,7 @@ mod csvio;
 mod fleet;
 mod graph;
 mod map;
+mod procgen;
 mod scenario;
 mod whatif;
 
@@ -34,6 +35,7 @@ pub use capabilities::{
 pub use fleet::{valid_id, Fleet, FleetRobot};
 pub use graph::{TerrainGraph, SEARCH_BYTES_PER_CELL};
 pub use map::{Area, Cell, Grid, Map, Site, MAX_SIDE};
+pub use procgen::{generated_map, Sketch, GENERATED_SIDE};
 pub use scenario::{CaptureConfig, ModelConfig, Scenario, TeamConfig};
 pub use whatif::{Degradation, Field, Sweep};
 

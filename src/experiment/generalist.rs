@@ -25,6 +25,11 @@ pub const GENERALIST_SIZES: std::ops::RangeInclusive<usize> = 2..=4;
 /// Maps trained on (the campus map's areas are these maps and the library's, so it is
 /// left out with the library).
 pub const TRAIN_MAPS: [&str; 2] = ["risman_plaza", "student_center"];
+/// Orientations of each training map trained on (rotations and mirror images,
+/// [`crate::db::Sketch::oriented`]; 1 is the map as drawn).
+pub const ORIENTATIONS: u8 = 8;
+/// Generated maps trained on ([`crate::db::generated_map`] of seeds 0..this).
+pub const GENERATED_MAPS: u64 = 48;
 /// The map held out entirely.
 pub const HELD_OUT_MAP: &str = "library";
 /// Seed of the draw that holds compositions out.
@@ -64,12 +69,24 @@ pub fn generalist_setup(data_dir: Option<&Path>, head: Head) -> Result<Generalis
     let db = data.database()?;
     let (sim, maddpg, _) = Preset::Mappo.values();
     let arena = |name: &str| task_arena(&data, &db, name, &sim, maddpg.action_repeat);
-    let train_maps = TRAIN_MAPS
+    let drawn = TRAIN_MAPS
         .iter()
         .map(|m| arena(m))
         .collect::<Result<Vec<_>>>()?;
-    let mut every = train_maps.clone();
+    let mut every = drawn.clone();
     every.push(arena(HELD_OUT_MAP)?);
+    let made = |m: crate::db::Map| map_arena(&db, m, &sim, maddpg.action_repeat);
+    let mut train_maps = drawn;
+    for name in TRAIN_MAPS {
+        let sketch = crate::db::Sketch::of_map(&data.map(name, &db)?, &db);
+        for k in 1..ORIENTATIONS {
+            train_maps.push(made(sketch.oriented(k, &format!("{name}@{k}")).to_map(&db)?)?);
+        }
+    }
+    for seed in 0..GENERATED_MAPS {
+        let name = format!("generated-{seed:04}");
+        train_maps.push(made(crate::db::generated_map(&db, seed, &name)?)?);
+    }
     let all = compositions(&types(&db)?, GENERALIST_SIZES);
     let split = split(&all, HELD_OUT_FRACTION, SPLIT_SEED);
     let train = TaskSet::new(train_maps, split.train.clone()).map_err(Error::request)?;
