@@ -80,7 +80,9 @@ pub fn generalist_setup(data_dir: Option<&Path>, head: Head) -> Result<Generalis
     for name in TRAIN_MAPS {
         let sketch = crate::db::Sketch::of_map(&data.map(name, &db)?, &db);
         for k in 1..ORIENTATIONS {
-            train_maps.push(made(sketch.oriented(k, &format!("{name}@{k}")).to_map(&db)?)?);
+            train_maps.push(made(
+                sketch.oriented(k, &format!("{name}@{k}")).to_map(&db)?,
+            )?);
         }
     }
     for seed in 0..GENERATED_MAPS {

@@ -12,6 +12,7 @@ mod generalist;
 mod maps;
 mod model_jobs;
 mod progress;
+mod references;
 mod reproduce;
 mod runs;
 mod simulate;
@@ -34,6 +35,7 @@ pub use model_jobs::{
     AreaValidation, ModelFit, ValidationPlan, ValidationPolice, ValidationTarget,
 };
 pub use progress::{ProgressSummary, TrainingProgress};
+pub use references::{generalist_references, summarize_references, ReferenceRow, ReferenceSummary};
 pub use reproduce::{
     report_results, reproduce, results_metrics, seed_metrics, select_conditions, training_metrics,
     write_report, ReproduceRequest, PAPER, QUICK_CONFIG, QUICK_TUNED_CONFIG,
