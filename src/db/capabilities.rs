@@ -303,6 +303,28 @@ impl Database {
         self.caps[robot.index() * self.terrains.len() + terrain.index()]
     }
 
+    /// Append a copy of robot type `r` named `name` (same kind, body and capabilities),
+    /// for a fault that turns a robot into a degraded version of its type mid-episode.
+    pub fn push_variant(
+        &mut self,
+        r: RobotTypeId,
+        name: &str,
+    ) -> std::result::Result<RobotTypeId, String> {
+        if self.robots.len() >= 255 {
+            return Err("need 1 to 255 robot types".into());
+        }
+        if self.robot_by_name(name).is_some() {
+            return Err(format!("a robot type '{name}' exists already"));
+        }
+        let mut robot = self.robot(r).clone();
+        robot.name = name.to_string();
+        let n = self.terrains.len();
+        let row: Vec<Capability> = self.caps[r.index() * n..(r.index() + 1) * n].to_vec();
+        self.robots.push(robot);
+        self.caps.extend(row);
+        Ok(RobotTypeId((self.robots.len() - 1) as u8))
+    }
+
     /// Replace one capability (for what-if studies). Checks the same rules as loading.
     pub fn set_capability(
         &mut self,

@@ -37,7 +37,7 @@ pub use graph::{TerrainGraph, SEARCH_BYTES_PER_CELL};
 pub use map::{Area, Cell, Grid, Map, Site, MAX_SIDE};
 pub use procgen::{generated_map, Sketch, GENERATED_SIDE};
 pub use scenario::{CaptureConfig, ModelConfig, Scenario, TeamConfig};
-pub use whatif::{Degradation, Field, Sweep};
+pub use whatif::{with_faults, Degradation, Fault, FaultSwitch, Field, Sweep};
 
 use crate::error::{Error, Result};
 

@@ -144,6 +144,93 @@ impl Degradation {
     }
 }
 
+/// A degradation that strikes during an episode: `robot[.terrain].field=factor@Ts`
+/// (`iris.v_max=0.5@20s` halves every iris's speed 20 s into the episode;
+/// `firefly.obs_radius=0@10s` is a firefly's sensor lost at 10 s).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fault {
+    /// What changes, as in `--degrade`.
+    pub degradation: Degradation,
+    /// When, in seconds from the episode's start (finite, at least 0).
+    pub at_s: f64,
+    /// The spec as given, for labels.
+    pub label: String,
+}
+
+impl Fault {
+    /// Parse `robot[.terrain].field=factor@Ts` (the trailing `s` optional).
+    pub fn parse(spec: &str, db: &Database) -> Result<Self> {
+        let bad = || {
+            Error::request(format!(
+                "--fault: '{spec}' is not robot[.terrain].field=factor@Ts (e.g. iris.v_max=0.5@20s)"
+            ))
+        };
+        let (what, at) = spec.rsplit_once('@').ok_or_else(bad)?;
+        let at = at.strip_suffix('s').unwrap_or(at);
+        let at_s: f64 = at.trim().parse().map_err(|_| bad())?;
+        if !at_s.is_finite() || at_s < 0.0 {
+            return Err(Error::request(format!(
+                "--fault: '{spec}': the time must be a finite number of seconds at least 0"
+            )));
+        }
+        let degradation = Degradation::parse(what, db)
+            .map_err(|e| Error::request(e.to_string().replace("--degrade", "--fault")))?;
+        if degradation.robot == db.target() {
+            return Err(Error::request(format!(
+                "--fault: '{spec}' strikes the criminal; faults are the police's"
+            )));
+        }
+        Ok(Self {
+            degradation,
+            at_s,
+            label: spec.to_string(),
+        })
+    }
+}
+
+/// At `at_s`, every agent of robot type `from` becomes type `to`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultSwitch {
+    /// Seconds from the episode's start.
+    pub at_s: f64,
+    /// The type struck.
+    pub from: RobotTypeId,
+    /// Its degraded copy.
+    pub to: RobotTypeId,
+}
+
+/// `db` with one degraded copy of a robot type per fault (named `type~fault1`, ...),
+/// and the switches that turn robots into them, in time order. Faults on one type
+/// add up: a later one degrades the copy an earlier one made.
+pub fn with_faults(db: &Database, faults: &[Fault]) -> Result<(Database, Vec<FaultSwitch>)> {
+    let mut order: Vec<&Fault> = faults.iter().collect();
+    order.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+    let mut out = db.clone();
+    let mut now: Vec<RobotTypeId> = db.robot_ids().collect();
+    let mut switches = Vec::new();
+    for (k, f) in order.iter().enumerate() {
+        let base = f.degradation.robot;
+        let from = now[base.index()];
+        let name = format!("{}~fault{}", db.robot(base).name, k + 1);
+        let to = out
+            .push_variant(from, &name)
+            .map_err(|m| Error::request(format!("--fault: {m}")))?;
+        Degradation {
+            robot: to,
+            ..f.degradation.clone()
+        }
+        .apply(&mut out)
+        .map_err(|e| Error::request(e.to_string().replace("--degrade", "--fault")))?;
+        now[base.index()] = to;
+        switches.push(FaultSwitch {
+            at_s: f.at_s,
+            from,
+            to,
+        });
+    }
+    Ok((out, switches))
+}
+
 /// A sweep `robot[.terrain].field=a..b:n`: n factors evenly spaced from a to b.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sweep {

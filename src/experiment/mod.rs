@@ -7,6 +7,7 @@
 #![forbid(unsafe_code)]
 
 mod compare;
+mod faults;
 mod fit;
 mod generalist;
 mod maps;
@@ -20,6 +21,7 @@ mod sweep;
 mod validate;
 
 pub use compare::{compare_run, CompareRequest, RunComparison};
+pub use faults::{fault_study, FaultCase, FaultOutcome, FaultRow};
 pub use fit::{
     leave_one_map_out, leave_one_map_out_with, map_outcomes, map_samples, outcomes_to_csv,
     parse_outcomes, HeldOut, MapOutcome, SampleArea, OUTCOMES_HEADER,

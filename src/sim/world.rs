@@ -9,7 +9,9 @@ use rand_chacha::ChaCha8Rng;
 
 use super::config::SimConfig;
 use super::physics::{Physics, Scene};
-use crate::db::{Capability, Cell, Database, Map, RobotKind, RobotTypeId, TerrainGraph};
+use crate::db::{
+    Capability, Cell, Database, FaultSwitch, Map, RobotKind, RobotTypeId, TerrainGraph,
+};
 
 /// Scale of relative positions in observations, metres.
 pub const POS_SCALE_M: f64 = 50.0;
@@ -49,6 +51,8 @@ pub struct Arena {
     blocked_uav: Vec<bool>,
     /// Unit directions of the range rays.
     ray_dirs: Vec<[f64; 2]>,
+    /// Faults during every episode, in time order.
+    faults: Vec<FaultSwitch>,
 }
 
 impl Arena {
@@ -97,6 +101,19 @@ impl Arena {
     /// [`crate::error::Error::Request`] when [`Arena::memory`] does not fit this process
     /// (checked before any of it is allocated).
     pub fn new(db: Database, map: Map, config: SimConfig) -> crate::error::Result<Arc<Self>> {
+        Self::with_faults(db, map, config, Vec::new())
+    }
+
+    /// [`Arena::new`] with faults that strike during every episode on it: at
+    /// [`FaultSwitch::at_s`], every agent of robot type `from` becomes type `to` (a
+    /// degraded copy in `db`, [`crate::db::with_faults`]), in the simulator and in what
+    /// the agent observes, from then on.
+    pub fn with_faults(
+        db: Database,
+        map: Map,
+        config: SimConfig,
+        faults: Vec<FaultSwitch>,
+    ) -> crate::error::Result<Arc<Self>> {
         Self::memory(&db, &map).check()?;
         let scene = Scene::new(&map, &db);
         let g = TerrainGraph::new(&map, &db, db.target());
@@ -162,6 +179,7 @@ impl Arena {
             blocked_ugv,
             blocked_uav,
             ray_dirs,
+            faults,
         }))
     }
 
@@ -581,6 +599,12 @@ impl Episode {
             return vec![Reward::default(); n];
         }
         let dt = self.arena.config.dt_s;
+        let now = f64::from(self.step) * dt;
+        for f in self.arena.faults.iter().filter(|f| now >= f.at_s) {
+            for a in self.agents.iter_mut().filter(|a| a.robot == f.from) {
+                a.robot = f.to;
+            }
+        }
         for (i, a) in self.agents.iter().enumerate() {
             let cap = self.arena.capability_at(a.robot, a.pos);
             let act = actions[i].map(|x| {

@@ -14,5 +14,6 @@ pub use file::{load_policy, save_policy, PolicyFile, PolicyInfo, POLICY_FORMAT};
 pub use setnet::{Head, SetActivations, SetBatch, SetNet, SetShape};
 pub use tasks::{composition_name, compositions, split, CompositionSplit, Task, TaskSet};
 pub use trainer::{
-    evaluate_team, task_env, GeneralConfig, GeneralNets, GeneralPolicy, GeneralTrainer, TaskEpisode,
+    evaluate_team, evaluate_team_outcomes, task_env, GeneralConfig, GeneralNets, GeneralPolicy,
+    GeneralTrainer, TaskEpisode,
 };

@@ -640,6 +640,22 @@ pub fn evaluate_team(
     episodes: u64,
     seed: u64,
 ) -> u64 {
+    evaluate_team_outcomes(policy, tasks, task, cfg, episodes, seed)
+        .iter()
+        .filter(|o| o.0)
+        .count() as u64
+}
+
+/// [`evaluate_team`] per episode: whether it was a capture, and the police (team
+/// indices) within the capture radius at the end.
+pub fn evaluate_team_outcomes(
+    policy: &GeneralPolicy,
+    tasks: &TaskSet,
+    task: &Task,
+    cfg: &GeneralConfig,
+    episodes: u64,
+    seed: u64,
+) -> Vec<(bool, Vec<usize>)> {
     (0..episodes)
         .into_par_iter()
         .map(|k| {
@@ -654,9 +670,13 @@ pub fn evaluate_team(
                     break;
                 }
             }
-            u64::from(env.episode().status() == crate::sim::Status::Captured)
+            let ep = env.episode();
+            (
+                ep.status() == crate::sim::Status::Captured,
+                ep.engaged().to_vec(),
+            )
         })
-        .sum()
+        .collect()
 }
 
 #[cfg(test)]
