@@ -220,6 +220,20 @@ pub fn refuse_input_as_output(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Refuse an output directory given as a symbolic link (`flag` names the option): runs,
+/// sweeps and reports are written only into the directory named, never through a link
+/// to somewhere else.
+pub fn refuse_linked_dir(flag: &str, dir: &Path) -> Result<()> {
+    let linked = std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink());
+    if linked {
+        return Err(Error::request(format!(
+            "{flag}: {} is a symbolic link; give the directory itself (outputs are never written through a link)",
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
 /// [`read_bytes`] with the bound `limit`.
 pub fn read_bytes_up_to(path: &Path, limit: u64) -> Result<Vec<u8>> {
     use std::io::Read;

@@ -109,10 +109,10 @@ struct EmitArgs {
     /// CPUs per task (Slurm) / parallel runs (shell)
     #[arg(long, default_value_t = 2)]
     cpus: usize,
-    /// Slurm time limit per task
-    #[arg(long, default_value = "02:00:00")]
-    time: String,
-    /// Slurm partition [default: the cluster's]
+    /// Slurm time limit per task [default: 02:00:00] (slurm only)
+    #[arg(long)]
+    time: Option<String>,
+    /// Slurm partition [default: the cluster's] (slurm only)
     #[arg(long)]
     partition: Option<String>,
 }
@@ -179,6 +179,13 @@ fn run_entry(a: RunArgs) -> anyhow::Result<Outcome> {
 }
 
 fn emit(a: EmitArgs) -> anyhow::Result<Outcome> {
+    super::common::preflight(&[a.out.as_deref()])?;
+    if matches!(a.engine, Engine::Shell) && (a.time.is_some() || a.partition.is_some()) {
+        return Err(Error::request(
+            "--time and --partition are Slurm's; `sweep emit shell` runs the entries with xargs (drop them, or emit slurm)",
+        )
+        .into());
+    }
     let entries = read_manifest(&a.manifest)?;
     if entries.is_empty() {
         return Err(Error::request(format!("{}: no entries", a.manifest.display())).into());
@@ -194,23 +201,25 @@ fn emit(a: EmitArgs) -> anyhow::Result<Outcome> {
         .map_or(PathBuf::from("."), Path::to_path_buf);
     let text = match a.engine {
         Engine::Slurm => {
-            let logs = dir.join("logs");
             let o = SlurmOptions {
                 cpus: a.cpus,
-                time: a.time.clone(),
+                time: a.time.clone().unwrap_or_else(|| "02:00:00".into()),
                 partition: a.partition.clone(),
             };
-            // The script first (it checks every value), the log directory after.
-            let script = slurm_script(&exe, &manifest, entries.len(), &o, &logs)?;
-            std::fs::create_dir_all(&logs).map_err(|source| Error::Write {
-                path: logs.clone(),
-                source,
-            })?;
-            script
+            slurm_script(&exe, &manifest, entries.len(), &o, &dir.join("logs"))?
         }
         Engine::Shell => shell_line(&exe, &manifest, entries.len(), a.cpus),
     };
     write_output(a.out.as_deref(), &text)?;
+    // The script written (every value checked, the output accepted), the log directory
+    // its tasks append to.
+    if matches!(a.engine, Engine::Slurm) {
+        let logs = dir.join("logs");
+        std::fs::create_dir_all(&logs).map_err(|source| Error::Write {
+            path: logs.clone(),
+            source,
+        })?;
+    }
     #[cfg(unix)]
     if let Some(p) = &a.out {
         use std::os::unix::fs::PermissionsExt;

@@ -25,7 +25,7 @@ use crate::rl::{
 #[derive(Debug, Args)]
 pub(crate) struct TrainArgs {
     /// Continue the killed or unfinished run in DIR from its last checkpoint (every other option comes from DIR/config.toml)
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "preset", "out", "checkpoint_every", "area", "keep_replay"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "preset", "out", "checkpoint_every", "area", "keep_replay", "data_dir"])]
     pub(crate) resume: Option<PathBuf>,
     /// With --resume: raise the run's episode target to N (the one key of a run's config that may change; a hand-edited config.toml is refused)
     #[arg(long, value_name = "N", requires = "resume")]

@@ -150,7 +150,7 @@ struct RawArea {
     y0: i64,
     x1: i64,
     y1: i64,
-    entry: Option<[i64; 2]>,
+    entry: Option<Vec<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -412,11 +412,18 @@ impl Map {
                 format!("area '{}' is empty: x {x0}..={x1}, y {y0}..={y1}", a.name),
             ));
         }
-        let entry = match a.entry {
-            Some([x, y]) => Cell {
+        let entry = match a.entry.as_deref() {
+            Some(&[x, y]) => Cell {
                 x: self.coord(ctx, span.clone(), &f("entry"), x, true)?,
                 y: self.coord(ctx, span.clone(), &f("entry"), y, false)?,
             },
+            Some(other) => {
+                return Err(ctx.err(
+                    span,
+                    &f("entry"),
+                    format!("entry has {} numbers; it is [x, y]", other.len()),
+                ))
+            }
             None => Cell {
                 x: (x0 + x1) / 2,
                 y: (y0 + y1) / 2,

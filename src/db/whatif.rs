@@ -270,7 +270,10 @@ impl Sweep {
                 if n == 1 {
                     a
                 } else {
-                    a + (b - a) * i as f64 / (n - 1) as f64
+                    // A(1 − t) + Bt: exact at both ends whatever their sizes (A + (B − A)t
+                    // loses B when A is much larger).
+                    let t = i as f64 / (n - 1) as f64;
+                    a * (1.0 - t) + b * t
                 }
             })
             .collect();

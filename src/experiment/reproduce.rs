@@ -79,6 +79,15 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
 /// The preset's conditions named in `names` (all when empty).
 pub fn select_conditions(preset: Preset, names: &[String]) -> Result<Vec<&'static Condition>> {
     let all = conditions(preset);
+    if let Some((_, c)) = names
+        .iter()
+        .enumerate()
+        .find(|(i, c)| names[..*i].contains(c))
+    {
+        return Err(Error::request(format!(
+            "--conditions: '{c}' is listed twice"
+        )));
+    }
     if let Some(bad) = names.iter().find(|c| !all.iter().any(|x| x.name == *c)) {
         let known: Vec<&str> = all.iter().map(|c| c.name).collect();
         return Err(Error::request(format!(
@@ -168,23 +177,18 @@ pub fn reproduce(
     workers: &rayon::ThreadPool,
     progress: &(dyn Fn(&str) + Sync),
 ) -> Result<String> {
+    crate::error::refuse_linked_dir("--out", &r.out)?;
     let counts = checked_counts(r)?;
     let conditions = select_conditions(r.preset, &r.conditions)?;
     let sites = sites(r)?;
-    std::fs::create_dir_all(&r.out).map_err(io(&r.out))?;
-    let config = training_config(r)?;
-    let mut plan = Vec::new();
-    for (k, site) in sites.iter().enumerate() {
-        std::fs::create_dir_all(site.out.join("runs")).map_err(io(&site.out))?;
-        plan.extend(plan_runs(
-            r,
-            (k, site),
-            &conditions,
-            counts,
-            config.as_deref(),
-            progress,
-        )?);
+    let fresh = std::fs::symlink_metadata(&r.out).is_err();
+    let planned = plan_all(r, &sites, &conditions, counts, progress);
+    if planned.is_err() && fresh {
+        // Refused while planning (an unknown map, a bad fleet or training file): the
+        // directory this call made goes with it, so nothing is left behind.
+        let _ = std::fs::remove_dir_all(&r.out);
     }
+    let plan = planned?;
     progress(&format!(
         "reproduce: {} runs ({} maps × {} conditions × {} seeds × {} episodes) into {}",
         plan.len(),
@@ -614,6 +618,8 @@ struct ResultsColumns {
     vs_scripted: Option<usize>,
     /// Evaluation episodes per run (absent in a hand-made table).
     eval_episodes: Option<usize>,
+    /// Training episodes per run (absent in a hand-made table).
+    train_episodes: Option<usize>,
 }
 
 /// The columns of the header of `rdr` (the file `path`); an error names the first
@@ -647,6 +653,7 @@ fn results_columns(path: &Path, rdr: &mut csv::Reader<&[u8]>) -> Result<ResultsC
         reward,
         vs_scripted: col("eval_success_rate_vs_scripted"),
         eval_episodes: col("eval_episodes"),
+        train_episodes: col("train_episodes"),
     })
 }
 
@@ -692,11 +699,17 @@ fn results_row(
         .trim()
         .parse()
         .map_err(|_| DataError::new(path, Some(line), "seed", "not a non-negative integer"))?;
-    if let Some(k) = cols.eval_episodes {
-        let s = rec.get(k).unwrap_or("").trim();
-        if !s.parse::<u64>().is_ok_and(|n| n >= 1) {
-            let msg = format!("'{s}' is not a whole number ≥ 1 (a rate needs episodes)");
-            return Err(DataError::new(path, Some(line), "eval_episodes", msg).into());
+    for (field, k) in [
+        ("eval_episodes", cols.eval_episodes),
+        ("train_episodes", cols.train_episodes),
+    ] {
+        let s = k.map(|k| rec.get(k).unwrap_or("").trim());
+        if s.is_some_and(|s| !s.parse::<u64>().is_ok_and(|n| n >= 1)) {
+            let msg = format!(
+                "'{}' is not a whole number ≥ 1 (a run's rates need episodes)",
+                s.unwrap_or("")
+            );
+            return Err(DataError::new(path, Some(line), field, msg).into());
         }
     }
     let condition = rec.get(cols.condition).unwrap_or("");
@@ -836,6 +849,7 @@ pub fn write_report(
     title: &str,
     png: bool,
 ) -> Result<Vec<PathBuf>> {
+    crate::error::refuse_linked_dir("--out", out)?;
     // The report's files would land among a run's own (its checkpoints, its CSVs).
     let resolved = out.canonicalize().or_else(|_| {
         let parent = out.parent().filter(|p| !p.as_os_str().is_empty());
@@ -851,9 +865,44 @@ pub fn write_report(
                     r.dir.display()
                 )));
             }
+            // Nor among the data files the runs read (maps, fleets, capabilities).
+            let data = &r.config.run.data_dir;
+            if data.canonicalize().is_ok_and(|d| o.starts_with(&d)) {
+                return Err(Error::request(format!(
+                    "--out: {} is inside the data directory {} of run {}; write the report elsewhere",
+                    out.display(),
+                    data.display(),
+                    r.dir.display()
+                )));
+            }
         }
     }
     write_files(out, report_files(runs, out, bin, title, png)?)
+}
+
+/// `r.out` with its quick config and every site's runs/ made, and every run planned.
+fn plan_all(
+    r: &ReproduceRequest,
+    sites: &[Site],
+    conditions: &[&'static Condition],
+    counts: Counts,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<Vec<Planned>> {
+    std::fs::create_dir_all(&r.out).map_err(io(&r.out))?;
+    let config = training_config(r)?;
+    let mut plan = Vec::new();
+    for (k, site) in sites.iter().enumerate() {
+        std::fs::create_dir_all(site.out.join("runs")).map_err(io(&site.out))?;
+        plan.extend(plan_runs(
+            r,
+            (k, site),
+            conditions,
+            counts,
+            config.as_deref(),
+            progress,
+        )?);
+    }
+    Ok(plan)
 }
 
 /// The files of [`write_report`], rendered, not written.

@@ -175,38 +175,38 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
         }
     };
     let data_dir = std::fs::canonicalize(data.root()).unwrap_or_else(|_| data.root().to_path_buf());
-    Ok(PreparedRun {
-        config: RunConfig {
-            run: RunSpec {
-                data_dir,
-                map: r.map.clone(),
-                fleet: r.fleet.clone(),
-                robot_types: types.iter().map(|&t| db.robot(t).name.clone()).collect(),
-                team: ids,
-                episodes: r.episodes,
-                seed: r.seed,
-                proficiency: r.proficiency,
-                prior: r.prior,
-                prior_team,
-                prior_f_p,
-                criminal: r.criminal,
-                checkpoint_every: r.checkpoint_every,
-                preset: r.preset,
-                keep_replay: r.keep_replay,
-            },
-            sim,
-            ppo: match file.maddpg.algorithm {
-                Algorithm::Mappo => Some(file.ppo.clone().unwrap_or_default()),
-                _ => None,
-            },
-            maddpg: file.maddpg,
-            learn: LearnConfig {
-                position: r.position.unwrap_or(file.learn.position),
-                ..file.learn
-            },
+    let mut config = RunConfig {
+        run: RunSpec {
+            data_dir,
+            map: r.map.clone(),
+            fleet: r.fleet.clone(),
+            robot_types: types.iter().map(|&t| db.robot(t).name.clone()).collect(),
+            team: ids,
+            episodes: r.episodes,
+            seed: r.seed,
+            proficiency: r.proficiency,
+            prior: r.prior,
+            prior_team,
+            prior_f_p,
+            criminal: r.criminal,
+            checkpoint_every: r.checkpoint_every,
+            preset: r.preset,
+            keep_replay: r.keep_replay,
+            data_sha256: Default::default(),
         },
-        notes,
-    })
+        sim,
+        ppo: match file.maddpg.algorithm {
+            Algorithm::Mappo => Some(file.ppo.clone().unwrap_or_default()),
+            _ => None,
+        },
+        maddpg: file.maddpg,
+        learn: LearnConfig {
+            position: r.position.unwrap_or(file.learn.position),
+            ..file.learn
+        },
+    };
+    config.run.data_sha256 = crate::rl::data_digests(&config.run)?;
+    Ok(PreparedRun { config, notes })
 }
 
 /// The configuration to train `r` in `dir` with: `None` when `dir` holds one already

@@ -72,6 +72,9 @@ pub fn simulate(r: &SimulateRequest, on_done: &(dyn Fn() + Sync)) -> Result<Simu
         Some(_) if r.scenario.is_some() => Err(Error::request(
             "--scenario: not with --run (the run's episodes use the [sim] of its config.toml)",
         )),
+        Some(_) if r.data_dir.is_some() => Err(Error::request(
+            "--data-dir: not with --run (the run's episodes use the data directory its config.toml names)",
+        )),
         Some(dir) => simulate_learned(r, dir, on_done),
         None => simulate_scripted(r, on_done),
     }

@@ -75,6 +75,7 @@ pub fn read_manifest(path: &Path) -> Result<Vec<SweepEntry>> {
         let f = rec.map_err(|e| bad("", &e.to_string()))?;
         let e = manifest_entry(&f, fields, &bad)?;
         check_entry(&e, k, &bad)?;
+        check_run_dir(&e, path, &bad)?;
         if let Some(o) = out.iter().find(|o: &&SweepEntry| o.run_dir == e.run_dir) {
             let m = format!(
                 "{} is entry {}'s run directory too",
@@ -182,15 +183,37 @@ fn check_entry(e: &SweepEntry, k: usize, bad: &dyn Fn(&str, &str) -> Error) -> R
             &format!("{} is out of order (expected {k})", e.index),
         ));
     }
-    check_run_dir(e, bad)
+    Ok(())
 }
 
-/// An entry's run directory is where `sweep plan` puts it: an absolute path ending in
-/// `runs/CONDITION-sSEED`. Anything else (another run, a system directory, a path
-/// relative to wherever `sweep run` is started) is refused before anything is created.
-fn check_run_dir(e: &SweepEntry, bad: &dyn Fn(&str, &str) -> Error) -> Result<()> {
+/// An entry's run directory is where `sweep plan` puts it: the absolute path
+/// `MANIFEST_DIR/runs/CONDITION-sSEED`, with no `.` or `..` in it. Anything else
+/// (another run, a system directory, a path relative to wherever `sweep run` is
+/// started, a path that climbs out of the sweep) is refused before anything is created.
+fn check_run_dir(e: &SweepEntry, manifest: &Path, bad: &dyn Fn(&str, &str) -> Error) -> Result<()> {
     let want = format!("{}-s{}", e.condition, e.run.seed);
     let d = &e.run_dir;
+    let dir = manifest.parent().filter(|p| !p.as_os_str().is_empty());
+    let dir = dir.unwrap_or(Path::new("."));
+    let roots = [
+        std::path::absolute(dir).ok(),
+        std::fs::canonicalize(dir).ok(),
+    ];
+    let plain = d.components().all(|c| {
+        matches!(
+            c,
+            std::path::Component::RootDir | std::path::Component::Normal(_)
+        )
+    });
+    let home = d.parent().and_then(Path::parent);
+    if !plain || !roots.iter().flatten().any(|r| Some(r.as_path()) == home) {
+        let msg = format!(
+            "'{}' is not this entry's run directory ({}/runs/{want}, as `sweep plan` writes it)",
+            d.display(),
+            dir.display()
+        );
+        return Err(bad("run_dir", &msg));
+    }
     let name = d.file_name().and_then(|n| n.to_str());
     let parent = d
         .parent()
@@ -242,6 +265,7 @@ fn abs(p: &Path) -> PathBuf {
 /// Write `p.out/manifest.csv` (and create `runs/`); returns its path and the number of
 /// entries. Nothing is written for a bad request.
 pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
+    crate::error::refuse_linked_dir("--out", &p.out)?;
     // No conditions named: the preset's, as `reproduce` runs them.
     let all: Vec<String> = conditions(p.preset)
         .iter()
@@ -302,6 +326,13 @@ pub fn plan_sweep(p: &SweepPlan) -> Result<(PathBuf, usize)> {
         .into_inner()
         .map_err(|e| Error::request(format!("manifest: {e}")))?;
     let manifest = p.out.join("manifest.csv");
+    let old = std::fs::symlink_metadata(&manifest).is_ok();
+    if old && crate::error::read_bytes(&manifest).ok().as_deref() != Some(&bytes[..]) {
+        return Err(Error::request(format!(
+            "{}: already holds another sweep's manifest (its runs would be taken for this one's); plan into a new directory",
+            manifest.display()
+        )));
+    }
     write_atomic(&manifest, &bytes)?;
     Ok((manifest, k))
 }
@@ -363,6 +394,7 @@ pub enum EntryOutcome {
 /// its `result.csv` is written last, so a finished entry is skipped next time. Notes
 /// go to `note`.
 pub fn run_sweep_entry(e: &SweepEntry, note: &dyn Fn(&str)) -> Result<EntryOutcome> {
+    check_existing_run(e)?;
     if e.run_dir.join(SWEEP_RESULT).exists() {
         return Ok(EntryOutcome::Skipped);
     }
@@ -384,6 +416,24 @@ pub fn run_sweep_entry(e: &SweepEntry, note: &dyn Fn(&str)) -> Result<EntryOutco
     // Written last: its presence marks the entry finished.
     write_atomic(&e.run_dir.join(SWEEP_RESULT), text.as_bytes())?;
     Ok(EntryOutcome::Done { trained, result: r })
+}
+
+/// A run already in `e`'s directory must be the run `e` describes (a manifest planned
+/// again over an older sweep would otherwise report the old runs as its own).
+fn check_existing_run(e: &SweepEntry) -> Result<()> {
+    let path = e.run_dir.join("config.toml");
+    if std::fs::symlink_metadata(&path).is_err() {
+        return Ok(());
+    }
+    let have = crate::rl::RunConfig::load(&path)?;
+    let want = super::runs::run_config(&e.run)?.config;
+    if have != want {
+        return Err(Error::request(format!(
+            "{}: holds a run whose config.toml is not this entry's (map, fleet, criminal, preset or training settings differ); plan the sweep into a new directory",
+            e.run_dir.display()
+        )));
+    }
+    Ok(())
 }
 
 fn sh_quote(s: &str) -> String {

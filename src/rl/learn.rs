@@ -179,9 +179,25 @@ impl LearnConfig {
                 return Err((k, format!("{v} must be finite and at least 0")));
             }
         }
+        // As the [sim] reward weights: a larger one makes the shaping overflow to
+        // infinity and the rewards NaN (a map is at most 4.1e7 m across).
+        for (k, v) in [
+            ("own_weight", self.own_weight),
+            ("quorum_weight", self.quorum_weight),
+        ] {
+            if v > MAX_SHAPING_WEIGHT {
+                return Err((
+                    k,
+                    format!("{v:e} is above the limit {MAX_SHAPING_WEIGHT:e}"),
+                ));
+            }
+        }
         Ok(())
     }
 }
+
+/// Largest `own_weight` / `quorum_weight` (the [sim] reward weights' limit).
+pub const MAX_SHAPING_WEIGHT: f64 = 1e6;
 
 #[cfg(test)]
 mod tests {

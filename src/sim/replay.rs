@@ -73,6 +73,13 @@ impl Replay {
         path: &std::path::Path,
     ) -> crate::error::Result<()> {
         use crate::error::DataError;
+        if self.map != map.name {
+            let m = format!(
+                "'{}', but the map loaded for it ({}) is '{}'",
+                self.map, self.map_path, map.name
+            );
+            return Err(DataError::new(path, None, "map", m).into());
+        }
         let cell = map.cell_size_m;
         if (self.cell_size_m - cell).abs() > 1e-9 * cell {
             let m = format!(

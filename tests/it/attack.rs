@@ -602,27 +602,6 @@ fn ignored_option_cases(r: &str) -> Vec<(Vec<&str>, Vec<&str>)> {
             vec!["--area", "without --prior optimizer it is not used"],
         ),
         (
-            vec![
-                "whatif",
-                "teams",
-                "--sweep",
-                "husky.v_max=0.5..1.0:3",
-                "--top",
-                "3",
-            ],
-            vec!["--explain and --top list teams; --sweep"],
-        ),
-        (
-            vec![
-                "whatif",
-                "teams",
-                "--sweep",
-                "husky.v_max=0.5..1.0:3",
-                "--explain",
-            ],
-            vec!["--explain and --top list teams; --sweep"],
-        ),
-        (
             vec!["validate-model", "--all-maps", "--map", "library"],
             vec!["--all-maps", "--map"],
         ),

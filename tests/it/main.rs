@@ -2,6 +2,7 @@
 //! binary, bad-input tests, property tests and the README example.
 
 mod attack;
+mod attack4;
 mod bad_input;
 mod calibrate;
 mod cli;

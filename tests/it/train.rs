@@ -1970,9 +1970,17 @@ fn a_sweep_plans_tuning_seeds_under_a_preset_and_reads_old_manifests() {
     // mixrl_paper is a condition of the tuned preset only.
     let o = plan(&["--preset", "paper", "--conditions", "mixrl_paper"]);
     assert_error(&o, &["--conditions", "'mixrl_paper'"]);
-    // A manifest written before presets (11 fields) is read as the paper preset.
+}
+
+/// A manifest written before presets (11 fields) is read as the paper preset.
+#[test]
+fn an_old_manifest_is_read_as_the_paper_preset() {
+    let tmp = tempfile::tempdir().unwrap();
     let old = tmp.path().join("old.csv");
+    // Its run directory is under the manifest's, as `sweep plan` wrote it.
+    let runs = format!("{}/runs/", tmp.path().display());
     let emit_old = |row: &str| {
+        let row = row.replace("/nowhere/runs/", &runs);
         std::fs::write(
             &old,
             format!("index,condition,seed,episodes,eval_episodes,map,fleet,criminal,config,data_dir,run_dir\n{row}\n"),

@@ -4,6 +4,7 @@
 
 #![forbid(unsafe_code)]
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -70,6 +71,42 @@ pub struct RunSpec {
     /// buffer, up to 1.13 GB; such a run cannot be extended exactly).
     #[serde(default)]
     pub keep_replay: bool,
+    /// SHA-256 of each data file the run reads (the three capability tables, the map
+    /// and the fleet), recorded at its creation: every resume and evaluation refuses a
+    /// run whose data changed under it (absent in runs made before it was recorded).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub data_sha256: BTreeMap<String, String>,
+}
+
+/// [`RunSpec::data_sha256`] of `spec`'s data as the files are now.
+pub fn data_digests(spec: &RunSpec) -> Result<BTreeMap<String, String>> {
+    let data = DataDir::resolve(Some(&spec.data_dir))?;
+    let caps = data.root().join("capabilities");
+    let files = [
+        (
+            "capabilities/terrains.csv".to_string(),
+            caps.join("terrains.csv"),
+        ),
+        (
+            "capabilities/robots.csv".to_string(),
+            caps.join("robots.csv"),
+        ),
+        (
+            "capabilities/capabilities.csv".to_string(),
+            caps.join("capabilities.csv"),
+        ),
+        ("map".to_string(), data.map_path(&spec.map)?),
+        ("fleet".to_string(), data.fleet_path(&spec.fleet)?),
+    ];
+    files
+        .into_iter()
+        .map(|(k, p)| {
+            Ok((
+                k,
+                crate::rl::checkpoint::sha256_hex(&crate::error::read_bytes(&p)?),
+            ))
+        })
+        .collect()
 }
 
 /// A run's whole configuration: `config.toml`.
@@ -355,10 +392,34 @@ impl RunConfig {
         Ok(())
     }
 
+    /// The run's data files as recorded at its creation ([`RunSpec::data_sha256`]).
+    fn check_data_unchanged(&self, config_path: &Path) -> Result<()> {
+        if self.run.data_sha256.is_empty() {
+            return Ok(());
+        }
+        let now = data_digests(&self.run)?;
+        let changed = self
+            .run
+            .data_sha256
+            .iter()
+            .find(|(k, v)| now.get(*k) != Some(*v));
+        match changed {
+            Some((k, _)) => Err(DataError::new(
+                config_path,
+                None,
+                "run.data_sha256",
+                format!("the run's {k} file has changed since the run was created (its SHA-256 is not the one recorded); its episodes would mix two datasets: restore the file, or train a new run"),
+            )
+            .into()),
+            None => Ok(()),
+        }
+    }
+
     /// Rebuild the arena, team and reward spec, checking the config against the data.
     pub fn build(&self, config_path: &Path) -> Result<RunSetup> {
         let bad = |field: &str, m: String| Error::from(DataError::new(config_path, None, field, m));
         self.check_values(config_path)?;
+        self.check_data_unchanged(config_path)?;
         let data = DataDir::resolve(Some(&self.run.data_dir))?;
         let db = data.database()?;
         let map = data.map(&self.run.map, &db)?;

@@ -133,13 +133,14 @@ pub(super) fn remove_stray_temporaries(dir: &Path) {
 pub fn lock_run_dir(dir: &Path) -> Result<File> {
     let path = dir.join(LOCK_FILE);
     refuse_link(&path)?;
-    let mut f = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&path)
-        .map_err(io_write(&path))?;
+    let mut f = open_own(
+        OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false),
+        &path,
+    )?;
     match f.try_lock() {
         Ok(()) => {}
         Err(std::fs::TryLockError::WouldBlock) => {
@@ -186,11 +187,33 @@ pub(super) fn refuse_link(path: &Path) -> Result<()> {
     }
 }
 
-pub(super) fn open_append(path: &Path) -> Result<BufWriter<File>> {
-    refuse_link(path)?;
-    let f = OpenOptions::new()
-        .append(true)
+/// Open one of a run's own files with `opts`: never through a symbolic link (the open
+/// itself refuses one, `O_NOFOLLOW`, so a link planted after [`refuse_link`] looked is
+/// refused too), and never a file with other hard links (writing it would change the
+/// other names' file: a backup made with `cp -al`, a planted victim).
+pub(super) fn open_own(opts: &mut OpenOptions, path: &Path) -> Result<File> {
+    use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
+    let f = opts
+        .custom_flags(libc::O_NOFOLLOW)
         .open(path)
         .map_err(io_write(path))?;
-    Ok(BufWriter::new(f))
+    let links = f.metadata().map_err(io_write(path))?.nlink();
+    if links > 1 {
+        return Err(DataError::new(
+            path,
+            None,
+            "",
+            format!("has {links} hard links; a run's files are never written where another name shares them (copy the run with cp -a, not cp -al)"),
+        )
+        .into());
+    }
+    Ok(f)
+}
+
+pub(super) fn open_append(path: &Path) -> Result<BufWriter<File>> {
+    refuse_link(path)?;
+    Ok(BufWriter::new(open_own(
+        OpenOptions::new().append(true),
+        path,
+    )?))
 }

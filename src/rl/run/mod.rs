@@ -31,13 +31,32 @@ use crate::db::write_atomic;
 use crate::error::{DataError, Error, Result};
 
 pub use config::{
-    checkpoint_every_for, default_max_steps, CriminalKind, PriorKind, RunConfig, RunSetup, RunSpec,
-    TrainFile, DEFAULT_CHECKPOINT_EVERY, REPRODUCE_CHECKPOINTS, SWEEP_CHECKPOINTS,
+    checkpoint_every_for, data_digests, default_max_steps, CriminalKind, PriorKind, RunConfig,
+    RunSetup, RunSpec, TrainFile, DEFAULT_CHECKPOINT_EVERY, REPRODUCE_CHECKPOINTS,
+    SWEEP_CHECKPOINTS,
 };
 use dir::*;
 pub use dir::{lock_run_dir, EXTENDING, LOCK_FILE, ORIGINAL_CONFIG};
 pub use episodes::EpisodeRow;
 use episodes::{EPISODES_CSV, EPISODES_HEADER};
+
+/// No file a resume reads or replaces may be a planted link: refused before any work.
+fn refuse_resume_links(dir: &Path) -> Result<()> {
+    let root = dir.join("checkpoints");
+    for path in [
+        dir.join("config.toml"),
+        dir.join(EPISODES_CSV),
+        dir.join(PROGRESS_CSV),
+        root.clone(),
+        root.join(ORIGINAL_CONFIG),
+        root.join(EXTENDING),
+        root.join("latest"),
+        root.join("sealed"),
+    ] {
+        refuse_link(&path)?;
+    }
+    Ok(())
+}
 pub use eval::{
     eval_episode, eval_episode_noisy, eval_seed, evaluate, evaluate_against, evaluate_noisy,
     ControlRecord, EvalEpisode, Policies,
@@ -140,6 +159,7 @@ impl Learner {
 impl Run {
     /// Start a new run in `dir` (created if needed; refused if it already holds a run).
     pub fn create(dir: &Path, config: RunConfig) -> Result<Self> {
+        crate::error::refuse_linked_dir("--out", dir)?;
         let cfg_path = dir.join("config.toml");
         if cfg_path.exists() {
             return Err(Error::request(format!(
@@ -206,11 +226,10 @@ impl Run {
         if !cfg_path.exists() && !dir.join(LOCK_FILE).exists() {
             RunConfig::load(&cfg_path)?;
         }
+        refuse_resume_links(dir)?;
+        let root = dir.join("checkpoints");
         let lock = lock_run_dir(dir)?;
         let mut config = RunConfig::load(&cfg_path)?;
-        let root = dir.join("checkpoints");
-        // Checkpoints are written (and old ones deleted) inside it: never through a link.
-        refuse_link(&root)?;
         let finishing = check_unchanged(&root.join(ORIGINAL_CONFIG), &cfg_path)?;
         if let Some(target) = finishing {
             // An `--extend-to` killed between its two writes: finish it.
@@ -229,7 +248,7 @@ impl Run {
             }
             if n < config.run.episodes {
                 return Err(Error::request(format!(
-                    "--extend-to: {n} is below the run's target of {} episodes (it raises the target, never lowers it; `--stop-after N` stops a session early)",
+                    "--extend-to: {n} is below the run's target of {} episodes (it raises the target, never lowers it)",
                     config.run.episodes
                 )));
             }
@@ -256,10 +275,7 @@ impl Run {
         }
         for name in [EPISODES_CSV, PROGRESS_CSV] {
             let path = dir.join(name);
-            let f = OpenOptions::new()
-                .write(true)
-                .open(&path)
-                .map_err(io_write(&path))?;
+            let f = open_own(OpenOptions::new().write(true), &path)?;
             f.set_len(cut[name]).map_err(io_write(&path))?;
             f.sync_all().map_err(io_write(&path))?;
         }
