@@ -65,9 +65,8 @@ fn main() {
 /// Debugging knobs: GENERALIST_MAPS=k keeps the first k training maps (the two bundled
 /// ones first, then their orientations, then the generated ones), GENERALIST_TEAMS=k
 /// the first k training compositions, GENERALIST_TEAM=a+b one composition,
-/// GENERALIST_DEMOS=n episodes of demonstrations, GENERALIST_BUNDLED_REPEAT=k the
-/// bundled maps' orientations k times in the draw, GENERALIST_LR_ANNEAL=1 the learning
-/// rate annealed, GENERALIST_ENTROPY=x the entropy coefficient.
+/// GENERALIST_DEMOS=n episodes of demonstrations, GENERALIST_ENTROPY=x the entropy
+/// coefficient.
 fn apply_knobs(setup: &mut GeneralistSetup) {
     let knob = |k: &str| std::env::var(k).ok().map(|v| v.parse::<usize>().expect(k));
     if let Some(k) = knob("GENERALIST_MAPS") {
@@ -85,22 +84,6 @@ fn apply_knobs(setup: &mut GeneralistSetup) {
     }
     if let Some(n) = knob("GENERALIST_DEMOS") {
         setup.cfg.learn.demo_episodes = n as u64;
-    }
-    if let Some(k) = knob("GENERALIST_BUNDLED_REPEAT") {
-        // The bundled maps' orientations drawn k times as often as a generated map.
-        let bundled: Vec<_> = setup
-            .train
-            .maps
-            .iter()
-            .filter(|m| !m.0.starts_with("generated-"))
-            .cloned()
-            .collect();
-        for _ in 1..k {
-            setup.train.maps.extend(bundled.iter().cloned());
-        }
-    }
-    if std::env::var("GENERALIST_LR_ANNEAL").is_ok_and(|v| v == "1") {
-        setup.cfg.ppo.lr_anneal = true;
     }
     if let Ok(e) = std::env::var("GENERALIST_ENTROPY") {
         setup.cfg.ppo.entropy = e.parse().expect("GENERALIST_ENTROPY");

@@ -30,6 +30,9 @@ pub const TRAIN_MAPS: [&str; 2] = ["risman_plaza", "student_center"];
 pub const ORIENTATIONS: u8 = 8;
 /// Generated maps trained on ([`crate::db::generated_map`] of seeds 0..this).
 pub const GENERATED_MAPS: u64 = 48;
+/// How many times more often each orientation of a bundled training map is drawn than
+/// a generated map (3: half the episodes on the bundled maps; docs/generalist.md).
+pub const BUNDLED_WEIGHT: usize = 3;
 /// The map held out entirely.
 pub const HELD_OUT_MAP: &str = "library";
 /// Seed of the draw that holds compositions out.
@@ -84,6 +87,10 @@ pub fn generalist_setup(data_dir: Option<&Path>, head: Head) -> Result<Generalis
                 sketch.oriented(k, &format!("{name}@{k}")).to_map(&db)?,
             )?);
         }
+    }
+    let bundled = train_maps.clone();
+    for _ in 1..BUNDLED_WEIGHT {
+        train_maps.extend(bundled.iter().cloned());
     }
     for seed in 0..GENERATED_MAPS {
         let name = format!("generated-{seed:04}");

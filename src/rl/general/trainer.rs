@@ -59,7 +59,12 @@ impl GeneralConfig {
             head,
             gamma: maddpg.gamma,
             action_repeat: maddpg.action_repeat,
-            ppo: PpoConfig::default(),
+            // No entropy bonus: with it the log-std grew through long runs over many
+            // maps (docs/generalist.md, "Choosing the task mix").
+            ppo: PpoConfig {
+                entropy: 0.0,
+                ..PpoConfig::default()
+            },
             learn: LearnConfig {
                 demo_episodes: 1000,
                 demonstrator: crate::rl::Demonstrator::Intercept,
