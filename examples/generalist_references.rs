@@ -19,9 +19,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let file = load_policy(std::path::Path::new(&args[1]), &setup.db)?;
     setup.cfg = file.info.config();
     let runs: Vec<std::path::PathBuf> = args[4..].iter().map(Into::into).collect();
+    // The held-out compositions on every map; with REFERENCES_ALL=1 the training ones too.
+    let all = std::env::var("REFERENCES_ALL").is_ok_and(|v| v == "1");
+    let train: &[Vec<_>] = if all { &setup.split.train } else { &[] };
     let cases: Vec<Task> = (0..setup.all_maps.maps.len())
         .flat_map(|map| {
-            let teams = setup.split.held_out.iter().chain(&setup.split.train);
+            let teams = setup.split.held_out.iter().chain(train);
             teams.map(move |team| Task {
                 map,
                 team: team.clone(),

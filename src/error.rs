@@ -224,7 +224,9 @@ pub fn refuse_input_as_output(path: &Path) -> Result<()> {
 /// sweeps and reports are written only into the directory named, never through a link
 /// to somewhere else.
 pub fn refuse_linked_dir(flag: &str, dir: &Path) -> Result<()> {
-    let linked = std::fs::symlink_metadata(dir).is_ok_and(|m| m.file_type().is_symlink());
+    // `L/` would resolve the link: its components drop the trailing slash.
+    let plain: std::path::PathBuf = dir.components().collect();
+    let linked = std::fs::symlink_metadata(&plain).is_ok_and(|m| m.file_type().is_symlink());
     if linked {
         return Err(Error::request(format!(
             "{flag}: {} is a symbolic link; give the directory itself (outputs are never written through a link)",

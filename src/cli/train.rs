@@ -216,7 +216,7 @@ pub(crate) struct EvalArgs {
     /// Run directory (from `mixrl train`)
     #[arg(long, value_name = "DIR", required_unless_present = "policy")]
     run: Option<PathBuf>,
-    /// A generalist policy file (capability-conditioned, for any team; docs/generalist.md) to run instead of a run's policies, on --map with --team from --fleet, against the scripted criminal
+    /// A generalist policy: the bundled `generalist`, or a policy file (capability-conditioned, for any team; docs/generalist.md), to run instead of a run's policies, on --map with --team from --fleet, against the scripted criminal
     #[arg(long, value_name = "FILE", conflicts_with_all = ["run", "opponent", "noise"])]
     policy: Option<PathBuf>,
     /// With --policy: the map, a bundled name or a path [default: risman_plaza]

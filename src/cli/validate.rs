@@ -46,7 +46,7 @@ pub(crate) struct ValidateArgs {
     /// Episodes per composition
     #[arg(long, default_value_t = 200)]
     episodes: u64,
-    /// Learned police instead of scripted ones: a generalist policy file (`eval --policy`'s) runs every composition (the model judged by learned police)
+    /// Learned police instead of scripted ones: a generalist policy (`eval --policy`'s: the bundled `generalist` or a file) runs every composition (the model judged by learned police)
     #[arg(long, value_name = "FILE", conflicts_with = "police")]
     policy: Option<PathBuf>,
     #[command(flatten)]
@@ -88,7 +88,12 @@ pub(crate) fn run(a: ValidateArgs) -> anyhow::Result<Outcome> {
         progress.note(&format!("{m} / {area}"));
         progress.inc();
     };
-    let areas = a.batch.pool()?.install(|| match &a.policy {
+    let policy = a
+        .policy
+        .as_deref()
+        .map(|p| data.policy_path(p))
+        .transpose()?;
+    let areas = a.batch.pool()?.install(|| match &policy {
         Some(policy) => {
             let v = PolicyValidation {
                 policy,

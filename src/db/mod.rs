@@ -213,6 +213,12 @@ impl DataDir {
         self.resolve_file("map", "maps", "toml", arg)
     }
 
+    /// The path of policy file `arg`: a bundled generalist's name (`generalist`, in
+    /// `policies/`) or a path.
+    pub fn policy_path(&self, arg: &Path) -> Result<PathBuf> {
+        self.resolve_file("policy", "policies", "safetensors", &arg.to_string_lossy())
+    }
+
     /// The path of fleet `arg`: a bundled name (`paper`) or a path.
     pub fn fleet_path(&self, arg: &str) -> Result<PathBuf> {
         self.resolve_file("fleet", "fleets", "csv", arg)

@@ -294,7 +294,7 @@ pub fn evaluate_policy_file(r: &PolicyEvalRequest) -> Result<PolicyEval> {
     crate::limits::eval_episodes("--episodes", r.episodes)?;
     let data = DataDir::resolve(r.data_dir.as_deref())?;
     let db = data.database()?;
-    let file = load_policy(&r.policy, &db)?;
+    let file = load_policy(&data.policy_path(&r.policy)?, &db)?;
     let fleet = data.fleet(&r.fleet, &db)?;
     let ids: Vec<String> = if r.team.is_empty() {
         fleet.robots().iter().map(|x| x.id.clone()).collect()

@@ -851,12 +851,17 @@ pub fn write_report(
 ) -> Result<Vec<PathBuf>> {
     crate::error::refuse_linked_dir("--out", out)?;
     // The report's files would land among a run's own (its checkpoints, its CSVs).
-    let resolved = out.canonicalize().or_else(|_| {
-        let parent = out.parent().filter(|p| !p.as_os_str().is_empty());
-        let dir = parent.unwrap_or(Path::new(".")).canonicalize()?;
-        Ok::<_, std::io::Error>(dir.join(out.file_name().unwrap_or_default()))
+    // The nearest ancestor that exists, resolved, with the rest of the path after it.
+    let resolved = out.ancestors().find_map(|a| {
+        let base = if a.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            a
+        };
+        let rest = out.strip_prefix(a).ok()?;
+        base.canonicalize().ok().map(|b| b.join(rest))
     });
-    if let Ok(o) = resolved {
+    if let Some(o) = resolved {
         for r in runs {
             if r.dir.canonicalize().is_ok_and(|d| o.starts_with(&d)) {
                 return Err(Error::request(format!(

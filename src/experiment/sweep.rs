@@ -427,7 +427,25 @@ fn check_existing_run(e: &SweepEntry) -> Result<()> {
     }
     let have = crate::rl::RunConfig::load(&path)?;
     let want = super::runs::run_config(&e.run)?.config;
-    if have != want {
+    // The settings first (a run made before data digests were recorded has none), then
+    // the data files the same settings read.
+    let settings = |c: &crate::rl::RunConfig| {
+        let mut c = c.clone();
+        c.run.data_sha256.clear();
+        c
+    };
+    let changed = want
+        .run
+        .data_sha256
+        .iter()
+        .find(|(k, v)| have.run.data_sha256.get(*k).is_some_and(|h| h != *v));
+    if let (true, Some((k, _))) = (settings(&have) == settings(&want), changed) {
+        return Err(Error::request(format!(
+            "{}: the run's {k} file has changed since the run was made (run.data_sha256); restore it, or plan a new sweep",
+            e.run_dir.display()
+        )));
+    }
+    if settings(&have) != settings(&want) {
         return Err(Error::request(format!(
             "{}: holds a run whose config.toml is not this entry's (map, fleet, criminal, preset or training settings differ); plan the sweep into a new directory",
             e.run_dir.display()
@@ -541,6 +559,7 @@ pub fn shell_line(exe: &str, manifest: &Path, n: usize, cpus: usize) -> String {
 pub fn collect_results(entries: &[SweepEntry]) -> Result<(String, Vec<usize>)> {
     let mut out = format!("{SWEEP_RESULT_HEADER}\n");
     let mut missing = Vec::new();
+    let mut data: Vec<(&SweepEntry, crate::rl::RunSpec)> = Vec::new();
     for e in entries {
         let path = e.run_dir.join(SWEEP_RESULT);
         if std::fs::symlink_metadata(&path).is_err() {
@@ -550,8 +569,37 @@ pub fn collect_results(entries: &[SweepEntry]) -> Result<(String, Vec<usize>)> {
         let text = crate::error::read_to_string(&path)?;
         out.push_str(&checked_result_row(e, &path, &text)?);
         out.push('\n');
+        let spec = crate::rl::RunConfig::load(&e.run_dir.join("config.toml"))?.run;
+        same_data(&data, e, &spec)?;
+        data.push((e, spec));
     }
     Ok((out, missing))
+}
+
+/// Entries of one map, fleet and data directory were trained on the same data files
+/// (their recorded digests agree), or their results are not merged.
+fn same_data(
+    seen: &[(&SweepEntry, crate::rl::RunSpec)],
+    e: &SweepEntry,
+    spec: &crate::rl::RunSpec,
+) -> Result<()> {
+    let key = |s: &crate::rl::RunSpec| (s.data_dir.clone(), s.map.clone(), s.fleet.clone());
+    for (o, other) in seen.iter().filter(|(_, o)| key(o) == key(spec)) {
+        let differs = spec
+            .data_sha256
+            .iter()
+            .find(|(k, v)| other.data_sha256.get(*k).is_some_and(|w| w != *v));
+        if let Some((k, _)) = differs {
+            return Err(Error::request(format!(
+                "entries {} and {} were trained on different versions of their {k} file (run.data_sha256 of {} and {}): their results are not one experiment",
+                o.index,
+                e.index,
+                o.run_dir.display(),
+                e.run_dir.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The one data row of entry `e`'s result file `text` (at `path`), checked field by

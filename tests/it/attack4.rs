@@ -318,3 +318,86 @@ fn refusals_leave_nothing_and_reports_stay_out_of_the_data() {
     ]);
     assert_error(&o, &["results.csv:2: train_episodes"]);
 }
+
+/// The rerun's findings: a run made before data digests still skips in its sweep, an
+/// extension refused for a hard link changes nothing, `LINK/` is a link, a report path
+/// under a directory not made yet is still checked, and entries trained on different
+/// data are not merged.
+#[test]
+fn the_reruns_findings_are_refused_or_accepted_as_they_should() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dd = tmp.path().join("dd");
+    copy_dir(&data_dir(), &dd);
+    let sw = tmp.path().join("sw");
+    let o = mixrl(&[
+        "sweep",
+        "plan",
+        "--out",
+        s(&sw),
+        "--seeds",
+        "2",
+        "--episodes",
+        "2",
+        "--eval-episodes",
+        "2",
+        "--conditions",
+        "mixrl",
+        "--preset",
+        "paper",
+        "--data-dir",
+        s(&dd),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let m = sw.join("manifest.csv");
+    let run = |i: &str| mixrl(&["sweep", "run", "--manifest", s(&m), "--index", i]);
+    assert_eq!(run("0").status.code(), Some(0));
+    // An entry whose run has no digests (made before they were recorded) still skips.
+    let cfg = sw.join("runs/mixrl-s1/config.toml");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    let cut = text.find("[run.data_sha256]").expect("digests recorded");
+    let end = text[cut..].find("\n\n").map_or(text.len(), |k| cut + k + 1);
+    std::fs::write(&cfg, format!("{}{}", &text[..cut], &text[end..])).unwrap();
+    let o = run("0");
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("skipped"), "{}", stderr(&o));
+    std::fs::write(&cfg, &text).unwrap();
+    let caps = dd.join("capabilities/capabilities.csv");
+    let t = std::fs::read_to_string(&caps).unwrap();
+    std::fs::write(&caps, t.replace("firefly,open,5.0", "firefly,open,1.0")).unwrap();
+    assert_error(
+        &run("0"),
+        &["capabilities/capabilities.csv file has changed"],
+    );
+    assert_eq!(run("1").status.code(), Some(0));
+    assert_error(
+        &mixrl(&["sweep", "collect", "--manifest", s(&m)]),
+        &["entries 0 and 1 were trained on different versions of their capabilities/capabilities.csv"],
+    );
+    let r = tmp.path().join("R");
+    tiny_run(&r, 4, 2, &["--checkpoint-every", "2", "--keep-replay"]);
+    std::fs::hard_link(r.join("episodes.csv"), tmp.path().join("x")).unwrap();
+    let before = std::fs::read(r.join("config.toml")).unwrap();
+    let o = mixrl(&["train", "--resume", s(&r), "--extend-to", "8"]);
+    assert_error(&o, &["episodes.csv", "hard links"]);
+    assert_eq!(std::fs::read(r.join("config.toml")).unwrap(), before);
+    let real = tmp.path().join("v");
+    std::fs::create_dir(&real).unwrap();
+    let link = tmp.path().join("L");
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    let slash = format!("{}/", link.display());
+    let o = mixrl(&[
+        "train",
+        "--preset",
+        "paper",
+        "--episodes",
+        "2",
+        "--out",
+        &slash,
+    ]);
+    assert_error(&o, &["is a symbolic link"]);
+    assert_eq!(std::fs::read_dir(&real).unwrap().count(), 0);
+    let deep = r.join("checkpoints/a/b");
+    let o = mixrl(&["report", "--run", s(&r), "--out", s(&deep)]);
+    assert_error(&o, &["is inside the run"]);
+    assert!(!r.join("checkpoints/a").exists());
+}

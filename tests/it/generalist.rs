@@ -158,3 +158,86 @@ fn validate_model_judges_the_model_by_a_policy_file() {
     let both = mixrl(&[&base[..], &["--police", "chase"]].concat());
     assert_error(&both, &["--policy", "--police"]);
 }
+
+/// The bundled generalist, by name, on a map and a fleet written after it was trained:
+/// a layout made by code and a robot type `owl` (a slow drone with a long sight) added
+/// to the data files; its capture rate is reported and it is the file's.
+#[test]
+fn the_bundled_generalist_runs_a_user_map_and_a_new_robot_type() {
+    let tmp = crate::util::scratch_data();
+    let data = tmp.path().join("data");
+    let caps = data.join("capabilities");
+    let append = |f: &str, text: &str| {
+        let old = std::fs::read_to_string(caps.join(f)).unwrap();
+        std::fs::write(caps.join(f), old + text).unwrap();
+    };
+    append("robots.csv", "owl,uav,0.4,a slow drone with a long sight\n");
+    let rows: String = ["open", "road", "forest", "covered", "building", "water"]
+        .iter()
+        .map(|t| format!("owl,{t},1.5,0.5,{}\n", if *t == "covered" { 0 } else { 60 }))
+        .collect();
+    append("capabilities.csv", &rows);
+    std::fs::write(
+        data.join("fleets/mine.csv"),
+        "id,robot\nhawk,owl\np2,iris\n",
+    )
+    .unwrap();
+    let db = mixrl::db::DataDir::resolve(Some(&data))
+        .unwrap()
+        .database()
+        .unwrap();
+    let map = mixrl::db::generated_map(&db, 9_001, "mine").unwrap();
+    let text = mixrl::db::Sketch::of_map(&map, &db).to_toml();
+    std::fs::write(data.join("maps/mine.toml"), text).unwrap();
+    let d = data.to_str().unwrap();
+    let o = mixrl(&[
+        "eval",
+        "--policy",
+        "generalist",
+        "--data-dir",
+        d,
+        "--map",
+        "mine",
+        "--fleet",
+        "mine",
+        "--team",
+        "hawk,p2",
+        "--episodes",
+        "20",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let r = &csv_rows(&stdout(&o))[0];
+    assert_eq!(
+        (r["map"].as_str(), r["types"].as_str()),
+        ("mine", "owl+iris")
+    );
+    let rate: f64 = r["success_rate"].parse().unwrap();
+    let captures: f64 = r["captures"].parse().unwrap();
+    assert_eq!(rate, captures / 20.0);
+    // The name is the bundled file: the same episodes by its path give the same captures.
+    let file = data.join("policies/generalist.safetensors");
+    let by_path = mixrl(&[
+        "eval",
+        "--policy",
+        file.to_str().unwrap(),
+        "--data-dir",
+        d,
+        "--map",
+        "mine",
+        "--fleet",
+        "mine",
+        "--team",
+        "hawk,p2",
+        "--episodes",
+        "20",
+        "--format",
+        "csv",
+    ]);
+    assert_eq!(csv_rows(&stdout(&by_path))[0]["captures"], r["captures"]);
+    assert_error(
+        &mixrl(&["eval", "--policy", "nobody", "--episodes", "2"]),
+        &["--policy: unknown policy 'nobody'", "generalist"],
+    );
+}

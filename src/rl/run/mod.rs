@@ -55,6 +55,22 @@ fn refuse_resume_links(dir: &Path) -> Result<()> {
     ] {
         refuse_link(&path)?;
     }
+    // Nor share its inode with another name: a resume appends to and cuts these.
+    for name in [EPISODES_CSV, PROGRESS_CSV, LOCK_FILE] {
+        let path = dir.join(name);
+        if let Ok(m) = std::fs::symlink_metadata(&path) {
+            use std::os::unix::fs::MetadataExt;
+            if m.nlink() > 1 {
+                return Err(DataError::new(
+                    &path,
+                    None,
+                    "",
+                    format!("has {} hard links; a run's files are never written where another name shares them (copy the run with cp -a, not cp -al)", m.nlink()),
+                )
+                .into());
+            }
+        }
+    }
     Ok(())
 }
 pub use eval::{
