@@ -14,13 +14,17 @@ fn s(p: &Path) -> &str {
 }
 
 fn plan(out: &Path, extra: &[&str]) -> std::process::Output {
+    plan_seeds(out, "1", extra)
+}
+
+fn plan_seeds(out: &Path, seeds: &str, extra: &[&str]) -> std::process::Output {
     let mut args = vec![
         "sweep",
         "plan",
         "--out",
         s(out),
         "--seeds",
-        "1",
+        seeds,
         "--episodes",
         "2",
         "--eval-episodes",
@@ -329,24 +333,7 @@ fn the_reruns_findings_are_refused_or_accepted_as_they_should() {
     let dd = tmp.path().join("dd");
     copy_dir(&data_dir(), &dd);
     let sw = tmp.path().join("sw");
-    let o = mixrl(&[
-        "sweep",
-        "plan",
-        "--out",
-        s(&sw),
-        "--seeds",
-        "2",
-        "--episodes",
-        "2",
-        "--eval-episodes",
-        "2",
-        "--conditions",
-        "mixrl",
-        "--preset",
-        "paper",
-        "--data-dir",
-        s(&dd),
-    ]);
+    let o = plan_seeds(&sw, "2", &["--data-dir", s(&dd)]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let m = sw.join("manifest.csv");
     let run = |i: &str| mixrl(&["sweep", "run", "--manifest", s(&m), "--index", i]);

@@ -190,23 +190,19 @@ fn the_bundled_generalist_runs_a_user_map_and_a_new_robot_type() {
     let text = mixrl::db::Sketch::of_map(&map, &db).to_toml();
     std::fs::write(data.join("maps/mine.toml"), text).unwrap();
     let d = data.to_str().unwrap();
-    let o = mixrl(&[
-        "eval",
-        "--policy",
-        "generalist",
-        "--data-dir",
-        d,
-        "--map",
-        "mine",
-        "--fleet",
-        "mine",
-        "--team",
-        "hawk,p2",
-        "--episodes",
-        "20",
-        "--format",
-        "csv",
-    ]);
+    let eval = |policy: &str| {
+        let team = ["--map", "mine", "--fleet", "mine", "--team", "hawk,p2"];
+        let rest = ["--episodes", "20", "--format", "csv"];
+        mixrl(
+            &[
+                &["eval", "--policy", policy, "--data-dir", d][..],
+                &team,
+                &rest,
+            ]
+            .concat(),
+        )
+    };
+    let o = eval("generalist");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let r = &csv_rows(&stdout(&o))[0];
     assert_eq!(
@@ -218,23 +214,7 @@ fn the_bundled_generalist_runs_a_user_map_and_a_new_robot_type() {
     assert_eq!(rate, captures / 20.0);
     // The name is the bundled file: the same episodes by its path give the same captures.
     let file = data.join("policies/generalist.safetensors");
-    let by_path = mixrl(&[
-        "eval",
-        "--policy",
-        file.to_str().unwrap(),
-        "--data-dir",
-        d,
-        "--map",
-        "mine",
-        "--fleet",
-        "mine",
-        "--team",
-        "hawk,p2",
-        "--episodes",
-        "20",
-        "--format",
-        "csv",
-    ]);
+    let by_path = eval(file.to_str().unwrap());
     assert_eq!(csv_rows(&stdout(&by_path))[0]["captures"], r["captures"]);
     assert_error(
         &mixrl(&["eval", "--policy", "nobody", "--episodes", "2"]),
