@@ -224,6 +224,21 @@ pub fn refuse_input_as_output(path: &Path) -> Result<()> {
 /// sweeps and reports are written only into the directory named, never through a link
 /// to somewhere else.
 pub fn refuse_linked_dir(flag: &str, dir: &Path) -> Result<()> {
+    // `missing/../L` reaches L only once `missing` is made: no check sees through it.
+    let mut prefix = std::path::PathBuf::new();
+    for c in dir.components() {
+        if c == std::path::Component::ParentDir
+            && !prefix.as_os_str().is_empty()
+            && std::fs::symlink_metadata(&prefix).is_err()
+        {
+            return Err(Error::request(format!(
+                "{flag}: {} climbs out of {} with '..', which does not exist yet; give the directory without '..'",
+                dir.display(),
+                prefix.display()
+            )));
+        }
+        prefix.push(c);
+    }
     // `L/` would resolve the link: its components drop the trailing slash.
     let plain: std::path::PathBuf = dir.components().collect();
     let linked = std::fs::symlink_metadata(&plain).is_ok_and(|m| m.file_type().is_symlink());

@@ -425,6 +425,8 @@ fn check_existing_run(e: &SweepEntry) -> Result<()> {
     if std::fs::symlink_metadata(&path).is_err() {
         return Ok(());
     }
+    // config.toml as the run wrote it (digests included): an edit is refused here too.
+    crate::rl::check_config_unchanged(&e.run_dir)?;
     let have = crate::rl::RunConfig::load(&path)?;
     let want = super::runs::run_config(&e.run)?.config;
     // The settings first (a run made before data digests were recorded has none), then
@@ -569,6 +571,7 @@ pub fn collect_results(entries: &[SweepEntry]) -> Result<(String, Vec<usize>)> {
         let text = crate::error::read_to_string(&path)?;
         out.push_str(&checked_result_row(e, &path, &text)?);
         out.push('\n');
+        crate::rl::check_config_unchanged(&e.run_dir)?;
         let spec = crate::rl::RunConfig::load(&e.run_dir.join("config.toml"))?.run;
         same_data(&data, e, &spec)?;
         data.push((e, spec));

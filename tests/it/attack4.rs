@@ -338,16 +338,22 @@ fn the_reruns_findings_are_refused_or_accepted_as_they_should() {
     let m = sw.join("manifest.csv");
     let run = |i: &str| mixrl(&["sweep", "run", "--manifest", s(&m), "--index", i]);
     assert_eq!(run("0").status.code(), Some(0));
-    // An entry whose run has no digests (made before they were recorded) still skips.
+    // An entry whose run has no digests (made before they were recorded: in both copies
+    // of its config) still skips; digests cut from config.toml alone are an edit.
     let cfg = sw.join("runs/mixrl-s1/config.toml");
+    let orig = sw.join("runs/mixrl-s1/checkpoints/config.toml");
     let text = std::fs::read_to_string(&cfg).unwrap();
     let cut = text.find("[run.data_sha256]").expect("digests recorded");
     let end = text[cut..].find("\n\n").map_or(text.len(), |k| cut + k + 1);
-    std::fs::write(&cfg, format!("{}{}", &text[..cut], &text[end..])).unwrap();
+    let old_style = format!("{}{}", &text[..cut], &text[end..]);
+    std::fs::write(&cfg, &old_style).unwrap();
+    assert_error(&run("0"), &["checkpoints/config.toml"]);
+    std::fs::write(&orig, &old_style).unwrap();
     let o = run("0");
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("skipped"), "{}", stderr(&o));
     std::fs::write(&cfg, &text).unwrap();
+    std::fs::write(&orig, &text).unwrap();
     let caps = dd.join("capabilities/capabilities.csv");
     let t = std::fs::read_to_string(&caps).unwrap();
     std::fs::write(&caps, t.replace("firefly,open,5.0", "firefly,open,1.0")).unwrap();
@@ -371,6 +377,18 @@ fn the_reruns_findings_are_refused_or_accepted_as_they_should() {
     std::fs::create_dir(&real).unwrap();
     let link = tmp.path().join("L");
     std::os::unix::fs::symlink(&real, &link).unwrap();
+    let climb = tmp.path().join("nx/../L");
+    let o = mixrl(&[
+        "train",
+        "--preset",
+        "paper",
+        "--episodes",
+        "2",
+        "--out",
+        s(&climb),
+    ]);
+    assert_error(&o, &["climbs out of", "does not exist yet"]);
+    assert!(!tmp.path().join("nx").exists());
     let slash = format!("{}/", link.display());
     let o = mixrl(&[
         "train",
@@ -387,4 +405,10 @@ fn the_reruns_findings_are_refused_or_accepted_as_they_should() {
     let o = mixrl(&["report", "--run", s(&r), "--out", s(&deep)]);
     assert_error(&o, &["is inside the run"]);
     assert!(!r.join("checkpoints/a").exists());
+    // A directory in its place is not "hard links" (its link count is its own).
+    std::fs::remove_file(r.join("episodes.csv")).unwrap();
+    std::fs::create_dir(r.join("episodes.csv")).unwrap();
+    let o = mixrl(&["train", "--resume", s(&r)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!stderr(&o).contains("hard links"), "{}", stderr(&o));
 }

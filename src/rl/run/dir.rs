@@ -28,6 +28,14 @@ pub const EXTENDING: &str = "extending";
 /// (`checkpoints/config.toml`, which must exist), naming the first changed key. The
 /// one difference accepted is an `--extend-to` killed between its two writes: the
 /// original's raised episode target, returned so that the resume finishes it.
+/// [`check_unchanged`] of the run in `dir`: its `config.toml` against the copy the run
+/// wrote at its creation (`checkpoints/config.toml`), for callers outside a resume (a
+/// sweep skipping a finished entry, a collect).
+pub fn check_config_unchanged(dir: &Path) -> Result<()> {
+    let original = dir.join("checkpoints").join(ORIGINAL_CONFIG);
+    check_unchanged(&original, &dir.join("config.toml")).map(|_| ())
+}
+
 pub(super) fn check_unchanged(original: &Path, current: &Path) -> Result<Option<u64>> {
     let orig = crate::error::read_to_string(original).map_err(|e| {
         let source = match e {
@@ -197,8 +205,9 @@ pub(super) fn open_own(opts: &mut OpenOptions, path: &Path) -> Result<File> {
         .custom_flags(libc::O_NOFOLLOW)
         .open(path)
         .map_err(io_write(path))?;
-    let links = f.metadata().map_err(io_write(path))?.nlink();
-    if links > 1 {
+    let meta = f.metadata().map_err(io_write(path))?;
+    let links = meta.nlink();
+    if meta.is_file() && links > 1 {
         return Err(DataError::new(
             path,
             None,

@@ -35,6 +35,7 @@ pub use config::{
     RunSetup, RunSpec, TrainFile, DEFAULT_CHECKPOINT_EVERY, REPRODUCE_CHECKPOINTS,
     SWEEP_CHECKPOINTS,
 };
+pub use dir::check_config_unchanged;
 use dir::*;
 pub use dir::{lock_run_dir, EXTENDING, LOCK_FILE, ORIGINAL_CONFIG};
 pub use episodes::EpisodeRow;
@@ -60,7 +61,8 @@ fn refuse_resume_links(dir: &Path) -> Result<()> {
         let path = dir.join(name);
         if let Ok(m) = std::fs::symlink_metadata(&path) {
             use std::os::unix::fs::MetadataExt;
-            if m.nlink() > 1 {
+            // (a directory's link count is its subdirectories': the open refuses it)
+            if m.is_file() && m.nlink() > 1 {
                 return Err(DataError::new(
                     &path,
                     None,
