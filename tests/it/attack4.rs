@@ -323,10 +323,9 @@ fn refusals_leave_nothing_and_reports_stay_out_of_the_data() {
     assert_error(&o, &["results.csv:2: train_episodes"]);
 }
 
-/// The rerun's findings: a run made before data digests still skips in its sweep, an
-/// extension refused for a hard link changes nothing, `LINK/` is a link, a report path
-/// under a directory not made yet is still checked, and entries trained on different
-/// data are not merged.
+/// The reruns' findings on sweeps: a run made before data digests (in both config
+/// copies) still skips, digests cut from one copy are an edit, a changed data file is
+/// named, and entries trained on different data are not merged.
 #[test]
 fn the_reruns_findings_are_refused_or_accepted_as_they_should() {
     let tmp = tempfile::tempdir().unwrap();
@@ -366,6 +365,14 @@ fn the_reruns_findings_are_refused_or_accepted_as_they_should() {
         &mixrl(&["sweep", "collect", "--manifest", s(&m)]),
         &["entries 0 and 1 were trained on different versions of their capabilities/capabilities.csv"],
     );
+}
+
+/// The rerun's findings on one run: an extension refused for a hard link changes
+/// nothing, `LINK/` and `missing/../LINK` are links, a report path under a directory not
+/// made yet is still checked, a directory in place of a run file is not a hard link.
+#[test]
+fn the_reruns_paths_and_links_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
     let r = tmp.path().join("R");
     tiny_run(&r, 4, 2, &["--checkpoint-every", "2", "--keep-replay"]);
     std::fs::hard_link(r.join("episodes.csv"), tmp.path().join("x")).unwrap();
