@@ -10,16 +10,15 @@
 
 use std::path::PathBuf;
 
-use rayon::prelude::*;
-
 use super::generalist::GeneralistSetup;
+use super::references::{interceptor_outcomes, specialist_outcomes, Outcome};
 use crate::db::{with_faults, Fault};
 use crate::error::{Error, Result};
 use crate::rl::general::{
     composition_name, evaluate_team_outcomes, CapTable, GeneralPolicy, Task, TaskSet,
 };
-use crate::rl::{eval_seed, evaluate_against, CriminalKind, Policies};
-use crate::sim::{run_scripted_with, Arena, PoliceScript, Status};
+use crate::rl::Policies;
+use crate::sim::Arena;
 
 /// Captures and the struck robots' share of the police at the captures.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -63,7 +62,7 @@ pub struct FaultCase {
 }
 
 /// Captures and struck share of episodes given as (captured, engaged team indices).
-fn outcome(eps: &[(bool, Vec<usize>)], struck: &[bool]) -> FaultOutcome {
+fn outcome(eps: &[Outcome], struck: &[bool]) -> FaultOutcome {
     let (mut at, mut of) = (0usize, 0usize);
     for (_, engaged) in eps.iter().filter(|e| e.0) {
         at += engaged.iter().filter(|&&i| struck[i]).count();
@@ -112,8 +111,9 @@ fn fault_case(
         .iter()
         .map(|t| c.faults.iter().any(|f| f.degradation.robot == *t))
         .collect();
-    let mut blind = policy.clone();
-    blind.caps = CapTable::new(&db);
+    // The policy reading the faulty database: the degraded copies' capability vectors.
+    let mut aware = policy.clone();
+    aware.caps = CapTable::new(&db);
     let arenas = [clean.clone(), faulty];
     let run = |i: usize| -> (FaultOutcome, FaultOutcome) {
         let one = TaskSet::new(
@@ -125,28 +125,16 @@ fn fault_case(
             map: 0,
             team: c.task.team.clone(),
         };
-        let p = if i == 0 { policy } else { &blind };
+        let p = if i == 0 { policy } else { &aware };
         let g = evaluate_team_outcomes(p, &one, &task, &setup.cfg, episodes, seed);
-        let s: Vec<(bool, Vec<usize>)> = (0..episodes)
-            .into_par_iter()
-            .map(|k| {
-                let e = run_scripted_with(
-                    &arenas[i],
-                    &c.task.team,
-                    eval_seed(seed, k),
-                    false,
-                    PoliceScript::Intercept,
-                );
-                (e.status == Status::Captured, e.engaged)
-            })
-            .collect();
+        let s = interceptor_outcomes(&arenas[i], &c.task.team, episodes, seed);
         (outcome(&g, &struck), outcome(&s, &struck))
     };
     let (no, with) = (run(0), run(1));
     let specialist = match &c.specialist {
         Some(dir) => Some((
             dir.clone(),
-            specialist_outcomes(dir, &arenas, episodes, seed, &struck)?,
+            specialist_with_and_without(dir, &arenas, episodes, seed, &struck)?,
         )),
         None => None,
     };
@@ -168,7 +156,7 @@ fn fault_case(
 
 /// The specialist run in `dir` on the clean and the faulty arena (its own simulator
 /// settings must be the arenas').
-fn specialist_outcomes(
+fn specialist_with_and_without(
     dir: &std::path::Path,
     arenas: &[std::sync::Arc<Arena>; 2],
     episodes: u64,
@@ -191,12 +179,7 @@ fn specialist_outcomes(
     let mut out = [FaultOutcome::default(); 2];
     for (i, arena) in arenas.iter().enumerate() {
         p.built.arena = arena.clone();
-        let eps: Vec<(bool, Vec<usize>)> =
-            evaluate_against(&p, CriminalKind::Scripted, episodes, seed, &|| {})
-                .into_iter()
-                .map(|e| (e.status == Status::Captured, e.engaged))
-                .collect();
-        out[i] = outcome(&eps, struck);
+        out[i] = outcome(&specialist_outcomes(&p, episodes, seed), struck);
     }
     Ok(out)
 }
@@ -205,7 +188,7 @@ fn specialist_outcomes(
 mod tests {
     use super::*;
     use crate::db::{DataDir, Field};
-    use crate::sim::{Episode, Police};
+    use crate::sim::{Episode, Police, PoliceScript, Status};
 
     #[test]
     fn a_fault_strikes_at_its_time_and_only_its_type() {

@@ -5,14 +5,16 @@
 #![forbid(unsafe_code)]
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use rayon::prelude::*;
 
 use super::generalist::{GeneralistSetup, HELD_OUT_MAP};
+use crate::db::RobotTypeId;
 use crate::error::{Error, Result};
 use crate::rl::general::{composition_name, evaluate_team, GeneralPolicy, Task};
 use crate::rl::{eval_seed, evaluate_against, CriminalKind, Policies};
-use crate::sim::{run_scripted_with, PoliceScript, Status};
+use crate::sim::{run_scripted_with, Arena, PoliceScript, Status};
 
 /// One map and composition: captures of the generalist, the interceptor and (when a
 /// run was given for it) the specialist, on the same `episodes` evaluation episodes.
@@ -34,6 +36,42 @@ pub struct ReferenceRow {
     pub interceptor: u64,
     /// The specialist's, with its run directory.
     pub specialist: Option<(PathBuf, u64)>,
+}
+
+/// One evaluation episode: whether it was a capture, and the police (team indices)
+/// within the capture radius at its end.
+pub(super) type Outcome = (bool, Vec<usize>);
+
+/// The scripted interceptor with `team` on `arena`: `episodes` episodes from the
+/// evaluation seeds of `seed` (the learned police's episodes).
+pub(super) fn interceptor_outcomes(
+    arena: &Arc<Arena>,
+    team: &[RobotTypeId],
+    episodes: u64,
+    seed: u64,
+) -> Vec<Outcome> {
+    (0..episodes)
+        .into_par_iter()
+        .map(|k| {
+            let s = run_scripted_with(
+                arena,
+                team,
+                eval_seed(seed, k),
+                false,
+                PoliceScript::Intercept,
+            );
+            (s.status == Status::Captured, s.engaged)
+        })
+        .collect()
+}
+
+/// A specialist's deterministic police against the scripted criminal on the same
+/// episodes.
+pub(super) fn specialist_outcomes(p: &Policies, episodes: u64, seed: u64) -> Vec<Outcome> {
+    evaluate_against(p, CriminalKind::Scripted, episodes, seed, &|| {})
+        .into_iter()
+        .map(|e| (e.status == Status::Captured, e.engaged))
+        .collect()
 }
 
 /// A specialist run: its map, its composition (sorted as the generalist's) and actors.
@@ -93,32 +131,14 @@ pub fn generalist_references(
         .map(|task| {
             let (map, arena) = &tasks.maps[task.map];
             let team = composition_name(&setup.db, &task.team);
-            let interceptor = (0..episodes)
-                .into_par_iter()
-                .map(|k| {
-                    let s = run_scripted_with(
-                        arena,
-                        &task.team,
-                        eval_seed(seed, k),
-                        false,
-                        PoliceScript::Intercept,
-                    );
-                    u64::from(s.status == Status::Captured)
-                })
-                .sum();
+            let captures = |o: Vec<Outcome>| o.iter().filter(|e| e.0).count() as u64;
+            let interceptor = captures(interceptor_outcomes(arena, &task.team, episodes, seed));
             let specialist = runs
                 .iter()
                 .find(|r| r.map == *map && r.team == team)
                 .map(|r| {
-                    let eps = evaluate_against(
-                        &r.policies,
-                        CriminalKind::Scripted,
-                        episodes,
-                        seed,
-                        &|| {},
-                    );
-                    let c = eps.iter().filter(|e| e.status == Status::Captured).count();
-                    (r.dir.clone(), c as u64)
+                    let eps = specialist_outcomes(&r.policies, episodes, seed);
+                    (r.dir.clone(), captures(eps))
                 });
             ReferenceRow {
                 held_out_map: map == HELD_OUT_MAP,

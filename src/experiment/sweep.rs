@@ -441,13 +441,14 @@ fn check_existing_run(e: &SweepEntry) -> Result<()> {
         .data_sha256
         .iter()
         .find(|(k, v)| have.run.data_sha256.get(*k).is_some_and(|h| h != *v));
-    if let (true, Some((k, _))) = (settings(&have) == settings(&want), changed) {
+    let same_settings = settings(&have) == settings(&want);
+    if let (true, Some((k, _))) = (same_settings, changed) {
         return Err(Error::request(format!(
             "{}: the run's {k} file has changed since the run was made (run.data_sha256); restore it, or plan a new sweep",
             e.run_dir.display()
         )));
     }
-    if settings(&have) != settings(&want) {
+    if !same_settings {
         return Err(Error::request(format!(
             "{}: holds a run whose config.toml is not this entry's (map, fleet, criminal, preset or training settings differ); plan the sweep into a new directory",
             e.run_dir.display()

@@ -200,23 +200,30 @@ pub(super) fn refuse_link(path: &Path) -> Result<()> {
 /// refused too), and never a file with other hard links (writing it would change the
 /// other names' file: a backup made with `cp -al`, a planted victim).
 pub(super) fn open_own(opts: &mut OpenOptions, path: &Path) -> Result<File> {
-    use std::os::unix::fs::{MetadataExt, OpenOptionsExt};
+    use std::os::unix::fs::OpenOptionsExt;
     let f = opts
         .custom_flags(libc::O_NOFOLLOW)
         .open(path)
         .map_err(io_write(path))?;
-    let meta = f.metadata().map_err(io_write(path))?;
-    let links = meta.nlink();
-    if meta.is_file() && links > 1 {
+    refuse_hard_links(path, &f.metadata().map_err(io_write(path))?)?;
+    Ok(f)
+}
+
+/// Refuse a regular file `path` (its metadata `meta`) that another hard link shares:
+/// writing it would change the other names' file. (A directory's link count counts its
+/// subdirectories: the open refuses a directory.)
+pub(super) fn refuse_hard_links(path: &Path, meta: &std::fs::Metadata) -> Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    if meta.is_file() && meta.nlink() > 1 {
         return Err(DataError::new(
             path,
             None,
             "",
-            format!("has {links} hard links; a run's files are never written where another name shares them (copy the run with cp -a, not cp -al)"),
+            format!("has {} hard links; a run's files are never written where another name shares them (copy the run with cp -a, not cp -al)", meta.nlink()),
         )
         .into());
     }
-    Ok(f)
+    Ok(())
 }
 
 pub(super) fn open_append(path: &Path) -> Result<BufWriter<File>> {

@@ -60,17 +60,7 @@ fn refuse_resume_links(dir: &Path) -> Result<()> {
     for name in [EPISODES_CSV, PROGRESS_CSV, LOCK_FILE] {
         let path = dir.join(name);
         if let Ok(m) = std::fs::symlink_metadata(&path) {
-            use std::os::unix::fs::MetadataExt;
-            // (a directory's link count is its subdirectories': the open refuses it)
-            if m.is_file() && m.nlink() > 1 {
-                return Err(DataError::new(
-                    &path,
-                    None,
-                    "",
-                    format!("has {} hard links; a run's files are never written where another name shares them (copy the run with cp -a, not cp -al)", m.nlink()),
-                )
-                .into());
-            }
+            refuse_hard_links(&path, &m)?;
         }
     }
     Ok(())
