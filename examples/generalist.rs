@@ -10,7 +10,9 @@
 
 use std::time::Instant;
 
-use mixrl::experiment::{evaluate_generalist, generalist_setup, GeneralistSetup};
+use mixrl::experiment::{
+    evaluate_generalist, generalist_setup_with, GeneralistSetup, TrainingFaults,
+};
 use mixrl::rl::general::{save_policy, GeneralTrainer, Head, Task};
 use mixrl::sim::Status;
 
@@ -24,7 +26,14 @@ fn main() {
     } else {
         Head::Concat
     };
-    let mut setup = generalist_setup(None, head).expect("setup");
+    let faults = std::env::var("GENERALIST_FAULTS")
+        .ok()
+        .map(|p| TrainingFaults {
+            variants: 6,
+            prob: p.parse().expect("GENERALIST_FAULTS"),
+            latest_s: 30.0,
+        });
+    let mut setup = generalist_setup_with(None, head, faults).expect("setup");
     apply_knobs(&mut setup);
     let trainer = train(&setup, episodes, seed);
     if let Some(path) = args.get(5) {
@@ -66,7 +75,8 @@ fn main() {
 /// ones first, then their orientations, then the generated ones), GENERALIST_TEAMS=k
 /// the first k training compositions, GENERALIST_TEAM=a+b one composition,
 /// GENERALIST_DEMOS=n episodes of demonstrations, GENERALIST_ENTROPY=x the entropy
-/// coefficient.
+/// coefficient; GENERALIST_FAULTS=p draws a fault in a p share of the training
+/// episodes (6 degraded copies per robot type, struck within the first 30 s).
 fn apply_knobs(setup: &mut GeneralistSetup) {
     let knob = |k: &str| std::env::var(k).ok().map(|v| v.parse::<usize>().expect(k));
     if let Some(k) = knob("GENERALIST_MAPS") {

@@ -66,10 +66,83 @@ fn types(db: &Database) -> Result<Vec<RobotTypeId>> {
         .collect()
 }
 
+/// Faults drawn in training (`generalist_setup_with`): `variants` degraded copies of
+/// each of [`GENERALIST_TYPES`], one type of the team struck in a `prob` share of the
+/// episodes at a time uniform in [0, `latest_s`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrainingFaults {
+    /// Degraded copies per robot type.
+    pub variants: usize,
+    /// Share of the episodes with a fault.
+    pub prob: f64,
+    /// Latest time a fault strikes, s.
+    pub latest_s: f64,
+}
+
+/// Seed of the training faults' degraded copies.
+const VARIANT_SEED: u64 = 4049;
+
+/// `k` degraded copies of each of `types` pushed onto `db` (`NAME~trainJ`): copy j
+/// scales the speed cap (j % 3 = 0), the sensing radius (1) or both (2) on every
+/// terrain, speed by U[0.3, 1], sensing by U[0, 1.2].
+fn push_training_variants(
+    db: &mut Database,
+    types: &[RobotTypeId],
+    k: usize,
+) -> Result<Vec<Vec<RobotTypeId>>> {
+    use crate::db::{Degradation, Field};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(VARIANT_SEED);
+    let mut out = vec![Vec::new(); db.robot_ids().count()];
+    for &t in types {
+        for j in 0..k {
+            let name = format!("{}~train{}", db.robot(t).name, j + 1);
+            let v = db.push_variant(t, &name).map_err(Error::request)?;
+            let (speed, sense) = (rng.random_range(0.3..=1.0), rng.random_range(0.0..=1.2));
+            let fields: &[(Field, f64)] = match j % 3 {
+                0 => &[(Field::VMax, speed)],
+                1 => &[(Field::ObsRadius, sense)],
+                _ => &[(Field::VMax, speed), (Field::ObsRadius, sense)],
+            };
+            for &(field, factor) in fields {
+                Degradation {
+                    robot: v,
+                    terrain: None,
+                    field,
+                    factor,
+                }
+                .apply(db)?;
+            }
+            out[t.index()].push(v);
+        }
+    }
+    Ok(out)
+}
+
 /// Load the bundled (or `data_dir`'s) database and maps and split the compositions.
 pub fn generalist_setup(data_dir: Option<&Path>, head: Head) -> Result<GeneralistSetup> {
+    generalist_setup_with(data_dir, head, None)
+}
+
+/// [`generalist_setup`] with faults drawn in training: their degraded copies are added
+/// to the database every arena shares.
+pub fn generalist_setup_with(
+    data_dir: Option<&Path>,
+    head: Head,
+    faults: Option<TrainingFaults>,
+) -> Result<GeneralistSetup> {
     let data = DataDir::resolve(data_dir)?;
-    let db = data.database()?;
+    let mut db = data.database()?;
+    let base = types(&db)?;
+    let draw = match faults {
+        Some(f) => Some(crate::rl::general::FaultDraw {
+            variants: push_training_variants(&mut db, &base, f.variants)?,
+            prob: f.prob,
+            latest_s: f.latest_s,
+        }),
+        None => None,
+    };
+    let db = db;
     let (sim, maddpg, _) = Preset::Mappo.values();
     let arena = |name: &str| task_arena(&data, &db, name, &sim, maddpg.action_repeat);
     let drawn = TRAIN_MAPS
@@ -98,7 +171,8 @@ pub fn generalist_setup(data_dir: Option<&Path>, head: Head) -> Result<Generalis
     }
     let all = compositions(&types(&db)?, GENERALIST_SIZES);
     let split = split(&all, HELD_OUT_FRACTION, SPLIT_SEED);
-    let train = TaskSet::new(train_maps, split.train.clone()).map_err(Error::request)?;
+    let mut train = TaskSet::new(train_maps, split.train.clone()).map_err(Error::request)?;
+    train.faults = draw;
     let all_maps = TaskSet::new(every, all).map_err(Error::request)?;
     Ok(GeneralistSetup {
         db,

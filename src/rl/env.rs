@@ -6,7 +6,7 @@
 use std::sync::Arc;
 
 use super::learn::{ActionMode, LearnConfig, Shaping};
-use crate::db::RobotTypeId;
+use crate::db::{FaultSwitch, RobotTypeId};
 use crate::sim::{
     criminal, criminal_velocity, steer, Arena, Episode, ObsField, Police, Reward, Status,
     POS_SCALE_M, VEL_SCALE,
@@ -131,6 +131,8 @@ pub struct TrainEnv {
     phi: Vec<f64>,
     /// The team's last sighting of the criminal: position, velocity, simulator step.
     last_seen: Option<([f64; 2], [f64; 2], u32)>,
+    /// Faults of every episode in place of the arena's ([`TrainEnv::with_faults`]).
+    faults: Option<Vec<FaultSwitch>>,
 }
 
 impl TrainEnv {
@@ -160,9 +162,18 @@ impl TrainEnv {
             discount: 0.95,
             phi: Vec::new(),
             last_seen: None,
+            faults: None,
         };
         env.start();
         env
+    }
+
+    /// Faults that strike in this environment's episodes in place of the arena's (a
+    /// generalist's per-episode draw), from the current episode on.
+    pub fn with_faults(mut self, faults: Vec<FaultSwitch>) -> Self {
+        self.episode.set_faults(faults.clone());
+        self.faults = Some(faults);
+        self
     }
 
     /// Use `learn`'s reward forms, action meaning and observations, with the learner's
@@ -225,6 +236,9 @@ impl TrainEnv {
     /// Start a new episode from `seed`.
     pub fn reset(&mut self, seed: u64) {
         self.episode = Episode::new(self.arena.clone(), &self.team, seed);
+        if let Some(f) = &self.faults {
+            self.episode.set_faults(f.clone());
+        }
         self.start();
         if let Some(t) = self.trajectory.as_mut() {
             t.clear();

@@ -363,6 +363,8 @@ pub struct Episode {
     seen: Vec<Vec<bool>>,
     engaged: Vec<usize>,
     rng: ChaCha8Rng,
+    /// Faults during this episode (the arena's, unless [`Episode::set_faults`]).
+    faults: Vec<FaultSwitch>,
 }
 
 /// `x.floor() as i64` for every x (NaN gives 0, out-of-range values saturate) without
@@ -444,6 +446,13 @@ impl Episode {
         Self::build(arena, agents, rng)
     }
 
+    /// Replace the faults that strike during this episode (the arena's by default): a
+    /// training run's per-episode draw. A switch whose time has passed applies at the
+    /// next step.
+    pub fn set_faults(&mut self, faults: Vec<FaultSwitch>) {
+        self.faults = faults;
+    }
+
     /// Start an episode with the agents at given positions (metres), police first and
     /// the criminal last: for tests and uniform-arena experiments.
     pub fn from_positions(
@@ -490,6 +499,7 @@ impl Episode {
             .collect();
         let physics = Physics::new(&arena.scene, &bodies, arena.config.dt_s);
         let n = agents.len();
+        let arena_faults = arena.faults.clone();
         let mut ep = Self {
             arena,
             physics,
@@ -499,6 +509,7 @@ impl Episode {
             seen: vec![vec![false; n]; n],
             engaged: Vec::new(),
             rng,
+            faults: arena_faults,
         };
         ep.update_sight();
         ep
@@ -600,7 +611,7 @@ impl Episode {
         }
         let dt = self.arena.config.dt_s;
         let now = f64::from(self.step) * dt;
-        for f in self.arena.faults.iter().filter(|f| now >= f.at_s) {
+        for f in self.faults.iter().filter(|f| now >= f.at_s) {
             for a in self.agents.iter_mut().filter(|a| a.robot == f.from) {
                 a.robot = f.to;
             }

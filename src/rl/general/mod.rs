@@ -12,7 +12,9 @@ mod trainer;
 pub use features::{append_rows, CapTable, Rows, Widths, MAX_TEAM, SLOTS};
 pub use file::{load_policy, save_policy, PolicyFile, PolicyInfo, POLICY_FORMAT};
 pub use setnet::{Head, SetActivations, SetBatch, SetNet, SetShape};
-pub use tasks::{composition_name, compositions, split, CompositionSplit, Task, TaskSet};
+pub use tasks::{
+    composition_name, compositions, split, CompositionSplit, FaultDraw, Task, TaskSet,
+};
 pub use trainer::{
     evaluate_team, evaluate_team_outcomes, task_env, GeneralConfig, GeneralNets, GeneralPolicy,
     GeneralTrainer, TaskEpisode,

@@ -10,7 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::features::MAX_TEAM;
-use crate::db::{Database, RobotTypeId};
+use crate::db::{Database, FaultSwitch, RobotTypeId};
 use crate::sim::Arena;
 
 /// Every multiset of `types` with a size in `sizes` (each sorted by type index; sizes
@@ -106,6 +106,20 @@ pub struct Task {
     pub team: Vec<RobotTypeId>,
 }
 
+/// Faults drawn for training episodes: in each episode, with probability `prob`, the
+/// robots of one type of the team (drawn uniformly from its members) become one of that
+/// type's variants (degraded copies in the arenas' database, [`crate::db::with_faults`])
+/// at a time uniform in [0, `latest_s`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaultDraw {
+    /// Per robot type index, its variants (empty: the type is never struck).
+    pub variants: Vec<Vec<RobotTypeId>>,
+    /// Share of the episodes with a fault.
+    pub prob: f64,
+    /// Latest time a fault strikes, s.
+    pub latest_s: f64,
+}
+
 /// Maps (arenas sharing one database) and compositions to draw episodes from.
 #[derive(Clone)]
 pub struct TaskSet {
@@ -113,6 +127,8 @@ pub struct TaskSet {
     pub maps: Vec<(String, Arc<Arena>)>,
     /// Compositions drawn from.
     pub teams: Vec<Vec<RobotTypeId>>,
+    /// Faults drawn per episode (`None`: no faults, and nothing drawn).
+    pub faults: Option<FaultDraw>,
 }
 
 impl TaskSet {
@@ -131,7 +147,32 @@ impl TaskSet {
                 t.len()
             ));
         }
-        Ok(Self { maps, teams })
+        Ok(Self {
+            maps,
+            teams,
+            faults: None,
+        })
+    }
+
+    /// The faults of the episode whose stream is `rng`, after [`TaskSet::draw`] drew
+    /// `team` (no draw at all without [`TaskSet::faults`]).
+    pub fn draw_faults(&self, team: &[RobotTypeId], rng: &mut ChaCha8Rng) -> Vec<FaultSwitch> {
+        let Some(f) = &self.faults else {
+            return Vec::new();
+        };
+        if team.is_empty() || rng.random::<f64>() >= f.prob {
+            return Vec::new();
+        }
+        let from = team[rng.random_range(0..team.len())];
+        let at_s = rng.random::<f64>() * f.latest_s;
+        match f.variants.get(from.index()).filter(|v| !v.is_empty()) {
+            Some(v) => vec![FaultSwitch {
+                at_s,
+                from,
+                to: v[rng.random_range(0..v.len())],
+            }],
+            None => Vec::new(),
+        }
     }
 
     /// The task of the episode whose stream is `rng`: a map and a composition, each

@@ -319,8 +319,12 @@ impl GeneralTrainer {
     /// Play episode `index` with the frozen networks, drawing from `rng`.
     fn play(&self, index: u64, rng: &mut ChaCha8Rng) -> (Traj, TaskEpisode) {
         let task = self.tasks.draw(rng);
+        let faults = self.tasks.draw_faults(&task.team, rng);
         let seed = episode_seed(self.run_seed, index);
         let mut env = task_env(&self.tasks, &task, &self.cfg, seed);
+        if !faults.is_empty() {
+            env = env.with_faults(faults);
+        }
         let phase = self.cfg.learn.phase(index);
         let mut demo = (phase == "demo").then(|| self.cfg.learn.demonstrator.police());
         let n = task.team.len();
