@@ -21,6 +21,7 @@ mod teams;
 mod train;
 mod travel;
 mod validate;
+mod validate_plan;
 
 use std::ffi::OsString;
 use std::process::ExitCode;
@@ -53,6 +54,8 @@ enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Analytic f_p beside the simulated success rate of every composition on a map, with Spearman's rho.
     ValidateModel(validate::ValidateArgs),
+    /// Learned versus optimized: the planner's picks (teams' best per size, plan's per area) run by a generalist policy beside every other team of their size, with the interceptor on the same episodes.
+    ValidatePlan(validate_plan::ValidatePlanArgs),
     /// Fit the model's free parameters to scripted outcomes on every bundled map, judged leave-one-map-out; writes the parameter file `--model fitted` reads
     FitModel(fit::FitArgs),
     /// Train police (and criminal) policies with MADDPG / Mix-RL; a run directory with CSVs and checkpoints.
@@ -169,6 +172,7 @@ fn dispatch(command: Command) -> anyhow::Result<Outcome> {
         Command::Simulate(a) => simulate::run(a),
         Command::Calibrate(a) => calibrate::run(a),
         Command::ValidateModel(a) => validate::run(a),
+        Command::ValidatePlan(a) => validate_plan::run(a),
         Command::FitModel(a) => fit::run(a),
         Command::Train(a) => train::run_train(a),
         Command::Eval(a) => train::run_eval(a),

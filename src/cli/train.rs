@@ -231,6 +231,9 @@ pub(crate) struct EvalArgs {
     /// With --policy: data directory [default: ./data, else the source tree's data/]
     #[arg(long, requires = "policy", value_name = "DIR")]
     data_dir: Option<PathBuf>,
+    /// With --policy: a fault during every episode, `robot[.terrain].field=factor@Ts` (whatif's syntax with a time: `iris.v_max=0.5@20s`, `firefly.obs_radius=0@10s`); from then on that type's robots run degraded, in the simulator and in the policy's capability input; repeatable
+    #[arg(long, requires = "policy", value_name = "SPEC")]
+    fault: Vec<String>,
     /// Evaluation episodes
     #[arg(long, default_value_t = 500)]
     episodes: u64,
@@ -257,10 +260,11 @@ pub(crate) struct EvalArgs {
 pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     super::common::preflight(&[a.out.as_deref()])?;
     crate::limits::eval_episodes("--episodes", a.episodes)?;
-    let with_policy = a.map.is_some() || a.fleet.is_some() || !a.team.is_empty();
+    let with_policy =
+        a.map.is_some() || a.fleet.is_some() || !a.team.is_empty() || !a.fault.is_empty();
     if a.policy.is_none() && (with_policy || a.data_dir.is_some()) {
         return Err(Error::request(
-            "--map, --fleet, --team and --data-dir go with --policy (a run's map, team and data are its own)",
+            "--map, --fleet, --team, --fault and --data-dir go with --policy (a run's map, team and data are its own)",
         )
         .into());
     }
@@ -415,13 +419,14 @@ fn eval_policy_file(a: &EvalArgs, policy: &std::path::Path) -> anyhow::Result<Ou
         team: a.team.clone(),
         episodes: a.episodes,
         seed: a.seed.unwrap_or(0),
+        faults: a.fault.clone(),
     };
     let e = pool(a.threads)?.install(|| evaluate_policy_file(&r))?;
     let c = &e.capture;
     let (lo, hi) = crate::proficiency::wilson(c.captures, c.episodes);
     let text = match a.format {
         Format::Csv => csv_text(
-            &["map", "policy", "team", "types", "episodes", "seed", "captures", "success_rate", "ci_low", "ci_high"],
+            &["map", "policy", "team", "types", "episodes", "seed", "captures", "success_rate", "ci_low", "ci_high", "faults"],
             &[vec![
                 e.map.clone(),
                 policy.display().to_string(),
@@ -433,14 +438,20 @@ fn eval_policy_file(a: &EvalArgs, policy: &std::path::Path) -> anyhow::Result<Ou
                 fmt_sig(c.rate(), 6),
                 fmt_sig(lo, 6),
                 fmt_sig(hi, 6),
+                r.faults.join(";"),
             ]],
         )?,
         Format::Table => format!(
-            "{}: generalist {} with {} ({}), {} deterministic episodes against the scripted criminal, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%, Wilson), {} of {}\n",
+            "{}: generalist {} with {} ({}){}, {} deterministic episodes against the scripted criminal, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%, Wilson), {} of {}\n",
             e.map,
             policy.display(),
             e.team.join("+"),
             e.types.join("+"),
+            if r.faults.is_empty() {
+                String::new()
+            } else {
+                format!(", faults {}", r.faults.join(", "))
+            },
             c.episodes,
             r.seed,
             100.0 * c.rate(),

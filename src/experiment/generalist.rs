@@ -247,7 +247,7 @@ fn task_arena(
 }
 
 /// [`task_arena`] of a loaded map.
-fn map_arena(
+pub(super) fn map_arena(
     db: &Database,
     map: crate::db::Map,
     sim: &SimConfig,
@@ -344,6 +344,10 @@ pub struct PolicyEvalRequest {
     pub episodes: u64,
     /// Seed of the evaluation episodes.
     pub seed: u64,
+    /// Faults that strike during every episode, `robot[.terrain].field=factor@Ts`
+    /// ([`crate::db::Fault`]): from then on the struck type's robots run as its degraded
+    /// copy, in the simulator and in the policy's capability input.
+    pub faults: Vec<String>,
 }
 
 /// The result of [`evaluate_policy_file`].
@@ -367,9 +371,15 @@ pub struct PolicyEval {
 pub fn evaluate_policy_file(r: &PolicyEvalRequest) -> Result<PolicyEval> {
     crate::limits::eval_episodes("--episodes", r.episodes)?;
     let data = DataDir::resolve(r.data_dir.as_deref())?;
-    let db = data.database()?;
+    let clean = data.database()?;
+    let faults = r
+        .faults
+        .iter()
+        .map(|f| crate::db::Fault::parse(f, &clean))
+        .collect::<Result<Vec<_>>>()?;
+    let (db, switches) = crate::db::with_faults(&clean, &faults)?;
     let file = load_policy(&data.policy_path(&r.policy)?, &db)?;
-    let fleet = data.fleet(&r.fleet, &db)?;
+    let fleet = data.fleet(&r.fleet, &clean)?;
     let ids: Vec<String> = if r.team.is_empty() {
         fleet.robots().iter().map(|x| x.id.clone()).collect()
     } else {
@@ -383,8 +393,14 @@ pub fn evaluate_policy_file(r: &PolicyEvalRequest) -> Result<PolicyEval> {
     }
     let team = fleet.team_types(&ids)?;
     let cfg = file.info.config();
-    let arena = task_arena(&data, &db, &r.map, &file.info.sim, cfg.action_repeat)?;
-    let map = arena.0.clone();
+    let (map, clean_arena) = task_arena(&data, &db, &r.map, &file.info.sim, cfg.action_repeat)?;
+    let arena = Arena::with_faults(
+        db.clone(),
+        clean_arena.map.clone(),
+        clean_arena.config.clone(),
+        switches,
+    )?;
+    let arena = (map.clone(), arena);
     let tasks = TaskSet::new(vec![arena], vec![team.clone()]).map_err(Error::request)?;
     let task = Task { map: 0, team };
     let captures = evaluate_team(&file.policy, &tasks, &task, &cfg, r.episodes, r.seed);
@@ -476,6 +492,7 @@ mod policy_file_tests {
             team: team.iter().map(|s| s.to_string()).collect(),
             episodes: 3,
             seed: 11,
+            faults: Vec::new(),
         }
     }
 

@@ -6,6 +6,7 @@
 
 #![forbid(unsafe_code)]
 
+mod assignments;
 mod compare;
 mod faults;
 mod fit;
@@ -20,6 +21,7 @@ mod simulate;
 mod sweep;
 mod validate;
 
+pub use assignments::{judge_assignments, AssignmentCase, AssignmentRequest, Candidate, Verdict};
 pub use compare::{compare_run, CompareRequest, RunComparison};
 pub use faults::{fault_study, FaultCase, FaultOutcome, FaultRow};
 pub use fit::{

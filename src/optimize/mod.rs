@@ -36,5 +36,6 @@ pub use plan::{
     assign_ids, marginals, plan, Column, Marginal, Plan, PlanArea, PlanOutcome, PlanProblem,
     PlanRequest, Uncovered,
 };
+pub(crate) use rank::compositions;
 pub use rank::{rank, RankRequest, RankedTeam, Ranking, SubsetCount};
 pub use travel::TravelTable;

@@ -1,6 +1,6 @@
 //! `mixrl eval --policy`: a generalist policy file run by a team it never saw.
 
-use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
+use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout, Row};
 use mixrl::experiment::generalist_setup;
 use mixrl::rl::general::{save_policy, GeneralTrainer, Head};
 
@@ -219,5 +219,132 @@ fn the_bundled_generalist_runs_a_user_map_and_a_new_robot_type() {
     assert_error(
         &mixrl(&["eval", "--policy", "nobody", "--episodes", "2"]),
         &["--policy: unknown policy 'nobody'", "generalist"],
+    );
+}
+
+/// `eval --policy --fault`: a fault reaches the simulator (every police robot stopped
+/// from the start captures nothing, where the same team without it captures), a late
+/// fault changes fewer episodes than an early one, and a bad spec is refused naming it.
+#[test]
+fn eval_with_a_fault_runs_the_struck_robots_degraded() {
+    let run = |faults: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--policy",
+            "generalist",
+            "--map",
+            "risman_plaza",
+            "--fleet",
+            "paper",
+            "--team",
+            "police1,police2",
+            "--episodes",
+            "12",
+            "--format",
+            "csv",
+        ];
+        for f in faults {
+            args.extend(["--fault", f]);
+        }
+        let o = mixrl(&args);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        let r = csv_rows(&stdout(&o)).remove(0);
+        (r["captures"].parse::<u64>().unwrap(), r["faults"].clone())
+    };
+    let (clean, none) = run(&[]);
+    assert!(
+        clean >= 6,
+        "the bundled generalist with firefly+iris on the plaza: {clean}/12"
+    );
+    assert_eq!(none, "");
+    let stopped = ["firefly.v_max=0@0s", "iris.v_max=0@0s"];
+    let (frozen, label) = run(&stopped);
+    assert_eq!(frozen, 0);
+    assert_eq!(label, "firefly.v_max=0@0s;iris.v_max=0@0s");
+    // A fault after every episode has ended is no fault.
+    let (late, _) = run(&["firefly.v_max=0@9999s", "iris.v_max=0@9999s"]);
+    assert_eq!(late, clean);
+    assert_error(
+        &mixrl(&[
+            "eval",
+            "--policy",
+            "generalist",
+            "--fault",
+            "iris.speed=0.5@2s",
+        ]),
+        &["--fault", "speed"],
+    );
+    assert_error(
+        &mixrl(&["eval", "--run", "nowhere", "--fault", "iris.v_max=0.5@2s"]),
+        &["--fault", "--policy"],
+    );
+}
+
+/// `validate-plan` (issue 25's point 6): every case lists every composition of its
+/// size the fleet can field, once, with the planner's pick flagged and the model's
+/// order; a plan case's pick is `plan`'s team for the area; the verdict follows the
+/// captures.
+#[test]
+fn validate_plan_judges_the_planners_pick_against_every_other_team() {
+    let tmp = tempfile::tempdir().unwrap();
+    let summary = tmp.path().join("cases.csv");
+    let o = mixrl(&[
+        "validate-plan",
+        "--maps",
+        "library",
+        "--size",
+        "2",
+        "--episodes",
+        "6",
+        "--format",
+        "csv",
+        "--summary",
+        summary.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let rows = csv_rows(&stdout(&o));
+    let teams: Vec<&Row> = rows.iter().filter(|r| r["source"] == "teams").collect();
+    // The campus fleet (3 fireflies, 3 irises, 6 huskies) fields all 6 pairs.
+    assert_eq!(teams.len(), 6);
+    assert_eq!(teams.iter().filter(|r| r["pick"] == "true").count(), 1);
+    let f_p: Vec<f64> = teams.iter().map(|r| r["f_p"].parse().unwrap()).collect();
+    assert!(
+        f_p.windows(2).all(|w| w[0] >= w[1]),
+        "f_p descending: {f_p:?}"
+    );
+    let picked = teams.iter().find(|r| r["pick"] == "true").unwrap();
+    assert_eq!(picked["f_p"].parse::<f64>().unwrap(), f_p[0]);
+    // The campus plan: one case per area, its pick the plan's composition.
+    let plan = mixrl(&[
+        "plan", "--map", "campus", "--fleet", "campus", "--format", "csv",
+    ]);
+    let planned = csv_rows(&stdout(&plan));
+    let cases = csv_rows(&std::fs::read_to_string(&summary).unwrap());
+    let plan_cases: Vec<&Row> = cases.iter().filter(|r| r["source"] == "plan").collect();
+    assert_eq!(plan_cases.len(), planned.len());
+    for (c, p) in plan_cases.iter().zip(&planned) {
+        assert_eq!(c["area"], p["area"]);
+        assert_eq!(c["run_map"], p["area"]);
+        let mut a: Vec<&str> = c["pick"].split('+').collect();
+        let mut b: Vec<&str> = p["types"].split('+').collect();
+        a.sort_unstable();
+        b.sort_unstable();
+        assert_eq!(a, b);
+    }
+    for c in &cases {
+        let (pick, best): (u64, Option<u64>) = (
+            c["pick_learned"].parse().unwrap(),
+            c["best_other_learned_captures"].parse().ok(),
+        );
+        let holds = best.is_none_or(|b| pick >= b);
+        assert_eq!(
+            c["verdict"] == "holds",
+            holds && c["verdict"] != "no-capture",
+            "{c:?}"
+        );
+    }
+    assert_error(
+        &mixrl(&["validate-plan", "--maps", "library", "--size", "7"]),
+        &["--size", "1 to 6"],
     );
 }
