@@ -52,6 +52,9 @@ pub(crate) struct ValidatePlanArgs {
     /// Also write one CSV row per case here (pick, best alternative, gap, verdict)
     #[arg(long, value_name = "FILE.csv")]
     summary: Option<PathBuf>,
+    /// Also write every composition of every case here (`--format csv`'s rows)
+    #[arg(long, value_name = "FILE.csv")]
+    details: Option<PathBuf>,
     /// Output format: the cases as a table, or every composition of every case as CSV
     #[arg(long, value_enum, default_value = "table")]
     format: Format,
@@ -72,7 +75,7 @@ fn names(v: &[String]) -> Vec<String> {
 }
 
 pub(crate) fn run(a: ValidatePlanArgs) -> anyhow::Result<Outcome> {
-    super::common::preflight(&[a.out.as_deref(), a.summary.as_deref()])?;
+    super::common::preflight(&[a.out.as_deref(), a.summary.as_deref(), a.details.as_deref()])?;
     let sizes = super::common::parse_size(&a.size)?;
     let req = AssignmentRequest {
         data_dir: a.common.data_dir.clone(),
@@ -96,6 +99,9 @@ pub(crate) fn run(a: ValidatePlanArgs) -> anyhow::Result<Outcome> {
     };
     if let Some(p) = &a.summary {
         write_output(Some(p), &cases_csv(&cases)?)?;
+    }
+    if let Some(p) = &a.details {
+        write_output(Some(p), &candidates_csv(&cases)?)?;
     }
     write_output(a.out.as_deref(), &text)?;
     Ok(Outcome::Found)

@@ -348,3 +348,33 @@ fn validate_plan_judges_the_planners_pick_against_every_other_team() {
         &["--size", "1 to 6"],
     );
 }
+
+/// The held-out robot type's data directory (docs/generalist/owl) is the bundled data
+/// plus the `owl` type: its maps and every bundled row are the bundled files', so its
+/// specialists and the generalist's owl teams run on the bundled maps and robots.
+#[test]
+fn the_owl_data_directory_is_the_bundled_data_plus_one_type() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let (owl, data) = (root.join("docs/generalist/owl"), root.join("data"));
+    let read = |p: std::path::PathBuf| std::fs::read_to_string(&p).unwrap();
+    for m in ["risman_plaza", "student_center", "library"] {
+        let f = format!("maps/{m}.toml");
+        assert_eq!(read(owl.join(&f)), read(data.join(&f)), "{f}");
+    }
+    for f in ["terrains.csv", "fitted_model.toml"] {
+        let f = format!("capabilities/{f}");
+        assert_eq!(read(owl.join(&f)), read(data.join(&f)), "{f}");
+    }
+    for f in ["robots.csv", "capabilities.csv"] {
+        let f = format!("capabilities/{f}");
+        let (mine, bundled) = (read(owl.join(&f)), read(data.join(&f)));
+        let extra = mine.strip_prefix(bundled.as_str()).expect(&f);
+        assert!(extra.lines().all(|l| l.starts_with("owl,")), "{f}: {extra}");
+        assert!(!extra.is_empty(), "{f}");
+    }
+    let db = mixrl::db::DataDir::resolve(Some(&owl))
+        .unwrap()
+        .database()
+        .unwrap();
+    assert!(db.robot_by_name("owl").is_some());
+}
