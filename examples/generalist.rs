@@ -76,7 +76,8 @@ fn main() {
 /// the first k training compositions, GENERALIST_TEAM=a+b one composition,
 /// GENERALIST_DEMOS=n episodes of demonstrations, GENERALIST_ENTROPY=x the entropy
 /// coefficient; GENERALIST_FAULTS=p draws a fault in a p share of the training
-/// episodes (6 degraded copies per robot type, struck within the first 30 s).
+/// episodes (6 degraded copies per robot type, struck within the first 30 s);
+/// GENERALIST_BLIND=1 zeroes the actor's own absolute position.
 fn apply_knobs(setup: &mut GeneralistSetup) {
     let knob = |k: &str| std::env::var(k).ok().map(|v| v.parse::<usize>().expect(k));
     if let Some(k) = knob("GENERALIST_MAPS") {
@@ -94,6 +95,9 @@ fn apply_knobs(setup: &mut GeneralistSetup) {
     }
     if let Some(n) = knob("GENERALIST_DEMOS") {
         setup.cfg.learn.demo_episodes = n as u64;
+    }
+    if std::env::var("GENERALIST_BLIND").is_ok_and(|v| v == "1") {
+        setup.cfg.blind_position = true;
     }
     if let Ok(e) = std::env::var("GENERALIST_ENTROPY") {
         setup.cfg.ppo.entropy = e.parse().expect("GENERALIST_ENTROPY");

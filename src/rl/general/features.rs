@@ -99,6 +99,10 @@ pub struct Widths {
     /// Where a police observation's teammate blocks start (after its own fields and the
     /// criminal's block; the same for every team).
     pub mate_at: usize,
+    /// Where `own.pos` sits in the actor's own row, when the actor is not told where on
+    /// the map it is (zeros in its place; [`Widths::blind_position`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub blind_pos: Option<usize>,
 }
 
 impl Widths {
@@ -119,6 +123,25 @@ impl Widths {
             critic_own: (MAX_TEAM + 1) * (env.obs_len() + MATE_OBS * (MAX_TEAM - n)) + MAX_TEAM,
             critic_member: caps.len(),
             mate_at,
+            blind_pos: None,
+        }
+    }
+
+    /// These widths with the actor's `own.pos` zeroed (the critic still reads it): a
+    /// policy that cannot learn a map's layout by its absolute positions.
+    pub fn blind_position(self, env: &TrainEnv) -> Self {
+        let at = env
+            .obs_layout(0)
+            .iter()
+            .find(|f| f.name == "own.pos")
+            .map(|f| f.start);
+        assert!(
+            at.is_some_and(|k| k + 2 <= self.mate_at),
+            "own.pos before the teammates"
+        );
+        Self {
+            blind_pos: at,
+            ..self
         }
     }
 }
@@ -227,7 +250,11 @@ pub fn append_rows(env: &TrainEnv, obs: &[f32], caps: &CapTable, w: Widths, out:
     let state = padded_state(obs, n, len, mate_at);
     for i in 0..n {
         let o = &obs[i * len..(i + 1) * len];
+        let start = out.own.len();
         out.own.extend_from_slice(&o[..mate_at]);
+        if let Some(k) = w.blind_pos {
+            out.own[start + k..start + k + 2].fill(0.0);
+        }
         out.own.extend_from_slice(&o[mates_end..]);
         out.own.extend_from_slice(caps.of(team[i]));
         out.own.push(n as f32 / MAX_TEAM as f32);

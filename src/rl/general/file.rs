@@ -65,6 +65,8 @@ impl PolicyInfo {
             action_repeat: self.action_repeat,
             ppo: Default::default(),
             learn: self.learn.clone(),
+            // Read from the widths: whether the actor sees its position is theirs.
+            blind_position: self.widths.blind_pos.is_some(),
         }
     }
 }
@@ -177,6 +179,20 @@ pub fn load_policy(path: &Path, db: &Database) -> Result<PolicyFile> {
                 "{} values, the widths need {}",
                 params.len(),
                 info.shape.len()
+            ),
+        ));
+    }
+    if let Some(k) = info
+        .widths
+        .blind_pos
+        .filter(|k| k.saturating_add(2) > info.widths.mate_at)
+    {
+        return Err(bad(
+            path,
+            "widths.blind_pos",
+            format!(
+                "{k}: own.pos must lie before the teammates (at {})",
+                info.widths.mate_at
             ),
         ));
     }

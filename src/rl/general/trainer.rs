@@ -45,6 +45,8 @@ pub struct GeneralConfig {
     pub ppo: PpoConfig,
     /// Reward forms, action meaning, observations, demonstrations.
     pub learn: LearnConfig,
+    /// Zero the actor's own absolute position (`own.pos`; [`Widths::blind_position`]).
+    pub blind_position: bool,
 }
 
 impl GeneralConfig {
@@ -70,6 +72,7 @@ impl GeneralConfig {
                 demonstrator: crate::rl::Demonstrator::Intercept,
                 ..learn
             },
+            blind_position: false,
         }
     }
 }
@@ -274,7 +277,13 @@ impl GeneralTrainer {
             map: 0,
             team: tasks.teams[0].clone(),
         };
-        let widths = Widths::of(&task_env(&tasks, &probe, &cfg, 0), &caps);
+        let env = task_env(&tasks, &probe, &cfg, 0);
+        let widths = Widths::of(&env, &caps);
+        let widths = if cfg.blind_position {
+            widths.blind_position(&env)
+        } else {
+            widths
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(episode_seed(run_seed ^ EPISODE_STREAM, 1 << 40));
         let nets = GeneralNets::new(&cfg, caps, widths, &mut rng);
         Self {
@@ -709,6 +718,38 @@ mod tests {
         cfg.ppo.worlds = 2;
         cfg.learn.demo_episodes = 0;
         GeneralTrainer::new(tasks, cfg, 5)
+    }
+
+    /// With `blind_position` the actor's rows hold zeros where `own.pos` is, and only
+    /// there: the critic's rows and every other actor input are the sighted run's.
+    #[test]
+    fn a_blind_actor_reads_no_position_and_everything_else() {
+        let sighted = trainer(&[&["firefly", "iris"]], Head::Concat);
+        let mut blind_cfg = sighted.cfg.clone();
+        blind_cfg.blind_position = true;
+        let blind = GeneralTrainer::new(sighted.tasks.clone(), blind_cfg, 5);
+        let at = blind.nets.policy.widths.blind_pos.expect("blind widths");
+        let rows = |t: &GeneralTrainer| {
+            let task = t.tasks.draw(&mut t.stream(0));
+            let env = task_env(&t.tasks, &task, &t.cfg, 9);
+            let (mut obs, mut rows) = (Vec::new(), Rows::default());
+            t.nets.policy.act(&env, &mut obs, &mut rows);
+            rows
+        };
+        let (a, b) = (rows(&sighted), rows(&blind));
+        let w = sighted.nets.policy.widths.own;
+        assert_eq!(a.critic_own, b.critic_own);
+        for r in 0..a.len() {
+            for k in 0..w {
+                let (x, y) = (a.own[r * w + k], b.own[r * w + k]);
+                if k == at || k == at + 1 {
+                    assert_eq!(y, 0.0);
+                    assert_ne!(x, 0.0, "a spawn off the map's corner has a position");
+                } else {
+                    assert_eq!(x, y, "input {k}");
+                }
+            }
+        }
     }
 
     /// Before the update steps, the networks give every stored row the log-probability
