@@ -114,12 +114,10 @@ fn pct(k: u64, n: u64) -> String {
 /// The cases' cells: where, the pick, its captures, the best alternative's, the gap.
 fn case_cells(c: &AssignmentCase) -> Vec<String> {
     let p = c.pick();
-    let alt = |learned: bool| {
-        c.best_alternative(learned).map_or(("-".into(), 0), |b| {
-            (b.team.clone(), if learned { b.learned } else { b.scripted })
-        })
+    let other = |learned: bool| {
+        c.best_other(learned)
+            .map_or("-".into(), |(t, k)| format!("{t} {}", pct(k, c.episodes)))
     };
-    let ((lt, lk), (st, sk)) = (alt(true), alt(false));
     let gap = c.gap().map_or("-".to_string(), |(d, lo, hi)| {
         format!("{:+.1} [{:+.1}, {:+.1}]", 100.0 * d, 100.0 * lo, 100.0 * hi)
     });
@@ -131,11 +129,22 @@ fn case_cells(c: &AssignmentCase) -> Vec<String> {
         fmt_sig(p.f_p, 4),
         c.tied().to_string(),
         pct(p.learned, c.episodes),
-        format!("{lt} {}", pct(lk, c.episodes)),
+        other(true),
         gap,
         pct(p.scripted, c.episodes),
-        format!("{st} {}", pct(sk, c.episodes)),
+        other(false),
         c.verdict.name().to_string(),
+    ]
+}
+
+/// Where a case is: its source, map, area, the map run and the size.
+fn case_key(c: &AssignmentCase) -> Vec<String> {
+    vec![
+        c.source.into(),
+        c.map.clone(),
+        c.area.clone(),
+        c.run_map.clone(),
+        c.size.to_string(),
     ]
 }
 
@@ -191,32 +200,25 @@ fn cases_csv(cases: &[AssignmentCase]) -> anyhow::Result<String> {
         .iter()
         .map(|c| {
             let p = c.pick();
-            let alt = |learned: bool| {
-                c.best_alternative(learned)
-                    .map_or((String::new(), String::new()), |b| {
-                        let k = if learned { b.learned } else { b.scripted };
-                        (b.team.clone(), k.to_string())
+            let other = |learned: bool| {
+                c.best_other(learned)
+                    .map_or([String::new(), String::new()], |(t, k)| {
+                        [t.to_string(), k.to_string()]
                     })
             };
-            let ((lt, lk), (st, sk)) = (alt(true), alt(false));
-            vec![
-                c.source.into(),
-                c.map.clone(),
-                c.area.clone(),
-                c.run_map.clone(),
-                c.size.to_string(),
+            let mut row = case_key(c);
+            row.extend([
                 c.episodes.to_string(),
                 p.team.clone(),
                 p.f_p.to_string(),
                 c.tied().to_string(),
                 p.learned.to_string(),
-                lt,
-                lk,
-                p.scripted.to_string(),
-                st,
-                sk,
-                c.verdict.name().into(),
-            ]
+            ]);
+            row.extend(other(true));
+            row.push(p.scripted.to_string());
+            row.extend(other(false));
+            row.push(c.verdict.name().into());
+            row
         })
         .collect();
     csv_text(&CASE_HEADER, &rows)
@@ -240,18 +242,15 @@ fn candidates_csv(cases: &[AssignmentCase]) -> anyhow::Result<String> {
         .iter()
         .flat_map(|c| {
             c.candidates.iter().map(move |k| {
-                vec![
-                    c.source.into(),
-                    c.map.clone(),
-                    c.area.clone(),
-                    c.run_map.clone(),
-                    c.size.to_string(),
+                let mut row = case_key(c);
+                row.extend([
                     k.team.clone(),
                     k.f_p.to_string(),
                     k.pick.to_string(),
                     k.learned.to_string(),
                     k.scripted.to_string(),
-                ]
+                ]);
+                row
             })
         })
         .collect();

@@ -131,6 +131,15 @@ impl AssignmentCase {
         self.candidates.iter().filter(|c| !c.pick).max_by_key(key)
     }
 
+    /// The best alternative's composition and captures under learned (or scripted)
+    /// police.
+    pub fn best_other(&self, learned: bool) -> Option<(&str, u64)> {
+        self.best_alternative(learned).map(|b| {
+            let k = if learned { b.learned } else { b.scripted };
+            (b.team.as_str(), k)
+        })
+    }
+
     /// Alternatives whose f_p equals the pick's (the model cannot tell them apart).
     pub fn tied(&self) -> usize {
         let p = self.pick().f_p;
