@@ -192,6 +192,44 @@ mod tests {
         (0..k).map(RobotTypeId::from_index).collect()
     }
 
+    /// Training faults: none drawn (and no draw taken) without a [`FaultDraw`]; with one,
+    /// a struck type is the team's and becomes one of its own variants, in time.
+    #[test]
+    fn training_faults_strike_a_team_type_with_one_of_its_variants() {
+        let db = crate::db::DataDir::resolve(Some(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data"),
+        ))
+        .unwrap()
+        .database()
+        .unwrap();
+        let map = crate::db::generated_map(&db, 1, "g").unwrap();
+        let arena = Arena::new(db, map, Default::default()).unwrap();
+        let team = ids(2);
+        let mut set = TaskSet::new(vec![("g".into(), arena)], vec![team.clone()]).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let before = rng.clone();
+        assert!(set.draw_faults(&team, &mut rng).is_empty());
+        assert_eq!(rng, before, "no draw without faults");
+        let variants = vec![vec![RobotTypeId::from_index(7)], vec![RobotTypeId::from_index(8)]];
+        set.faults = Some(FaultDraw {
+            variants,
+            prob: 1.0,
+            latest_s: 30.0,
+        });
+        let mut struck = [0; 2];
+        for _ in 0..200 {
+            let f = set.draw_faults(&team, &mut rng);
+            assert_eq!(f.len(), 1);
+            let k = f[0].from.index();
+            assert_eq!(f[0].to.index(), 7 + k);
+            assert!((0.0..=30.0).contains(&f[0].at_s));
+            struck[k] += 1;
+        }
+        assert!(struck.iter().all(|&n| n > 50), "both types struck: {struck:?}");
+        set.faults.as_mut().unwrap().prob = 0.0;
+        assert!(set.draw_faults(&team, &mut rng).is_empty());
+    }
+
     #[test]
     fn compositions_are_the_multisets_and_the_split_keeps_every_size() {
         let all = compositions(&ids(3), 2..=4);
