@@ -168,11 +168,13 @@ fn cases_table(cases: &[AssignmentCase]) -> String {
         false, false, true, false, true, true, true, false, false, true, false, false,
     ];
     let n = cases.first().map_or(0, |c| c.episodes);
-    let held = cases.iter().filter(|c| c.verdict.name() == "holds").count();
+    let count = |v: &str| cases.iter().filter(|c| c.verdict.name() == v).count();
     format!(
-        "the planner's pick against every other team of its size, run by learned and scripted police, {n} episodes each\n{}  the pick captures at least as often as every other team in {held} of {} cases (verdict: holds; else `model` when the interceptor also prefers another team, `policy` when it does not)\n",
+        "the planner's pick against every other team of its size, run by learned and scripted police, {n} episodes each\n{}  the pick captures at least as often as every other team in {} of {} cases and less often within the 95% interval of the gap in {} (verdicts holds, within-noise; else `model` when the interceptor also captures more often with another team, `policy` when it does not)\n",
         table(&header, &rows, &right, "  "),
-        cases.len()
+        count("holds"),
+        cases.len(),
+        count("within-noise"),
     )
 }
 

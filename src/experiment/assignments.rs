@@ -73,6 +73,9 @@ pub struct Candidate {
 pub enum Verdict {
     /// The pick captures at least as often as every alternative under learned police.
     Holds,
+    /// It captures less often than an alternative, by less than the 95 % interval of
+    /// the difference ([`AssignmentCase::gap`] reaches 0): no evidence either way.
+    WithinNoise,
     /// It does not, and the interceptor also captures more often with an alternative:
     /// the model ranked the teams wrongly.
     Model,
@@ -88,6 +91,7 @@ impl Verdict {
     pub fn name(self) -> &'static str {
         match self {
             Verdict::Holds => "holds",
+            Verdict::WithinNoise => "within-noise",
             Verdict::Model => "model",
             Verdict::Policy => "policy",
             Verdict::NoCapture => "no-capture",
@@ -153,16 +157,22 @@ impl AssignmentCase {
     /// interval treating the two rates as independent (the episodes are shared, so the
     /// interval is wider than a paired one).
     pub fn gap(&self) -> Option<(f64, f64, f64)> {
-        let n = self.episodes.max(1) as f64;
         let a = self.best_alternative(true)?;
-        let (p, q) = (self.pick().learned as f64 / n, a.learned as f64 / n);
-        let se = (p * (1.0 - p) / n + q * (1.0 - q) / n).sqrt();
-        Some((p - q, p - q - 1.96 * se, p - q + 1.96 * se))
+        Some(rate_gap(self.pick().learned, a.learned, self.episodes))
     }
 }
 
-/// The verdict of a pick among `candidates`.
-fn verdict(candidates: &[Candidate]) -> Verdict {
+/// The 95 % normal interval of the difference of two capture rates of `n` episodes
+/// each, treated as independent: (difference, low, high).
+fn rate_gap(a: u64, b: u64, n: u64) -> (f64, f64, f64) {
+    let n = n.max(1) as f64;
+    let (p, q) = (a as f64 / n, b as f64 / n);
+    let se = (p * (1.0 - p) / n + q * (1.0 - q) / n).sqrt();
+    (p - q, p - q - 1.96 * se, p - q + 1.96 * se)
+}
+
+/// The verdict of a pick among `candidates` of `episodes` episodes each.
+fn verdict(candidates: &[Candidate], episodes: u64) -> Verdict {
     if candidates.iter().all(|c| c.learned == 0 && c.scripted == 0) {
         return Verdict::NoCapture;
     }
@@ -170,8 +180,11 @@ fn verdict(candidates: &[Candidate]) -> Verdict {
         return Verdict::NoCapture;
     };
     let others = || candidates.iter().filter(|c| !c.pick);
-    if others().all(|c| pick.learned >= c.learned) {
+    let best = others().map(|c| c.learned).max().unwrap_or(0);
+    if pick.learned >= best {
         Verdict::Holds
+    } else if rate_gap(pick.learned, best, episodes).2 >= 0.0 {
+        Verdict::WithinNoise
     } else if others().all(|c| pick.scripted >= c.scripted) {
         Verdict::Policy
     } else {
@@ -278,7 +291,7 @@ fn run_case(
         run_map: spec.run_map.name.clone(),
         size: spec.size,
         episodes: judge.episodes,
-        verdict: verdict(&candidates),
+        verdict: verdict(&candidates, judge.episodes),
         candidates,
     })
 }
@@ -462,13 +475,18 @@ mod tests {
     #[test]
     fn the_verdict_blames_the_model_only_when_the_interceptor_agrees() {
         let holds = [c("a", 0.9, true, 50, 10), c("b", 0.5, false, 50, 90)];
-        assert_eq!(verdict(&holds), Verdict::Holds);
-        let policy = [c("a", 0.9, true, 40, 90), c("b", 0.5, false, 50, 90)];
-        assert_eq!(verdict(&policy), Verdict::Policy);
-        let model = [c("a", 0.9, true, 40, 80), c("b", 0.5, false, 50, 90)];
-        assert_eq!(verdict(&model), Verdict::Model);
+        assert_eq!(verdict(&holds, 100), Verdict::Holds);
+        let policy = [c("a", 0.9, true, 30, 90), c("b", 0.5, false, 50, 90)];
+        assert_eq!(verdict(&policy, 100), Verdict::Policy);
+        let model = [c("a", 0.9, true, 30, 80), c("b", 0.5, false, 50, 90)];
+        assert_eq!(verdict(&model, 100), Verdict::Model);
+        // 45 against 50 of 100 is within the interval; of 10,000 it is not.
+        let close = [c("a", 0.9, true, 45, 90), c("b", 0.5, false, 50, 90)];
+        assert_eq!(verdict(&close, 100), Verdict::WithinNoise);
+        let many = [c("a", 0.9, true, 4500, 9), c("b", 0.5, false, 5000, 9)];
+        assert_eq!(verdict(&many, 10_000), Verdict::Policy);
         let none = [c("a", 0.9, true, 0, 0), c("b", 0.5, false, 0, 0)];
-        assert_eq!(verdict(&none), Verdict::NoCapture);
+        assert_eq!(verdict(&none, 100), Verdict::NoCapture);
     }
 
     #[test]

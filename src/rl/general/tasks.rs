@@ -210,7 +210,10 @@ mod tests {
         let before = rng.clone();
         assert!(set.draw_faults(&team, &mut rng).is_empty());
         assert_eq!(rng, before, "no draw without faults");
-        let variants = vec![vec![RobotTypeId::from_index(7)], vec![RobotTypeId::from_index(8)]];
+        let variants = vec![
+            vec![RobotTypeId::from_index(7)],
+            vec![RobotTypeId::from_index(8)],
+        ];
         set.faults = Some(FaultDraw {
             variants,
             prob: 1.0,
@@ -225,7 +228,10 @@ mod tests {
             assert!((0.0..=30.0).contains(&f[0].at_s));
             struck[k] += 1;
         }
-        assert!(struck.iter().all(|&n| n > 50), "both types struck: {struck:?}");
+        assert!(
+            struck.iter().all(|&n| n > 50),
+            "both types struck: {struck:?}"
+        );
         set.faults.as_mut().unwrap().prob = 0.0;
         assert!(set.draw_faults(&team, &mut rng).is_empty());
     }
