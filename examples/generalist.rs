@@ -11,7 +11,7 @@
 use std::time::Instant;
 
 use mixrl::experiment::{
-    evaluate_generalist, generalist_setup_with, GeneralistSetup, TrainingFaults,
+    evaluate_generalist, generalist_setup_with, GeneralistSetup, SetupOptions, TrainingFaults,
 };
 use mixrl::rl::general::{save_policy, GeneralTrainer, Head, Task};
 use mixrl::sim::Status;
@@ -33,7 +33,17 @@ fn main() {
             prob: p.parse().expect("GENERALIST_FAULTS"),
             latest_s: 30.0,
         });
-    let mut setup = generalist_setup_with(None, head, faults).expect("setup");
+    // GENERALIST_GENERATED=n trains on n generated maps, the bundled ones still drawn in
+    // half the episodes (each orientation n/16 times).
+    let mut opts = SetupOptions {
+        faults,
+        ..SetupOptions::default()
+    };
+    if let Some(n) = std::env::var("GENERALIST_GENERATED").ok() {
+        opts.generated_maps = n.parse().expect("GENERALIST_GENERATED");
+        opts.bundled_weight = (opts.generated_maps as usize / 16).max(1);
+    }
+    let mut setup = generalist_setup_with(None, head, opts).expect("setup");
     apply_knobs(&mut setup);
     let trainer = train(&setup, episodes, seed);
     if let Some(path) = args.get(5) {

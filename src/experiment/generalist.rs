@@ -79,6 +79,28 @@ pub struct TrainingFaults {
     pub latest_s: f64,
 }
 
+/// What [`generalist_setup_with`] varies: faults in training and the map mix.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SetupOptions {
+    /// Faults drawn in training (`None`: none).
+    pub faults: Option<TrainingFaults>,
+    /// Generated maps trained on (seeds 0..this).
+    pub generated_maps: u64,
+    /// Draws of each orientation of a bundled training map per generated map's one.
+    pub bundled_weight: usize,
+}
+
+impl Default for SetupOptions {
+    /// The chosen configuration: no faults, [`GENERATED_MAPS`], [`BUNDLED_WEIGHT`].
+    fn default() -> Self {
+        Self {
+            faults: None,
+            generated_maps: GENERATED_MAPS,
+            bundled_weight: BUNDLED_WEIGHT,
+        }
+    }
+}
+
 /// Seed of the training faults' degraded copies.
 const VARIANT_SEED: u64 = 4049;
 
@@ -121,16 +143,17 @@ fn push_training_variants(
 
 /// Load the bundled (or `data_dir`'s) database and maps and split the compositions.
 pub fn generalist_setup(data_dir: Option<&Path>, head: Head) -> Result<GeneralistSetup> {
-    generalist_setup_with(data_dir, head, None)
+    generalist_setup_with(data_dir, head, SetupOptions::default())
 }
 
-/// [`generalist_setup`] with faults drawn in training: their degraded copies are added
-/// to the database every arena shares.
+/// [`generalist_setup`] with other options: with faults drawn in training their degraded
+/// copies are added to the database every arena shares.
 pub fn generalist_setup_with(
     data_dir: Option<&Path>,
     head: Head,
-    faults: Option<TrainingFaults>,
+    opts: SetupOptions,
 ) -> Result<GeneralistSetup> {
+    let faults = opts.faults;
     let data = DataDir::resolve(data_dir)?;
     let mut db = data.database()?;
     let base = types(&db)?;
@@ -162,10 +185,10 @@ pub fn generalist_setup_with(
         }
     }
     let bundled = train_maps.clone();
-    for _ in 1..BUNDLED_WEIGHT {
+    for _ in 1..opts.bundled_weight {
         train_maps.extend(bundled.iter().cloned());
     }
-    for seed in 0..GENERATED_MAPS {
+    for seed in 0..opts.generated_maps {
         let name = format!("generated-{seed:04}");
         train_maps.push(made(crate::db::generated_map(&db, seed, &name)?)?);
     }

@@ -31,8 +31,8 @@ pub use fit::{
 pub use generalist::{
     evaluate_generalist, evaluate_policy_file, generalist_setup, generalist_setup_with,
     validate_with_policy, CompositionCapture, GeneralistSetup, PolicyEval, PolicyEvalRequest,
-    PolicyValidation, TrainingFaults, GENERALIST_SIZES, GENERALIST_TYPES, HELD_OUT_FRACTION,
-    HELD_OUT_MAP, SPLIT_SEED, TRAIN_MAPS,
+    PolicyValidation, SetupOptions, TrainingFaults, GENERALIST_SIZES, GENERALIST_TYPES,
+    HELD_OUT_FRACTION, HELD_OUT_MAP, SPLIT_SEED, TRAIN_MAPS,
 };
 pub use maps::{pooled, pooled_improvements, Pooled, PooledImprovement, POOLED_PAIRS};
 pub use model_jobs::{
