@@ -16,30 +16,33 @@ use crate::sim::{EpisodeSummary, PoliceScript};
 /// Arguments of `mixrl simulate`.
 #[derive(Debug, Args)]
 pub(crate) struct SimulateArgs {
-    /// Map: a bundled name or a path (not with --run: the run's own)
-    #[arg(long, default_value = "risman_plaza", conflicts_with = "policy")]
-    map: String,
-    /// Police team: fleet ids, comma-separated
+    /// Map: a bundled name or a path (not with --run: the run's own) [default: risman_plaza]
+    #[arg(long, conflicts_with = "run")]
+    map: Option<String>,
+    /// Police team: fleet ids, comma-separated (with --policy: default the whole fleet)
     #[arg(
         long,
         value_delimiter = ',',
-        required_unless_present = "policy",
-        conflicts_with = "policy",
+        required_unless_present_any = ["run", "policy"],
+        conflicts_with = "run",
         value_name = "ID,ID,.."
     )]
     team: Vec<String>,
     /// Run the learned policies of a training run (its map, team and criminal) instead of the scripted ones
-    #[arg(long = "run", alias = "policy", value_name = "DIR")]
+    #[arg(long = "run", value_name = "DIR")]
+    run: Option<PathBuf>,
+    /// A generalist policy (the bundled `generalist` or a policy file, docs/generalist.md) plays --team of --fleet on --map against the scripted criminal; a run directory here is --run (the old spelling)
+    #[arg(long, value_name = "FILE|DIR", conflicts_with = "run")]
     policy: Option<PathBuf>,
-    /// Fleet the ids come from: a bundled name or a path (not with --run)
-    #[arg(long, default_value = "paper", conflicts_with = "policy")]
-    fleet: String,
-    /// Scripted police (without --run): `intercept` (the stronger) or `chase` (docs/cli.md)
+    /// Fleet the ids come from: a bundled name or a path (not with --run) [default: paper]
+    #[arg(long, conflicts_with = "run")]
+    fleet: Option<String>,
+    /// Scripted police (without --run or --policy): `intercept` (the stronger) or `chase` (docs/cli.md)
     #[arg(
         long,
         value_enum,
         default_value = "intercept",
-        conflicts_with = "policy"
+        conflicts_with_all = ["run", "policy"]
     )]
     police: PoliceScript,
     /// Episodes to run
@@ -68,20 +71,41 @@ pub(crate) struct SimulateArgs {
 }
 
 impl SimulateArgs {
-    /// The library's request.
-    fn request(&self) -> SimulateRequest {
-        SimulateRequest {
+    /// The library's request: `--policy DIR` is `--run DIR`, refused with the options a
+    /// run has of its own.
+    fn request(&self) -> anyhow::Result<SimulateRequest> {
+        let (run, policy) = match &self.policy {
+            Some(p) if p.is_dir() => {
+                let given = [
+                    ("--map", self.map.is_some()),
+                    ("--fleet", self.fleet.is_some()),
+                    ("--team", !self.team.is_empty()),
+                ];
+                if let Some((flag, _)) = given.iter().find(|g| g.1) {
+                    return Err(crate::error::Error::request(format!(
+                        "{flag}: not with --run (--policy {} is a run directory, and a run's map, team and fleet are its own)",
+                        p.display()
+                    ))
+                    .into());
+                }
+                (Some(p.clone()), None)
+            }
+            Some(p) => (None, Some(p.clone())),
+            None => (self.run.clone(), None),
+        };
+        Ok(SimulateRequest {
             data_dir: self.common.data_dir.clone(),
             scenario: self.common.config.clone(),
-            map: self.map.clone(),
-            fleet: self.fleet.clone(),
+            map: self.map.clone().unwrap_or_else(|| "risman_plaza".into()),
+            fleet: self.fleet.clone().unwrap_or_else(|| "paper".into()),
             team: self.team.clone(),
             police: self.police,
-            run: self.policy.clone(),
+            run,
+            policy,
             episodes: self.episodes,
             seed: self.seed,
             keep_episode0: self.svg.is_some() || self.record.is_some(),
-        }
+        })
     }
 }
 
@@ -90,7 +114,7 @@ pub(crate) fn run(a: SimulateArgs) -> anyhow::Result<Outcome> {
     crate::limits::eval_episodes("--episodes", a.episodes)?;
     let progress = super::common::Progress::new("simulate", a.episodes, "episodes");
     let on_done = || progress.inc();
-    let request = a.request();
+    let request = a.request()?;
     let sim = super::common::pool(a.threads)?.install(|| simulate(&request, &on_done))?;
     progress.finish();
     let stats = sim.stats();
@@ -147,10 +171,11 @@ fn simulate_table(sim: &Simulation, st: &OutcomeStats) -> String {
         "{}: team {}{} vs {}, {} episodes, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), site reached {:.1}%, truncated {:.1}%, mean capture time {}\n",
         sim.arena.map.name,
         sim.ids.join("+"),
-        match (sim.learned.is_some(), sim.police) {
-            (true, _) => " (learned policies)",
-            (false, PoliceScript::Intercept) => " (intercept police)",
-            (false, PoliceScript::Chase) => "",
+        match (&sim.learned, sim.police) {
+            (Some(crate::experiment::Learned::Policy(_)), _) => " (generalist policy)",
+            (Some(_), _) => " (learned policies)",
+            (None, PoliceScript::Intercept) => " (intercept police)",
+            (None, PoliceScript::Chase) => "",
         },
         if sim.learned_criminal {
             "the learned criminal"

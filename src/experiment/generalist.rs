@@ -259,7 +259,7 @@ pub fn evaluate_generalist(
 
 /// Map `name`'s arena under `sim`, its horizon as a training run's (1.25 × the unopposed
 /// criminal's time at `action_repeat`).
-fn task_arena(
+pub(super) fn task_arena(
     data: &DataDir,
     db: &Database,
     name: &str,
@@ -388,6 +388,23 @@ pub struct PolicyEval {
     pub info: PolicyInfo,
 }
 
+/// The police ids a generalist runs: `team`, or the whole fleet when it is empty;
+/// refused outside 1..=[`MAX_TEAM`].
+pub(super) fn team_ids(fleet: &crate::db::Fleet, team: &[String]) -> Result<Vec<String>> {
+    let ids: Vec<String> = if team.is_empty() {
+        fleet.robots().iter().map(|x| x.id.clone()).collect()
+    } else {
+        team.to_vec()
+    };
+    if ids.is_empty() || ids.len() > MAX_TEAM {
+        return Err(Error::request(format!(
+            "--team: {} robots; the generalist runs teams of 1 to {MAX_TEAM}",
+            ids.len()
+        )));
+    }
+    Ok(ids)
+}
+
 /// Load the policy file and run it on the request's map and team: deterministic
 /// actions, the scripted criminal, the training's simulator settings with the map's own
 /// horizon. Teams of 1 to [`MAX_TEAM`] of any robot type of the data directory.
@@ -403,17 +420,7 @@ pub fn evaluate_policy_file(r: &PolicyEvalRequest) -> Result<PolicyEval> {
     let (db, switches) = crate::db::with_faults(&clean, &faults)?;
     let file = load_policy(&data.policy_path(&r.policy)?, &db)?;
     let fleet = data.fleet(&r.fleet, &clean)?;
-    let ids: Vec<String> = if r.team.is_empty() {
-        fleet.robots().iter().map(|x| x.id.clone()).collect()
-    } else {
-        r.team.clone()
-    };
-    if ids.is_empty() || ids.len() > MAX_TEAM {
-        return Err(Error::request(format!(
-            "--team: {} robots; the generalist runs teams of 1 to {MAX_TEAM}",
-            ids.len()
-        )));
-    }
+    let ids = team_ids(&fleet, &r.team)?;
     let team = fleet.team_types(&ids)?;
     let cfg = file.info.config();
     let (map, clean_arena) = task_arena(&data, &db, &r.map, &file.info.sim, cfg.action_repeat)?;

@@ -49,7 +49,7 @@ pub use runs::{
     evaluate_run, outcome_stats, run_config, summarize, train_run, EvalSummary, OutcomeStats,
     PreparedRun, RunRequest, RunResult,
 };
-pub use simulate::{simulate, SimulateRequest, Simulation};
+pub use simulate::{simulate, Learned, SimulateRequest, Simulation};
 pub use sweep::{
     collect_results, plan_sweep, read_manifest, run_sweep_entry, shell_line, slurm_script,
     EntryOutcome, SlurmOptions, SweepEntry, SweepPlan, MANIFEST_HEADER, SWEEP_RESULT,

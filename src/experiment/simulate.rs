@@ -33,12 +33,24 @@ pub struct SimulateRequest {
     pub police: PoliceScript,
     /// A training run whose learned policies play instead (its map, team and criminal).
     pub run: Option<PathBuf>,
+    /// A generalist policy (the bundled name or a file) that plays `team` of `fleet` on
+    /// `map` instead, against the scripted criminal.
+    pub policy: Option<PathBuf>,
     /// Episodes.
     pub episodes: u64,
     /// Run seed (`None`: 0, or with `run` the run's seed, as `eval`).
     pub seed: Option<u64>,
     /// Keep episode 0's trajectory (and with `run` its controls) for a picture or a replay.
     pub keep_episode0: bool,
+}
+
+/// Learned police of a simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Learned {
+    /// A training run's policies (its directory).
+    Run(PathBuf),
+    /// A generalist policy file.
+    Policy(PathBuf),
 }
 
 /// The episodes a simulation ran, and what they ran on.
@@ -49,8 +61,8 @@ pub struct Simulation {
     pub team: Vec<RobotTypeId>,
     /// The police fleet ids, in agent order.
     pub ids: Vec<String>,
-    /// Who played the police: `None` for the scripted police, else the run directory.
-    pub learned: Option<PathBuf>,
+    /// Who played the police: `None` for the scripted police.
+    pub learned: Option<Learned>,
     /// The scripted police (when `learned` is `None`).
     pub police: PoliceScript,
     /// Whether the criminal was the run's learned one.
@@ -75,8 +87,15 @@ pub fn simulate(r: &SimulateRequest, on_done: &(dyn Fn() + Sync)) -> Result<Simu
         Some(_) if r.data_dir.is_some() => Err(Error::request(
             "--data-dir: not with --run (the run's episodes use the data directory its config.toml names)",
         )),
+        Some(_) if r.policy.is_some() => Err(Error::request("--policy: not with --run")),
         Some(dir) => simulate_learned(r, dir, on_done),
-        None => simulate_scripted(r, on_done),
+        None => match &r.policy {
+            Some(_) if r.scenario.is_some() => Err(Error::request(
+                "--scenario: not with --policy (the policy's episodes use the simulator settings it was trained with)",
+            )),
+            Some(p) => simulate_policy(r, p, on_done),
+            None => simulate_scripted(r, on_done),
+        },
     }
 }
 
@@ -140,7 +159,7 @@ fn simulate_learned(
     let controls = e0.as_ref().and_then(|e| replay_controls(&p, e));
     Ok(Simulation {
         ids: p.config.run.team.clone(),
-        learned: Some(dir.to_path_buf()),
+        learned: Some(Learned::Run(dir.to_path_buf())),
         police: r.police,
         learned_criminal: p.config.run.criminal == CriminalKind::Learned,
         episode0: e0.map(eval_summary),
@@ -148,6 +167,57 @@ fn simulate_learned(
         arena: p.built.arena,
         team: p.built.team,
         summaries,
+        seed,
+    })
+}
+
+/// A generalist policy file with `r.team` of `r.fleet` (the whole fleet when empty) on
+/// `r.map`: deterministic actions, the scripted criminal, the evaluation seeds of
+/// `eval --policy` (episode k from `eval_seed(seed, k)`).
+fn simulate_policy(
+    r: &SimulateRequest,
+    path: &std::path::Path,
+    on_done: &(dyn Fn() + Sync),
+) -> Result<Simulation> {
+    use crate::rl::general::{load_policy, policy_episode, Task, TaskSet};
+    use rayon::prelude::*;
+    let data = DataDir::resolve(r.data_dir.as_deref())?;
+    let db = data.database()?;
+    let path = data.policy_path(path)?;
+    let file = load_policy(&path, &db)?;
+    let fleet = data.fleet(&r.fleet, &db)?;
+    let ids = super::generalist::team_ids(&fleet, &r.team)?;
+    let team = fleet.team_types(&ids)?;
+    let cfg = file.info.config();
+    let arena =
+        super::generalist::task_arena(&data, &db, &r.map, &file.info.sim, cfg.action_repeat)?;
+    let tasks = TaskSet::new(vec![arena.clone()], vec![team.clone()]).map_err(Error::request)?;
+    let task = Task {
+        map: 0,
+        team: team.clone(),
+    };
+    let seed = r.seed.unwrap_or(0);
+    let play = |k: u64, keep: bool| {
+        policy_episode(&file.policy, &tasks, &task, &cfg, eval_seed(seed, k), keep)
+    };
+    let summaries = (0..r.episodes)
+        .into_par_iter()
+        .map(|k| {
+            let s = play(k, false);
+            on_done();
+            s
+        })
+        .collect();
+    Ok(Simulation {
+        arena: arena.1,
+        team,
+        ids,
+        learned: Some(Learned::Policy(path)),
+        police: r.police,
+        learned_criminal: false,
+        summaries,
+        episode0: r.keep_episode0.then(|| play(0, true)),
+        controls: None,
         seed,
     })
 }

@@ -378,3 +378,73 @@ fn the_owl_data_directory_is_the_bundled_data_plus_one_type() {
         .unwrap();
     assert!(db.robot_by_name("owl").is_some());
 }
+
+/// `simulate --policy` (issue 25's point 8): the bundled generalist plays a team of a
+/// fleet on a map on `eval --policy`'s episodes (the same captures), episode 0 records
+/// a replay `mixrl replay` reads, and a run directory given as `--policy` is still
+/// `--run`, refused with a map of its own.
+#[test]
+fn simulate_runs_the_generalist_and_records_a_replay() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rec = tmp.path().join("g.json");
+    let team = [
+        "--map",
+        "student_center",
+        "--team",
+        "police1,police2",
+        "--episodes",
+        "8",
+    ];
+    let sim = mixrl(
+        &[
+            &["simulate", "--policy", "generalist", "--format", "csv"][..],
+            &team,
+            &["--record", rec.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    assert_eq!(sim.status.code(), Some(0), "{}", stderr(&sim));
+    let rows = csv_rows(&stdout(&sim));
+    let eval = mixrl(
+        &[
+            &["eval", "--policy", "generalist", "--format", "csv"][..],
+            &team,
+        ]
+        .concat(),
+    );
+    let e = &csv_rows(&stdout(&eval))[0];
+    let rate: f64 = rows[0]["success_rate"].parse().unwrap();
+    assert_eq!(rate * 8.0, e["captures"].parse::<f64>().unwrap());
+    assert_eq!(rows.len(), 2);
+    let replay: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rec).unwrap()).unwrap();
+    assert_eq!(replay["map"], "student_center");
+    assert_eq!(replay["agents"][1]["robot"], "iris");
+    let html = tmp.path().join("g.html");
+    let o = mixrl(&[
+        "replay",
+        rec.to_str().unwrap(),
+        "--out",
+        html.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let run = tmp.path().join("r");
+    crate::util::tiny_run(&run, 2, 4, &[]);
+    let r = run.to_str().unwrap();
+    assert_error(
+        &mixrl(&["simulate", "--policy", r, "--map", "library"]),
+        &["--map", "not with --run", "run directory"],
+    );
+    assert_error(
+        &mixrl(&[
+            "simulate",
+            "--policy",
+            "generalist",
+            "--scenario",
+            "x.toml",
+            "--team",
+            "police1,police2",
+        ]),
+        &["--scenario", "not with --policy"],
+    );
+}

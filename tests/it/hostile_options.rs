@@ -142,6 +142,17 @@ fn base(command: &str, i: &Inputs, out: &str) -> Option<Vec<String>> {
             "--resamples",
             "10",
         ],
+        "validate-plan" => vec![
+            "validate-plan",
+            "--maps",
+            "library",
+            "--plan-maps",
+            "none",
+            "--size",
+            "2",
+            "--episodes",
+            "2",
+        ],
         "fit-model" => vec!["fit-model", "--from-outcomes", &i.outcomes, "--out", out],
         "train" => vec![
             "train",

@@ -16,6 +16,6 @@ pub use tasks::{
     composition_name, compositions, split, CompositionSplit, FaultDraw, Task, TaskSet,
 };
 pub use trainer::{
-    evaluate_team, evaluate_team_outcomes, task_env, GeneralConfig, GeneralNets, GeneralPolicy,
-    GeneralTrainer, TaskEpisode,
+    evaluate_team, evaluate_team_outcomes, policy_episode, task_env, GeneralConfig, GeneralNets,
+    GeneralPolicy, GeneralTrainer, TaskEpisode,
 };

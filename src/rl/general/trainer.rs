@@ -677,24 +677,61 @@ pub fn evaluate_team_outcomes(
     (0..episodes)
         .into_par_iter()
         .map(|k| {
-            let s = crate::rl::eval_seed(seed, k);
-            let mut env = task_env(tasks, task, cfg, s);
-            let (mut obs, mut rows) = (Vec::new(), Rows::default());
-            loop {
-                let mut a = policy.act(&env, &mut obs, &mut rows);
-                a.push(env.scripted_criminal_action());
-                let out = env.step(&a);
-                if out.terminated || out.truncated {
-                    break;
-                }
-            }
-            let ep = env.episode();
-            (
-                ep.status() == crate::sim::Status::Captured,
-                ep.engaged().to_vec(),
-            )
+            let s = policy_episode(
+                policy,
+                tasks,
+                task,
+                cfg,
+                crate::rl::eval_seed(seed, k),
+                false,
+            );
+            (s.status == crate::sim::Status::Captured, s.engaged)
         })
         .collect()
+}
+
+/// One deterministic episode of `policy` on `task` against the scripted criminal from
+/// episode seed `seed` (an evaluation seed), summarised as the simulator summarises a
+/// scripted one (rewards summed over the team; every position per step if `record`).
+pub fn policy_episode(
+    policy: &GeneralPolicy,
+    tasks: &TaskSet,
+    task: &Task,
+    cfg: &GeneralConfig,
+    seed: u64,
+    record: bool,
+) -> crate::sim::EpisodeSummary {
+    let mut env = task_env(tasks, task, cfg, seed);
+    if record {
+        env.record_trajectories(true);
+        env.reset(seed);
+    }
+    let (mut obs, mut rows) = (Vec::new(), Rows::default());
+    let n = task.team.len();
+    let (mut police, mut criminal) = (0.0, 0.0);
+    loop {
+        let mut a = policy.act(&env, &mut obs, &mut rows);
+        a.push(env.scripted_criminal_action());
+        let out = env.step(&a);
+        police += out.rewards[..n].iter().sum::<f64>();
+        criminal += out.rewards[n];
+        if out.terminated || out.truncated {
+            break;
+        }
+    }
+    let ep = env.episode();
+    let captured = ep.status() == crate::sim::Status::Captured;
+    crate::sim::EpisodeSummary {
+        seed,
+        steps: ep.steps(),
+        status: ep.status(),
+        capture_time_s: captured.then(|| ep.time_s()),
+        engaged: ep.engaged().to_vec(),
+        police_reward: vec![police],
+        criminal_reward: criminal,
+        trajectory_hash: 0,
+        trajectory: env.trajectory().map(<[_]>::to_vec),
+    }
 }
 
 #[cfg(test)]
