@@ -39,7 +39,7 @@ fn main() {
         faults,
         ..SetupOptions::default()
     };
-    if let Some(n) = std::env::var("GENERALIST_GENERATED").ok() {
+    if let Ok(n) = std::env::var("GENERALIST_GENERATED") {
         opts.generated_maps = n.parse().expect("GENERALIST_GENERATED");
         opts.bundled_weight = (opts.generated_maps as usize / 16).max(1);
     }
