@@ -34,6 +34,9 @@ pub(crate) struct SimulateArgs {
     /// A generalist policy (the bundled `generalist` or a policy file, docs/generalist.md) plays --team of --fleet on --map against the scripted criminal; a run directory here is --run (the old spelling)
     #[arg(long, value_name = "FILE|DIR", conflicts_with = "run")]
     policy: Option<PathBuf>,
+    /// A fault during every episode, `robot[.terrain].field=factor@Ts` (as `eval --policy --fault`): the scripted police or the generalist play on with the struck robots degraded (not with --run); repeatable
+    #[arg(long, value_name = "SPEC", conflicts_with = "run")]
+    fault: Vec<String>,
     /// Fleet the ids come from: a bundled name or a path (not with --run) [default: paper]
     #[arg(long, conflicts_with = "run")]
     fleet: Option<String>,
@@ -102,6 +105,7 @@ impl SimulateArgs {
             police: self.police,
             run,
             policy,
+            faults: self.fault.clone(),
             episodes: self.episodes,
             seed: self.seed,
             keep_episode0: self.svg.is_some() || self.record.is_some(),
@@ -168,7 +172,7 @@ fn simulate_csv(sim: &Simulation, st: &OutcomeStats) -> anyhow::Result<String> {
 fn simulate_table(sim: &Simulation, st: &OutcomeStats) -> String {
     let db = &sim.arena.db;
     let mut s = format!(
-        "{}: team {}{} vs {}, {} episodes, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), site reached {:.1}%, truncated {:.1}%, mean capture time {}\n",
+        "{}: team {}{}{} vs {}, {} episodes, seed {}\n  success (capture) {:.1}% (95% CI {:.1}..{:.1}%), site reached {:.1}%, truncated {:.1}%, mean capture time {}\n",
         sim.arena.map.name,
         sim.ids.join("+"),
         match (&sim.learned, sim.police) {
@@ -176,6 +180,11 @@ fn simulate_table(sim: &Simulation, st: &OutcomeStats) -> String {
             (Some(_), _) => " (learned policies)",
             (None, PoliceScript::Intercept) => " (intercept police)",
             (None, PoliceScript::Chase) => "",
+        },
+        if sim.faults.is_empty() {
+            String::new()
+        } else {
+            format!(" with faults {}", sim.faults.join(", "))
         },
         if sim.learned_criminal {
             "the learned criminal"

@@ -410,7 +410,69 @@ pub(super) fn team_ids(fleet: &crate::db::Fleet, team: &[String]) -> Result<Vec<
 /// horizon. Teams of 1 to [`MAX_TEAM`] of any robot type of the data directory.
 pub fn evaluate_policy_file(r: &PolicyEvalRequest) -> Result<PolicyEval> {
     crate::limits::eval_episodes("--episodes", r.episodes)?;
-    let data = DataDir::resolve(r.data_dir.as_deref())?;
+    let w = policy_world(&PolicyWorldRequest {
+        data_dir: r.data_dir.as_deref(),
+        policy: &r.policy,
+        map: &r.map,
+        fleet: &r.fleet,
+        team: &r.team,
+        faults: &r.faults,
+    })?;
+    let captures = evaluate_team(
+        &w.file.policy,
+        &w.tasks,
+        &w.task,
+        &w.cfg,
+        r.episodes,
+        r.seed,
+    );
+    let map = w.tasks.maps[0].0.clone();
+    Ok(PolicyEval {
+        capture: CompositionCapture {
+            map: map.clone(),
+            team: composition_name(&w.db, &w.task.team),
+            held_out_team: false,
+            held_out_map: false,
+            episodes: r.episodes,
+            captures,
+        },
+        map,
+        types: w
+            .task
+            .team
+            .iter()
+            .map(|&t| w.db.robot(t).name.clone())
+            .collect(),
+        team: w.ids,
+        info: w.file.info,
+    })
+}
+
+/// What [`policy_world`] loads: a policy file run by a team of a fleet on a map.
+pub(super) struct PolicyWorldRequest<'a> {
+    pub data_dir: Option<&'a Path>,
+    pub policy: &'a Path,
+    pub map: &'a str,
+    pub fleet: &'a str,
+    pub team: &'a [String],
+    pub faults: &'a [String],
+}
+
+/// A policy file and the one task it runs: the database (with the faults' degraded
+/// copies), the arena (the training's simulator settings, the map's own horizon, the
+/// faults striking in every episode), the police ids and the task.
+pub(super) struct PolicyWorld {
+    pub db: Database,
+    pub file: crate::rl::general::PolicyFile,
+    pub cfg: GeneralConfig,
+    pub ids: Vec<String>,
+    pub tasks: TaskSet,
+    pub task: Task,
+    pub path: PathBuf,
+}
+
+pub(super) fn policy_world(r: &PolicyWorldRequest) -> Result<PolicyWorld> {
+    let data = DataDir::resolve(r.data_dir)?;
     let clean = data.database()?;
     let faults = r
         .faults
@@ -418,39 +480,28 @@ pub fn evaluate_policy_file(r: &PolicyEvalRequest) -> Result<PolicyEval> {
         .map(|f| crate::db::Fault::parse(f, &clean))
         .collect::<Result<Vec<_>>>()?;
     let (db, switches) = crate::db::with_faults(&clean, &faults)?;
-    let file = load_policy(&data.policy_path(&r.policy)?, &db)?;
-    let fleet = data.fleet(&r.fleet, &clean)?;
-    let ids = team_ids(&fleet, &r.team)?;
+    let path = data.policy_path(r.policy)?;
+    let file = load_policy(&path, &db)?;
+    let fleet = data.fleet(r.fleet, &clean)?;
+    let ids = team_ids(&fleet, r.team)?;
     let team = fleet.team_types(&ids)?;
     let cfg = file.info.config();
-    let (map, clean_arena) = task_arena(&data, &db, &r.map, &file.info.sim, cfg.action_repeat)?;
+    let (map, clean_arena) = task_arena(&data, &db, r.map, &file.info.sim, cfg.action_repeat)?;
     let arena = Arena::with_faults(
         db.clone(),
         clean_arena.map.clone(),
         clean_arena.config.clone(),
         switches,
     )?;
-    let arena = (map.clone(), arena);
-    let tasks = TaskSet::new(vec![arena], vec![team.clone()]).map_err(Error::request)?;
-    let task = Task { map: 0, team };
-    let captures = evaluate_team(&file.policy, &tasks, &task, &cfg, r.episodes, r.seed);
-    Ok(PolicyEval {
-        capture: CompositionCapture {
-            map: map.clone(),
-            team: composition_name(&db, &task.team),
-            held_out_team: false,
-            held_out_map: false,
-            episodes: r.episodes,
-            captures,
-        },
-        map,
-        types: task
-            .team
-            .iter()
-            .map(|&t| db.robot(t).name.clone())
-            .collect(),
-        team: ids,
-        info: file.info,
+    let tasks = TaskSet::new(vec![(map, arena)], vec![team.clone()]).map_err(Error::request)?;
+    Ok(PolicyWorld {
+        db,
+        file,
+        cfg,
+        ids,
+        tasks,
+        task: Task { map: 0, team },
+        path,
     })
 }
 

@@ -36,6 +36,8 @@ pub struct SimulateRequest {
     /// A generalist policy (the bundled name or a file) that plays `team` of `fleet` on
     /// `map` instead, against the scripted criminal.
     pub policy: Option<PathBuf>,
+    /// Faults striking during every episode (`eval --policy --fault`'s; not with `run`).
+    pub faults: Vec<String>,
     /// Episodes.
     pub episodes: u64,
     /// Run seed (`None`: 0, or with `run` the run's seed, as `eval`).
@@ -75,6 +77,8 @@ pub struct Simulation {
     pub controls: Option<ReplayControls>,
     /// The seed the episodes ran from.
     pub seed: u64,
+    /// Faults that struck in every episode, as given.
+    pub faults: Vec<String>,
 }
 
 /// Run `r`'s episodes on the current rayon pool; `on_done` after each.
@@ -88,6 +92,9 @@ pub fn simulate(r: &SimulateRequest, on_done: &(dyn Fn() + Sync)) -> Result<Simu
             "--data-dir: not with --run (the run's episodes use the data directory its config.toml names)",
         )),
         Some(_) if r.policy.is_some() => Err(Error::request("--policy: not with --run")),
+        Some(_) if !r.faults.is_empty() => Err(Error::request(
+            "--fault: not with --run (a run's policies read their own robot types; give --policy or scripted police)",
+        )),
         Some(dir) => simulate_learned(r, dir, on_done),
         None => match &r.policy {
             Some(_) if r.scenario.is_some() => Err(Error::request(
@@ -115,7 +122,13 @@ fn simulate_scripted(r: &SimulateRequest, on_done: &(dyn Fn() + Sync)) -> Result
             team.len()
         )));
     }
-    let arena = Arena::new(db, map, super::scenario_sim_config(&scenario))?;
+    let faults = r
+        .faults
+        .iter()
+        .map(|f| crate::db::Fault::parse(f, &db))
+        .collect::<Result<Vec<_>>>()?;
+    let (db, switches) = crate::db::with_faults(&db, &faults)?;
+    let arena = Arena::with_faults(db, map, super::scenario_sim_config(&scenario), switches)?;
     let seed = r.seed.unwrap_or(0);
     let summaries = run_many_with(&arena, &team, seed, r.episodes, r.police, on_done);
     let episode0 = r
@@ -132,6 +145,7 @@ fn simulate_scripted(r: &SimulateRequest, on_done: &(dyn Fn() + Sync)) -> Result
         episode0,
         controls: None,
         seed,
+        faults: r.faults.clone(),
     })
 }
 
@@ -168,6 +182,7 @@ fn simulate_learned(
         team: p.built.team,
         summaries,
         seed,
+        faults: Vec::new(),
     })
 }
 
@@ -179,26 +194,26 @@ fn simulate_policy(
     path: &std::path::Path,
     on_done: &(dyn Fn() + Sync),
 ) -> Result<Simulation> {
-    use crate::rl::general::{load_policy, policy_episode, Task, TaskSet};
+    use crate::rl::general::policy_episode;
     use rayon::prelude::*;
-    let data = DataDir::resolve(r.data_dir.as_deref())?;
-    let db = data.database()?;
-    let path = data.policy_path(path)?;
-    let file = load_policy(&path, &db)?;
-    let fleet = data.fleet(&r.fleet, &db)?;
-    let ids = super::generalist::team_ids(&fleet, &r.team)?;
-    let team = fleet.team_types(&ids)?;
-    let cfg = file.info.config();
-    let arena =
-        super::generalist::task_arena(&data, &db, &r.map, &file.info.sim, cfg.action_repeat)?;
-    let tasks = TaskSet::new(vec![arena.clone()], vec![team.clone()]).map_err(Error::request)?;
-    let task = Task {
-        map: 0,
-        team: team.clone(),
-    };
+    let w = super::generalist::policy_world(&super::generalist::PolicyWorldRequest {
+        data_dir: r.data_dir.as_deref(),
+        policy: path,
+        map: &r.map,
+        fleet: &r.fleet,
+        team: &r.team,
+        faults: &r.faults,
+    })?;
     let seed = r.seed.unwrap_or(0);
     let play = |k: u64, keep: bool| {
-        policy_episode(&file.policy, &tasks, &task, &cfg, eval_seed(seed, k), keep)
+        policy_episode(
+            &w.file.policy,
+            &w.tasks,
+            &w.task,
+            &w.cfg,
+            eval_seed(seed, k),
+            keep,
+        )
     };
     let summaries = (0..r.episodes)
         .into_par_iter()
@@ -209,16 +224,17 @@ fn simulate_policy(
         })
         .collect();
     Ok(Simulation {
-        arena: arena.1,
-        team,
-        ids,
-        learned: Some(Learned::Policy(path)),
+        arena: w.tasks.maps[0].1.clone(),
+        team: w.task.team.clone(),
+        ids: w.ids.clone(),
+        learned: Some(Learned::Policy(w.path.clone())),
         police: r.police,
         learned_criminal: false,
         summaries,
         episode0: r.keep_episode0.then(|| play(0, true)),
         controls: None,
         seed,
+        faults: r.faults.clone(),
     })
 }
 

@@ -447,4 +447,33 @@ fn simulate_runs_the_generalist_and_records_a_replay() {
         ]),
         &["--scenario", "not with --policy"],
     );
+    // --fault reaches the simulator for the scripted police and the generalist alike.
+    let frozen = |who: &[&str], faults: bool| {
+        let mut args = vec!["simulate", "--team", "police1,police2", "--episodes", "6"];
+        args.extend(who);
+        if faults {
+            args.extend([
+                "--fault",
+                "firefly.v_max=0@0s",
+                "--fault",
+                "iris.v_max=0@0s",
+            ]);
+        }
+        let o = mixrl(&[&args[..], &["--format", "csv"]].concat());
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        csv_rows(&stdout(&o))[0]["success_rate"]
+            .parse::<f64>()
+            .unwrap()
+    };
+    for who in [&[][..], &["--policy", "generalist"][..]] {
+        assert!(
+            frozen(who, false) > 0.0,
+            "{who:?} captures without the faults"
+        );
+        assert_eq!(frozen(who, true), 0.0, "{who:?} with every robot stopped");
+    }
+    assert_error(
+        &mixrl(&["simulate", "--run", r, "--fault", "iris.v_max=0.5@1s"]),
+        &["--fault", "--run"],
+    );
 }
