@@ -447,7 +447,17 @@ fn simulate_runs_the_generalist_and_records_a_replay() {
         ]),
         &["--scenario", "not with --policy"],
     );
-    // --fault reaches the simulator for the scripted police and the generalist alike.
+    assert_error(
+        &mixrl(&["simulate", "--run", r, "--fault", "iris.v_max=0.5@1s"]),
+        &["--fault", "--run"],
+    );
+}
+
+/// `simulate --fault` reaches the simulator for the scripted police and the generalist
+/// alike: every police robot stopped from the start captures nothing, where the same
+/// team without the faults captures.
+#[test]
+fn simulate_with_faults_stops_the_struck_robots() {
     let frozen = |who: &[&str], faults: bool| {
         let mut args = vec!["simulate", "--team", "police1,police2", "--episodes", "6"];
         args.extend(who);
@@ -472,8 +482,4 @@ fn simulate_runs_the_generalist_and_records_a_replay() {
         );
         assert_eq!(frozen(who, true), 0.0, "{who:?} with every robot stopped");
     }
-    assert_error(
-        &mixrl(&["simulate", "--run", r, "--fault", "iris.v_max=0.5@1s"]),
-        &["--fault", "--run"],
-    );
 }

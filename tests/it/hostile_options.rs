@@ -124,36 +124,6 @@ fn base(command: &str, i: &Inputs, out: &str) -> Option<Vec<String>> {
         "whatif teams" => vec!["whatif", "teams", "--degrade", "iris.v_max=0.5"],
         "whatif plan" => vec!["whatif", "plan", "--degrade", "iris.v_max=0.5"],
         "simulate" => vec!["simulate", "--team", "police1,police2", "--episodes", "2"],
-        "calibrate" => vec![
-            "calibrate",
-            "--size",
-            "2..2",
-            "--episodes",
-            "1",
-            "--out",
-            out,
-        ],
-        "validate-model" => vec![
-            "validate-model",
-            "--size",
-            "2..2",
-            "--episodes",
-            "2",
-            "--resamples",
-            "10",
-        ],
-        "validate-plan" => vec![
-            "validate-plan",
-            "--maps",
-            "library",
-            "--plan-maps",
-            "none",
-            "--size",
-            "2",
-            "--episodes",
-            "2",
-        ],
-        "fit-model" => vec!["fit-model", "--from-outcomes", &i.outcomes, "--out", out],
         "train" => vec![
             "train",
             "--preset",
@@ -199,6 +169,44 @@ fn base(command: &str, i: &Inputs, out: &str) -> Option<Vec<String>> {
         ],
         "sweep run" => vec!["sweep", "run", "--manifest", &i.manifest, "--index", "0"],
         "sweep emit" => vec!["sweep", "emit", "shell", "--manifest", &i.manifest],
+        _ => return model_base(command, i, out),
+    };
+    Some(v.into_iter().map(String::from).collect())
+}
+
+/// [`base`] of the model commands (calibrate, validate-model, validate-plan, fit-model).
+fn model_base(command: &str, i: &Inputs, out: &str) -> Option<Vec<String>> {
+    let v: Vec<&str> = match command {
+        "calibrate" => vec![
+            "calibrate",
+            "--size",
+            "2..2",
+            "--episodes",
+            "1",
+            "--out",
+            out,
+        ],
+        "validate-model" => vec![
+            "validate-model",
+            "--size",
+            "2..2",
+            "--episodes",
+            "2",
+            "--resamples",
+            "10",
+        ],
+        "validate-plan" => vec![
+            "validate-plan",
+            "--maps",
+            "library",
+            "--plan-maps",
+            "none",
+            "--size",
+            "2",
+            "--episodes",
+            "2",
+        ],
+        "fit-model" => vec!["fit-model", "--from-outcomes", &i.outcomes, "--out", out],
         _ => return None,
     };
     Some(v.into_iter().map(String::from).collect())
