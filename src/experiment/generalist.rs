@@ -537,10 +537,11 @@ mod policy_file_tests {
     use super::*;
     use crate::rl::general::{save_policy, GeneralTrainer};
 
-    /// The bundled data copied to `dir`, with a robot type `owl` (a slow drone with a long
-    /// sight) and a fleet `mine` (hawk: owl, p2: iris, p3: husky) written after training.
+    /// The held-out type's data directory (docs/generalist/owl: the bundled data plus the
+    /// robot type `owl`, written after training; fleet `owl`: o1 and o2 owls, f1, i1 and
+    /// i2, h1 and h2) copied to `dir`, for tests that add to it or damage it.
     fn user_data(dir: &Path) -> PathBuf {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/generalist/owl");
         for sub in ["capabilities", "maps", "fleets"] {
             std::fs::create_dir_all(dir.join(sub)).unwrap();
             for e in std::fs::read_dir(root.join(sub)).unwrap() {
@@ -548,19 +549,6 @@ mod policy_file_tests {
                 std::fs::copy(e.path(), dir.join(sub).join(e.file_name())).unwrap();
             }
         }
-        let caps = dir.join("capabilities");
-        let append = |f: &str, text: &str| {
-            let old = std::fs::read_to_string(caps.join(f)).unwrap();
-            std::fs::write(caps.join(f), old + text).unwrap();
-        };
-        append("robots.csv", "owl,uav,0.4,a slow drone with a long sight\n");
-        let rows: String = ["open", "road", "forest", "covered", "building", "water"]
-            .iter()
-            .map(|t| format!("owl,{t},1.5,0.5,{}\n", if *t == "covered" { 0 } else { 60 }))
-            .collect();
-        append("capabilities.csv", &rows);
-        let fleet = "id,robot\nhawk,owl\np2,iris\np3,husky\n";
-        std::fs::write(dir.join("fleets").join("mine.csv"), fleet).unwrap();
         dir.to_path_buf()
     }
 
@@ -569,7 +557,7 @@ mod policy_file_tests {
             data_dir: Some(data.to_path_buf()),
             policy: policy.to_path_buf(),
             map: "library".into(),
-            fleet: "mine".into(),
+            fleet: "owl".into(),
             team: team.iter().map(|s| s.to_string()).collect(),
             episodes: 3,
             seed: 11,
@@ -587,7 +575,7 @@ mod policy_file_tests {
         let prov = [("seed".to_string(), "5".to_string())].into();
         save_policy(&path, &t.nets.policy, &setup.cfg, &sim, &setup.db, prov).unwrap();
         let data = user_data(&tmp.path().join("data"));
-        let got = evaluate_policy_file(&request(&data, &path, &["hawk", "p2"])).unwrap();
+        let got = evaluate_policy_file(&request(&data, &path, &["o1", "i1"])).unwrap();
         assert_eq!(
             (got.map.as_str(), got.types.clone()),
             ("library", vec!["owl".to_string(), "iris".to_string()])
@@ -612,7 +600,7 @@ mod policy_file_tests {
         let want = evaluate_team(&policy, &tasks, &Task { map: 0, team }, &setup.cfg, 3, 11);
         assert_eq!((got.capture.episodes, got.capture.captures), (3, want));
         // Teams of one and of six run; seven are refused.
-        let one = evaluate_policy_file(&request(&data, &path, &["p3"])).unwrap();
+        let one = evaluate_policy_file(&request(&data, &path, &["h1"])).unwrap();
         assert_eq!(one.types, ["husky"]);
         let fleet: String = (0..7).map(|k| format!("r{k},iris\n")).collect();
         std::fs::write(
@@ -651,7 +639,7 @@ mod policy_file_tests {
         let garbage = tmp.path().join("garbage.safetensors");
         std::fs::write(&garbage, b"not a policy at all").unwrap();
         for (file, needle) in [(&cut, "not a policy file"), (&garbage, "not a policy file")] {
-            let e = evaluate_policy_file(&request(&data, file, &["hawk"]))
+            let e = evaluate_policy_file(&request(&data, file, &["o1"]))
                 .unwrap_err()
                 .to_string();
             assert!(
@@ -670,7 +658,7 @@ mod policy_file_tests {
             .unwrap()
             .replace(",water,", ",lava,");
         std::fs::write(&caps, text).unwrap();
-        let e = evaluate_policy_file(&request(&data, &path, &["hawk"]))
+        let e = evaluate_policy_file(&request(&data, &path, &["o1"]))
             .unwrap_err()
             .to_string();
         assert!(e.contains("terrains") && e.contains("lava"), "{e}");
