@@ -1,5 +1,6 @@
 //! The one module with `unsafe` code: the call into gemm's raw-pointer matrix kernel,
-//! behind strided views whose every bound is checked first (with checked arithmetic).
+//! behind strided views whose every bound is checked first (with checked arithmetic),
+//! and the one-row dense layer compiled for AVX2 where the processor has it.
 
 /// A strided read-only matrix view: element (r, c) at `data[r * rs + c * cs]`.
 #[derive(Clone, Copy)]
@@ -105,5 +106,66 @@ pub(crate) fn matmul(c: &mut [f32], rsc: usize, a: View, b: View, accumulate: bo
             false,
             gemm::Parallelism::None,
         );
+    }
+}
+
+/// y = x · W + b for one row; W is [x.len() × y.len()] row-major. Plain loops (at batch 1
+/// they beat any matrix-product call), compiled a second time for AVX2 and picked at run
+/// time: the same multiplies and adds in the same order on each element (Rust never fuses
+/// them), so both give the same bits; AVX2 does eight elements at once.
+#[allow(unsafe_code)] // the call into the AVX2 build of the same safe loops
+pub(crate) fn dense_row(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
+    assert_eq!(b.len(), y.len(), "bias width");
+    assert_eq!(w.len(), x.len() * y.len(), "weight shape");
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: `dense_row_avx2` is safe code whose only requirement is the AVX2
+        // instruction set, detected just above.
+        unsafe { dense_row_avx2(x, w, b, y) };
+        return;
+    }
+    dense_row_loops(x, w, b, y);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn dense_row_avx2(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
+    dense_row_loops(x, w, b, y);
+}
+
+#[inline(always)]
+fn dense_row_loops(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
+    let n = y.len();
+    y.copy_from_slice(b);
+    for (&xi, row) in x.iter().zip(w.chunks_exact(n.max(1))) {
+        for (yj, wj) in y.iter_mut().zip(row) {
+            *yj += xi * wj;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_dispatched_row_equals_the_plain_loops_bit_for_bit() {
+        let (k, n) = (37, 29);
+        let val = |i: usize| ((i * 7919 % 1000) as f32 / 333.0 - 1.5).powi(3);
+        let x: Vec<f32> = (0..k).map(val).collect();
+        let w: Vec<f32> = (0..k * n).map(|i| val(i + 11)).collect();
+        let b: Vec<f32> = (0..n).map(|i| val(i + 5)).collect();
+        let (mut fast, mut plain) = (vec![0f32; n], vec![0f32; n]);
+        dense_row(&x, &w, &b, &mut fast);
+        dense_row_loops(&x, &w, &b, &mut plain);
+        let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&fast), bits(&plain));
+        // And the loops are the layer: y_j = b_j + Σ_i x_i W_ij, summed in i's order.
+        let j = 3;
+        let mut want = b[j];
+        for i in 0..k {
+            want += x[i] * w[i * n + j];
+        }
+        assert_eq!(plain[j].to_bits(), want.to_bits());
     }
 }

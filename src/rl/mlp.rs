@@ -14,8 +14,8 @@
 
 #![forbid(unsafe_code)]
 
-use super::kernel::matmul;
 pub(crate) use super::kernel::View;
+use super::kernel::{dense_row, matmul};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -118,23 +118,11 @@ impl Mlp {
         let p = self.agent(a);
         let off = s.offsets();
         let (h1, h2) = scratch[..2 * h].split_at_mut(h);
-        dense_one(x, &p[off[0]..off[1]], &p[off[1]..off[2]], h1);
+        dense_row(x, &p[off[0]..off[1]], &p[off[1]..off[2]], h1);
         h1.iter_mut().for_each(|v| *v = v.max(0.0));
-        dense_one(h1, &p[off[2]..off[3]], &p[off[3]..off[4]], h2);
+        dense_row(h1, &p[off[2]..off[3]], &p[off[3]..off[4]], h2);
         h2.iter_mut().for_each(|v| *v = v.max(0.0));
-        dense_one(h2, &p[off[4]..off[5]], &p[off[5]..off[5] + o], &mut y[..o]);
-    }
-}
-
-/// y = x · W + b for one row; W is [x.len() × y.len()] row-major.
-fn dense_one(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
-    let n = y.len();
-    y.copy_from_slice(b);
-    for (i, &xi) in x.iter().enumerate() {
-        let row = &w[i * n..(i + 1) * n];
-        for (yj, wj) in y.iter_mut().zip(row) {
-            *yj += xi * wj;
-        }
+        dense_row(h2, &p[off[4]..off[5]], &p[off[5]..off[5] + o], &mut y[..o]);
     }
 }
 

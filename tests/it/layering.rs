@@ -365,10 +365,12 @@ fn unsafe_code_is_forbidden_everywhere_but_the_gemm_kernel() {
         let text = std::fs::read_to_string(f).unwrap();
         let code = code_of(&text);
         if rel == "rl/kernel.rs" {
-            assert_eq!(code.matches("unsafe {").count(), 1, "one unsafe block");
-            assert!(
-                text.contains("// SAFETY:"),
-                "the block states its safety argument"
+            // gemm's call and the AVX2 build of the one-row layer.
+            assert_eq!(code.matches("unsafe {").count(), 2, "two unsafe blocks");
+            assert_eq!(
+                text.matches("// SAFETY:").count(),
+                2,
+                "each block states its safety argument"
             );
             continue;
         }
