@@ -12,33 +12,19 @@ use rayon::prelude::*;
 use crate::db::{DataDir, Database, RobotTypeId};
 use crate::error::{Error, Result};
 use crate::rl::general::{
-    composition_name, compositions, evaluate_team, load_policy, split, CompositionSplit,
-    GeneralConfig, GeneralPolicy, Head, PolicyInfo, Task, TaskSet, MAX_TEAM,
+    composition_name, compositions, evaluate_team, load_policy, CompositionSplit, GeneralConfig,
+    GeneralPolicy, Head, PolicyInfo, Task, TaskSet, TasksSpec, MAX_TEAM,
 };
-use crate::rl::{default_max_steps, Preset};
+use crate::rl::Preset;
 use crate::sim::{Arena, SimConfig};
 
-/// Robot types the compositions are made of.
-pub const GENERALIST_TYPES: [&str; 3] = ["firefly", "iris", "husky"];
-/// Team sizes trained on.
-pub const GENERALIST_SIZES: std::ops::RangeInclusive<usize> = 2..=4;
-/// Maps trained on (the campus map's areas are these maps and the library's, so it is
-/// left out with the library).
-pub const TRAIN_MAPS: [&str; 2] = ["risman_plaza", "student_center"];
-/// Orientations of each training map trained on (rotations and mirror images,
-/// [`crate::db::Sketch::oriented`]; 1 is the map as drawn).
-pub const ORIENTATIONS: u8 = 8;
-/// Generated maps trained on ([`crate::db::generated_map`] of seeds 0..this).
-pub const GENERATED_MAPS: u64 = 48;
-/// How many times more often each orientation of a bundled training map is drawn than
-/// a generated map (3: half the episodes on the bundled maps; docs/generalist.md).
-pub const BUNDLED_WEIGHT: usize = 3;
+pub use crate::rl::general::{
+    BUNDLED_WEIGHT, GENERALIST_SIZES, GENERALIST_TYPES, GENERATED_MAPS, HELD_OUT_FRACTION,
+    SPLIT_SEED, TRAIN_MAPS,
+};
+
 /// The map held out entirely.
 pub const HELD_OUT_MAP: &str = "library";
-/// Seed of the draw that holds compositions out.
-pub const SPLIT_SEED: u64 = 2026;
-/// Share of the compositions held out.
-pub const HELD_OUT_FRACTION: f64 = 0.2;
 
 /// Everything a generalist run and its evaluation read.
 #[derive(Clone)]
@@ -167,35 +153,24 @@ pub fn generalist_setup_with(
     };
     let db = db;
     let (sim, maddpg, _) = Preset::Mappo.values();
-    let arena = |name: &str| task_arena(&data, &db, name, &sim, maddpg.action_repeat);
-    let drawn = TRAIN_MAPS
-        .iter()
-        .map(|m| arena(m))
-        .collect::<Result<Vec<_>>>()?;
-    let mut every = drawn.clone();
-    every.push(arena(HELD_OUT_MAP)?);
-    let made = |m: crate::db::Map| map_arena(&db, m, &sim, maddpg.action_repeat);
-    let mut train_maps = drawn;
-    for name in TRAIN_MAPS {
-        let sketch = crate::db::Sketch::of_map(&data.map(name, &db)?, &db);
-        for k in 1..ORIENTATIONS {
-            train_maps.push(made(
-                sketch.oriented(k, &format!("{name}@{k}")).to_map(&db)?,
-            )?);
-        }
-    }
-    let bundled = train_maps.clone();
-    for _ in 1..opts.bundled_weight {
-        train_maps.extend(bundled.iter().cloned());
-    }
-    for seed in 0..opts.generated_maps {
-        let name = format!("generated-{seed:04}");
-        train_maps.push(made(crate::db::generated_map(&db, seed, &name)?)?);
-    }
-    let all = compositions(&types(&db)?, GENERALIST_SIZES);
-    let split = split(&all, HELD_OUT_FRACTION, SPLIT_SEED);
-    let mut train = TaskSet::new(train_maps, split.train.clone()).map_err(Error::request)?;
+    let spec = TasksSpec {
+        head,
+        generated_maps: opts.generated_maps,
+        bundled_weight: opts.bundled_weight,
+        ..TasksSpec::default()
+    };
+    let (mut train, split) = spec.task_set(&data, &db, &sim, maddpg.action_repeat)?;
     train.faults = draw;
+    // The maps as drawn (the task set's first ones), then the held-out one.
+    let mut every = train.maps[..spec.maps.len()].to_vec();
+    every.push(task_arena(
+        &data,
+        &db,
+        HELD_OUT_MAP,
+        &sim,
+        maddpg.action_repeat,
+    )?);
+    let all = compositions(&types(&db)?, GENERALIST_SIZES);
     let all_maps = TaskSet::new(every, all).map_err(Error::request)?;
     Ok(GeneralistSetup {
         db,
@@ -269,18 +244,7 @@ pub(super) fn task_arena(
     map_arena(db, data.map(name, db)?, sim, action_repeat)
 }
 
-/// [`task_arena`] of a loaded map.
-pub(super) fn map_arena(
-    db: &Database,
-    map: crate::db::Map,
-    sim: &SimConfig,
-    action_repeat: u32,
-) -> Result<(String, Arc<Arena>)> {
-    let probe = Arena::new(db.clone(), map.clone(), sim.clone())?;
-    let mut sim = sim.clone();
-    sim.max_steps = default_max_steps(&probe, action_repeat);
-    Ok((map.name.clone(), Arena::new(db.clone(), map, sim)?))
-}
+pub(super) use crate::rl::general::map_arena;
 
 /// What [`validate_with_policy`] judges: the targets and plan of `validate-model`, the
 /// policy file and the model.

@@ -447,6 +447,20 @@ impl TrainEnv {
     }
 }
 
+/// The default episode cap for `arena`: 1.25 × the scripted criminal's longest unopposed
+/// time to a site, rounded up to whole control periods, so an unopposed criminal always
+/// has time to get there (the margin of the simulator's own test of its step limit).
+pub fn default_max_steps(arena: &Arena, action_repeat: u32) -> u32 {
+    let t = arena.unopposed_time_s();
+    let steps = (1.25 * t / arena.config.dt_s).ceil();
+    let steps = if steps.is_finite() {
+        steps as u32
+    } else {
+        arena.config.max_steps
+    };
+    steps.div_ceil(action_repeat) * action_repeat
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,12 +6,17 @@
 mod features;
 mod file;
 mod setnet;
+mod spec;
 mod tasks;
 mod trainer;
 
 pub use features::{append_rows, CapTable, Rows, Widths, MAX_TEAM, SLOTS};
 pub use file::{load_policy, save_policy, PolicyFile, PolicyInfo, POLICY_FORMAT};
 pub use setnet::{Head, SetActivations, SetBatch, SetNet, SetShape};
+pub use spec::{
+    map_arena, TasksSpec, BUNDLED_WEIGHT, GENERALIST_SIZES, GENERALIST_TYPES, GENERATED_MAPS,
+    HELD_OUT_FRACTION, ORIENTATIONS, SPLIT_SEED, TRAIN_MAPS,
+};
 pub use tasks::{
     composition_name, compositions, split, CompositionSplit, FaultDraw, Task, TaskSet,
 };

@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 use crate::db::{DataDir, RobotTypeId};
 use crate::error::{line_col, DataError, Error, Result};
 use crate::rl::config::{Algorithm, MaddpgConfig};
+pub use crate::rl::env::default_max_steps;
 use crate::rl::env::{RewardSpec, TrainEnv};
 use crate::rl::learn::LearnConfig;
 use crate::rl::ppo::PpoConfig;
@@ -308,20 +309,6 @@ pub const SWEEP_CHECKPOINTS: u64 = 10;
 /// The checkpoint interval that gives `n` checkpoints over a run of `episodes`.
 pub fn checkpoint_every_for(episodes: u64, n: u64) -> u64 {
     (episodes / n.max(1)).max(1)
-}
-
-/// The default episode cap for `arena`: 1.25 × the scripted criminal's longest unopposed
-/// time to a site, rounded up to whole control periods, so an unopposed criminal always
-/// has time to get there (the margin of the simulator's own test of its step limit).
-pub fn default_max_steps(arena: &Arena, action_repeat: u32) -> u32 {
-    let t = arena.unopposed_time_s();
-    let steps = (1.25 * t / arena.config.dt_s).ceil();
-    let steps = if steps.is_finite() {
-        steps as u32
-    } else {
-        arena.config.max_steps
-    };
-    steps.div_ceil(action_repeat) * action_repeat
 }
 
 /// The environment pieces a config stands for.
