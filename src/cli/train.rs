@@ -14,7 +14,8 @@ use super::common::{
 use super::Outcome;
 use crate::error::Error;
 use crate::experiment::{
-    evaluate_policy_file, run_config, summarize, EvalSummary, PolicyEvalRequest, RunRequest,
+    evaluate_policy_file, generalist_run_config, run_config, summarize, EvalSummary,
+    GeneralistRunRequest, PolicyEvalRequest, RunRequest,
 };
 use crate::rl::{
     evaluate_noisy, CriminalKind, CriminalMode, Policies, Preset, PriorKind, Run, RunConfig,
@@ -25,7 +26,7 @@ use crate::rl::{
 #[derive(Debug, Args)]
 pub(crate) struct TrainArgs {
     /// Continue the killed or unfinished run in DIR from its last checkpoint (every other option comes from DIR/config.toml)
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "preset", "out", "checkpoint_every", "area", "keep_replay", "data_dir"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["map", "team", "fleet", "episodes", "seed", "proficiency", "prior", "criminal", "config", "preset", "out", "checkpoint_every", "area", "keep_replay", "data_dir", "generalist"])]
     pub(crate) resume: Option<PathBuf>,
     /// With --resume: raise the run's episode target to N (the one key of a run's config that may change; a hand-edited config.toml is refused)
     #[arg(long, value_name = "N", requires = "resume")]
@@ -80,6 +81,9 @@ pub(crate) struct TrainArgs {
     /// weights and counters only
     #[arg(long)]
     pub(crate) keep_replay: bool,
+    /// Train one capability-conditioned police policy for every team (the generalist): each episode draws a map and a composition from the [tasks] section (default: the bundled generalist's maps, types and sizes; a --training file may set any of its keys), MAPPO without the entropy bonus, the scripted criminal; the run writes DIR/policy.safetensors at every checkpoint, which `--policy DIR` reads
+    #[arg(long, conflicts_with_all = ["map", "team", "fleet", "proficiency", "prior", "area", "criminal", "preset", "keep_replay"])]
+    pub(crate) generalist: bool,
     /// Stop after this many episodes of the run as if killed (for tests of --resume)
     #[arg(long, hide = true)]
     pub(crate) stop_after: Option<u64>,
@@ -110,6 +114,15 @@ impl TrainArgs {
 
 /// The run configuration of `a`, its notes printed.
 fn new_config(a: &TrainArgs) -> anyhow::Result<RunConfig> {
+    if a.generalist {
+        return Ok(generalist_run_config(&GeneralistRunRequest {
+            data_dir: a.data_dir.clone(),
+            episodes: a.episodes,
+            seed: a.seed,
+            config: a.config.clone(),
+            checkpoint_every: a.checkpoint_every,
+        })?);
+    }
     let prepared = run_config(&a.request())?;
     for n in &prepared.notes {
         eprintln!("mixrl: note: {n}");
@@ -213,26 +226,26 @@ fn report_end(run: &Run, start: u64, secs: f64, s: &crate::experiment::ProgressS
 /// Arguments of `mixrl eval`.
 #[derive(Debug, Args)]
 pub(crate) struct EvalArgs {
-    /// Run directory (from `mixrl train`)
+    /// Run directory (from `mixrl train`); a generalist run's (`train --generalist`) is its policy file, as --policy
     #[arg(long, value_name = "DIR", required_unless_present = "policy")]
     run: Option<PathBuf>,
-    /// A generalist policy: the bundled `generalist`, or a policy file (capability-conditioned, for any team; docs/generalist.md), to run instead of a run's policies, on --map with --team from --fleet, against the scripted criminal
+    /// A generalist policy: the bundled `generalist`, a policy file (capability-conditioned, for any team; docs/generalist.md) or a generalist run's directory, to run instead of a run's policies, on --map with --team from --fleet, against the scripted criminal
     #[arg(long, value_name = "FILE", conflicts_with_all = ["run", "opponent", "noise"])]
     policy: Option<PathBuf>,
     /// With --policy: the map, a bundled name or a path [default: risman_plaza]
-    #[arg(long, requires = "policy")]
+    #[arg(long)]
     map: Option<String>,
     /// With --policy: the fleet, a bundled name or a path [default: paper]
-    #[arg(long, requires = "policy")]
+    #[arg(long)]
     fleet: Option<String>,
     /// With --policy: police ids from the fleet, comma-separated [default: the whole fleet]
-    #[arg(long, requires = "policy", value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',')]
     team: Vec<String>,
     /// With --policy: data directory [default: ./data, else the source tree's data/]
-    #[arg(long, requires = "policy", value_name = "DIR")]
+    #[arg(long, value_name = "DIR")]
     data_dir: Option<PathBuf>,
     /// With --policy: a fault during every episode, `robot[.terrain].field=factor@Ts` (whatif's syntax with a time: `iris.v_max=0.5@20s`, `firefly.obs_radius=0@10s`); from then on that type's robots run degraded, in the simulator and in the policy's capability input; repeatable
-    #[arg(long, requires = "policy", value_name = "SPEC")]
+    #[arg(long, value_name = "SPEC")]
     fault: Vec<String>,
     /// Evaluation episodes
     #[arg(long, default_value_t = 500)]
@@ -262,9 +275,18 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     crate::limits::eval_episodes("--episodes", a.episodes)?;
     let with_policy =
         a.map.is_some() || a.fleet.is_some() || !a.team.is_empty() || !a.fault.is_empty();
+    // A generalist run's directory is its policy file: `--run R` is `--policy R`.
+    let general = a
+        .run
+        .as_ref()
+        .filter(|r| r.join(crate::rl::POLICY_FILE).is_file())
+        .cloned();
+    if let Some(r) = general {
+        return eval_policy_file(&a, &r);
+    }
     if a.policy.is_none() && (with_policy || a.data_dir.is_some()) {
         return Err(Error::request(
-            "--map, --fleet, --team, --fault and --data-dir go with --policy (a run's map, team and data are its own)",
+            "--map, --fleet, --team, --fault and --data-dir go with --policy or a generalist run (a single-team run's map, team and data are its own)",
         )
         .into());
     }

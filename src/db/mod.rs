@@ -214,8 +214,19 @@ impl DataDir {
     }
 
     /// The path of policy file `arg`: a bundled generalist's name (`generalist`, in
-    /// `policies/`) or a path.
+    /// `policies/`), a path, or a generalist run's directory (its `policy.safetensors`,
+    /// the latest checkpoint's actor).
     pub fn policy_path(&self, arg: &Path) -> Result<PathBuf> {
+        if arg.is_dir() {
+            let file = arg.join("policy.safetensors");
+            if file.is_file() {
+                return Ok(file);
+            }
+            return Err(Error::request(format!(
+                "--policy: {} holds no policy.safetensors (a generalist run, `train --generalist`, writes it at its first checkpoint; a single-team run's policies are read with --run)",
+                arg.display()
+            )));
+        }
         self.resolve_file("policy", "policies", "safetensors", &arg.to_string_lossy())
     }
 

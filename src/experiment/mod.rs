@@ -46,8 +46,8 @@ pub use reproduce::{
     write_report, ReproduceRequest, PAPER, QUICK_CONFIG, QUICK_TUNED_CONFIG,
 };
 pub use runs::{
-    evaluate_run, outcome_stats, run_config, summarize, train_run, EvalSummary, OutcomeStats,
-    PreparedRun, RunRequest, RunResult,
+    evaluate_run, generalist_run_config, outcome_stats, run_config, summarize, train_run,
+    EvalSummary, GeneralistRunRequest, OutcomeStats, PreparedRun, RunRequest, RunResult,
 };
 pub use simulate::{simulate, Learned, SimulateRequest, Simulation};
 pub use sweep::{

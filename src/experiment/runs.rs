@@ -160,6 +160,13 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
         Some(p) => TrainFile::load_over(p, r.preset)?,
         None => TrainFile::preset(r.preset),
     };
+    if let (Some(p), Some(_)) = (&r.config, &file.tasks) {
+        return Err(Error::request(format!(
+            "{}: a [tasks] section trains a generalist: give `mixrl train --generalist --training {}` (without --map, --fleet, --team)",
+            p.display(),
+            p.display()
+        )));
+    }
     let mut sim = file.sim.clone();
     if !file.sets_max_steps {
         let probe = Arena::new(db.clone(), map, sim.clone())?;
@@ -204,9 +211,76 @@ pub fn run_config(r: &RunRequest) -> Result<PreparedRun> {
             position: r.position.unwrap_or(file.learn.position),
             ..file.learn
         },
+        tasks: None,
     };
-    config.run.data_sha256 = crate::rl::data_digests(&config.run)?;
+    config.run.data_sha256 = crate::rl::data_digests(&config.run, None)?;
     Ok(PreparedRun { config, notes })
+}
+
+/// What `mixrl train --generalist` trains: a capability-conditioned generalist over the
+/// task distribution of the training file's `[tasks]` (default: the bundled generalist's).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeneralistRunRequest {
+    /// Data directory (`None`: the default search).
+    pub data_dir: Option<PathBuf>,
+    /// Training episodes.
+    pub episodes: u64,
+    /// Run seed.
+    pub seed: u64,
+    /// A training config file whose keys override the generalist's values.
+    pub config: Option<PathBuf>,
+    /// Checkpoint interval, episodes.
+    pub checkpoint_every: u64,
+}
+
+/// The run configuration of a generalist run `r`, checked against the data: the
+/// `mappo` preset's values without the entropy bonus, the default `[tasks]`, and the
+/// training file's keys over both; the scripted criminal, R_position on.
+pub fn generalist_run_config(r: &GeneralistRunRequest) -> Result<RunConfig> {
+    for (k, v) in [
+        ("--episodes", r.episodes),
+        ("--seed", r.seed),
+        ("--checkpoint-every", r.checkpoint_every),
+    ] {
+        crate::limits::toml_int(k, v)?;
+        if v == 0 && k != "--seed" {
+            return Err(Error::request(format!("{k}: must be at least 1")));
+        }
+    }
+    let data = DataDir::resolve(r.data_dir.as_deref())?;
+    let file = match &r.config {
+        Some(p) => TrainFile::load_over_values(p, TrainFile::generalist())?,
+        None => TrainFile::generalist(),
+    };
+    let data_dir = std::fs::canonicalize(data.root()).unwrap_or_else(|_| data.root().to_path_buf());
+    let tasks = file.tasks.clone();
+    let mut config = RunConfig {
+        run: RunSpec {
+            data_dir,
+            map: "(tasks)".into(),
+            fleet: "(tasks)".into(),
+            team: Vec::new(),
+            robot_types: Vec::new(),
+            episodes: r.episodes,
+            seed: r.seed,
+            proficiency: true,
+            prior: PriorKind::None,
+            prior_team: Vec::new(),
+            prior_f_p: None,
+            criminal: CriminalKind::Scripted,
+            checkpoint_every: r.checkpoint_every,
+            preset: Preset::Mappo,
+            keep_replay: false,
+            data_sha256: Default::default(),
+        },
+        sim: file.sim,
+        maddpg: file.maddpg,
+        learn: file.learn,
+        ppo: file.ppo,
+        tasks,
+    };
+    config.run.data_sha256 = crate::rl::data_digests(&config.run, config.tasks.as_ref())?;
+    Ok(config)
 }
 
 /// The configuration to train `r` in `dir` with: `None` when `dir` holds one already

@@ -22,6 +22,7 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
+use super::general::{GeneralNets, GeneralTrainer};
 use super::mappo::{MappoNets, MappoTrainer};
 use super::mlp::{Mlp, MlpShape};
 use super::ppo::ValueNorm;
@@ -773,6 +774,117 @@ impl Loaded {
         t.episodes = self.meta.episodes;
         t.steps = self.meta.steps;
         t.updates_done = self.meta.updates;
+        t.pending_updates.clear();
+        Ok(())
+    }
+}
+
+fn general_tensors(n: &GeneralNets) -> Vec<(&'static str, &[f32], Vec<usize>)> {
+    let (pa, pc) = (n.policy.actor.params.len(), n.critic.params.len());
+    let l = n.policy.log_std.len();
+    vec![
+        ("actor", &n.policy.actor.params[..], vec![pa]),
+        ("critic", &n.critic.params[..], vec![pc]),
+        ("log_std", &n.policy.log_std[..], vec![l]),
+        ("actor.adam_m", &n.actor_opt.m[..], vec![pa]),
+        ("actor.adam_v", &n.actor_opt.v[..], vec![pa]),
+        ("critic.adam_m", &n.critic_opt.m[..], vec![pc]),
+        ("critic.adam_v", &n.critic_opt.v[..], vec![pc]),
+        ("log_std.adam_m", &n.log_std_opt.m[..], vec![l]),
+        ("log_std.adam_v", &n.log_std_opt.v[..], vec![l]),
+    ]
+}
+
+/// Write a checkpoint of the generalist run `t` under `root`: both set networks, the
+/// log-std, the three Adams' moments and the value normaliser (every episode draws from
+/// its own stream, so the minibatch shuffles' stream is the one RNG to keep; it fills
+/// both of `meta.toml`'s stream fields); returns its directory.
+pub fn save_general(
+    t: &GeneralTrainer,
+    root: &Path,
+    csv_bytes: BTreeMap<String, u64>,
+) -> Result<PathBuf> {
+    let name = checkpoint_dir(root, t.episodes)?;
+    let n = &t.nets;
+    let info = format!(
+        "generalist head={} hidden={} embed={}",
+        n.policy.actor.shape.head.name(),
+        n.policy.actor.shape.hidden,
+        n.policy.actor.shape.embed
+    );
+    let model = serialize(general_tensors(n), &info)?;
+    let meta = CheckpointMeta {
+        format: FORMAT,
+        episodes: t.episodes,
+        steps: t.steps,
+        updates: t.updates,
+        adam_t: [n.actor_opt.t, n.critic_opt.t],
+        replay: [0, 0],
+        noise_rng: RngState::of(&t.sample_rng),
+        sample_rng: RngState::of(&t.sample_rng),
+        csv_bytes,
+        sha256: BTreeMap::new(),
+        value_norm: vec![n.norm.to_array()],
+        csv_sha256: BTreeMap::new(),
+        config_sha256: None,
+    };
+    commit(root, &name, &[(MODEL, &model[..])], meta)
+}
+
+impl Loaded {
+    /// Put a generalist checkpoint's whole training state into `t` (built from the same
+    /// run config). Nothing in `t` changes unless every file, hash and shape checks out.
+    pub fn restore_general(&self, t: &mut GeneralTrainer) -> Result<()> {
+        let path = self.dir.join(MODEL);
+        let meta_path = self.dir.join(META);
+        let st = parse(&self.model, &path)?;
+        let mut got = Vec::new();
+        for (name, _, shape) in general_tensors(&t.nets) {
+            got.push(tensor(&st, &path, name, &shape)?);
+        }
+        let norm = match self.meta.value_norm.as_slice() {
+            [v] if v.iter().all(|x| x.is_finite()) && v[0] >= 0.0 && v[2] >= 0.0 => {
+                ValueNorm::from_array(*v)
+            }
+            _ => {
+                return Err(bad(
+                    &meta_path,
+                    "value_norm",
+                    "a generalist checkpoint holds one finite normaliser with a count and a spread at least 0",
+                ))
+            }
+        };
+        let mut sample = t.sample_rng.clone();
+        self.meta
+            .sample_rng
+            .apply(&mut sample, &meta_path, "sample_rng")?;
+        let mut nets = t.nets.clone();
+        let mut it = got.into_iter();
+        let mut next = || it.next().expect("one tensor per name");
+        nets.policy.actor.params = next();
+        nets.critic.params = next();
+        nets.policy.log_std = next()
+            .try_into()
+            .map_err(|_| bad(&path, "log_std", "not two values"))?;
+        for v in [
+            &mut nets.actor_opt.m,
+            &mut nets.actor_opt.v,
+            &mut nets.critic_opt.m,
+            &mut nets.critic_opt.v,
+            &mut nets.log_std_opt.m,
+            &mut nets.log_std_opt.v,
+        ] {
+            *v = next();
+        }
+        nets.actor_opt.t = self.meta.adam_t[0];
+        nets.critic_opt.t = self.meta.adam_t[1];
+        nets.log_std_opt.t = self.meta.adam_t[0];
+        nets.norm = norm;
+        t.nets = nets;
+        t.sample_rng = sample;
+        t.episodes = self.meta.episodes;
+        t.steps = self.meta.steps;
+        t.updates = self.meta.updates;
         t.pending_updates.clear();
         Ok(())
     }

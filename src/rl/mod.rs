@@ -51,7 +51,7 @@ pub use run::{
     check_config_unchanged, checkpoint_every_for, data_digests, default_max_steps, eval_episode,
     eval_episode_noisy, eval_seed, evaluate, evaluate_against, evaluate_noisy, verify_csvs,
     ControlRecord, CriminalKind, EpisodeRow, EvalEpisode, Learner, Policies, PriorKind, Run,
-    RunConfig, RunSetup, RunSpec, TrainFile, DEFAULT_CHECKPOINT_EVERY, REPRODUCE_CHECKPOINTS,
-    SWEEP_CHECKPOINTS,
+    RunConfig, RunSetup, RunSpec, TrainFile, DEFAULT_CHECKPOINT_EVERY, POLICY_FILE,
+    REPRODUCE_CHECKPOINTS, SWEEP_CHECKPOINTS,
 };
 pub use train::{CriminalMode, EpisodeRecord, Trainer};

@@ -8,6 +8,7 @@ mod calibrate;
 mod cli;
 mod gen;
 mod generalist;
+mod generalist_run;
 mod goldens;
 mod hostile;
 mod hostile_options;

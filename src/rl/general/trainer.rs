@@ -17,6 +17,7 @@ use super::setnet::{Head, SetActivations, SetBatch, SetNet, SetShape};
 use super::tasks::{Task, TaskSet};
 use crate::rl::env::{RewardSpec, TrainEnv};
 use crate::rl::learn::LearnConfig;
+use crate::rl::maddpg::UpdateStats;
 use crate::rl::mappo::actor_loss_grad;
 use crate::rl::mlp::Adam;
 use crate::rl::ppo::{self, PpoConfig, ValueNorm};
@@ -245,7 +246,8 @@ pub struct GeneralTrainer {
     /// What episodes are drawn from.
     pub tasks: TaskSet,
     run_seed: u64,
-    sample_rng: ChaCha8Rng,
+    /// The minibatch shuffles' stream (every other draw comes from an episode's own).
+    pub(crate) sample_rng: ChaCha8Rng,
     /// Episodes finished.
     pub episodes: u64,
     /// Control steps taken.
@@ -256,6 +258,9 @@ pub struct GeneralTrainer {
     pub diverged: Option<String>,
     /// Mean actor and critic loss of the last update.
     pub last_loss: (f64, f64),
+    /// Updates not yet written out: (control steps then, mean losses and the mean old
+    /// value, denormalised), one entry per update ([`crate::rl::Run`] drains them).
+    pub pending_updates: Vec<(u64, UpdateStats)>,
     /// The update's buffers (actor's and critic's activations), kept between updates.
     buffers: (SetActivations, SetActivations),
 }
@@ -298,6 +303,7 @@ impl GeneralTrainer {
             diverged: None,
             buffers: Default::default(),
             last_loss: (0.0, 0.0),
+            pending_updates: Vec::new(),
         }
     }
 
@@ -502,6 +508,20 @@ impl GeneralTrainer {
             actor_loss / count.max(1) as f64,
             critic_loss / count.max(1) as f64,
         );
+        let norm = self.nets.norm;
+        let value: f64 = s
+            .v_old
+            .iter()
+            .map(|&v| norm.denormalize(f64::from(v)))
+            .sum();
+        self.pending_updates.push((
+            self.steps,
+            UpdateStats {
+                critic_loss: vec![self.last_loss.1 as f32],
+                actor_loss: vec![self.last_loss.0 as f32],
+                mean_q: vec![(value / n.max(1) as f64) as f32],
+            },
+        ));
         if !(f64::is_finite(actor_loss) && f64::is_finite(critic_loss)) {
             self.diverged = Some(format!(
                 "update {} (episode {}): the loss is not finite",

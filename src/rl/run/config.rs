@@ -15,6 +15,7 @@ use crate::error::{line_col, DataError, Error, Result};
 use crate::rl::config::{Algorithm, MaddpgConfig};
 pub use crate::rl::env::default_max_steps;
 use crate::rl::env::{RewardSpec, TrainEnv};
+use crate::rl::general::{GeneralConfig, TaskSet, TasksSpec};
 use crate::rl::learn::LearnConfig;
 use crate::rl::ppo::PpoConfig;
 use crate::rl::preset::Preset;
@@ -79,26 +80,26 @@ pub struct RunSpec {
     pub data_sha256: BTreeMap<String, String>,
 }
 
-/// [`RunSpec::data_sha256`] of `spec`'s data as the files are now.
-pub fn data_digests(spec: &RunSpec) -> Result<BTreeMap<String, String>> {
+/// [`RunSpec::data_sha256`] of `spec`'s data as the files are now: the three capability
+/// tables, and the map and the fleet, or with `tasks` each of its maps (`map:NAME`).
+pub fn data_digests(spec: &RunSpec, tasks: Option<&TasksSpec>) -> Result<BTreeMap<String, String>> {
     let data = DataDir::resolve(Some(&spec.data_dir))?;
     let caps = data.root().join("capabilities");
-    let files = [
-        (
-            "capabilities/terrains.csv".to_string(),
-            caps.join("terrains.csv"),
-        ),
-        (
-            "capabilities/robots.csv".to_string(),
-            caps.join("robots.csv"),
-        ),
-        (
-            "capabilities/capabilities.csv".to_string(),
-            caps.join("capabilities.csv"),
-        ),
-        ("map".to_string(), data.map_path(&spec.map)?),
-        ("fleet".to_string(), data.fleet_path(&spec.fleet)?),
-    ];
+    let mut files: Vec<(String, PathBuf)> = ["terrains.csv", "robots.csv", "capabilities.csv"]
+        .iter()
+        .map(|f| (format!("capabilities/{f}"), caps.join(f)))
+        .collect();
+    match tasks {
+        Some(t) => {
+            for m in &t.maps {
+                files.push((format!("map:{m}"), data.map_path(m)?));
+            }
+        }
+        None => {
+            files.push(("map".to_string(), data.map_path(&spec.map)?));
+            files.push(("fleet".to_string(), data.fleet_path(&spec.fleet)?));
+        }
+    }
     files
         .into_iter()
         .map(|(k, p)| {
@@ -128,6 +129,11 @@ pub struct RunConfig {
     /// from other runs' files).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ppo: Option<PpoConfig>,
+    /// A generalist run's task distribution (`[tasks]`; `[run]`'s map, fleet and team
+    /// are not read then): every episode draws a map and a composition. Absent from
+    /// single-team runs' files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tasks: Option<TasksSpec>,
 }
 
 /// The optional `--config FILE` of `mixrl train`: any of `[sim]` and `[maddpg]`'s keys.
@@ -143,6 +149,9 @@ pub struct TrainFile {
     /// MAPPO overrides (a `[ppo]` section; its defaults where the file has none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ppo: Option<PpoConfig>,
+    /// A generalist's task distribution (a `[tasks]` section; MAPPO only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tasks: Option<TasksSpec>,
     /// Whether the file set `sim.max_steps` (otherwise it follows the map).
     #[serde(skip)]
     pub sets_max_steps: bool,
@@ -162,8 +171,22 @@ impl TrainFile {
             sim,
             maddpg,
             learn,
+            tasks: None,
             sets_max_steps: false,
         }
+    }
+
+    /// A generalist's values: the `mappo` preset's without its entropy bonus (with it
+    /// the log-std grew through long runs over many maps; docs/generalist.md) and the
+    /// bundled generalist's `[tasks]`.
+    pub fn generalist() -> Self {
+        let mut f = Self::preset(Preset::Mappo);
+        f.ppo = Some(PpoConfig {
+            entropy: 0.0,
+            ..PpoConfig::default()
+        });
+        f.tasks = Some(TasksSpec::default());
+        f
     }
 
     /// Read and validate a training config file (keys it does not set: the paper preset).
@@ -173,9 +196,14 @@ impl TrainFile {
 
     /// Read and validate a training config file whose keys override preset `p`'s.
     pub fn load_over(path: &Path, p: Preset) -> Result<Self> {
+        Self::load_over_values(path, Self::preset(p))
+    }
+
+    /// Read and validate a training config file whose keys override `base`'s.
+    pub fn load_over_values(path: &Path, base: Self) -> Result<Self> {
         let text = crate::error::read_to_string(path)?;
         let raw: toml::Table = toml::from_str(&text).map_err(|e| toml_error(path, &text, &e))?;
-        let base = toml::Table::try_from(Self::preset(p)).expect("presets serialize");
+        let base = toml::Table::try_from(base).expect("presets serialize");
         let mut merged = base;
         for (section, v) in &raw {
             match (merged.get_mut(section), v) {
@@ -228,8 +256,23 @@ impl TrainFile {
             p.validate()
                 .map_err(|(k, m)| DataError::new(path, None, format!("ppo.{k}"), m))?;
         }
+        if let Some(t) = &f.tasks {
+            check_tasks(t, f.maddpg.algorithm)
+                .map_err(|(k, m)| DataError::new(path, None, k, m))?;
+        }
         Ok(f)
     }
+}
+
+/// A `[tasks]` section's values, and the learner it needs: the key and what is wrong.
+fn check_tasks(t: &TasksSpec, algorithm: Algorithm) -> std::result::Result<(), (String, String)> {
+    if algorithm != Algorithm::Mappo {
+        return Err((
+            "tasks".into(),
+            "a [tasks] section (a generalist) trains with maddpg.algorithm = \"mappo\" only".into(),
+        ));
+    }
+    t.validate().map_err(|(k, m)| (format!("tasks.{k}"), m))
 }
 
 /// Largest length in `[sim]` (radii, ray range, spawn jitter), metres.
@@ -311,6 +354,16 @@ pub fn checkpoint_every_for(episodes: u64, n: u64) -> u64 {
     (episodes / n.max(1)).max(1)
 }
 
+/// What a generalist run's config stands for.
+pub struct GeneralSetup {
+    /// The training task set.
+    pub tasks: TaskSet,
+    /// The generalist's hyper-parameters.
+    pub config: GeneralConfig,
+    /// The database its arenas share.
+    pub db: crate::db::Database,
+}
+
 /// The environment pieces a config stands for.
 pub struct RunSetup {
     /// The arena.
@@ -370,6 +423,9 @@ impl RunConfig {
             }
             (None, _) => {}
         }
+        if let Some(t) = &self.tasks {
+            check_tasks(t, self.maddpg.algorithm).map_err(|(k, m)| bad(&k, m))?;
+        }
         if self.run.episodes == 0 {
             return Err(bad("run.episodes", "must be at least 1".into()));
         }
@@ -384,7 +440,7 @@ impl RunConfig {
         if self.run.data_sha256.is_empty() {
             return Ok(());
         }
-        let now = data_digests(&self.run)?;
+        let now = data_digests(&self.run, self.tasks.as_ref())?;
         let changed = self
             .run
             .data_sha256
@@ -406,6 +462,15 @@ impl RunConfig {
     pub fn build(&self, config_path: &Path) -> Result<RunSetup> {
         let bad = |field: &str, m: String| Error::from(DataError::new(config_path, None, field, m));
         self.check_values(config_path)?;
+        if self.tasks.is_some() {
+            let dir = config_path.parent().unwrap_or(Path::new("."));
+            return Err(Error::request(format!(
+                "{}: a generalist run (a [tasks] section) has no one map and team; run its policy on one with `--policy {} --map M --fleet F --team IDS` (eval, simulate) or `validate-model`/`validate-plan --policy {}`",
+                dir.display(),
+                dir.display(),
+                dir.display()
+            )));
+        }
         self.check_data_unchanged(config_path)?;
         let data = DataDir::resolve(Some(&self.run.data_dir))?;
         let db = data.database()?;
@@ -475,6 +540,27 @@ impl RunConfig {
             spec,
             learn: self.learn.clone(),
             discount: self.maddpg.gamma,
+        })
+    }
+
+    /// A generalist run's task set and hyper-parameters, checking the config against the
+    /// data (refused for a single-team run).
+    pub fn build_general(&self, config_path: &Path) -> Result<GeneralSetup> {
+        self.check_values(config_path)?;
+        self.check_data_unchanged(config_path)?;
+        let (Some(tasks), Some(ppo)) = (&self.tasks, &self.ppo) else {
+            return Err(Error::request(format!(
+                "{}: not a generalist run (no [tasks] section)",
+                config_path.display()
+            )));
+        };
+        let data = DataDir::resolve(Some(&self.run.data_dir))?;
+        let db = data.database()?;
+        let (set, _) = tasks.task_set(&data, &db, &self.sim, self.maddpg.action_repeat)?;
+        Ok(GeneralSetup {
+            tasks: set,
+            config: tasks.config(&self.maddpg, ppo, &self.learn),
+            db,
         })
     }
 

@@ -14,6 +14,10 @@ pub(super) const PROGRESS_CSV: &str = "progress.csv";
 pub(super) const PROGRESS_HEADER: &str =
     "update,episode,step,agent,critic_loss,actor_loss,mean_q\n";
 
+/// A generalist run's third CSV file: each episode's map and composition.
+pub(super) const TASKS_CSV: &str = "tasks.csv";
+pub(super) const TASKS_HEADER: &str = "episode,map,team\n";
+
 /// The lock file of a run directory.
 pub const LOCK_FILE: &str = "lock";
 

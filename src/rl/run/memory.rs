@@ -4,9 +4,10 @@
 
 #![forbid(unsafe_code)]
 
-use super::config::{RunConfig, RunSetup};
+use super::config::{GeneralSetup, RunConfig, RunSetup};
 use crate::limits::Estimate;
 use crate::rl::config::Algorithm;
+use crate::rl::general::{task_env, CapTable, Task, Widths, SLOTS};
 use crate::rl::mlp::MlpShape;
 use crate::rl::CriminalMode;
 
@@ -71,4 +72,36 @@ pub(crate) fn learner_memory(config: &RunConfig, built: &RunSetup) -> Estimate {
                 .part("minibatch activations", batch, F32)
         }
     }
+}
+
+/// A generalist run's learner: its two set networks (with their copies), the rollouts of
+/// its worlds at the longest horizon and the largest team, and the minibatch activations.
+pub(crate) fn general_memory(config: &RunConfig, g: &GeneralSetup) -> Estimate {
+    let (Some(p), Some(t)) = (&config.ppo, &config.tasks) else {
+        return Estimate::new("a generalist run");
+    };
+    let caps = CapTable::new(&g.db);
+    let probe = Task {
+        map: 0,
+        team: g.tasks.teams[0].clone(),
+    };
+    let w = Widths::of(&task_env(&g.tasks, &probe, &g.config, 0), &caps);
+    let steps = g
+        .tasks
+        .maps
+        .iter()
+        .map(|m| u64::from(m.1.config.max_steps))
+        .max()
+        .unwrap_or(0);
+    let rows = (p.worlds as u64)
+        .saturating_mul(steps)
+        .saturating_mul(t.sizes[1] as u64);
+    let per_row =
+        (w.own + w.cap + w.critic_own + SLOTS * (w.member + w.critic_member + 1) + 8) as u64;
+    let h = config.maddpg.hidden as u64;
+    let params = 2 * (per_row + 2 * t.embed as u64 + 2 * h) * h;
+    Estimate::new(format!("a generalist with hidden = {h}"))
+        .part("networks", params * COPIES, F32)
+        .part("rollouts", rows.saturating_mul(per_row), F32)
+        .part("activations", rows.saturating_mul(6 * h), F32)
 }

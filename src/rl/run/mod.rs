@@ -24,6 +24,7 @@ use std::path::{Path, PathBuf};
 
 use super::checkpoint;
 use super::config::Algorithm;
+use super::general::{composition_name, save_policy, GeneralTrainer};
 use super::maddpg::UpdateStats;
 use super::mappo::MappoTrainer;
 use super::train::{EpisodeRecord, Trainer};
@@ -48,6 +49,8 @@ fn refuse_resume_links(dir: &Path) -> Result<()> {
         dir.join("config.toml"),
         dir.join(EPISODES_CSV),
         dir.join(PROGRESS_CSV),
+        dir.join(TASKS_CSV),
+        dir.join(POLICY_FILE),
         root.clone(),
         root.join(ORIGINAL_CONFIG),
         root.join(EXTENDING),
@@ -57,7 +60,7 @@ fn refuse_resume_links(dir: &Path) -> Result<()> {
         refuse_link(&path)?;
     }
     // Nor share its inode with another name: a resume appends to and cuts these.
-    for name in [EPISODES_CSV, PROGRESS_CSV, LOCK_FILE] {
+    for name in [EPISODES_CSV, PROGRESS_CSV, TASKS_CSV, LOCK_FILE] {
         let path = dir.join(name);
         if let Ok(m) = std::fs::symlink_metadata(&path) {
             refuse_hard_links(&path, &m)?;
@@ -70,6 +73,23 @@ pub use eval::{
     ControlRecord, EvalEpisode, Policies,
 };
 
+/// A generalist run's policy file, rewritten at every checkpoint (the latest one's
+/// actor in `save_policy`'s format: `--policy DIR` reads it).
+pub const POLICY_FILE: &str = "policy.safetensors";
+
+/// The CSV files of a run with `config` and their headers: a generalist run's
+/// `tasks.csv` after the two every run has.
+fn csv_files(config: &RunConfig) -> Vec<(&'static str, &'static str)> {
+    let mut v = vec![
+        (EPISODES_CSV, EPISODES_HEADER),
+        (PROGRESS_CSV, PROGRESS_HEADER),
+    ];
+    if config.tasks.is_some() {
+        v.push((TASKS_CSV, TASKS_HEADER));
+    }
+    v
+}
+
 /// A training run bound to its directory.
 pub struct Run {
     /// The run directory.
@@ -80,23 +100,43 @@ pub struct Run {
     pub trainer: Learner,
     episodes_csv: BufWriter<File>,
     progress_csv: BufWriter<File>,
+    /// A generalist run's `tasks.csv`.
+    tasks_csv: Option<BufWriter<File>>,
     /// The run directory's exclusive lock, held for the run's life (the kernel releases
     /// it when the process ends, even on SIGKILL).
     _lock: File,
 }
 
-/// A run's learner in memory: MADDPG/MATD3 one episode at a time, or MAPPO on batched
-/// worlds.
+/// A run's learner in memory: MADDPG/MATD3 one episode at a time, MAPPO on batched
+/// worlds, or a generalist (MAPPO over a task distribution).
 pub enum Learner {
     /// MADDPG or MATD3.
     Maddpg(Box<Trainer>),
     /// MAPPO.
     Mappo(Box<MappoTrainer>),
+    /// A capability-conditioned generalist.
+    General(Box<GeneralTrainer>),
+}
+
+/// An iteration's episodes; a generalist's with each one's map and composition.
+struct Played {
+    records: Vec<EpisodeRecord>,
+    tasks: Vec<(String, String)>,
 }
 
 impl Learner {
-    /// The learner of `config`, refused (before any allocation) when its estimated
-    /// memory does not fit this process.
+    /// The learner of `config` (its config file at `path`), refused (before any
+    /// allocation) when its estimated memory does not fit this process.
+    fn of(config: &RunConfig, path: &Path) -> Result<Self> {
+        if config.tasks.is_some() {
+            let g = config.build_general(path)?;
+            memory::general_memory(config, &g).check()?;
+            let t = GeneralTrainer::new(g.tasks, g.config, config.run.seed);
+            return Ok(Self::General(Box::new(t)));
+        }
+        Self::new(config, config.build(path)?)
+    }
+
     fn new(config: &RunConfig, built: RunSetup) -> Result<Self> {
         memory::learner_memory(config, &built).check()?;
         let (a, t, s) = (built.arena, built.team, built.spec);
@@ -122,6 +162,7 @@ impl Learner {
         match self {
             Self::Maddpg(t) => t.episodes,
             Self::Mappo(t) => t.episodes,
+            Self::General(t) => t.episodes,
         }
     }
 
@@ -130,6 +171,7 @@ impl Learner {
         match self {
             Self::Maddpg(t) => t.steps,
             Self::Mappo(t) => t.steps,
+            Self::General(t) => t.steps,
         }
     }
 
@@ -138,14 +180,32 @@ impl Learner {
         match self {
             Self::Maddpg(t) => t.updates_done,
             Self::Mappo(t) => t.updates_done,
+            Self::General(t) => t.updates,
         }
     }
 
     /// The next episodes (one for MADDPG, an iteration's for MAPPO) of a run of `total`.
-    fn play(&mut self, total: u64) -> Vec<EpisodeRecord> {
-        match self {
+    fn play(&mut self, total: u64) -> Played {
+        let records = match self {
             Self::Maddpg(t) => vec![t.episode()],
             Self::Mappo(t) => t.iteration(total),
+            Self::General(t) => {
+                let eps = t.iteration(total);
+                let db = &t.tasks.maps[0].1.db;
+                let tasks = eps
+                    .iter()
+                    .map(|e| {
+                        let map = t.tasks.maps[e.task.map].0.clone();
+                        (map, composition_name(db, &e.task.team))
+                    })
+                    .collect();
+                let records = eps.into_iter().map(|e| e.record).collect();
+                return Played { records, tasks };
+            }
+        };
+        Played {
+            records,
+            tasks: Vec::new(),
         }
     }
 
@@ -153,6 +213,7 @@ impl Learner {
         match self {
             Self::Maddpg(t) => t.diverged.take(),
             Self::Mappo(t) => t.diverged.take(),
+            Self::General(t) => t.diverged.take(),
         }
     }
 
@@ -160,6 +221,7 @@ impl Learner {
         match self {
             Self::Maddpg(t) => std::mem::take(&mut t.pending_updates),
             Self::Mappo(t) => std::mem::take(&mut t.pending_updates),
+            Self::General(t) => std::mem::take(&mut t.pending_updates),
         }
     }
 }
@@ -177,14 +239,15 @@ impl Run {
             )));
         }
         // Everything that can refuse the run first: nothing is created before it passed.
-        let built = config.build(&cfg_path)?;
-        let trainer = Learner::new(&config, built)?;
+        let trainer = Learner::of(&config, &cfg_path)?;
         // No file of the run may be a planted link: checked before anything is created.
         for name in [
             "checkpoints",
             LOCK_FILE,
             EPISODES_CSV,
             PROGRESS_CSV,
+            TASKS_CSV,
+            POLICY_FILE,
             "config.toml",
         ] {
             refuse_link(&dir.join(name))?;
@@ -198,18 +261,29 @@ impl Run {
             )));
         }
         checkpoint::seal_empty(&dir.join("checkpoints"))?;
-        write_atomic(&dir.join(EPISODES_CSV), EPISODES_HEADER.as_bytes())?;
-        write_atomic(&dir.join(PROGRESS_CSV), PROGRESS_HEADER.as_bytes())?;
+        for (name, header) in csv_files(&config) {
+            write_atomic(&dir.join(name), header.as_bytes())?;
+        }
         let text = toml::to_string(&config).expect("config serializes");
         write_atomic(
             &dir.join("checkpoints").join(ORIGINAL_CONFIG),
             text.as_bytes(),
         )?;
         write_atomic(&cfg_path, text.as_bytes())?;
+        Self::open(dir, config, trainer, lock)
+    }
+
+    /// The run in `dir` with its CSV files opened for appending.
+    fn open(dir: &Path, config: RunConfig, trainer: Learner, lock: File) -> Result<Self> {
+        let tasks_csv = match config.tasks {
+            Some(_) => Some(open_append(&dir.join(TASKS_CSV))?),
+            None => None,
+        };
         Ok(Self {
             dir: dir.to_path_buf(),
             episodes_csv: open_append(&dir.join(EPISODES_CSV))?,
             progress_csv: open_append(&dir.join(PROGRESS_CSV))?,
+            tasks_csv,
             config,
             trainer,
             _lock: lock,
@@ -243,8 +317,7 @@ impl Run {
             // An `--extend-to` killed between its two writes: finish it.
             config.run.episodes = target;
         }
-        let built = config.build(&cfg_path)?;
-        let mut trainer = Learner::new(&config, built)?;
+        let mut trainer = Learner::of(&config, &cfg_path)?;
         let newest = checkpoint::load_newest(&root)?;
         if let Some(n) = extend_to {
             crate::limits::toml_int("--extend-to", n)?;
@@ -266,8 +339,9 @@ impl Run {
             .as_ref()
             .map(|l| l.meta.csv_sha256.clone())
             .unwrap_or_default();
-        let cut = restore_from(newest, &mut trainer, dir, config.run.episodes)?;
-        check_csvs(dir, &cut, &csv_sha)?;
+        let names = csv_files(&config);
+        let cut = restore_from(newest, &mut trainer, dir, &config)?;
+        check_csvs(dir, &names, &cut, &csv_sha)?;
         // Every check passed: from here on files change.
         remove_stray_temporaries(dir);
         if extend_to.is_some() || finishing.is_some() {
@@ -281,20 +355,13 @@ impl Run {
             write_atomic(&cfg_path, text.as_bytes())?;
             std::fs::remove_file(&marker).map_err(io_write(&marker))?;
         }
-        for name in [EPISODES_CSV, PROGRESS_CSV] {
+        for (name, _) in names {
             let path = dir.join(name);
             let f = open_own(OpenOptions::new().write(true), &path)?;
             f.set_len(cut[name]).map_err(io_write(&path))?;
             f.sync_all().map_err(io_write(&path))?;
         }
-        Ok(Self {
-            dir: dir.to_path_buf(),
-            episodes_csv: open_append(&dir.join(EPISODES_CSV))?,
-            progress_csv: open_append(&dir.join(PROGRESS_CSV))?,
-            config,
-            trainer,
-            _lock: lock,
-        })
+        Self::open(dir, config, trainer, lock)
     }
 
     /// Whether every episode of the run is done.
@@ -302,16 +369,24 @@ impl Run {
         self.trainer.episodes() >= self.config.run.episodes
     }
 
-    fn agent_name(&self, i: usize) -> &str {
+    /// Team member i's name in the CSV files: its fleet id, or in a generalist run (whose
+    /// team changes by episode; `tasks.csv` has it) `police1`, `police2`, ...
+    fn agent_name(&self, i: usize) -> String {
+        if self.config.tasks.is_some() {
+            return format!("police{}", i + 1);
+        }
         self.config
             .run
             .team
             .get(i)
-            .map_or("criminal", |s| s.as_str())
+            .map_or("criminal".to_string(), |s| s.clone())
     }
 
     fn write_episode(&mut self, rec: &EpisodeRecord) -> Result<()> {
-        let line = EpisodeRow::of(rec, |i| self.agent_name(i)).line();
+        let names: Vec<String> = rec.engaged.iter().map(|&i| self.agent_name(i)).collect();
+        let mut row = EpisodeRow::of(rec, |_| "");
+        row.engaged = names;
+        let line = row.line();
         let epath = self.dir.join(EPISODES_CSV);
         self.episodes_csv
             .write_all(line.as_bytes())
@@ -330,7 +405,11 @@ impl Run {
                     first + k as u64 + 1,
                     episode,
                     step,
-                    self.agent_name(i),
+                    if self.config.tasks.is_some() {
+                        "police".to_string()
+                    } else {
+                        self.agent_name(i)
+                    },
                     s.critic_loss[i],
                     s.actor_loss[i],
                     s.mean_q[i]
@@ -347,10 +426,14 @@ impl Run {
     /// Flush the CSV files and write a checkpoint.
     pub fn checkpoint(&mut self) -> Result<PathBuf> {
         let mut lens = BTreeMap::new();
-        for (name, w) in [
+        let mut files = vec![
             (EPISODES_CSV, &mut self.episodes_csv),
             (PROGRESS_CSV, &mut self.progress_csv),
-        ] {
+        ];
+        if let Some(w) = self.tasks_csv.as_mut() {
+            files.push((TASKS_CSV, w));
+        }
+        for (name, w) in files {
             let path = self.dir.join(name);
             w.flush().map_err(io_write(&path))?;
             w.get_ref().sync_data().map_err(io_write(&path))?;
@@ -362,7 +445,38 @@ impl Run {
         match &self.trainer {
             Learner::Maddpg(t) => checkpoint::save(t, &root, lens, with_replay),
             Learner::Mappo(t) => checkpoint::save_mappo(t, &root, lens),
+            Learner::General(t) => {
+                let made = checkpoint::save_general(t, &root, lens)?;
+                self.write_policy(t)?;
+                Ok(made)
+            }
         }
+    }
+
+    /// The generalist's actor as a policy file in the run directory (after its
+    /// checkpoint: a kill between the two leaves the previous checkpoint's, which the
+    /// resume rewrites), with the run's seed and episodes as its provenance.
+    fn write_policy(&self, t: &GeneralTrainer) -> Result<()> {
+        let provenance = [
+            (
+                "command".to_string(),
+                "mixrl train --generalist (the run's config.toml)".to_string(),
+            ),
+            ("seed".to_string(), self.config.run.seed.to_string()),
+            ("episodes".to_string(), t.episodes.to_string()),
+            ("version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ]
+        .into();
+        let sim = &t.tasks.maps[0].1.config;
+        let db = &t.tasks.maps[0].1.db;
+        save_policy(
+            &self.dir.join(POLICY_FILE),
+            &t.nets.policy,
+            &t.cfg,
+            sim,
+            db,
+            provenance,
+        )
     }
 
     /// Train until the run's episode count, or until `stop_after` episodes of the whole
@@ -379,11 +493,12 @@ impl Run {
         let total = self.config.run.episodes;
         while self.trainer.episodes() < end {
             let before = self.trainer.episodes();
-            let recs = self.trainer.play(total);
+            let played = self.trainer.play(total);
+            let recs = played.records;
             if let Some(why) = self.trainer.take_diverged() {
                 let hint = match self.trainer {
                     Learner::Maddpg(_) => "a smaller maddpg.lr or grad_clip",
-                    Learner::Mappo(_) => "a smaller ppo.lr or grad_clip",
+                    Learner::Mappo(_) | Learner::General(_) => "a smaller ppo.lr or grad_clip",
                 };
                 let last = checkpoint::load_newest(&self.dir.join("checkpoints"))
                     .ok()
@@ -400,6 +515,7 @@ impl Run {
                 self.write_episode(rec)?;
                 on_episode(rec);
             }
+            self.write_tasks(&recs, &played.tasks)?;
             if let Some(last) = recs.last() {
                 self.write_updates(last.index)?;
             }
@@ -414,7 +530,23 @@ impl Run {
         ] {
             w.flush().map_err(io_write(&self.dir.join(name)))?;
         }
+        if let Some(w) = self.tasks_csv.as_mut() {
+            w.flush().map_err(io_write(&self.dir.join(TASKS_CSV)))?;
+        }
         Ok(())
+    }
+
+    /// A generalist run's `tasks.csv` rows of episodes `recs`.
+    fn write_tasks(&mut self, recs: &[EpisodeRecord], tasks: &[(String, String)]) -> Result<()> {
+        let Some(w) = self.tasks_csv.as_mut() else {
+            return Ok(());
+        };
+        let mut text = String::new();
+        for (rec, (map, team)) in recs.iter().zip(tasks) {
+            text.push_str(&format!("{},{map},{team}\n", rec.index));
+        }
+        w.write_all(text.as_bytes())
+            .map_err(io_write(&self.dir.join(TASKS_CSV)))
     }
 }
 
@@ -424,10 +556,15 @@ impl Run {
 pub fn verify_csvs(dir: &Path) -> Result<()> {
     match checkpoint::load_newest(&dir.join("checkpoints"))? {
         Some(l) => {
-            check_csvs(dir, &l.meta.csv_bytes, &l.meta.csv_sha256)?;
+            let config = RunConfig::load(&dir.join("config.toml"))?;
+            check_csvs(
+                dir,
+                &csv_files(&config),
+                &l.meta.csv_bytes,
+                &l.meta.csv_sha256,
+            )?;
             // A finished run's last checkpoint covers every row: none may follow it.
-            let target = RunConfig::load(&dir.join("config.toml"))?.run.episodes;
-            if l.meta.episodes >= target {
+            if l.meta.episodes >= config.run.episodes {
                 check_no_rows_after(dir, &l.meta.csv_bytes)?;
             }
             Ok(())
@@ -469,11 +606,12 @@ fn check_no_rows_after(dir: &Path, cut: &BTreeMap<String, u64>) -> Result<()> {
 /// with the recorded SHA-256.
 fn check_csvs(
     dir: &Path,
+    names: &[(&str, &str)],
     cut: &BTreeMap<String, u64>,
     csv_sha: &BTreeMap<String, String>,
 ) -> Result<()> {
     let root = dir.join("checkpoints");
-    for name in [EPISODES_CSV, PROGRESS_CSV] {
+    for &(name, _) in names {
         let path = dir.join(name);
         refuse_link(&path)?;
         let want = *cut.get(name).ok_or_else(|| {
@@ -509,19 +647,20 @@ fn check_csvs(
     Ok(())
 }
 
-/// Put checkpoint `newest` (if any) into `trainer` of the run in `dir` (its target
-/// `episodes`); the CSV lengths the run's files are cut back to.
+/// Put checkpoint `newest` (if any) into `trainer` of the run in `dir` (its config
+/// `config`); the CSV lengths the run's files are cut back to.
 fn restore_from(
     newest: Option<checkpoint::Loaded>,
     trainer: &mut Learner,
     dir: &Path,
-    episodes: u64,
+    config: &RunConfig,
 ) -> Result<BTreeMap<String, u64>> {
+    let episodes = config.run.episodes;
     let Some(loaded) = newest else {
-        return Ok(BTreeMap::from([
-            (EPISODES_CSV.to_string(), EPISODES_HEADER.len() as u64),
-            (PROGRESS_CSV.to_string(), PROGRESS_HEADER.len() as u64),
-        ]));
+        return Ok(csv_files(config)
+            .into_iter()
+            .map(|(name, header)| (name.to_string(), header.len() as u64))
+            .collect());
     };
     let maddpg = matches!(trainer, Learner::Maddpg(_));
     if maddpg && !loaded.has_replay() && loaded.meta.episodes < episodes {
@@ -535,6 +674,7 @@ fn restore_from(
     match trainer {
         Learner::Maddpg(t) => loaded.restore(t)?,
         Learner::Mappo(t) => loaded.restore_mappo(t)?,
+        Learner::General(t) => loaded.restore_general(t)?,
     }
     Ok(loaded.meta.csv_bytes.clone())
 }
