@@ -354,6 +354,14 @@ pub fn checkpoint_every_for(episodes: u64, n: u64) -> u64 {
     (episodes / n.max(1)).max(1)
 }
 
+/// The refusal of a single-team command given a generalist run (config at `path`).
+fn not_single_team(path: &Path) -> Error {
+    let dir = path.parent().unwrap_or(Path::new(".")).display();
+    Error::request(format!(
+        "{dir}: a generalist run (a [tasks] section) has no one map and team; run its policy on one with `--policy {dir} --map M --fleet F --team IDS` (eval, simulate) or `validate-model`/`validate-plan --policy {dir}`"
+    ))
+}
+
 /// What a generalist run's config stands for.
 pub struct GeneralSetup {
     /// The training task set.
@@ -463,13 +471,7 @@ impl RunConfig {
         let bad = |field: &str, m: String| Error::from(DataError::new(config_path, None, field, m));
         self.check_values(config_path)?;
         if self.tasks.is_some() {
-            let dir = config_path.parent().unwrap_or(Path::new("."));
-            return Err(Error::request(format!(
-                "{}: a generalist run (a [tasks] section) has no one map and team; run its policy on one with `--policy {} --map M --fleet F --team IDS` (eval, simulate) or `validate-model`/`validate-plan --policy {}`",
-                dir.display(),
-                dir.display(),
-                dir.display()
-            )));
+            return Err(not_single_team(config_path));
         }
         self.check_data_unchanged(config_path)?;
         let data = DataDir::resolve(Some(&self.run.data_dir))?;
