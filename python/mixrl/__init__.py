@@ -143,7 +143,7 @@ def _data_dir(data_dir):
     return bundled if os.path.isdir(bundled) else None
 
 
-def _env_args(map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat):
+def _env_args(map, fleet, team, criminal, preset, config, proficiency, prior, area, data_dir, run, action_repeat, policy=None):
     if team is not None and isinstance(team, str):
         team = [t for t in team.split(",") if t]
     return dict(
@@ -159,6 +159,7 @@ def _env_args(map, fleet, team, criminal, preset, config, proficiency, prior, ar
         data_dir=_data_dir(data_dir),
         run=_path(run),
         action_repeat=_whole(action_repeat, "action_repeat"),
+        policy=_path(policy),
     )
 
 
@@ -388,6 +389,14 @@ class PursuitEnv(ParallelEnv):
         acts = self._env.scripted_actions(str(police))
         return {a: acts[i] for i, a in enumerate(self.possible_agents[: len(acts)])}
 
+    def policy_actions(self):
+        """The generalist policy's deterministic actions now, as an action dict for the
+        police agents, in a world made with ``policy=`` (or ``run=`` a generalist run's
+        directory): ``env.step(env.policy_actions())`` plays the episodes ``mixrl eval
+        --policy`` plays. Refused (:class:`MixrlError`) in a world without a policy."""
+        acts = self._env.policy_actions()
+        return {a: acts[i] for i, a in enumerate(self.possible_agents[: len(acts)])}
+
     def state(self):
         """Every agent's observation, the criminal's last, concatenated (float32)."""
         return self._env.state()
@@ -471,6 +480,7 @@ def parallel_env(
     max_cycles=None,
     agent_names="indexed",
     training=None,
+    policy=None,
 ) -> PursuitEnv:
     """The pursuit world of ``mixrl train`` with the same options.
 
@@ -490,7 +500,12 @@ def parallel_env(
     at most the config's step limit). agent_names: ``"indexed"`` (``police_0`` ...,
     ``criminal``: PettingZoo's ``<name>_<number>``, which TorchRL groups as one team) or
     ``"fleet"`` (the fleet's ids, ``police1`` ..., as ``mixrl simulate --record`` names
-    them); ``env.robot_ids`` maps names to fleet ids.
+    them); ``env.robot_ids`` maps names to fleet ids. policy: a generalist policy
+    (``"generalist"``, the bundled one, a policy file, or a ``mixrl train --generalist``
+    run's directory; ``run=`` such a directory is the same): the world is the one it
+    plays ``team`` of ``fleet`` on ``map`` in (its training settings, the map's horizon,
+    the scripted criminal; the options between ``criminal`` and ``area`` are not read),
+    and :meth:`PursuitEnv.policy_actions` gives its actions.
     """
     return PursuitEnv(
         render_mode=render_mode,
@@ -509,6 +524,7 @@ def parallel_env(
         data_dir=data_dir,
         run=run,
         action_repeat=action_repeat,
+        policy=policy,
     )
 
 

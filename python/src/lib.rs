@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 
 use mixrl::error::parse_choice;
-use mixrl::experiment::RunRequest;
+use mixrl::experiment::{PolicyEnvRequest, RunRequest};
 use mixrl::marl::{outcome_name, EnvTemplate, MultiEnv, StepBuffers, VecEnv as RustVecEnv};
 use mixrl::optimize::SolverKind;
 use mixrl::proficiency::ModelKind;
@@ -61,17 +61,35 @@ struct EnvOptions {
     data_dir: Option<PathBuf>,
     run: Option<PathBuf>,
     action_repeat: Option<u32>,
+    policy: Option<PathBuf>,
 }
 
 fn template(o: EnvOptions) -> PyResult<EnvTemplate> {
-    let t = match &o.run {
-        Some(dir) => EnvTemplate::from_run(dir).map_err(err)?,
-        None => request_template(&o)?,
+    let t = match (&o.run, &o.policy) {
+        (Some(_), Some(_)) => return Err(err("run, policy: give one of them")),
+        // A generalist run's directory is its policy file.
+        (Some(dir), None) if dir.join(mixrl::rl::POLICY_FILE).is_file() => {
+            policy_template(&o, dir)?
+        }
+        (Some(dir), None) => EnvTemplate::from_run(dir).map_err(err)?,
+        (None, Some(p)) => policy_template(&o, p)?,
+        (None, None) => request_template(&o)?,
     };
     match o.action_repeat {
         Some(k) => t.with_action_repeat(k).map_err(err),
         None => Ok(t),
     }
+}
+
+fn policy_template(o: &EnvOptions, policy: &std::path::Path) -> PyResult<EnvTemplate> {
+    EnvTemplate::from_policy(&PolicyEnvRequest {
+        data_dir: o.data_dir.clone(),
+        policy: policy.to_path_buf(),
+        map: o.map.clone(),
+        fleet: o.fleet.clone(),
+        team: o.team.clone().unwrap_or_default(),
+    })
+    .map_err(err)
 }
 
 fn request_template(o: &EnvOptions) -> PyResult<EnvTemplate> {
@@ -220,6 +238,13 @@ impl Env {
     ) -> PyResult<Bound<'py, PyAny>> {
         let kind: PoliceScript = parse_choice("police", police).map_err(err)?;
         let v = self.world.scripted_actions(kind);
+        let n = v.len() / 2;
+        Ok(PyArray1::from_vec(py, v).reshape([n, 2])?.into_any())
+    }
+
+    /// The world's generalist policy's deterministic actions now: police × 2 float32.
+    fn policy_actions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let v = self.world.policy_actions().map_err(err)?;
         let n = v.len() / 2;
         Ok(PyArray1::from_vec(py, v).reshape([n, 2])?.into_any())
     }

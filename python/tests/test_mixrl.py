@@ -472,6 +472,32 @@ def test_the_scripted_police_are_a_one_line_baseline():
         env.scripted_actions("nobody")
 
 
+def test_the_bundled_generalist_acts_for_any_team_in_its_world():
+    # firefly + iris on student_center: the bundled generalist captures in every one of
+    # 500 `mixrl eval --policy` episodes (docs/generalist.md); standing still, in none.
+    env = mixrl.parallel_env(policy="generalist", map="student_center", fleet="paper", team="police1,police2", seed=4)
+    assert env.robot_types == {"police_0": "firefly", "police_1": "iris"}
+    captures, still = 0, 0
+    for k in range(4):
+        env.reset(seed=k)
+        while env.agents:
+            acts = env.policy_actions()
+            assert list(acts) == env.possible_agents and all(a.shape == (2,) and np.all(np.abs(a) <= 1) for a in acts.values())
+            env.step(acts)
+        captures += env.last_outcome() == "captured"
+        env.reset(seed=k)
+        while env.agents:
+            env.step({a: np.zeros(2, np.float32) for a in env.agents})
+        still += env.last_outcome() == "captured"
+    assert captures >= 3 and still <= 1, (captures, still)
+    with pytest.raises(mixrl.MixrlError, match="no policy"):
+        mixrl.parallel_env(map="risman_plaza").policy_actions()
+    with pytest.raises(mixrl.MixrlError, match="give one of them"):
+        mixrl.parallel_env(policy="generalist", run="somewhere")
+    with pytest.raises(mixrl.MixrlError, match="unknown policy 'nobody'"):
+        mixrl.parallel_env(policy="nobody")
+
+
 def test_the_observation_layout_is_data():
     env = mixrl.parallel_env(map="library", seed=2)
     obs, _ = env.reset()

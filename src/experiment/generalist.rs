@@ -15,7 +15,7 @@ use crate::rl::general::{
     composition_name, compositions, evaluate_team, load_policy, CompositionSplit, GeneralConfig,
     GeneralPolicy, Head, PolicyInfo, Task, TaskSet, TasksSpec, MAX_TEAM,
 };
-use crate::rl::Preset;
+use crate::rl::{Algorithm, CriminalKind, MaddpgConfig, Preset, PriorKind, RunConfig, RunSpec};
 use crate::sim::{Arena, SimConfig};
 
 pub use crate::rl::general::{
@@ -467,6 +467,77 @@ pub(super) fn policy_world(r: &PolicyWorldRequest) -> Result<PolicyWorld> {
         task: Task { map: 0, team },
         path,
     })
+}
+
+/// A generalist policy's world for one team (`mixrl.parallel_env(policy=...)`): a
+/// policy file, a map, a fleet and police ids from it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PolicyEnvRequest {
+    /// Data directory (`None`: the default search).
+    pub data_dir: Option<PathBuf>,
+    /// The policy: `generalist`, a file, or a generalist run's directory.
+    pub policy: PathBuf,
+    /// Map: a bundled name or a path.
+    pub map: String,
+    /// Fleet: a bundled name or a path.
+    pub fleet: String,
+    /// Police ids (empty: the whole fleet).
+    pub team: Vec<String>,
+}
+
+/// The run configuration whose world is the policy's evaluation world for the request's
+/// team (the training's simulator, observation and control settings, the map's own
+/// horizon, R_position on, the scripted criminal: the worlds `eval --policy` plays), and
+/// the policy set up for the data directory's robot types.
+pub fn policy_run_config(r: &PolicyEnvRequest) -> Result<(RunConfig, GeneralPolicy)> {
+    let w = policy_world(&PolicyWorldRequest {
+        data_dir: r.data_dir.as_deref(),
+        policy: &r.policy,
+        map: &r.map,
+        fleet: &r.fleet,
+        team: &r.team,
+        faults: &[],
+    })?;
+    let data = DataDir::resolve(r.data_dir.as_deref())?;
+    let data_dir = std::fs::canonicalize(data.root()).unwrap_or_else(|_| data.root().to_path_buf());
+    let arena = &w.tasks.maps[0].1;
+    let config = RunConfig {
+        run: RunSpec {
+            data_dir,
+            map: r.map.clone(),
+            fleet: r.fleet.clone(),
+            robot_types: w
+                .task
+                .team
+                .iter()
+                .map(|&t| w.db.robot(t).name.clone())
+                .collect(),
+            team: w.ids,
+            episodes: 1,
+            seed: 0,
+            proficiency: true,
+            prior: PriorKind::None,
+            prior_team: Vec::new(),
+            prior_f_p: None,
+            criminal: CriminalKind::Scripted,
+            checkpoint_every: 1,
+            preset: Preset::Mappo,
+            keep_replay: false,
+            data_sha256: Default::default(),
+        },
+        sim: arena.config.clone(),
+        maddpg: MaddpgConfig {
+            algorithm: Algorithm::Mappo,
+            action_repeat: w.cfg.action_repeat,
+            gamma: w.cfg.gamma,
+            hidden: w.cfg.hidden,
+            ..MaddpgConfig::default()
+        },
+        learn: w.cfg.learn.clone(),
+        ppo: Some(Default::default()),
+        tasks: None,
+    };
+    Ok((config, w.file.policy))
 }
 
 #[cfg(test)]

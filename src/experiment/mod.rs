@@ -30,9 +30,9 @@ pub use fit::{
 };
 pub use generalist::{
     evaluate_generalist, evaluate_policy_file, generalist_setup, generalist_setup_with,
-    validate_with_policy, CompositionCapture, GeneralistSetup, PolicyEval, PolicyEvalRequest,
-    PolicyValidation, SetupOptions, TrainingFaults, GENERALIST_SIZES, GENERALIST_TYPES,
-    HELD_OUT_FRACTION, HELD_OUT_MAP, SPLIT_SEED, TRAIN_MAPS,
+    policy_run_config, validate_with_policy, CompositionCapture, GeneralistSetup, PolicyEnvRequest,
+    PolicyEval, PolicyEvalRequest, PolicyValidation, SetupOptions, TrainingFaults,
+    GENERALIST_SIZES, GENERALIST_TYPES, HELD_OUT_FRACTION, HELD_OUT_MAP, SPLIT_SEED, TRAIN_MAPS,
 };
 pub use maps::{pooled, pooled_improvements, Pooled, PooledImprovement, POOLED_PAIRS};
 pub use model_jobs::{

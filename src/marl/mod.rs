@@ -21,7 +21,8 @@ pub use vec::{world_seed, StepBuffers, VecEnv, VecStep};
 
 use crate::analysis::map_rgb;
 use crate::error::{Error, Result};
-use crate::experiment::{run_config, RunRequest};
+use crate::experiment::{policy_run_config, run_config, PolicyEnvRequest, RunRequest};
+use crate::rl::general::{GeneralPolicy, Rows};
 use crate::rl::{CriminalKind, RunConfig, RunSetup, TrainEnv};
 use crate::sim::{episode_seed, ObsField, Police, PoliceScript, Status};
 
@@ -42,6 +43,8 @@ struct Shared {
     /// Every agent's robot type name.
     robots: Vec<String>,
     learned_criminal: bool,
+    /// A generalist policy the world's police can ask ([`MultiEnv::policy_actions`]).
+    policy: Option<GeneralPolicy>,
 }
 
 impl Shared {
@@ -77,9 +80,31 @@ impl EnvTemplate {
         Self::from_config(config, &path)
     }
 
+    /// The world a generalist policy plays for `r`'s team (`eval --policy`'s episodes:
+    /// the policy's training settings, the map's own horizon, the scripted criminal),
+    /// with the policy to ask for the police's actions.
+    pub fn from_policy(r: &PolicyEnvRequest) -> Result<Self> {
+        let (config, policy) = policy_run_config(r)?;
+        let mut shared = Self::shared_of(config, &r.policy)?;
+        shared.policy = Some(policy);
+        Ok(Self {
+            shared: Arc::new(shared),
+        })
+    }
+
     /// The same environment with `k` simulator steps per control step (1: every
-    /// simulator step is a step of the caller's; the presets use 5).
+    /// simulator step is a step of the caller's; the presets use 5). Refused for a
+    /// policy's world, whose control period is the policy's.
     pub fn with_action_repeat(self, k: u32) -> Result<Self> {
+        if self.shared.policy.is_some() {
+            if k == self.shared.config.maddpg.action_repeat {
+                return Ok(self);
+            }
+            return Err(Error::request(format!(
+                "action_repeat: a policy's world keeps the period the policy was trained at ({} simulator steps)",
+                self.shared.config.maddpg.action_repeat
+            )));
+        }
         if !(1..=1000).contains(&k) {
             return Err(Error::request(format!(
                 "action_repeat: {k} is outside 1..=1000"
@@ -91,6 +116,12 @@ impl EnvTemplate {
     }
 
     fn from_config(config: RunConfig, path: &Path) -> Result<Self> {
+        Ok(Self {
+            shared: Arc::new(Self::shared_of(config, path)?),
+        })
+    }
+
+    fn shared_of(config: RunConfig, path: &Path) -> Result<Shared> {
         let setup = config.build(path)?;
         let db = &setup.arena.db;
         let mut ids = config.run.team.clone();
@@ -102,14 +133,13 @@ impl EnvTemplate {
             .collect();
         robots.push(db.robot(db.target()).name.clone());
         let learned_criminal = config.run.criminal == CriminalKind::Learned;
-        Ok(Self {
-            shared: Arc::new(Shared {
-                config,
-                setup,
-                ids,
-                robots,
-                learned_criminal,
-            }),
+        Ok(Shared {
+            config,
+            setup,
+            ids,
+            robots,
+            learned_criminal,
+            policy: None,
         })
     }
 
@@ -270,6 +300,22 @@ impl MultiEnv {
             .iter()
             .flat_map(|a| a.map(|x| x as f32))
             .collect()
+    }
+
+    /// The generalist policy's deterministic actions for the police now (n_police × 2,
+    /// police order): the actions `eval --policy` takes in this world. Refused for a
+    /// world made without a policy.
+    pub fn policy_actions(&self) -> Result<Vec<f32>> {
+        let Some(p) = &self.shared.policy else {
+            return Err(Error::request(
+                "policy_actions: this world has no policy (make it with a policy: parallel_env(policy=...))",
+            ));
+        };
+        let (mut obs, mut rows) = (Vec::new(), Rows::default());
+        Ok(p.act(&self.env, &mut obs, &mut rows)
+            .iter()
+            .flat_map(|a| a.map(|x| x as f32))
+            .collect())
     }
 
     /// The layout of agent `i`'s observation (`i` in agent order).
@@ -456,6 +502,53 @@ mod tests {
         }
         let e = w.step(&[0.0; 4]).unwrap_err().to_string();
         assert!(e.contains("the episode has ended"), "{e}");
+    }
+
+    /// A policy's world plays, with the policy's actions, the episode `eval --policy`
+    /// plays on the same seed (`rl::general::policy_episode`); a world without a policy
+    /// refuses to give them, and a policy's world keeps its control period.
+    #[test]
+    fn a_policy_world_plays_the_policys_episodes() {
+        let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let r = PolicyEnvRequest {
+            data_dir: Some(data.clone()),
+            policy: "generalist".into(),
+            map: "student_center".into(),
+            fleet: "paper".into(),
+            team: vec!["police1".into(), "police2".into()],
+        };
+        let t = EnvTemplate::from_policy(&r).unwrap();
+        assert_eq!(t.robot_types()[..2], ["firefly", "iris"]);
+        let dd = crate::db::DataDir::resolve(Some(&data)).unwrap();
+        let db = dd.database().unwrap();
+        let file =
+            crate::rl::general::load_policy(&dd.policy_path(Path::new("generalist")).unwrap(), &db)
+                .unwrap();
+        let cfg = file.info.config();
+        let map = dd.map("student_center", &db).unwrap();
+        let arena =
+            crate::rl::general::map_arena(&db, map, &file.info.sim, cfg.action_repeat).unwrap();
+        let team = t.shared.setup.team.clone();
+        let tasks = crate::rl::general::TaskSet::new(vec![arena], vec![team.clone()]).unwrap();
+        let task = crate::rl::general::Task { map: 0, team };
+        for seed in [3, 11] {
+            let want =
+                crate::rl::general::policy_episode(&file.policy, &tasks, &task, &cfg, seed, false);
+            let mut w = t.make(seed);
+            while !w.ended() {
+                let a = w.policy_actions().unwrap();
+                w.step(&a).unwrap();
+            }
+            assert_eq!(w.status(), want.status, "seed {seed}");
+            assert_eq!(w.env.episode().steps(), want.steps, "seed {seed}");
+        }
+        let plain = EnvTemplate::from_request(&request(CriminalKind::Scripted)).unwrap();
+        let e = plain.make(0).policy_actions().unwrap_err().to_string();
+        assert!(e.contains("no policy"), "{e}");
+        let ar = t.action_repeat();
+        assert!(t.clone().with_action_repeat(ar).is_ok());
+        let e = t.with_action_repeat(ar + 1).err().unwrap().to_string();
+        assert!(e.contains("trained at"), "{e}");
     }
 
     /// A step result of zeros: `worlds` worlds, the given lengths of observations,
