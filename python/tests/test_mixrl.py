@@ -473,8 +473,9 @@ def test_the_scripted_police_are_a_one_line_baseline():
 
 
 def test_the_bundled_generalist_acts_for_any_team_in_its_world():
-    # firefly + iris on student_center: the bundled generalist captures in every one of
-    # 500 `mixrl eval --policy` episodes (docs/generalist.md); standing still, in none.
+    # firefly + iris on student_center: the bundled generalist captures in 185 of 200
+    # `mixrl eval --policy` episodes and 18 of 20 here (docs/python.md); standing still
+    # rarely or never. The episodes are fixed by their seeds.
     env = mixrl.parallel_env(policy="generalist", map="student_center", fleet="paper", team="police1,police2", seed=4)
     assert env.robot_types == {"police_0": "firefly", "police_1": "iris"}
     captures, still = 0, 0
