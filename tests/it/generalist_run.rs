@@ -4,10 +4,9 @@
 //! run writes and every `--policy`/`--run` front end on it, and the section's errors.
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
-use crate::train::{assert_same_files, tiny_data, wait_for_checkpoint, write};
+use crate::train::{assert_killed_runs_resume_as, assert_same_files, tiny_data, write, Kills};
 use crate::util::{assert_error, csv_rows, mixrl, stderr, stdout};
 
 /// Tiny networks, 4 worlds an iteration, 4 demonstrations; the yard as drawn and turned
@@ -177,40 +176,17 @@ fn a_killed_generalist_run_resumes_byte_identical() {
     let uncut = tmp.join("uncut");
     let t0 = std::time::Instant::now();
     general_ok(tmp, &cfg, &uncut, &common);
-    // Kills tied to the run's own checkpoints (the MADDPG twin in train.rs).
-    let per_checkpoint = t0.elapsed().div_f64(8.0);
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0x6E4E);
-    let mut interrupted = 0;
-    for k in 0..3 {
-        let killed: PathBuf = tmp.join(format!("killed{k}"));
-        let after = 4 * rand::Rng::random_range(&mut rng, 0..7u64);
-        let extra = per_checkpoint.mul_f64(rand::Rng::random_range(&mut rng, 0.0..1.0));
-        let mut child = Command::new(env!("CARGO_BIN_EXE_mixrl"))
-            .args(general_args(tmp, &cfg, &killed, &common))
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        let at = wait_for_checkpoint(&mut child, &killed, after);
-        std::thread::sleep(extra);
-        if child.try_wait().unwrap().is_none() {
-            child.kill().unwrap();
-            interrupted += 1;
-        }
-        child.wait().unwrap();
-        if killed.join("config.toml").exists() {
-            let o = mixrl(&["train", "--resume", killed.to_str().unwrap()]);
-            assert_eq!(
-                o.status.code(),
-                Some(0),
-                "kill {k} after {at}: {}",
-                stderr(&o)
-            );
-            assert_same_files(&uncut, &killed);
-        }
-    }
-    assert!(
-        interrupted >= 2,
-        "only {interrupted} of 3 kills hit a running process"
+    assert_killed_runs_resume_as(
+        &uncut,
+        tmp,
+        &|killed| general_args(tmp, &cfg, killed, &common),
+        Kills {
+            kills: 3,
+            checkpoints: 7,
+            every: 4,
+            per_checkpoint: t0.elapsed().div_f64(8.0),
+            seed: 0x6E4E,
+        },
     );
 }
 

@@ -3,10 +3,9 @@
 //! simulator on the learned policies), learning the two-police rule on the tiny yard, and
 //! its config errors.
 
-use std::process::Command;
-
 use crate::train::{
-    assert_same_files, eval_success, tiny_data, train_args, train_ok, wait_for_checkpoint, write,
+    assert_killed_runs_resume_as, assert_same_files, eval_success, tiny_data, train_args, train_ok,
+    write, Kills,
 };
 use crate::util::{assert_error, mixrl, stderr, stdout};
 
@@ -92,41 +91,23 @@ fn a_killed_mappo_run_resumes_byte_identical() {
     let t0 = std::time::Instant::now();
     train_ok(tmp, &cfg, &uncut, &common);
     let wall = t0.elapsed();
-    // Kills tied to the run's own checkpoints (see the MADDPG twin in train.rs).
-    let per_checkpoint = wall.div_f64(12.0);
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0xC0DE);
-    let mut interrupted = 0;
-    for k in 0..3 {
-        let killed = tmp.join(format!("killed{k}"));
-        let after_episode = 4 * rand::Rng::random_range(&mut rng, 0..11u64);
-        let extra = per_checkpoint.mul_f64(rand::Rng::random_range(&mut rng, 0.0..1.0));
-        let mut child = Command::new(env!("CARGO_BIN_EXE_mixrl"))
-            .args(train_args(tmp, &cfg, &killed))
-            .args(common)
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        let at = wait_for_checkpoint(&mut child, &killed, after_episode);
-        std::thread::sleep(extra);
-        if child.try_wait().unwrap().is_none() {
-            child.kill().unwrap();
-            interrupted += 1;
-        }
-        child.wait().unwrap();
-        if killed.join("config.toml").exists() {
-            let o = mixrl(&["train", "--resume", killed.to_str().unwrap()]);
-            assert_eq!(
-                o.status.code(),
-                Some(0),
-                "kill {k} {extra:?} after {at}: {}",
-                stderr(&o)
-            );
-            assert_same_files(&uncut, &killed);
-        }
-    }
-    assert!(
-        interrupted >= 2,
-        "only {interrupted} of 3 kills hit a running process"
+    assert_killed_runs_resume_as(
+        &uncut,
+        tmp,
+        &|killed| {
+            [
+                train_args(tmp, &cfg, killed),
+                common.map(String::from).to_vec(),
+            ]
+            .concat()
+        },
+        Kills {
+            kills: 3,
+            checkpoints: 11,
+            every: 4,
+            per_checkpoint: wall.div_f64(12.0),
+            seed: 0xC0DE,
+        },
     );
 }
 

@@ -352,21 +352,58 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
     let t0 = std::time::Instant::now();
     train_ok(tmp, &cfg, &uncut, &common);
     let wall = t0.elapsed();
-    // SIGKILL (no chance to clean up) at moments drawn from a seeded stream and tied
-    // to the run's own progress (its `latest` checkpoint), not to a wall time that a
-    // loaded machine stretches: before the first checkpoint, between two, in the
-    // middle of writing one; every resumed run ends byte-identical to the uncut one,
-    // and the resume removes the temporaries a kill left behind.
-    let per_checkpoint = wall.div_f64(20.0);
-    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0x5EED);
+    assert_killed_runs_resume_as(
+        &uncut,
+        tmp,
+        &|killed| {
+            [
+                train_args(tmp, &cfg, killed),
+                common.map(String::from).to_vec(),
+            ]
+            .concat()
+        },
+        Kills {
+            kills: 4,
+            checkpoints: 18,
+            every: 2,
+            per_checkpoint: wall.div_f64(20.0),
+            seed: 0x5EED,
+        },
+    );
+}
+
+/// The kills of [`assert_killed_runs_resume_as`]: `kills` runs, each killed after its
+/// checkpoint at `every` × U{0..`checkpoints`} episodes plus U[0, 1) × `per_checkpoint`
+/// (about one checkpoint's time), drawn from `seed`.
+pub(crate) struct Kills {
+    pub kills: usize,
+    pub checkpoints: u64,
+    pub every: u64,
+    pub per_checkpoint: std::time::Duration,
+    pub seed: u64,
+}
+
+/// SIGKILL (no chance to clean up) runs started with `args(dir)` at moments drawn from a
+/// seeded stream and tied to the run's own progress (its `latest` checkpoint), not to a
+/// wall time that a loaded machine stretches: before the first checkpoint, between two,
+/// in the middle of writing one. Every resumed run ends byte-identical to `uncut`, and
+/// at least two kills hit a running process.
+pub(crate) fn assert_killed_runs_resume_as(
+    uncut: &Path,
+    tmp: &Path,
+    args: &dyn Fn(&Path) -> Vec<String>,
+    k: Kills,
+) {
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(k.seed);
     let mut interrupted = 0;
-    for k in 0..4 {
-        let killed = tmp.join(format!("killed{k}"));
-        let after_episode = 2 * rand::Rng::random_range(&mut rng, 0..18u64);
-        let extra = per_checkpoint.mul_f64(rand::Rng::random_range(&mut rng, 0.0..1.0));
+    for i in 0..k.kills {
+        let killed = tmp.join(format!("killed{i}"));
+        let after_episode = k.every * rand::Rng::random_range(&mut rng, 0..k.checkpoints);
+        let extra = k
+            .per_checkpoint
+            .mul_f64(rand::Rng::random_range(&mut rng, 0.0..1.0));
         let mut child = Command::new(env!("CARGO_BIN_EXE_mixrl"))
-            .args(train_args(tmp, &cfg, &killed))
-            .args(common)
+            .args(args(&killed))
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap();
@@ -382,15 +419,16 @@ fn a_run_killed_at_a_random_moment_resumes_byte_identical() {
             assert_eq!(
                 o.status.code(),
                 Some(0),
-                "kill {k} {extra:?} after {at}: {}",
+                "kill {i} {extra:?} after {at}: {}",
                 stderr(&o)
             );
-            assert_same_files(&uncut, &killed);
+            assert_same_files(uncut, &killed);
         }
     }
     assert!(
         interrupted >= 2,
-        "only {interrupted} of 4 kills hit a running process"
+        "only {interrupted} of {} kills hit a running process",
+        k.kills
     );
 }
 
