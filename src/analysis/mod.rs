@@ -25,8 +25,8 @@ pub use plot::{
 };
 pub use replayview::{replay_html, replay_svg, MAX_FRAMES};
 pub use report::{
-    condition, conditions, curves, curves_csv, curves_png, curves_svg, distinct_runs,
-    engagement_by_type, merged_episodes_csv, read_run, CurvePoint, RunData,
+    condition, conditions, curves, curves_csv, curves_png, curves_svg, curves_svg_along,
+    distinct_runs, engagement_by_type, merged_episodes_csv, read_run, CurvePoint, RunData,
 };
 pub use seeds::{
     improvement_csv, profile_panels, robust_csv, robust_files, robust_text, run_metric,

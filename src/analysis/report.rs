@@ -175,7 +175,13 @@ pub fn curves_csv(points: &[CurvePoint]) -> String {
 /// The learning-curve figure: mean police episode reward and success rate per
 /// condition, with 95% CI bands over seeds.
 pub fn curves_svg(points: &[CurvePoint], title: &str) -> Result<String> {
-    band_chart_svg(&curve_panels(points, title), "training episode")
+    curves_svg_along(points, title, "training episode")
+}
+
+/// [`curves_svg`] with another x axis label (a generalist's curves count each map
+/// family's own episodes).
+pub fn curves_svg_along(points: &[CurvePoint], title: &str, x_label: &str) -> Result<String> {
+    band_chart_svg(&curve_panels(points, title), x_label)
         .map_err(|e| Error::request(format!("plot: {e}")))
 }
 

@@ -11,7 +11,9 @@ use super::common::{pool, write_output};
 use super::Outcome;
 use crate::analysis::{read_run, RunData};
 use crate::error::Error;
-use crate::experiment::{report_results, reproduce, write_report, ReproduceRequest};
+use crate::experiment::{
+    report_results, reproduce, write_generalist_report, write_report, ReproduceRequest,
+};
 use crate::rl::Preset;
 
 /// Arguments of `mixrl reproduce`.
@@ -131,6 +133,15 @@ pub(crate) fn run_report(a: ReportArgs) -> anyhow::Result<Outcome> {
         .iter()
         .map(|d| read_run(d))
         .collect::<Result<_, _>>()?;
+    if runs.iter().any(|r| r.config.tasks.is_some()) {
+        if a.png {
+            return Err(Error::request("--png: a generalist run's report is SVG only").into());
+        }
+        for p in write_generalist_report(&runs, &a.out, a.bin)? {
+            println!("{}", p.display());
+        }
+        return Ok(Outcome::Found);
+    }
     let shortest = runs
         .iter()
         .map(|r| r.episodes.len() as u64)

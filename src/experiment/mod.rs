@@ -10,6 +10,7 @@ mod assignments;
 mod compare;
 mod faults;
 mod fit;
+mod general_report;
 mod generalist;
 mod maps;
 mod model_jobs;
@@ -28,6 +29,7 @@ pub use fit::{
     leave_one_map_out, leave_one_map_out_with, map_outcomes, map_samples, outcomes_to_csv,
     parse_outcomes, HeldOut, MapOutcome, SampleArea, OUTCOMES_HEADER,
 };
+pub use general_report::{generalist_report_files, map_family};
 pub use generalist::{
     evaluate_generalist, evaluate_policy_file, generalist_setup, generalist_setup_with,
     policy_run_config, validate_with_policy, CompositionCapture, GeneralistSetup, PolicyEnvRequest,
@@ -43,7 +45,8 @@ pub use progress::{ProgressSummary, TrainingProgress};
 pub use references::{generalist_references, summarize_references, ReferenceRow, ReferenceSummary};
 pub use reproduce::{
     report_results, reproduce, results_metrics, seed_metrics, select_conditions, training_metrics,
-    write_report, ReproduceRequest, PAPER, QUICK_CONFIG, QUICK_TUNED_CONFIG,
+    write_generalist_report, write_report, ReproduceRequest, PAPER, QUICK_CONFIG,
+    QUICK_TUNED_CONFIG,
 };
 pub use runs::{
     evaluate_run, generalist_run_config, outcome_stats, run_config, summarize, train_run,

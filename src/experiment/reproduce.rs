@@ -849,6 +849,13 @@ pub fn write_report(
     title: &str,
     png: bool,
 ) -> Result<Vec<PathBuf>> {
+    check_report_out(runs, out)?;
+    write_files(out, report_files(runs, out, bin, title, png)?)
+}
+
+/// A report's `out`: not a link, not inside one of `runs` nor inside their data
+/// directories.
+fn check_report_out(runs: &[RunData], out: &Path) -> Result<()> {
     crate::error::refuse_linked_dir("--out", out)?;
     // The report's files would land among a run's own (its checkpoints, its CSVs).
     // The nearest ancestor that exists, resolved, with the rest of the path after it.
@@ -882,7 +889,18 @@ pub fn write_report(
             }
         }
     }
-    write_files(out, report_files(runs, out, bin, title, png)?)
+    Ok(())
+}
+
+/// `mixrl report` of generalist runs: [`super::generalist_report_files`] written to `out`
+/// (with the checks of [`write_report`]).
+pub fn write_generalist_report(
+    runs: &[RunData],
+    out: &Path,
+    bin: Option<u64>,
+) -> Result<Vec<PathBuf>> {
+    check_report_out(runs, out)?;
+    write_files(out, super::generalist_report_files(runs, out, bin)?)
 }
 
 /// `r.out` with its quick config and every site's runs/ made, and every run planned.

@@ -157,14 +157,41 @@ fn a_generalist_runs_policy_plays_a_team_it_never_saw_through_every_front_end() 
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(stdout(&o).contains("(generalist policy)"), "{}", stdout(&o));
     // A single-team command refuses it, naming the way that works.
-    let o = mixrl(&[
-        "report",
-        "--run",
-        r,
-        "--out",
-        tmp.join("rep").to_str().unwrap(),
-    ]);
+    let o = mixrl(&["compare", "--run", r, "--episodes", "2"]);
     assert_error(&o, &["a generalist run", "--policy"]);
+    check_report(tmp, &run);
+}
+
+/// `report` of a generalist run: curves per map family of the learners' episodes (the
+/// 4 demonstrations left out), and the last-quarter table by family and team size.
+fn check_report(tmp: &Path, run: &Path) {
+    let rep = tmp.join("rep");
+    let (r, out) = (run.to_str().unwrap(), rep.to_str().unwrap());
+    let o = mixrl(&["report", "--run", r, "--out", out, "--bin", "1"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let tasks = csv_rows(&std::fs::read_to_string(run.join("tasks.csv")).unwrap());
+    let curves = csv_rows(&std::fs::read_to_string(rep.join("curves.csv")).unwrap());
+    let family = |m: &str| match m.strip_prefix("generated-") {
+        Some(_) => "generated".to_string(),
+        None => m.split('@').next().unwrap().to_string(),
+    };
+    // One point per learner episode of each family (bin 1).
+    for f in ["tiny", "generated"] {
+        let want = tasks
+            .iter()
+            .skip(4)
+            .filter(|t| family(&t["map"]) == f)
+            .count();
+        let got = curves.iter().filter(|c| c["condition"] == f).count();
+        assert_eq!(got, want, "{f}");
+    }
+    assert_eq!(curves.len(), 12);
+    let summary = std::fs::read_to_string(rep.join("summary.txt")).unwrap();
+    assert!(
+        summary.contains("size 2") && summary.contains("tiny"),
+        "{summary}"
+    );
+    assert!(rep.join("learning_curves.svg").exists());
 }
 
 #[test]
