@@ -90,10 +90,14 @@ fn by_family(runs: &[RunData], tasks: &[Vec<TaskRow>]) -> Vec<RunData> {
     out
 }
 
+/// Per row of the table (0: a map family, 1: a team size, then its name), each seed's
+/// (seed, capture rate, episodes).
+type Groups = BTreeMap<(u8, String), Vec<(u64, f64, usize)>>;
+
 /// The table: per family and per team size, each seed's capture rate over the last
 /// quarter of its learners' episodes (by episode index), and their mean.
 fn summary(runs: &[RunData], tasks: &[Vec<TaskRow>]) -> String {
-    let mut groups: BTreeMap<(u8, String), Vec<(u64, f64, usize)>> = BTreeMap::new();
+    let mut groups: Groups = BTreeMap::new();
     for (r, t) in runs.iter().zip(tasks) {
         let total = r.episodes.iter().filter(|e| e.phase != "demo").count();
         let late: Vec<(&crate::rl::EpisodeRow, &TaskRow)> = r
