@@ -74,12 +74,15 @@ pub(crate) struct SimulateArgs {
 }
 
 impl SimulateArgs {
-    /// The library's request: `--policy DIR` is `--run DIR` (unless DIR is a generalist
-    /// run's), refused with the options a run has of its own.
+    /// The library's request: `--policy DIR` of a run directory is `--run DIR` (unless
+    /// it is a generalist run's, whose policy file it reads), refused with the options a
+    /// run has of its own.
     fn request(&self) -> anyhow::Result<SimulateRequest> {
         let (run, policy) = match &self.policy {
             // A generalist run's directory is its policy file (`DataDir::policy_path`).
-            Some(p) if p.is_dir() && !p.join(crate::rl::POLICY_FILE).is_file() => {
+            Some(p)
+                if p.join("config.toml").is_file() && !p.join(crate::rl::POLICY_FILE).is_file() =>
+            {
                 let given = [
                     ("--map", self.map.is_some()),
                     ("--fleet", self.fleet.is_some()),

@@ -279,7 +279,10 @@ pub(crate) fn run_eval(a: EvalArgs) -> anyhow::Result<Outcome> {
     let general = a
         .run
         .as_ref()
-        .filter(|r| r.join(crate::rl::POLICY_FILE).is_file())
+        .filter(|r| {
+            r.join(crate::rl::POLICY_FILE).is_file()
+                || RunConfig::load(&r.join("config.toml")).is_ok_and(|c| c.tasks.is_some())
+        })
         .cloned();
     if let Some(r) = general {
         return eval_policy_file(&a, &r);

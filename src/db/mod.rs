@@ -223,7 +223,7 @@ impl DataDir {
                 return Ok(file);
             }
             return Err(Error::request(format!(
-                "--policy: {} holds no policy.safetensors (a generalist run, `train --generalist`, writes it at its first checkpoint; a single-team run's policies are read with --run)",
+                "--policy: {} holds no policy.safetensors (a generalist run, `train --generalist`, writes it at every checkpoint, and `train --resume DIR` again; a single-team run's policies are read with --run)",
                 arg.display()
             )));
         }

@@ -673,7 +673,22 @@ mod policy_file_tests {
         std::fs::write(&cut, &good[..good.len() - 8]).unwrap();
         let garbage = tmp.path().join("garbage.safetensors");
         std::fs::write(&garbage, b"not a policy at all").unwrap();
-        for (file, needle) in [(&cut, "not a policy file"), (&garbage, "not a policy file")] {
+        // Stored settings out of range: the worlds it would build could not run.
+        let mut bad_cfg = setup.cfg.clone();
+        bad_cfg.action_repeat = 0;
+        let stopped = tmp.path().join("stopped.safetensors");
+        let (p, db) = (&t.nets.policy, &setup.db);
+        save_policy(&stopped, p, &bad_cfg, &sim, db, Default::default()).unwrap();
+        let tiny_dt = tmp.path().join("dt.safetensors");
+        let mut dt = sim.clone();
+        dt.dt_s = 1e-7;
+        save_policy(&tiny_dt, p, &setup.cfg, &dt, db, Default::default()).unwrap();
+        for (file, needle) in [
+            (&cut, "not a policy file"),
+            (&garbage, "not a policy file"),
+            (&stopped, "action_repeat"),
+            (&tiny_dt, "sim.dt_s"),
+        ] {
             let e = evaluate_policy_file(&request(&data, file, &["o1"]))
                 .unwrap_err()
                 .to_string();

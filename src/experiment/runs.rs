@@ -253,7 +253,17 @@ pub fn generalist_run_config(r: &GeneralistRunRequest) -> Result<RunConfig> {
         None => TrainFile::generalist(),
     };
     let data_dir = std::fs::canonicalize(data.root()).unwrap_or_else(|_| data.root().to_path_buf());
-    let tasks = file.tasks.clone();
+    // Map paths absolute, so that a resume from elsewhere reads the same files.
+    let tasks = file.tasks.clone().map(|mut t| {
+        for m in &mut t.maps {
+            if Path::new(m.as_str()).is_file() {
+                if let Ok(abs) = std::fs::canonicalize(m.as_str()) {
+                    *m = abs.to_string_lossy().into_owned();
+                }
+            }
+        }
+        t
+    });
     let mut config = RunConfig {
         run: RunSpec {
             data_dir,

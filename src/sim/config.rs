@@ -57,3 +57,69 @@ impl Default for SimConfig {
         }
     }
 }
+/// Largest length in `[sim]` (radii, ray range, spawn jitter), metres.
+const MAX_LENGTH_M: f64 = 1e8;
+/// Largest reward weight in `[sim]`.
+const MAX_REWARD_WEIGHT: f64 = 1e6;
+
+/// `[sim]`'s value ranges: the key and what is wrong (a run's `config.toml`, a training
+/// file and a policy file's stored settings are all checked by it).
+pub fn validate_sim(s: &SimConfig) -> std::result::Result<(), (&'static str, String)> {
+    for (k, v) in [
+        ("dt_s", s.dt_s),
+        ("capture_radius_m", s.capture_radius_m),
+        ("soi_radius_m", s.soi_radius_m),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err((k, format!("{v} must be a finite number greater than 0")));
+        }
+    }
+    for (k, v) in [
+        ("ray_range_m", s.ray_range_m),
+        ("spawn_jitter_m", s.spawn_jitter_m),
+        ("position_beta", s.position_beta),
+        ("position_gamma", s.position_gamma),
+        ("distance_scale", s.distance_scale),
+        ("terminal_bonus", s.terminal_bonus),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err((k, format!("{v} must be finite and at least 0")));
+        }
+    }
+    if s.max_steps == 0 {
+        return Err(("max_steps", "must be at least 1".into()));
+    }
+    // Lengths and reward weights beyond these make spawn draws and rewards overflow to
+    // infinity (a map is at most 4,096 cells of 10 km: 4.1e7 m across).
+    for (k, v, limit) in [
+        ("capture_radius_m", s.capture_radius_m, MAX_LENGTH_M),
+        ("soi_radius_m", s.soi_radius_m, MAX_LENGTH_M),
+        ("ray_range_m", s.ray_range_m, MAX_LENGTH_M),
+        ("spawn_jitter_m", s.spawn_jitter_m, MAX_LENGTH_M),
+        ("position_beta", s.position_beta, MAX_REWARD_WEIGHT),
+        ("position_gamma", s.position_gamma, MAX_REWARD_WEIGHT),
+        ("distance_scale", s.distance_scale, MAX_REWARD_WEIGHT),
+        ("terminal_bonus", s.terminal_bonus, MAX_REWARD_WEIGHT),
+    ] {
+        if v > limit {
+            return Err((k, format!("{v:e} is above the limit {limit:e}")));
+        }
+    }
+    // Bounds that keep an episode and an observation a size the machine can hold.
+    if s.n_rays > 360 {
+        return Err(("n_rays", format!("{} is above the limit 360", s.n_rays)));
+    }
+    if !(1e-4..=1.0).contains(&s.dt_s) {
+        return Err(("dt_s", format!("{:?} is outside [0.0001, 1] s", s.dt_s)));
+    }
+    if s.max_steps > 10_000_000 {
+        return Err((
+            "max_steps",
+            format!("{} is above the limit 10000000", s.max_steps),
+        ));
+    }
+    if s.quorum == 0 {
+        return Err(("quorum", "must be at least 1".into()));
+    }
+    Ok(())
+}

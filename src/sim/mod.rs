@@ -28,7 +28,7 @@ pub use calibrate::{
     calibrate, spread_arena, team_of, uniform_arena, ArenaDesign, CalibrationPlan, CalibrationRow,
     ARENA_CELLS, SPREAD_CELLS,
 };
-pub use config::SimConfig;
+pub use config::{validate_sim, SimConfig};
 pub use intercept::{interception_index, predict_site, route, Interceptor};
 pub use layout::{ObsBounds, ObsField};
 pub use physics::Scene;

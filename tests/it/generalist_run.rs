@@ -228,7 +228,22 @@ fn a_bad_tasks_section_is_refused_with_its_key_and_nothing_is_created() {
             "[tasks]\nmaps = [\"tiny\"]\ntypes = [\"owl\"]\n",
             &["tasks.types", "'owl'"][..],
         ),
-        ("[tasks]\nmaps = [\"nowhere\"]\n", &["--map", "nowhere"][..]),
+        (
+            "[tasks]\nmaps = [\"nowhere\"]\n",
+            &["tasks.maps", "nowhere"][..],
+        ),
+        (
+            "[tasks]\nmaps = [\"tiny\", \"tiny\"]\n",
+            &["tasks.maps", "twice"][..],
+        ),
+        (
+            "[tasks]\nmaps = [\"tiny\"]\nsizes = [1, 2]\n",
+            &["tasks.sizes", "quorum"][..],
+        ),
+        (
+            "[tasks]\nmaps = [\"tiny\"]\ntypes = [\"criminal_rover\"]\n",
+            &["tasks.types", "criminal"][..],
+        ),
         (
             "[tasks]\nheads = \"concat\"\n",
             &["tasks.toml", "heads"][..],
@@ -261,6 +276,54 @@ fn a_bad_tasks_section_is_refused_with_its_key_and_nothing_is_created() {
         out.to_str().unwrap(),
     ]);
     assert_error(&o, &["[tasks]", "--generalist"]);
+}
+
+#[test]
+fn a_map_name_with_a_comma_is_quoted_and_a_deleted_policy_file_comes_back_on_resume() {
+    let data = tiny_data();
+    let tmp = data.path();
+    let maps = tmp.join("data/maps");
+    let text = std::fs::read_to_string(maps.join("tiny.toml")).unwrap();
+    std::fs::write(
+        maps.join("odd.toml"),
+        text.replace("name = \"tiny\"", "name = \"yard, \\\"b\\\"\""),
+    )
+    .unwrap();
+    let cfg = write(
+        tmp,
+        "tasks.toml",
+        &SMALL_TASKS.replace("maps = [\"tiny\"]", "maps = [\"odd\"]"),
+    );
+    let run = tmp.join("g");
+    general_ok(tmp, &cfg, &run, &COMMON);
+    let rows = csv_rows(&std::fs::read_to_string(run.join("tasks.csv")).unwrap());
+    assert_eq!(rows.len(), 16);
+    assert!(
+        rows.iter().any(|r| r["map"] == "yard, \"b\""),
+        "{:?}",
+        rows[0]
+    );
+    let before = std::fs::read(run.join("policy.safetensors")).unwrap();
+    std::fs::remove_file(run.join("policy.safetensors")).unwrap();
+    let d = tmp.join("data");
+    let o = mixrl(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--data-dir",
+        d.to_str().unwrap(),
+        "--map",
+        "tiny",
+        "--fleet",
+        "pair",
+    ]);
+    assert_error(&o, &["no policy.safetensors", "--resume"]);
+    let o = mixrl(&["train", "--resume", run.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(run.join("policy.safetensors")).unwrap(),
+        before
+    );
 }
 
 #[test]

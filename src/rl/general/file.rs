@@ -147,6 +147,24 @@ fn floats(st: &SafeTensors, path: &Path, name: &str) -> Result<Vec<f32>> {
     }
 }
 
+/// The stored settings a policy's worlds are built from, in range: the key and what is
+/// wrong.
+fn check_settings(info: &PolicyInfo) -> std::result::Result<(), (String, String)> {
+    if !(1..=1000).contains(&info.action_repeat) {
+        return Err((
+            "action_repeat".into(),
+            format!("{} is outside 1..=1000", info.action_repeat),
+        ));
+    }
+    if !(info.gamma.is_finite() && (0.0..=1.0).contains(&info.gamma)) {
+        return Err(("gamma".into(), format!("{} is outside [0, 1]", info.gamma)));
+    }
+    crate::sim::validate_sim(&info.sim).map_err(|(k, m)| (format!("sim.{k}"), m))?;
+    info.learn
+        .validate()
+        .map_err(|(k, m)| (format!("learn.{k}"), m))
+}
+
 /// Read the policy file at `path` for the robots of `db`. Refused, with the file and
 /// field named: not a policy file, another format, widths that disagree with the
 /// tensors, a non-finite value, or a database whose terrains are not the training one's.
@@ -168,6 +186,7 @@ pub fn load_policy(path: &Path, db: &Database) -> Result<PolicyFile> {
             format!("{} (this build reads format {POLICY_FORMAT})", info.format),
         ));
     }
+    check_settings(&info).map_err(|(k, m)| bad(path, &k, m))?;
     let st = SafeTensors::deserialize(&bytes)
         .map_err(|e| bad(path, "", format!("not a policy file ({e})")))?;
     let params = floats(&st, path, "actor")?;

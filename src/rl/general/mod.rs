@@ -7,6 +7,7 @@ mod features;
 mod file;
 mod setnet;
 mod spec;
+pub(crate) use spec::in_maps;
 mod tasks;
 mod trainer;
 

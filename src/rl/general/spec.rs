@@ -41,8 +41,9 @@ pub const SPLIT_SEED: u64 = 2026;
 /// Share of the compositions held out.
 pub const HELD_OUT_FRACTION: f64 = 0.2;
 
-/// Largest number of generated maps a run may train on.
-const MAX_GENERATED: u64 = 10_000;
+/// Largest number of generated maps a run may train on (each arena holds its terrain
+/// graphs and time fields: about 1.4 MB, so 1,000 of them about 1.4 GB).
+const MAX_GENERATED: u64 = 1000;
 /// Largest teammate encoding.
 const MAX_EMBED: usize = 4096;
 
@@ -100,6 +101,13 @@ impl TasksSpec {
         if self.maps.is_empty() {
             return Err(("maps", "name at least one map".into()));
         }
+        let mut named = std::collections::BTreeSet::new();
+        if let Some(m) = self.maps.iter().find(|m| !named.insert(m.as_str())) {
+            return Err((
+                "maps",
+                format!("'{m}' is named twice (bundled_weight weighs maps)"),
+            ));
+        }
         if !(1..=8).contains(&self.orientations) {
             return Err((
                 "orientations",
@@ -149,10 +157,14 @@ impl TasksSpec {
     pub fn type_ids(&self, db: &Database) -> Result<Vec<RobotTypeId>> {
         self.types
             .iter()
-            .map(|n| {
-                db.robot_by_name(n).ok_or_else(|| {
-                    Error::request(format!("tasks.types: the database has no robot type '{n}'"))
-                })
+            .map(|n| match db.robot_by_name(n) {
+                None => Err(Error::request(format!(
+                    "tasks.types: the database has no robot type '{n}'"
+                ))),
+                Some(t) if t == db.target() => Err(Error::request(format!(
+                    "tasks.types: '{n}' is the criminal's type, not a police robot"
+                ))),
+                Some(t) => Ok(t),
             })
             .collect()
     }
@@ -197,7 +209,7 @@ impl TasksSpec {
         let named: Vec<crate::db::Map> = self
             .maps
             .iter()
-            .map(|n| data.map(n, db))
+            .map(|n| data.map(n, db).map_err(in_maps))
             .collect::<Result<_>>()?;
         let mut maps = named
             .iter()
@@ -224,6 +236,15 @@ impl TasksSpec {
             .map_err(|e| Error::request(format!("tasks: {e}")))?;
         Ok((set, split))
     }
+}
+
+/// A map's error as `[tasks] maps`' (the data directory says `--map`).
+pub(crate) fn in_maps(e: Error) -> Error {
+    let m = e.to_string();
+    Error::request(format!(
+        "tasks.maps: {}",
+        m.strip_prefix("--map: ").unwrap_or(&m)
+    ))
 }
 
 /// The arena of `map` with `sim` and the map's own horizon (1.25 × its unopposed
@@ -264,5 +285,7 @@ mod tests {
         assert_eq!(bad(&|s| s.types.push("iris".into())), "types");
         assert_eq!(bad(&|s| s.types.clear()), "types");
         assert_eq!(bad(&|s| s.embed = 0), "embed");
+        assert_eq!(bad(&|s| s.maps.push("risman_plaza".into())), "maps");
+        assert_eq!(bad(&|s| s.generated_maps = 1001), "generated_maps");
     }
 }

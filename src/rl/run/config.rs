@@ -19,7 +19,7 @@ use crate::rl::general::{GeneralConfig, TaskSet, TasksSpec};
 use crate::rl::learn::LearnConfig;
 use crate::rl::ppo::PpoConfig;
 use crate::rl::preset::Preset;
-use crate::sim::{Arena, SimConfig};
+use crate::sim::{validate_sim, Arena, SimConfig};
 
 /// Where the assignment prior comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -92,7 +92,8 @@ pub fn data_digests(spec: &RunSpec, tasks: Option<&TasksSpec>) -> Result<BTreeMa
     match tasks {
         Some(t) => {
             for m in &t.maps {
-                files.push((format!("map:{m}"), data.map_path(m)?));
+                let path = data.map_path(m).map_err(crate::rl::general::in_maps)?;
+                files.push((format!("map:{m}"), path));
             }
         }
         None => {
@@ -257,85 +258,38 @@ impl TrainFile {
                 .map_err(|(k, m)| DataError::new(path, None, format!("ppo.{k}"), m))?;
         }
         if let Some(t) = &f.tasks {
-            check_tasks(t, f.maddpg.algorithm)
+            check_tasks(t, f.maddpg.algorithm, &f.sim)
                 .map_err(|(k, m)| DataError::new(path, None, k, m))?;
         }
         Ok(f)
     }
 }
 
-/// A `[tasks]` section's values, and the learner it needs: the key and what is wrong.
-fn check_tasks(t: &TasksSpec, algorithm: Algorithm) -> std::result::Result<(), (String, String)> {
+/// A `[tasks]` section's values, the learner it needs and teams that can capture under
+/// `sim`'s quorum: the key and what is wrong.
+fn check_tasks(
+    t: &TasksSpec,
+    algorithm: Algorithm,
+    sim: &SimConfig,
+) -> std::result::Result<(), (String, String)> {
     if algorithm != Algorithm::Mappo {
         return Err((
             "tasks".into(),
-            "a [tasks] section (a generalist) trains with maddpg.algorithm = \"mappo\" only".into(),
+            format!(
+                "a [tasks] section trains a generalist (`mixrl train --generalist`) with maddpg.algorithm = \"mappo\", not \"{}\"",
+                format!("{algorithm:?}").to_lowercase()
+            ),
         ));
     }
-    t.validate().map_err(|(k, m)| (format!("tasks.{k}"), m))
-}
-
-/// Largest length in `[sim]` (radii, ray range, spawn jitter), metres.
-const MAX_LENGTH_M: f64 = 1e8;
-/// Largest reward weight in `[sim]`.
-const MAX_REWARD_WEIGHT: f64 = 1e6;
-
-fn validate_sim(s: &SimConfig) -> std::result::Result<(), (&'static str, String)> {
-    for (k, v) in [
-        ("dt_s", s.dt_s),
-        ("capture_radius_m", s.capture_radius_m),
-        ("soi_radius_m", s.soi_radius_m),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err((k, format!("{v} must be a finite number greater than 0")));
-        }
-    }
-    for (k, v) in [
-        ("ray_range_m", s.ray_range_m),
-        ("spawn_jitter_m", s.spawn_jitter_m),
-        ("position_beta", s.position_beta),
-        ("position_gamma", s.position_gamma),
-        ("distance_scale", s.distance_scale),
-        ("terminal_bonus", s.terminal_bonus),
-    ] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err((k, format!("{v} must be finite and at least 0")));
-        }
-    }
-    if s.max_steps == 0 {
-        return Err(("max_steps", "must be at least 1".into()));
-    }
-    // Lengths and reward weights beyond these make spawn draws and rewards overflow to
-    // infinity (a map is at most 4,096 cells of 10 km: 4.1e7 m across).
-    for (k, v, limit) in [
-        ("capture_radius_m", s.capture_radius_m, MAX_LENGTH_M),
-        ("soi_radius_m", s.soi_radius_m, MAX_LENGTH_M),
-        ("ray_range_m", s.ray_range_m, MAX_LENGTH_M),
-        ("spawn_jitter_m", s.spawn_jitter_m, MAX_LENGTH_M),
-        ("position_beta", s.position_beta, MAX_REWARD_WEIGHT),
-        ("position_gamma", s.position_gamma, MAX_REWARD_WEIGHT),
-        ("distance_scale", s.distance_scale, MAX_REWARD_WEIGHT),
-        ("terminal_bonus", s.terminal_bonus, MAX_REWARD_WEIGHT),
-    ] {
-        if v > limit {
-            return Err((k, format!("{v:e} is above the limit {limit:e}")));
-        }
-    }
-    // Bounds that keep an episode and an observation a size the machine can hold.
-    if s.n_rays > 360 {
-        return Err(("n_rays", format!("{} is above the limit 360", s.n_rays)));
-    }
-    if !(1e-4..=1.0).contains(&s.dt_s) {
-        return Err(("dt_s", format!("{:?} is outside [0.0001, 1] s", s.dt_s)));
-    }
-    if s.max_steps > 10_000_000 {
+    t.validate().map_err(|(k, m)| (format!("tasks.{k}"), m))?;
+    if sim.quorum as usize > t.sizes[0] {
         return Err((
-            "max_steps",
-            format!("{} is above the limit 10000000", s.max_steps),
+            "tasks.sizes".into(),
+            format!(
+                "teams of {} cannot capture: sim.quorum = {} police must meet the criminal",
+                t.sizes[0], sim.quorum
+            ),
         ));
-    }
-    if s.quorum == 0 {
-        return Err(("quorum", "must be at least 1".into()));
     }
     Ok(())
 }
@@ -432,7 +386,7 @@ impl RunConfig {
             (None, _) => {}
         }
         if let Some(t) = &self.tasks {
-            check_tasks(t, self.maddpg.algorithm).map_err(|(k, m)| bad(&k, m))?;
+            check_tasks(t, self.maddpg.algorithm, &self.sim).map_err(|(k, m)| bad(&k, m))?;
         }
         if self.run.episodes == 0 {
             return Err(bad("run.episodes", "must be at least 1".into()));

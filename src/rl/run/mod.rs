@@ -361,7 +361,15 @@ impl Run {
             f.set_len(cut[name]).map_err(io_write(&path))?;
             f.sync_all().map_err(io_write(&path))?;
         }
-        Self::open(dir, config, trainer, lock)
+        let run = Self::open(dir, config, trainer, lock)?;
+        // A generalist's policy file again from the checkpoint (a kill between the two,
+        // or a deleted file): the same bytes the checkpoint's writing gave.
+        if let Learner::General(t) = &run.trainer {
+            if t.episodes > 0 {
+                run.write_policy(t)?;
+            }
+        }
+        Ok(run)
     }
 
     /// Whether every episode of the run is done.
@@ -541,11 +549,16 @@ impl Run {
         let Some(w) = self.tasks_csv.as_mut() else {
             return Ok(());
         };
-        let mut text = String::new();
+        // Quoted where a map's name needs it (a comma, a quote, a line break).
+        let mut csv = csv::WriterBuilder::new()
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(Vec::new());
         for (rec, (map, team)) in recs.iter().zip(tasks) {
-            text.push_str(&format!("{},{map},{team}\n", rec.index));
+            csv.write_record([rec.index.to_string().as_str(), map, team])
+                .expect("writing to memory");
         }
-        w.write_all(text.as_bytes())
+        let bytes = csv.into_inner().expect("writing to memory");
+        w.write_all(&bytes)
             .map_err(io_write(&self.dir.join(TASKS_CSV)))
     }
 }
