@@ -192,6 +192,15 @@ fn check_report(tmp: &Path, run: &Path) {
         "{summary}"
     );
     assert!(rep.join("learning_curves.svg").exists());
+    // Beside a single-team run, in either order: refused.
+    let cfg = write(tmp, "single.toml", "[maddpg]\nhidden = 8\n");
+    let single = tmp.join("single");
+    crate::train::train_ok(tmp, &cfg, &single, &["--episodes", "4"]);
+    let s = single.to_str().unwrap();
+    for runs in [[s, r], [r, s]] {
+        let o = mixrl(&["report", "--run", runs[0], runs[1], "--out", out]);
+        assert_error(&o, &["single-team run", "report them apart"]);
+    }
 }
 
 #[test]
