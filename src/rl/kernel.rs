@@ -113,9 +113,19 @@ pub(crate) fn matmul(c: &mut [f32], rsc: usize, a: View, b: View, accumulate: bo
 /// they beat any matrix-product call), compiled a second time for AVX2 and picked at run
 /// time: the same multiplies and adds in the same order on each element (Rust never fuses
 /// them), so both give the same bits; AVX2 does eight elements at once.
-#[allow(unsafe_code)] // the call into the AVX2 build of the same safe loops
 pub(crate) fn dense_row(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
     assert_eq!(b.len(), y.len(), "bias width");
+    row(x, w, Some(b), y);
+}
+
+/// y += x · W for one row, going on from where [`dense_row`] over the inputs before `x`
+/// left `y`: the two calls make the same operations as one `dense_row` over both parts.
+pub(crate) fn dense_row_onto(x: &[f32], w: &[f32], y: &mut [f32]) {
+    row(x, w, None, y);
+}
+
+#[allow(unsafe_code)] // the call into the AVX2 build of the same safe loops
+fn row(x: &[f32], w: &[f32], b: Option<&[f32]>, y: &mut [f32]) {
     assert_eq!(w.len(), x.len() * y.len(), "weight shape");
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
@@ -129,14 +139,16 @@ pub(crate) fn dense_row(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn dense_row_avx2(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
+fn dense_row_avx2(x: &[f32], w: &[f32], b: Option<&[f32]>, y: &mut [f32]) {
     dense_row_loops(x, w, b, y);
 }
 
 #[inline(always)]
-fn dense_row_loops(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
+fn dense_row_loops(x: &[f32], w: &[f32], b: Option<&[f32]>, y: &mut [f32]) {
     let n = y.len();
-    y.copy_from_slice(b);
+    if let Some(b) = b {
+        y.copy_from_slice(b);
+    }
     for (&xi, row) in x.iter().zip(w.chunks_exact(n.max(1))) {
         for (yj, wj) in y.iter_mut().zip(row) {
             *yj += xi * wj;
@@ -157,7 +169,7 @@ mod tests {
         let b: Vec<f32> = (0..n).map(|i| val(i + 5)).collect();
         let (mut fast, mut plain) = (vec![0f32; n], vec![0f32; n]);
         dense_row(&x, &w, &b, &mut fast);
-        dense_row_loops(&x, &w, &b, &mut plain);
+        dense_row_loops(&x, &w, Some(&b), &mut plain);
         let bits = |v: &[f32]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&fast), bits(&plain));
         // And the loops are the layer: y_j = b_j + Σ_i x_i W_ij, summed in i's order.
@@ -167,5 +179,10 @@ mod tests {
             want += x[i] * w[i * n + j];
         }
         assert_eq!(plain[j].to_bits(), want.to_bits());
+        // In two parts: the same bits.
+        let mut parts = vec![0f32; n];
+        dense_row(&x[..20], &w[..20 * n], &b, &mut parts);
+        dense_row_onto(&x[20..], &w[20 * n..], &mut parts);
+        assert_eq!(bits(&parts), bits(&plain));
     }
 }

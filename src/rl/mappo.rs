@@ -241,15 +241,43 @@ struct Frozen<'a> {
     demonstrator: Demonstrator,
 }
 
+/// Scratch of [`Frozen::values`].
+#[derive(Default)]
+struct ValueScratch {
+    partial: Vec<f32>,
+    done: Vec<bool>,
+    tail: Vec<f32>,
+    layers: Vec<f32>,
+}
+
 impl Frozen<'_> {
-    fn value(&self, i: usize, state: &[f32], buf: &mut Vec<f32>, scratch: &mut [f32]) -> f32 {
-        buf.clear();
-        self.nets.critic_input(i, state, buf);
-        let mut y = [0f32];
-        self.nets
-            .critic
-            .forward_one(self.nets.net_of[i], buf, &mut y, scratch);
-        y[0]
+    /// Every learned agent's normalised value of `state`, pushed in agent order. Each
+    /// agent's critic input is the state and its one-hot, so the first layer's sums over
+    /// the state are made once per network and each agent goes on from them (the same
+    /// bits as one forward pass per agent: `Mlp::forward_one_after`).
+    fn values(&self, state: &[f32], out: &mut Vec<f32>, vs: &mut ValueScratch) {
+        let (nets, l) = (self.nets, self.nets.learned());
+        let h = nets.critic.shape.hidden;
+        vs.partial.resize(nets.nets() * h, 0.0);
+        vs.done.clear();
+        vs.done.resize(nets.nets(), false);
+        vs.layers.resize(2 * h, 0.0);
+        for i in 0..l {
+            let j = nets.net_of[i];
+            let part = &mut vs.partial[j * h..(j + 1) * h];
+            if !vs.done[j] {
+                nets.critic.first_layer_prefix(j, state, part);
+                vs.done[j] = true;
+            }
+            vs.tail.clear();
+            vs.tail.resize(l, 0.0);
+            vs.tail[i] = 1.0;
+            let mut y = [0f32];
+            let part = &vs.partial[j * h..(j + 1) * h];
+            nets.critic
+                .forward_one_after(j, part, &vs.tail, &mut y, &mut vs.layers);
+            out.push(y[0]);
+        }
     }
 
     /// Play episode `index` (seed `seed`, curriculum phase `phase`) in `env`; a scripted
@@ -269,7 +297,7 @@ impl Frozen<'_> {
         let mut demo_police = (phase == "demo").then(|| self.demonstrator.police());
         let scripted_criminal = self.mode == CriminalMode::Scripted || phase != "main";
         let h = self.actor.shape.hidden.max(self.nets.critic.shape.hidden);
-        let (mut scratch, mut buf) = (vec![0f32; 2 * h], Vec::new());
+        let (mut scratch, mut vs) = (vec![0f32; 2 * h], ValueScratch::default());
         let mut obs = vec![0f32; n_all * len];
         let mut t = Traj::default();
         let (mut police_reward, mut criminal_reward, mut steps) = (0.0, 0.0, 0u32);
@@ -295,8 +323,8 @@ impl Frozen<'_> {
                     &mut t,
                 );
                 actions.push(a.map(|x| f64::from(x).clamp(-1.0, 1.0)));
-                t.value.push(self.value(i, &obs, &mut buf, &mut scratch));
             }
+            self.values(&obs, &mut t.value, &mut vs);
             if let (CriminalMode::Scripted, Some(c)) = (self.mode, crim) {
                 actions.push(c);
             }
@@ -314,15 +342,11 @@ impl Frozen<'_> {
             .map(|i| i + 1 == n_all && scripted_criminal && !clone_criminal)
             .collect();
         env.observe(&mut obs);
-        t.last_value = (0..l)
-            .map(|i| {
-                if t.terminated {
-                    0.0
-                } else {
-                    self.value(i, &obs, &mut buf, &mut scratch)
-                }
-            })
-            .collect();
+        if t.terminated {
+            t.last_value = vec![0.0; l];
+        } else {
+            self.values(&obs, &mut t.last_value, &mut vs);
+        }
         let rewards = [police_reward, criminal_reward];
         let rec = EpisodeRecord::of(index, seed, steps, env.episode(), rewards, phase);
         (t, rec)

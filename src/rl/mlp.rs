@@ -15,7 +15,7 @@
 #![forbid(unsafe_code)]
 
 pub(crate) use super::kernel::View;
-use super::kernel::{dense_row, matmul};
+use super::kernel::{dense_row, dense_row_onto, matmul};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -119,6 +119,39 @@ impl Mlp {
         let off = s.offsets();
         let (h1, h2) = scratch[..2 * h].split_at_mut(h);
         dense_row(x, &p[off[0]..off[1]], &p[off[1]..off[2]], h1);
+        h1.iter_mut().for_each(|v| *v = v.max(0.0));
+        dense_row(h1, &p[off[2]..off[3]], &p[off[3]..off[4]], h2);
+        h2.iter_mut().for_each(|v| *v = v.max(0.0));
+        dense_row(h2, &p[off[4]..off[5]], &p[off[5]..off[5] + o], &mut y[..o]);
+    }
+
+    /// The first layer's sums over an input's leading part `prefix` (before the ReLU):
+    /// what [`Mlp::forward_one_after`] goes on from, so that inputs sharing a prefix
+    /// (the critic's state before each agent's one-hot) compute it once.
+    pub fn first_layer_prefix(&self, a: usize, prefix: &[f32], out: &mut [f32]) {
+        let (h, off) = (self.shape.hidden, self.shape.offsets());
+        let p = self.agent(a);
+        let w = &p[off[0]..off[0] + prefix.len() * h];
+        dense_row(prefix, w, &p[off[1]..off[2]], &mut out[..h]);
+    }
+
+    /// [`Mlp::forward_one`] of `prefix ++ tail` from `partial`, the prefix's
+    /// [`Mlp::first_layer_prefix`]: the same operations in the same order, the same bits.
+    pub fn forward_one_after(
+        &self,
+        a: usize,
+        partial: &[f32],
+        tail: &[f32],
+        y: &mut [f32],
+        scratch: &mut [f32],
+    ) {
+        let s = self.shape;
+        let (h, o) = (s.hidden, s.out);
+        let p = self.agent(a);
+        let off = s.offsets();
+        let (h1, h2) = scratch[..2 * h].split_at_mut(h);
+        h1.copy_from_slice(&partial[..h]);
+        dense_row_onto(tail, &p[off[1] - tail.len() * h..off[1]], h1);
         h1.iter_mut().for_each(|v| *v = v.max(0.0));
         dense_row(h1, &p[off[2]..off[3]], &p[off[3]..off[4]], h2);
         h2.iter_mut().for_each(|v| *v = v.max(0.0));
@@ -459,6 +492,33 @@ mod tests {
                 let down = loss(&net.params, &xp);
                 let fd = (up - down) / (2.0 * f64::from(eps));
                 assert!((fd - f64::from(dx[r * 2 + j])).abs() < 2e-3);
+            }
+        }
+    }
+
+    #[test]
+    fn forward_one_after_a_shared_prefix_is_forward_one_bit_for_bit() {
+        let s = MlpShape {
+            inp: 13,
+            hidden: 16,
+            out: 1,
+        };
+        let net = Mlp::new(2, s, &mut ChaCha8Rng::seed_from_u64(4));
+        let prefix: Vec<f32> = (0..10).map(|k| (k as f32 * 0.7).cos()).collect();
+        for a in 0..2 {
+            let mut partial = [0f32; 16];
+            net.first_layer_prefix(a, &prefix, &mut partial);
+            for hot in 0..3 {
+                let tail: Vec<f32> = (0..3).map(|k| f32::from(u8::from(k == hot))).collect();
+                let x = [&prefix[..], &tail[..]].concat();
+                let (mut want, mut got) = ([0f32; 1], [0f32; 1]);
+                net.forward_one(a, &x, &mut want, &mut [0.0; 32]);
+                net.forward_one_after(a, &partial, &tail, &mut got, &mut [0.0; 32]);
+                assert_eq!(
+                    want[0].to_bits(),
+                    got[0].to_bits(),
+                    "agent {a}, one-hot {hot}"
+                );
             }
         }
     }
