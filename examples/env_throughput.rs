@@ -28,7 +28,7 @@ fn main() {
         prior: PriorKind::None,
         criminal: CriminalKind::Scripted,
         config: None,
-        preset: Preset::Tuned,
+        preset: Preset::Matd3,
         checkpoint_every: 1,
         keep_replay: false,
         position: None,

@@ -23,6 +23,7 @@ fn main() {
     let preset = match arg(1, "mappo").as_str() {
         "paper" => Preset::Paper,
         "tuned" => Preset::Tuned,
+        "matd3" => Preset::Matd3,
         _ => Preset::Mappo,
     };
     let (episodes, every, eval_n, seed) =

@@ -101,7 +101,7 @@ def main():
     ap.add_argument("--iterations", type=int, default=150)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--preset", default="tuned", help="the env's preset (mappo: the side-by-side's task)")
+    ap.add_argument("--preset", default="matd3", help="the env's preset (matd3: the worlds this example was written against, `tuned` until session 20; mappo: the side-by-side's task)")
     ap.add_argument("--eval-every", type=int, default=0, help="iterations between deterministic evaluations")
     ap.add_argument("--eval-episodes", type=int, default=100)
     ap.add_argument("--out", help="CSV of frames,wall_s,eval_capture (with --eval-every)")

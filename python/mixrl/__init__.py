@@ -490,7 +490,8 @@ def parallel_env(
     learned`` names it; ``"agent"`` is the same). training: a training config file
     (``mixrl config --preset tuned`` shows its keys; ``config`` is its old name, the
     CLI's ``--training``) over ``preset``
-    (``"tuned"``, ``"paper"`` or ``"mappo"``, whose worlds are the tuned preset's). proficiency: the Mix-RL reward R_position on.
+    (``"tuned"``, ``"paper"``, ``"mappo"`` or ``"matd3"``; ``"tuned"`` is ``"mappo"``'s values,
+    ``"matd3"`` the tuned worlds before session 20). proficiency: the Mix-RL reward R_position on.
     prior: ``"none"`` or ``"optimizer"`` (the optimizer's team for ``area`` gets weight
     1, the others less). run: a run directory; its ``config.toml`` replaces every
     option above. action_repeat: simulator steps (0.1 s each) per ``step()``

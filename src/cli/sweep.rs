@@ -51,7 +51,7 @@ struct PlanArgs {
     /// Training preset of every run (as `train --preset`)
     #[arg(long, value_enum, default_value = "tuned")]
     preset: Preset,
-    /// Conditions, comma-separated [default: the preset's, as `reproduce` runs them: maddpg, mixrl_paper, mixrl, mixrl_prior under tuned and mappo; mixrl, maddpg, mixrl_prior under paper]
+    /// Conditions, comma-separated [default: the preset's, as `reproduce` runs them: maddpg, mixrl_paper, mixrl, mixrl_prior under tuned, mappo and matd3; mixrl, maddpg, mixrl_prior under paper]
     #[arg(long, value_delimiter = ',', value_name = "NAME,..")]
     conditions: Vec<String>,
     /// Training episodes per run

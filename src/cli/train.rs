@@ -61,7 +61,7 @@ pub(crate) struct TrainArgs {
     /// Training config (TOML with optional [sim], [maddpg], [learn] and, for MAPPO, [ppo] tables; its keys override the preset's)
     #[arg(long = "training", alias = "config", value_name = "FILE")]
     pub(crate) config: Option<PathBuf>,
-    /// Named training values to start from: `paper` (the formulas as written, openai/maddpg's hyper-parameters), `tuned` (MATD3, chosen by measurement; docs/training.md) or `mappo` (MAPPO on batched worlds, the tuned rewards and observations)
+    /// Named training values to start from: `paper` (the formulas as written, openai/maddpg's hyper-parameters), `tuned` (the best measured, docs/training.md: now `mappo`'s values), `mappo` (MAPPO on batched worlds) or `matd3` (MATD3, `tuned` until session 20)
     #[arg(long, value_enum, default_value = "tuned")]
     pub(crate) preset: Preset,
     /// Checkpoint every N episodes (and at the end); each holds the replay buffer (up to 1.13 GB on the plaza task)

@@ -46,7 +46,7 @@ pub use references::{generalist_references, summarize_references, ReferenceRow, 
 pub use reproduce::{
     report_results, reproduce, results_metrics, seed_metrics, select_conditions, training_metrics,
     write_generalist_report, write_report, ReproduceRequest, PAPER, QUICK_CONFIG,
-    QUICK_TUNED_CONFIG,
+    QUICK_MATD3_CONFIG,
 };
 pub use runs::{
     evaluate_run, generalist_run_config, outcome_stats, run_config, summarize, train_run,

@@ -31,11 +31,11 @@ pub const PAPER: [(&str, &str, &str); 2] =
 /// The training config of `--quick`: small networks and batches, frequent updates.
 pub const QUICK_CONFIG: &str = "# mixrl reproduce --quick: a first look, not the paper's settings\n[maddpg]\nbatch_size = 256\nwarmup = 2048\nupdate_every = 20\nhidden = 32\nbuffer_size = 100000\n";
 
-/// The quick look's config under the tuned preset: [`QUICK_CONFIG`] with the curriculum
+/// The quick look's config under the matd3 preset: [`QUICK_CONFIG`] with the curriculum
 /// shrunk to the 300-episode budget (demonstrations, the scripted-criminal phase and the
-/// noise schedule at a tenth and a fiftieth of the tuned preset's).
-pub const QUICK_TUNED_CONFIG: &str = "# mixrl reproduce --quick --preset tuned: a first look, not the tuned settings\n[maddpg]\nbatch_size = 256\nwarmup = 2048\nupdate_every = 20\nhidden = 32\nbuffer_size = 100000\n[learn]\ndemo_episodes = 100\nscripted_criminal_episodes = 200\nnoise_decay_episodes = 100\n";
-/// `reproduce --quick --preset mappo`'s config: small networks, 16 worlds an iteration,
+/// noise schedule at a tenth and a fiftieth of the preset's).
+pub const QUICK_MATD3_CONFIG: &str = "# mixrl reproduce --quick --preset matd3: a first look, not the preset's settings\n[maddpg]\nbatch_size = 256\nwarmup = 2048\nupdate_every = 20\nhidden = 32\nbuffer_size = 100000\n[learn]\ndemo_episodes = 100\nscripted_criminal_episodes = 200\nnoise_decay_episodes = 100\n";
+/// `reproduce --quick --preset mappo|tuned`'s config: small networks, 16 worlds an iteration,
 /// a short scripted-criminal phase.
 pub const QUICK_MAPPO_CONFIG: &str = "# mixrl reproduce --quick --preset mappo: a first look, not the preset's settings\n[maddpg]\nhidden = 32\n[learn]\nscripted_criminal_episodes = 200\n[ppo]\nworlds = 16\n";
 
@@ -258,8 +258,8 @@ fn training_config(r: &ReproduceRequest) -> Result<Option<PathBuf>> {
             let p = r.out.join("quick.toml");
             let text = match r.preset {
                 Preset::Paper => QUICK_CONFIG,
-                Preset::Tuned => QUICK_TUNED_CONFIG,
-                Preset::Mappo => QUICK_MAPPO_CONFIG,
+                Preset::Matd3 => QUICK_MATD3_CONFIG,
+                Preset::Tuned | Preset::Mappo => QUICK_MAPPO_CONFIG,
             };
             write_atomic(&p, text.as_bytes())?;
             Some(p)

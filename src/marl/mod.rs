@@ -467,7 +467,7 @@ mod tests {
             prior: PriorKind::None,
             criminal,
             config: None,
-            preset: Preset::Tuned,
+            preset: Preset::Matd3,
             checkpoint_every: 1,
             keep_replay: false,
             position: None,

@@ -93,7 +93,7 @@ pub fn find_condition(preset: Preset, name: &str) -> Option<Condition> {
 pub fn conditions(preset: Preset) -> &'static [Condition] {
     match preset {
         Preset::Paper => &PAPER_CONDITIONS,
-        Preset::Tuned | Preset::Mappo => &TUNED_CONDITIONS,
+        Preset::Tuned | Preset::Mappo | Preset::Matd3 => &TUNED_CONDITIONS,
     }
 }
 

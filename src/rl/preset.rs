@@ -18,18 +18,25 @@ pub enum Preset {
     /// written before presets existed (no `[run] preset`); the CLI's default is `Tuned`.
     #[default]
     Paper,
-    /// Chosen by measurement on tuning seeds (docs/training.md): MATD3, 1,000 episodes
-    /// of scripted demonstrations, velocity actions, shared sightings, R_position in
-    /// potential form, a small distance scale, a longer horizon, more and smaller
-    /// updates, an annealed noise, and 10,000 episodes against the scripted criminal
-    /// before co-training, which meets the scripted criminal in every other episode.
+    /// The best measured: since session 20 the `mappo` preset's values under this name
+    /// (MAPPO met the plaza's targets on every held-out seed in a fifth of MATD3's
+    /// wall time, where MATD3 missed the scripted target on seed 1; docs/training.md).
+    /// Runs made before keep `preset = "tuned"` in their `config.toml` with MATD3's
+    /// values written in full, which is what they resume and evaluate with.
     Tuned,
-    /// MAPPO on batched worlds (`[ppo]` at its defaults) with the tuned preset's
-    /// observations and R_position, the engagement reward in potential form (each robot's
-    /// and the q-th nearest robot's distance), 1,000 episodes of the interceptor's
-    /// demonstrations (cloned), 8,000 episodes against the scripted criminal before
-    /// co-training (docs/training.md, "MAPPO").
+    /// MAPPO on batched worlds (`[ppo]` at its defaults) with MATD3's observations and
+    /// R_position, the engagement reward in potential form (each robot's and the q-th
+    /// nearest robot's distance), 1,000 episodes of the interceptor's demonstrations
+    /// (cloned), 8,000 episodes against the scripted criminal before co-training
+    /// (docs/training.md, "MAPPO").
     Mappo,
+    /// The tuned preset until session 20, chosen by measurement on tuning seeds
+    /// (docs/training.md): MATD3, 1,000 episodes of scripted demonstrations, velocity
+    /// actions, shared sightings, R_position in potential form, a small distance scale, a
+    /// longer horizon, more and smaller updates, an annealed noise, and 10,000 episodes
+    /// against the scripted criminal before co-training, which meets the scripted
+    /// criminal in every other episode.
+    Matd3,
 }
 
 impl Preset {
@@ -39,6 +46,7 @@ impl Preset {
             Preset::Paper => "paper",
             Preset::Tuned => "tuned",
             Preset::Mappo => "mappo",
+            Preset::Matd3 => "matd3",
         }
     }
 
@@ -46,8 +54,8 @@ impl Preset {
     pub fn values(self) -> (SimConfig, MaddpgConfig, LearnConfig) {
         match self {
             Preset::Paper => Default::default(),
-            Preset::Mappo => {
-                let (sim, maddpg, learn) = Preset::Tuned.values();
+            Preset::Tuned | Preset::Mappo => {
+                let (sim, maddpg, learn) = Preset::Matd3.values();
                 (
                     sim,
                     MaddpgConfig {
@@ -63,7 +71,7 @@ impl Preset {
                     },
                 )
             }
-            Preset::Tuned => (
+            Preset::Matd3 => (
                 SimConfig {
                     distance_scale: 0.001,
                     ..SimConfig::default()
@@ -116,9 +124,27 @@ mod choice_tests {
             .to_string();
         assert_eq!(e, "prior: 'best' is not one of 'none', 'optimizer'");
         assert_eq!(choice_name(&CriminalKind::Scripted), "scripted");
-        for p in [Preset::Paper, Preset::Tuned, Preset::Mappo] {
+        for p in [Preset::Paper, Preset::Tuned, Preset::Mappo, Preset::Matd3] {
             assert_eq!(choice_name(&p), p.name());
             assert_eq!(parse_choice::<Preset>("preset", p.name()).unwrap(), p);
         }
+    }
+
+    #[test]
+    fn tuned_is_mappos_values_and_matd3_keeps_the_old_tuned_ones() {
+        use crate::rl::config::Algorithm;
+        let debug = |p: Preset| format!("{:?}", p.values());
+        assert_eq!(debug(Preset::Tuned), debug(Preset::Mappo));
+        assert_ne!(debug(Preset::Tuned), debug(Preset::Matd3));
+        let (sim, maddpg, learn) = Preset::Matd3.values();
+        assert_eq!(maddpg.algorithm, Algorithm::Matd3);
+        assert_eq!((maddpg.batch_size, maddpg.update_every), (256, 20));
+        assert_eq!(learn.scripted_criminal_episodes, 10_000);
+        assert_eq!(sim.distance_scale, 0.001);
+        // MAPPO's differ from MATD3's only where the mappo preset says.
+        let (msim, mmaddpg, mlearn) = Preset::Mappo.values();
+        assert_eq!(msim.distance_scale, sim.distance_scale);
+        assert_eq!(mmaddpg.algorithm, Algorithm::Mappo);
+        assert_eq!(mlearn.scripted_criminal_episodes, 8000);
     }
 }

@@ -113,7 +113,7 @@ fn a_killed_mappo_run_resumes_byte_identical() {
 
 #[test]
 fn mappo_learns_the_papers_two_police_rule_on_the_tiny_yard() {
-    // Two Iris against the scripted criminal, two police within 1.0 m capture, the tuned
+    // Two Iris against the scripted criminal, two police within 1.0 m capture, the matd3
     // preset's rewards and observations with MAPPO and no demonstrations.
     let data = tiny_data();
     let tmp = data.path();
@@ -128,7 +128,7 @@ fn mappo_learns_the_papers_two_police_rule_on_the_tiny_yard() {
         tmp,
         &cfg,
         &run,
-        &["--preset", "tuned", "--episodes", "1600", "--seed", "2"],
+        &["--preset", "matd3", "--episodes", "1600", "--seed", "2"],
     );
     let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(config.contains("quorum = 2") && config.contains("algorithm = \"mappo\""));
@@ -178,13 +178,24 @@ fn the_mappo_preset_writes_a_mappo_run_with_its_ppo_section() {
         t["learn"]["scripted_criminal_episodes"].as_integer(),
         Some(8000)
     );
-    // The engagement reward in potential form, R_position too (the tuned preset's).
+    // The engagement reward in potential form, R_position too (the matd3 preset's).
     assert_eq!(t["learn"]["objective"].as_str(), Some("potential"));
     assert_eq!(t["learn"]["position"].as_str(), Some("potential"));
     assert_eq!(t["ppo"]["worlds"].as_integer(), Some(32));
-    // The tuned preset's files keep no [ppo] section.
-    let tuned = tmp.join("t");
-    train_ok(tmp, &cfg, &tuned, &["--preset", "tuned", "--episodes", "1"]);
-    let config = std::fs::read_to_string(tuned.join("config.toml")).unwrap();
+    // The matd3 preset's files keep no [ppo] section.
+    let matd3 = tmp.join("m");
+    train_ok(tmp, &cfg, &matd3, &["--preset", "matd3", "--episodes", "1"]);
+    let config = std::fs::read_to_string(matd3.join("config.toml")).unwrap();
     assert!(!config.contains("[ppo]"), "{config}");
+    // `tuned` (the default of `mixrl train`) is the mappo preset's values under its own name.
+    let tuned = tmp.join("t");
+    train_ok(tmp, &cfg, &tuned, &["--preset", "tuned", "--episodes", "8"]);
+    let t2: toml::Table = std::fs::read_to_string(tuned.join("config.toml"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(t2["run"]["preset"].as_str(), Some("tuned"));
+    for section in ["sim", "maddpg", "learn", "ppo"] {
+        assert_eq!(t2[section], t[section], "[{section}]");
+    }
 }

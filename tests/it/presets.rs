@@ -151,7 +151,7 @@ fn presets_round_trip_through_config_toml_and_a_file_overrides_them() {
         "--episodes",
         "3",
         "--preset",
-        "tuned",
+        "matd3",
         "--config",
         over.to_str().unwrap(),
         "--out",
@@ -162,7 +162,7 @@ fn presets_round_trip_through_config_toml_and_a_file_overrides_them() {
         .unwrap()
         .parse()
         .unwrap();
-    assert_eq!(cfg["run"]["preset"].as_str(), Some("tuned"));
+    assert_eq!(cfg["run"]["preset"].as_str(), Some("matd3"));
     // The preset's values, except where the file overrides them (old key names too).
     assert_eq!(cfg["maddpg"]["gamma"].as_float(), Some(0.99));
     assert_eq!(cfg["maddpg"]["batch_size"].as_integer(), Some(32));
@@ -214,7 +214,9 @@ fn config_prints_every_training_key_of_a_preset_and_the_file_rebuilds_it() {
         &["--preset", "paper", "--config", printed.to_str().unwrap()],
     );
     let preset = run("preset", &["--preset", "tuned"]);
-    for section in ["maddpg", "learn"] {
+    // `tuned` is MAPPO's values now (its [ppo] printed too).
+    assert_eq!(preset["maddpg"]["algorithm"].as_str(), Some("mappo"));
+    for section in ["maddpg", "learn", "ppo"] {
         assert_eq!(from_file[section], preset[section], "[{section}]");
     }
     let (mut a, mut b) = (

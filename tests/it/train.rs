@@ -149,9 +149,9 @@ pub(crate) fn eval_success(run: &Path) -> f64 {
 }
 
 #[test]
-fn the_tuned_preset_learns_the_papers_two_police_rule_on_the_tiny_yard() {
+fn the_matd3_preset_learns_the_papers_two_police_rule_on_the_tiny_yard() {
     // The paper's rule (two police within 1.0 m), two Iris against the scripted criminal,
-    // the tuned preset with a small budget: 30 demonstration episodes, then 2,970 of its
+    // the matd3 preset (`tuned` until session 20) with a small budget: 30 demonstration episodes, then 2,970 of its
     // own. Measured with the release binary: 100, 97, 93, 100 % on seeds 1-4 (98, 100,
     // 98, 100 % before learn.critic_state joined the preset), where the
     // paper preset with the same budget captures in 0 % (docs/training.md).
@@ -168,14 +168,14 @@ fn the_tuned_preset_learns_the_papers_two_police_rule_on_the_tiny_yard() {
         tmp,
         &cfg,
         &run,
-        &["--preset", "tuned", "--episodes", "3000", "--seed", "2"],
+        &["--preset", "matd3", "--episodes", "3000", "--seed", "2"],
     );
     let config = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(config.contains("quorum = 2") && config.contains("capture_radius_m = 1.0"));
     let after = eval_success(&run);
     assert!(
         after >= 0.6,
-        "tuned preset: success {after} on the two-police rule"
+        "matd3 preset: success {after} on the two-police rule"
     );
 }
 
@@ -1543,7 +1543,7 @@ fn reproduce_quick_writes_the_table_csvs_and_figures_and_report_remakes_them() {
     check_report_on_two_runs(tmp.path(), &out);
 }
 
-/// Twelve episodes, all scripted demonstrations (the quick tuned config has 100): the
+/// Twelve episodes, all scripted demonstrations (the quick matd3 config has 100): the
 /// training column says the learners have not acted instead of showing the
 /// demonstrators' captures, and every rate's interval stays inside [0, 1].
 fn check_demonstrations_are_not_the_learners(o: &std::process::Output, summary: &str) {
@@ -1573,16 +1573,16 @@ fn check_demonstrations_are_not_the_learners(o: &std::process::Output, summary: 
 }
 
 #[test]
-fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
+fn reproduce_with_the_matd3_preset_runs_its_four_conditions() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("rt");
-    // The quick config over the tuned preset, one seed, a dozen episodes.
+    // The quick config over the matd3 preset, one seed, a dozen episodes.
     let tiny = |extra: &[&str]| {
         let mut args = vec![
             "reproduce",
             "--quick",
             "--preset",
-            "tuned",
+            "matd3",
             "--seeds",
             "1",
             "--episodes",
@@ -1619,9 +1619,9 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
                 .unwrap();
         assert_eq!(cfg["run"]["proficiency"].as_bool(), Some(prof), "{run}");
         assert_eq!(cfg["learn"]["position"].as_str(), Some(form), "{run}");
-        assert_eq!(cfg["run"]["preset"].as_str(), Some("tuned"), "{run}");
+        assert_eq!(cfg["run"]["preset"].as_str(), Some("matd3"), "{run}");
     }
-    assert!(stdout(&o).contains("(tuned preset)"), "{}", stdout(&o));
+    assert!(stdout(&o).contains("(matd3 preset)"), "{}", stdout(&o));
     check_demonstrations_are_not_the_learners(&o, &summary);
     // In parts: one condition alone reuses the finished run; an unknown one is refused.
     let o = tiny(&["--conditions", "mixrl"]);
@@ -1645,7 +1645,7 @@ fn reproduce_with_the_tuned_preset_runs_its_four_conditions() {
     let o = mixrl(&[
         "reproduce",
         "--preset",
-        "tuned",
+        "matd3",
         "--conditions",
         "mixrl,nope",
         "--out",
@@ -2054,13 +2054,13 @@ fn an_old_manifest_is_read_as_the_paper_preset() {
 
 #[test]
 fn the_progress_line_counts_the_learners_captures_not_the_demonstrations() {
-    // Under the tuned preset the first 1,000 episodes are scripted demonstrations, whose
+    // Under the matd3 preset the first 1,000 episodes are scripted demonstrations, whose
     // captures the progress line used to report as the run's success.
     let data = tiny_data();
     let tmp = data.path();
     let cfg = write(tmp, "none.toml", "");
     let run = tmp.join("demo");
-    let o = train_ok(tmp, &cfg, &run, &["--preset", "tuned", "--episodes", "20"]);
+    let o = train_ok(tmp, &cfg, &run, &["--preset", "matd3", "--episodes", "20"]);
     let err = stderr(&o);
     assert!(
         err.contains("demonstrations (scripted police act); the learners have not acted yet"),
