@@ -36,8 +36,9 @@ pub const QUICK_CONFIG: &str = "# mixrl reproduce --quick: a first look, not the
 /// noise schedule at a tenth and a fiftieth of the preset's).
 pub const QUICK_MATD3_CONFIG: &str = "# mixrl reproduce --quick --preset matd3: a first look, not the preset's settings\n[maddpg]\nbatch_size = 256\nwarmup = 2048\nupdate_every = 20\nhidden = 32\nbuffer_size = 100000\n[learn]\ndemo_episodes = 100\nscripted_criminal_episodes = 200\nnoise_decay_episodes = 100\n";
 /// `reproduce --quick --preset mappo|tuned`'s config: small networks, 16 worlds an iteration,
-/// a short scripted-criminal phase.
-pub const QUICK_MAPPO_CONFIG: &str = "# mixrl reproduce --quick --preset mappo: a first look, not the preset's settings\n[maddpg]\nhidden = 32\n[learn]\nscripted_criminal_episodes = 200\n[ppo]\nworlds = 16\n";
+/// 100 demonstration episodes (the preset's 1,000 would be the whole 300-episode budget)
+/// and a short scripted-criminal phase.
+pub const QUICK_MAPPO_CONFIG: &str = "# mixrl reproduce --quick --preset mappo: a first look, not the preset's settings\n[maddpg]\nhidden = 32\n[learn]\ndemo_episodes = 100\nscripted_criminal_episodes = 200\n[ppo]\nworlds = 16\n";
 
 /// The options of `mixrl reproduce`.
 #[derive(Debug, Clone, PartialEq)]
