@@ -15,7 +15,7 @@ use super::Outcome;
 use crate::error::Error;
 use crate::experiment::{
     evaluate_policy_file, generalist_run_config, run_config, summarize, EvalSummary,
-    GeneralistRunRequest, PolicyEvalRequest, RunRequest,
+    GeneralistRunRequest, PolicyEnvRequest, PolicyEvalRequest, RunRequest,
 };
 use crate::rl::{
     evaluate_noisy, CriminalKind, CriminalMode, Policies, Preset, PriorKind, Run, RunConfig,
@@ -437,11 +437,13 @@ fn eval_table(
 /// `eval --policy`: a generalist policy file on a team of any fleet, any map.
 fn eval_policy_file(a: &EvalArgs, policy: &std::path::Path) -> anyhow::Result<Outcome> {
     let r = PolicyEvalRequest {
-        data_dir: a.data_dir.clone(),
-        policy: policy.to_path_buf(),
-        map: a.map.clone().unwrap_or_else(|| "risman_plaza".into()),
-        fleet: a.fleet.clone().unwrap_or_else(|| "paper".into()),
-        team: a.team.clone(),
+        world: PolicyEnvRequest {
+            data_dir: a.data_dir.clone(),
+            policy: policy.to_path_buf(),
+            map: a.map.clone().unwrap_or_else(|| "risman_plaza".into()),
+            fleet: a.fleet.clone().unwrap_or_else(|| "paper".into()),
+            team: a.team.clone(),
+        },
         episodes: a.episodes,
         seed: a.seed.unwrap_or(0),
         faults: a.fault.clone(),

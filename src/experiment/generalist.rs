@@ -317,16 +317,9 @@ pub fn validate_with_policy(
 /// A policy file run by a team of any fleet on any map: what `evaluate_policy_file` reads.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PolicyEvalRequest {
-    /// Data directory (`None`: the default search); its robot types are the ones run.
-    pub data_dir: Option<PathBuf>,
-    /// The policy file (`save_policy`'s).
-    pub policy: PathBuf,
-    /// Map: a bundled name or a path.
-    pub map: String,
-    /// Fleet: a bundled name or a path.
-    pub fleet: String,
-    /// Police ids from the fleet (empty: the whole fleet).
-    pub team: Vec<String>,
+    /// The policy, the data directory (its robot types are the ones run), the map, the
+    /// fleet and the team: the world `mixrl.parallel_env(policy=...)` builds too.
+    pub world: PolicyEnvRequest,
     /// Deterministic episodes against the scripted criminal.
     pub episodes: u64,
     /// Seed of the evaluation episodes.
@@ -374,12 +367,13 @@ pub(super) fn team_ids(fleet: &crate::db::Fleet, team: &[String]) -> Result<Vec<
 /// horizon. Teams of 1 to [`MAX_TEAM`] of any robot type of the data directory.
 pub fn evaluate_policy_file(r: &PolicyEvalRequest) -> Result<PolicyEval> {
     crate::limits::eval_episodes("--episodes", r.episodes)?;
+    let v = &r.world;
     let w = policy_world(&PolicyWorldRequest {
-        data_dir: r.data_dir.as_deref(),
-        policy: &r.policy,
-        map: &r.map,
-        fleet: &r.fleet,
-        team: &r.team,
+        data_dir: v.data_dir.as_deref(),
+        policy: &v.policy,
+        map: &v.map,
+        fleet: &v.fleet,
+        team: &v.team,
         faults: &r.faults,
     })?;
     let captures = evaluate_team(
@@ -589,11 +583,13 @@ mod policy_file_tests {
 
     fn request(data: &Path, policy: &Path, team: &[&str]) -> PolicyEvalRequest {
         PolicyEvalRequest {
-            data_dir: Some(data.to_path_buf()),
-            policy: policy.to_path_buf(),
-            map: "library".into(),
-            fleet: "owl".into(),
-            team: team.iter().map(|s| s.to_string()).collect(),
+            world: PolicyEnvRequest {
+                data_dir: Some(data.to_path_buf()),
+                policy: policy.to_path_buf(),
+                map: "library".into(),
+                fleet: "owl".into(),
+                team: team.iter().map(|s| s.to_string()).collect(),
+            },
             episodes: 3,
             seed: 11,
             faults: Vec::new(),
@@ -644,9 +640,9 @@ mod policy_file_tests {
         )
         .unwrap();
         let mut six = request(&data, &path, &["r0", "r1", "r2", "r3", "r4", "r5"]);
-        six.fleet = "big".into();
+        six.world.fleet = "big".into();
         assert_eq!(evaluate_policy_file(&six).unwrap().team.len(), 6);
-        six.team.push("r6".into());
+        six.world.team.push("r6".into());
         let e = evaluate_policy_file(&six).unwrap_err().to_string();
         assert!(e.contains("7 robots") && e.contains("1 to 6"), "{e}");
     }
