@@ -113,22 +113,18 @@ impl Mlp {
     /// Output of agent `a` for one input `x` (no batch), written to `y` (shape.out values).
     /// Plain loops: at batch 1 they beat any matrix-product call.
     pub fn forward_one(&self, a: usize, x: &[f32], y: &mut [f32], scratch: &mut [f32]) {
-        let s = self.shape;
-        let (h, o) = (s.hidden, s.out);
-        let p = self.agent(a);
-        let off = s.offsets();
+        assert_eq!(x.len(), self.shape.inp, "input width");
+        let h = self.shape.hidden;
         let (h1, h2) = scratch[..2 * h].split_at_mut(h);
-        dense_row(x, &p[off[0]..off[1]], &p[off[1]..off[2]], h1);
-        h1.iter_mut().for_each(|v| *v = v.max(0.0));
-        dense_row(h1, &p[off[2]..off[3]], &p[off[3]..off[4]], h2);
-        h2.iter_mut().for_each(|v| *v = v.max(0.0));
-        dense_row(h2, &p[off[4]..off[5]], &p[off[5]..off[5] + o], &mut y[..o]);
+        self.first_layer_prefix(a, x, h1);
+        self.forward_one_rest(a, h1, h2, y);
     }
 
     /// The first layer's sums over an input's leading part `prefix` (before the ReLU):
     /// what [`Mlp::forward_one_after`] goes on from, so that inputs sharing a prefix
     /// (the critic's state before each agent's one-hot) compute it once.
     pub fn first_layer_prefix(&self, a: usize, prefix: &[f32], out: &mut [f32]) {
+        assert!(prefix.len() <= self.shape.inp, "input width");
         let (h, off) = (self.shape.hidden, self.shape.offsets());
         let p = self.agent(a);
         let w = &p[off[0]..off[0] + prefix.len() * h];
@@ -145,13 +141,20 @@ impl Mlp {
         y: &mut [f32],
         scratch: &mut [f32],
     ) {
-        let s = self.shape;
-        let (h, o) = (s.hidden, s.out);
+        assert!(tail.len() <= self.shape.inp, "input width");
+        let (h, off) = (self.shape.hidden, self.shape.offsets());
         let p = self.agent(a);
-        let off = s.offsets();
         let (h1, h2) = scratch[..2 * h].split_at_mut(h);
         h1.copy_from_slice(&partial[..h]);
         dense_row_onto(tail, &p[off[1] - tail.len() * h..off[1]], h1);
+        self.forward_one_rest(a, h1, h2, y);
+    }
+
+    /// From the first layer's sums `h1` on: its ReLU, the second layer into `h2`, the
+    /// output into `y`.
+    fn forward_one_rest(&self, a: usize, h1: &mut [f32], h2: &mut [f32], y: &mut [f32]) {
+        let (o, off) = (self.shape.out, self.shape.offsets());
+        let p = self.agent(a);
         h1.iter_mut().for_each(|v| *v = v.max(0.0));
         dense_row(h1, &p[off[2]..off[3]], &p[off[3]..off[4]], h2);
         h2.iter_mut().for_each(|v| *v = v.max(0.0));

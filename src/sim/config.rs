@@ -57,6 +57,7 @@ impl Default for SimConfig {
         }
     }
 }
+
 /// Largest length in `[sim]` (radii, ray range, spawn jitter), metres.
 const MAX_LENGTH_M: f64 = 1e8;
 /// Largest reward weight in `[sim]`.

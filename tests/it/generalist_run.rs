@@ -78,12 +78,12 @@ fn a_generalist_run_is_the_same_at_any_thread_count_and_a_cut_one_resumes_byte_i
     assert_same_files(&one, &cut);
     check_tasks_csv(&one);
     // One update per iteration of 4 episodes, one row each.
-    let progress = std::fs::read_to_string(one.join("progress.csv")).unwrap();
-    assert_eq!(progress.lines().count(), 1 + 4, "{progress}");
-    assert!(progress
-        .lines()
-        .skip(1)
-        .all(|l| l.split(',').nth(3) == Some("police")));
+    let progress = csv_rows(&std::fs::read_to_string(one.join("progress.csv")).unwrap());
+    assert_eq!(progress.len(), 4, "{progress:?}");
+    assert!(
+        progress.iter().all(|r| r["agent"] == "police"),
+        "{progress:?}"
+    );
 }
 
 /// Every episode's row in order, on the yard, its turned copy or the generated map, with

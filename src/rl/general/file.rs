@@ -150,15 +150,14 @@ fn floats(st: &SafeTensors, path: &Path, name: &str) -> Result<Vec<f32>> {
 /// The stored settings a policy's worlds are built from, in range: the key and what is
 /// wrong.
 fn check_settings(info: &PolicyInfo) -> std::result::Result<(), (String, String)> {
-    if !(1..=1000).contains(&info.action_repeat) {
-        return Err((
-            "action_repeat".into(),
-            format!("{} is outside 1..=1000", info.action_repeat),
-        ));
+    // The training config's own ranges for the two `[maddpg]` values a policy keeps.
+    crate::rl::config::MaddpgConfig {
+        gamma: info.gamma,
+        action_repeat: info.action_repeat,
+        ..Default::default()
     }
-    if !(info.gamma.is_finite() && (0.0..=1.0).contains(&info.gamma)) {
-        return Err(("gamma".into(), format!("{} is outside [0, 1]", info.gamma)));
-    }
+    .validate()
+    .map_err(|(k, m)| (k.to_string(), m))?;
     crate::sim::validate_sim(&info.sim).map_err(|(k, m)| (format!("sim.{k}"), m))?;
     info.learn
         .validate()
